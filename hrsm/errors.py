@@ -1,0 +1,64 @@
+"""Exceptions raised by hrsm.
+
+Every failure hrsm detects raises a subclass of :class:`HrsmError`. Messages name the
+field, the offending value and what is allowed, so a user can fix the input without reading
+a traceback from deep inside numpy or Pinocchio.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "HrsmError",
+    "HrsmWarning",
+    "InvalidParameterError",
+    "InvalidStateError",
+    "UrdfError",
+]
+
+
+class HrsmError(Exception):
+    """Base class of every error hrsm raises."""
+
+
+class HrsmWarning(UserWarning):
+    """Base class of every warning hrsm emits (for example a non-unit joint axis)."""
+
+
+class InvalidParameterError(HrsmError, ValueError):
+    """A parameter is out of its allowed range, of the wrong shape, or not finite.
+
+    Args:
+        field: Dotted name of the parameter, e.g. ``"link.mass"``.
+        value: The value that was given.
+        allowed: What would have been accepted, in words, e.g. ``"a finite number > 0"``.
+    """
+
+    def __init__(self, field: str, value: object, allowed: str) -> None:
+        self.field = field
+        self.value = value
+        self.allowed = allowed
+        super().__init__(f"{field} = {value!r} is invalid: expected {allowed}")
+
+
+class InvalidStateError(HrsmError, ValueError):
+    """A configuration or velocity given to the model is malformed (shape, NaN, non-unit quaternion)."""
+
+    def __init__(self, field: str, value: object, allowed: str) -> None:
+        self.field = field
+        self.value = value
+        self.allowed = allowed
+        super().__init__(f"{field} = {value!r} is invalid: expected {allowed}")
+
+
+class UrdfError(HrsmError):
+    """A URDF file is unsafe, unparsable, or describes a non-physical model.
+
+    Args:
+        source: The file path or ``"<string>"``.
+        problem: What is wrong, naming the element and the value.
+    """
+
+    def __init__(self, source: str, problem: str) -> None:
+        self.source = source
+        self.problem = problem
+        super().__init__(f"URDF {source}: {problem}")

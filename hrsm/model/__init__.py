@@ -1,0 +1,36 @@
+"""The arm model: URDF generation, safe loading and validation, the Pinocchio-backed Robot."""
+
+from hrsm.model.geometry import capsule_placement, link_capsule_name, link_capsules_geometry_model
+from hrsm.model.loading import (
+    BASE_JOINT_NAME,
+    build_pinocchio_model,
+    read_urdf_text,
+    reject_unsafe_xml,
+    validate_model,
+)
+from hrsm.model.robot import Robot, RobotSummary
+from hrsm.model.urdf import (
+    URDF_DIRECTORY,
+    check_paper_urdfs,
+    generate_urdf,
+    paper_urdf_path,
+    write_paper_urdfs,
+)
+
+__all__ = [
+    "BASE_JOINT_NAME",
+    "URDF_DIRECTORY",
+    "Robot",
+    "RobotSummary",
+    "build_pinocchio_model",
+    "capsule_placement",
+    "check_paper_urdfs",
+    "generate_urdf",
+    "link_capsule_name",
+    "link_capsules_geometry_model",
+    "paper_urdf_path",
+    "read_urdf_text",
+    "reject_unsafe_xml",
+    "validate_model",
+    "write_paper_urdfs",
+]
