@@ -41,7 +41,7 @@ class InvalidParameterError(HrsmError, ValueError):
 
 
 class InvalidStateError(HrsmError, ValueError):
-    """A configuration or velocity given to the model is malformed (shape, NaN, non-unit quaternion)."""
+    """A configuration or velocity is malformed (shape, NaN, non-unit quaternion)."""
 
     def __init__(self, field: str, value: object, allowed: str) -> None:
         self.field = field

@@ -20,11 +20,12 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
 
 from hrsm.errors import HrsmWarning, InvalidParameterError
+from hrsm.validation import Vector3, check_com_inertia, finite, positive, vector3
 
 __all__ = [
     "PAPER_LINK",
@@ -41,8 +42,6 @@ __all__ = [
     "paper_arm",
 ]
 
-Vector3 = tuple[float, float, float]
-
 _AXIS_LETTERS: dict[str, Vector3] = {
     "x": (1.0, 0.0, 0.0),
     "y": (0.0, 1.0, 0.0),
@@ -55,61 +54,6 @@ SCENARIO1_AXES = "xzxzxz" + "zzzzzzzz" + "xzxz" + "yzxzxz"
 #: Table 4, joint rotation axes of scenario 2 (joints 1..24). Joints 14-24 turn about z: the
 #: "virtual end-effector" that winds around the object.
 SCENARIO2_AXES = "yzxzxzxzxzxzx" + "z" * 11
-
-
-# --------------------------------------------------------------------------------------------
-# validation helpers
-# --------------------------------------------------------------------------------------------
-def _finite(field_name: str, value: object) -> float:
-    try:
-        number = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise InvalidParameterError(field_name, value, "a finite number") from None
-    if not math.isfinite(number):
-        raise InvalidParameterError(field_name, value, "a finite number")
-    return number
-
-
-def _positive(field_name: str, value: object) -> float:
-    number = _finite(field_name, value)
-    if number <= 0.0:
-        raise InvalidParameterError(field_name, value, "a finite number > 0")
-    return number
-
-
-def _vector3(field_name: str, value: object) -> Vector3:
-    try:
-        array = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidParameterError(field_name, value, "three finite numbers") from None
-    if array.shape != (3,) or not np.all(np.isfinite(array)):
-        raise InvalidParameterError(field_name, value, "three finite numbers")
-    return (float(array[0]), float(array[1]), float(array[2]))
-
-
-def _check_com_inertia(field_name: str, inertia: np.ndarray) -> None:
-    """Raise unless ``inertia`` (3x3, about the COM) is symmetric positive definite and physical.
-
-    Physical means the principal moments satisfy the triangle inequality
-    I_a + I_b >= I_c, which every real mass distribution obeys.
-    """
-    if not np.allclose(inertia, inertia.T, rtol=0.0, atol=1e-12):
-        raise InvalidParameterError(field_name, inertia.tolist(), "a symmetric 3x3 matrix")
-    moments = np.linalg.eigvalsh(inertia)
-    if moments[0] <= 0.0:
-        raise InvalidParameterError(
-            field_name,
-            inertia.tolist(),
-            f"positive definite about the centre of mass (principal moments {moments.tolist()})",
-        )
-    tolerance = 1e-12 * float(moments.sum())
-    if moments[0] + moments[1] < moments[2] - tolerance:
-        raise InvalidParameterError(
-            field_name,
-            inertia.tolist(),
-            "principal moments satisfying the triangle inequality I1 + I2 >= I3 "
-            f"(got {moments.tolist()})",
-        )
 
 
 def axes_from_letters(letters: str) -> tuple[Vector3, ...]:
@@ -156,26 +100,24 @@ class LinkParameters:
     capsule_radius: float = 0.05
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "mass", _positive("link.mass", self.mass))
+        object.__setattr__(self, "mass", positive("link.mass", self.mass))
+        object.__setattr__(self, "first_moment", vector3("link.first_moment", self.first_moment))
         object.__setattr__(
-            self, "first_moment", _vector3("link.first_moment", self.first_moment)
-        )
-        object.__setattr__(
-            self, "inertia_at_joint", _vector3("link.inertia_at_joint", self.inertia_at_joint)
+            self, "inertia_at_joint", vector3("link.inertia_at_joint", self.inertia_at_joint)
         )
         object.__setattr__(
             self,
             "next_joint_position",
-            _vector3("link.next_joint_position", self.next_joint_position),
+            vector3("link.next_joint_position", self.next_joint_position),
         )
         object.__setattr__(
-            self, "capsule_radius", _positive("link.capsule_radius", self.capsule_radius)
+            self, "capsule_radius", positive("link.capsule_radius", self.capsule_radius)
         )
         if float(np.linalg.norm(self.next_joint_position)) <= 0.0:
             raise InvalidParameterError(
                 "link.next_joint_position", self.next_joint_position, "a non-zero vector"
             )
-        _check_com_inertia("link.inertia_at_joint", self.inertia_com)
+        check_com_inertia("link.inertia_at_joint", self.inertia_com)
 
     @property
     def com(self) -> np.ndarray:
@@ -210,7 +152,7 @@ PAPER_LINK = LinkParameters()
 # --------------------------------------------------------------------------------------------
 # the base (satellite), not given by the paper
 # --------------------------------------------------------------------------------------------
-class BaseMotion(str, Enum):
+class BaseMotion(StrEnum):
     """How the satellite base may move.
 
     ``FIXED``: welded to the world (scenario 1). ``ATTITUDE``: position fixed, attitude free and
@@ -242,13 +184,13 @@ class BaseParameters:
     mount_position: Vector3 = (0.0, 0.6, 0.0)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "mass", _positive("base.mass", self.mass))
-        object.__setattr__(self, "inertia", _vector3("base.inertia", self.inertia))
-        object.__setattr__(self, "half_extent", _positive("base.half_extent", self.half_extent))
+        object.__setattr__(self, "mass", positive("base.mass", self.mass))
+        object.__setattr__(self, "inertia", vector3("base.inertia", self.inertia))
+        object.__setattr__(self, "half_extent", positive("base.half_extent", self.half_extent))
         object.__setattr__(
-            self, "mount_position", _vector3("base.mount_position", self.mount_position)
+            self, "mount_position", vector3("base.mount_position", self.mount_position)
         )
-        _check_com_inertia("base.inertia", np.diag(self.inertia))
+        check_com_inertia("base.inertia", np.diag(self.inertia))
 
 
 # --------------------------------------------------------------------------------------------
@@ -298,7 +240,7 @@ class ArmParameters:
             )
         normalised = []
         for index, axis in enumerate(axes):
-            vector = np.asarray(_vector3(f"joint_axes[{index}]", axis))
+            vector = np.asarray(vector3(f"joint_axes[{index}]", axis))
             norm = float(np.linalg.norm(vector))
             if norm < 1e-12:
                 raise InvalidParameterError(f"joint_axes[{index}]", axis, "a non-zero 3-vector")
@@ -312,7 +254,7 @@ class ArmParameters:
             normalised.append((float(unit[0]), float(unit[1]), float(unit[2])))
         object.__setattr__(self, "joint_axes", tuple(normalised))
         for name in ("joint_position_limit", "joint_velocity_limit", "joint_torque_limit"):
-            object.__setattr__(self, name, _positive(name, getattr(self, name)))
+            object.__setattr__(self, name, positive(name, getattr(self, name)))
         if not isinstance(self.name, str) or not self.name.isidentifier():
             raise InvalidParameterError("name", self.name, "a non-empty identifier string")
 
@@ -388,18 +330,18 @@ class ContactMaterial:
             "stribeck_exponent",
             "stribeck_velocity",
         ):
-            object.__setattr__(self, name, _positive(f"material.{name}", getattr(self, name)))
+            object.__setattr__(self, name, positive(f"material.{name}", getattr(self, name)))
         for name in ("robot_poisson_ratio", "target_poisson_ratio"):
-            value = _finite(f"material.{name}", getattr(self, name))
+            value = finite(f"material.{name}", getattr(self, name))
             if not 0.0 <= value < 0.5:
                 raise InvalidParameterError(f"material.{name}", value, "a number in [0, 0.5)")
             object.__setattr__(self, name, value)
-        restitution = _finite("material.restitution", self.restitution)
+        restitution = finite("material.restitution", self.restitution)
         if not 0.0 < restitution <= 1.0:
             raise InvalidParameterError("material.restitution", restitution, "a number in (0, 1]")
         object.__setattr__(self, "restitution", restitution)
-        mu_d = _finite("material.dynamic_friction", self.dynamic_friction)
-        mu_s = _finite("material.static_friction", self.static_friction)
+        mu_d = finite("material.dynamic_friction", self.dynamic_friction)
+        mu_s = finite("material.static_friction", self.static_friction)
         if mu_d < 0.0:
             raise InvalidParameterError("material.dynamic_friction", mu_d, "a number >= 0")
         if mu_s < mu_d:
