@@ -110,9 +110,7 @@ def build_pinocchio_model(
     with _captured_c_stderr() as messages:
         try:
             if base_motion is BaseMotion.ATTITUDE:
-                model = pin.buildModelFromXML(
-                    urdf_text, pin.JointModelSpherical(), BASE_JOINT_NAME
-                )
+                model = pin.buildModelFromXML(urdf_text, pin.JointModelSpherical(), BASE_JOINT_NAME)
             else:
                 model = pin.buildModelFromXML(urdf_text)
         except (RuntimeError, ValueError) as error:

@@ -185,7 +185,6 @@ def check_paper_urdfs(directory: Path | None = None) -> list[str]:
                 actual.splitlines(), expected.splitlines(), str(path), "generated", lineterm=""
             )
             problems.append(
-                f"{path} differs from the tables; run `hrsm urdf`:\n"
-                + "\n".join(list(diff)[:20])
+                f"{path} differs from the tables; run `hrsm urdf`:\n" + "\n".join(list(diff)[:20])
             )
     return problems
