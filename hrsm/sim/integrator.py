@@ -1,0 +1,136 @@
+"""Fixed-step explicit Runge–Kutta 4 on Pinocchio configurations with quaternions.
+
+Quaternion coordinates are integrated as ordinary coordinates with their exact kinematic rate
+(q̇ = ½ q ⊗ (ω, 0) for a body-frame ω), then renormalised once per step. This keeps the
+classical fourth order of RK4 (the normalisation error is of higher order), which a naive
+"integrate the averaged tangent vector" update on SO(3) would lose.
+
+Supported joints: revolute (any axis), spherical, free-flyer; those are all hrsm builds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import pinocchio as pin
+
+from hrsm.errors import InvalidParameterError
+
+__all__ = ["ConfigurationRate", "rk4_step"]
+
+AccelerationFunction = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+def _quaternion_rate(quaternion_xyzw: np.ndarray, omega_body: np.ndarray, out: np.ndarray) -> None:
+    """d/dt of a unit quaternion [x, y, z, w] for a body-frame angular velocity ω [rad/s]."""
+    x, y, z, w = quaternion_xyzw
+    p, q, r = omega_body
+    out[0] = 0.5 * (w * p + y * r - z * q)
+    out[1] = 0.5 * (w * q + z * p - x * r)
+    out[2] = 0.5 * (w * r + x * q - y * p)
+    out[3] = -0.5 * (x * p + y * q + z * r)
+
+
+class ConfigurationRate:
+    """Map (q, v) to q̇ for a model made of revolute, spherical and free-flyer joints.
+
+    Args:
+        model: The Pinocchio model.
+
+    Raises:
+        InvalidParameterError: if the model has a joint of another type.
+    """
+
+    def __init__(self, model: pin.Model) -> None:
+        self.nq = int(model.nq)
+        self.nv = int(model.nv)
+        revolute_q: list[int] = []
+        revolute_v: list[int] = []
+        self.spherical: list[tuple[int, int]] = []
+        self.free_flyers: list[tuple[int, int]] = []
+        for joint_id in range(1, model.njoints):
+            joint = model.joints[joint_id]
+            name = joint.shortname()
+            iq, iv = int(joint.idx_q), int(joint.idx_v)
+            if name.startswith("JointModelR") and joint.nq == 1:
+                revolute_q.append(iq)
+                revolute_v.append(iv)
+            elif name == "JointModelSpherical":
+                self.spherical.append((iq, iv))
+            elif name == "JointModelFreeFlyer":
+                self.free_flyers.append((iq, iv))
+            else:
+                raise InvalidParameterError(
+                    f"joint '{model.names[joint_id]}'",
+                    name,
+                    "a revolute, spherical or free-flyer joint",
+                )
+        self.revolute_q = np.asarray(revolute_q, dtype=int)
+        self.revolute_v = np.asarray(revolute_v, dtype=int)
+
+    def __call__(self, q: np.ndarray, v: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Write q̇ into ``out`` (shape (nq,)) and return it."""
+        out[self.revolute_q] = v[self.revolute_v]
+        for iq, iv in self.spherical:
+            _quaternion_rate(q[iq : iq + 4], v[iv : iv + 3], out[iq : iq + 4])
+        for iq, iv in self.free_flyers:
+            rotation = pin.Quaternion(q[iq + 6], q[iq + 3], q[iq + 4], q[iq + 5]).matrix()
+            out[iq : iq + 3] = rotation @ v[iv : iv + 3]
+            _quaternion_rate(q[iq + 3 : iq + 7], v[iv + 3 : iv + 6], out[iq + 3 : iq + 7])
+        return out
+
+    def normalised(self, q: np.ndarray) -> np.ndarray:
+        """A copy of q with unit quaternions (the dynamics are evaluated there)."""
+        if not (self.spherical or self.free_flyers):
+            return q
+        copy = q.copy()
+        self.normalise(copy)
+        return copy
+
+    def normalise(self, q: np.ndarray) -> None:
+        """Renormalise every quaternion of q in place."""
+        for iq, _ in self.spherical:
+            q[iq : iq + 4] /= np.linalg.norm(q[iq : iq + 4])
+        for iq, _ in self.free_flyers:
+            q[iq + 3 : iq + 7] /= np.linalg.norm(q[iq + 3 : iq + 7])
+
+
+def rk4_step(
+    rate: ConfigurationRate,
+    q: np.ndarray,
+    v: np.ndarray,
+    acceleration: AccelerationFunction,
+    dt: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One classical RK4 step of (q̇, v̇) = (rate(q, v), acceleration(q, v)).
+
+    Args:
+        rate: The configuration-rate map of the model.
+        q: Configuration, shape (nq,).
+        v: Velocity, shape (nv,).
+        acceleration: Returns v̇ [rad/s², m/s²] at a stage (q, v); called four times, each
+            time with unit quaternions in q.
+        dt: Step [s].
+
+    Returns:
+        (q_next, v_next), with quaternions renormalised.
+    """
+    dq1 = rate(q, v, np.empty(rate.nq))
+    dv1 = acceleration(q, v)
+    q2 = q + 0.5 * dt * dq1
+    v2 = v + 0.5 * dt * dv1
+    dq2 = rate(q2, v2, np.empty(rate.nq))
+    dv2 = acceleration(rate.normalised(q2), v2)
+    q3 = q + 0.5 * dt * dq2
+    v3 = v + 0.5 * dt * dv2
+    dq3 = rate(q3, v3, np.empty(rate.nq))
+    dv3 = acceleration(rate.normalised(q3), v3)
+    q4 = q + dt * dq3
+    v4 = v + dt * dv3
+    dq4 = rate(q4, v4, np.empty(rate.nq))
+    dv4 = acceleration(rate.normalised(q4), v4)
+    q_next = q + (dt / 6.0) * (dq1 + 2.0 * dq2 + 2.0 * dq3 + dq4)
+    v_next = v + (dt / 6.0) * (dv1 + 2.0 * dv2 + 2.0 * dv3 + dv4)
+    rate.normalise(q_next)
+    return q_next, v_next
