@@ -8,10 +8,12 @@ a traceback from deep inside numpy or Pinocchio.
 from __future__ import annotations
 
 __all__ = [
+    "GeometryError",
     "HrsmError",
     "HrsmWarning",
     "InvalidParameterError",
     "InvalidStateError",
+    "SimulationDiverged",
     "UrdfError",
 ]
 
@@ -62,3 +64,31 @@ class UrdfError(HrsmError):
         self.source = source
         self.problem = problem
         super().__init__(f"URDF {source}: {problem}")
+
+
+class GeometryError(InvalidStateError):
+    """Contact geometry cannot be evaluated: a non-finite pose or a degenerate distance query.
+
+    Raised instead of letting coal return a distance of 0 with NaN witness points.
+
+    Args:
+        field: What was being evaluated, e.g. ``"q"`` or ``"segment endpoints"``.
+        value: The offending value.
+        allowed: What would have been accepted.
+    """
+
+
+class SimulationDiverged(HrsmError):  # noqa: N818 - the name the issue tracker uses
+    """The simulation left its valid domain; the log up to ``time`` was kept.
+
+    Attributes:
+        time: Simulated time of the failed check [s].
+        cause: What failed (non-finite state, bound, quaternion norm, penetration).
+        result: The partial :class:`hrsm.sim.RunResult` (saved when an output folder was given).
+    """
+
+    def __init__(self, time: float, cause: str, result: object | None = None) -> None:
+        self.time = time
+        self.cause = cause
+        self.result = result
+        super().__init__(f"simulation diverged at t = {time:.6f} s: {cause}")

@@ -1,5 +1,32 @@
-"""Simulation: integrators (and, with the [sim] issue, the closed-loop simulator)."""
+"""Simulation: the closed-loop simulator, its integrator, configuration, interface and logs."""
 
+from hrsm.sim.config import (
+    Disturbance,
+    ForceSensorConfig,
+    SimulationConfig,
+    default_physics_step,
+    hertz_contact_duration,
+)
 from hrsm.sim.integrator import ConfigurationRate, rk4_step
+from hrsm.sim.interface import Command, Controller, Measurement
+from hrsm.sim.log import LogBuffer, RunRecord, load_run
+from hrsm.sim.simulator import RunResult, SimulationDiverged, Simulator
 
-__all__ = ["ConfigurationRate", "rk4_step"]
+__all__ = [
+    "Command",
+    "ConfigurationRate",
+    "Controller",
+    "Disturbance",
+    "ForceSensorConfig",
+    "LogBuffer",
+    "Measurement",
+    "RunRecord",
+    "RunResult",
+    "SimulationConfig",
+    "SimulationDiverged",
+    "Simulator",
+    "default_physics_step",
+    "hertz_contact_duration",
+    "load_run",
+    "rk4_step",
+]

@@ -80,6 +80,15 @@ class ConfigurationRate:
             _quaternion_rate(q[iq + 3 : iq + 7], v[iv + 3 : iv + 6], out[iq + 3 : iq + 7])
         return out
 
+    def quaternion_norm_error(self, q: np.ndarray) -> float:
+        """Largest |‖quaternion‖ − 1| over the quaternions of q (0 when there are none)."""
+        error = 0.0
+        for iq, _ in self.spherical:
+            error = max(error, abs(float(np.linalg.norm(q[iq : iq + 4])) - 1.0))
+        for iq, _ in self.free_flyers:
+            error = max(error, abs(float(np.linalg.norm(q[iq + 3 : iq + 7])) - 1.0))
+        return error
+
     def normalised(self, q: np.ndarray) -> np.ndarray:
         """A copy of q with unit quaternions (the dynamics are evaluated there)."""
         if not (self.spherical or self.free_flyers):

@@ -1,0 +1,1 @@
+"""hrsm benchmark suite: ``make bench`` or ``python -m benchmarks [--quick]``."""

@@ -1,0 +1,75 @@
+"""Run the benchmark suite and write ``benchmarks/results/``.
+
+Usage: ``python -m benchmarks [--quick] [--out DIR]``. Figures are medians of >= 5 repeats
+after a warm-up; compare them as ratios measured in the same run (the machine is shared).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from benchmarks import bench_dynamics
+from benchmarks.timing import machine_info
+
+RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile("w", dir=path.parent, delete=False, suffix=".tmp") as f:
+        f.write(text)
+    os.replace(f.name, path)
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    """Run every suite; return the summary."""
+    parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
+    parser.add_argument("--quick", action="store_true", help="fewer repeats and sizes (smoke)")
+    parser.add_argument("--out", type=Path, default=RESULTS, help="results folder")
+    args = parser.parse_args(argv)
+    machine = machine_info()
+    dynamics = bench_dynamics.run(quick=args.quick)
+    _write_atomic(
+        args.out / "dynamics.json",
+        json.dumps({"machine": machine, "quick": args.quick, **dynamics}, indent=2),
+    )
+    summary = {
+        "physics_step_us": None,
+        "physics_step_over_cpp_floor": None,
+        "physics_step_over_mujoco": None,
+        "contact_scaling_exponent": None,
+        "dynamics_scaling_exponent": dynamics["scaling_exponent"]["aba"],
+        "pinocchio_over_kane_speedup": dynamics["n24"]["aba"]["speedup"],
+        "paper_tick_us": None,
+        "qp_cascade_tick_us": None,
+        "scenario1_realtime_factor": None,
+        "scenario2_realtime_factor": None,
+    }
+    _write_atomic(
+        args.out / "summary.json",
+        json.dumps({"machine": machine, "quick": args.quick, **summary}, indent=2),
+    )
+    lines = [
+        "# Benchmark results",
+        "",
+        f"Machine: {machine['cpu']}, {machine['cores']} cores, Python {machine['python']}; "
+        + ", ".join(f"{k} {v}" for k, v in machine["packages"].items() if v),
+        f"Mode: {'quick (smoke test)' if args.quick else 'full'}.",
+        "",
+        "## Dynamics",
+        "",
+        *bench_dynamics.table(dynamics),
+        "",
+    ]
+    _write_atomic(args.out / "README.md", "\n".join(lines))
+    print("\n".join(lines))
+    return summary
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,162 @@
+"""Run logs: preallocated channels, atomic ``log.npz`` + ``run.json``, and a loader.
+
+A run folder holds:
+    * ``log.npz``: one array per channel, first axis = log sample; plain numeric arrays
+      readable with ``np.load(path, allow_pickle=False)``;
+    * ``run.json``: parameters, seed, package versions, wall time, real-time factor, status.
+
+Both are written atomically (a temporary file in the same folder, then ``os.replace``), so a
+reader never sees half a file, even when a run is interrupted while saving.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Mapping
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hrsm.errors import HrsmError, InvalidParameterError
+
+__all__ = ["LOG_FILE", "RUN_FILE", "LogBuffer", "RunRecord", "load_run", "package_versions"]
+
+LOG_FILE = "log.npz"
+RUN_FILE = "run.json"
+
+
+class LogBuffer:
+    """Fixed-capacity log: channels are allocated once, at their first sample.
+
+    Args:
+        capacity: Maximum number of samples.
+    """
+
+    def __init__(self, capacity: int) -> None:
+        if capacity < 1:
+            raise InvalidParameterError("log capacity", capacity, "an integer >= 1")
+        self.capacity = int(capacity)
+        self.count = 0
+        self._channels: dict[str, np.ndarray] = {}
+
+    def record(self, values: Mapping[str, Any]) -> None:
+        """Append one sample: a mapping channel name -> scalar or fixed-shape array."""
+        if self.count >= self.capacity:
+            return
+        for name, value in values.items():
+            array = np.asarray(value)
+            channel = self._channels.get(name)
+            if channel is None:
+                dtype = bool if array.dtype == bool else float
+                channel = np.zeros((self.capacity, *array.shape), dtype=dtype)
+                self._channels[name] = channel
+            elif channel.shape[1:] != array.shape:
+                raise InvalidParameterError(
+                    f"log channel '{name}'",
+                    array.shape,
+                    f"the shape of its first sample {channel.shape[1:]}",
+                )
+            channel[self.count] = array
+        self.count += 1
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The recorded samples of every channel (views trimmed to ``count``)."""
+        return {name: channel[: self.count] for name, channel in self._channels.items()}
+
+
+def _atomic_write(path: Path, write: Any, suffix: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
+    try:
+        with os.fdopen(handle, "wb") as stream:
+            write(stream)
+        os.replace(temporary, path)
+    except BaseException:
+        if os.path.exists(temporary):
+            os.unlink(temporary)
+        raise
+
+
+def package_versions() -> dict[str, str | None]:
+    """Versions of the packages a run depends on."""
+    versions: dict[str, str | None] = {}
+    for package in ("hrsm", "pin", "coal", "numpy", "proxsuite"):
+        try:
+            versions[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            versions[package] = None
+    return versions
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return None if np.isnan(value) else ("inf" if value > 0 else "-inf")
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+@dataclass
+class RunRecord:
+    """A run read back from its folder.
+
+    Attributes:
+        path: The run folder.
+        log: Channel name -> array (first axis = sample).
+        info: The contents of ``run.json``.
+    """
+
+    path: Path
+    log: dict[str, np.ndarray]
+    info: dict[str, Any]
+
+    @staticmethod
+    def save(
+        path: str | os.PathLike[str], log: Mapping[str, np.ndarray], info: Mapping[str, Any]
+    ) -> Path:
+        """Write ``log.npz`` and ``run.json`` into ``path`` atomically; return the folder."""
+        folder = Path(path)
+        arrays = {name: np.ascontiguousarray(array) for name, array in log.items()}
+        _atomic_write(
+            folder / LOG_FILE, lambda stream: np.savez_compressed(stream, **arrays), ".npz"
+        )
+        text = json.dumps(_jsonable(dict(info)), indent=2, sort_keys=True).encode("utf-8")
+        _atomic_write(folder / RUN_FILE, lambda stream: stream.write(text), ".json")
+        return folder
+
+
+def load_run(path: str | os.PathLike[str]) -> RunRecord:
+    """Read a run folder written by the simulator.
+
+    Raises:
+        HrsmError: if the folder, ``log.npz`` or ``run.json`` is missing or unreadable.
+    """
+    folder = Path(path)
+    if not folder.is_dir():
+        raise HrsmError(f"run folder {folder} does not exist")
+    log_path, info_path = folder / LOG_FILE, folder / RUN_FILE
+    for required in (log_path, info_path):
+        if not required.exists():
+            raise HrsmError(
+                f"run folder {folder} has no {required.name}: not a finished or saved run"
+            )
+    try:
+        with np.load(log_path, allow_pickle=False) as archive:
+            log = {name: archive[name] for name in archive.files}
+        info = json.loads(info_path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as error:
+        raise HrsmError(f"run folder {folder} is unreadable: {error}") from None
+    return RunRecord(folder, log, info)
