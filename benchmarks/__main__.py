@@ -13,7 +13,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from benchmarks import bench_dynamics
+from benchmarks import bench_contact, bench_dynamics, bench_simulation
 from benchmarks.timing import machine_info
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -34,15 +34,18 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     args = parser.parse_args(argv)
     machine = machine_info()
     dynamics = bench_dynamics.run(quick=args.quick)
-    _write_atomic(
-        args.out / "dynamics.json",
-        json.dumps({"machine": machine, "quick": args.quick, **dynamics}, indent=2),
-    )
+    contact = bench_contact.run(quick=args.quick)
+    simulation = bench_simulation.run(quick=args.quick)
+    for name, result in (("dynamics", dynamics), ("contact", contact), ("simulation", simulation)):
+        _write_atomic(
+            args.out / f"{name}.json",
+            json.dumps({"machine": machine, "quick": args.quick, **result}, indent=2),
+        )
     summary = {
-        "physics_step_us": None,
-        "physics_step_over_cpp_floor": None,
-        "physics_step_over_mujoco": None,
-        "contact_scaling_exponent": None,
+        "physics_step_us": simulation["physics_step_us"],
+        "physics_step_over_cpp_floor": simulation["physics_step_over_cpp_floor"],
+        "physics_step_over_mujoco": simulation.get("physics_step_over_mujoco"),
+        "contact_scaling_exponent": contact["scaling_exponent"]["contact_model_evaluate"],
         "dynamics_scaling_exponent": dynamics["scaling_exponent"]["aba"],
         "pinocchio_over_kane_speedup": dynamics["n24"]["aba"]["speedup"],
         "paper_tick_us": None,
@@ -64,6 +67,14 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "## Dynamics",
         "",
         *bench_dynamics.table(dynamics),
+        "",
+        "## Contact",
+        "",
+        *bench_contact.table(contact),
+        "",
+        "## Simulation",
+        "",
+        *bench_simulation.table(simulation),
         "",
     ]
     _write_atomic(args.out / "README.md", "\n".join(lines))

@@ -9,6 +9,7 @@ from hrsm.model.loading import (
     validate_model,
 )
 from hrsm.model.robot import Robot, RobotSummary
+from hrsm.model.serialize import arm_from_dict, cylinder_from_dict, world_from_run_info
 from hrsm.model.urdf import (
     URDF_DIRECTORY,
     check_paper_urdfs,
@@ -16,15 +17,21 @@ from hrsm.model.urdf import (
     paper_urdf_path,
     write_paper_urdfs,
 )
+from hrsm.model.world import Cylinder, FreeObject, World
 
 __all__ = [
     "BASE_JOINT_NAME",
     "URDF_DIRECTORY",
+    "Cylinder",
+    "FreeObject",
     "Robot",
     "RobotSummary",
+    "World",
+    "arm_from_dict",
     "build_pinocchio_model",
     "capsule_placement",
     "check_paper_urdfs",
+    "cylinder_from_dict",
     "generate_urdf",
     "link_capsule_name",
     "link_capsules_geometry_model",
@@ -32,5 +39,6 @@ __all__ = [
     "read_urdf_text",
     "reject_unsafe_xml",
     "validate_model",
+    "world_from_run_info",
     "write_paper_urdfs",
 ]

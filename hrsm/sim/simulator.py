@@ -11,10 +11,25 @@ Loop structure (one physics step of ``dt_sim``):
        check raises :class:`SimulationDiverged` after saving the log so far.
     4. At a log tick (every ``log_dt``): record one sample.
 
-The contact model is optional (free motion without one). It must provide
-``evaluate(q, v) -> evaluation`` with ``generalized_force`` (nv,), ``max_penetration`` [m],
-``link_normal_forces`` (n_links,) [N], ``link_in_contact`` (n_links,) bool, ``object_wrench``
-(6,) or None, and ``commit(evaluation)`` to accept an evaluation at a step boundary.
+The contact model is optional (free motion without one): a :class:`hrsm.contact.ContactModel`
+(``evaluate(q, v)`` → evaluation with ``generalized_force`` (nv,), ``contacts``,
+``normal_forces``, ``forces_world``, object force and moment, and the ``memory`` that state
+leaves; ``commit(memory)`` at accepted states; ``reset()``).
+
+Log channels (first axis = sample, every ``log_dt``; SI units, world frame unless noted):
+
+    time (T,) [s]; q (T, nq); v (T, nv); tau_commanded, tau_applied (T, n_links) [N m];
+    torque_saturated (T,) bool; sensor_forces (T, k) [N] (held between control ticks);
+    attitude base: base_quaternion (T, 4) [x, y, z, w], base_rpy (T, 3) [rad],
+    base_torque_commanded, base_torque_applied (T, 3) [N m];
+    free object: object_pose (T, 7), object_velocity (T, 6) (object frame);
+    with contacts: link_in_contact, link_object_contact (T, n_links) bool,
+    link_normal_force (T, n_links) [N], link_penetration (T, n_links) [m],
+    link_contact_point (T, n_links, 3) [m], link_contact_force (T, n_links, 3) [N] (on the
+    link), max_penetration (T,) [m]; with an object also object_contact_wrench (T, 6)
+    [N, N m about its centre] and object_contact_impulse (T, 3) [N s] (cumulative,
+    RK4-weighted, so it equals the change of the object's momentum);
+    ctrl_<name>: whatever the controller's ``signals()`` returns.
 """
 
 from __future__ import annotations
@@ -33,6 +48,7 @@ from hrsm.errors import InvalidParameterError, InvalidStateError, SimulationDive
 from hrsm.model.world import World
 from hrsm.params import BaseMotion
 from hrsm.sim.config import SimulationConfig
+from hrsm.sim.contact_summary import LinkContactSummary, summarise_links
 from hrsm.sim.integrator import ConfigurationRate
 from hrsm.sim.interface import Command, Controller, Measurement
 from hrsm.sim.log import LogBuffer, RunRecord, package_versions
@@ -109,6 +125,7 @@ class Simulator:
         self._tau = np.zeros(world.nv)
         self._stage_tau = np.zeros(world.nv)
         self._evaluation: Any = None
+        self._summary: LinkContactSummary | None = None
 
     # ------------------------------------------------------------------ dynamics
     def _object_disturbance(self, t: float) -> np.ndarray | None:
@@ -128,6 +145,15 @@ class Simulator:
             self._evaluation = self.contact_model.evaluate(self._q, self._v)
         return self._evaluation
 
+    def _state_summary(self) -> LinkContactSummary | None:
+        """Per-link contact summary at the current state (cached with the evaluation)."""
+        evaluation = self._state_evaluation()
+        if evaluation is None:
+            return None
+        if self._summary is None:
+            self._summary = summarise_links(evaluation, self.world.n_links)
+        return self._summary
+
     def _acceleration(
         self, q: np.ndarray, v: np.ndarray, evaluation: Any, disturbance: np.ndarray | None
     ) -> np.ndarray:
@@ -138,6 +164,7 @@ class Simulator:
             if evaluation is None:
                 evaluation = self.contact_model.evaluate(q, v)
             tau += evaluation.generalized_force
+            self._stage_object_force = evaluation.object_force_world
         if disturbance is not None:
             # the free-flyer's generalised force is the wrench in the object frame
             rotation = pin.Quaternion(q[self._object_quaternion]).matrix()
@@ -157,27 +184,33 @@ class Simulator:
         disturbance = self._object_disturbance(t)
         evaluation = self._state_evaluation()
         if evaluation is not None:
-            self.contact_model.commit(evaluation)
+            self.contact_model.commit(evaluation.memory)
+        impulse = self._object_impulse
         dq1 = rate(q, v, self._dq[0])
         dv1 = self._dv[0]
         dv1[:] = self._acceleration(q, v, evaluation, disturbance)
+        impulse += (dt / 6.0) * self._stage_object_force
         q2 = q + 0.5 * dt * dq1
         v2 = v + 0.5 * dt * dv1
         dq2 = rate(q2, v2, self._dq[1])
         dv2 = self._dv[1]
         dv2[:] = self._acceleration(rate.normalised(q2), v2, None, disturbance)
+        impulse += (dt / 3.0) * self._stage_object_force
         q3 = q + 0.5 * dt * dq2
         v3 = v + 0.5 * dt * dv2
         dq3 = rate(q3, v3, self._dq[2])
         dv3 = self._dv[2]
         dv3[:] = self._acceleration(rate.normalised(q3), v3, None, disturbance)
+        impulse += (dt / 3.0) * self._stage_object_force
         q4 = q + dt * dq3
         v4 = v + dt * dv3
         dq4 = rate(q4, v4, self._dq[3])
         dv4 = self._acceleration(rate.normalised(q4), v4, None, disturbance)
+        impulse += (dt / 6.0) * self._stage_object_force
         q += (dt / 6.0) * (dq1 + 2.0 * dq2 + 2.0 * dq3 + dq4)
         v += (dt / 6.0) * (dv1 + 2.0 * dv2 + 2.0 * dv3 + dv4)
         self._evaluation = None
+        self._summary = None
         error = rate.quaternion_norm_error(q)
         rate.normalise(q)
         return error
@@ -207,10 +240,10 @@ class Simulator:
 
     def _true_link_forces(self) -> np.ndarray:
         n = self.world.n_links
-        evaluation = self._state_evaluation()
-        if evaluation is None:
+        summary = self._state_summary()
+        if summary is None:
             return np.zeros(n)
-        return np.asarray(evaluation.link_normal_forces)
+        return summary.normal_force
 
     def _sensor_readings(self) -> np.ndarray:
         true = self._true_link_forces()
@@ -270,9 +303,9 @@ class Simulator:
                 f"quaternion norm off by {quaternion_error:.3g} "
                 f"(> {self.config.quaternion_tolerance:g}) within one step",
             )
-        evaluation = self._state_evaluation()
-        if evaluation is not None:
-            depth = float(evaluation.max_penetration)
+        summary = self._state_summary()
+        if summary is not None:
+            depth = summary.max_penetration
             if depth > self.config.max_penetration:
                 raise SimulationDiverged(
                     t,
@@ -302,14 +335,18 @@ class Simulator:
         if world.free_object is not None:
             sample["object_pose"] = q[world.object_q_slice]
             sample["object_velocity"] = v[world.object_v_slice]
-        evaluation = self._state_evaluation()
-        if evaluation is not None:
-            sample["link_in_contact"] = np.asarray(evaluation.link_in_contact, dtype=bool)
-            sample["link_normal_force"] = evaluation.link_normal_forces
-            sample["link_penetration"] = evaluation.link_penetration
-            sample["max_penetration"] = evaluation.max_penetration
-            if world.free_object is not None and evaluation.object_wrench is not None:
-                sample["object_contact_wrench"] = evaluation.object_wrench
+        summary = self._state_summary()
+        if summary is not None:
+            sample["link_in_contact"] = summary.in_contact
+            sample["link_object_contact"] = summary.object_contact
+            sample["link_normal_force"] = summary.normal_force
+            sample["link_penetration"] = summary.penetration
+            sample["link_contact_point"] = summary.contact_point
+            sample["link_contact_force"] = summary.contact_force
+            sample["max_penetration"] = summary.max_penetration
+            if world.free_object is not None:
+                sample["object_contact_wrench"] = summary.object_wrench
+                sample["object_contact_impulse"] = self._object_impulse
         signals = getattr(self.controller, "signals", None)
         if callable(signals):
             for name, value in signals().items():
@@ -354,22 +391,7 @@ class Simulator:
         config = self.config
         dt = config.physics_step
         n_steps = round(duration / dt)
-        self._q = q0.copy()
-        self._v = v0.copy()
-        self._dq = np.zeros((4, world.nq))
-        self._rng = np.random.default_rng(config.seed)
-        self._readings = np.zeros(len(config.sensors))
-        self._has_reading = np.zeros(len(config.sensors), dtype=bool)
-        self._commanded_joint = np.zeros(world.n_links)
-        self._commanded_base = np.zeros(3)
-        self._applied_joint = np.zeros(world.n_links)
-        self._applied_base = np.zeros(3)
-        self._saturated = False
-        self._saturation_count = 0
-        self._evaluation = None
-        self._dv = np.zeros((3, world.nv))
-        if self.contact_model is not None and hasattr(self.contact_model, "reset"):
-            self.contact_model.reset()
+        self.reset(q0, v0)
         log = LogBuffer(n_steps // config.steps_per_log + 1)
         info = self._info(duration)
         status = "completed"
@@ -419,6 +441,46 @@ class Simulator:
         if interrupted:
             raise KeyboardInterrupt
         return result
+
+    def reset(self, q0: np.ndarray, v0: np.ndarray | None = None) -> None:
+        """Set the state to (q0, v0) [world layout], clear contact memory, sensors and impulse."""
+        world = self.world
+        v0 = np.zeros(world.nv) if v0 is None else v0
+        q0, v0 = world.check_state(q0, v0)
+        self._q = q0.copy()
+        self._v = v0.copy()
+        self._dq = np.zeros((4, world.nq))
+        self._rng = np.random.default_rng(self.config.seed)
+        self._readings = np.zeros(len(self.config.sensors))
+        self._has_reading = np.zeros(len(self.config.sensors), dtype=bool)
+        self._commanded_joint = np.zeros(world.n_links)
+        self._commanded_base = np.zeros(3)
+        self._applied_joint = np.zeros(world.n_links)
+        self._applied_base = np.zeros(3)
+        self._tau[:] = 0.0
+        self._saturated = False
+        self._saturation_count = 0
+        self._evaluation = None
+        self._summary = None
+        self._dv = np.zeros((3, world.nv))
+        self._object_impulse = np.zeros(3)
+        self._stage_object_force = np.zeros(3)
+        self._time = 0.0
+        if self.contact_model is not None and hasattr(self.contact_model, "reset"):
+            self.contact_model.reset()
+
+    def step(self, t: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """One physics step of dt_sim with the held torques (no control, log or checks).
+
+        For benchmarks and custom loops; :meth:`reset` first.
+
+        Returns:
+            The new (q, v) (views of the simulator's state: copy them to keep them).
+        """
+        dt = self.config.physics_step
+        self._rk4(self._time if t is None else t, dt)
+        self._time += dt
+        return self._q, self._v
 
     def _info(self, duration: float) -> dict[str, Any]:
         world = self.world

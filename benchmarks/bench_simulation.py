@@ -1,0 +1,166 @@
+"""Simulation: one physics step with ~5 touching pairs, against the C++ floor and MuJoCo.
+
+The setting: scenario 1's arm (fixed base) with joints 7–10 bent so that links 6–10 rest on
+a 0.25 m truss with 1 mm penetration (5 touching pairs, 276 link-link and 24 link-truss pairs
+tested). Measured in the same run:
+
+    * hrsm's physics step (RK4: four contact evaluations and four ABA calls);
+    * the C++ floor: four × (``pin.aba`` + ``pin.computeDistances`` over all pairs), the
+      work an RK4 step cannot avoid, called straight from Python;
+    * MuJoCo's ``mj_step`` (RK4, 0.5 ms) on the same chain loaded from ``urdf/`` with the
+      same truss added, at the same configuration;
+    * the real-time factor of a closed-loop run (joint PD holding the wrap, contacts on).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from benchmarks.timing import time_call
+from hrsm.contact import ContactModel
+from hrsm.control import JointPDController
+from hrsm.model import Robot, paper_urdf_path
+from hrsm.model.world import Cylinder, World
+from hrsm.scenarios.wrapping import wrap_bend_angle, wrap_center_world, wrap_inradius
+from hrsm.sim import SimulationConfig, Simulator
+
+TRUSS_RADIUS = 0.25
+PENETRATION = 1e-3
+
+
+def wrapped_world() -> tuple[World, np.ndarray]:
+    """Scenario 1's arm resting on a truss with links 6–10, and that configuration (world q)."""
+    robot = Robot.paper(1, "fixed")
+    radius = robot.arm.link.capsule_radius
+    length = robot.arm.link.length
+    bend = wrap_bend_angle(length, TRUSS_RADIUS, radius)
+    angles = np.zeros(robot.n_links)
+    angles[6:10] = bend  # joints 7..10
+    q = robot.configuration(angles)
+    center = wrap_center_world(robot, q, 8, wrap_inradius(length, bend))
+    truss = Cylinder("truss", TRUSS_RADIUS + PENETRATION, 1.0, center=tuple(center))
+    world = World(robot, [truss])
+    return world, world.initial_configuration(q)
+
+
+def _mujoco_step(world: World, q: np.ndarray) -> tuple[Any, int] | None:
+    try:
+        import mujoco
+    except ImportError:
+        return None
+    spec = mujoco.MjSpec.from_file(str(paper_urdf_path(1)))
+    spec.option.timestep = 5e-4
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    spec.option.gravity = [0.0, 0.0, 0.0]
+    truss = world.obstacles[0]
+    geom = spec.worldbody.add_geom()
+    geom.type = mujoco.mjtGeom.mjGEOM_CYLINDER
+    geom.size = [truss.radius, 0.5 * truss.length, 0.0]
+    geom.pos = list(truss.center)
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    data.qpos[:] = q[: model.nq]
+    mujoco.mj_forward(model, data)
+    contacts = int(data.ncon)
+
+    def step() -> None:
+        data.qpos[:] = q[: model.nq]
+        data.qvel[:] = 0.0
+        mujoco.mj_step(model, data)
+
+    return step, contacts
+
+
+def run(quick: bool = False) -> dict[str, Any]:
+    """Time the step, the floor and MuJoCo; measure a closed-loop real-time factor."""
+    repeats = 5 if quick else 9
+    world, q = wrapped_world()
+    contact = ContactModel(world)
+    evaluation = contact.evaluate(q, np.zeros(world.nv))
+    touching = len(evaluation.contacts)
+    robot = world.robot
+    target = q[robot.joint_q_indices]
+    inertia = np.diag(robot.mass_matrix(target))
+    controller = JointPDController(target, kp=4.0 * inertia, kd=4.0 * inertia)
+    simulator = Simulator(world, controller, SimulationConfig(), contact_model=contact)
+
+    def physics_step() -> None:
+        simulator.reset(q)
+        simulator.step()
+
+    model, data = world.model, world.data
+    geometry_model, geometry_data = world.geometry_model, world.geometry_data
+    v = np.zeros(world.nv)
+    tau = np.zeros(world.nv)
+
+    def cpp_floor() -> None:
+        for _ in range(4):
+            pin.computeDistances(model, data, geometry_model, geometry_data, q)
+            pin.aba(model, data, q, v, tau)
+
+    def reset_only() -> None:
+        simulator.reset(q)
+
+    step = time_call(physics_step, repeats=repeats)
+    reset = time_call(reset_only, repeats=repeats)
+    step_us = step["median_us"] - reset["median_us"]
+    floor = time_call(cpp_floor, repeats=repeats)
+    result: dict[str, Any] = {
+        "touching_pairs": touching,
+        "pairs": len(geometry_model.collisionPairs),
+        "physics_step": step,
+        "reset_overhead": reset,
+        "physics_step_us": step_us,
+        "cpp_floor": floor,
+        "physics_step_over_cpp_floor": step_us / floor["median_us"],
+    }
+    mujoco_case = _mujoco_step(world, q)
+    if mujoco_case is not None:
+        mujoco_step, contacts = mujoco_case
+        timing = time_call(mujoco_step, repeats=repeats)
+        result["mujoco_step"] = timing
+        result["mujoco_contacts"] = contacts
+        result["physics_step_over_mujoco"] = step_us / timing["median_us"]
+    duration = 1.0 if quick else 10.0
+    closed_loop = simulator.run(q, duration=duration, progress=False)
+    result["closed_loop_duration_s"] = duration
+    result["closed_loop_realtime_factor"] = closed_loop.info["realtime_factor"]
+    return result
+
+
+def table(result: dict[str, Any]) -> list[str]:
+    """Markdown rows."""
+    rows = [
+        f"Arm on a truss: {result['touching_pairs']} touching pairs of {result['pairs']}.",
+        "",
+        "| case | median [µs] (min–max) | ratio |",
+        "| --- | --- | --- |",
+    ]
+    step = result["physics_step"]
+    rows.append(
+        f"| hrsm physics step (RK4, 4 contact evaluations) | {result['physics_step_us']:.1f} "
+        f"({step['min_us']:.1f}–{step['max_us']:.1f}, incl. reset) | 1 |"
+    )
+    floor = result["cpp_floor"]
+    rows.append(
+        f"| C++ floor: 4 × (aba + computeDistances) | {floor['median_us']:.1f} "
+        f"({floor['min_us']:.1f}–{floor['max_us']:.1f}) "
+        f"| step / floor = {result['physics_step_over_cpp_floor']:.2f} |"
+    )
+    if "mujoco_step" in result:
+        mj = result["mujoco_step"]
+        rows.append(
+            f"| MuJoCo mj_step (RK4, {result['mujoco_contacts']} contacts) | "
+            f"{mj['median_us']:.1f} ({mj['min_us']:.1f}–{mj['max_us']:.1f}) "
+            f"| step / MuJoCo = {result['physics_step_over_mujoco']:.2f} |"
+        )
+    rows.append("")
+    rows.append(
+        f"Closed loop (joint PD holding the wrap, contacts on, "
+        f"{result['closed_loop_duration_s']:g} s): real-time factor "
+        f"{result['closed_loop_realtime_factor']:.2f}."
+    )
+    return rows

@@ -1,0 +1,82 @@
+"""The simulator with contacts: impacts conserve what they must, sensors read the contacts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from hrsm.contact import ContactModel
+from hrsm.control import ZeroTorqueController
+from hrsm.model import Robot
+from hrsm.model.world import Cylinder, FreeObject, World
+from hrsm.sim import ForceSensorConfig, SimulationConfig, Simulator
+
+
+@pytest.fixture(scope="module")
+def impact_run():
+    """The distal arm swings into a free 100 kg cylinder: several impacts in 2 s."""
+    robot = Robot.paper(2, "attitude")
+    cylinder = Cylinder("object", 0.2, 0.8, center=(-0.27, 0.6 + 0.2 * 19.5, 0.0))
+    world = World(robot, free_object=FreeObject(cylinder, mass=100.0))
+    q0 = world.initial_configuration(robot.neutral())
+    v0 = np.zeros(world.nv)
+    v0[robot.v_indices([14])] = 0.3  # joint 14 turns about z: links 14-24 sweep towards -x
+    config = SimulationConfig(log_dt=5e-4, sensors=(ForceSensorConfig(20),))
+    simulator = Simulator(
+        world, ZeroTorqueController(24), config, contact_model=ContactModel(world)
+    )
+    return world, simulator.run(q0, v0, duration=2.0, progress=False)
+
+
+def _angular_momentum_about_pivot(world: World, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    pin.computeCentroidalMomentum(world.model, world.data, q, v)
+    return world.data.hg.angular + np.cross(world.data.com[0], world.data.hg.linear)
+
+
+def test_impacts_happen(impact_run) -> None:
+    _, result = impact_run
+    contacts = result.log["link_in_contact"]
+    transitions = int(np.abs(np.diff(contacts.astype(int), axis=0)).sum())
+    assert contacts.any(axis=1).mean() > 0.05, "the arm should touch the object"
+    assert transitions >= 4, f"expected several make/break events, saw {transitions}"
+    assert 0.0 < result.log["max_penetration"].max() < 5e-3
+
+
+def test_total_angular_momentum_conserved_through_impacts(impact_run) -> None:
+    world, result = impact_run
+    q, v = result.log["q"], result.log["v"]
+    initial = _angular_momentum_about_pivot(world, q[0], v[0])
+    drift = max(
+        np.linalg.norm(_angular_momentum_about_pivot(world, a, b) - initial)
+        for a, b in zip(q[::50], v[::50], strict=True)
+    ) / np.linalg.norm(initial)
+    assert drift < 1e-4, f"angular momentum about the pivot drifted by {drift:.3g}"
+
+
+def test_object_momentum_changes_by_contact_impulse(impact_run) -> None:
+    world, result = impact_run
+    log = result.log
+    mass = world.free_object.mass
+    momentum = np.array(
+        [
+            mass * pin.XYZQUATToSE3(pose).rotation @ twist[:3]
+            for pose, twist in zip(log["object_pose"], log["object_velocity"], strict=True)
+        ]
+    )
+    change = momentum - momentum[0]
+    impulse = log["object_contact_impulse"]
+    assert np.linalg.norm(change[-1]) > 1.0, "the impacts should push the object"
+    np.testing.assert_allclose(change, impulse, atol=1e-6 * np.abs(change).max())
+
+
+def test_noise_free_sensor_reads_the_link_normal_force(impact_run) -> None:
+    _, result = impact_run
+    # sensors are sampled every control period (1 ms) and held; the log runs at 0.5 ms
+    ticks = slice(0, None, 2)
+    np.testing.assert_allclose(
+        result.log["sensor_forces"][ticks, 0],
+        result.log["link_normal_force"][ticks, 19],
+        atol=1e-12,
+    )
+    assert result.log["sensor_forces"][:, 0].max() > 1.0
