@@ -1,0 +1,118 @@
+"""Base attitude PD for the attitude-free satellite, eqs. (62)-(63).
+
+The base obeys Euler's equation dH/dt = U − ω × H (62) with H = I_B ω (in the base frame,
+plus the arm's reaction). The control torque, in the **base frame** (the frame of Pinocchio's
+spherical-joint velocity ω_B and of :attr:`hrsm.sim.Command.base_torque`), is
+
+    U = K_p e_A + K_d ė_A,   ė_A = ω_d − ω_B                                    (63)
+
+Attitude error e_A (quaternions are Pinocchio's [x, y, z, w], R maps base to world):
+
+* ``"rotation_vector"`` (default): e_A = log(R_Bᵀ R_d), the rotation vector, in the base
+  frame, that carries the current attitude onto the target (the shortest way, |e_A| ≤ π).
+* ``"quaternion"``: e_A = 2 sign(w_e) vec(q_e), q_e = q_B⁻¹ ⊗ q_d, the classic quaternion-
+  feedback error; equal to the rotation vector to second order and bounded by 2.
+
+For small errors d/dt e_A = ω_d − ω_B, so ė_A is the rate error.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from hrsm.control.gains import AttitudeGains
+from hrsm.errors import InvalidParameterError, InvalidStateError
+
+__all__ = ["AttitudePD", "attitude_error", "quaternion_to_matrix"]
+
+
+def _quaternion(name: str, value: npt.ArrayLike) -> np.ndarray:
+    quaternion = np.asarray(value, dtype=float)
+    if quaternion.shape != (4,) or not np.all(np.isfinite(quaternion)):
+        raise InvalidStateError(name, quaternion.tolist(), "a quaternion [x, y, z, w]")
+    norm = float(np.linalg.norm(quaternion))
+    if abs(norm - 1.0) > 1e-6:
+        raise InvalidStateError(name, quaternion.tolist(), f"a unit quaternion (norm {norm})")
+    return quaternion / norm
+
+
+def quaternion_to_matrix(quaternion: npt.ArrayLike) -> np.ndarray:
+    """Rotation matrix (3, 3) of a unit quaternion [x, y, z, w]."""
+    x, y, z, w = _quaternion("quaternion", quaternion)
+    return pin.Quaternion(w, x, y, z).matrix()
+
+
+def attitude_error(
+    quaternion: npt.ArrayLike, target: npt.ArrayLike, kind: str = "rotation_vector"
+) -> np.ndarray:
+    """e_A in the base frame [rad], shape (3,) (module docstring).
+
+    Args:
+        quaternion: Current base attitude [x, y, z, w].
+        target: Desired attitude [x, y, z, w].
+        kind: ``"rotation_vector"`` or ``"quaternion"``.
+    """
+    current = _quaternion("quaternion", quaternion)
+    desired = _quaternion("target", target)
+    if kind == "rotation_vector":
+        R = pin.Quaternion(current[3], *current[:3]).matrix()
+        R_d = pin.Quaternion(desired[3], *desired[:3]).matrix()
+        return np.asarray(pin.log3(R.T @ R_d))
+    if kind == "quaternion":
+        q_c = pin.Quaternion(current[3], *current[:3])
+        q_d = pin.Quaternion(desired[3], *desired[:3])
+        error = q_c.conjugate() * q_d
+        sign = 1.0 if error.w >= 0.0 else -1.0
+        return 2.0 * sign * np.array([error.x, error.y, error.z])
+    raise InvalidParameterError("kind", kind, "'rotation_vector' or 'quaternion'")
+
+
+class AttitudePD:
+    """U = K_p e_A + K_d (ω_d − ω_B), eq. (63), in the base frame [N m].
+
+    Args:
+        gains: K_p, K_d per base axis.
+        target: Desired attitude [x, y, z, w] (default identity).
+        error: ``"rotation_vector"`` or ``"quaternion"`` (module docstring).
+    """
+
+    def __init__(
+        self,
+        gains: AttitudeGains | None = None,
+        target: npt.ArrayLike = (0.0, 0.0, 0.0, 1.0),
+        error: str = "rotation_vector",
+    ) -> None:
+        self.gains = AttitudeGains() if gains is None else gains
+        if not isinstance(self.gains, AttitudeGains):
+            raise InvalidParameterError("gains", self.gains, "an AttitudeGains")
+        try:
+            self.target = _quaternion("target", target)
+        except InvalidStateError as failure:
+            raise InvalidParameterError("target", target, failure.allowed) from None
+        if error not in ("rotation_vector", "quaternion"):
+            raise InvalidParameterError("error", error, "'rotation_vector' or 'quaternion'")
+        self.error = error
+        self.kp = np.asarray(self.gains.kp)
+        self.kd = np.asarray(self.gains.kd)
+
+    def compute(
+        self,
+        quaternion: npt.ArrayLike,
+        rate: npt.ArrayLike,
+        target_rate: npt.ArrayLike | None = None,
+    ) -> np.ndarray:
+        """U [N m] in the base frame, shape (3,).
+
+        Args:
+            quaternion: Base attitude [x, y, z, w].
+            rate: ω_B in the base frame [rad/s], shape (3,).
+            target_rate: ω_d in the base frame [rad/s], shape (3,) (zero by default).
+        """
+        omega = np.asarray(rate, dtype=float)
+        if omega.shape != (3,) or not np.all(np.isfinite(omega)):
+            raise InvalidStateError("rate", omega.tolist(), "three finite numbers [rad/s]")
+        omega_d = np.zeros(3) if target_rate is None else np.asarray(target_rate, dtype=float)
+        e = attitude_error(quaternion, self.target, self.error)
+        return self.kp * e + self.kd * (omega_d - omega)

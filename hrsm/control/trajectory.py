@@ -1,0 +1,288 @@
+"""Reference trajectories: quintic time scaling, Cartesian lines, joint motions (eq. 36).
+
+The quintic time scaling (Lynch & Park, *Modern Robotics*, §9.2)
+
+    s(τ) = 10 τ³ − 15 τ⁴ + 6 τ⁵,   τ = (t − t0) / (t1 − t0) ∈ [0, 1]
+
+rises from 0 to 1 with zero rate and zero acceleration at both ends; it is held at 0 before
+t0 and at 1 after t1. Its rate ṡ peaks at τ = 1/2 with ds/dτ = 15/8.
+
+Everything here is a pure function of time: ``evaluate(t)`` returns the position, rate and
+acceleration, each a float array, without state.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import NamedTuple, Protocol, runtime_checkable
+
+import numpy as np
+import numpy.typing as npt
+
+from hrsm.errors import InvalidParameterError
+from hrsm.validation import finite
+
+__all__ = [
+    "QUINTIC_PEAK_RATE",
+    "CartesianLine",
+    "JointReference",
+    "JointTrajectory",
+    "JointVelocityProfile",
+    "QuinticTimeScaling",
+    "Reference",
+    "VelocityBump",
+]
+
+#: max over τ of ds/dτ for the quintic: 15/8, at τ = 1/2.
+QUINTIC_PEAK_RATE = 15.0 / 8.0
+
+
+class Reference(NamedTuple):
+    """A reference and its first two time derivatives (same shape each).
+
+    Attributes:
+        position: [m] or [rad] (or the scaling s, dimensionless).
+        rate: [m/s] or [rad/s].
+        acceleration: [m/s²] or [rad/s²].
+    """
+
+    position: np.ndarray
+    rate: np.ndarray
+    acceleration: np.ndarray
+
+
+@runtime_checkable
+class JointReference(Protocol):
+    """Anything that gives joint references (q_d, q̇_d, q̈_d), each of shape (n_joints,)."""
+
+    @property
+    def n_joints(self) -> int:
+        """Number of joints of the reference."""
+        ...
+
+    def evaluate(self, t: float) -> Reference:
+        """The reference at time t [s]."""
+        ...
+
+
+def _interval(t0: object, t1: object) -> tuple[float, float]:
+    start = finite("t0", t0)
+    end = finite("t1", t1)
+    if end <= start:
+        raise InvalidParameterError("t1", end, f"a time > t0 = {start} [s]")
+    return start, end
+
+
+def _vector(name: str, value: npt.ArrayLike, size: int | None = None) -> np.ndarray:
+    array = np.atleast_1d(np.asarray(value, dtype=float))
+    if array.ndim != 1 or (size is not None and array.shape != (size,)) or array.size == 0:
+        expected = f"shape ({size},)" if size is not None else "a non-empty 1-D array"
+        raise InvalidParameterError(name, array.shape, expected)
+    if not np.all(np.isfinite(array)):
+        raise InvalidParameterError(name, array.tolist(), "finite values")
+    return array
+
+
+@dataclass(frozen=True)
+class QuinticTimeScaling:
+    """s(t) from 0 at t0 to 1 at t1, with ṡ = s̈ = 0 at both ends.
+
+    Attributes:
+        t0: Start time [s].
+        t1: End time [s], > t0.
+    """
+
+    t0: float
+    t1: float
+
+    def __post_init__(self) -> None:
+        start, end = _interval(self.t0, self.t1)
+        object.__setattr__(self, "t0", start)
+        object.__setattr__(self, "t1", end)
+
+    @property
+    def duration(self) -> float:
+        """t1 − t0 [s]."""
+        return self.t1 - self.t0
+
+    def evaluate(self, t: float) -> tuple[float, float, float]:
+        """(s, ṡ [1/s], s̈ [1/s²]) at time t [s]; (0, 0, 0) before t0 and (1, 0, 0) after t1."""
+        if t <= self.t0:
+            return 0.0, 0.0, 0.0
+        if t >= self.t1:
+            return 1.0, 0.0, 0.0
+        T = self.duration
+        tau = (t - self.t0) / T
+        s = tau**3 * (10.0 + tau * (-15.0 + 6.0 * tau))
+        ds = 30.0 * tau**2 * (1.0 - tau) ** 2 / T
+        dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / (T * T)
+        return float(s), float(ds), float(dds)
+
+
+@dataclass(frozen=True, eq=False)
+class CartesianLine:
+    """Straight-line path p_d(t) = p_i + s(t) (p_f − p_i), eq. (36).
+
+    Attributes:
+        start: p_i [m], shape (3,).
+        goal: p_f [m], shape (3,).
+        t0, t1: Motion interval [s] of the quintic s(t).
+    """
+
+    start: npt.ArrayLike
+    goal: npt.ArrayLike
+    t0: float
+    t1: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "start", _vector("line.start", self.start, 3))
+        object.__setattr__(self, "goal", _vector("line.goal", self.goal, 3))
+        scaling = QuinticTimeScaling(self.t0, self.t1)
+        object.__setattr__(self, "t0", scaling.t0)
+        object.__setattr__(self, "t1", scaling.t1)
+        object.__setattr__(self, "_scaling", scaling)
+
+    def evaluate(self, t: float) -> Reference:
+        """(p [m], ṗ [m/s], p̈ [m/s²]) at time t [s], each of shape (3,)."""
+        s, ds, dds = self._scaling.evaluate(t)  # type: ignore[attr-defined]
+        delta = np.asarray(self.goal) - np.asarray(self.start)
+        return Reference(np.asarray(self.start) + s * delta, ds * delta, dds * delta)
+
+
+@dataclass(frozen=True, eq=False)
+class JointTrajectory:
+    """Joint motion q_d(t) = q_start + s(t) (q_goal − q_start) over [t0, t1].
+
+    Attributes:
+        start: q_start [rad], shape (n,).
+        goal: q_goal [rad], shape (n,).
+        t0, t1: Motion interval [s].
+    """
+
+    start: npt.ArrayLike
+    goal: npt.ArrayLike
+    t0: float
+    t1: float
+
+    def __post_init__(self) -> None:
+        start = _vector("joint_trajectory.start", self.start)
+        object.__setattr__(self, "start", start)
+        object.__setattr__(self, "goal", _vector("joint_trajectory.goal", self.goal, start.size))
+        scaling = QuinticTimeScaling(self.t0, self.t1)
+        object.__setattr__(self, "t0", scaling.t0)
+        object.__setattr__(self, "t1", scaling.t1)
+        object.__setattr__(self, "_scaling", scaling)
+
+    @property
+    def n_joints(self) -> int:
+        """Number of joints."""
+        return int(np.asarray(self.start).size)
+
+    def evaluate(self, t: float) -> Reference:
+        """(q_d [rad], q̇_d [rad/s], q̈_d [rad/s²]) at time t [s], each of shape (n,)."""
+        s, ds, dds = self._scaling.evaluate(t)  # type: ignore[attr-defined]
+        delta = np.asarray(self.goal) - np.asarray(self.start)
+        return Reference(np.asarray(self.start) + s * delta, ds * delta, dds * delta)
+
+
+@dataclass(frozen=True)
+class VelocityBump:
+    """One smooth joint-velocity bump (the shape of the paper's Figs. 8 and 17).
+
+    q̇(t) = peak_rate · ṡ(t) / max ṡ on the chosen joints, with s the quintic over [t0, t1]:
+    zero rate and acceleration at both ends, ``peak_rate`` at mid-interval. Each joint moves
+    by peak_rate · (t1 − t0) / (15/8).
+
+    Attributes:
+        t0, t1: Interval [s].
+        joints: Joints that move (1-based paper numbering).
+        peak_rate: Peak rate [rad/s]: one value for all joints or one per joint (any sign).
+    """
+
+    t0: float
+    t1: float
+    joints: tuple[int, ...]
+    peak_rate: float | tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        scaling = QuinticTimeScaling(self.t0, self.t1)
+        object.__setattr__(self, "t0", scaling.t0)
+        object.__setattr__(self, "t1", scaling.t1)
+        joints = tuple(self.joints)
+        if not joints or len(set(joints)) != len(joints):
+            raise InvalidParameterError("bump.joints", joints, "distinct joint numbers >= 1")
+        for joint in joints:
+            if isinstance(joint, bool) or not isinstance(joint, int | np.integer) or joint < 1:
+                raise InvalidParameterError("bump.joints", joints, "distinct joint numbers >= 1")
+        object.__setattr__(self, "joints", tuple(int(j) for j in joints))
+        rates = np.atleast_1d(np.asarray(self.peak_rate, dtype=float))
+        if rates.ndim != 1 or rates.size not in (1, len(joints)) or not np.all(np.isfinite(rates)):
+            raise InvalidParameterError(
+                "bump.peak_rate", self.peak_rate, f"a finite rate or {len(joints)} rates [rad/s]"
+            )
+        stored = float(rates[0]) if np.ndim(self.peak_rate) == 0 else tuple(rates.tolist())
+        object.__setattr__(self, "peak_rate", stored)
+
+    @classmethod
+    def displacement(
+        cls, t0: float, t1: float, joints: Sequence[int], delta: float | Sequence[float]
+    ) -> VelocityBump:
+        """The bump that moves ``joints`` by ``delta`` [rad] over [t0, t1]."""
+        rate = np.asarray(delta, dtype=float) * QUINTIC_PEAK_RATE / (float(t1) - float(t0))
+        peak = float(rate) if rate.ndim == 0 else tuple(rate.tolist())
+        return cls(t0, t1, tuple(joints), peak)
+
+
+@dataclass(frozen=True, eq=False)
+class JointVelocityProfile:
+    """Joint references from a start configuration and a sum of velocity bumps.
+
+    q̇_d(t) = Σ_bumps q̇_bump(t), q_d(t) = start + Σ_bumps ∫ q̇_bump (exactly, through s(t)).
+    Bumps may overlap in time and joints.
+
+    Attributes:
+        start: q_d at t = −∞ [rad], shape (n_joints,).
+        bumps: The bumps; their joints must lie in 1..n_joints.
+    """
+
+    start: npt.ArrayLike
+    bumps: tuple[VelocityBump, ...] = ()
+
+    def __post_init__(self) -> None:
+        start = _vector("velocity_profile.start", self.start)
+        object.__setattr__(self, "start", start)
+        bumps = tuple(self.bumps)
+        n = start.size
+        for index, bump in enumerate(bumps):
+            if not isinstance(bump, VelocityBump):
+                raise InvalidParameterError(f"bumps[{index}]", bump, "a VelocityBump")
+            if max(bump.joints) > n:
+                raise InvalidParameterError(
+                    f"bumps[{index}].joints", bump.joints, f"joint numbers in 1..{n}"
+                )
+        object.__setattr__(self, "bumps", bumps)
+        compiled = []
+        for bump in bumps:
+            indices = np.asarray(bump.joints, dtype=int) - 1
+            rates = np.broadcast_to(np.asarray(bump.peak_rate, dtype=float), indices.shape)
+            compiled.append((QuinticTimeScaling(bump.t0, bump.t1), indices, rates.copy()))
+        object.__setattr__(self, "_compiled", tuple(compiled))
+
+    @property
+    def n_joints(self) -> int:
+        """Number of joints."""
+        return int(np.asarray(self.start).size)
+
+    def evaluate(self, t: float) -> Reference:
+        """(q_d [rad], q̇_d [rad/s], q̈_d [rad/s²]) at time t [s], each of shape (n_joints,)."""
+        q = np.array(self.start, dtype=float)
+        dq = np.zeros_like(q)
+        ddq = np.zeros_like(q)
+        for scaling, indices, rates in self._compiled:  # type: ignore[attr-defined]
+            s, ds, dds = scaling.evaluate(t)
+            travel = rates * scaling.duration / QUINTIC_PEAK_RATE
+            np.add.at(q, indices, s * travel)
+            np.add.at(dq, indices, ds * travel)
+            np.add.at(ddq, indices, dds * travel)
+        return Reference(q, dq, ddq)

@@ -1,0 +1,152 @@
+"""Obstacle and self-collision avoidance (eqs. 56-61)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from hrsm.control import (
+    AvoidanceGains,
+    ObstacleAvoidance,
+    SelfCollisionAvoidance,
+    SelfCollisionGains,
+    closest_points_on_segments,
+    contact_jacobian_world,
+    link_wrench_torque,
+    obstacle_magnitude,
+    self_collision_magnitude,
+)
+from hrsm.errors import InvalidParameterError
+from hrsm.model import Robot
+from hrsm.model.world import Cylinder
+
+
+def _link_geometry(robot: Robot, data: pin.Data, q: np.ndarray):
+    pin.computeJointJacobians(robot.model, data, q)
+    pin.updateFramePlacements(robot.model, data)
+    step = np.asarray(robot.arm.link.next_joint_position)
+    starts = np.array([data.oMf[f].translation for f in robot.link_frame_ids])
+    ends = np.array([data.oMf[f].act(step) for f in robot.link_frame_ids])
+    jacobians = np.stack(
+        [
+            pin.getFrameJacobian(robot.model, data, f, pin.LOCAL_WORLD_ALIGNED)[
+                :, robot.joint_v_indices
+            ]
+            for f in robot.link_frame_ids
+        ]
+    )
+    return starts, ends, jacobians
+
+
+def test_closest_points_match_brute_force(rng: np.random.Generator) -> None:
+    grid = np.linspace(0.0, 1.0, 401)
+    for case in range(20):
+        a0, a1, b0 = rng.standard_normal((3, 3))
+        b1 = b0 + (a1 - a0) * 0.7 if case % 5 == 0 else rng.standard_normal(3)  # some parallel
+        p_a, p_b = closest_points_on_segments(a0[None], a1[None], b0[None], b1[None])
+        on_a = a0 + grid[:, None] * (a1 - a0)
+        on_b = b0 + grid[:, None] * (b1 - b0)
+        brute = np.min(np.linalg.norm(on_a[:, None] - on_b[None], axis=-1))
+        found = float(np.linalg.norm(p_a - p_b))
+        assert found <= brute + 1e-12, f"case {case}: {found} > brute-force {brute}"
+        resolution = (np.linalg.norm(a1 - a0) + np.linalg.norm(b1 - b0)) / (len(grid) - 1)
+        assert found >= brute - resolution, f"case {case}: {found} far below brute {brute}"
+
+
+def test_obstacle_force_is_zero_beyond_activation_and_monotone() -> None:
+    gains = AvoidanceGains()
+    limit = gains.activation_distance
+    distances = np.linspace(-0.05, 0.3, 701)
+    h = obstacle_magnitude(distances, gains)
+    assert np.all(h[distances >= limit] == 0.0), "force active beyond d_safety + d_0"
+    inside = distances < limit
+    assert np.all(np.diff(h[inside]) < 0.0), "force does not grow as the distance shrinks"
+    assert obstacle_magnitude(limit - 1e-12, gains) < 1e-9, "force not continuous at activation"
+
+
+def test_obstacle_avoidance_pushes_the_arm_away() -> None:
+    robot = Robot.paper(2, "fixed")
+    data = robot.model.createData()
+    q = robot.neutral()  # the straight arm along +y, x = 0
+    starts, ends, jacobians = _link_geometry(robot, data, q)
+    M = pin.crba(robot.model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    magnitudes = []
+    for gap in (0.5, 0.12, 0.09, 0.06, 0.03, 0.0):
+        obstacle = Cylinder("post", 0.2, 0.4, center=(0.25 + gap, 3.5, 0.0))
+        avoid = ObstacleAvoidance([obstacle], AvoidanceGains(), link_radius=0.05)
+        out = avoid.compute(M, jacobians, starts, ends)
+        magnitudes.append(out.magnitudes.max())
+        if gap >= AvoidanceGains().activation_distance:
+            assert np.all(out.torque == 0.0), f"torque at gap {gap} m beyond activation"
+            continue
+        active = np.argwhere(out.magnitudes > 0.0)
+        for link, _ in active:
+            assert out.directions[link, 0, 0] < 0.0, "force does not point away (−x)"
+        assert np.any(out.torque != 0.0)
+        plain = ObstacleAvoidance([obstacle], AvoidanceGains(), mass_weighted=False)
+        assert np.allclose(out.torque, M @ plain.compute(M, jacobians, starts, ends).torque)
+    assert np.all(np.diff(magnitudes) >= 0.0), f"h did not grow as the gap shrank: {magnitudes}"
+    assert magnitudes[-1] > magnitudes[2] > 0.0
+
+
+def test_link_wrench_torque_equals_point_jacobian_transpose(rng: np.random.Generator) -> None:
+    robot = Robot.paper(1)
+    data = robot.model.createData()
+    q = robot.random_configuration(rng, 0.6)
+    starts, _, jacobians = _link_geometry(robot, data, q)
+    links = np.array([3, 10, 10, 20])
+    points = starts[links] + rng.standard_normal((4, 3)) * 0.1
+    forces = rng.standard_normal((4, 3))
+    torque = link_wrench_torque(jacobians, starts, links, points, forces)
+    expected = np.zeros(robot.n_links)
+    for link, point, force in zip(links, points, forces, strict=True):
+        J = contact_jacobian_world(robot.model, data, robot.link_frame_ids[link], point)
+        expected += J[:3, robot.joint_v_indices].T @ force
+    assert np.allclose(torque, expected, atol=1e-12), "Σ J_pᵀ f through link wrenches is wrong"
+
+
+def test_self_collision_sigmoid() -> None:
+    gains = SelfCollisionGains()
+    assert self_collision_magnitude(gains.threshold, gains) == pytest.approx(gains.k1 / 2)
+    d = np.linspace(-0.1, 1.0, 500)
+    assert np.all(np.diff(self_collision_magnitude(d, gains)) <= 0.0), "h_self not decreasing"
+    assert np.isfinite(self_collision_magnitude(1e6, gains)), "overflow far away"
+
+
+@pytest.mark.parametrize("null_space", ["dynamic", "paper"])
+def test_self_collision_torque_spares_the_primary_task(
+    rng: np.random.Generator, null_space: str
+) -> None:
+    robot = Robot.paper(2, "fixed")
+    data = robot.model.createData()
+    q = robot.configuration(np.full(24, 0.45))  # a curl: links come close to each other
+    starts, ends, jacobians = _link_geometry(robot, data, q)
+    M = pin.crba(robot.model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    pairs = [(i, j) for i in range(15, 25) for j in range(1, 15) if abs(i - j) >= 2]
+    gains = SelfCollisionGains(k1=1.0, k2=5.0)  # strong, so the raw torque is not tiny
+    avoid = SelfCollisionAvoidance(pairs, gains, null_space=null_space)
+    J_aug = np.vstack([jacobians[23, :3], rng.standard_normal((1, 24))])
+    out = avoid.compute(M, jacobians, starts, ends, J_aug)
+    raw = np.linalg.norm(J_aug @ np.linalg.solve(M, out.unprojected))
+    assert raw > 1e-3, "test setup: the raw self-collision torque is negligible"
+    if null_space == "dynamic":
+        residual = np.linalg.norm(J_aug @ np.linalg.solve(M, out.torque))  # J_aug M⁻¹ τ_self
+    else:
+        residual = np.linalg.norm(J_aug @ out.torque)  # J_aug τ_self, eq. (61) literally
+    assert residual < 1e-9 * max(raw, 1.0), f"{null_space}: primary task disturbed ({residual})"
+
+
+def test_avoidance_rejects_bad_input() -> None:
+    with pytest.raises(InvalidParameterError, match="pairs"):
+        SelfCollisionAvoidance([(3, 4)])
+    with pytest.raises(InvalidParameterError, match="null_space"):
+        SelfCollisionAvoidance([(3, 9)], null_space="both")
+    with pytest.raises(InvalidParameterError, match=r"avoidance\.kp2"):
+        AvoidanceGains(kp2=0.0)
+    with pytest.raises(InvalidParameterError, match=r"obstacles\[0\]"):
+        ObstacleAvoidance(["post"])  # type: ignore[list-item]
+    with pytest.raises(InvalidParameterError, match="sample_fractions"):
+        ObstacleAvoidance([], sample_fractions=(0.5, 1.5))

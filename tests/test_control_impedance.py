@@ -1,0 +1,110 @@
+"""Joint admittance (eqs. 11-14) and the segmented hybrid impedance (eqs. 21-25)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hrsm.control import (
+    JointAdmittance,
+    Reference,
+    SegmentedImpedance,
+    constraint_projector,
+    contact_wrench,
+)
+from hrsm.errors import InvalidParameterError
+
+
+def _spd(rng: np.random.Generator, n: int, scale: float = 1.0) -> np.ndarray:
+    B = rng.standard_normal((n, n))
+    return scale * (B @ B.T / n + np.eye(n))
+
+
+def test_admittance_reaches_the_closed_form_steady_state(rng: np.random.Generator) -> None:
+    n, indices = 6, [1, 2, 4]
+    K = _spd(rng, 3, 50.0)
+    admittance = JointAdmittance(inertia=1.0, damping=30.0, stiffness=K, n=n, indices=indices)
+    force = rng.standard_normal(n)
+    admittance.activate()
+    for _ in range(20000):
+        correction = admittance.step(force, 1e-3)
+    expected = np.linalg.solve(K, force[indices])
+    assert np.allclose(correction.position[indices], expected, atol=1e-8), (
+        f"Δq = {correction.position[indices]} ≠ K_A⁻¹ F = {expected}"
+    )
+    assert np.allclose(admittance.steady_state(force), expected)
+    others = np.setdiff1d(np.arange(n), indices)
+    assert np.all(correction.position[others] == 0.0), "correction leaked off its joints"
+    assert np.abs(correction.rate).max() < 1e-8, "Δq̇ did not settle"
+    corrected = admittance.corrected(Reference(np.ones(n), np.zeros(n), np.zeros(n)))
+    assert np.allclose(corrected.position, 1.0 + correction.position), "q_A ≠ Δq + q_d (eq. 14)"
+
+
+def test_admittance_is_inert_until_activated_and_reset_clears() -> None:
+    admittance = JointAdmittance(2.0, 10.0, 40.0, n=3)
+    force = np.array([1.0, -2.0, 0.5])
+    assert np.all(admittance.step(force, 1e-3).position == 0.0), "inactive admittance moved"
+    admittance.activate()
+    assert np.any(admittance.step(force, 1e-3).acceleration != 0.0)
+    admittance.reset()
+    assert not admittance.active
+    assert all(np.all(x == 0.0) for x in admittance.correction()), "reset left a correction"
+
+
+def _contact(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    M = _spd(rng, n, 3.0)
+    J = rng.standard_normal((6, n))
+    normal = rng.standard_normal(3)
+    return M, J, normal / np.linalg.norm(normal)
+
+
+def test_segmented_impedance_stays_zero_when_the_force_is_tracked(
+    rng: np.random.Generator,
+) -> None:
+    n = 10
+    M, J, normal = _contact(rng, n)
+    P = constraint_projector(M, normal @ J[:3])
+    impedance = SegmentedImpedance(100.0, 2000.0, n, indices=range(3, 10))
+    impedance.activate()
+    tau = J.T @ contact_wrench(normal, 10.0)
+    for _ in range(1000):
+        correction = impedance.step(P, tau, tau, 1e-3)
+    size = max(np.abs(c).max() for c in correction)
+    assert size < 1e-12, f"F_ext = F_d gave a correction of {size:.3g} (eq. 24 should be zero)"
+
+
+def test_segmented_impedance_yields_to_a_force_error(rng: np.random.Generator) -> None:
+    n = 8
+    M, J, normal = _contact(rng, n)
+    A = normal @ J[:3]
+    P = constraint_projector(M, A)
+    indices = np.arange(2, 8)
+    impedance = SegmentedImpedance(100.0, 2000.0, n, indices=indices)
+    impedance.activate()
+    tau_d = J.T @ contact_wrench(normal, 10.0)
+    tau_ext = J.T @ contact_wrench(normal, 4.0)
+    for _ in range(3000):
+        correction = impedance.step(P, tau_d, tau_ext, 1e-3)
+    expected_rate = A[indices] * 6.0 / 2000.0  # Δq̇ → B⁻¹ Aᵀ (f_d − f_ext) on the joints
+    assert np.allclose(correction.rate[indices], expected_rate, rtol=1e-6, atol=1e-12), (
+        "the steady correction rate is not B_H,d⁻¹ (I − P) Jᵀ (F_d − F_ext)"
+    )
+    assert np.allclose(impedance.force_error, A[indices] * 6.0)
+
+
+def test_impedance_rejects_bad_sizes_and_gains() -> None:
+    with pytest.raises(InvalidParameterError, match="indices"):
+        SegmentedImpedance(100.0, 2000.0, 5, indices=[0, 5])
+    with pytest.raises(InvalidParameterError, match=r"impedance\.inertia"):
+        SegmentedImpedance(np.ones(3), 2000.0, 5, indices=[0, 1])
+    with pytest.raises(InvalidParameterError, match=r"impedance\.damping"):
+        SegmentedImpedance(100.0, -1.0, 5)
+    with pytest.raises(InvalidParameterError, match=r"admittance\.stiffness"):
+        JointAdmittance(1.0, 1.0, np.array([[1.0, 2.0], [2.0, 1.0]]), n=2)
+    with pytest.raises(InvalidParameterError, match=r"admittance\.inertia"):
+        JointAdmittance(np.array([[1.0, 0.5], [0.0, 1.0]]), 1.0, 1.0, n=2)
+    impedance = SegmentedImpedance(1.0, 1.0, 3)
+    with pytest.raises(InvalidParameterError, match="P"):
+        impedance.step(np.eye(2), np.zeros(3), np.zeros(3), 1e-3)
+    with pytest.raises(InvalidParameterError, match="dt"):
+        impedance.step(np.eye(3), np.zeros(3), np.zeros(3), -1.0)
