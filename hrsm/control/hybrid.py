@@ -303,6 +303,29 @@ class SegmentHybridLaw:
         if self.impedance is not None:
             self.impedance.reset()
 
+    def used_reference(self, reference: Reference) -> Reference:
+        """The reference the PD tracks: planned before contact, impedance-corrected after (34)."""
+        if self._contact_active and self.impedance is not None:
+            corrected = self.impedance.corrected(reference)
+            position = corrected.position if self.corrected_position else reference.position
+            return Reference(np.asarray(position), corrected.rate, corrected.acceleration)
+        return reference
+
+    def acceleration_command(
+        self, q: npt.ArrayLike, v: npt.ArrayLike, reference: Reference
+    ) -> np.ndarray:
+        """q̈_cmd = q̈_ref + K_p1 (q_ref − q) + K_d1 (q̇_ref − q̇) [rad/s²], shape (n,).
+
+        With the impedance state as it is now (before this period's :meth:`compute` advances
+        it). Other segments use it for their inertial coupling.
+        """
+        used = self.used_reference(reference)
+        return (
+            np.asarray(used.acceleration, dtype=float)
+            + self.kp * (np.asarray(used.position, dtype=float) - np.asarray(q, dtype=float))
+            + self.kd * (np.asarray(used.rate, dtype=float) - np.asarray(v, dtype=float))
+        )
+
     def compute(
         self,
         M: npt.ArrayLike,
@@ -312,6 +335,7 @@ class SegmentHybridLaw:
         dt: float,
         bias: npt.ArrayLike | None = None,
         contact: ContactTask | None = None,
+        coupling: npt.ArrayLike | None = None,
     ) -> HybridOutput:
         """Γ_sec for this period (and advance the force integral and the impedance by dt).
 
@@ -323,6 +347,10 @@ class SegmentHybridLaw:
             dt: Control period [s].
             bias: h on the segment's joints [N m], shape (n,) (used if bias_compensation).
             contact: The force task, or None for pure position control.
+            coupling: M_{s,o} q̈_cmd,o [N m], shape (n,): the inertial coupling of the other
+                segments' commanded accelerations, added to τ_position before projection, so
+                that the segments together apply the whole arm's computed torque M q̈_cmd
+                (see :meth:`acceleration_command`); None for a segment controlled alone.
         """
         M = np.asarray(M, dtype=float)
         if M.shape != (self.n, self.n):
@@ -350,13 +378,11 @@ class SegmentHybridLaw:
                 tau_d = J.T @ contact_wrench(direction, contact.desired)
                 tau_ext = J.T @ contact_wrench(direction, contact.measured)
                 self.impedance.step(P, tau_d, tau_ext, dt)
-        used = reference
-        if self._contact_active and self.impedance is not None:
-            corrected = self.impedance.corrected(reference)
-            position = corrected.position if self.corrected_position else reference.position
-            used = Reference(np.asarray(position), corrected.rate, corrected.acceleration)
+        used = self.used_reference(reference)
         tau_position = position_torque(
             M, used, q, v, self.kp, self.kd, bias if self.bias_compensation else None
         )
+        if coupling is not None:
+            tau_position = tau_position + np.asarray(coupling, dtype=float)
         torque = P @ tau_position + (identity - P) @ tau_force
         return HybridOutput(torque, tau_position, tau_force, P, used, force_output)

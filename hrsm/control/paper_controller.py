@@ -432,6 +432,9 @@ class PaperController:
         self._radius = float(robot.arm.link.capsule_radius)
         self._attitude_base = robot.base_motion is BaseMotion.ATTITUDE
         self._segments = self._build_segments(config)
+        self._others = {
+            segment.name: np.setdiff1d(np.arange(n), segment.local) for segment in self._segments
+        }
         transport = config.object_transport
         if transport is not None and max(transport.candidate_links) > n:
             raise InvalidParameterError(
@@ -614,8 +617,25 @@ class PaperController:
 
         torque = np.zeros(self.n_links)
         primary_rows: list[np.ndarray] = []
-        for segment in self._segments:
+        segment_references = [
+            Reference(
+                reference.position[s.local],
+                reference.rate[s.local],
+                reference.acceleration[s.local],
+            )
+            for s in self._segments
+        ]
+        # The segments share one computed torque M q̈_cmd: each adds the inertial coupling of
+        # the others' commanded accelerations (block-diagonal M alone destabilises the arm).
+        command = np.zeros(self.n_links)
+        for segment, segment_reference in zip(self._segments, segment_references, strict=True):
+            command[segment.local] = segment.law.acceleration_command(
+                angles[segment.local], rates[segment.local], segment_reference
+            )
+        for segment, segment_reference in zip(self._segments, segment_references, strict=True):
             local = segment.local
+            others = self._others[segment.name]
+            coupling = M[np.ix_(local, others)] @ command[others] if others.size else None
             contact = None
             task = segment.config.force
             if task is not None:
@@ -625,9 +645,6 @@ class PaperController:
                     segment.law.activate()
                 if not (self.config.force_before_contact or segment.law.contact_active):
                     contact = None
-            segment_reference = Reference(
-                reference.position[local], reference.rate[local], reference.acceleration[local]
-            )
             output = segment.law.compute(
                 M[np.ix_(local, local)],
                 angles[local],
@@ -636,6 +653,7 @@ class PaperController:
                 dt,
                 h[local],
                 contact,
+                coupling,
             )
             torque[local] += output.torque
             if task is not None:
