@@ -211,8 +211,10 @@ class ArmParameters:
             ten 0.2 m links needs only about 40 deg per joint.
         joint_velocity_limit: [rad/s]. Not in the paper: chosen pi rad/s, far above the paper's
             desired joint rates (Figs. 8, 17, below 0.5 rad/s).
-        joint_torque_limit: Actuator saturation in [N m]. Not in the paper: chosen 100 N m, far
-            above the ~20 N m needed to hold the 10 N grip force at the arm's 4.8 m reach.
+        joint_torque_limit: Actuator saturation in [N m]. Not in the paper: chosen 1000 N m so
+            that the limit does not alter the paper's controller. The paper's force law
+            (K_fp = 15) needs transients of ~300 N m at first contact on the truss (measured
+            in scenario 1); a 100 N m limit saturated it and made the contact unstable.
         name: Robot name, used for the URDF.
     """
 
@@ -222,7 +224,7 @@ class ArmParameters:
     base: BaseParameters = field(default_factory=BaseParameters)
     joint_position_limit: float = math.radians(150.0)
     joint_velocity_limit: float = math.pi
-    joint_torque_limit: float = 100.0
+    joint_torque_limit: float = 1000.0
     name: str = "hrsm"
 
     def __post_init__(self) -> None:

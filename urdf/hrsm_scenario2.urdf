@@ -43,7 +43,7 @@
     <child link="link_1"/>
     <origin xyz="0 0.6 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="100" velocity="3.141592653589793"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="1000" velocity="3.141592653589793"/>
   </joint>
   <link name="link_2">
     <inertial>
@@ -69,7 +69,7 @@
     <child link="link_2"/>
     <origin xyz="0 0.2 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="100" velocity="3.141592653589793"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="1000" velocity="3.141592653589793"/>
   </joint>
   <link name="link_3">
     <inertial>
@@ -95,7 +95,7 @@
     <child link="link_3"/>
     <origin xyz="0 0.2 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="100" velocity="3.141592653589793"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="1000" velocity="3.141592653589793"/>
   </joint>
   <link name="link_4">
     <inertial>
@@ -121,7 +121,7 @@
     <child link="link_4"/>
     <origin xyz="0 0.2 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="100" velocity="3.141592653589793"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="1000" velocity="3.141592653589793"/>
   </joint>
   <link name="link_5">
     <inertial>
@@ -147,7 +147,7 @@
     <child link="link_5"/>
     <origin xyz="0 0.2 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="100" velocity="3.141592653589793"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="1000" velocity="3.141592653589793"/>
   </joint>
   <link name="link_6">
     <inertial>
@@ -173,7 +173,7 @@
     <child link="link_6"/>
     <origin xyz="0 0.2 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="100" velocity="3.141592653589793"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="1000" velocity="3.141592653589793"/>
   </joint>
   <link name="link_7">
     <inertial>
@@ -199,7 +199,7 @@
     <child link="link_7"/>
     <origin xyz="0 0.2 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="100" velocity="3.141592653589793"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="1000" velocity="3.141592653589793"/>
   </joint>
   <link name="link_8">
     <inertial>
@@ -225,7 +225,7 @@
     <child link="link_8"/>
     <origin xyz="0 0.2 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="100" velocity="3.141592653589793"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="1000" velocity="3.141592653589793"/>
   </joint>
   <link name="link_9">
     <inertial>
@@ -251,7 +251,7 @@
     <child link="link_9"/>
     <origin xyz="0 0.2 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="100" velocity="3.141592653589793"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="1000" velocity="3.141592653589793"/>
   </joint>
   <link name="link_10">
     <inertial>
@@ -277,7 +277,7 @@
     <child link="link_10"/>
     <origin xyz="0 0.2 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="100" velocity="3.141592653589793"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="1000" velocity="3.141592653589793"/>
   </joint>
   <link name="link_11">
     <inertial>
@@ -303,7 +303,7 @@
     <child link="link_11"/>
     <origin xyz="0 0.2 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="100" velocity="3.141592653589793"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="1000" velocity="3.141592653589793"/>
   </joint>
   <link name="link_12">
     <inertial>
@@ -329,7 +329,7 @@
     <child link="link_12"/>
     <origin xyz="0 0.2 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="100" velocity="3.141592653589793"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="1000" velocity="3.141592653589793"/>
   </joint>
   <link name="link_13">
     <inertial>
@@ -355,7 +355,7 @@
     <child link="link_13"/>
     <origin xyz="0 0.2 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="100" velocity="3.141592653589793"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="1000" velocity="3.141592653589793"/>
   </joint>
   <link name="link_14">
     <inertial>
@@ -381,7 +381,7 @@
     <child link="link_14"/>
     <origin xyz="0 0.2 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="100" velocity="3.141592653589793"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="1000" velocity="3.141592653589793"/>
   </joint>
   <link name="link_15">
     <inertial>
@@ -407,7 +407,7 @@
     <child link="link_15"/>
     <origin xyz="0 0.2 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="100" velocity="3.141592653589793"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="1000" velocity="3.141592653589793"/>
   </joint>
   <link name="link_16">
     <inertial>
@@ -433,7 +433,7 @@
     <child link="link_16"/>
     <origin xyz="0 0.2 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="100" velocity="3.141592653589793"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="1000" velocity="3.141592653589793"/>
   </joint>
   <link name="link_17">
     <inertial>
@@ -459,7 +459,7 @@
     <child link="link_17"/>
     <origin xyz="0 0.2 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="100" velocity="3.141592653589793"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="1000" velocity="3.141592653589793"/>
   </joint>
   <link name="link_18">
     <inertial>
@@ -485,7 +485,7 @@
     <child link="link_18"/>
     <origin xyz="0 0.2 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="100" velocity="3.141592653589793"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="1000" velocity="3.141592653589793"/>
   </joint>
   <link name="link_19">
     <inertial>
@@ -511,7 +511,7 @@
     <child link="link_19"/>
     <origin xyz="0 0.2 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="100" velocity="3.141592653589793"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="1000" velocity="3.141592653589793"/>
   </joint>
   <link name="link_20">
     <inertial>
@@ -537,7 +537,7 @@
     <child link="link_20"/>
     <origin xyz="0 0.2 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="100" velocity="3.141592653589793"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="1000" velocity="3.141592653589793"/>
   </joint>
   <link name="link_21">
     <inertial>
@@ -563,7 +563,7 @@
     <child link="link_21"/>
     <origin xyz="0 0.2 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="100" velocity="3.141592653589793"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="1000" velocity="3.141592653589793"/>
   </joint>
   <link name="link_22">
     <inertial>
@@ -589,7 +589,7 @@
     <child link="link_22"/>
     <origin xyz="0 0.2 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="100" velocity="3.141592653589793"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="1000" velocity="3.141592653589793"/>
   </joint>
   <link name="link_23">
     <inertial>
@@ -615,7 +615,7 @@
     <child link="link_23"/>
     <origin xyz="0 0.2 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="100" velocity="3.141592653589793"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="1000" velocity="3.141592653589793"/>
   </joint>
   <link name="link_24">
     <inertial>
@@ -641,7 +641,7 @@
     <child link="link_24"/>
     <origin xyz="0 0.2 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="100" velocity="3.141592653589793"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="1000" velocity="3.141592653589793"/>
   </joint>
   <link name="tip"/>
   <joint name="tip_joint" type="fixed">
