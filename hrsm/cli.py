@@ -64,10 +64,113 @@ def info() -> None:
         _fail(error)
 
 
+_SCENARIO_HELP = "scenario1, scenario2, or a path to a scenario TOML file"
+
+
+def _print_metrics(metrics: dict) -> None:
+    keys = (
+        "status",
+        "contact_transitions",
+        "peak_normal_force_N",
+        "ee_position_rmse_m",
+        "object_position_error_final_m",
+        "grip_contact_fraction",
+        "max_penetration_m",
+        "base_attitude_max_deg",
+        "realtime_factor",
+    )
+    for key in keys:
+        value = metrics.get(key)
+        if value is not None:
+            typer.echo(f"  {key}: {value:.4g}" if isinstance(value, float) else f"  {key}: {value}")
+    for phase in metrics.get("force_phases") or []:
+        if phase.get("mean_N") is not None:
+            typer.echo(
+                f"  force {phase['t0']:g}-{phase['t1']:g} s: target {phase['target_N']:g} N, "
+                f"mean {phase['mean_N']:.3g} N, rmse {phase['rmse_N']:.3g} N (last 5 s)"
+            )
+
+
 @app.command()
-def demo() -> None:
-    """The main job: summarise the models (later issues extend this to the paper's runs)."""
+def run(
+    scenario: Annotated[str, typer.Argument(help=_SCENARIO_HELP)],
+    no_impedance: Annotated[
+        bool, typer.Option("--no-impedance", help="Switch the impedance off (the paper's case)")
+    ] = False,
+    controller: Annotated[
+        str, typer.Option("--controller", help="Controller: 'paper' (eq. 64)")
+    ] = "paper",
+    duration: Annotated[
+        float | None, typer.Option("--duration", help="Simulated time [s] (default: the file's)")
+    ] = None,
+    seed: Annotated[int | None, typer.Option("--seed", help="Sensor-noise seed")] = None,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Run folder (default runs/<scenario>)")
+    ] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar")] = False,
+) -> None:
+    """Simulate a scenario; write log.npz, run.json, metrics.json, figures/, report.md."""
+    from hrsm.errors import ScenarioError
+    from hrsm.scenarios import run_scenario
+
+    try:
+        if controller != "paper":
+            raise ScenarioError(scenario, "--controller", f"{controller!r}: expected 'paper'")
+        name = Path(scenario).stem
+        folder = out or Path("runs") / (name + ("_no_impedance" if no_impedance else ""))
+        outcome = run_scenario(
+            scenario,
+            folder,
+            impedance=False if no_impedance else None,
+            duration=duration,
+            seed=seed,
+            progress=not quiet,
+        )
+    except HrsmError as error:
+        _fail(error)
+    typer.echo(f"{outcome.path}: {outcome.status}")
+    _print_metrics(outcome.metrics)
+    if outcome.failure:
+        typer.echo(f"error: {outcome.failure}", err=True)
+        raise typer.Exit(code=3)
+
+
+@app.command()
+def compare(
+    scenario: Annotated[str, typer.Argument(help=_SCENARIO_HELP)],
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Folder (default runs/<scenario>)")
+    ] = None,
+    duration: Annotated[
+        float | None, typer.Option("--duration", help="Simulated time [s] (default: the file's)")
+    ] = None,
+    seed: Annotated[int | None, typer.Option("--seed", help="Sensor-noise seed")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar")] = False,
+) -> None:
+    """Run without and with impedance; write DIR/{no_impedance,impedance}/ and comparison.md."""
+    from hrsm.scenarios import compare_scenario
+
+    folder = out or Path("runs") / Path(scenario).stem
+    try:
+        without, with_, path = compare_scenario(
+            scenario, folder, duration=duration, seed=seed, progress=not quiet
+        )
+    except HrsmError as error:
+        _fail(error)
+    for label, outcome in (("without impedance", without), ("with impedance", with_)):
+        typer.echo(f"{label}: {outcome.path} ({outcome.status})")
+        _print_metrics(outcome.metrics)
+    typer.echo(f"wrote {path}")
+
+
+@app.command()
+def demo(
+    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bars")] = False,
+) -> None:
+    """The main job: both scenarios with and without impedance, into runs/."""
     info()
+    for scenario in ("scenario1", "scenario2"):
+        compare(scenario, out=Path("runs") / scenario, duration=None, seed=None, quiet=quiet)
 
 
 def main() -> None:

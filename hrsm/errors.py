@@ -13,6 +13,7 @@ __all__ = [
     "HrsmWarning",
     "InvalidParameterError",
     "InvalidStateError",
+    "ScenarioError",
     "SimulationDiverged",
     "UrdfError",
 ]
@@ -92,3 +93,20 @@ class SimulationDiverged(HrsmError):  # noqa: N818 - the name the issue tracker 
         self.cause = cause
         self.result = result
         super().__init__(f"simulation diverged at t = {time:.6f} s: {cause}")
+
+
+class ScenarioError(HrsmError):
+    """A scenario file is unreadable or invalid; the message names the file and the key.
+
+    Args:
+        source: The file (or scenario name).
+        key: Dotted path of the offending key, e.g. ``"controller.segments[0].kp"``.
+        problem: What is wrong and what is allowed.
+    """
+
+    def __init__(self, source: str, key: str, problem: str) -> None:
+        self.source = source
+        self.key = key
+        self.problem = problem
+        location = f" {key}:" if key else ""
+        super().__init__(f"{source}:{location} {problem}")

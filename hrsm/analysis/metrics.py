@@ -6,8 +6,9 @@ Key names and units are fixed (SI); a metric that does not apply to a run is ``N
     peak_normal_force_N          largest (unfiltered) normal force on the force link
     force_phases                 per F_d phase: t0, t1, target_N, and mean_N, rmse_N of the
                                  force link's normal force over the phase's last 5 s
-    ee_position_rmse_m           tip position error against the reference, tracking phase
-    ee_velocity_rmse_mps         tip velocity error against the reference, tracking phase
+    ee_position_rmse_m           tip position error against its reference, tracking phase
+    ee_velocity_rmse_mps         tip velocity error against its reference, tracking phase
+                                 (reference: see MetricsSpec.tracking_joints)
     object_position_error_final_m, object_position_error_max_m    carrying phase
     grip_contact_fraction        share of samples after the grip with >= 2 links on the object
     min_obstacle_distance_m      smallest link-obstacle distance (named obstacles)
@@ -59,6 +60,11 @@ class MetricsSpec:
         force_link: The link carrying the force sensor.
         force_phases: The F_d schedule.
         tracking_interval: [t0, t1] of the end-effector tracking phase, or None.
+        tracking_joints: The joints whose planned motion the tip should follow (scenario 1:
+            the second segment, 16-24). The tip's reference is the forward kinematics of the
+            measured angles of the other joints with the planned angles of these, so a
+            segment is judged on its own tracking, not on where the segment it rides on
+            stopped against the truss. None: the planned angles of every joint.
         carrying_interval: [t0, t1] of the object-carrying phase, or None.
         grip_start: Time from which the object must be held [s], or None.
         obstacles: Names of the obstacles whose distance is reported (empty: none).
@@ -70,6 +76,7 @@ class MetricsSpec:
     force_link: int
     force_phases: tuple[ForcePhase, ...] = ()
     tracking_interval: tuple[float, float] | None = None
+    tracking_joints: tuple[int, ...] | None = None
     carrying_interval: tuple[float, float] | None = None
     grip_start: float | None = None
     obstacles: tuple[str, ...] = field(default=())
@@ -184,24 +191,33 @@ def compute_metrics(
             )
         metrics["force_phases"] = phases
         metrics["max_penetration_m"] = float(log["max_penetration"].max())
-    if spec.tracking_interval is not None and "ctrl_q_desired" in log:
+    if spec.tracking_interval is not None and "ctrl_reference_q" in log:
         rows = np.flatnonzero(_window(time, *spec.tracking_interval))
         if rows.size:
             actual_p, actual_v = _tip_states(world, log["q"], log["v"], rows)
             reference_q = log["q"].copy()
             reference_v = log["v"].copy()
-            joint_q = world.robot.joint_q_indices
-            joint_v = world.robot.joint_v_indices
-            reference_q[:, joint_q] = log["ctrl_q_desired"]
-            reference_v[:, joint_v] = log["ctrl_v_desired"]
+            joints = (
+                np.arange(world.n_links)
+                if spec.tracking_joints is None
+                else np.asarray(spec.tracking_joints, dtype=int) - 1
+            )
+            joint_q = world.robot.joint_q_indices[joints]
+            joint_v = world.robot.joint_v_indices[joints]
+            reference_q[:, joint_q] = log["ctrl_reference_q"][:, joints]
+            reference_v[:, joint_v] = log["ctrl_reference_v"][:, joints]
             desired_p, desired_v = _tip_states(world, reference_q, reference_v, rows)
             metrics["ee_position_rmse_m"] = _rms(np.linalg.norm(actual_p - desired_p, axis=1))
             metrics["ee_velocity_rmse_mps"] = _rms(np.linalg.norm(actual_v - desired_v, axis=1))
-    if spec.carrying_interval is not None and "ctrl_object_desired" in log and "object_pose" in log:
+    if (
+        spec.carrying_interval is not None
+        and "ctrl_object_reference" in log
+        and "object_pose" in log
+    ):
         rows = _window(time, *spec.carrying_interval)
         if rows.any():
             error = np.linalg.norm(
-                log["object_pose"][rows, :3] - log["ctrl_object_desired"][rows], axis=1
+                log["object_pose"][rows, :3] - log["ctrl_object_reference"][rows], axis=1
             )
             metrics["object_position_error_final_m"] = float(error[-1])
             metrics["object_position_error_max_m"] = float(error.max())

@@ -581,7 +581,7 @@ class PaperController:
 
         Per force segment: F_d, F_ext, ∫F_e, the contact flag, n̂ and the impedance state
         (Δq, Δq̇); the object reference, error and estimate; the smallest avoidance
-        distances; the attitude error; the joint reference q_d.
+        distances; the attitude error; the joint reference q_d and q̇_d.
         """
         return {
             key: value.copy() if isinstance(value, np.ndarray) else value
@@ -612,6 +612,7 @@ class PaperController:
         starts, ends = self._link_axes()
         reference = self.config.reference.evaluate(t)
         self._signals["reference_q"] = np.asarray(reference.position, dtype=float)
+        self._signals["reference_v"] = np.asarray(reference.rate, dtype=float)
         angles = np.asarray(measurement.joint_angles, dtype=float)
         rates = np.asarray(measurement.joint_rates, dtype=float)
 

@@ -1,5 +1,30 @@
-"""The paper's two scenarios as data, and the geometry they are built from."""
+"""The paper's two scenarios as data (TOML), their loader, builder and runner."""
 
+from hrsm.scenarios.builder import ScenarioSetup, build_scenario, force_schedule
+from hrsm.scenarios.loader import (
+    PACKAGED_SCENARIOS,
+    load_scenario,
+    packaged_scenario_path,
+    parse_scenario,
+)
+from hrsm.scenarios.runner import RunOutcome, compare_scenario, paper_claims, run_scenario
+from hrsm.scenarios.schema import ScenarioFile
 from hrsm.scenarios.wrapping import wrap_bend_angle, wrap_center_world, wrap_inradius
 
-__all__ = ["wrap_bend_angle", "wrap_center_world", "wrap_inradius"]
+__all__ = [
+    "PACKAGED_SCENARIOS",
+    "RunOutcome",
+    "ScenarioFile",
+    "ScenarioSetup",
+    "build_scenario",
+    "compare_scenario",
+    "force_schedule",
+    "load_scenario",
+    "packaged_scenario_path",
+    "paper_claims",
+    "parse_scenario",
+    "run_scenario",
+    "wrap_bend_angle",
+    "wrap_center_world",
+    "wrap_inradius",
+]

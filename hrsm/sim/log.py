@@ -75,6 +75,7 @@ def _atomic_write(path: Path, write: Any, suffix: str) -> None:
     try:
         with os.fdopen(handle, "wb") as stream:
             write(stream)
+        os.chmod(temporary, 0o644)  # mkstemp creates 0600; a run folder is meant to be shared
         os.replace(temporary, path)
     except BaseException:
         if os.path.exists(temporary):

@@ -1,0 +1,84 @@
+"""Read a scenario: a packaged name (``scenario1``, ``scenario2``) or a path to a TOML file."""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from importlib import resources
+from pathlib import Path
+
+from pydantic import ValidationError
+
+from hrsm.errors import ScenarioError
+from hrsm.scenarios.schema import ScenarioFile
+
+__all__ = ["PACKAGED_SCENARIOS", "load_scenario", "packaged_scenario_path", "parse_scenario"]
+
+#: Names of the scenario files shipped with hrsm (``hrsm/scenarios/<name>.toml``).
+PACKAGED_SCENARIOS = ("scenario1", "scenario2")
+
+
+def packaged_scenario_path(name: str) -> Path:
+    """Path of a shipped scenario file."""
+    if name not in PACKAGED_SCENARIOS:
+        raise ScenarioError(name, "", f"unknown scenario; expected one of {PACKAGED_SCENARIOS}")
+    return Path(str(resources.files("hrsm.scenarios").joinpath(f"{name}.toml")))
+
+
+def _location(loc: tuple[object, ...]) -> str:
+    text = ""
+    for part in loc:
+        if isinstance(part, int):
+            text += f"[{part}]"
+        else:
+            text += ("." if text else "") + str(part)
+    return text
+
+
+def parse_scenario(text: str, source: str = "<string>") -> ScenarioFile:
+    """Validate TOML text as a scenario.
+
+    Raises:
+        ScenarioError: a TOML syntax error, or the first invalid, missing or unknown key
+            (with the number of further problems).
+    """
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise ScenarioError(source, "", f"TOML syntax error: {error}") from None
+    try:
+        return ScenarioFile.model_validate(data)
+    except ValidationError as error:
+        problems = error.errors(include_url=False)
+        # a misspelt key shows up as "unknown" and "missing": name the misspelling first
+        problems.sort(key=lambda problem: problem["type"] != "extra_forbidden")
+        first = problems[0]
+        key = _location(tuple(first["loc"]))
+        kind = first["type"]
+        if kind == "missing":
+            message = "missing key"
+        elif kind == "extra_forbidden":
+            message = "unknown key"
+        else:
+            message = f"{first['msg']} (got {first.get('input')!r})"
+        more = len(problems) - 1
+        if more:
+            message += f" [and {more} more problem{'s' if more > 1 else ''}]"
+        raise ScenarioError(source, key, message) from None
+
+
+def load_scenario(source: str | os.PathLike[str]) -> ScenarioFile:
+    """Load ``scenario1``/``scenario2`` or a TOML file path.
+
+    Raises:
+        ScenarioError: the file cannot be read or is invalid (the message names the key).
+    """
+    name = str(source)
+    path = packaged_scenario_path(name) if name in PACKAGED_SCENARIOS else Path(name)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as error:
+        raise ScenarioError(
+            name, "", f"cannot be read ({error.strerror}); expected a path or {PACKAGED_SCENARIOS}"
+        ) from None
+    return parse_scenario(text, str(path) if name not in PACKAGED_SCENARIOS else f"{name}.toml")

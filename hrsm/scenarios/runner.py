@@ -1,0 +1,221 @@
+"""Run a scenario into a folder: log, run.json, metrics.json, figures, report.md.
+
+``run_scenario`` is what ``hrsm run`` calls; ``compare_scenario`` (``hrsm compare``) runs it
+without and with impedance into ``DIR/no_impedance`` and ``DIR/impedance`` and writes
+``DIR/comparison.md``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from hrsm.analysis.metrics import compute_metrics
+from hrsm.errors import SimulationDiverged
+from hrsm.scenarios.builder import ScenarioSetup, build_scenario
+from hrsm.scenarios.loader import load_scenario
+from hrsm.sim.log import _atomic_write
+
+__all__ = ["RunOutcome", "compare_scenario", "paper_claims", "run_scenario"]
+
+METRICS_FILE = "metrics.json"
+
+
+@dataclass
+class RunOutcome:
+    """What a scenario run left.
+
+    Attributes:
+        path: The run folder.
+        status: ``completed`` or ``diverged``.
+        metrics: The contents of ``metrics.json``.
+        failure: The divergence message, or None.
+    """
+
+    path: Path
+    status: str
+    metrics: dict[str, Any]
+    failure: str | None = None
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> None:
+    text = json.dumps(data, indent=2, sort_keys=False, default=float).encode("utf-8")
+    _atomic_write(path, lambda stream: stream.write(text), ".json")
+
+
+def _figures_and_report(
+    setup: ScenarioSetup, log: dict, info: dict, metrics: dict, out: Path, notes: list[str]
+) -> None:
+    from hrsm.analysis.figures import make_figures
+    from hrsm.analysis.report import write_report
+
+    figures = make_figures(log, info, setup.metrics, out / "figures")
+    write_report(out, metrics, setup.metrics, figures, list(setup.scenario.choices), notes)
+
+
+def run_scenario(
+    source: str | os.PathLike[str],
+    out_dir: str | os.PathLike[str],
+    *,
+    impedance: bool | None = None,
+    duration: float | None = None,
+    seed: int | None = None,
+    progress: bool = True,
+    figures: bool = True,
+) -> RunOutcome:
+    """Load, build, simulate and report one scenario run.
+
+    A run that diverges still writes its partial log, metrics, figures and report, and
+    returns with ``status = "diverged"`` (the CLI exits non-zero).
+
+    Args:
+        source: ``scenario1``, ``scenario2`` or a TOML path.
+        out_dir: The run folder.
+        impedance: Override the file's ``controller.impedance``.
+        duration: Override the duration [s].
+        seed: Override the seed.
+        progress: Show a progress bar.
+        figures: Write figures and report.md.
+    """
+    scenario = load_scenario(source)
+    setup = build_scenario(scenario, str(source), impedance=impedance, duration=duration, seed=seed)
+    out = Path(out_dir)
+    simulator = setup.simulator()
+    failure = None
+    try:
+        result = simulator.run(setup.q0, duration=setup.duration, out_dir=out, progress=progress)
+    except SimulationDiverged as error:
+        result = error.result
+        failure = str(error)
+    log, info = result.log, result.info
+    metrics = compute_metrics(setup.world, log, info, setup.metrics)
+    metrics = {
+        "scenario": scenario.name,
+        "impedance": setup.impedance,
+        "status": info["status"],
+        "failure": failure,
+        **metrics,
+    }
+    _write_json(out / METRICS_FILE, metrics)
+    if figures:
+        notes = [failure] if failure else []
+        _figures_and_report(setup, log, info, metrics, out, notes)
+    return RunOutcome(out, info["status"], metrics, failure)
+
+
+def paper_claims(
+    scenario: str, without: dict[str, Any], with_: dict[str, Any]
+) -> list[tuple[str, bool | None, str]]:
+    """The paper's claims for a scenario, checked on our two runs: (claim, met, evidence)."""
+
+    def ratio(key: str) -> float | None:
+        a, b = without.get(key), with_.get(key)
+        if a in (None, 0) or b is None:
+            return None
+        return b / a
+
+    claims: list[tuple[str, bool | None, str]] = []
+    transitions = ratio("contact_transitions")
+    claims.append(
+        (
+            "At most half the contact transitions with impedance",
+            None if transitions is None else transitions <= 0.5,
+            f"{with_.get('contact_transitions')} vs {without.get('contact_transitions')} "
+            f"(ratio {transitions:.2f})"
+            if transitions is not None
+            else "n/a",
+        )
+    )
+    peak = ratio("peak_normal_force_N")
+    claims.append(
+        (
+            "At most a third of the unfiltered peak force with impedance",
+            None if peak is None else peak <= 1.0 / 3.0,
+            f"{with_.get('peak_normal_force_N', 0):.1f} N vs "
+            f"{without.get('peak_normal_force_N', 0):.1f} N (ratio {peak:.2f})"
+            if peak is not None
+            else "n/a",
+        )
+    )
+    if scenario == "scenario1":
+        phases = with_.get("force_phases") or []
+        if phases and phases[-1].get("mean_N") is not None:
+            mean = phases[-1]["mean_N"]
+            claims.append(
+                (
+                    "Link-14 force mean within 10 ± 1 N over the last 5 s (noise on)",
+                    abs(mean - phases[-1]["target_N"]) <= 1.0,
+                    f"{mean:.2f} N",
+                )
+            )
+        for key, label in (
+            ("ee_position_rmse_m", "Lower end-effector position RMSE with impedance"),
+            ("ee_velocity_rmse_mps", "Lower end-effector velocity RMSE with impedance"),
+        ):
+            a, b = without.get(key), with_.get(key)
+            claims.append((label, None if a is None or b is None else b < a, f"{b} vs {a}"))
+    penetration = with_.get("max_penetration_m")
+    claims.append(
+        (
+            "Penetration below 5 mm with impedance",
+            None if penetration is None else penetration < 5e-3,
+            f"{penetration * 1e3:.2f} mm" if penetration is not None else "n/a",
+        )
+    )
+    return claims
+
+
+def compare_scenario(
+    source: str | os.PathLike[str],
+    out_dir: str | os.PathLike[str],
+    *,
+    duration: float | None = None,
+    seed: int | None = None,
+    progress: bool = True,
+) -> tuple[RunOutcome, RunOutcome, Path]:
+    """Run without and with impedance, then write ``comparison.md``.
+
+    Returns:
+        (without, with, path of comparison.md).
+    """
+    out = Path(out_dir)
+    without = run_scenario(
+        source,
+        out / "no_impedance",
+        impedance=False,
+        duration=duration,
+        seed=seed,
+        progress=progress,
+    )
+    with_ = run_scenario(
+        source,
+        out / "impedance",
+        impedance=True,
+        duration=duration,
+        seed=seed,
+        progress=progress,
+    )
+    from hrsm.analysis.figures import make_comparison_figures
+    from hrsm.analysis.report import write_comparison
+    from hrsm.sim.log import load_run
+
+    scenario = load_scenario(source)
+    setup = build_scenario(scenario, str(source), duration=duration, seed=seed)
+    runs = {}
+    for label, outcome in (("without", without), ("with", with_)):
+        record = load_run(outcome.path)
+        runs[label] = (record.log, record.info)
+    figures = make_comparison_figures(runs, setup.metrics, out / "figures")
+    claims = paper_claims(scenario.name, without.metrics, with_.metrics)
+    path = write_comparison(
+        out,
+        without.metrics,
+        with_.metrics,
+        figures,
+        f"{scenario.name}: {scenario.description}",
+        claims,
+    )
+    return without, with_, path

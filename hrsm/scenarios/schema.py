@@ -1,0 +1,317 @@
+"""The scenario file format (TOML), validated with pydantic.
+
+Every table rejects unknown keys; every key without a default must be present. Joint and
+link lists are TOML arrays of integers or range strings such as ``"6-15"``. Angles in the
+file are in degrees (``*_deg``), everything else is SI. See ``hrsm/scenarios/scenario1.toml``
+for a commented example; a user copies a file, edits it and runs ``hrsm run my.toml``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, field_validator, model_validator
+
+__all__ = [
+    "AttitudeSection",
+    "AvoidanceSection",
+    "BumpSection",
+    "ControllerSection",
+    "CylinderSection",
+    "ForceSection",
+    "ImpedanceSection",
+    "InitialSection",
+    "MetricsSection",
+    "ModelSection",
+    "ObjectSection",
+    "ReferenceSection",
+    "ScenarioFile",
+    "SegmentSection",
+    "SelfCollisionSection",
+    "SensorSection",
+    "SimulationSection",
+    "TransportSection",
+    "parse_joint_list",
+]
+
+
+def parse_joint_list(value: object) -> list[int]:
+    """``[1, 2, 3]``, ``"1-3"`` or ``["1-3", 7]`` -> ``[1, 2, 3, 7]`` (1-based numbers)."""
+    items = value if isinstance(value, list) else [value]
+    joints: list[int] = []
+    for item in items:
+        if isinstance(item, bool):
+            raise ValueError(f"{item!r} is not a joint number")
+        if isinstance(item, int):
+            joints.append(item)
+        elif isinstance(item, str) and "-" in item:
+            first, _, last = item.partition("-")
+            try:
+                start, stop = int(first), int(last)
+            except ValueError:
+                raise ValueError(f"{item!r} is not a range such as '6-15'") from None
+            if stop < start:
+                raise ValueError(f"range {item!r} runs backwards")
+            joints.extend(range(start, stop + 1))
+        elif isinstance(item, str) and item.strip().isdigit():
+            joints.append(int(item))
+        else:
+            raise ValueError(f"{item!r} is not a joint number or a range such as '6-15'")
+    if len(set(joints)) != len(joints):
+        raise ValueError(f"joints {joints} repeat")
+    if any(j < 1 for j in joints):
+        raise ValueError(f"joint numbers start at 1, got {joints}")
+    return joints
+
+
+JointList = Annotated[list[int], BeforeValidator(parse_joint_list)]
+PositiveFloat = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+NonNegativeFloat = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+Vector3 = Annotated[list[FiniteFloat], Field(min_length=3, max_length=3)]
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class ModelSection(_Section):
+    """The arm: joint-axis table and base motion."""
+
+    axes: str = Field(description="'table1', 'table4' or one letter x/y/z per joint")
+    base: Literal["fixed", "attitude"]
+
+
+class SimulationSection(_Section):
+    """Time steps [s], stop rules, seed."""
+
+    duration: PositiveFloat
+    dt_sim: PositiveFloat | None = None
+    dt_ctrl: PositiveFloat = 1e-3
+    log_dt: PositiveFloat = 1e-3
+    seed: int = 0
+    max_penetration: PositiveFloat = 0.02
+    base_torque_limit: PositiveFloat = 50.0
+    joint_torque_limit: PositiveFloat | None = None
+
+
+class CylinderSection(_Section):
+    """A fixed cylinder: name, radius [m], length [m], centre [m], axis (world)."""
+
+    name: str = Field(min_length=1)
+    radius: PositiveFloat
+    length: PositiveFloat
+    center: Vector3
+    axis: Vector3 = [0.0, 0.0, 1.0]
+
+
+class ObjectSection(CylinderSection):
+    """The free-floating object: a solid cylinder of ``mass`` [kg]."""
+
+    mass: PositiveFloat
+
+
+class InitialSection(_Section):
+    """Initial configuration: joint angles [deg] by joint number (others 0), base attitude."""
+
+    joint_angles_deg: dict[str, FiniteFloat] = {}
+    base_quaternion: Annotated[list[FiniteFloat], Field(min_length=4, max_length=4)] = [
+        0.0,
+        0.0,
+        0.0,
+        1.0,
+    ]
+
+    @field_validator("joint_angles_deg")
+    @classmethod
+    def _joint_keys(cls, value: dict[str, float]) -> dict[str, float]:
+        for key in value:
+            if not key.isdigit() or int(key) < 1:
+                raise ValueError(f"joint key {key!r} is not a joint number >= 1")
+        return value
+
+    @field_validator("base_quaternion")
+    @classmethod
+    def _unit(cls, value: list[float]) -> list[float]:
+        norm = math.sqrt(sum(x * x for x in value))
+        if abs(norm - 1.0) > 1e-6:
+            raise ValueError(f"base_quaternion {value} has norm {norm:.6g}, not 1")
+        return value
+
+
+class SensorSection(_Section):
+    """A force sensor on a link (paper Fig. 9)."""
+
+    link: int = Field(ge=1)
+    noise_std: NonNegativeFloat = 0.0
+    bias: FiniteFloat = 0.0
+    dropout_probability: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.0
+    saturation: PositiveFloat | None = None
+
+
+class BumpSection(_Section):
+    """A smooth joint-velocity bump moving ``joints`` by ``displacement_deg`` over [t0, t1]."""
+
+    t0: NonNegativeFloat
+    t1: PositiveFloat
+    joints: JointList
+    displacement_deg: FiniteFloat | list[FiniteFloat]
+
+    @model_validator(mode="after")
+    def _order(self) -> BumpSection:
+        if self.t1 <= self.t0:
+            raise ValueError(f"t1 = {self.t1} must be after t0 = {self.t0}")
+        if isinstance(self.displacement_deg, list) and len(self.displacement_deg) != len(
+            self.joints
+        ):
+            raise ValueError(
+                f"{len(self.displacement_deg)} displacements for {len(self.joints)} joints"
+            )
+        return self
+
+
+class ReferenceSection(_Section):
+    """The planned joint motion (paper Figs. 8, 17): bumps added to the initial angles."""
+
+    bumps: list[BumpSection] = []
+
+
+class ForceSection(_Section):
+    """A segment's normal-force task (eqs. 28-30)."""
+
+    link: int = Field(ge=1)
+    target: str
+    schedule: list[Annotated[list[FiniteFloat], Field(min_length=2, max_length=2)]] = Field(
+        min_length=1, description="[[t_start, F_d], ...] with t_start increasing"
+    )
+    kp: PositiveFloat
+    ki: PositiveFloat
+    damping: Annotated[list[PositiveFloat], Field(min_length=6, max_length=6)]
+    integral_limit: PositiveFloat = 20.0
+    contact_threshold: PositiveFloat = 1.0
+
+    @field_validator("schedule")
+    @classmethod
+    def _increasing(cls, value: list[list[float]]) -> list[list[float]]:
+        times = [t for t, _ in value]
+        if any(b <= a for a, b in itertools.pairwise(times)):
+            raise ValueError(f"schedule times {times} must increase")
+        return value
+
+
+class ImpedanceSection(_Section):
+    """Hybrid impedance on some of a segment's joints (eqs. 21-25)."""
+
+    joints: JointList
+    inertia: PositiveFloat | list[PositiveFloat]
+    damping: PositiveFloat | list[PositiveFloat]
+
+
+class SegmentSection(_Section):
+    """One segment: its joints, PD gains, optional force task and impedance."""
+
+    name: str = Field(min_length=1)
+    joints: JointList
+    kp: PositiveFloat | list[PositiveFloat]
+    kd: PositiveFloat | list[PositiveFloat]
+    force: ForceSection | None = None
+    impedance: ImpedanceSection | None = None
+
+
+class TransportSection(_Section):
+    """Object transport through the virtual end-effector (eqs. 35-55)."""
+
+    goal: Vector3
+    t0: NonNegativeFloat
+    t1: PositiveFloat
+    candidate_links: JointList
+    contact_gap: PositiveFloat = 0.01
+    kp1: Vector3
+    kp2: Vector3
+    ks: Vector3
+    cd: Vector3
+    mass_weighted: bool = True
+    axis_subspaces: list[Literal["motion", "constraint"]] = ["motion", "motion", "constraint"]
+
+
+class AvoidanceSection(_Section):
+    """Obstacle avoidance (eqs. 56-58) of the named obstacles."""
+
+    obstacles: list[str] = Field(min_length=1)
+    kp1: PositiveFloat
+    kp2: PositiveFloat
+    safety_distance: PositiveFloat
+    margin: PositiveFloat
+    mass_weighted: bool = True
+
+
+class SelfCollisionSection(_Section):
+    """Self-collision avoidance between two link groups (eqs. 59-61)."""
+
+    group_a: JointList
+    group_b: JointList
+    k1: PositiveFloat
+    k2: PositiveFloat
+    safety_distance: PositiveFloat
+    margin: PositiveFloat
+    null_space: Literal["dynamic", "paper"] = "dynamic"
+
+
+class AttitudeSection(_Section):
+    """Base attitude PD (eqs. 62-63)."""
+
+    kp: Vector3
+    kd: Vector3
+    target: Annotated[list[FiniteFloat], Field(min_length=4, max_length=4)] = [0.0, 0.0, 0.0, 1.0]
+
+
+class ControllerSection(_Section):
+    """The controller and every gain."""
+
+    kind: Literal["paper"] = "paper"
+    impedance: bool = True
+    force_before_contact: bool = False
+    bias_compensation: bool = True
+    corrected_position: bool = False
+    segments: list[SegmentSection] = Field(min_length=1)
+    transport: TransportSection | None = None
+    avoidance: AvoidanceSection | None = None
+    self_collision: SelfCollisionSection | None = None
+    attitude: AttitudeSection | None = None
+
+
+class MetricsSection(_Section):
+    """What the metrics of ``metrics.json`` refer to (see hrsm/analysis/metrics.py)."""
+
+    impedance_links: JointList
+    force_link: int = Field(ge=1)
+    tracking_interval: (
+        Annotated[list[NonNegativeFloat], Field(min_length=2, max_length=2)] | None
+    ) = None
+    tracking_joints: JointList | None = None
+    carrying_interval: (
+        Annotated[list[NonNegativeFloat], Field(min_length=2, max_length=2)] | None
+    ) = None
+    grip_start: NonNegativeFloat | None = None
+    obstacles: list[str] = []
+
+
+class ScenarioFile(_Section):
+    """A whole scenario."""
+
+    name: str = Field(min_length=1)
+    description: str = ""
+    model: ModelSection
+    simulation: SimulationSection
+    obstacles: list[CylinderSection] = []
+    object: ObjectSection | None = None
+    initial: InitialSection = InitialSection()
+    sensors: list[SensorSection] = []
+    reference: ReferenceSection = ReferenceSection()
+    controller: ControllerSection
+    metrics: MetricsSection
+    choices: list[str] = Field(
+        default=[], description="Modelling choices of this scenario, listed in report.md"
+    )

@@ -1,0 +1,131 @@
+"""Scenario files: the shipped ones carry the paper's values; bad files fail clearly."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hrsm.control import scenario1_gains, scenario2_gains
+from hrsm.errors import ScenarioError
+from hrsm.scenarios import (
+    build_scenario,
+    load_scenario,
+    packaged_scenario_path,
+    parse_scenario,
+    wrap_bend_angle,
+    wrap_center_world,
+    wrap_inradius,
+)
+
+
+@pytest.mark.parametrize(
+    ("name", "gains"), [("scenario1", scenario1_gains), ("scenario2", scenario2_gains)]
+)
+def test_shipped_files_carry_the_papers_gains(name: str, gains) -> None:
+    paper = gains()
+    scenario = load_scenario(name)
+    force_segment = next(s for s in scenario.controller.segments if s.force is not None)
+    force = force_segment.force
+    assert force.link == paper.force_link
+    assert (force.kp, force.ki) == (paper.force.kp, paper.force.ki)
+    assert tuple(force.damping) == paper.force.damping
+    assert (force_segment.kp, force_segment.kd) == (paper.position.kp, paper.position.kd)
+    impedance = force_segment.impedance
+    assert tuple(impedance.joints) == paper.impedance.joints
+    assert (impedance.inertia, impedance.damping) == (
+        paper.impedance.inertia,
+        paper.impedance.damping,
+    )
+    setup = build_scenario(scenario, name)
+    schedule = setup.controller.config.segments[0].force.schedule
+    for t in (0.5, 2.0, 12.0, 25.0):
+        assert schedule(t) == pytest.approx(paper.force_schedule(t)), t
+
+
+@pytest.mark.parametrize("name", ["scenario1", "scenario2"])
+def test_target_sits_at_the_centre_of_the_planned_wrap(name: str) -> None:
+    scenario = load_scenario(name)
+    setup = build_scenario(scenario, name)
+    robot = setup.world.robot
+    target = scenario.obstacles[0] if name == "scenario1" else scenario.object
+    bend = wrap_bend_angle(robot.arm.link.length, target.radius, robot.arm.link.capsule_radius)
+    angles = np.zeros(24)
+    first_bend = 7 if name == "scenario1" else 16
+    last_bend = 14 if name == "scenario1" else 24
+    angles[first_bend - 1 : last_bend] = bend
+    q = robot.configuration(angles)
+    centre = wrap_center_world(robot, q, first_bend + 2, wrap_inradius(robot.arm.link.length, bend))
+    np.testing.assert_allclose(centre, target.center, atol=1e-6)
+    planned = next(b for b in scenario.reference.bumps if first_bend in b.joints)
+    preload = math.radians(planned.displacement_deg) - bend
+    assert 0.0 < preload < math.radians(1.0), "the plan presses slightly into the target"
+
+
+def _write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "my.toml"
+    path.write_text(text)
+    return path
+
+
+def _edited(old: str, new: str) -> str:
+    text = packaged_scenario_path("scenario1").read_text()
+    assert old in text, old
+    return text.replace(old, new, 1)
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "key"),
+    [
+        ("duration = 20.0", "duration = -1.0", "simulation.duration"),
+        ("duration = 20.0", "duraton = 20.0", "simulation.duraton"),
+        ('base = "fixed"', 'base = "wobbly"', "model.base"),
+        ("kp = 15.0", "kp = 0.0", "controller.segments[0].force.kp"),
+        ('target = "truss"', 'target = "tree"', "controller.segments[0].force.target"),
+        ('joints = "6-15"', 'joints = "15-6"', "controller.segments[0].impedance.joints"),
+        ("radius = 0.25", "radius = 0.0", "obstacles[0].radius"),
+        ("link = 14                # Paper", "link = 40                # Paper", "sensors[0].link"),
+    ],
+)
+def test_bad_values_name_the_key(tmp_path: Path, old: str, new: str, key: str) -> None:
+    path = _write(tmp_path, _edited(old, new))
+    with pytest.raises(ScenarioError) as info:
+        scenario = load_scenario(path)
+        build_scenario(scenario, str(path))
+    assert key in str(info.value), str(info.value)
+    assert str(path) in str(info.value)
+
+
+def test_missing_key_and_syntax(tmp_path: Path) -> None:
+    text = packaged_scenario_path("scenario1").read_text().replace("force_link = 14\n", "", 1)
+    with pytest.raises(ScenarioError, match=r"metrics\.force_link: missing key"):
+        parse_scenario(text, "x.toml")
+    with pytest.raises(ScenarioError, match="TOML syntax"):
+        parse_scenario("name = ", "x.toml")
+    with pytest.raises(ScenarioError, match="cannot be read"):
+        load_scenario(tmp_path / "absent.toml")
+
+
+def _hrsm(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "hrsm", *args], capture_output=True, text=True, timeout=300
+    )
+
+
+def test_cli_bad_toml_is_one_line_without_traceback(tmp_path: Path) -> None:
+    path = _write(tmp_path, _edited("duration = 20.0", 'duration = "long"'))
+    result = _hrsm("run", str(path), "--quiet", "--out", str(tmp_path / "run"))
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "simulation.duration" in lines[0], result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_cli_help_for_run_and_compare() -> None:
+    for command in ("run", "compare"):
+        result = _hrsm(command, "--help")
+        assert result.returncode == 0 and "--duration" in result.stdout
