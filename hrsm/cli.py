@@ -108,6 +108,9 @@ def run(
         Path | None, typer.Option("--out", help="Run folder (default runs/<scenario>)")
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar")] = False,
+    view: Annotated[
+        bool, typer.Option("--view", help="Stream the run to meshcat in the browser")
+    ] = False,
 ) -> None:
     """Simulate a scenario; write log.npz, run.json, metrics.json, figures/, report.md."""
     from hrsm.errors import ScenarioError
@@ -125,6 +128,7 @@ def run(
             duration=duration,
             seed=seed,
             progress=not quiet,
+            view=view,
         )
     except HrsmError as error:
         _fail(error)
@@ -161,6 +165,28 @@ def compare(
         typer.echo(f"{label}: {outcome.path} ({outcome.status})")
         _print_metrics(outcome.metrics)
     typer.echo(f"wrote {path}")
+
+
+@app.command()
+def view(
+    run_dir: Annotated[Path, typer.Argument(help="Run folder (log.npz + run.json)")],
+    no_browser: Annotated[
+        bool, typer.Option("--no-browser", help="Print the URL only; do not open a browser")
+    ] = False,
+    port: Annotated[
+        int | None, typer.Option("--port", help="Web port (default: meshcat's first free one)")
+    ] = None,
+    host: Annotated[
+        str, typer.Option("--host", help="Address to listen on (default loopback only)")
+    ] = "127.0.0.1",
+) -> None:
+    """Replay a saved run in meshcat: real time, time slider, contact forces; Ctrl-C stops."""
+    from hrsm.viz import serve
+
+    try:
+        serve(run_dir, host=host, port=port, open_browser=not no_browser, echo=typer.echo)
+    except HrsmError as error:
+        _fail(error)
 
 
 @app.command()

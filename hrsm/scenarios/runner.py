@@ -65,6 +65,7 @@ def run_scenario(
     seed: int | None = None,
     progress: bool = True,
     figures: bool = True,
+    view: bool = False,
 ) -> RunOutcome:
     """Load, build, simulate and report one scenario run.
 
@@ -78,18 +79,33 @@ def run_scenario(
         duration: Override the duration [s].
         seed: Override the seed.
         progress: Show a progress bar.
-        figures: Write figures and report.md.
+        figures: Write figures, report.md and replay.html.
+        view: Stream the run to a meshcat browser view (about 30 frames per second).
     """
     scenario = load_scenario(source)
     setup = build_scenario(scenario, str(source), impedance=impedance, duration=duration, seed=seed)
     out = Path(out_dir)
     simulator = setup.simulator()
     failure = None
+    live = None
+    if view:
+        from hrsm.viz import LiveView
+
+        live = LiveView(setup.world, open_browser=True, q0=setup.q0)
     try:
-        result = simulator.run(setup.q0, duration=setup.duration, out_dir=out, progress=progress)
+        result = simulator.run(
+            setup.q0,
+            duration=setup.duration,
+            out_dir=out,
+            progress=progress,
+            observer=None if live is None else live.update,
+        )
     except SimulationDiverged as error:
         result = error.result
         failure = str(error)
+    finally:
+        if live is not None:
+            live.close()
     log, info = result.log, result.info
     metrics = compute_metrics(setup.world, log, info, setup.metrics)
     metrics = {
@@ -101,8 +117,11 @@ def run_scenario(
     }
     _write_json(out / METRICS_FILE, metrics)
     if figures:
+        from hrsm.viz import write_replay_html
+
         notes = [failure] if failure else []
         _figures_and_report(setup, log, info, metrics, out, notes)
+        write_replay_html(out)
     return RunOutcome(out, info["status"], metrics, failure)
 
 

@@ -35,6 +35,21 @@ class LinkContactSummary:
     max_penetration: float
     object_wrench: np.ndarray
 
+    @property
+    def link_in_contact(self) -> np.ndarray:
+        """Alias of ``in_contact`` under its log-channel name (what viewers read)."""
+        return self.in_contact
+
+    @property
+    def link_contact_point(self) -> np.ndarray:
+        """Alias of ``contact_point`` under its log-channel name."""
+        return self.contact_point
+
+    @property
+    def link_contact_force(self) -> np.ndarray:
+        """Alias of ``contact_force`` under its log-channel name."""
+        return self.contact_force
+
 
 def summarise_links(evaluation: object, n_links: int) -> LinkContactSummary:
     """Aggregate a :class:`hrsm.contact.ContactEvaluation` per link.

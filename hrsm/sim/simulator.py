@@ -37,6 +37,7 @@ from __future__ import annotations
 import math
 import os
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -361,6 +362,7 @@ class Simulator:
         duration: float = 1.0,
         out_dir: str | os.PathLike[str] | None = None,
         progress: bool = True,
+        observer: Callable[[float, np.ndarray, LinkContactSummary | None], object] | None = None,
     ) -> RunResult:
         """Simulate ``duration`` seconds from (q0, v0).
 
@@ -370,6 +372,9 @@ class Simulator:
             duration: Simulated time [s], > 0.
             out_dir: Folder for ``log.npz`` and ``run.json``; nothing is written when None.
             progress: Show a progress bar (simulated time, real-time factor).
+            observer: Called after every physics step with (t, q, per-link contact summary or
+                None), e.g. :class:`hrsm.viz.LiveView.update`, which throttles itself; it must
+                not modify q.
 
         Returns:
             The log and metadata.
@@ -412,6 +417,8 @@ class Simulator:
                     self._apply(self.controller.compute(self._measure(t)))
                 if step % config.steps_per_log == 0:
                     log.record(self._sample(t))
+                if observer is not None:
+                    observer(t, self._q, self._state_summary())
                 if bar is not None and step % 200 == 0:
                     _advance(bar, t, wall_start)
         except SimulationDiverged as error:
