@@ -5,7 +5,11 @@ link 10: 277 collision pairs (24 link-truss, 253 link-link), 3 touching. Compare
 evaluation (medians of repeated timings after a warm-up, ``time.perf_counter``):
 
     * ``ContactModel.evaluate``: kinematics, broad phase, exact distances of the candidates,
-      detection, Flores + Stribeck forces, generalised force (the simulator's hot path);
+      detection, Flores + Stribeck forces, generalised force (the simulator's hot path); also
+      with the arm straight (no contact) and on the simulation benchmark's 0.25 m truss
+      (5 touching pairs, ``benchmarks.bench_simulation.wrapped_world``);
+    * ``generalized_contact_force``, the per-contact Jacobian loop that evaluate's
+      vectorised τ_c replaces (the reference), on the 3 contacts;
     * ``ContactGeometry`` alone: kinematics, broad phase, exact distances of the candidates;
     * ``pin.computeDistances`` on all pairs (C++ only, no read-back);
     * the same plus reading every ``distanceResults`` entry back into Python;
@@ -29,8 +33,14 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from benchmarks.bench_simulation import wrapped_world
 from benchmarks.timing import time_call
-from hrsm.contact import ContactGeometry, ContactModel, capsule_capsule_distance
+from hrsm.contact import (
+    ContactGeometry,
+    ContactModel,
+    capsule_capsule_distance,
+    generalized_contact_force,
+)
 from hrsm.model.robot import Robot
 from hrsm.model.world import Cylinder, World
 from hrsm.params import chain_arm
@@ -137,6 +147,13 @@ def run(quick: bool = False) -> dict[str, Any]:
         "contact_links": [c.link for c in evaluation.contacts],
     }
     reference = ContactGeometry(world)
+    straight = world.initial_configuration(world.robot.neutral())
+    free = model.evaluate(straight, v)
+    scene["n_contacts_straight"] = len(free.contacts)
+    five_world, five_q = wrapped_world()
+    five_model = ContactModel(five_world)
+    five_v = np.random.default_rng(0).normal(scale=0.01, size=five_world.nv)
+    scene["n_contacts_five"] = len(five_model.evaluate(five_q, five_v).contacts)
 
     def geometry_only() -> object:
         geometry.update(q, v)
@@ -151,9 +168,26 @@ def run(quick: bool = False) -> dict[str, Any]:
         compute_distances()
         return [result.min_distance for result in reference.geometry_data.distanceResults]
 
+    def jacobian_loop() -> object:
+        return generalized_contact_force(
+            geometry.model,
+            geometry.data,
+            evaluation.contacts,
+            evaluation.forces_world,
+            world.object_joint_id,
+        )
+
+    geometry.update(q, v)
     loop = _coal_loop(world, pin.GeometryData(world.geometry_model), q)
     timings = {
         "contact_model_evaluate": time_call(lambda: model.evaluate(q, v), repeats=repeats),
+        "contact_model_evaluate_no_contact": time_call(
+            lambda: model.evaluate(straight, v), repeats=repeats
+        ),
+        "contact_model_evaluate_5_contacts": time_call(
+            lambda: five_model.evaluate(five_q, five_v), repeats=repeats
+        ),
+        "generalized_contact_force_loop": time_call(jacobian_loop, repeats=repeats),
         "contact_geometry_nearby_pairs": time_call(geometry_only, repeats=repeats),
         "pin_compute_distances": time_call(compute_distances, repeats=repeats),
         "pin_compute_distances_read_back": time_call(compute_distances_read_back, repeats=repeats),
@@ -214,7 +248,9 @@ def table(result: dict[str, Any]) -> list[str]:
     rows = [
         f"Scenario 1's {scene['n_links']}-link arm wrapped on a truss: {scene['n_pairs']} pairs, "
         f"{scene['n_candidates']} broad-phase candidates, {scene['n_nearby']} within the margin, "
-        f"{scene['n_contacts']} touching (links {scene['contact_links']}).",
+        f"{scene['n_contacts']} touching (links {scene['contact_links']}); "
+        f"{scene['n_contacts_straight']} touching with the arm straight, "
+        f"{scene['n_contacts_five']} on the simulation benchmark's truss.",
         "",
         "| contact evaluation (N = 24) | median [µs] (min–max) | × hrsm geometry |",
         "| --- | --- | --- |",

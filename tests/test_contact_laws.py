@@ -237,3 +237,49 @@ def test_friction_rejects_bad_inputs() -> None:
     with pytest.raises(InvalidParameterError, match="tangential_velocity"):
         stribeck_friction_force(np.zeros(2), 1.0, MATERIAL)
     assert isinstance(ContactMaterial(), ContactMaterial)
+
+
+# ------------------------------------------------------------------ scalar hot-path kernels
+def test_scalar_kernels_match_the_vectorised_laws() -> None:
+    """The per-contact float kernels of ContactModel.evaluate are the same laws."""
+    from hrsm.contact.friction import _stribeck_friction_scale
+    from hrsm.contact.normal_force import _flores_normal_force_scalar
+
+    rng = np.random.default_rng(7)
+    n = 400
+    K = 10.0 ** rng.uniform(6, 10, n)
+    depth = rng.uniform(-1e-3, 5e-3, n)
+    rate = rng.normal(scale=0.5, size=n)
+    impact = np.abs(rng.normal(scale=0.3, size=n))
+    materials = (
+        MATERIAL,
+        self_contact_material(MATERIAL),
+        dataclasses.replace(MATERIAL, restitution=1.0),
+    )
+    for material in materials:
+        expected = flores_normal_force(
+            K, depth, rate, impact, material.restitution, material.force_exponent
+        )
+        scalar = [
+            _flores_normal_force_scalar(
+                *args, material.restitution, material.force_exponent, IMPACT_SPEED_FLOOR
+            )
+            for args in zip(K.tolist(), depth.tolist(), rate.tolist(), impact.tolist(), strict=True)
+        ]
+        npt.assert_allclose(scalar, expected, rtol=1e-13, atol=0.0, err_msg="Flores, scalar")
+        slip = rng.normal(size=(n, 3)) * 10.0 ** rng.uniform(-8, 1, (n, 1))
+        slip[0] = 0.0
+        f_n = np.maximum(expected, 0.0)
+        expected_friction = stribeck_friction_force(slip, f_n, material)
+        speeds = np.linalg.norm(slip, axis=1)
+        scales = [
+            _stribeck_friction_scale(speed, force, material, 1e-2)
+            for speed, force in zip(speeds.tolist(), f_n.tolist(), strict=True)
+        ]
+        npt.assert_allclose(
+            np.array(scales)[:, None] * slip,
+            expected_friction,
+            rtol=1e-12,
+            atol=1e-300,
+            err_msg="Stribeck, scalar",
+        )

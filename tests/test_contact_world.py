@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import numpy.testing as npt
@@ -17,8 +18,13 @@ from hrsm.contact import (
     ContactModel,
     capsule_cylinder_side_distance,
     contact_normal,
+    detect_contacts,
+    flores_normal_force,
+    generalized_contact_force,
+    hertz_stiffness,
     link_normal_force,
     point_jacobian_world,
+    stribeck_friction_force,
 )
 from hrsm.errors import GeometryError, InvalidParameterError, InvalidStateError
 from hrsm.model.robot import Robot
@@ -483,3 +489,161 @@ def test_first_touch_memory_is_committed_explicitly() -> None:
         model.commit({1: 0.1})  # type: ignore[arg-type]
     with pytest.raises(TypeError):
         first.memory.impact_speeds[0] = 1.0  # type: ignore[index]
+
+
+# ------------------------------------------------------------ the fast path vs its references
+@pytest.mark.parametrize("scene", SCENES)
+def test_generalized_force_matches_the_jacobian_loop(scene: str) -> None:
+    """The vectorised τ_c and object wrench of evaluate equal generalized_contact_force's."""
+    world, q = SCENES[scene]()
+    model = ContactModel(world)
+    v = np.random.default_rng(14).normal(scale=0.05, size=world.nv)
+    evaluation = model.evaluate(q, v)
+    assert evaluation.contacts
+    data = world.model.createData()
+    pin.forwardKinematics(world.model, data, q)
+    reference = generalized_contact_force(
+        world.model, data, evaluation.contacts, evaluation.forces_world, world.object_joint_id
+    )
+    scale = max(1.0, float(np.abs(evaluation.forces_world).max()))
+    npt.assert_allclose(
+        evaluation.generalized_force, reference.generalized_force, rtol=0, atol=1e-12 * scale
+    )
+    npt.assert_allclose(
+        evaluation.object_force_world, reference.object_force_world, rtol=0, atol=1e-12 * scale
+    )
+    npt.assert_allclose(
+        evaluation.object_moment_world, reference.object_moment_world, rtol=0, atol=1e-12 * scale
+    )
+
+
+@pytest.mark.parametrize("scene", SCENES)
+def test_contact_forces_are_the_public_laws(scene: str) -> None:
+    """Stiffness, Flores force and Stribeck friction of evaluate equal the array functions."""
+    world, q = SCENES[scene]()
+    model = ContactModel(world)
+    v = np.random.default_rng(15).normal(scale=0.2, size=world.nv)
+    model.commit(model.evaluate(q, 0.5 * v).memory)  # impact speeds from another state
+    evaluation = model.evaluate(q, v)
+    geometry = model.geometry
+    for k, contact in enumerate(evaluation.contacts):
+        pair = contact.pair
+        material = model.self_material if pair.kind is ContactKind.LINK_LINK else model.material
+        face = geometry.cylinder_face_contact(pair, contact.point_other_world)
+        K = hertz_stiffness(material, pair.link_radius, math.inf if face else pair.other_radius)
+        assert abs(evaluation.stiffness[k] - K) <= 1e-15 * K
+        impact = model.memory.impact_speeds[pair.index]
+        assert evaluation.impact_speeds[k] == impact, "the committed first-touch speed"
+        f_n = flores_normal_force(
+            K,
+            contact.depth,
+            contact.depth_rate,
+            impact,
+            material.restitution,
+            material.force_exponent,
+        )
+        npt.assert_allclose(evaluation.normal_forces[k], f_n, rtol=1e-13)
+        f_t = stribeck_friction_force(
+            contact.tangential_velocity_world,
+            evaluation.normal_forces[k],
+            material,
+            model.friction_regularisation_velocity,
+        )
+        npt.assert_allclose(evaluation.friction_forces[k], f_t, rtol=1e-12, atol=1e-300)
+        npt.assert_allclose(
+            evaluation.forces_world[k],
+            evaluation.normal_forces[k] * contact.normal_world + evaluation.friction_forces[k],
+            rtol=1e-14,
+            atol=1e-14 * abs(evaluation.normal_forces[k]),
+        )
+        assert contact.sticking == bool(
+            np.linalg.norm(contact.tangential_velocity_world)
+            < model.friction_regularisation_velocity
+        )
+
+
+def test_evaluations_keep_their_own_state() -> None:
+    """Contacts, nearby pairs and memory read later are those of the evaluated state."""
+    world, q = scene_object()
+    rng = np.random.default_rng(16)
+    v = rng.normal(scale=0.05, size=world.nv)
+    model = ContactModel(world)
+    first = model.evaluate(q, v)
+    other = pin.integrate(world.model, q, 0.02 * rng.normal(size=world.nv))
+    model.evaluate(other, -v)  # overwrites the geometry's data and coal's results
+    fresh = ContactModel(world).evaluate(q, v)
+    assert [c.pair.index for c in first.contacts] == [c.pair.index for c in fresh.contacts]
+    for late, now in zip(first.contacts, fresh.contacts, strict=True):
+        for name in (
+            "point_link_world",
+            "point_other_world",
+            "point_world",
+            "normal_world",
+            "tangential_velocity_world",
+        ):
+            npt.assert_array_equal(getattr(late, name), getattr(now, name), err_msg=name)
+            assert not getattr(late, name).flags.writeable, f"{name} must be read-only"
+        assert (late.depth, late.depth_rate, late.sticking) == (
+            now.depth,
+            now.depth_rate,
+            now.sticking,
+        )
+    assert [(p.pair.index, p.distance) for p in first.nearby] == [
+        (p.pair.index, p.distance) for p in fresh.nearby
+    ]
+    for late, now in zip(first.nearby, fresh.nearby, strict=True):
+        npt.assert_array_equal(late.point_link_world, now.point_link_world)
+        npt.assert_array_equal(late.normal_world, now.normal_world)
+    assert first.memory == fresh.memory
+    assert first.contacts is first.contacts, "built once"
+    # detect_contacts on the public distance queries finds the same contacts
+    geometry = ContactGeometry(world)
+    geometry.update(q, v)
+    detected = detect_contacts(geometry, geometry.nearby_pairs())
+    for found, now in zip(detected, fresh.contacts, strict=True):
+        assert found.pair == now.pair
+        npt.assert_array_equal(found.point_world, now.point_world)
+        npt.assert_array_equal(found.tangential_velocity_world, now.tangential_velocity_world)
+        assert found.depth_rate == now.depth_rate
+
+
+def test_point_velocity_matches_pinocchio() -> None:
+    world, q = scene_object()
+    v = np.random.default_rng(17).normal(size=world.nv)
+    geometry = ContactGeometry(world)
+    geometry.update(q, v)
+    data = world.model.createData()
+    pin.forwardKinematics(world.model, data, q, v)
+    point = np.array([0.3, -0.2, 1.1])
+    for joint in range(world.model.njoints):
+        motion = data.oMi[joint].act(data.v[joint])
+        expected = motion.linear + np.cross(motion.angular, point)
+        npt.assert_allclose(
+            geometry.point_velocity_world(joint, point), expected, atol=1e-12, err_msg=f"{joint}"
+        )
+
+
+@pytest.mark.parametrize("free", [False, True])
+def test_end_face_contact_uses_the_flat_stiffness(free: bool) -> None:
+    """A link's side pressed on a cylinder's end face: K of a flat face (R₂ = ∞)."""
+    robot = Robot.paper(1)
+    q = robot.neutral()  # straight along +y; link 5's axis is y in [1.4, 1.6] at x = z = 0
+    # axis along x, its -x face 2 mm into the link's +x side
+    cylinder = Cylinder("face", 0.08, 0.2, (LINK_RADIUS + 0.1 - 2e-3, 1.5, 0.0), (1.0, 0.0, 0.0))
+    world = World(robot, [], FreeObject(cylinder, mass=10.0)) if free else World(robot, [cylinder])
+    model = ContactModel(world)
+    evaluation = model.evaluate(world.initial_configuration(q), np.zeros(world.nv))
+    assert [c.link for c in evaluation.contacts] == [5]
+    contact = evaluation.contacts[0]
+    npt.assert_allclose(contact.depth, 2e-3, atol=1e-9)
+    assert model.geometry.cylinder_face_contact(contact.pair, contact.point_other_world)
+    flat = hertz_stiffness(model.material, LINK_RADIUS, math.inf)
+    assert abs(evaluation.stiffness[0] - flat) <= 1e-15 * flat
+    # the lateral contacts of the wrap use the curved stiffness
+    world, q = scene_wrap()
+    model = ContactModel(world)
+    wrap = model.evaluate(q, np.zeros(world.nv))
+    curved = hertz_stiffness(model.material, LINK_RADIUS, 0.5)
+    for contact, K in zip(wrap.contacts, wrap.stiffness, strict=True):
+        assert not model.geometry.cylinder_face_contact(contact.pair, contact.point_other_world)
+        assert abs(K - curved) <= 1e-15 * curved

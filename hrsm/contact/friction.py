@@ -11,6 +11,8 @@ contact behaves as a stiff viscous damper of coefficient μs f_n / v_ε, which i
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
 
@@ -29,6 +31,8 @@ __all__ = [
 #: 2 v_ε), while the sticking damper μs f_n / v_ε (400 N s/m at 10 N) keeps an explicit RK4
 #: step of 1 ms stable on a 2 kg link.
 FRICTION_REGULARISATION_VELOCITY = 1e-2
+
+_TINY = np.finfo(float).tiny
 
 
 def stribeck_friction_coefficient(speed: npt.ArrayLike, material: ContactMaterial) -> np.ndarray:
@@ -103,6 +107,30 @@ def _stribeck_friction_force(
     ratio = speed / v_eps
     # f_t = -mu f_n tanh(x) v_t / |v_t| with x = |v_t| / v_eps; at v_t = 0 the guarded
     # division gives tanh(0) / tiny = 0 times v_t = 0, the continuous limit
-    direction_scale = np.tanh(ratio) / np.maximum(speed, np.finfo(float).tiny)
+    direction_scale = np.tanh(ratio) / np.maximum(speed, _TINY)
     scale = -_stribeck_coefficient(speed, material) * normal_force * direction_scale
     return scale[:, np.newaxis] * velocity
+
+
+def _stribeck_friction_scale(
+    speed: float, normal_force: float, material: ContactMaterial, v_eps: float
+) -> float:
+    """The scalar s of f_t = s v_t for one contact: :func:`_stribeck_friction_force` on floats.
+
+    The same operations in the same order on Python floats (``math`` instead of numpy):
+    for the handful of contacts of one evaluation a loop of these is several times faster
+    than the array kernel, whose cost is numpy's per-call overhead.
+
+    Args:
+        speed: |v_t| in [m/s], ≥ 0.
+        normal_force: f_n in [N], ≥ 0.
+        material: Friction parameters (Table 3).
+        v_eps: Regularisation velocity v_ε in [m/s], > 0.
+
+    Returns:
+        s in [N s/m], ≤ 0.
+    """
+    mu_d = material.dynamic_friction
+    ratio = speed / material.stribeck_velocity
+    mu = mu_d + (material.static_friction - mu_d) * math.exp(-(ratio**material.stribeck_exponent))
+    return -mu * normal_force * (math.tanh(speed / v_eps) / max(speed, _TINY))

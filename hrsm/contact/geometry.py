@@ -3,20 +3,29 @@
 One :class:`ContactGeometry` owns a Pinocchio data and geometry data for a
 :class:`hrsm.model.World`. Per evaluation it
 
-1. runs the forward kinematics (with velocities) and updates the geometry placements;
+1. runs the forward kinematics with the joint Jacobians (``pin.computeJointJacobians``: the
+   placements and the world-frame Jacobian ``data.J`` in one C++ pass) and updates the
+   geometry placements;
 2. finds candidate pairs in C++ with a coal broad phase (the naive all-pairs AABB manager,
    the fastest for the world's ~25 objects), the AABBs inflated by the contact margin, so
    that the Python side only sees the handful of pairs whose boxes overlap;
 3. computes the exact signed distance and witness points of those candidates only
    (``pin.computeDistance``: coal's analytic capsule-capsule solver, GJK/EPA for
-   capsule-cylinder with tolerances tightened to :data:`DISTANCE_TOLERANCE`);
-4. turns the touching pairs (signed distance < 0) into :class:`Contact` records with the
-   relative velocities of the two bodies at the contact point.
+   capsule-cylinder with tolerances tightened to :data:`DISTANCE_TOLERANCE`), read back as
+   Python floats;
+4. turns the touching pairs (signed distance < 0) into contacts: one matrix product
+   J (m ∘ v) gives the relative spatial velocities of the two bodies of every contact (J the
+   world-frame Jacobian of every dof, m the pair's relative support: +1 on the dofs moving
+   the link only, −1 on those moving the other body only), so no per-contact Jacobian or
+   spatial velocity is formed; the rest is a loop on Python floats, which for a handful of
+   contacts beats numpy operations on (n, 3) arrays (their cost is numpy's per-call
+   overhead, ~0.5-1 µs each).
 
-Measured on scenario 1's arm wrapped on a truss (277 pairs, 8 candidates, 3 touching): the
-broad phase and exact queries take ~40 µs, against ~100 µs for ``pin.computeDistances`` on
-all pairs followed by the unavoidable Python read-back of 277 results, and ~300 µs for a
-Python loop of ``coal.distance`` (``benchmarks/bench_contact.py``).
+Measured on scenario 1's arm wrapped on a truss (277 pairs, 8 candidates, 5 within the
+margin): the kinematics, broad phase, exact queries and read-back of the 5 nearby pairs take
+~40 µs, against ~100 µs for ``pin.computeDistances`` on all pairs (~18 µs of C++) followed by
+the unavoidable Python read-back of 277 results, and ~240 µs for a Python loop of
+``coal.distance`` (``benchmarks/bench_contact.py``).
 
 What coal 3 returns when the shapes overlap (with ``enable_signed_distance``): a negative
 distance equal to minus the penetration depth, witness points that are the deepest point of
@@ -43,6 +52,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import StrEnum
+from typing import NamedTuple
 
 import coal
 import numpy as np
@@ -192,6 +202,17 @@ class Contact:
         return self.pair.other
 
 
+def _record(cls: type, **fields: object) -> object:
+    """An instance of the frozen dataclass ``cls`` with ``fields`` (all of them).
+
+    What ``cls(**fields)`` builds, without its per-field ``object.__setattr__`` calls
+    (~0.1 µs each): for the records built by the thousand in the simulator's hot path.
+    """
+    record = object.__new__(cls)
+    record.__dict__.update(fields)
+    return record
+
+
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product of two 3-vectors (np.cross costs ~15 µs on 3-vectors, this ~1 µs)."""
     a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
@@ -199,9 +220,60 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
+def _all_finite(array: np.ndarray) -> bool:
+    """``np.isfinite(array).all()``, a dot product first (a finite Σ x² has no NaN or inf)."""
+    flat = array if array.ndim == 1 else array.reshape(-1)
+    return math.isfinite(flat @ flat) or bool(np.isfinite(flat).all())
+
+
 def _frozen(array: np.ndarray) -> np.ndarray:
     array.setflags(write=False)
     return array
+
+
+class _Near(NamedTuple):
+    """The pairs within the margin, k ≥ 1 of them, in pair order, on Python floats (internal).
+
+    Attributes:
+        indices: Their indices in ``geometry_model.collisionPairs``, length k.
+        distances: Signed distances in [m], length k.
+        points_link: Witness points [x, y, z] on the links in [m], world frame, length k.
+        points_other: Witness points on the other bodies in [m], length k.
+        normals: coal's normals turned to point into the link (zero where coal's is not
+            finite), length k.
+        touching: The rows with a negative distance, in order.
+    """
+
+    indices: list[int]
+    distances: list[float]
+    points_link: list[list[float]]
+    points_other: list[list[float]]
+    normals: list[tuple[float, float, float]]
+    touching: list[int]
+
+
+class _Touching(NamedTuple):
+    """The touching pairs, n ≥ 1 of them, in pair order, on Python floats (internal).
+
+    Attributes:
+        near: The pairs within the margin they were found among.
+        indices: Their pair indices, length n.
+        rows: One plain tuple per contact, ``(row, pair, depth, depth_rate, point, normal,
+            slip, slip_speed, sticking)``: its row in ``near``, the :class:`ContactPair`, δ in
+            [m], δ̇ in [m/s], the force point (x, y, z) in [m] and the unit normal from the
+            other body into the link (world frame), v_t (x, y, z) and |v_t| in [m/s], and
+            whether |v_t| is below the sticking threshold; what :class:`Contact` reports
+            (:func:`_contacts` builds the arrays).
+        relative_support: Row k is m_k = s_link − s_other with s_j the 0/1 support of joint
+            j's body over the dofs, (n, nv): J (m_k ∘ v) is the relative spatial velocity of
+            the two bodies and (J ∘ m_k)ᵀ the difference J_linkᵀ − J_otherᵀ of their world
+            Jacobians.
+    """
+
+    near: _Near
+    indices: list[int]
+    rows: list[tuple]
+    relative_support: np.ndarray
 
 
 class ContactGeometry:
@@ -219,7 +291,8 @@ class ContactGeometry:
     Attributes:
         world: The world.
         model: ``world.model``.
-        data: This object's Pinocchio data (fresh after :meth:`update`).
+        data: This object's Pinocchio data (placements ``oMi`` and world-frame joint
+            Jacobians ``J`` fresh after :meth:`update`).
         geometry_model: ``world.geometry_model``.
         geometry_data: This object's geometry data.
         margin: The contact margin in [m].
@@ -250,7 +323,43 @@ class ContactGeometry:
             self.model, self.geometry_model, self.geometry_data
         )
         self._callback = pin.CollisionCallBackCollect(self.geometry_model, self.geometry_data)
-        self._has_velocity = False
+        self._found = self._callback.pair_indexes  # a live view of the callback's vector
+        self._v: np.ndarray | None = None
+        self._jacobian = self.data.J
+        self._q_shape = (self.model.nq,)
+        self._v_shape = (self.model.nv,)
+        self._tabulate_pairs()
+
+    def _tabulate_pairs(self) -> None:
+        """Per-pair constants, looked up by pair index in the queries."""
+        model = self.model
+        # support[j, k] = 1 when dof k moves joint j's body (row 0: the universe, all zero)
+        support = np.zeros((model.njoints, model.nv))
+        for joint in range(1, model.njoints):
+            for ancestor in model.supports[joint]:
+                if ancestor > 0:
+                    start = model.idx_vs[ancestor]
+                    support[joint, start : start + model.nvs[ancestor]] = 1.0
+        self._support = _frozen(support)
+        pairs = self.pairs
+        link_joints = np.array([p.link_joint_id for p in pairs], dtype=int)
+        other_joints = np.array([p.other_joint_id for p in pairs], dtype=int)
+        self._relative_support = _frozen(support[link_joints] - support[other_joints])
+        # per pair: None for a capsule, else (axis, centre, |axial coordinate| beyond which
+        # a witness point is on an end face), axis and centre None for a moving cylinder
+        self._cylinder_frames: list[tuple | None] = []
+        objects = self.geometry_model.geometryObjects
+        for pair in pairs:
+            if not pair.other_is_cylinder:
+                self._cylinder_frames.append(None)
+                continue
+            threshold = pair.other_half_length - 1e-6
+            if pair.other_joint_id != 0:
+                self._cylinder_frames.append((None, None, threshold))
+                continue
+            placement = objects[pair.other_geometry_id].placement  # = its oMg (oMi[0] = I)
+            axis = placement.rotation[:, 2].tolist()
+            self._cylinder_frames.append((axis, placement.translation.tolist(), threshold))
 
     def _describe_pairs(self) -> list[ContactPair]:
         world = self.world
@@ -308,42 +417,52 @@ class ContactGeometry:
     def check_configuration(self, q: npt.ArrayLike) -> np.ndarray:
         """Return q as a float array, or raise :class:`GeometryError` (shape, NaN, quaternion)."""
         q = np.asarray(q, dtype=float)
-        if q.shape != (self.model.nq,):
+        if q.shape != self._q_shape:
             raise GeometryError("q", q.shape, f"shape ({self.model.nq},)")
-        if not np.isfinite(q).all():
+        if not _all_finite(q):
             raise GeometryError("q", q.tolist(), "a finite pose")
         if not pin.isNormalized(self.model, q, 1e-6):
             raise GeometryError("q", q.tolist(), "unit quaternions (base, object)")
         return q
 
     def update(self, q: npt.ArrayLike, v: npt.ArrayLike | None = None) -> None:
-        """Forward kinematics (with velocities if given) and geometry placements at q.
+        """Forward kinematics, joint Jacobians and geometry placements at q (and keep v).
 
         Args:
             q: World configuration, shape (world.nq,).
-            v: World velocity, shape (world.nv,); needed by :func:`detect_contacts`.
+            v: World velocity, shape (world.nv,); needed by :func:`detect_contacts` and
+                :meth:`point_velocity_world`, which read a copy kept here.
 
         Raises:
             GeometryError: q is malformed or not finite.
             InvalidStateError: v is malformed or not finite.
         """
-        q = self.check_configuration(q)
-        self._has_velocity = v is not None
-        if v is None:
-            pin.forwardKinematics(self.model, self.data, q)
-        else:
-            v = np.asarray(v, dtype=float)
-            if v.shape != (self.model.nv,) or not np.isfinite(v).all():
+        q = np.asarray(q, dtype=float)
+        if v is not None:
+            v = np.array(v, dtype=float)  # a copy: later queries see this state's velocity
+        # one test for the usual case (a finite Σ x² has no NaN or inf), then the precise
+        # checks, in order, to name what is wrong
+        if not (
+            q.shape == self._q_shape
+            and (v is None or v.shape == self._v_shape)
+            and math.isfinite(q @ q + (0.0 if v is None else v @ v))
+            and pin.isNormalized(self.model, q, 1e-6)
+        ):
+            q = self.check_configuration(q)
+            if v is not None and (v.shape != self._v_shape or not _all_finite(v)):
                 raise InvalidStateError("v", v.tolist(), f"finite, shape ({self.model.nv},)")
-            pin.forwardKinematics(self.model, self.data, q, v)
+        self._v = v
+        pin.computeJointJacobians(self.model, self.data, q)
         pin.updateGeometryPlacements(self.model, self.data, self.geometry_model, self.geometry_data)
+        self._jacobian = self.data.J  # a view of data.J, refreshed with the data
 
     # ---------------------------------------------------------------- queries
     def _candidates(self) -> list[int]:
         self._broad_phase.update(False)
         self._callback.init()
         pin.computeCollisions(self._broad_phase, self._callback)
-        return sorted(self._callback.pair_indexes)
+        found = self._found  # indexing beats converting the whole vector
+        return sorted([found[k] for k in range(len(found))])
 
     def candidate_pair_indices(self) -> np.ndarray:
         """Pairs whose margin-inflated bounding boxes overlap (coal broad phase, in C++).
@@ -356,26 +475,55 @@ class ContactGeometry:
         return np.asarray(self._candidates(), dtype=int)
 
     def _read(self, index: int, result: coal.DistanceResult) -> PairDistance:
-        distance = result.min_distance
-        point_link = result.getNearestPoint1()  # coal returns copies
-        point_other = result.getNearestPoint2()
-        if not math.isfinite(float(distance + point_link @ point_link + point_other @ point_other)):
-            pair = self.pairs[index]
-            raise GeometryError(
-                f"distance of pair {index} (link {pair.link} / {pair.other})",
-                (distance, point_link.tolist(), point_other.tolist()),
-                "finite witness points (is the pose finite?)",
-            )
-        normal = np.negative(result.normal)  # a view into coal's result: copied
-        if not math.isfinite(float(normal @ normal)):
-            normal = np.zeros(3)
-        return PairDistance(
-            self.pairs[index],
-            float(distance),
-            _frozen(point_link),
-            _frozen(point_other),
-            _frozen(normal),
-        )
+        return _pair_distances(self.pairs, self._stack([index], [result.min_distance], [result]))[0]
+
+    def _stack(
+        self, indices: list[int], distances: list[float], results: list[coal.DistanceResult]
+    ) -> _Near:
+        """Read coal's results back into Python floats; reject non-finite witness points.
+
+        ``.tolist()`` of each small array: twice as fast as one ``np.array`` of
+        them all (the arrays of the records are built from these lists when asked for).
+        """
+        links, others, normals = [], [], []
+        total = sum(distances)  # finite only if every distance and point is
+        for result in results:
+            a = result.getNearestPoint1().tolist()
+            b = result.getNearestPoint2().tolist()
+            nx, ny, nz = result.normal.tolist()  # coal's normal points into the other body
+            total += a[0] + a[1] + a[2] + b[0] + b[1] + b[2]
+            links.append(a)
+            others.append(b)
+            normals.append((-nx, -ny, -nz) if math.isfinite(nx + ny + nz) else (0.0, 0.0, 0.0))
+        if not math.isfinite(total):
+            for index, distance, a, b in zip(indices, distances, links, others, strict=True):
+                if not (math.isfinite(distance) and np.isfinite(a + b).all()):
+                    pair = self.pairs[index]
+                    raise GeometryError(
+                        f"distance of pair {index} (link {pair.link} / {pair.other})",
+                        (distance, a, b),
+                        "finite witness points (is the pose finite?)",
+                    )
+        touching = [k for k, distance in enumerate(distances) if distance < 0.0]
+        return _Near(indices, distances, links, others, normals, touching)
+
+    def _near(self) -> _Near | None:
+        """The pairs within the margin at the last update, or None (internal)."""
+        geometry_model, geometry_data, margin = self.geometry_model, self.geometry_data, self.margin
+        compute = pin.computeDistance
+        indices: list[int] = []
+        distances: list[float] = []
+        results: list[coal.DistanceResult] = []
+        for index in self._candidates():
+            result = compute(geometry_model, geometry_data, index)
+            distance = result.min_distance
+            if not distance >= margin:  # also catches NaN
+                indices.append(index)
+                distances.append(distance)
+                results.append(result)
+        if not indices:
+            return None
+        return self._stack(indices, distances, results)
 
     def pair_distance(self, index: int) -> PairDistance:
         """Exact signed distance of one pair (coal), at the placements of the last update.
@@ -397,18 +545,13 @@ class ContactGeometry:
         """Every pair whose signed distance is below the margin, at the last update.
 
         Only the broad-phase candidates are queried exactly, so this costs about 1 µs per
-        candidate on top of the ~10 µs broad phase, instead of one query per pair.
+        candidate on top of the ~6 µs broad phase, instead of one query per pair.
 
         Raises:
             GeometryError: coal returned a non-finite distance or witness points.
         """
-        nearby = []
-        geometry_model, geometry_data, margin = self.geometry_model, self.geometry_data, self.margin
-        for index in self._candidates():
-            result = pin.computeDistance(geometry_model, geometry_data, index)
-            if not result.min_distance >= margin:  # also catches NaN
-                nearby.append(self._read(index, result))
-        return tuple(nearby)
+        near = self._near()
+        return () if near is None else _pair_distances(self.pairs, near)
 
     def all_distances(self) -> np.ndarray:
         """Signed distance of every pair in [m], shape (n_pairs,), at the last update.
@@ -434,23 +577,27 @@ class ContactGeometry:
         """Axis segments A1A2 of all link capsules in [m], shape (n_links, 2, 3)."""
         return np.array([self.segment_world(gid) for gid in self.world.link_geometry_ids])
 
+    def _require_velocity(self) -> np.ndarray:
+        if self._v is None:
+            raise InvalidStateError(
+                "v", None, "velocities: call ContactGeometry.update(q, v) before velocity queries"
+            )
+        return self._v
+
     def point_velocity_world(self, joint_id: int, point_world: npt.ArrayLike) -> np.ndarray:
         """Velocity in [m/s] of the point of joint ``joint_id``'s body at ``point_world``.
 
-        From the joint's spatial velocity ``data.v`` transported to the point; zero for the
-        universe.
+        From the body's spatial velocity in the world frame, J (s ∘ v) with s the 0/1
+        support of the joint over the dofs, moved to the point; zero for the universe.
 
         Raises:
             InvalidStateError: The last :meth:`update` had no velocity.
         """
-        if not self._has_velocity:
-            raise InvalidStateError(
-                "v", None, "velocities: call ContactGeometry.update(q, v) before velocity queries"
-            )
+        v = self._require_velocity()
         if joint_id == 0:
             return np.zeros(3)
-        motion_world = self.data.oMi[joint_id].act(self.data.v[joint_id])
-        return motion_world.linear + _cross(motion_world.angular, np.asarray(point_world))
+        twist = self._jacobian @ (self._support[joint_id] * v)  # [linear at origin; angular]
+        return twist[:3] + _cross(twist[3:], np.asarray(point_world))
 
     def cylinder_face_contact(self, pair: ContactPair, point_other_world: np.ndarray) -> bool:
         """True when the witness point on a cylinder lies on (or at the rim of) an end face."""
@@ -458,6 +605,32 @@ class ContactGeometry:
             return False
         local = self.geometry_data.oMg[pair.other_geometry_id].actInv(point_other_world)
         return bool(abs(local[2]) >= pair.other_half_length - 1e-6)
+
+    def _face_contact(
+        self, pair: ContactPair, point_other: list[float], moving: dict[int, tuple]
+    ) -> bool:
+        """:meth:`cylinder_face_contact` on floats, with the fixed cylinders' frames cached.
+
+        ``moving`` caches the frames of the moving cylinders (the object) read from
+        ``geometry_data.oMg`` during one evaluation; pass an empty dict for each update.
+        """
+        frame = self._cylinder_frames[pair.index]
+        if frame is None:
+            return False
+        axis, centre, threshold = frame
+        if axis is None:  # a moving cylinder (the object): its current placement
+            geometry_id = pair.other_geometry_id
+            if geometry_id not in moving:
+                placement = self.geometry_data.oMg[geometry_id]
+                moving[geometry_id] = (
+                    placement.rotation[:, 2].tolist(),
+                    placement.translation.tolist(),
+                )
+            axis, centre = moving[geometry_id]
+        x, y, z = point_other
+        # the witness point's coordinate along the cylinder's axis, from its centre
+        axial = axis[0] * (x - centre[0]) + axis[1] * (y - centre[1]) + axis[2] * (z - centre[2])
+        return abs(axial) >= threshold
 
 
 def contact_normal(
@@ -507,6 +680,120 @@ def contact_normal(
     raise GeometryError("link axis", link_axis.tolist(), "a unit vector")  # pragma: no cover
 
 
+def _touching(
+    geometry: ContactGeometry,
+    near: _Near | None,
+    previous_normals: Mapping[int, npt.ArrayLike],
+    sticking_velocity: float,
+) -> _Touching | None:
+    """The touching pairs among ``near`` with normals and relative velocities, or None.
+
+    The kernel of :func:`detect_contacts` and of :meth:`ContactModel.evaluate`: one matrix
+    product gives the relative spatial velocities of all the contacts, then a loop on Python
+    floats does the rest (for five contacts this halves the cost of ContactModel.evaluate
+    against numpy operations on (n, 3) arrays, whose cost is numpy's per-call overhead).
+    coal's normal is
+    used as is (normalised) unless it may be degenerate (not unit, or the pair penetrating
+    deeper than the link's radius): :func:`contact_normal` decides then.
+    """
+    if near is None or not near.touching:
+        return None
+    rows = near.touching
+    indices = near.indices if len(rows) == len(near.indices) else [near.indices[k] for k in rows]
+    relative_support = geometry._relative_support[indices]
+    # relative spatial velocities, world frame, linear part at the world origin: (n, 6)
+    twists = ((relative_support * geometry._require_velocity()) @ geometry._jacobian.T).tolist()
+    links, others, coal_normals = near.points_link, near.points_other, near.normals
+    all_pairs = geometry.pairs
+    threshold = sticking_velocity**2
+    contacts = []
+    for k, index, twist in zip(rows, indices, twists, strict=True):
+        pair = all_pairs[index]
+        depth = -near.distances[k]
+        nx, ny, nz = coal_normals[k]
+        norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+        if abs(norm - 1.0) > 1e-6 or depth > pair.link_radius:
+            witness = _frozen(np.array([links[k], others[k], coal_normals[k]]))
+            found = PairDistance(pair, -depth, witness[0], witness[1], witness[2])
+            nx, ny, nz = contact_normal(geometry, found, previous_normals.get(index)).tolist()
+        else:
+            nx, ny, nz = nx / norm, ny / norm, nz / norm
+        (ax, ay, az), (bx, by, bz) = links[k], others[k]
+        px, py, pz = 0.5 * (ax + bx), 0.5 * (ay + by), 0.5 * (az + bz)
+        # velocity of the link relative to the other body at p: v_O + ω × p
+        lx, ly, lz, wx, wy, wz = twist
+        rx = lx + (wy * pz - wz * py)
+        ry = ly + (wz * px - wx * pz)
+        rz = lz + (wx * py - wy * px)
+        normal_velocity = rx * nx + ry * ny + rz * nz
+        tx, ty, tz = rx - normal_velocity * nx, ry - normal_velocity * ny, rz - normal_velocity * nz
+        slip_squared = tx * tx + ty * ty + tz * tz
+        contacts.append(
+            (
+                k,
+                pair,
+                depth,
+                -normal_velocity,
+                (px, py, pz),
+                (nx, ny, nz),
+                (tx, ty, tz),
+                math.sqrt(slip_squared),
+                slip_squared < threshold,
+            )
+        )
+    return _Touching(near, indices, contacts, relative_support)
+
+
+def _pair_distances(pairs: tuple[ContactPair, ...], near: _Near | None) -> tuple[PairDistance, ...]:
+    """One :class:`PairDistance` per row of ``near`` (views of one read-only array)."""
+    if near is None:
+        return ()
+    links, others, normals = _frozen(np.array((near.points_link, near.points_other, near.normals)))
+    return tuple(
+        _record(
+            PairDistance,
+            pair=pairs[index],
+            distance=distance,
+            point_link_world=links[k],
+            point_other_world=others[k],
+            normal_world=normals[k],
+        )
+        for k, (index, distance) in enumerate(zip(near.indices, near.distances, strict=True))
+    )
+
+
+def _contacts(touching: _Touching | None) -> tuple[Contact, ...]:
+    """One :class:`Contact` per entry of ``touching`` (views of read-only arrays)."""
+    if touching is None:
+        return ()
+    rows, pairs, depths, rates, points, normals, slips, _, sticking = zip(
+        *touching.rows, strict=True
+    )
+    near = touching.near
+    links = [near.points_link[k] for k in rows]
+    others = [near.points_other[k] for k in rows]
+    links, others, points, normals, slips = _frozen(
+        np.array((links, others, points, normals, slips))
+    )
+    return tuple(
+        _record(
+            Contact,
+            pair=pair,
+            point_link_world=links[k],
+            point_other_world=others[k],
+            point_world=points[k],
+            normal_world=normals[k],
+            depth=depth,
+            depth_rate=rate,
+            tangential_velocity_world=slips[k],
+            sticking=stuck,
+        )
+        for k, (pair, depth, rate, stuck) in enumerate(
+            zip(pairs, depths, rates, sticking, strict=True)
+        )
+    )
+
+
 def detect_contacts(
     geometry: ContactGeometry,
     nearby: tuple[PairDistance, ...],
@@ -524,31 +811,20 @@ def detect_contacts(
 
     Returns:
         One :class:`Contact` per touching pair, in pair order.
+
+    Raises:
+        InvalidStateError: A pair touches and the last update had no velocity.
     """
+    if not nearby:
+        return ()
+    distances = [float(found.distance) for found in nearby]
+    near = _Near(
+        [found.pair.index for found in nearby],
+        distances,
+        [np.asarray(found.point_link_world, dtype=float).tolist() for found in nearby],
+        [np.asarray(found.point_other_world, dtype=float).tolist() for found in nearby],
+        [tuple(np.asarray(found.normal_world, dtype=float).tolist()) for found in nearby],
+        [k for k, distance in enumerate(distances) if distance < 0.0],
+    )
     previous_normals = {} if previous_normals is None else previous_normals
-    contacts = []
-    for found in nearby:
-        if found.distance >= 0.0:
-            continue
-        pair = found.pair
-        normal = contact_normal(geometry, found, previous_normals.get(pair.index))
-        point = 0.5 * (found.point_link_world + found.point_other_world)
-        relative_velocity = geometry.point_velocity_world(
-            pair.link_joint_id, point
-        ) - geometry.point_velocity_world(pair.other_joint_id, point)
-        normal_velocity = float(relative_velocity @ normal)
-        tangential = relative_velocity - normal_velocity * normal
-        contacts.append(
-            Contact(
-                pair=pair,
-                point_link_world=found.point_link_world,
-                point_other_world=found.point_other_world,
-                point_world=_frozen(point),
-                normal_world=_frozen(normal),
-                depth=-found.distance,
-                depth_rate=-normal_velocity,
-                tangential_velocity_world=_frozen(tangential),
-                sticking=bool(float(tangential @ tangential) < sticking_velocity**2),
-            )
-        )
-    return tuple(contacts)
+    return _contacts(_touching(geometry, near, previous_normals, sticking_velocity))

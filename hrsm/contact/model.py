@@ -29,22 +29,29 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 from types import MappingProxyType
 
 import numpy as np
 import numpy.typing as npt
 
-from hrsm.contact.friction import FRICTION_REGULARISATION_VELOCITY, _stribeck_friction_force
-from hrsm.contact.generalized import generalized_contact_force, link_normal_force
+from hrsm.contact.friction import FRICTION_REGULARISATION_VELOCITY, _stribeck_friction_scale
+from hrsm.contact.generalized import _generalized_force_rows, link_normal_force
 from hrsm.contact.geometry import (
     CONTACT_MARGIN,
     Contact,
     ContactGeometry,
     ContactKind,
+    ContactPair,
     PairDistance,
-    detect_contacts,
+    _contacts,
+    _Near,
+    _pair_distances,
+    _record,
+    _Touching,
+    _touching,
 )
-from hrsm.contact.normal_force import IMPACT_SPEED_FLOOR, _flores_normal_force
+from hrsm.contact.normal_force import IMPACT_SPEED_FLOOR, _flores_normal_force_scalar
 from hrsm.contact.stiffness import hertz_stiffness, self_contact_material
 from hrsm.errors import InvalidParameterError
 from hrsm.model.world import World
@@ -90,10 +97,16 @@ class ContactMemory:
 
 @dataclass(frozen=True, eq=False)
 class ContactEvaluation:
-    """All contact quantities of a world at one state.
+    """All contact quantities of a world at one state. Immutable.
+
+    The forces are computed when the evaluation is; :attr:`contacts`, :attr:`nearby` and
+    :attr:`memory` are assembled on first access from data the evaluation owns (the
+    simulator's intermediate RK4 stages read only the forces), with the same values as if
+    built eagerly. The force arrays share buffers (e.g. ``forces_world`` and
+    ``friction_forces`` are columns of one table) but are distinct arrays.
 
     Attributes:
-        contacts: The touching pairs, n of them.
+        contacts: The touching pairs, n of them, in pair order.
         nearby: Every pair within the contact margin (touching or not), with its distance.
         stiffness: Hertz stiffness K of each contact in [N/m^1.5], (n,).
         impact_speeds: δ̇⁽⁻⁾ used for each contact in [m/s], (n,).
@@ -107,8 +120,6 @@ class ContactEvaluation:
         memory: The memory this state leaves (commit it only for an accepted state).
     """
 
-    contacts: tuple[Contact, ...]
-    nearby: tuple[PairDistance, ...]
     stiffness: np.ndarray
     impact_speeds: np.ndarray
     normal_forces: np.ndarray
@@ -117,7 +128,38 @@ class ContactEvaluation:
     generalized_force: np.ndarray
     object_force_world: np.ndarray
     object_moment_world: np.ndarray
-    memory: ContactMemory
+    # what the lazy attributes are built from: the pairs of the world, the pairs within the
+    # margin and the touching ones, and the impact speed of each contact
+    _pairs: tuple[ContactPair, ...] = field(repr=False)
+    _near: _Near | None = field(repr=False)
+    _touching: _Touching | None = field(repr=False)
+    _impact_speeds: list[float] = field(repr=False)
+
+    @cached_property
+    def contacts(self) -> tuple[Contact, ...]:
+        """The touching pairs, n of them, in pair order."""
+        return _contacts(self._touching)
+
+    @cached_property
+    def nearby(self) -> tuple[PairDistance, ...]:
+        """Every pair within the contact margin (touching or not), with its distance."""
+        return _pair_distances(self._pairs, self._near)
+
+    @cached_property
+    def memory(self) -> ContactMemory:
+        """The memory this state leaves (commit it only for an accepted state)."""
+        touching = self._touching
+        if touching is None:
+            return ContactMemory()
+        indices = touching.indices
+        return _record(
+            ContactMemory,
+            impact_speeds=MappingProxyType(dict(zip(indices, self._impact_speeds, strict=True))),
+            # the normal is entry 5 of a contact's row (see _Touching)
+            normals=MappingProxyType(
+                {index: row[5] for index, row in zip(indices, touching.rows, strict=True)}
+            ),
+        )
 
     def link_normal_force(self, link: int) -> float:
         """Force-sensor reading of ``link`` (1-based): Σ f_n on it in [N]."""
@@ -177,17 +219,21 @@ class ContactModel:
         )
         self.geometry = ContactGeometry(world, margin)
         self.world = world
-        # Hertz stiffness of each pair: lateral (curved) and end-face (flat) contact
-        self._stiffness_curved = np.empty(len(self.geometry.pairs))
-        self._stiffness_flat = np.empty(len(self.geometry.pairs))
+        # per pair: Hertz stiffness of a lateral (curved) and of an end-face (flat) contact,
+        # the materials, and whether the other body is the free object
+        object_joint = world.object_joint_id
+        self._pair_laws: list[tuple[float, float, ContactMaterial, bool]] = []
         for pair in self.geometry.pairs:
             pair_material = self_material if pair.kind is ContactKind.LINK_LINK else material
-            self._stiffness_curved[pair.index] = hertz_stiffness(
-                pair_material, pair.link_radius, pair.other_radius
+            self._pair_laws.append(
+                (
+                    hertz_stiffness(pair_material, pair.link_radius, pair.other_radius),
+                    hertz_stiffness(pair_material, pair.link_radius, math.inf),
+                    pair_material,
+                    object_joint is not None and pair.other_joint_id == object_joint,
+                )
             )
-            self._stiffness_flat[pair.index] = hertz_stiffness(
-                pair_material, pair.link_radius, math.inf
-            )
+        self._nv = world.nv
         self._memory = ContactMemory()
 
     # ---------------------------------------------------------------- memory
@@ -212,6 +258,13 @@ class ContactModel:
     ) -> ContactEvaluation:
         """All contacts, forces and the generalised force at the state (q, v).
 
+        The simulator's hot path (four calls per RK4 step). The C++ work (kinematics with the
+        joint Jacobians, broad phase, one exact distance per candidate) is ~10 µs; per
+        touching contact, a loop on Python floats runs the detection, the force laws
+        (eqs. (9)-(10), Stribeck friction) and the wrench, and two small matrix products
+        give the relative velocities and τ_c of all the contacts at once
+        (``benchmarks/bench_contact.py``).
+
         Args:
             q: World configuration, shape (world.nq,).
             v: World velocity, shape (world.nv,).
@@ -227,86 +280,101 @@ class ContactModel:
         memory = self._memory if memory is None else memory
         geometry = self.geometry
         geometry.update(q, v)
-        nearby = geometry.nearby_pairs()
-        contacts = detect_contacts(
-            geometry, nearby, memory.normals, self.friction_regularisation_velocity
-        )
-        n = len(contacts)
-        if n == 0:
-            zero3 = np.zeros(3)
-            return ContactEvaluation(
-                contacts=(),
-                nearby=nearby,
+        near = geometry._near()
+        touching = _touching(geometry, near, memory.normals, self.friction_regularisation_velocity)
+        if touching is None:
+            return _record(
+                ContactEvaluation,
                 stiffness=np.zeros(0),
                 impact_speeds=np.zeros(0),
                 normal_forces=np.zeros(0),
                 friction_forces=np.zeros((0, 3)),
                 forces_world=np.zeros((0, 3)),
-                generalized_force=np.zeros(self.world.nv),
-                object_force_world=zero3,
-                object_moment_world=zero3.copy(),
-                memory=ContactMemory(),
+                generalized_force=np.zeros(self._nv),
+                object_force_world=np.zeros(3),
+                object_moment_world=np.zeros(3),
+                _pairs=geometry.pairs,
+                _near=near,
+                _touching=None,
+                _impact_speeds=[],
             )
-        impact_speeds: dict[int, float] = {}
-        normals: dict[int, tuple[float, float, float]] = {}
-        scalars = []  # K, δ̇⁽⁻⁾, δ, δ̇ of each contact
-        self_contact = []
-        for contact in contacts:
-            pair = contact.pair
+        stored = memory.impact_speeds
+        floor = self.impact_speed_floor
+        v_eps = self.friction_regularisation_velocity
+        laws = self._pair_laws
+        others = touching.near.points_other  # witness points on the other bodies
+        cylinder = geometry._cylinder_frames  # None for a capsule
+        moving: dict[int, tuple] = {}  # frames of the moving cylinders at this state
+        touches_object = any(laws[index][3] for index in touching.indices)
+        if touches_object:
+            cx, cy, cz = geometry.data.oMi[self.world.object_joint_id].translation.tolist()
+        object_force = [0.0, 0.0, 0.0]
+        object_moment = [0.0, 0.0, 0.0]
+        stiffness, speeds, normal_forces, rows = [], [], [], []
+        total = 0.0  # finite only if every force is
+        for row, pair, depth, rate, point, normal, slip, slip_speed, _ in touching.rows:
             index = pair.index
-            flat = geometry.cylinder_face_contact(pair, contact.point_other_world)
-            speed = memory.impact_speeds.get(index)
+            px, py, pz = point
+            nx, ny, nz = normal
+            tx, ty, tz = slip
+            curved, flat, material, on_object = laws[index]
+            # Hertz stiffness of a lateral or end-face contact; δ̇⁽⁻⁾ remembered from the
+            # first touch, else this state's δ̇ (eq. (10))
+            on_face = cylinder[index] is not None and geometry._face_contact(
+                pair, others[row], moving
+            )
+            K = flat if on_face else curved
+            speed = stored.get(index)
             if speed is None:
-                speed = max(contact.depth_rate, self.impact_speed_floor)
-            impact_speeds[index] = speed
-            normal = contact.normal_world
-            normals[index] = (float(normal[0]), float(normal[1]), float(normal[2]))
-            stiffness = (self._stiffness_flat if flat else self._stiffness_curved)[index]
-            scalars.append((stiffness, speed, contact.depth, contact.depth_rate))
-            self_contact.append(pair.kind is ContactKind.LINK_LINK)
-        stiffness, impact, depth, rate = np.array(scalars).T
-        slip = np.array([c.tangential_velocity_world for c in contacts])
-        normal_dirs = np.array([c.normal_world for c in contacts])
-        groups: list[tuple[ContactMaterial, slice | np.ndarray]]
-        if not any(self_contact):
-            groups = [(self.material, slice(None))]
-        elif all(self_contact):
-            groups = [(self.self_material, slice(None))]
-        else:
-            is_self = np.array(self_contact)
-            groups = [(self.material, ~is_self), (self.self_material, is_self)]
-        normal_forces = np.empty(n)
-        friction = np.empty((n, 3))
-        for pair_material, chosen in groups:
-            normal_forces[chosen] = _flores_normal_force(
-                stiffness[chosen],
-                depth[chosen],
-                rate[chosen],
-                impact[chosen],
-                pair_material.restitution,
-                pair_material.force_exponent,
-                self.impact_speed_floor,
+                speed = max(rate, floor)
+            f_n = _flores_normal_force_scalar(
+                K, depth, rate, speed, material.restitution, material.force_exponent, floor
             )
-            friction[chosen] = _stribeck_friction_force(
-                slip[chosen],
-                normal_forces[chosen],
-                pair_material,
-                self.friction_regularisation_velocity,
+            scale = _stribeck_friction_scale(slip_speed, f_n, material, v_eps)
+            ftx, fty, ftz = scale * tx, scale * ty, scale * tz
+            fx, fy, fz = f_n * nx + ftx, f_n * ny + fty, f_n * nz + ftz
+            total += fx + fy + fz
+            # [F; p × F], the force on the link as a wrench about the world origin, then f_t
+            rows.append(
+                (fx, fy, fz, py * fz - pz * fy, pz * fx - px * fz, px * fy - py * fx, ftx, fty, ftz)
             )
-        forces = normal_forces[:, np.newaxis] * normal_dirs + friction
-        generalized = generalized_contact_force(
-            geometry.model, geometry.data, contacts, forces, self.world.object_joint_id
+            stiffness.append(K)
+            speeds.append(speed)
+            normal_forces.append(f_n)
+            if on_object:  # −F on the object at p, moment about its centre
+                rx, ry, rz = px - cx, py - cy, pz - cz
+                object_force[0] -= fx
+                object_force[1] -= fy
+                object_force[2] -= fz
+                object_moment[0] -= ry * fz - rz * fy
+                object_moment[1] -= rz * fx - rx * fz
+                object_moment[2] -= rx * fy - ry * fx
+        table = np.array(rows)
+        forces = table[:, :3]
+        if not math.isfinite(total) and not np.isfinite(forces).all():
+            raise InvalidParameterError(
+                "forces_world", forces.shape, f"finite, shape ({len(rows)}, 3)"
+            )
+        scalars = np.array([stiffness, speeds, normal_forces])
+        wrench = (
+            np.array([object_force, object_moment])
+            if touches_object
+            else (np.zeros(3), np.zeros(3))
         )
-        return ContactEvaluation(
-            contacts=contacts,
-            nearby=nearby,
-            stiffness=stiffness,
-            impact_speeds=impact,
-            normal_forces=normal_forces,
-            friction_forces=friction,
+        return _record(
+            ContactEvaluation,
+            stiffness=scalars[0],
+            impact_speeds=scalars[1],
+            normal_forces=scalars[2],
+            friction_forces=table[:, 6:],
             forces_world=forces,
-            generalized_force=generalized.generalized_force,
-            object_force_world=generalized.object_force_world,
-            object_moment_world=generalized.object_moment_world,
-            memory=ContactMemory(impact_speeds, normals),
+            generalized_force=_generalized_force_rows(
+                geometry._jacobian, touching.relative_support, table[:, :6]
+            ),
+            object_force_world=wrench[0],
+            object_moment_world=wrench[1],
+            _pairs=geometry.pairs,
+            _near=near,
+            _touching=touching,
+            _impact_speeds=speeds,
         )

@@ -134,3 +134,24 @@ def _flores_normal_force(
     )
     force = K * np.maximum(depth, 0.0) ** exponent * (1.0 + chi_over_K * depth_rate)
     return np.maximum(force, 0.0)
+
+
+def _flores_normal_force_scalar(
+    K: float,
+    depth: float,
+    depth_rate: float,
+    impact_speed: float,
+    restitution: float,
+    exponent: float,
+    impact_speed_floor: float,
+) -> float:
+    """Eqs. (9)-(10) for one contact: :func:`_flores_normal_force` on floats.
+
+    The same operations in the same order on Python floats: for the handful of contacts of
+    one evaluation a loop of these is several times faster than the array kernel.
+    """
+    chi_over_K = (
+        8.0 * (1.0 - restitution) / (5.0 * restitution * max(impact_speed, impact_speed_floor))
+    )
+    force = K * max(depth, 0.0) ** exponent * (1.0 + chi_over_K * depth_rate)
+    return max(force, 0.0)
