@@ -54,3 +54,15 @@ def test_attitude_pd_rejects_bad_input() -> None:
         AttitudePD(error="euler")
     with pytest.raises(InvalidStateError, match="rate"):
         AttitudePD().compute((0.0, 0.0, 0.0, 1.0), (0.0, 0.0))
+
+
+@pytest.mark.parametrize("kind", ["rotation_vector", "quaternion"])
+def test_torque_and_error_is_compute_and_its_error(rng: np.random.Generator, kind: str) -> None:
+    target = _xyzw(pin.exp3(rng.standard_normal(3) * 0.4))
+    pd = AttitudePD(AttitudeGains((200.0, 300.0, 400.0), (50.0, 60.0, 70.0)), target, kind)
+    quaternion = _xyzw(pin.exp3(rng.standard_normal(3) * 0.7))
+    rate = rng.standard_normal(3)
+    torque, error = pd.torque_and_error(quaternion, rate)
+    assert np.array_equal(torque, pd.compute(quaternion, rate))
+    assert np.allclose(error, attitude_error(quaternion, target, kind), rtol=0.0, atol=1e-15)
+    assert np.allclose(torque, pd.kp * error - pd.kd * rate, atol=1e-12)

@@ -17,6 +17,11 @@ from hrsm.control import (
     obstacle_magnitude,
     self_collision_magnitude,
 )
+from hrsm.control.avoidance import (
+    closest_points_of_segment_pair,
+    closest_points_of_segment_stack,
+)
+from hrsm.control.kinematics import ArmKinematics
 from hrsm.errors import InvalidParameterError
 from hrsm.model import Robot
 from hrsm.model.world import Cylinder
@@ -150,3 +155,106 @@ def test_avoidance_rejects_bad_input() -> None:
         ObstacleAvoidance(["post"])  # type: ignore[list-item]
     with pytest.raises(InvalidParameterError, match="sample_fractions"):
         ObstacleAvoidance([], sample_fractions=(0.5, 1.5))
+
+
+def _segment_cases(rng: np.random.Generator) -> np.ndarray:
+    """[a0, a1, b0, b1] of general, parallel, crossing and zero-length pairs, (4, m, 3)."""
+    cases = [rng.standard_normal((4, 3)) for _ in range(30)]
+    a0, a1, b0 = rng.standard_normal((3, 3))
+    cases.append(np.array([a0, a1, b0, b0 + 0.7 * (a1 - a0)]))  # parallel
+    cases.append(np.array([a0, a1, a0, a1]))  # the same segment
+    cases.append(np.array([a0, a0, b0, b0 + a1]))  # a point and a segment
+    cases.append(np.array([a0, a0, b0, b0]))  # two points
+    cases.append(np.array([a0, a1, a0 + 0.5 * (a1 - a0) - b0, a0 + 0.5 * (a1 - a0) + b0]))
+    return np.stack(cases, axis=1)
+
+
+def test_batched_and_scalar_closest_points_agree_with_the_vectorised(
+    rng: np.random.Generator,
+) -> None:
+    queries = _segment_cases(rng)
+    p_a, p_b = closest_points_on_segments(*queries)
+    stacked = closest_points_of_segment_stack(queries)
+    assert stacked.shape == (2, queries.shape[1], 3)
+    assert np.allclose(stacked[0], p_a, atol=1e-14) and np.allclose(stacked[1], p_b, atol=1e-14)
+    for k in range(queries.shape[1]):
+        q_a, q_b = closest_points_of_segment_pair(*queries[:, k])
+        assert np.allclose(q_a, p_a[k], atol=1e-13) and np.allclose(q_b, p_b[k], atol=1e-13), k
+    single = closest_points_on_segments(queries[0, 0], queries[1, 0], queries[2], queries[3])
+    assert np.allclose(single[1][0], p_b[0], atol=1e-14), "broadcasting one first segment"
+    with pytest.raises(InvalidParameterError, match="segments"):
+        closest_points_of_segment_stack(queries[:3])
+
+
+def test_obstacle_distances_are_the_closed_form_point_to_axis(rng: np.random.Generator) -> None:
+    obstacles = (
+        Cylinder("post", 0.1, 1.5, center=(0.2, 0.3, 0.0)),
+        Cylinder("beam", 0.2, 2.0, center=(-0.5, 0.1, 0.4), axis=(1.0, 0.0, 0.0)),
+    )
+    avoid = ObstacleAvoidance(obstacles, link_radius=0.05)
+    starts = rng.standard_normal((6, 3)) * 0.5
+    ends = starts + rng.standard_normal((6, 3)) * 0.2
+    distances, points, directions = avoid.distances(starts, ends)
+    for k in range(6):
+        samples = [starts[k] + f * (ends[k] - starts[k]) for f in (0.25, 0.75)]
+        for o, obstacle in enumerate(obstacles):
+            axis = np.asarray(obstacle.axis)
+            low = np.asarray(obstacle.center) - 0.5 * obstacle.length * axis
+            gaps, offsets = [], []
+            for p in samples:
+                t = np.clip((p - low) @ axis / obstacle.length, 0.0, 1.0)
+                offsets.append(p - (low + t * obstacle.length * axis))
+                gaps.append(np.linalg.norm(offsets[-1]) - obstacle.radius - 0.05)
+            best = int(np.argmin(gaps))
+            assert distances[k, o] == pytest.approx(gaps[best], abs=1e-13)
+            assert np.allclose(points[k, o], samples[best], atol=1e-14)
+            unit = offsets[best] / np.linalg.norm(offsets[best])
+            assert np.allclose(directions[k, o], unit, atol=1e-12)
+    queries = avoid.segment_queries(starts, ends)
+    batched = avoid.distances(starts, ends, closest_points_of_segment_stack(queries))
+    for got, expected in zip(batched, (distances, points, directions), strict=True):
+        assert np.array_equal(got, expected), "precomputed closest points changed the result"
+
+
+def test_compute_with_world_jacobians_equals_the_stacked_frame_jacobians(
+    rng: np.random.Generator,
+) -> None:
+    """The controller's path (batched queries, world Jacobians) = compute() with link Jacobians."""
+    robot = Robot.paper(2)
+    base = np.array([0.0, 0.1, 0.0, 0.995])
+    q = robot.configuration(np.full(24, 0.45), base / np.linalg.norm(base))
+    data = robot.model.createData()
+    starts, ends, jacobians = _link_geometry(robot, data, q)
+    kinematics = ArmKinematics(robot)
+    kinematics.update(q, np.zeros(robot.nv))
+    k_starts, k_ends = kinematics.link_axes()
+    assert np.allclose(k_starts, starts, atol=1e-14) and np.allclose(k_ends, ends, atol=1e-14)
+    M = kinematics.M
+    obstacle = Cylinder("post", 0.1, 1.5, center=tuple(starts[5] + [0.18, 0.0, 0.0]))
+    avoid = ObstacleAvoidance((obstacle,), AvoidanceGains(kp1=0.5))
+    pairs = [(i, j) for i in range(15, 25) for j in range(1, 15) if abs(i - j) >= 2]
+    own = SelfCollisionAvoidance(pairs, SelfCollisionGains(k1=1.0, k2=5.0))
+    queries = (avoid.segment_queries(k_starts, k_ends), own.segment_queries(k_starts, k_ends))
+    closest = closest_points_of_segment_stack(np.concatenate(queries, axis=1))
+    split = queries[0].shape[1]
+    fast = avoid.compute_with(
+        kinematics.mass, kinematics.point_forces_torque, k_starts, k_ends, closest[:, :split]
+    )
+    direct = avoid.compute(M, jacobians, starts, ends)
+    assert np.any(direct.magnitudes > 0.0), "test setup: no active obstacle pair"
+    assert np.allclose(fast.torque, direct.torque, rtol=1e-12, atol=1e-12)
+    assert np.allclose(fast.distances, direct.distances, atol=1e-14)
+    J_aug = np.vstack([jacobians[23, :3], rng.standard_normal((1, 24))])
+    fast_own = own.compute_with(
+        kinematics.mass,
+        kinematics.point_forces_torque,
+        k_starts,
+        k_ends,
+        J_aug,
+        closest[:, split:],
+    )
+    direct_own = own.compute(M, jacobians, starts, ends, J_aug)
+    scale = np.abs(direct_own.unprojected).max()
+    assert np.allclose(fast_own.unprojected, direct_own.unprojected, atol=1e-12 * scale)
+    assert np.allclose(fast_own.torque, direct_own.torque, atol=1e-12 * scale)
+    assert np.allclose(fast_own.distances, direct_own.distances, atol=1e-14)

@@ -43,6 +43,17 @@ def test_scenario2_force_schedule() -> None:
         assert schedule(t) == expected, f"F_d({t}) = {schedule(t)}, expected {expected}"
 
 
+def test_force_schedule_switches_at_its_times() -> None:
+    """F_d(t) = values[i] from times[i] on (right-continuous), ``initial`` before."""
+    schedule = ForceSchedule((1.0, 2.0, 2.5), (4.0, 6.0, 0.0), initial=1.0)
+    times = np.array(schedule.times)
+    for t in (-5.0, 0.999, 1.0, 1.7, 2.0, 2.4999, 2.5, 100.0):
+        index = int(np.searchsorted(times, t, side="right"))
+        expected = schedule.initial if index == 0 else schedule.values[index - 1]
+        assert schedule(t) == expected, f"F_d({t})"
+    assert ForceSchedule.constant(3.0)(-1.0) == 3.0 == ForceSchedule.constant(3.0)(1e9)
+
+
 def test_bad_gains_raise_naming_the_field() -> None:
     cases = [
         (lambda: ForceGains(kp=-15.0), "force.kp"),

@@ -108,3 +108,35 @@ def test_impedance_rejects_bad_sizes_and_gains() -> None:
         impedance.step(np.eye(2), np.zeros(3), np.zeros(3), 1e-3)
     with pytest.raises(InvalidParameterError, match="dt"):
         impedance.step(np.eye(3), np.zeros(3), np.zeros(3), -1.0)
+
+
+def test_advance_is_step_without_the_returned_correction(rng: np.random.Generator) -> None:
+    n, indices = 8, [2, 3, 4, 6]
+    stepped = SegmentedImpedance(400.0, 5000.0, n, indices)
+    advanced = SegmentedImpedance(400.0, 5000.0, n, indices)
+    for impedance in (stepped, advanced):
+        impedance.activate()
+    M = _spd(rng, n)
+    A = rng.standard_normal((1, n))
+    P = constraint_projector(M, A)
+    for _ in range(5):
+        tau_d, tau_ext = A[0] * 10.0, A[0] * rng.uniform(5.0, 15.0)
+        correction = stepped.step(P, tau_d, tau_ext, 1e-3)
+        advanced.advance(P, tau_d, tau_ext, 1e-3)
+        for a, b in zip(stepped.state, advanced.state, strict=True):
+            assert np.array_equal(a, b)
+    assert np.array_equal(advanced.correction().position, correction.position)
+    reference = Reference(rng.standard_normal(n), rng.standard_normal(n), rng.standard_normal(n))
+    corrected = advanced.corrected(reference)
+    full = advanced.correction()
+    for got, base, delta in zip(corrected, reference, full, strict=True):
+        assert np.allclose(got, base + delta, rtol=0.0, atol=0.0), "q_d + Δq (eqs. 14, 25)"
+
+
+def test_non_diagonal_inertia_is_solved(rng: np.random.Generator) -> None:
+    inertia = _spd(rng, 3, 50.0)
+    impedance = SegmentedImpedance(inertia, 100.0, 3)
+    impedance.activate()
+    force = rng.standard_normal(3)
+    impedance.step(np.zeros((3, 3)), force, np.zeros(3), 1e-3)
+    assert np.allclose(impedance.correction().acceleration, np.linalg.solve(inertia, force))

@@ -10,16 +10,20 @@ from hrsm.control import (
     AttitudeConfig,
     AttitudePD,
     AvoidanceConfig,
+    AvoidanceGains,
     ForceSchedule,
     ForceTaskConfig,
     ImpedanceGains,
     JointTrajectory,
     JointVelocityProfile,
     ObjectTransportConfig,
+    ObstacleAvoidance,
     PaperController,
     PaperControllerConfig,
     SegmentConfig,
+    SelfCollisionAvoidance,
     SelfCollisionConfig,
+    SelfCollisionGains,
     VelocityBump,
     scenario1_gains,
     scenario2_gains,
@@ -221,6 +225,96 @@ def test_closed_loop_run_logs_the_signals(robot2: Robot) -> None:
         "F_d before 1.5 s must be 0 N in scenario 2"
     )
     assert result.log["ctrl_seg1_impedance_dq"].shape[1:] == (11,)
+
+
+def test_interleaved_position_segments_apply_the_whole_computed_torque(
+    robot2: Robot, rng: np.random.Generator
+) -> None:
+    """Position-only segments (one of them not contiguous) sum to M q̈_cmd + h of the arm."""
+    q = robot2.configuration(rng.uniform(-0.4, 0.4, 24), np.array([0.0, 0.0, 0.0, 1.0]))
+    v = rng.standard_normal(robot2.nv) * 0.2
+    start = q[robot2.joint_q_indices] + 0.05
+    reference = JointVelocityProfile(start, (VelocityBump(0.0, 2.0, (3, 12, 20), 0.4),))
+    outer = (*range(1, 9), *range(17, 25))
+    segments = (SegmentConfig(outer), SegmentConfig(tuple(range(9, 17))))
+    controller = PaperController(robot2, PaperControllerConfig(reference, segments))
+    torque = controller.compute(_measurement(robot2, q, v, 0.8)).joint_torques
+    jv = robot2.joint_v_indices
+    M = robot2.mass_matrix(q)[np.ix_(jv, jv)]
+    h = robot2.bias_forces(q, v)[jv]
+    planned = reference.evaluate(0.8)
+    command = (
+        planned.acceleration
+        + 10.0 * (planned.position - q[robot2.joint_q_indices])
+        + 16.0 * (planned.rate - v[jv])
+    )
+    assert np.allclose(torque, M @ command + h, rtol=1e-12, atol=1e-9)
+
+
+def test_avoidance_terms_add_their_stacked_jacobian_torques(robot2: Robot) -> None:
+    """τ_avoid and τ_self through the controller's world Jacobians = the laws with J_link."""
+    base = np.array([0.0, 0.0, 0.05, 1.0]) / np.linalg.norm([0.05, 1.0])
+    q = robot2.configuration(np.full(24, 0.45), base)
+    v = np.full(robot2.nv, 0.02)
+    data = robot2.model.createData()
+    pin.computeJointJacobians(robot2.model, data, q)
+    pin.updateFramePlacements(robot2.model, data)
+    step = np.asarray(robot2.arm.link.next_joint_position)
+    starts = np.array([data.oMf[f].translation for f in robot2.link_frame_ids])
+    ends = np.array([data.oMf[f].act(step) for f in robot2.link_frame_ids])
+    jacobians = np.stack(
+        [
+            pin.getFrameJacobian(robot2.model, data, f, pin.LOCAL_WORLD_ALIGNED)[
+                :, robot2.joint_v_indices
+            ]
+            for f in robot2.link_frame_ids
+        ]
+    )
+    post = Cylinder("post", 0.1, 1.5, center=tuple(starts[6] + [0.2, 0.05, 0.0]))
+    avoidance = AvoidanceConfig((post,), AvoidanceGains(kp1=0.5))
+    own = SelfCollisionConfig(tuple(range(15, 25)), tuple(range(1, 15)), SelfCollisionGains(k1=1.0))
+    reference = JointVelocityProfile(np.full(24, 0.4))
+    segments = (SegmentConfig(tuple(range(1, 25))),)
+    plain = PaperController(robot2, PaperControllerConfig(reference, segments))
+    full = PaperController(
+        robot2,
+        PaperControllerConfig(reference, segments, avoidance=avoidance, self_collision=own),
+    )
+    measurement = _measurement(robot2, q, v, 0.2)
+    extra = full.compute(measurement).joint_torques - plain.compute(measurement).joint_torques
+    jv = robot2.joint_v_indices
+    M = robot2.mass_matrix(q)[np.ix_(jv, jv)]
+    radius = robot2.arm.link.capsule_radius
+    tau_avoid = ObstacleAvoidance((post,), avoidance.gains, radius).compute(
+        M, jacobians, starts, ends
+    )
+    tau_self = SelfCollisionAvoidance(own.pairs, own.gains, radius).compute(
+        M, jacobians, starts, ends
+    )
+    assert np.any(tau_avoid.magnitudes > 0.0), "test setup: the post is out of range"
+    expected = tau_avoid.torque + tau_self.torque
+    assert np.allclose(extra, expected, rtol=1e-10, atol=1e-10 * np.abs(expected).max())
+    signals = full.signals()
+    assert signals["avoidance_min_distance"] == pytest.approx(tau_avoid.distances.min(), abs=1e-14)
+    assert signals["self_min_distance"] == pytest.approx(tau_self.distances.min(), abs=1e-14)
+    no_obstacle = PaperController(
+        robot2, PaperControllerConfig(reference, segments, avoidance=AvoidanceConfig(()))
+    )
+    torque = no_obstacle.compute(measurement).joint_torques
+    assert np.array_equal(torque, plain.compute(measurement).joint_torques)
+    assert no_obstacle.signals()["avoidance_min_distance"] == np.inf
+
+
+def test_signals_have_their_shapes_before_the_first_call(robot1: Robot) -> None:
+    q = robot1.configuration(np.r_[np.zeros(5), np.full(10, 0.3), np.zeros(9)])
+    config, _ = _scenario1_config(robot1, q)
+    controller = PaperController(robot1, config)
+    before = controller.signals()
+    controller.compute(_measurement(robot1, q, np.zeros(robot1.nv), 0.0, {14: 0.0}))
+    after = controller.signals()
+    assert set(before) == set(after), set(before) ^ set(after)
+    for key, value in before.items():
+        assert np.shape(value) == np.shape(after[key]), key
 
 
 def test_configuration_errors_name_the_field(robot1: Robot) -> None:

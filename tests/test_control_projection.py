@@ -16,6 +16,11 @@ from hrsm.control import (
     dynamically_consistent_pinv,
     null_space_projector,
 )
+from hrsm.control.projection import (
+    MassSolver,
+    apply_axis_projectors,
+    apply_constraint_projector,
+)
 from hrsm.errors import InvalidParameterError
 from hrsm.model import Robot
 
@@ -105,3 +110,53 @@ def test_shape_errors_name_the_argument() -> None:
         constraint_projector(np.ones((3, 4)), np.ones((1, 4)))
     with pytest.raises(InvalidParameterError, match="J_linear"):
         axis_projectors(np.eye(4), np.ones((2, 4)))
+
+
+def test_mass_solver_is_shared_and_matches_the_matrix_forms(rng: np.random.Generator) -> None:
+    """Every function takes the MassSolver for M and gives what it gives for M itself."""
+    n = 12
+    M = _spd(rng, n)
+    solver = MassSolver(M)
+    B = rng.standard_normal((n, 4))
+    assert np.allclose(solver.solve(B), np.linalg.solve(M, B), rtol=1e-12, atol=1e-14)
+    assert np.allclose(solver.solve(B[:, 0]), np.linalg.solve(M, B[:, 0]), atol=1e-14)
+    A, J = rng.standard_normal((2, n)), rng.standard_normal((3, n))
+    assert np.allclose(constraint_projector(solver, A), constraint_projector(M, A), atol=1e-13)
+    assert np.allclose(null_space_projector(solver, J), null_space_projector(M, J), atol=1e-13)
+    pinv = dynamically_consistent_pinv(solver, J)
+    assert np.allclose(pinv, dynamically_consistent_pinv(M, J), atol=1e-13)
+    for P, Q in zip(axis_projectors(solver, J), axis_projectors(M, J), strict=True):
+        assert np.allclose(P, Q, atol=1e-13)
+    not_spd = np.diag([1.0, -2.0, 3.0])  # LU falls back
+    assert np.allclose(MassSolver(not_spd).solve(np.ones(3)), [1.0, -0.5, 1.0 / 3.0])
+
+
+def test_applied_projectors_equal_the_formed_ones(rng: np.random.Generator) -> None:
+    n = 15
+    M = _spd(rng, n)
+    tau = rng.standard_normal(n)
+    for k in (1, 4):
+        A = rng.standard_normal((k, n))
+        expected = constraint_projector(M, A) @ tau
+        assert np.allclose(apply_constraint_projector(M, A, tau), expected, atol=1e-12)
+    J = rng.standard_normal((3, n))
+    torques = rng.standard_normal((n, 3))
+    expected = np.column_stack([P @ torques[:, a] for a, P in enumerate(axis_projectors(M, J))])
+    assert np.allclose(apply_axis_projectors(MassSolver(M), J, torques), expected, atol=1e-12)
+    with pytest.raises(InvalidParameterError, match="axis_torques"):
+        apply_axis_projectors(M, J, torques[:, :2])
+
+
+@pytest.mark.parametrize("value", [2.5, 1e-3, 0.0, 1e-320])
+@pytest.mark.parametrize("threshold", [1e-6, 2.0])
+def test_one_by_one_damped_inverse_is_the_eigen_formula(value: float, threshold: float) -> None:
+    """The 1×1 shortcut gives the module docstring's formula on its one eigenvalue."""
+    eigenvalue = max(value, 0.0)
+    if eigenvalue <= np.finfo(float).tiny:
+        expected = 0.0
+    else:
+        epsilon = threshold * eigenvalue
+        rho2 = epsilon**2 * (1.0 - (eigenvalue / epsilon) ** 2) if eigenvalue < epsilon else 0.0
+        expected = 1.0 / eigenvalue if rho2 == 0.0 else eigenvalue / (eigenvalue**2 + rho2)
+    result = damped_spd_inverse(np.array([[value]]), threshold)
+    assert result.shape == (1, 1) and result[0, 0] == expected

@@ -104,3 +104,29 @@ def test_bad_trajectories_raise() -> None:
         VelocityBump(0.0, 1.0, (1, 2), (0.1, 0.2, 0.3))
     with pytest.raises(InvalidParameterError, match=r"bump\.joints"):
         VelocityBump(0.0, 1.0, (0,), 0.1)
+
+
+def test_velocity_profile_is_the_sum_of_its_bumps(rng: np.random.Generator) -> None:
+    """q_d = start + Σ_b s_b(t) travel_b, each bump on its own joints (overlaps add up)."""
+    bumps = (
+        VelocityBump(0.0, 3.0, (15, 16), (1.2, -0.8)),
+        VelocityBump(1.0, 8.0, tuple(range(7, 15)), 0.3),
+        VelocityBump(10.0, 15.0, (18, 20, 22), 0.2),
+        VelocityBump(15.0, 20.0, (18, 20, 22), -0.2),
+        VelocityBump(12.0, 16.0, (20,), 0.05),
+    )
+    start = rng.standard_normal(24)
+    profile = JointVelocityProfile(start, bumps)
+    for t in (-1.0, 0.0, 0.7, 2.9, 5.0, 12.5, 15.0, 15.3, 19.9, 25.0):
+        expected = [start.copy(), np.zeros(24), np.zeros(24)]
+        for bump in bumps:
+            scaling = QuinticTimeScaling(bump.t0, bump.t1)
+            rates = np.broadcast_to(np.asarray(bump.peak_rate, dtype=float), (len(bump.joints),))
+            travel = rates * scaling.duration / QUINTIC_PEAK_RATE
+            for values, factor in zip(expected, scaling.evaluate(t), strict=True):
+                values[np.asarray(bump.joints) - 1] += factor * travel
+        got = profile.evaluate(t)
+        for name, value, reference in zip(("q", "q̇", "q̈"), got, expected, strict=True):
+            assert np.allclose(value, reference, rtol=1e-14, atol=1e-14), f"{name}_d({t})"
+    still = JointVelocityProfile(start).evaluate(3.0)
+    assert np.array_equal(still.position, start) and not np.any(still.rate)

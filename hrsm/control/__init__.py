@@ -5,7 +5,8 @@ One module per law: :mod:`~hrsm.control.trajectory` (references, eq. 36),
 (eqs. 11-14, 21-25), :mod:`~hrsm.control.hybrid` (eqs. 26-34),
 :mod:`~hrsm.control.object_control` (eqs. 35-55), :mod:`~hrsm.control.avoidance`
 (eqs. 56-61), :mod:`~hrsm.control.attitude` (eqs. 62-63), :mod:`~hrsm.control.gains` (§6),
-and their composition :mod:`~hrsm.control.paper_controller` (eq. 64).
+and their composition :mod:`~hrsm.control.paper_controller` (eq. 64), which reads the arm's
+state once per period through :mod:`~hrsm.control.kinematics`.
 """
 
 from hrsm.control.attitude import AttitudePD, attitude_error, quaternion_to_matrix

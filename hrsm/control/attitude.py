@@ -18,6 +18,8 @@ For small errors d/dt e_A = ω_d − ω_B, so ė_A is the rate error.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
@@ -30,9 +32,11 @@ __all__ = ["AttitudePD", "attitude_error", "quaternion_to_matrix"]
 
 def _quaternion(name: str, value: npt.ArrayLike) -> np.ndarray:
     quaternion = np.asarray(value, dtype=float)
-    if quaternion.shape != (4,) or not np.all(np.isfinite(quaternion)):
+    values = quaternion.tolist() if quaternion.shape == (4,) else None
+    if values is None or not all(map(math.isfinite, values)):
         raise InvalidStateError(name, quaternion.tolist(), "a quaternion [x, y, z, w]")
-    norm = float(np.linalg.norm(quaternion))
+    x, y, z, w = values
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
     if abs(norm - 1.0) > 1e-6:
         raise InvalidStateError(name, quaternion.tolist(), f"a unit quaternion (norm {norm})")
     return quaternion / norm
@@ -42,6 +46,16 @@ def quaternion_to_matrix(quaternion: npt.ArrayLike) -> np.ndarray:
     """Rotation matrix (3, 3) of a unit quaternion [x, y, z, w]."""
     x, y, z, w = _quaternion("quaternion", quaternion)
     return pin.Quaternion(w, x, y, z).matrix()
+
+
+def _matrix(unit_quaternion: np.ndarray) -> np.ndarray:
+    x, y, z, w = unit_quaternion
+    return pin.Quaternion(w, x, y, z).matrix()
+
+
+def _rotation_vector_error(current: np.ndarray, target_matrix: np.ndarray) -> np.ndarray:
+    """log(R_Bᵀ R_d) for a unit quaternion [x, y, z, w] and R_d."""
+    return np.asarray(pin.log3(_matrix(current).T @ target_matrix))
 
 
 def attitude_error(
@@ -57,9 +71,7 @@ def attitude_error(
     current = _quaternion("quaternion", quaternion)
     desired = _quaternion("target", target)
     if kind == "rotation_vector":
-        R = pin.Quaternion(current[3], *current[:3]).matrix()
-        R_d = pin.Quaternion(desired[3], *desired[:3]).matrix()
-        return np.asarray(pin.log3(R.T @ R_d))
+        return _rotation_vector_error(current, _matrix(desired))
     if kind == "quaternion":
         q_c = pin.Quaternion(current[3], *current[:3])
         q_d = pin.Quaternion(desired[3], *desired[:3])
@@ -96,6 +108,7 @@ class AttitudePD:
         self.error = error
         self.kp = np.asarray(self.gains.kp)
         self.kd = np.asarray(self.gains.kd)
+        self._target_matrix = _matrix(_quaternion("target", self.target))  # as attitude_error
 
     def compute(
         self,
@@ -110,9 +123,27 @@ class AttitudePD:
             rate: ω_B in the base frame [rad/s], shape (3,).
             target_rate: ω_d in the base frame [rad/s], shape (3,) (zero by default).
         """
+        return self.torque_and_error(quaternion, rate, target_rate)[0]
+
+    def torque_and_error(
+        self,
+        quaternion: npt.ArrayLike,
+        rate: npt.ArrayLike,
+        target_rate: npt.ArrayLike | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """U [N m] of :meth:`compute` and the attitude error e_A [rad] it used, shape (3,) each.
+
+        Args:
+            quaternion: Base attitude [x, y, z, w].
+            rate: ω_B in the base frame [rad/s], shape (3,).
+            target_rate: ω_d in the base frame [rad/s], shape (3,) (zero by default).
+        """
         omega = np.asarray(rate, dtype=float)
-        if omega.shape != (3,) or not np.all(np.isfinite(omega)):
+        if omega.shape != (3,) or not np.isfinite(omega).all():
             raise InvalidStateError("rate", omega.tolist(), "three finite numbers [rad/s]")
         omega_d = np.zeros(3) if target_rate is None else np.asarray(target_rate, dtype=float)
-        e = attitude_error(quaternion, self.target, self.error)
-        return self.kp * e + self.kd * (omega_d - omega)
+        if self.error == "rotation_vector":
+            e = _rotation_vector_error(_quaternion("quaternion", quaternion), self._target_matrix)
+        else:
+            e = attitude_error(quaternion, self.target, self.error)
+        return self.kp * e + self.kd * (omega_d - omega), e

@@ -32,11 +32,18 @@ projector applied to a torque; not dynamically consistent).
 Forces at points are applied through the links' frame Jacobians: for a force f at point p on
 link k with origin o_k, J_pᵀ f = J_k,linᵀ f + J_k,angᵀ ((p − o_k) × f), so the pure functions
 here take the stacked world-aligned link Jacobians (n_links, 6, n) and link origins.
+
+Cost. Every step is vectorised over links, pairs and obstacles, so the cost is per array
+operation, hardly per pair. A controller therefore batches: each term gives its segment pairs
+(``segment_queries``), one :func:`closest_points_of_segment_stack` call answers all of them,
+and ``compute_with`` takes those closest points and a function mapping point forces to joint
+torques (e.g. :meth:`hrsm.control.kinematics.ArmKinematics.point_forces_torque`, through the
+joints' world Jacobians) instead of the stacked link Jacobians.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -45,8 +52,9 @@ import numpy.typing as npt
 from hrsm.control.gains import AvoidanceGains, SelfCollisionGains
 from hrsm.control.projection import (
     DEFAULT_DAMPING_THRESHOLD,
+    MassSolver,
+    apply_constraint_projector,
     dynamically_consistent_pinv,
-    null_space_projector,
 )
 from hrsm.errors import InvalidParameterError
 from hrsm.model.world import Cylinder
@@ -54,10 +62,14 @@ from hrsm.validation import positive
 
 __all__ = [
     "LINK_SAMPLE_FRACTIONS",
+    "ClosestPoints",
     "ObstacleAvoidance",
     "ObstacleAvoidanceOutput",
     "SelfCollisionAvoidance",
     "SelfCollisionOutput",
+    "WrenchTorque",
+    "closest_points_of_segment_pair",
+    "closest_points_of_segment_stack",
     "closest_points_on_segments",
     "link_wrench_torque",
     "obstacle_magnitude",
@@ -67,10 +79,34 @@ __all__ = [
 #: Where each link is sampled along its axis (fractions of its length from its joint).
 LINK_SAMPLE_FRACTIONS = (0.25, 0.75)
 
+#: Σ J_pᵀ f of forces on links: (0-based links (m,), points (m, 3), forces (m, 3)) -> (n,).
+WrenchTorque = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+
+#: Closest points (p_a, p_b) of a term's segment queries, each (m, 3), e.g. the (2, m, 3)
+#: result of :func:`closest_points_of_segment_stack`.
+ClosestPoints = np.ndarray | tuple[np.ndarray, np.ndarray]
+
+
+_ONES3 = np.ones(3)
+
+
+def _row_dot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Row-wise dot products of (m, 3) arrays (broadcastable), shape (m,)."""
+    return (x * y) @ _ONES3
+
+
+def _unit_interval(x: np.ndarray) -> np.ndarray:
+    """Clip to [0, 1] (``ndarray.clip``: ``np.clip`` without its Python-level dispatch)."""
+    return x.clip(0.0, 1.0)
+
+
+def _matrix(M: npt.ArrayLike | MassSolver) -> np.ndarray:
+    return M.matrix if isinstance(M, MassSolver) else np.asarray(M, dtype=float)
+
 
 def _points(name: str, value: npt.ArrayLike) -> np.ndarray:
     array = np.asarray(value, dtype=float)
-    if array.ndim != 2 or array.shape[1] != 3 or not np.all(np.isfinite(array)):
+    if array.ndim != 2 or array.shape[1] != 3 or not np.isfinite(array).all():
         raise InvalidParameterError(name, array.shape, "finite points of shape (m, 3)")
     return array
 
@@ -89,26 +125,95 @@ def closest_points_on_segments(
     Returns:
         (p_a, p_b), each of shape (m, 3). Parallel pairs return one valid closest pair.
     """
-    a0, a1, b0, b1 = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (a0, a1, b0, b1))
-    d1 = a1 - a0
-    d2 = b1 - b0
-    r = a0 - b0
-    a = np.einsum("ij,ij->i", d1, d1)
-    e = np.einsum("ij,ij->i", d2, d2)
-    f = np.einsum("ij,ij->i", d2, r)
-    c = np.einsum("ij,ij->i", d1, r)
-    b = np.einsum("ij,ij->i", d1, d2)
+    ends = [np.atleast_2d(np.asarray(x, dtype=float)) for x in (a0, a1, b0, b1)]
+    if len({x.shape for x in ends}) > 1:
+        ends = list(np.broadcast_arrays(*ends))
+    p_a, p_b = closest_points_of_segment_stack(np.stack(ends))
+    return p_a, p_b
+
+
+#: Rows of the stack [a0, a1, b0, b1] giving d1 = a1 − a0, d2 = b1 − b0, r = a0 − b0.
+_TO, _FROM = np.array([1, 3, 0]), np.array([0, 2, 2])
+#: Rows of [d1, d2, r] giving the dot products a = d1·d1, e = d2·d2, f = d2·r, c = d1·r, b = d1·d2.
+_LEFT, _RIGHT = np.array([0, 1, 1, 0, 0]), np.array([0, 1, 2, 2, 1])
+
+
+def closest_points_of_segment_stack(segments: npt.ArrayLike) -> np.ndarray:
+    """:func:`closest_points_on_segments` of pairs stacked as [a0, a1, b0, b1].
+
+    The arithmetic of every pair in one set of array operations (the cost is per operation,
+    hardly per pair: batch the queries).
+
+    Args:
+        segments: [a0, a1, b0, b1], shape (4, m, 3) [m].
+
+    Returns:
+        [p_a, p_b], shape (2, m, 3).
+    """
+    Q = np.asarray(segments, dtype=float)
+    if Q.ndim != 3 or Q.shape[0] != 4 or Q.shape[2] != 3:
+        raise InvalidParameterError("segments", Q.shape, "shape (4, m, 3): a0, a1, b0, b1")
+    D = Q[_TO] - Q[_FROM]  # d1, d2, r
+    a, e, f, c, b = (D[_LEFT] * D[_RIGHT]) @ _ONES3
     tiny = 1e-300
     denominator = a * e - b * b
     general = denominator > 1e-12 * a * e
-    s = np.where(general, np.clip((b * f - c * e) / np.where(general, denominator, 1.0), 0, 1), 0)
+    s = _unit_interval(
+        np.where(general, (b * f - c * e) / np.where(general, denominator, 1.0), 0.0)
+    )
     t = (b * s + f) / np.maximum(e, tiny)
     low = t < 0.0
     high = t > 1.0
-    s = np.where(low, np.clip(-c / np.maximum(a, tiny), 0, 1), s)
-    s = np.where(high, np.clip((b - c) / np.maximum(a, tiny), 0, 1), s)
-    t = np.clip(t, 0.0, 1.0)
-    return a0 + s[:, None] * d1, b0 + t[:, None] * d2
+    # t < 0: s = clip(−c / a) (on b0); t > 1: s = clip((b − c) / a) (on b1)
+    edge = _unit_interval((np.where(high, b, 0.0) - c) / np.maximum(a, tiny))
+    s = np.where(low | high, edge, s)
+    t = _unit_interval(t)
+    # a0 + s d1, b0 + t d2
+    return Q[::2] + np.concatenate((s, t)).reshape(2, -1, 1) * D[:2]
+
+
+def closest_points_of_segment_pair(
+    a0: npt.ArrayLike, a1: npt.ArrayLike, b0: npt.ArrayLike, b1: npt.ArrayLike
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`closest_points_on_segments` for one pair of segments, in scalar arithmetic.
+
+    The same steps as the vectorised function (and the same values up to rounding), without
+    its array overhead: for the one link and target axis of a force task.
+
+    Args:
+        a0: Start of the first segment [m], shape (3,).
+        a1: End of the first segment [m], shape (3,).
+        b0: Start of the second segment [m], shape (3,).
+        b1: End of the second segment [m], shape (3,).
+
+    Returns:
+        (p_a, p_b), each of shape (3,).
+    """
+    a0x, a0y, a0z = np.asarray(a0, dtype=float).reshape(3).tolist()
+    a1x, a1y, a1z = np.asarray(a1, dtype=float).reshape(3).tolist()
+    b0x, b0y, b0z = np.asarray(b0, dtype=float).reshape(3).tolist()
+    b1x, b1y, b1z = np.asarray(b1, dtype=float).reshape(3).tolist()
+    d1x, d1y, d1z = a1x - a0x, a1y - a0y, a1z - a0z
+    d2x, d2y, d2z = b1x - b0x, b1y - b0y, b1z - b0z
+    rx, ry, rz = a0x - b0x, a0y - b0y, a0z - b0z
+    a = d1x * d1x + d1y * d1y + d1z * d1z
+    e = d2x * d2x + d2y * d2y + d2z * d2z
+    f = d2x * rx + d2y * ry + d2z * rz
+    c = d1x * rx + d1y * ry + d1z * rz
+    b = d1x * d2x + d1y * d2y + d1z * d2z
+    tiny = 1e-300
+    denominator = a * e - b * b
+    s = min(max((b * f - c * e) / denominator, 0.0), 1.0) if denominator > 1e-12 * a * e else 0.0
+    t = (b * s + f) / max(e, tiny)
+    if t < 0.0:
+        s = min(max(-c / max(a, tiny), 0.0), 1.0)
+    elif t > 1.0:
+        s = min(max((b - c) / max(a, tiny), 0.0), 1.0)
+    t = min(max(t, 0.0), 1.0)
+    return (
+        np.array([a0x + s * d1x, a0y + s * d1y, a0z + s * d1z]),
+        np.array([b0x + t * d2x, b0y + t * d2y, b0z + t * d2z]),
+    )
 
 
 def obstacle_magnitude(distance: npt.ArrayLike, gains: AvoidanceGains) -> np.ndarray:
@@ -217,42 +322,76 @@ class ObstacleAvoidance:
         self._axis_start = centers - half
         self._axis_end = centers + half
         self._radii = np.array([o.radius for o in self.obstacles])
+        self._obstacle_rows = np.zeros(0, dtype=int)
+
+    def segment_queries(self, link_starts: npt.ArrayLike, link_ends: npt.ArrayLike) -> np.ndarray:
+        """The segment pairs whose closest points give the distances, [a0, a1, b0, b1].
+
+        One pair per (link, sample, obstacle), in that order: the sample point as a segment of
+        zero length (a0 = a1) and the obstacle's axis segment (b0, b1); shape
+        (4, n_links · n_samples · n_obstacles, 3). Give their closest points
+        (:func:`closest_points_of_segment_stack`, possibly batched with other queries) to
+        :meth:`distances` or :meth:`compute_with`.
+        """
+        starts = _points("link_starts", link_starts)
+        ends = _points("link_ends", link_ends)
+        if ends.shape != starts.shape:
+            raise InvalidParameterError("link_ends", ends.shape, f"shape {starts.shape}")
+        n_obs = len(self.obstacles)
+        if n_obs == 0:
+            return np.zeros((4, 0, 3))
+        samples = (
+            starts[:, None, :] + self.sample_fractions[None, :, None] * (ends - starts)[:, None, :]
+        ).reshape(-1, 3)  # (n_links · n_samples, 3)
+        obstacle = self._obstacle_index(samples.shape[0])
+        queries = np.empty((4, obstacle.size, 3))
+        queries[0] = samples if n_obs == 1 else np.repeat(samples, n_obs, axis=0)
+        queries[1] = queries[0]
+        queries[2] = self._axis_start[obstacle]
+        queries[3] = self._axis_end[obstacle]
+        return queries
+
+    def _obstacle_index(self, n_points: int) -> np.ndarray:
+        """The obstacle of each query row for n_points sample points (kept between calls)."""
+        n_obs = len(self.obstacles)
+        if self._obstacle_rows.size != n_points * n_obs:
+            self._obstacle_rows = np.tile(np.arange(n_obs), n_points)
+        return self._obstacle_rows
 
     def distances(
-        self, link_starts: npt.ArrayLike, link_ends: npt.ArrayLike
+        self,
+        link_starts: npt.ArrayLike,
+        link_ends: npt.ArrayLike,
+        closest: ClosestPoints | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """d_min, the sample point achieving it and the push-away direction per pair.
 
         Args:
             link_starts: Each link's joint position (world) [m], (n_links, 3).
             link_ends: Each link's far end (the next joint) [m], (n_links, 3).
+            closest: The closest points of :meth:`segment_queries` if already computed.
 
         Returns:
             (distances (n_links, n_obs), points (n_links, n_obs, 3), directions (same)).
         """
         starts = _points("link_starts", link_starts)
-        ends = _points("link_ends", link_ends)
         n_links, n_obs = starts.shape[0], len(self.obstacles)
-        if ends.shape != starts.shape:
-            raise InvalidParameterError("link_ends", ends.shape, f"shape {starts.shape}")
         if n_obs == 0:
+            _points("link_ends", link_ends)
             empty = np.zeros((n_links, 0))
             return empty, np.zeros((n_links, 0, 3)), np.zeros((n_links, 0, 3))
-        # samples: (n_links, n_samples, 3)
-        samples = (
-            starts[:, None, :] + self.sample_fractions[None, :, None] * (ends - starts)[:, None, :]
-        )
-        axis = self._axis_end - self._axis_start  # (n_obs, 3)
-        rel = samples[:, :, None, :] - self._axis_start[None, None, :, :]  # (L, S, O, 3)
-        t = np.clip(np.einsum("lsoi,oi->lso", rel, axis) / np.einsum("oi,oi->o", axis, axis), 0, 1)
-        closest = self._axis_start[None, None] + t[..., None] * axis[None, None]
-        offset = samples[:, :, None, :] - closest
-        norm = np.linalg.norm(offset, axis=-1)  # (L, S, O)
+        if closest is None:
+            closest = closest_points_of_segment_stack(self.segment_queries(starts, link_ends))
+        n_samples = self.sample_fractions.size
+        shape = (n_links, n_samples, n_obs, 3)
+        samples, on_axis = closest[0].reshape(shape), closest[1].reshape(shape)
+        offset = samples - on_axis  # from the obstacle's axis to the link
+        norm = np.sqrt((offset * offset) @ _ONES3)
         gap = norm - self._radii[None, None, :] - self.link_radius
         best = np.argmin(gap, axis=1)  # (L, O)
-        li, oi = np.meshgrid(np.arange(n_links), np.arange(n_obs), indexing="ij")
+        li, oi = np.arange(n_links)[:, None], np.arange(n_obs)[None, :]
         distances = gap[li, best, oi]
-        points = samples[li, best]
+        points = samples[li, best, oi]
         vectors = offset[li, best, oi]
         lengths = norm[li, best, oi]
         directions = np.where(
@@ -262,7 +401,7 @@ class ObstacleAvoidance:
 
     def compute(
         self,
-        M: npt.ArrayLike,
+        M: npt.ArrayLike | MassSolver,
         link_jacobians: npt.ArrayLike,
         link_origins: npt.ArrayLike,
         link_ends: npt.ArrayLike,
@@ -270,21 +409,44 @@ class ObstacleAvoidance:
         """τ_avoid, eq. (58).
 
         Args:
-            M: Mass matrix of the joints [kg m²], shape (n, n).
+            M: Mass matrix of the joints [kg m²], shape (n, n) (or its MassSolver).
             link_jacobians: World-aligned link-frame Jacobians, (n_links, 6, n).
             link_origins: Link frame origins = link start points [m], (n_links, 3).
             link_ends: Link far ends [m], (n_links, 3).
         """
-        M = np.asarray(M, dtype=float)
-        distances, points, directions = self.distances(link_origins, link_ends)
+
+        def wrench_torque(links: np.ndarray, points: np.ndarray, forces: np.ndarray) -> np.ndarray:
+            return link_wrench_torque(link_jacobians, link_origins, links, points, forces)
+
+        return self.compute_with(M, wrench_torque, link_origins, link_ends)
+
+    def compute_with(
+        self,
+        M: npt.ArrayLike | MassSolver,
+        wrench_torque: WrenchTorque,
+        link_starts: npt.ArrayLike,
+        link_ends: npt.ArrayLike,
+        closest: ClosestPoints | None = None,
+    ) -> ObstacleAvoidanceOutput:
+        """τ_avoid, eq. (58), mapping the forces to torques with ``wrench_torque``.
+
+        Args:
+            M: Mass matrix of the joints [kg m²], shape (n, n) (or its MassSolver).
+            wrench_torque: Σ J_pᵀ f of forces at points on links (e.g.
+                :meth:`hrsm.control.kinematics.ArmKinematics.point_forces_torque`); called
+                only when some pair is within the activation distance.
+            link_starts: Link start points (joints) [m], (n_links, 3).
+            link_ends: Link far ends [m], (n_links, 3).
+            closest: The closest points of :meth:`segment_queries` if already computed.
+        """
+        M = _matrix(M)
+        distances, points, directions = self.distances(link_starts, link_ends, closest)
         magnitudes = obstacle_magnitude(distances, self.gains)
         links, obstacles = np.nonzero(magnitudes > 0.0)
         torque = np.zeros(M.shape[0])
         if links.size:
             forces = magnitudes[links, obstacles, None] * directions[links, obstacles]
-            torque = link_wrench_torque(
-                link_jacobians, link_origins, links, points[links, obstacles], forces
-            )
+            torque = wrench_torque(links, points[links, obstacles], forces)
             if self.mass_weighted:
                 torque = M @ torque
         return ObstacleAvoidanceOutput(torque, distances, magnitudes, points, directions)
@@ -337,6 +499,12 @@ class SelfCollisionAvoidance:
             if abs(i - j) < 2:
                 raise InvalidParameterError("pairs", (i, j), "non-adjacent links (|i - j| >= 2)")
         self.pairs = np.asarray(array.tolist(), dtype=int)
+        self._first = self.pairs[:, 0] - 1
+        self._second = self.pairs[:, 1] - 1
+        self._links = np.concatenate((self._first, self._second))
+        self._links.flags.writeable = False  # fixed: a mapping may cache what it derives
+        self._largest_link = int(self.pairs.max())
+        self._query_rows: tuple[int, np.ndarray] | None = None
         self.gains = SelfCollisionGains() if gains is None else gains
         if not isinstance(self.gains, SelfCollisionGains):
             raise InvalidParameterError("gains", self.gains, "a SelfCollisionGains")
@@ -346,25 +514,55 @@ class SelfCollisionAvoidance:
         self.null_space = null_space
         self.damping_threshold = damping_threshold
 
-    def distances(
-        self, link_starts: npt.ArrayLike, link_ends: npt.ArrayLike
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(surface distance (n_pairs,), p_i (n_pairs, 3), p_j (n_pairs, 3)) of the pairs."""
+    def segment_queries(self, link_starts: npt.ArrayLike, link_ends: npt.ArrayLike) -> np.ndarray:
+        """The segment pairs whose closest points give the distances, [a0, a1, b0, b1].
+
+        One pair per link pair (i, j): link i's axis (a0, a1) and link j's (b0, b1); shape
+        (4, n_pairs, 3). See :meth:`ObstacleAvoidance.segment_queries`.
+        """
         starts = _points("link_starts", link_starts)
         ends = _points("link_ends", link_ends)
-        if self.pairs.max() > starts.shape[0]:
+        n_links = starts.shape[0]
+        if self._largest_link > n_links or ends.shape != starts.shape:
             raise InvalidParameterError(
                 "pairs", self.pairs.tolist(), f"link numbers in 1..{starts.shape[0]}"
             )
-        i = self.pairs[:, 0] - 1
-        j = self.pairs[:, 1] - 1
-        p_i, p_j = closest_points_on_segments(starts[i], ends[i], starts[j], ends[j])
-        distance = np.linalg.norm(p_i - p_j, axis=1) - 2.0 * self.link_radius
+        # rows of [starts; ends]: start_i, end_i, start_j, end_j
+        i, j = self._first, self._second
+        if self._query_rows is None or self._query_rows[0] != n_links:
+            self._query_rows = (n_links, np.stack((i, i + n_links, j, j + n_links)))
+        return np.concatenate((starts, ends))[self._query_rows[1]]
+
+    def distances(
+        self,
+        link_starts: npt.ArrayLike,
+        link_ends: npt.ArrayLike,
+        closest: ClosestPoints | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(surface distance (n_pairs,), p_i (n_pairs, 3), p_j (n_pairs, 3)) of the pairs.
+
+        ``closest``: the closest points of :meth:`segment_queries` if already computed.
+        """
+        distance, p_i, p_j, _, _ = self._geometry(link_starts, link_ends, closest)
         return distance, p_i, p_j
+
+    def _geometry(
+        self,
+        link_starts: npt.ArrayLike,
+        link_ends: npt.ArrayLike,
+        closest: ClosestPoints | None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(distance, p_i, p_j, p_i − p_j, ‖p_i − p_j‖) of the pairs."""
+        if closest is None:
+            closest = closest_points_of_segment_stack(self.segment_queries(link_starts, link_ends))
+        p_i, p_j = closest
+        separation = p_i - p_j
+        length = np.sqrt(_row_dot(separation, separation))
+        return length - 2.0 * self.link_radius, p_i, p_j, separation, length
 
     def compute(
         self,
-        M: npt.ArrayLike,
+        M: npt.ArrayLike | MassSolver,
         link_jacobians: npt.ArrayLike,
         link_origins: npt.ArrayLike,
         link_ends: npt.ArrayLike,
@@ -373,34 +571,58 @@ class SelfCollisionAvoidance:
         """τ_self, eq. (61).
 
         Args:
-            M: Mass matrix of the joints [kg m²], shape (n, n).
+            M: Mass matrix of the joints [kg m²], shape (n, n) (or its MassSolver).
             link_jacobians: World-aligned link-frame Jacobians, (n_links, 6, n).
             link_origins: Link frame origins [m], (n_links, 3).
             link_ends: Link far ends [m], (n_links, 3).
             J_aug: Stacked Jacobian of the primary tasks, shape (m, n); None or m = 0 for no
                 projection.
         """
-        M = np.asarray(M, dtype=float)
-        n = M.shape[0]
-        distance, p_i, p_j = self.distances(link_origins, link_ends)
+
+        def wrench_torque(links: np.ndarray, points: np.ndarray, forces: np.ndarray) -> np.ndarray:
+            return link_wrench_torque(link_jacobians, link_origins, links, points, forces)
+
+        return self.compute_with(M, wrench_torque, link_origins, link_ends, J_aug)
+
+    def compute_with(
+        self,
+        M: npt.ArrayLike | MassSolver,
+        wrench_torque: WrenchTorque,
+        link_starts: npt.ArrayLike,
+        link_ends: npt.ArrayLike,
+        J_aug: npt.ArrayLike | None = None,
+        closest: ClosestPoints | None = None,
+    ) -> SelfCollisionOutput:
+        """τ_self, eq. (61), mapping the forces to torques with ``wrench_torque``.
+
+        Args:
+            M: Mass matrix of the joints [kg m²], shape (n, n), or its MassSolver (shared
+                with the primary tasks' projectors).
+            wrench_torque: Σ J_pᵀ f of forces at points on links (see
+                :meth:`ObstacleAvoidance.compute_with`).
+            link_starts: Link start points (joints) [m], (n_links, 3).
+            link_ends: Link far ends [m], (n_links, 3).
+            J_aug: Stacked Jacobian of the primary tasks, shape (m, n); None or m = 0 for no
+                projection.
+            closest: The closest points of :meth:`segment_queries` if already computed.
+        """
+        n = _matrix(M).shape[0]
+        distance, p_i, p_j, separation, length = self._geometry(link_starts, link_ends, closest)
         magnitude = self_collision_magnitude(distance, self.gains)
-        separation = p_i - p_j
-        length = np.linalg.norm(separation, axis=1)
         direction = np.where(
             length[:, None] > 1e-12, separation / np.maximum(length, 1e-12)[:, None], 0.0
         )
         force = magnitude[:, None] * direction
-        links = np.concatenate([self.pairs[:, 0] - 1, self.pairs[:, 1] - 1])
-        points = np.concatenate([p_i, p_j])
-        forces = np.concatenate([force, -force])
-        unprojected = link_wrench_torque(link_jacobians, link_origins, links, points, forces)
+        unprojected = wrench_torque(
+            self._links, np.concatenate((p_i, p_j)), np.concatenate((force, -force))
+        )
         torque = unprojected
         if J_aug is not None and np.asarray(J_aug).size:
             J = np.atleast_2d(np.asarray(J_aug, dtype=float))
             if J.shape[1] != n:
                 raise InvalidParameterError("J_aug", J.shape, f"shape (m, {n})")
             if self.null_space == "dynamic":
-                torque = null_space_projector(M, J, self.damping_threshold) @ unprojected
+                torque = apply_constraint_projector(M, J, unprojected, self.damping_threshold)
             else:
                 pinv = dynamically_consistent_pinv(M, J, self.damping_threshold)
                 torque = unprojected - pinv @ (J @ unprojected)

@@ -14,6 +14,7 @@ Units: joint-space gains act on [rad], [rad/s]; Cartesian gains on [m], [m/s], [
 
 from __future__ import annotations
 
+import bisect
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -37,6 +38,7 @@ __all__ = [
     "gain_matrix",
     "gain_vector",
     "index_array",
+    "index_or_slice",
     "scenario1_gains",
     "scenario2_gains",
 ]
@@ -132,6 +134,17 @@ def index_array(field_name: str, indices: Sequence[int] | npt.ArrayLike, n: int)
     return np.asarray(values, dtype=int)
 
 
+def index_or_slice(indices: npt.ArrayLike) -> np.ndarray | slice:
+    """0-based ``indices`` as a slice when consecutive and increasing (then indexing is a view).
+
+    Either form selects the same entries: ``x[index_or_slice(i)]`` equals ``x[i]``.
+    """
+    array = np.asarray(indices, dtype=int).reshape(-1)
+    if array.size and np.all(np.diff(array) == 1):
+        return slice(int(array[0]), int(array[-1]) + 1)
+    return array
+
+
 def _joints(field_name: str, joints: Sequence[int]) -> tuple[int, ...]:
     """1-based paper joint numbers, distinct, as a tuple (the arm size is checked later)."""
     values = tuple(joints)
@@ -190,7 +203,7 @@ class ForceSchedule:
 
     def __call__(self, t: float) -> float:
         """F_d at time t [s], in [N]."""
-        index = int(np.searchsorted(np.asarray(self.times), t, side="right"))
+        index = bisect.bisect_right(self.times, t)
         return self.initial if index == 0 else self.values[index - 1]
 
 

@@ -26,6 +26,7 @@ eq. (31) literally.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -34,7 +35,7 @@ import pinocchio as pin
 
 from hrsm.control.gains import ForceGains, PositionGains
 from hrsm.control.impedance import SegmentedImpedance
-from hrsm.control.projection import DEFAULT_DAMPING_THRESHOLD, constraint_projector
+from hrsm.control.projection import DEFAULT_DAMPING_THRESHOLD, MassSolver, constraint_projector
 from hrsm.control.trajectory import Reference
 from hrsm.errors import InvalidParameterError
 
@@ -69,12 +70,14 @@ def contact_jacobian_world(
         point_world: The point in world coordinates [m], shape (3,).
     """
     point = np.asarray(point_world, dtype=float)
-    if point.shape != (3,) or not np.all(np.isfinite(point)):
+    if point.shape != (3,) or not np.isfinite(point).all():
         raise InvalidParameterError("point_world", point.tolist(), "three finite numbers [m]")
-    J = pin.getFrameJacobian(model, data, frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-    r = point - data.oMf[frame_id].translation
-    J = np.array(J)
-    J[:3] -= np.cross(r, J[3:].T).T
+    J = np.array(pin.getFrameJacobian(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED))
+    rx, ry, rz = (point - data.oMf[frame_id].translation).tolist()
+    wx, wy, wz = J[3], J[4], J[5]
+    J[0] -= ry * wz - rz * wy  # J_lin −= r × J_ang, column by column
+    J[1] -= rz * wx - rx * wz
+    J[2] -= rx * wy - ry * wx
     return J
 
 
@@ -151,6 +154,7 @@ class ForceLaw:
         if not isinstance(self.gains, ForceGains):
             raise InvalidParameterError("gains", self.gains, "a ForceGains")
         self.damping = np.diag(self.gains.damping)
+        self._limit = self.gains.integral_limit
         self._integral = 0.0
 
     @property
@@ -191,10 +195,10 @@ class ForceLaw:
         if nu.shape != (6,):
             raise InvalidParameterError("velocity", nu.shape, "shape (6,)")
         error = float(desired) - float(measured)
-        if not np.isfinite(error) or not np.isfinite(dt) or dt < 0.0:
+        if not math.isfinite(error) or not math.isfinite(dt) or dt < 0.0:
             raise InvalidParameterError("force/dt", (desired, measured, dt), "finite, dt >= 0")
-        limit = self.gains.integral_limit
-        self._integral = float(np.clip(self._integral + error * dt, -limit, limit))
+        limit = self._limit
+        self._integral = min(max(self._integral + error * dt, -limit), limit)
         magnitude = float(desired) + self.gains.kp * error + self.gains.ki * self._integral
         wrench = contact_wrench(direction, magnitude) - self.damping @ nu
         return ForceOutput(J.T @ wrench, wrench, error, self._integral)
@@ -225,7 +229,7 @@ class HybridOutput(NamedTuple):
         torque: Γ_sec = P τ_position + (I − P) τ_force (eq. 33 / 34).
         tau_position: τ_position of eq. (31) (before projection).
         tau_force: τ_force of eq. (30) (before projection); zeros without a contact task.
-        projector: P, shape (n, n) (identity without a contact task).
+        projector: P, shape (n, n) (a read-only identity without a contact task).
         reference: The reference used: planned (eq. 33) or impedance-corrected (eq. 34).
         force: The force law's output, or None.
     """
@@ -282,6 +286,8 @@ class SegmentHybridLaw:
         self.corrected_position = bool(corrected_position)
         self.bias_compensation = bool(bias_compensation)
         self.damping_threshold = damping_threshold
+        self._identity = np.eye(self.n)
+        self._identity.flags.writeable = False
         self._contact_active = False
 
     @property
@@ -319,7 +325,10 @@ class SegmentHybridLaw:
         With the impedance state as it is now (before this period's :meth:`compute` advances
         it). Other segments use it for their inertial coupling.
         """
-        used = self.used_reference(reference)
+        return self._command(self.used_reference(reference), q, v)
+
+    def _command(self, used: Reference, q: npt.ArrayLike, v: npt.ArrayLike) -> np.ndarray:
+        """q̈_ref + K_p1 (q_ref − q) + K_d1 (q̇_ref − q̇) of the reference used."""
         return (
             np.asarray(used.acceleration, dtype=float)
             + self.kp * (np.asarray(used.position, dtype=float) - np.asarray(q, dtype=float))
@@ -328,7 +337,7 @@ class SegmentHybridLaw:
 
     def compute(
         self,
-        M: npt.ArrayLike,
+        M: npt.ArrayLike | MassSolver,
         q: npt.ArrayLike,
         v: npt.ArrayLike,
         reference: Reference,
@@ -340,7 +349,8 @@ class SegmentHybridLaw:
         """Γ_sec for this period (and advance the force integral and the impedance by dt).
 
         Args:
-            M: M̂, the segment's block of the mass matrix [kg m²], shape (n, n).
+            M: M̂, the segment's block of the mass matrix [kg m²], shape (n, n), or its
+                :class:`~hrsm.control.projection.MassSolver` (its factorisation is reused).
             q: Segment joint angles [rad], shape (n,).
             v: Segment joint rates [rad/s], shape (n,).
             reference: Planned (q_d, q̇_d, q̈_d) of the segment, each shape (n,).
@@ -352,14 +362,15 @@ class SegmentHybridLaw:
                 that the segments together apply the whole arm's computed torque M q̈_cmd
                 (see :meth:`acceleration_command`); None for a segment controlled alone.
         """
-        M = np.asarray(M, dtype=float)
+        solver = M if isinstance(M, MassSolver) else None
+        M = solver.matrix if solver is not None else np.asarray(M, dtype=float)
         if M.shape != (self.n, self.n):
             raise InvalidParameterError("M", M.shape, f"shape ({self.n}, {self.n})")
         q = np.asarray(q, dtype=float)
         v = np.asarray(v, dtype=float)
         if q.shape != (self.n,) or v.shape != (self.n,):
             raise InvalidParameterError("q, v", (q.shape, v.shape), f"shapes ({self.n},)")
-        identity = np.eye(self.n)
+        identity = self._identity
         P = identity
         force_output = None
         tau_force = np.zeros(self.n)
@@ -369,20 +380,29 @@ class SegmentHybridLaw:
                 raise InvalidParameterError("contact.jacobian", J.shape, f"shape (6, {self.n})")
             direction = np.asarray(contact.direction, dtype=float)
             A = direction @ J[:3]
-            P = constraint_projector(M, A, self.damping_threshold)
+            P = constraint_projector(M if solver is None else solver, A, self.damping_threshold)
             force_output = self.force_law.compute(
                 J, direction, contact.desired, contact.measured, contact.velocity, dt
             )
             tau_force = force_output.torque
             if self.impedance is not None:
-                tau_d = J.T @ contact_wrench(direction, contact.desired)
-                tau_ext = J.T @ contact_wrench(direction, contact.measured)
-                self.impedance.step(P, tau_d, tau_ext, dt)
+                # Jᵀ [f n̂; 0] = f Aᵀ
+                tau_d = float(contact.desired) * A
+                tau_ext = float(contact.measured) * A
+                self.impedance.advance(P, tau_d, tau_ext, dt)
         used = self.used_reference(reference)
-        tau_position = position_torque(
-            M, used, q, v, self.kp, self.kd, bias if self.bias_compensation else None
-        )
+        acceleration = self._command(used, q, v)  # position_torque(), eq. (31)
+        if acceleration.shape != (self.n,):
+            raise InvalidParameterError(
+                "reference", acceleration.shape, f"shape ({self.n},) to match M"
+            )
+        tau_position = M @ acceleration
+        if self.bias_compensation and bias is not None:
+            tau_position = tau_position + np.asarray(bias, dtype=float)
         if coupling is not None:
             tau_position = tau_position + np.asarray(coupling, dtype=float)
-        torque = P @ tau_position + (identity - P) @ tau_force
+        if force_output is None:  # P = I: Γ_sec = τ_position
+            torque = tau_position.copy()
+        else:
+            torque = P @ tau_position + (identity - P) @ tau_force
         return HybridOutput(torque, tau_position, tau_force, P, used, force_output)

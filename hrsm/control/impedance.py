@@ -39,7 +39,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from hrsm.control.gains import gain_matrix, index_array
+from hrsm.control.gains import gain_matrix, index_array, index_or_slice
 from hrsm.control.trajectory import Reference
 from hrsm.errors import InvalidParameterError
 
@@ -84,11 +84,13 @@ class _CorrectionState:
         self.indices = (
             np.arange(self.n) if indices is None else index_array("indices", indices, self.n)
         )
+        self._at = index_or_slice(self.indices)
         k = self.indices.size
         self._dq = np.zeros(k)
         self._dqd = np.zeros(k)
         self._dqdd = np.zeros(k)
         self._active = False
+        self._diagonal: tuple[np.ndarray, np.ndarray | None] | None = None
 
     @property
     def active(self) -> bool:
@@ -121,15 +123,16 @@ class _CorrectionState:
 
     def corrected(self, reference: Reference) -> Reference:
         """Reference plus correction: (q_d + Δq, q̇_d + Δq̇, q̈_d + Δq̈), eqs. (14), (25)."""
-        correction = self.correction()
-        q = np.asarray(reference.position, dtype=float)
-        if q.shape != (self.n,):
-            raise InvalidParameterError("reference.position", q.shape, f"shape ({self.n},)")
-        return Reference(
-            q + correction.position,
-            np.asarray(reference.rate, dtype=float) + correction.rate,
-            np.asarray(reference.acceleration, dtype=float) + correction.acceleration,
-        )
+        position = np.array(reference.position, dtype=float)
+        if position.shape != (self.n,):
+            raise InvalidParameterError("reference.position", position.shape, f"shape ({self.n},)")
+        rate = np.array(reference.rate, dtype=float)
+        acceleration = np.array(reference.acceleration, dtype=float)
+        at = self._at
+        position[at] += self._dq  # the correction is zero off the indices
+        rate[at] += self._dqd
+        acceleration[at] += self._dqdd
+        return Reference(position, rate, acceleration)
 
     def _vector(self, name: str, value: npt.ArrayLike) -> np.ndarray:
         array = np.asarray(value, dtype=float)
@@ -138,7 +141,14 @@ class _CorrectionState:
         return array
 
     def _integrate(self, M: np.ndarray, force: np.ndarray, dt: float) -> None:
-        self._dqdd = np.linalg.solve(M, force)
+        cached = self._diagonal
+        if cached is None or cached[0] is not M:
+            diagonal = np.diagonal(M).copy()
+            cached = (M, diagonal if np.array_equal(M, np.diag(diagonal)) else None)
+            if not M.flags.writeable:  # the (read-only) inertia gain: keep what it is
+                self._diagonal = cached
+        diagonal = cached[1]  # a diagonal inertia: Δq̈ = F / m, no solve
+        self._dqdd = np.linalg.solve(M, force) if diagonal is None else force / diagonal
         self._dqd = self._dqd + dt * self._dqdd
         self._dq = self._dq + dt * self._dqd
 
@@ -165,6 +175,7 @@ class JointAdmittance(_CorrectionState):
         super().__init__(n, indices)
         k = self.indices.size
         self.inertia = gain_matrix("admittance.inertia", inertia, k)
+        self.inertia.flags.writeable = False
         self.damping = gain_matrix("admittance.damping", damping, k, allow_zero=True)
         self.stiffness = gain_matrix("admittance.stiffness", stiffness, k, allow_zero=True)
 
@@ -212,6 +223,7 @@ class SegmentedImpedance(_CorrectionState):
         super().__init__(n, indices)
         k = self.indices.size
         self.inertia = gain_matrix("impedance.inertia", inertia, k)
+        self.inertia.flags.writeable = False
         self.damping = gain_matrix("impedance.damping", damping, k)
         self._rhs = np.zeros(k)
 
@@ -256,9 +268,19 @@ class SegmentedImpedance(_CorrectionState):
         Returns:
             The correction after the step (all zeros while inactive).
         """
+        self.advance(P, tau_desired, tau_external, dt)
+        return self.correction()
+
+    def advance(
+        self,
+        P: npt.ArrayLike,
+        tau_desired: npt.ArrayLike,
+        tau_external: npt.ArrayLike,
+        dt: float,
+    ) -> None:
+        """:meth:`step` without building the returned correction (read :attr:`state`)."""
         rhs = self.right_hand_side(P, tau_desired, tau_external)
         dt = _dt(dt)
         self._rhs = rhs
         if self._active:
             self._integrate(self.inertia, rhs - self.damping @ self._dqd, dt)
-        return self.correction()

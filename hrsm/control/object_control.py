@@ -41,7 +41,8 @@ import pinocchio as pin
 from hrsm.control.gains import ObjectStabilisationGains
 from hrsm.control.projection import (
     DEFAULT_DAMPING_THRESHOLD,
-    axis_projectors,
+    MassSolver,
+    apply_axis_projectors,
     dynamically_consistent_pinv,
 )
 from hrsm.errors import InvalidParameterError
@@ -225,7 +226,7 @@ class ObjectPositionControl:
 
     def compute(
         self,
-        M: npt.ArrayLike,
+        M: npt.ArrayLike | MassSolver,
         J_linear: npt.ArrayLike,
         error: npt.ArrayLike,
         error_rate: npt.ArrayLike,
@@ -233,12 +234,14 @@ class ObjectPositionControl:
         """τ_Hybrid = Σ_a (P_a or I − P_a) τ_a, eqs. (46)-(55).
 
         Args:
-            M: Mass matrix of the joints [kg m²], shape (n, n).
+            M: Mass matrix of the joints [kg m²], shape (n, n), or its
+                :class:`~hrsm.control.projection.MassSolver` (shared with other projectors).
             J_linear: World linear Jacobian of the C_j point, shape (3, n).
             error: p_d − p of the C_j point [m], shape (3,).
             error_rate: ṗ_d − ṗ [m/s], shape (3,).
         """
-        M = np.asarray(M, dtype=float)
+        solver = M if isinstance(M, MassSolver) else MassSolver(M)
+        M = solver.matrix
         J = np.asarray(J_linear, dtype=float)
         n = M.shape[0]
         if M.shape != (n, n) or J.shape != (3, n):
@@ -247,9 +250,10 @@ class ObjectPositionControl:
         axis_torques = J.T * forces  # column a = J_aᵀ f_a
         if self.mass_weighted:
             axis_torques = M @ axis_torques
-        projectors = axis_projectors(M, J, self.damping_threshold)
+        projected = apply_axis_projectors(solver, J, axis_torques, self.damping_threshold)
+        # "motion": P_a τ_a; "constraint": (I − P_a) τ_a = τ_a − P_a τ_a
         torque = np.zeros(n)
-        for axis, (P, subspace) in enumerate(zip(projectors, self.axis_subspaces, strict=True)):
+        for axis, subspace in enumerate(self.axis_subspaces):
             tau = axis_torques[:, axis]
-            torque += P @ tau if subspace == "motion" else tau - P @ tau
+            torque += projected[:, axis] if subspace == "motion" else tau - projected[:, axis]
         return ObjectControlOutput(torque, axis_torques.T.copy(), forces)

@@ -45,13 +45,13 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
-from hrsm.control.attitude import AttitudePD, attitude_error, quaternion_to_matrix
+from hrsm.control.attitude import AttitudePD, quaternion_to_matrix
 from hrsm.control.avoidance import (
     ObstacleAvoidance,
     SelfCollisionAvoidance,
-    closest_points_on_segments,
+    closest_points_of_segment_pair,
+    closest_points_of_segment_stack,
 )
 from hrsm.control.gains import (
     AttitudeGains,
@@ -63,15 +63,17 @@ from hrsm.control.gains import (
     PositionGains,
     ScenarioGains,
     SelfCollisionGains,
+    index_or_slice,
 )
 from hrsm.control.hybrid import ContactTask, SegmentHybridLaw, contact_jacobian_world
 from hrsm.control.impedance import SegmentedImpedance
+from hrsm.control.kinematics import ArmKinematics
 from hrsm.control.object_control import (
     AXIS_SUBSPACES_PAPER,
     ObjectPositionControl,
     estimate_object_position,
 )
-from hrsm.control.projection import DEFAULT_DAMPING_THRESHOLD
+from hrsm.control.projection import DEFAULT_DAMPING_THRESHOLD, MassSolver
 from hrsm.control.trajectory import CartesianLine, JointReference, Reference
 from hrsm.errors import InvalidParameterError, InvalidStateError
 from hrsm.model.robot import Robot
@@ -392,6 +394,13 @@ class _Segment:
     law: SegmentHybridLaw
     impedance_size: int
     normal: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    # indexing, precomputed (slices where the joints are consecutive: views, no copies)
+    at: np.ndarray | slice = field(default_factory=lambda: slice(0, 0))
+    others: np.ndarray | slice = field(default_factory=lambda: slice(0, 0))
+    has_others: bool = False
+    block: tuple[Any, ...] = ()  # M[block] = M_ss
+    coupling: tuple[Any, ...] = ()  # M[coupling] = M_so
+    whole_arm: bool = False  # the segment is the whole arm: M_ss = M
 
 
 @dataclass
@@ -402,12 +411,38 @@ class _Transport:
     line: CartesianLine
 
 
+_ONES3 = np.ones(3)
+
+
+def _sensor_reading(measurement: Measurement, link: int) -> float:
+    """``measurement.sensor_force(link)`` (the first sensor on the link), looked up in a list."""
+    links = measurement.sensor_links.tolist()
+    if link in links:
+        return float(measurement.sensor_forces[links.index(link)])
+    return measurement.sensor_force(link)  # raises, naming the link
+
+
+def _block(rows: np.ndarray | slice, columns: np.ndarray | slice) -> tuple[Any, ...]:
+    """The index of M[rows × columns] (basic slicing when both are slices)."""
+    if isinstance(rows, slice) and isinstance(columns, slice):
+        return (rows, columns)
+    n_rows = np.arange(rows.start, rows.stop) if isinstance(rows, slice) else rows
+    n_columns = np.arange(columns.start, columns.stop) if isinstance(columns, slice) else columns
+    return np.ix_(n_rows, n_columns)
+
+
 class PaperController:
     """Eq. (64) for :class:`hrsm.sim.Simulator`: ``compute(measurement) -> Command``.
 
     Args:
         robot: The arm alone (its model gives M, h and the Jacobians; its data is not used).
         config: Segments, tasks and gains (:class:`PaperControllerConfig`).
+
+    Cost: Pinocchio runs once per call (:class:`~hrsm.control.kinematics.ArmKinematics`), M is
+    factorised once per distinct block (the whole-arm factorisation is shared by a whole-arm
+    segment, the object control and the self-collision null space), the link axes are taken
+    only when a term needs them and the forces of the avoidance terms are mapped to torques
+    through the joints' world Jacobians, not one frame Jacobian per link.
     """
 
     def __init__(self, robot: Robot, config: PaperControllerConfig) -> None:
@@ -424,22 +459,34 @@ class PaperController:
             raise InvalidParameterError(
                 "reference.n_joints", reference_size, f"{n} (one per joint of the arm)"
             )
+        self._kinematics = ArmKinematics(robot)
         self._model = robot.model
-        self._data = robot.model.createData()
+        self._data = self._kinematics.data
         self._jv = robot.joint_v_indices.copy()
+        self._jv_at = index_or_slice(self._jv)
         self._frames = list(robot.link_frame_ids)
-        self._next_joint = np.asarray(robot.arm.link.next_joint_position, dtype=float)
         self._radius = float(robot.arm.link.capsule_radius)
         self._attitude_base = robot.base_motion is BaseMotion.ATTITUDE
         self._segments = self._build_segments(config)
         self._others = {
             segment.name: np.setdiff1d(np.arange(n), segment.local) for segment in self._segments
         }
+        for segment in self._segments:
+            others = self._others[segment.name]
+            segment.at = index_or_slice(segment.local)
+            segment.others = index_or_slice(others)
+            segment.has_others = bool(others.size)
+            segment.block = _block(segment.at, segment.at)
+            segment.coupling = _block(segment.at, segment.others)
+            segment.whole_arm = isinstance(segment.at, slice) and segment.at == slice(0, n)
         transport = config.object_transport
         if transport is not None and max(transport.candidate_links) > n:
             raise InvalidParameterError(
                 "object.candidate_links", transport.candidate_links, f"links in 1..{n}"
             )
+        self._candidates = (
+            None if transport is None else np.asarray(transport.candidate_links, dtype=int) - 1
+        )
         self._object_control = (
             None
             if transport is None
@@ -477,6 +524,13 @@ class PaperController:
             if config.attitude is None
             else AttitudePD(config.attitude.gains, config.attitude.target, config.attitude.error)
         )
+        # the terms that read every link's axis (the force tasks read only their link's)
+        self._all_link_axes = (
+            transport is not None or self._avoidance is not None or self._self_collision is not None
+        )
+        # target axis end points by cylinder: fixed poses (kept), observed ones (of this period)
+        self._fixed_axes: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._observed_axes: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._previous_time: float | None = None
         self._transport: _Transport | None = None
         self._signals: dict[str, Any] = {}
@@ -564,6 +618,7 @@ class PaperController:
         if self._attitude is not None:
             signals["attitude_error"] = np.zeros(3)
         signals["reference_q"] = np.zeros(self.n_links)
+        signals["reference_v"] = np.zeros(self.n_links)
         self._signals = signals
 
     # ------------------------------------------------------------------ public
@@ -574,6 +629,7 @@ class PaperController:
             segment.normal = np.zeros(3)
         self._previous_time = None
         self._transport = None
+        self._observed_axes.clear()
         self._init_signals()
 
     def signals(self) -> dict[str, Any]:
@@ -600,16 +656,12 @@ class PaperController:
         t = float(measurement.time)
         dt = 0.0 if self._previous_time is None else max(t - self._previous_time, 0.0)
         self._previous_time = t
-        model, data = self._model, self._data
-        jv = self._jv
-        M_full = pin.crba(model, data, q)
-        M_full = np.triu(M_full) + np.triu(M_full, 1).T
-        M = M_full[np.ix_(jv, jv)]
-        h = pin.rnea(model, data, q, v, np.zeros(model.nv))[jv]
-        pin.forwardKinematics(model, data, q, v)
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        starts, ends = self._link_axes()
+        kinematics = self._kinematics
+        kinematics.update(q, v)
+        if self._all_link_axes:  # every term then reads the same (batched) link axes
+            kinematics.link_axes()
+        self._observed_axes.clear()
+        M, h = kinematics.M, kinematics.h
         reference = self.config.reference.evaluate(t)
         self._signals["reference_q"] = np.asarray(reference.position, dtype=float)
         self._signals["reference_v"] = np.asarray(reference.rate, dtype=float)
@@ -620,9 +672,9 @@ class PaperController:
         primary_rows: list[np.ndarray] = []
         segment_references = [
             Reference(
-                reference.position[s.local],
-                reference.rate[s.local],
-                reference.acceleration[s.local],
+                reference.position[s.at],
+                reference.rate[s.at],
+                reference.acceleration[s.at],
             )
             for s in self._segments
         ]
@@ -630,55 +682,64 @@ class PaperController:
         # the others' commanded accelerations (block-diagonal M alone destabilises the arm).
         command = np.zeros(self.n_links)
         for segment, segment_reference in zip(self._segments, segment_references, strict=True):
-            command[segment.local] = segment.law.acceleration_command(
-                angles[segment.local], rates[segment.local], segment_reference
+            command[segment.at] = segment.law.acceleration_command(
+                angles[segment.at], rates[segment.at], segment_reference
             )
         for segment, segment_reference in zip(self._segments, segment_references, strict=True):
-            local = segment.local
-            others = self._others[segment.name]
-            coupling = M[np.ix_(local, others)] @ command[others] if others.size else None
+            at = segment.at
+            coupling = M[segment.coupling] @ command[segment.others] if segment.has_others else None
             contact = None
             task = segment.config.force
+            desired = measured = 0.0
             if task is not None:
-                contact, row = self._contact_task(segment, task, measurement, t, v, starts, ends)
+                desired = task.schedule(t)
+                measured = _sensor_reading(measurement, task.sensor_link)
+                contact, row = self._contact_task(segment, task, measurement, desired, measured, v)
                 primary_rows.append(row)
-                if not segment.law.contact_active and contact.measured > task.contact_threshold:
+                if not segment.law.contact_active and measured > task.contact_threshold:
                     segment.law.activate()
                 if not (self.config.force_before_contact or segment.law.contact_active):
                     contact = None
+            if segment.whole_arm:
+                mass: np.ndarray | MassSolver = kinematics.mass
+            elif contact is None:  # no projector: the block alone
+                mass = M[segment.block]
+            else:
+                mass = MassSolver(np.ascontiguousarray(M[segment.block]))
             output = segment.law.compute(
-                M[np.ix_(local, local)],
-                angles[local],
-                rates[local],
-                segment_reference,
-                dt,
-                h[local],
-                contact,
-                coupling,
+                mass, angles[at], rates[at], segment_reference, dt, h[at], contact, coupling
             )
-            torque[local] += output.torque
+            torque[at] += output.torque
             if task is not None:
-                self._record_segment(segment, output.force, task, t, measurement)
+                self._record_segment(segment, output.force, desired, measured)
 
+        closest = self._closest_points(measurement)
         if self._object_control is not None:
-            torque += self._object_torque(measurement, t, v, M, starts, ends, primary_rows)
-        link_jacobians = None
-        if self._avoidance is not None or self._self_collision is not None:
-            link_jacobians = np.stack(
-                [
-                    pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)[:, jv]
-                    for frame in self._frames
-                ]
-            )
+            torque += self._object_torque(measurement, t, v, primary_rows, closest["object"])
         if self._avoidance is not None:
-            avoid = self._avoidance.compute(M, link_jacobians, starts, ends)
+            starts, ends = kinematics.link_axes()
+            avoid = self._avoidance.compute_with(
+                kinematics.mass,
+                kinematics.point_forces_torque,
+                starts,
+                ends,
+                closest["avoidance"],
+            )
             torque += avoid.torque
             self._signals["avoidance_min_distance"] = (
                 float(avoid.distances.min()) if avoid.distances.size else np.inf
             )
         if self._self_collision is not None:
+            starts, ends = kinematics.link_axes()
             J_aug = np.vstack(primary_rows) if primary_rows else None
-            own = self._self_collision.compute(M, link_jacobians, starts, ends, J_aug)
+            own = self._self_collision.compute_with(
+                kinematics.mass,
+                kinematics.point_forces_torque,
+                starts,
+                ends,
+                J_aug,
+                closest["self"],
+            )
             torque += own.torque
             self._signals["self_min_distance"] = float(own.distances.min())
         base_torque = np.zeros(3)
@@ -689,52 +750,78 @@ class PaperController:
                 raise InvalidStateError(
                     "measurement.base_quaternion", None, "a base attitude for the attitude PD"
                 )
-            base_torque = self._attitude.compute(quaternion, rate)
-            self._signals["attitude_error"] = attitude_error(
-                quaternion, self._attitude.target, self._attitude.error
-            )
+            base_torque, error = self._attitude.torque_and_error(quaternion, rate)
+            self._signals["attitude_error"] = error
         return Command(torque, base_torque)
 
     # ------------------------------------------------------------------ pieces
-    def _link_axes(self) -> tuple[np.ndarray, np.ndarray]:
-        """World start (joint) and end (next joint) of every link's axis, (n_links, 3) each."""
-        data = self._data
-        starts = np.array([data.oMf[f].translation for f in self._frames])
-        ends = np.array([data.oMf[f].act(self._next_joint) for f in self._frames])
-        return starts, ends
-
     def _target_axis(
         self, cylinder: Cylinder, follow: bool, measurement: Measurement
     ) -> tuple[np.ndarray, np.ndarray, float]:
         """Axis end points [m] and radius of the target (observed pose when followed)."""
-        center = np.asarray(cylinder.center)
-        axis = np.asarray(cylinder.axis)
         pose = measurement.object_pose
         if follow and pose is not None:
-            center = np.asarray(pose[:3], dtype=float)
-            axis = quaternion_to_matrix(pose[3:7])[:, 2]
-        half = 0.5 * cylinder.length * axis
-        return center - half, center + half, cylinder.radius
+            observed = self._observed_axes.get(id(cylinder))
+            if observed is None:  # once per control period
+                axis = quaternion_to_matrix(pose[3:7])[:, 2]
+                center = np.asarray(pose[:3], dtype=float)
+                half = 0.5 * cylinder.length * axis
+                observed = self._observed_axes[id(cylinder)] = (center - half, center + half)
+            return observed[0], observed[1], cylinder.radius
+        fixed = self._fixed_axes.get(id(cylinder))
+        if fixed is None:
+            center = np.asarray(cylinder.center)
+            half = 0.5 * cylinder.length * np.asarray(cylinder.axis)
+            fixed = self._fixed_axes[id(cylinder)] = (center - half, center + half)
+        return fixed[0], fixed[1], cylinder.radius
+
+    def _closest_points(self, measurement: Measurement) -> dict[str, np.ndarray]:
+        """Closest points [p_a, p_b], (2, m, 3), of the object, avoidance and self queries.
+
+        All in one vectorised :func:`closest_points_of_segment_stack` call (its cost is per call,
+        not per pair): the candidate links against the object's axis (``"object"``), the link
+        samples against the obstacles (``"avoidance"``), the self-collision pairs (``"self"``).
+        """
+        if not self._all_link_axes:
+            return {}
+        queries: dict[str, np.ndarray] = {}
+        starts, ends = self._kinematics.link_axes()
+        candidates = self._candidates
+        if self.config.object_transport is not None and candidates is not None:
+            target = self.config.object_transport.target
+            axis_start, axis_end, _ = self._target_axis(target, True, measurement)
+            query = np.empty((4, candidates.size, 3))
+            query[0], query[1] = starts[candidates], ends[candidates]
+            query[2], query[3] = axis_start, axis_end
+            queries["object"] = query
+        if self._avoidance is not None:
+            queries["avoidance"] = self._avoidance.segment_queries(starts, ends)
+        if self._self_collision is not None:
+            queries["self"] = self._self_collision.segment_queries(starts, ends)
+        points = closest_points_of_segment_stack(np.concatenate(list(queries.values()), axis=1))
+        closest = {}
+        begin = 0
+        for name, query in queries.items():
+            end = begin + query.shape[1]
+            closest[name] = points[:, begin:end]
+            begin = end
+        return closest
 
     def _closest_on_link(
         self,
-        link: int,
+        link_start: np.ndarray,
+        link_end: np.ndarray,
         axis_start: np.ndarray,
         axis_end: np.ndarray,
-        starts: np.ndarray,
-        ends: np.ndarray,
         fallback: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray, float]:
-        """(unit push direction, link-axis point, axis distance) of link towards the axis."""
-        k = link - 1
-        p_link, p_axis = closest_points_on_segments(
-            starts[k : k + 1], ends[k : k + 1], axis_start[None], axis_end[None]
-        )
-        offset = p_axis[0] - p_link[0]
-        distance = float(np.linalg.norm(offset))
+        """(unit push direction, link-axis point, axis distance) of a link towards the axis."""
+        p_link, p_axis = closest_points_of_segment_pair(link_start, link_end, axis_start, axis_end)
+        offset = p_axis - p_link
+        distance = float(np.sqrt(offset @ offset))
         if distance > 1e-9:
             direction = offset / distance
-        elif np.linalg.norm(fallback) > 0.5:
+        elif np.sqrt(fallback @ fallback) > 0.5:
             direction = fallback
         else:  # on the axis, no history: any direction normal to the axis
             axis = axis_end - axis_start
@@ -742,49 +829,38 @@ class PaperController:
             if np.linalg.norm(direction) < 1e-9 * np.linalg.norm(axis):
                 direction = np.cross(axis, [0.0, 1.0, 0.0])
             direction = direction / np.linalg.norm(direction)
-        return direction, p_link[0], distance
+        return direction, p_link, distance
 
     def _contact_task(
         self,
         segment: _Segment,
         task: ForceTaskConfig,
         measurement: Measurement,
-        t: float,
+        desired: float,
+        measured: float,
         v: np.ndarray,
-        starts: np.ndarray,
-        ends: np.ndarray,
     ) -> tuple[ContactTask, np.ndarray]:
         axis_start, axis_end, _ = self._target_axis(task.target, task.follow_object, measurement)
+        link_start, link_end = self._kinematics.link_axis(task.sensor_link)
         direction, point_on_axis, _ = self._closest_on_link(
-            task.sensor_link, axis_start, axis_end, starts, ends, segment.normal
+            link_start, link_end, axis_start, axis_end, segment.normal
         )
         segment.normal = direction
         point = point_on_axis + self._radius * direction
         frame = self._frames[task.sensor_link - 1]
         J_full = contact_jacobian_world(self._model, self._data, frame, point)
         velocity = J_full @ v
-        J_arm = J_full[:, self._jv]
-        contact = ContactTask(
-            J_arm[:, segment.local],
-            direction,
-            task.schedule(t),
-            measurement.sensor_force(task.sensor_link),
-            velocity,
-        )
+        J_arm = J_full[:, self._jv_at]
+        contact = ContactTask(J_arm[:, segment.at], direction, desired, measured, velocity)
         return contact, direction @ J_arm[:3]
 
     def _record_segment(
-        self,
-        segment: _Segment,
-        force: Any,
-        task: ForceTaskConfig,
-        t: float,
-        measurement: Measurement,
+        self, segment: _Segment, force: Any, desired: float, measured: float
     ) -> None:
         prefix = segment.name
         signals = self._signals
-        signals[f"{prefix}_force_desired"] = task.schedule(t)
-        signals[f"{prefix}_force_measured"] = measurement.sensor_force(task.sensor_link)
+        signals[f"{prefix}_force_desired"] = desired
+        signals[f"{prefix}_force_measured"] = measured
         signals[f"{prefix}_force_integral"] = 0.0 if force is None else force.integral
         signals[f"{prefix}_contact_active"] = segment.law.contact_active
         signals[f"{prefix}_normal"] = segment.normal.copy()
@@ -799,24 +875,20 @@ class PaperController:
         measurement: Measurement,
         t: float,
         v: np.ndarray,
-        M: np.ndarray,
-        starts: np.ndarray,
-        ends: np.ndarray,
         primary_rows: list[np.ndarray],
+        closest: np.ndarray,
     ) -> np.ndarray:
+        """τ_Hybrid (eqs. 35-55); ``closest``: the candidate links' closest points to the axis."""
         transport = self.config.object_transport
         control = self._object_control
-        if transport is None or control is None:
+        candidates = self._candidates
+        if transport is None or control is None or candidates is None:
             return np.zeros(self.n_links)
+        kinematics = self._kinematics
         axis_start, axis_end, radius = self._target_axis(transport.target, True, measurement)
-        candidates = np.asarray(transport.candidate_links, dtype=int) - 1
-        p_link, p_axis = closest_points_on_segments(
-            starts[candidates],
-            ends[candidates],
-            np.broadcast_to(axis_start, (candidates.size, 3)),
-            np.broadcast_to(axis_end, (candidates.size, 3)),
-        )
-        gaps = np.linalg.norm(p_axis - p_link, axis=1) - radius - self._radius
+        p_link, p_axis = closest
+        separation = p_axis - p_link
+        gaps = np.sqrt((separation * separation) @ _ONES3) - radius - self._radius
         in_contact = gaps < transport.contact_gap
         mask = np.zeros(self.n_links, dtype=bool)
         mask[candidates[in_contact]] = True
@@ -846,17 +918,20 @@ class PaperController:
             )
         latched = self._transport
         frame = self._frames[latched.closest_link - 1]
-        point = data.oMf[frame].act(latched.offset_link)
+        placement = data.oMf[frame]
+        point = placement.act(latched.offset_link)
         J_full = contact_jacobian_world(self._model, data, frame, point)
         velocity = J_full[:3] @ v
-        J_linear = J_full[:3, self._jv]
+        J_linear = J_full[:3, self._jv_at]
         desired = latched.line.evaluate(t)
-        output = control.compute(M, J_linear, desired.position - point, desired.rate - velocity)
+        output = control.compute(
+            kinematics.mass, J_linear, desired.position - point, desired.rate - velocity
+        )
         primary_rows.append(J_linear)
         self._signals["object_closest_link"] = latched.closest_link
         self._signals["object_reference"] = desired.position + latched.offset_world
         self._signals["object_error"] = desired.position - point
         self._signals["object_estimate"] = estimate_object_position(
-            data.oMf[frame], latched.offset_link, latched.offset_world
+            placement, latched.offset_link, latched.offset_world
         )
         return output.torque

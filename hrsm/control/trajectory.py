@@ -262,12 +262,16 @@ class JointVelocityProfile:
                     f"bumps[{index}].joints", bump.joints, f"joint numbers in 1..{n}"
                 )
         object.__setattr__(self, "bumps", bumps)
-        compiled = []
-        for bump in bumps:
+        scalings = []
+        travel = np.zeros((len(bumps), n))  # row b: how far bump b moves each joint [rad]
+        for row, bump in enumerate(bumps):
             indices = np.asarray(bump.joints, dtype=int) - 1
             rates = np.broadcast_to(np.asarray(bump.peak_rate, dtype=float), indices.shape)
-            compiled.append((QuinticTimeScaling(bump.t0, bump.t1), indices, rates.copy()))
-        object.__setattr__(self, "_compiled", tuple(compiled))
+            scaling = QuinticTimeScaling(bump.t0, bump.t1)
+            travel[row, indices] = rates * scaling.duration / QUINTIC_PEAK_RATE
+            scalings.append(scaling)
+        object.__setattr__(self, "_scalings", tuple(scalings))
+        object.__setattr__(self, "_travel", travel)
 
     @property
     def n_joints(self) -> int:
@@ -276,13 +280,11 @@ class JointVelocityProfile:
 
     def evaluate(self, t: float) -> Reference:
         """(q_d [rad], q̇_d [rad/s], q̈_d [rad/s²]) at time t [s], each of shape (n_joints,)."""
-        q = np.array(self.start, dtype=float)
-        dq = np.zeros_like(q)
-        ddq = np.zeros_like(q)
-        for scaling, indices, rates in self._compiled:  # type: ignore[attr-defined]
-            s, ds, dds = scaling.evaluate(t)
-            travel = rates * scaling.duration / QUINTIC_PEAK_RATE
-            np.add.at(q, indices, s * travel)
-            np.add.at(dq, indices, ds * travel)
-            np.add.at(ddq, indices, dds * travel)
-        return Reference(q, dq, ddq)
+        start = np.asarray(self.start, dtype=float)
+        scalings = self._scalings  # type: ignore[attr-defined]
+        if not scalings:
+            return Reference(start.copy(), np.zeros_like(start), np.zeros_like(start))
+        # (s, ṡ, s̈) of every bump as columns, times each bump's travel, summed over the bumps
+        scaling = np.array([bump.evaluate(t) for bump in scalings]).T
+        q, dq, ddq = scaling @ self._travel  # type: ignore[attr-defined]
+        return Reference(start + q, dq, ddq)
