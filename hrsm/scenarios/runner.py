@@ -176,6 +176,31 @@ def paper_claims(
         ):
             a, b = without.get(key), with_.get(key)
             claims.append((label, None if a is None or b is None else b < a, f"{b} vs {a}"))
+    if scenario == "scenario2":
+        phases = with_.get("force_phases") or []
+        for phase in phases:
+            if phase.get("target_N") and phase.get("mean_N") is not None:
+                error = abs(phase["mean_N"] - phase["target_N"]) / phase["target_N"]
+                claims.append(
+                    (
+                        f"End-effector force within 15 % of {phase['target_N']:g} N over the "
+                        f"last 5 s of [{phase['t0']:g}, {phase['t1']:g}) s",
+                        error <= 0.15,
+                        f"{phase['mean_N']:.2f} N",
+                    )
+                )
+        checks = (
+            ("grip_contact_fraction", "Object held by >= 2 links (fraction >= 0.95)", 0.95, True),
+            ("object_position_error_final_m", "Final object position error < 0.05 m", 0.05, False),
+            ("object_position_error_max_m", "Max object position error < 0.15 m", 0.15, False),
+            ("min_obstacle_distance_m", "Min distance to further obstacles > 0", 0.0, True),
+            ("min_self_distance_m", "Min self distance > 0", 0.0, True),
+            ("base_attitude_max_deg", "Base attitude deviation < 1 deg", 1.0, False),
+        )
+        for key, label, bound, above in checks:
+            value = with_.get(key)
+            met = None if value is None else (value >= bound if above else value < bound)
+            claims.append((label, met, "n/a" if value is None else f"{value:.4g}"))
     penetration = with_.get("max_penetration_m")
     claims.append(
         (
