@@ -230,3 +230,45 @@ def test_load_run_errors(tmp_path) -> None:
         load_run(tmp_path / "nothing")
     with pytest.raises(HrsmError, match=r"no log\.npz"):
         load_run(tmp_path)
+
+
+def test_overflow_inside_a_step_is_a_divergence(tmp_path) -> None:
+    class Exploding:
+        """A contact model whose force overflows at the second stage of the fifth step."""
+
+        calls = 0
+
+        def reset(self) -> None:
+            self.calls = 0
+
+        def commit(self, memory) -> None:
+            pass
+
+        def evaluate(self, q, v):
+            self.calls += 1
+            if self.calls > 17:
+                raise OverflowError(34, "Numerical result out of range")
+            return _NoContact(q.size, v.size)
+
+    world = World(Robot.paper(1, "fixed"))
+    simulator = Simulator(world, ZeroTorqueController(24), contact_model=Exploding())
+    with pytest.raises(SimulationDiverged, match="numerical failure") as info:
+        simulator.run(
+            world.initial_configuration(np.zeros(24)),
+            duration=0.1,
+            out_dir=tmp_path,
+            progress=False,
+        )
+    assert info.value.time == pytest.approx(5e-4 * 5)
+    assert load_run(tmp_path).info["status"] == "diverged"
+
+
+class _NoContact:
+    def __init__(self, nq: int, nv: int) -> None:
+        self.generalized_force = np.zeros(nv)
+        self.contacts = ()
+        self.normal_forces = np.zeros(0)
+        self.forces_world = np.zeros((0, 3))
+        self.object_force_world = np.zeros(3)
+        self.object_moment_world = np.zeros(3)
+        self.memory = None

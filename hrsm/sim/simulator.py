@@ -45,7 +45,12 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from hrsm.errors import InvalidParameterError, InvalidStateError, SimulationDiverged
+from hrsm.errors import (
+    GeometryError,
+    InvalidParameterError,
+    InvalidStateError,
+    SimulationDiverged,
+)
 from hrsm.model.world import World
 from hrsm.params import BaseMotion
 from hrsm.sim.config import SimulationConfig
@@ -410,7 +415,13 @@ class Simulator:
             self._apply(self.controller.compute(self._measure(0.0)))
             log.record(self._sample(0.0))
             for step in range(1, n_steps + 1):
-                quaternion_error = self._rk4(t, dt)
+                try:
+                    quaternion_error = self._rk4(t, dt)
+                except (ArithmeticError, GeometryError, InvalidStateError) as error:
+                    # an intermediate RK4 stage left the valid domain (overflow, NaN pose)
+                    raise SimulationDiverged(
+                        t + dt, f"numerical failure within the step from t = {t:.6f} s: {error}"
+                    ) from None
                 t = step * dt
                 self._check(t, quaternion_error)
                 if step % config.steps_per_control == 0 and step < n_steps:
