@@ -13,7 +13,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from benchmarks import bench_contact, bench_dynamics, bench_simulation
+from benchmarks import bench_contact, bench_control, bench_dynamics, bench_simulation
 from benchmarks.timing import machine_info
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -36,7 +36,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     dynamics = bench_dynamics.run(quick=args.quick)
     contact = bench_contact.run(quick=args.quick)
     simulation = bench_simulation.run(quick=args.quick)
-    for name, result in (("dynamics", dynamics), ("contact", contact), ("simulation", simulation)):
+    control = bench_control.run(quick=args.quick)
+    for name, result in (
+        ("dynamics", dynamics),
+        ("contact", contact),
+        ("simulation", simulation),
+        ("control", control),
+    ):
         _write_atomic(
             args.out / f"{name}.json",
             json.dumps({"machine": machine, "quick": args.quick, **result}, indent=2),
@@ -48,10 +54,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "contact_scaling_exponent": contact["scaling_exponent"]["contact_model_evaluate"],
         "dynamics_scaling_exponent": dynamics["scaling_exponent"]["aba"],
         "pinocchio_over_kane_speedup": dynamics["n24"]["aba"]["speedup"],
-        "paper_tick_us": None,
+        "paper_tick_us": control["paper_tick"]["scenario2"]["median_us"],
         "qp_cascade_tick_us": None,
-        "scenario1_realtime_factor": None,
-        "scenario2_realtime_factor": None,
+        "scenario1_realtime_factor": control["scenario_realtime"]["scenario1"]["realtime_factor"],
+        "scenario2_realtime_factor": control["scenario_realtime"]["scenario2"]["realtime_factor"],
     }
     _write_atomic(
         args.out / "summary.json",
@@ -75,6 +81,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "## Simulation",
         "",
         *bench_simulation.table(simulation),
+        "",
+        "## Control",
+        "",
+        *bench_control.table(control),
         "",
     ]
     _write_atomic(args.out / "README.md", "\n".join(lines))

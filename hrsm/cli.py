@@ -199,6 +199,20 @@ def demo(
         compare(scenario, out=Path("runs") / scenario, duration=None, seed=None, quiet=quiet)
 
 
+@app.command()
+def bench(
+    quick: Annotated[bool, typer.Option("--quick", help="Fewer repeats and sizes (smoke)")] = False,
+) -> None:
+    """Run the benchmark suite (from a source checkout) into benchmarks/results/."""
+    root = Path(__file__).resolve().parents[1]
+    if not (root / "benchmarks" / "__main__.py").exists():
+        _fail(HrsmError(f"no benchmarks/ beside {root / 'hrsm'}: run from a clone of hrsm"))
+    sys.path.insert(0, str(root))
+    from benchmarks.__main__ import main as run_benchmarks
+
+    run_benchmarks(["--quick"] if quick else [])
+
+
 def main() -> None:
     """Console-script entry point."""
     try:

@@ -53,7 +53,7 @@ def test_cli_urdf_check_and_info() -> None:
 
 
 def test_cli_help_on_every_command() -> None:
-    for command in ([], ["urdf"], ["info"], ["demo"]):
+    for command in ([], ["urdf"], ["info"], ["demo"], ["run"], ["compare"], ["view"], ["bench"]):
         result = _hrsm(*command, "--help")
         assert result.returncode == 0 and "Usage" in result.stdout, command
 
