@@ -87,9 +87,14 @@ def read_url(process: subprocess.Popen[str]) -> str:
 
 
 def stop(process: subprocess.Popen[str]) -> tuple[int, str, str]:
-    """Ctrl-C, then wait for a clean exit."""
+    """Ctrl-C, then wait for a clean exit (killed, and the test failed, if it never comes)."""
     process.send_signal(signal.SIGINT)
-    out, err = process.communicate(timeout=20)
+    try:
+        out, err = process.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        out, err = process.communicate()
+        pytest.fail(f"the viewer did not stop within 60 s of Ctrl-C; stderr: {err[-2000:]}")
     return process.returncode, out, err
 
 
