@@ -8,22 +8,18 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 from benchmarks import bench_contact, bench_control, bench_dynamics, bench_simulation
 from benchmarks.timing import machine_info
+from hrsm.sim.log import atomic_write
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
 
 def _write_atomic(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile("w", dir=path.parent, delete=False, suffix=".tmp") as f:
-        f.write(text)
-    os.replace(f.name, path)
+    atomic_write(path, lambda stream: stream.write(text.encode("utf-8")), ".tmp")
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:

@@ -27,11 +27,11 @@ class HrsmWarning(UserWarning):
     """Base class of every warning hrsm emits (for example a non-unit joint axis)."""
 
 
-class InvalidParameterError(HrsmError, ValueError):
-    """A parameter is out of its allowed range, of the wrong shape, or not finite.
+class _FieldError(HrsmError, ValueError):
+    """A named field has a value outside what is allowed (shared by the two errors below).
 
     Args:
-        field: Dotted name of the parameter, e.g. ``"link.mass"``.
+        field: Dotted name of the field, e.g. ``"link.mass"`` or ``"q"``.
         value: The value that was given.
         allowed: What would have been accepted, in words, e.g. ``"a finite number > 0"``.
     """
@@ -43,14 +43,12 @@ class InvalidParameterError(HrsmError, ValueError):
         super().__init__(f"{field} = {value!r} is invalid: expected {allowed}")
 
 
-class InvalidStateError(HrsmError, ValueError):
-    """A configuration or velocity is malformed (shape, NaN, non-unit quaternion)."""
+class InvalidParameterError(_FieldError):
+    """A parameter is out of its allowed range, of the wrong shape, or not finite."""
 
-    def __init__(self, field: str, value: object, allowed: str) -> None:
-        self.field = field
-        self.value = value
-        self.allowed = allowed
-        super().__init__(f"{field} = {value!r} is invalid: expected {allowed}")
+
+class InvalidStateError(_FieldError):
+    """A configuration or velocity is malformed (shape, NaN, non-unit quaternion)."""
 
 
 class UrdfError(HrsmError):

@@ -17,7 +17,7 @@ from hrsm.analysis.metrics import compute_metrics
 from hrsm.errors import SimulationDiverged
 from hrsm.scenarios.builder import ScenarioSetup, build_scenario
 from hrsm.scenarios.loader import load_scenario
-from hrsm.sim.log import _atomic_write
+from hrsm.sim.log import atomic_write
 
 __all__ = ["RunOutcome", "compare_scenario", "paper_claims", "run_scenario"]
 
@@ -43,7 +43,7 @@ class RunOutcome:
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:
     text = json.dumps(data, indent=2, sort_keys=False, default=float).encode("utf-8")
-    _atomic_write(path, lambda stream: stream.write(text), ".json")
+    atomic_write(path, lambda stream: stream.write(text), ".json")
 
 
 def _figures_and_report(

@@ -24,7 +24,15 @@ import numpy as np
 
 from hrsm.errors import HrsmError, InvalidParameterError
 
-__all__ = ["LOG_FILE", "RUN_FILE", "LogBuffer", "RunRecord", "load_run", "package_versions"]
+__all__ = [
+    "LOG_FILE",
+    "RUN_FILE",
+    "LogBuffer",
+    "RunRecord",
+    "atomic_write",
+    "load_run",
+    "package_versions",
+]
 
 LOG_FILE = "log.npz"
 RUN_FILE = "run.json"
@@ -69,7 +77,8 @@ class LogBuffer:
         return {name: channel[: self.count] for name, channel in self._channels.items()}
 
 
-def _atomic_write(path: Path, write: Any, suffix: str) -> None:
+def atomic_write(path: Path, write: Any, suffix: str = ".tmp") -> None:
+    """Write ``path`` through ``write(stream)`` into a temporary file, then rename it (0644)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
     try:
@@ -131,11 +140,11 @@ class RunRecord:
         """Write ``log.npz`` and ``run.json`` into ``path`` atomically; return the folder."""
         folder = Path(path)
         arrays = {name: np.ascontiguousarray(array) for name, array in log.items()}
-        _atomic_write(
+        atomic_write(
             folder / LOG_FILE, lambda stream: np.savez_compressed(stream, **arrays), ".npz"
         )
         text = json.dumps(_jsonable(dict(info)), indent=2, sort_keys=True).encode("utf-8")
-        _atomic_write(folder / RUN_FILE, lambda stream: stream.write(text), ".json")
+        atomic_write(folder / RUN_FILE, lambda stream: stream.write(text), ".json")
         return folder
 
 
