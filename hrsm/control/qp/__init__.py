@@ -1,0 +1,92 @@
+"""Strict task-priority QP control (the "[qp]" issue): tasks, limits, cascade, controller.
+
+* :mod:`~hrsm.control.qp.state`: :class:`QPState`, the robot's M, h, Jacobians and drifts at
+  one state; the decision variable x = [v̇ (nv); U_b (3, attitude base)].
+* :mod:`~hrsm.control.qp.tasks`: acceleration tasks, each a residual A x − b.
+* :mod:`~hrsm.control.qp.constraints`: hard limits, each ``Constraint(G, h)`` (G x ≤ h) or
+  ``Equality(A, b)``, or None.
+* :mod:`~hrsm.control.qp.cascade`: :func:`build_level` (inspectable problems) and
+  :class:`TaskCascade` (one persistent, warm-started ProxSuite QP per level).
+* :mod:`~hrsm.control.qp.controller`: :class:`QPController`, ``compute(measurement)``.
+* :mod:`~hrsm.control.qp.errors`: :class:`QPError` and its subclasses.
+
+Adding a task: subclass :class:`Task` in ``tasks.py`` (``compute_error``,
+``compute_jacobian``, ``compute_error_rate``, ``n_rows``; optionally ``compute_drift`` and
+``compute_feedforward``), export it here, add it to the task list of ``tests/test_qp_tasks.py``.
+Adding a limit: subclass :class:`Limit` (``compute`` → ``Constraint``/``Equality``/None,
+``max_rows``) in ``constraints.py``.
+"""
+
+from hrsm.control.qp.cascade import (
+    DEFAULT_EPSILON,
+    INFINITY,
+    STATUS_INPUT_ERROR,
+    STATUS_NON_FINITE,
+    CascadeResult,
+    LevelProblem,
+    QPEvent,
+    SolverSettings,
+    TaskCascade,
+    build_level,
+    status_name,
+)
+from hrsm.control.qp.constraints import (
+    AccelerationLimit,
+    BaseDynamics,
+    Constraint,
+    DistanceBarrier,
+    Equality,
+    Limit,
+    SoftConstraint,
+    TorqueLimit,
+    WitnessPair,
+    distance_barrier,
+)
+from hrsm.control.qp.controller import QPController
+from hrsm.control.qp.errors import QPDimensionError, QPError, QPInputError, QPSolveError
+from hrsm.control.qp.state import QPState, skew
+from hrsm.control.qp.tasks import (
+    BaseAttitudeTask,
+    JointTrajectoryTask,
+    PointTask,
+    PostureTask,
+    Residual,
+    Task,
+)
+
+__all__ = [
+    "DEFAULT_EPSILON",
+    "INFINITY",
+    "STATUS_INPUT_ERROR",
+    "STATUS_NON_FINITE",
+    "AccelerationLimit",
+    "BaseAttitudeTask",
+    "BaseDynamics",
+    "CascadeResult",
+    "Constraint",
+    "DistanceBarrier",
+    "Equality",
+    "JointTrajectoryTask",
+    "LevelProblem",
+    "Limit",
+    "PointTask",
+    "PostureTask",
+    "QPController",
+    "QPDimensionError",
+    "QPError",
+    "QPEvent",
+    "QPInputError",
+    "QPSolveError",
+    "QPState",
+    "Residual",
+    "SoftConstraint",
+    "SolverSettings",
+    "Task",
+    "TaskCascade",
+    "TorqueLimit",
+    "WitnessPair",
+    "build_level",
+    "distance_barrier",
+    "skew",
+    "status_name",
+]

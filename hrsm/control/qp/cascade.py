@@ -1,0 +1,811 @@
+"""Strict task priority as a cascade of QPs, one persistent ProxSuite QP per level.
+
+Level k (0 = highest priority) solves, in ProxSuite's dense form
+
+    min_z ½ zᵀ H z + gᵀ z   s.t.   A z = b,   l ≤ C z ≤ u,     z = [x; w_k]
+
+the problem
+
+    min  ½ ‖A_k x − b_k‖² + ½ ε ‖x‖² + ½ ρ ‖w_k‖²
+    s.t. hard equalities and inequalities (the limits, the same at every level),
+         A_j x = A_j x*_{k−1}                 for every higher level j < k  (the locks),
+         G_j x ≤ h_j + w*_j                   for every higher soft-inequality level j < k,
+         G_k x − w_k ≤ h_k                    (this level's soft inequalities, slack w_k).
+
+x*_{k−1} is the solution of level k − 1: it satisfies every lock of the levels above it, so the
+locks are consistent by construction (locking to each level's own x*_j instead would stack the
+solver tolerances). Level k therefore cannot change what the levels above achieved, however
+its own task conflicts with theirs: their residuals are preserved to the solver's tolerance.
+
+ε (``epsilon``, default 1e-4, in the units of the task rows squared per unit of x squared;
+tasks of unit weight) makes H positive definite: it picks the minimum-norm x among the optima
+of a level and damps it near singularities (damped least squares: a task direction of
+singular value σ is scaled by σ² / (σ² + ε)), at the price of an O(ε) bias of the level's
+optimum. Smaller values let ProxSuite crawl on nearly singular Jacobians (at the straight arm,
+ε = 1e-6 needs thousands of iterations where 1e-4 needs tens); ε = 0 is allowed (ProxSuite's
+proximal steps cope with a singular H) and gives the exact lexicographic optimum.
+ρ (``soft_weight``) weighs the slack of soft inequalities.
+
+Scaling. Every equality and inequality row is divided by its Euclidean norm (the same
+feasible set): a torque-limit row carries a row of M (~1e3 kg m² at the arm's root) and,
+unscaled, ProxSuite needs hundreds of iterations (or thousands, warm-started after a failure)
+where the unit rows need tens. ``eps_abs`` therefore bounds each row's violation in units of
+x (rad/s²), i.e. a torque row to eps_abs ‖M_j‖ [N m].
+
+Persistence. Each level's QP is created once with fixed dimensions: its equality rows are the
+hard equalities plus the task rows of every higher level, its inequality rows the hard
+inequalities plus the soft rows of the levels up to it. Unused rows are padded: zero equality
+rows with b = 0, zero inequality rows with l = −1e20, u = 1e20 (never active). The first tick
+calls ``init``, later ticks ``update`` and solve warm-started from the previous tick's result
+(``InitialGuess.WARM_START_WITH_PREVIOUS_RESULT``).
+
+Failures never raise from :meth:`TaskCascade.solve`:
+
+1. every input is checked finite before the solve (:class:`~hrsm.control.qp.errors
+   .QPInputError`, naming the level and the array);
+2. a level not ``PROXQP_SOLVED`` is re-solved from a cold start with its locks relaxed into
+   the objective (penalty ``relaxation_weight`` ‖A_j x − A_j x*‖², the slack form of the
+   equality rows, same QP dimensions) and a damping max(100 ε, 1e-4);
+3. if it is still unsolved, the cascade stops there: the solution of the level above is kept
+   (it satisfies the hard constraints and every higher priority); at level 0, or when no level
+   was solved, the previous solution is *held*.
+
+Each failure is counted (:attr:`TaskCascade.failures`) and recorded as a :class:`QPEvent`.
+
+``mode="weighted"`` solves one QP instead: Σ_k w_k ‖A_k x − b_k‖² with the hard constraints
+(soft priority), with weights ``level_weights`` (default 10^(−3k)).
+"""
+
+from __future__ import annotations
+
+import time as _time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+import proxsuite
+
+from hrsm.control.qp.constraints import Constraint, Equality
+from hrsm.control.qp.errors import QPDimensionError, QPError, QPInputError, QPSolveError
+from hrsm.control.qp.tasks import Residual
+from hrsm.errors import InvalidParameterError
+from hrsm.validation import finite, positive
+
+__all__ = [
+    "DEFAULT_EPSILON",
+    "INFINITY",
+    "STATUS_INPUT_ERROR",
+    "STATUS_NON_FINITE",
+    "CascadeResult",
+    "LevelProblem",
+    "QPEvent",
+    "SolverSettings",
+    "TaskCascade",
+    "build_level",
+    "status_name",
+]
+
+#: ProxSuite's "no bound": padded rows get l = −INFINITY, u = INFINITY.
+INFINITY = 1e20
+#: ε of ½ ε ‖x‖² (module docstring).
+DEFAULT_EPSILON = 1e-4
+#: Status code of a level whose inputs were not finite (ProxSuite's codes are 0..5).
+STATUS_INPUT_ERROR = -1
+#: Status code of a level whose ProxSuite solution was not finite.
+STATUS_NON_FINITE = -2
+
+_PROXQP = proxsuite.proxqp
+_SOLVED = _PROXQP.QPSolverOutput.PROXQP_SOLVED.value
+_NOT_RUN = _PROXQP.QPSolverOutput.PROXQP_NOT_RUN.value
+_STATUS_NAMES = {
+    member.value: name
+    for name, member in vars(_PROXQP.QPSolverOutput).items()
+    if name.startswith("PROXQP_")
+}
+_STATUS_NAMES[STATUS_INPUT_ERROR] = "INPUT_ERROR"
+_STATUS_NAMES[STATUS_NON_FINITE] = "NON_FINITE_SOLUTION"
+
+
+def status_name(code: int) -> str:
+    """The name of a status code (ProxSuite's ``PROXQP_*`` or ours)."""
+    return _STATUS_NAMES.get(int(code), f"UNKNOWN({code})")
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """ProxSuite settings, all passed explicitly (its default eps_abs = 1e-3 is lax).
+
+    Attributes:
+        eps_abs: Absolute tolerance on the primal and dual residuals (units of x and of the
+            cost gradient). Default 1e-9.
+        eps_rel: Relative tolerance. Default 0 (absolute only).
+        max_iter: Outer iterations per solve. Default 1000: an infeasible level stops in a
+            few milliseconds instead of ProxSuite's 10000 iterations.
+        max_iter_in: Inner iterations per outer iteration. Default 1500 (ProxSuite's).
+        eps_primal_inf: ProxSuite's primal-infeasibility threshold, used at level 0 (and by
+            the weighted QP) only. A lower level is feasible by construction (x*_{k−1}
+            satisfies all its rows exactly), and on its degenerate lock sets (the locks and the
+            active limits linearly dependent) ProxSuite's test misfires: it is switched off
+            there (threshold 0). Default 1e-4 (ProxSuite's).
+        eps_dual_inf: ProxSuite's dual-infeasibility (unboundedness) threshold, at level 0
+            only. Default 0: off. A least-squares cost has g = −Aᵀb in the range of H, so it
+            is never unbounded, and on a nearly singular H = AᵀA + εI the test misfires.
+        update_preconditioner: Recompute the Ruiz equilibration at each warm ``update``.
+            Default False: the problems change smoothly from tick to tick and the
+            equilibration costs as much as a warm solve; a cold retry after a failure always
+            recomputes it.
+        verbose: ProxSuite's verbose output.
+    """
+
+    eps_abs: float = 1e-9
+    eps_rel: float = 0.0
+    max_iter: int = 1000
+    max_iter_in: int = 1500
+    eps_primal_inf: float = 1e-8
+    eps_dual_inf: float = 0.0
+    update_preconditioner: bool = False
+    verbose: bool = False
+
+    def __post_init__(self) -> None:
+        positive("settings.eps_abs", self.eps_abs)
+        for name in ("eps_primal_inf", "eps_dual_inf"):
+            if finite(f"settings.{name}", getattr(self, name)) < 0.0:
+                raise InvalidParameterError(f"settings.{name}", getattr(self, name), ">= 0")
+        if finite("settings.eps_rel", self.eps_rel) < 0.0:
+            raise InvalidParameterError("settings.eps_rel", self.eps_rel, "a number >= 0")
+        for name in ("max_iter", "max_iter_in"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise InvalidParameterError(f"settings.{name}", value, "an integer >= 1")
+
+    def apply(self, qp: _PROXQP.dense.QP, detect_infeasibility: bool = True) -> None:
+        """Write these settings into a ProxSuite QP (``detect_infeasibility``: see above)."""
+        qp.settings.eps_abs = float(self.eps_abs)
+        qp.settings.eps_rel = float(self.eps_rel)
+        qp.settings.max_iter = int(self.max_iter)
+        qp.settings.max_iter_in = int(self.max_iter_in)
+        qp.settings.eps_primal_inf = float(self.eps_primal_inf) if detect_infeasibility else 0.0
+        qp.settings.eps_dual_inf = float(self.eps_dual_inf) if detect_infeasibility else 0.0
+        qp.settings.verbose = bool(self.verbose)
+        qp.settings.initial_guess = _PROXQP.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+
+
+class LevelProblem(NamedTuple):
+    """One level in ProxSuite's dense form: min ½ zᵀHz + gᵀz s.t. Az = b, l ≤ Cz ≤ u.
+
+    Attributes:
+        H: (nz, nz), symmetric positive semi-definite.
+        g: (nz,).
+        A: (n_eq, nz).
+        b: (n_eq,).
+        C: (n_in, nz).
+        l: (n_in,), −INFINITY on unbounded rows.
+        u: (n_in,), INFINITY on unbounded rows.
+        n_x: Entries of z that are x; the rest, z[n_x:], are the slacks w.
+        level: Priority level (0 = highest).
+    """
+
+    H: np.ndarray
+    g: np.ndarray
+    A: np.ndarray
+    b: np.ndarray
+    C: np.ndarray
+    l: np.ndarray  # noqa: E741 - ProxSuite's name
+    u: np.ndarray
+    n_x: int
+    level: int
+
+
+def _shaped(name: str, M: object, v: object, n_x: int) -> tuple[np.ndarray, np.ndarray]:
+    """(M, v) as float arrays of shapes (m, n_x) and (m,), else QPDimensionError."""
+    M = np.asarray(M, dtype=float)
+    v = np.asarray(v, dtype=float).reshape(-1)
+    if M.ndim != 2 or M.shape[1] != n_x or v.shape != (M.shape[0],):
+        raise QPDimensionError(name, (M.shape, v.shape), f"(m, {n_x}) and (m,)")
+    return M, v
+
+
+def _check_finite(
+    level: int, name: str, M: np.ndarray, v: np.ndarray, upper_bound: bool = False
+) -> None:
+    """Raise QPInputError naming the rows of M or v that are not finite (v may be +inf)."""
+    bad_M = ~np.isfinite(M).all(axis=1)
+    bad_v = np.isnan(v) | (v == -np.inf) if upper_bound else ~np.isfinite(v)
+    if bad_M.any():
+        raise QPInputError(level, f"{name} matrix", np.flatnonzero(bad_M)[:8].tolist())
+    if bad_v.any():
+        allowed = "finite values or +inf" if upper_bound else "finite values"
+        raise QPInputError(level, f"{name} vector", np.flatnonzero(bad_v)[:8].tolist(), allowed)
+
+
+def build_level(
+    n_x: int,
+    objective: Residual | None,
+    equalities: Sequence[Equality] = (),
+    inequalities: Sequence[Constraint] = (),
+    soft: Constraint | None = None,
+    penalties: Sequence[Equality] = (),
+    *,
+    epsilon: float = DEFAULT_EPSILON,
+    n_eq: int | None = None,
+    n_in: int | None = None,
+    n_soft: int | None = None,
+    soft_weight: float = 1.0,
+    penalty_weight: float = 1e4,
+    level: int = 0,
+) -> LevelProblem:
+    """Assemble one level's problem (module docstring), padded to the reserved sizes.
+
+    Args:
+        n_x: Size of x.
+        objective: The level's stacked, weighted residual A_k x − b_k, or None.
+        equalities: Rows A x = b: the hard equalities, then the locks of higher levels.
+        inequalities: Rows G x ≤ h: the hard limits, then the locked soft rows (h may be
+            +inf: an inactive row).
+        soft: This level's soft inequalities G x − w ≤ h, or None.
+        penalties: Equalities moved into the cost as ½ penalty_weight ‖A x − b‖² (the
+            relaxed locks of a failed level).
+        epsilon: ε of ½ ε ‖x‖², >= 0.
+        n_eq: Equality rows to reserve (default: exactly those given).
+        n_in: Inequality rows to reserve, the soft rows included (default: those given).
+        n_soft: Slack variables to reserve (default: the soft rows given).
+        soft_weight: ρ of ½ ρ ‖w‖², > 0.
+        penalty_weight: Weight of the penalties.
+        level: Priority level, for error messages.
+
+    Returns:
+        The problem; z = [x; w] with ``n_soft`` slacks.
+
+    Raises:
+        QPInputError: A non-finite entry (the message names the level and the input).
+        QPDimensionError: A wrong shape, or more rows than reserved.
+    """
+    named: list[tuple[str, tuple[np.ndarray, np.ndarray], bool]] = []
+    pairs_eq = [_shaped(f"equalities[{i}]", e.A, e.b, n_x) for i, e in enumerate(equalities)]
+    pairs_in = [_shaped(f"inequalities[{i}]", c.G, c.h, n_x) for i, c in enumerate(inequalities)]
+    pairs_pen = [_shaped(f"penalties[{i}]", e.A, e.b, n_x) for i, e in enumerate(penalties)]
+    soft_pair = None if soft is None else _shaped("soft", soft.G, soft.h, n_x)
+    objective_pair = (
+        None if objective is None else _shaped("objective", objective.A, objective.b, n_x)
+    )
+    named += [(f"equalities[{i}]", p, False) for i, p in enumerate(pairs_eq)]
+    named += [(f"inequalities[{i}]", p, True) for i, p in enumerate(pairs_in)]
+    named += [(f"penalties[{i}]", p, False) for i, p in enumerate(pairs_pen)]
+    if soft_pair is not None:
+        named.append(("soft", soft_pair, True))
+    if objective_pair is not None:
+        named.append(("objective", objective_pair, False))
+    rows_eq = sum(M.shape[0] for M, _ in pairs_eq)
+    rows_soft = 0 if soft_pair is None else soft_pair[0].shape[0]
+    rows_in = sum(M.shape[0] for M, _ in pairs_in) + rows_soft
+    n_eq = rows_eq if n_eq is None else int(n_eq)
+    n_soft = rows_soft if n_soft is None else int(n_soft)
+    n_in = rows_in if n_in is None else int(n_in)
+    for name, used, reserved in (
+        ("equality rows", rows_eq, n_eq),
+        ("inequality rows", rows_in, n_in),
+        ("soft rows", rows_soft, n_soft),
+    ):
+        if used > reserved:
+            raise QPDimensionError(f"level {level} {name}", used, f"at most {reserved} (reserved)")
+    if not np.isfinite(epsilon) or epsilon < 0.0:
+        raise InvalidParameterError("epsilon", epsilon, "a finite number >= 0")
+    with np.errstate(invalid="ignore", over="ignore"):  # non-finite inputs: checked below
+        return _assemble(
+            n_x,
+            level,
+            named,
+            objective_pair,
+            pairs_eq,
+            pairs_in,
+            pairs_pen,
+            soft_pair,
+            (n_eq, n_in, n_soft, rows_soft),
+            epsilon,
+            soft_weight,
+            penalty_weight,
+        )
+
+
+def _assemble(
+    n_x: int,
+    level: int,
+    named: list[tuple[str, tuple[np.ndarray, np.ndarray], bool]],
+    objective_pair: tuple[np.ndarray, np.ndarray] | None,
+    pairs_eq: list[tuple[np.ndarray, np.ndarray]],
+    pairs_in: list[tuple[np.ndarray, np.ndarray]],
+    pairs_pen: list[tuple[np.ndarray, np.ndarray]],
+    soft_pair: tuple[np.ndarray, np.ndarray] | None,
+    sizes: tuple[int, int, int, int],
+    epsilon: float,
+    soft_weight: float,
+    penalty_weight: float,
+) -> LevelProblem:
+    """The arrays of :func:`build_level` from checked shapes, then the finiteness check."""
+    n_eq, n_in, n_soft, rows_soft = sizes
+    nz = n_x + n_soft
+    H = np.zeros((nz, nz))
+    g = np.zeros(nz)
+    Hx = H[:n_x, :n_x]
+    if objective_pair is not None:
+        A_k, b_k = objective_pair
+        Hx += A_k.T @ A_k
+        g[:n_x] -= A_k.T @ b_k
+    for M, v in pairs_pen:
+        Hx += penalty_weight * (M.T @ M)
+        g[:n_x] -= penalty_weight * (M.T @ v)
+    Hx[np.diag_indices(n_x)] += epsilon
+    H[np.arange(n_x, nz), np.arange(n_x, nz)] = soft_weight
+    A = np.zeros((n_eq, nz))
+    b = np.zeros(n_eq)
+    row = 0
+    for M, v in pairs_eq:
+        A[row : row + M.shape[0], :n_x] = M
+        b[row : row + M.shape[0]] = v
+        row += M.shape[0]
+    C = np.zeros((n_in, nz))
+    lower = np.full(n_in, -INFINITY)
+    upper = np.full(n_in, INFINITY)
+    row = 0
+    for M, v in pairs_in:
+        C[row : row + M.shape[0], :n_x] = M
+        upper[row : row + M.shape[0]] = np.minimum(v, INFINITY)
+        row += M.shape[0]
+    if soft_pair is not None:
+        M, v = soft_pair
+        C[row : row + rows_soft, :n_x] = M
+        C[row + np.arange(rows_soft), n_x + np.arange(rows_soft)] = -1.0
+        upper[row : row + rows_soft] = np.minimum(v, INFINITY)
+    # Unit rows: the same feasible set, far better conditioned (torque rows carry M, ~1e3;
+    # unscaled, ProxSuite's penalties crawl: hundreds of iterations instead of tens).
+    for M, v in ((A, b), (C, upper)):
+        norms = np.sqrt(np.einsum("ij,ij->i", M, M))
+        scale = np.where(norms > 0.0, norms, 1.0)
+        M /= scale[:, None]
+        np.divide(v, scale, out=v, where=np.abs(v) < INFINITY)
+    arrays = (("H", H), ("g", g), ("A", A), ("b", b), ("C", C), ("u", upper))
+    if not all(np.isfinite(array).all() for _, array in arrays):  # one pass; then find it
+        for name, (M, v), upper_bound in named:
+            _check_finite(level, name, M, v, upper_bound)
+        for name, array in arrays:  # finite inputs can still overflow in AᵀA
+            if not np.isfinite(array).all():
+                raise QPInputError(level, name, allowed="finite values (overflow)")
+    return LevelProblem(H, g, A, b, C, lower, upper, n_x, level)
+
+
+class QPEvent(NamedTuple):
+    """One recorded failure.
+
+    Attributes:
+        time: Time of the tick [s].
+        level: Priority level (0 = highest; -1 for the shared hard constraints).
+        status: Status name, e.g. ``"PROXQP_MAX_ITER_REACHED"`` or ``"INPUT_ERROR"``.
+        action: What was done: ``"retry"`` (re-solved cold with relaxed locks), ``"relaxed"``
+            (the retry succeeded), ``"truncated"`` (stopped at the level above), ``"held"``
+            (the previous solution was kept).
+        message: Details (the error's message).
+    """
+
+    time: float
+    level: int
+    status: str
+    action: str
+    message: str
+
+
+@dataclass
+class CascadeResult:
+    """The outcome of one :meth:`TaskCascade.solve`.
+
+    Attributes:
+        x: The solution, shape (n_x,) (the held one when ``held``).
+        status: Status code per level, shape (K,): ProxSuite's (0 = solved, 5 = not run) or
+            :data:`STATUS_INPUT_ERROR`, :data:`STATUS_NON_FINITE`. The final status of the
+            level (after a successful relaxed retry: 0).
+        iterations: ProxSuite iterations per level (retries included), shape (K,).
+        residuals: ‖A_k x − b_k‖ (plus the soft violation ‖max(G_k x − h_k, 0)‖) of each
+            level at the final x, shape (K,); NaN when held.
+        solve_times: Wall time of each level's build and solve [s], shape (K,).
+        held: True when x is the previous solution.
+        levels_solved: Levels whose solution x includes.
+    """
+
+    x: np.ndarray
+    status: np.ndarray
+    iterations: np.ndarray
+    residuals: np.ndarray
+    solve_times: np.ndarray
+    held: bool
+    levels_solved: int
+
+
+def _row_count(value: int, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
+        raise InvalidParameterError(name, value, "an integer >= 0")
+    return int(value)
+
+
+class TaskCascade:
+    """Strict-priority (or weighted) QP cascade with one persistent ProxSuite QP per level.
+
+    Args:
+        n_x: Size of x.
+        task_rows: Rows of each level's objective A_k, one entry per level (0 = highest).
+        n_eq_hard: Hard equality rows to reserve.
+        n_in_hard: Hard inequality rows to reserve.
+        soft_rows: Soft inequality rows of each level (default none).
+        mode: ``"strict"`` (one QP per level) or ``"weighted"`` (one QP).
+        epsilon: ε of ½ ε ‖x‖², >= 0 (module docstring).
+        level_weights: Weights w_k of ``"weighted"`` mode (default 10^(−3k)).
+        settings: ProxSuite settings.
+        soft_weight: ρ of the slacks.
+        relaxation_weight: Penalty weight of the relaxed locks.
+        max_events: Events kept in :attr:`events` (the counters keep counting).
+
+    Attributes:
+        qps: The ProxSuite QPs, one per level (one in weighted mode); created here, never
+            rebuilt.
+        problems: The last problem built for each QP (for inspection), or None.
+        failures: Number of failed solves and input errors.
+        holds: Number of ticks whose solution was held.
+        events: The recorded failures (at most ``max_events``).
+        last_error: The last :class:`~hrsm.control.qp.errors.QPError` (with the problem).
+        n_init, n_update: Calls of ``init`` and ``update`` per QP.
+    """
+
+    def __init__(
+        self,
+        n_x: int,
+        task_rows: Sequence[int],
+        n_eq_hard: int = 0,
+        n_in_hard: int = 0,
+        soft_rows: Sequence[int] | None = None,
+        mode: str = "strict",
+        epsilon: float = DEFAULT_EPSILON,
+        level_weights: Sequence[float] | None = None,
+        settings: SolverSettings | None = None,
+        soft_weight: float = 1.0,
+        relaxation_weight: float = 1e4,
+        max_events: int = 1000,
+    ) -> None:
+        self.n_x = _row_count(n_x, "n_x")
+        if self.n_x < 1:
+            raise InvalidParameterError("n_x", n_x, "an integer >= 1")
+        self.task_rows = [_row_count(r, "task_rows") for r in task_rows]
+        K = len(self.task_rows)
+        if K < 1:
+            raise InvalidParameterError("task_rows", task_rows, "at least one level")
+        self.soft_rows = (
+            [0] * K if soft_rows is None else [_row_count(r, "soft_rows") for r in soft_rows]
+        )
+        if len(self.soft_rows) != K:
+            raise InvalidParameterError("soft_rows", soft_rows, f"{K} entries (one per level)")
+        for k, (rows, soft) in enumerate(zip(self.task_rows, self.soft_rows, strict=True)):
+            if rows + soft == 0:
+                raise InvalidParameterError(f"level {k}", "no rows", "a task or a soft row")
+        self.n_eq_hard = _row_count(n_eq_hard, "n_eq_hard")
+        self.n_in_hard = _row_count(n_in_hard, "n_in_hard")
+        if mode not in ("strict", "weighted"):
+            raise InvalidParameterError("mode", mode, "'strict' or 'weighted'")
+        self.mode = mode
+        self.epsilon = finite("epsilon", epsilon)
+        if self.epsilon < 0.0:
+            raise InvalidParameterError("epsilon", epsilon, "a number >= 0")
+        weights = [10.0 ** (-3 * k) for k in range(K)] if level_weights is None else level_weights
+        self.level_weights = np.asarray(weights, dtype=float)
+        if self.level_weights.shape != (K,) or not np.all(self.level_weights > 0.0):
+            raise InvalidParameterError("level_weights", weights, f"{K} weights > 0")
+        self.settings = SolverSettings() if settings is None else settings
+        if not isinstance(self.settings, SolverSettings):
+            raise InvalidParameterError("settings", settings, "a SolverSettings")
+        self.soft_weight = positive("soft_weight", soft_weight)
+        self.relaxation_weight = positive("relaxation_weight", relaxation_weight)
+        self.max_events = _row_count(max_events, "max_events")
+        self.n_levels = K
+        self.dimensions = self._dimensions()
+        self.qps: tuple[_PROXQP.dense.QP, ...] = tuple(
+            _PROXQP.dense.QP(nz, n_eq, n_in) for nz, n_eq, n_in, _ in self.dimensions
+        )
+        for index, qp in enumerate(self.qps):
+            self.settings.apply(qp, detect_infeasibility=index == 0)
+        self.problems: list[LevelProblem | None] = [None] * len(self.qps)
+        self.n_init = [0] * len(self.qps)
+        self.n_update = [0] * len(self.qps)
+        self._cold = [False] * len(self.qps)
+        self.failures = 0
+        self.holds = 0
+        self.events: list[QPEvent] = []
+        self.last_error: QPError | None = None
+        self._x_held = np.zeros(self.n_x)
+        self._last_status, self._last_iterations, self._last_time = _NOT_RUN, 0, 0.0
+
+    def _dimensions(self) -> list[tuple[int, int, int, int]]:
+        """(nz, n_eq, n_in, n_soft) of each QP."""
+        if self.mode == "weighted":
+            soft = sum(self.soft_rows)
+            return [(self.n_x + soft, self.n_eq_hard, self.n_in_hard + soft, soft)]
+        dims = []
+        for k in range(self.n_levels):
+            soft = self.soft_rows[k]
+            n_eq = self.n_eq_hard + sum(self.task_rows[:k])
+            n_in = self.n_in_hard + sum(self.soft_rows[: k + 1])
+            dims.append((self.n_x + soft, n_eq, n_in, soft))
+        return dims
+
+    # ------------------------------------------------------------------ events
+    def record(
+        self, time: float, level: int, status: int, action: str, error: QPError | None = None
+    ) -> None:
+        """Count a failure and keep its :class:`QPEvent` (public: the controller uses it)."""
+        self.failures += 1
+        if error is not None:
+            self.last_error = error
+        if len(self.events) < self.max_events:
+            message = "" if error is None else str(error)
+            self.events.append(QPEvent(float(time), level, status_name(status), action, message))
+
+    # ------------------------------------------------------------------ solving
+    def solve_problem(
+        self, index: int, problem: LevelProblem, cold: bool = False
+    ) -> tuple[int, int]:
+        """Load a built problem into QP ``index`` and solve it: (status code, iterations).
+
+        The first call on a QP runs ``init``, later ones ``update``; the solve is warm-started
+        from the QP's previous result unless ``cold`` (or the previous solve failed), in which
+        case the equilibration is recomputed and the solve starts from zero. Used by
+        :meth:`solve`; public for tests and post-mortem (the solution is
+        ``qps[index].results.x``). It records no event.
+        """
+        if problem[0].shape[0] != self.dimensions[index][0]:
+            raise QPDimensionError(
+                f"problem for QP {index}", problem[0].shape, f"nz = {self.dimensions[index][0]}"
+            )
+        qp = self.qps[index]
+        H, g, A, b, C, lower, upper = problem[:7]
+        A_in = (A, b) if A.shape[0] else (None, None)
+        C_in = (C, lower, upper) if C.shape[0] else (None, None, None)
+        cold = cold or self._cold[index]
+        guess = _PROXQP.InitialGuess
+        # Before init/update: ProxSuite's setup, which they run, applies the initial guess (a
+        # cold one clears the previous results *and* the penalty parameters μ, ρ there; set
+        # only before solve, a failed solve's μ would leak into the next one).
+        qp.settings.initial_guess = (
+            guess.NO_INITIAL_GUESS if cold else guess.WARM_START_WITH_PREVIOUS_RESULT
+        )
+        if self.n_init[index] == 0:
+            qp.init(H, g, *A_in, *C_in)
+            self.n_init[index] += 1
+        else:
+            refresh = cold or self.settings.update_preconditioner
+            qp.update(H, g, *A_in, *C_in, update_preconditioner=refresh)
+            self.n_update[index] += 1
+        qp.solve()
+        qp.settings.initial_guess = guess.WARM_START_WITH_PREVIOUS_RESULT
+        info = qp.results.info
+        status = int(info.status.value)
+        if status == _SOLVED and not np.isfinite(qp.results.x).all():
+            status = STATUS_NON_FINITE
+        self._cold[index] = status != _SOLVED  # after a failure, the next solve starts cold
+        self.problems[index] = problem
+        return status, int(info.iter)
+
+    def solve(
+        self,
+        objectives: Sequence[Residual | None],
+        equalities: Sequence[Equality] = (),
+        inequalities: Sequence[Constraint] = (),
+        soft: Sequence[Constraint | None] | None = None,
+        time: float = 0.0,
+    ) -> CascadeResult:
+        """Solve the cascade; never raises on a numerical failure (module docstring).
+
+        Args:
+            objectives: Each level's stacked, weighted residual (A_k, b_k), or None.
+            equalities: The hard equalities (the same at every level).
+            inequalities: The hard inequalities.
+            soft: Each level's soft inequalities, or None.
+            time: Time of the tick [s], for the events.
+
+        Returns:
+            The solution, per-level statuses, residuals and timings.
+        """
+        K = self.n_levels
+        if len(objectives) != K:
+            raise InvalidParameterError("objectives", len(objectives), f"{K} (one per level)")
+        softs = [None] * K if soft is None else list(soft)
+        if len(softs) != K:
+            raise InvalidParameterError("soft", len(softs), f"{K} (one per level)")
+        status = np.full(K, _NOT_RUN, dtype=int)
+        iterations = np.zeros(K, dtype=int)
+        times = np.zeros(K)
+        if self.mode == "weighted":
+            x, solved = self._solve_weighted(objectives, equalities, inequalities, softs, time)
+            status[:] = self._last_status
+            iterations[:] = self._last_iterations
+            times[:] = self._last_time
+            levels = K if solved else 0
+        else:
+            x, levels = self._solve_strict(
+                objectives, equalities, inequalities, softs, time, status, iterations, times
+            )
+        held = levels == 0
+        if held:
+            self.holds += 1
+            x = self._x_held.copy()
+            residuals = np.full(K, np.nan)
+        else:
+            self._x_held = x.copy()
+            residuals = self._residuals(x, objectives, softs)
+        return CascadeResult(x, status, iterations, residuals, times, held, levels)
+
+    def _solve_strict(
+        self,
+        objectives: Sequence[Residual | None],
+        equalities: Sequence[Equality],
+        inequalities: Sequence[Constraint],
+        softs: list[Constraint | None],
+        time: float,
+        status: np.ndarray,
+        iterations: np.ndarray,
+        times: np.ndarray,
+    ) -> tuple[np.ndarray, int]:
+        """Levels 0..K-1 in turn; (x, number of levels solved)."""
+        x = None
+        locked_A: list[np.ndarray] = []  # objective rows of the solved levels
+        locked_soft: list[tuple[np.ndarray, np.ndarray]] = []  # (G_j, h_j + w*_j)
+        for k in range(self.n_levels):
+            start = _time.perf_counter()
+            _, n_eq, n_in, n_soft = self.dimensions[k]
+            if x is None:
+                hard_eq, hard_in = list(equalities), list(inequalities)
+                locks: list[Equality] = []
+                soft_locks: list[Constraint] = []
+            else:  # x*_{k-1} made exactly feasible: its tolerance-sized violations are kept
+                hard_eq = [Equality(E.A, np.asarray(E.A) @ x) for E in equalities]
+                hard_in = [
+                    Constraint(c.G, np.maximum(c.h, np.asarray(c.G) @ x)) for c in inequalities
+                ]
+                locks = [Equality(M, M @ x) for M in locked_A]
+                soft_locks = [Constraint(G, np.maximum(bound, G @ x)) for G, bound in locked_soft]
+            try:
+                problem = build_level(
+                    self.n_x,
+                    objectives[k],
+                    [*hard_eq, *locks],
+                    [*hard_in, *soft_locks],
+                    softs[k],
+                    epsilon=self.epsilon,
+                    n_eq=n_eq,
+                    n_in=n_in,
+                    n_soft=n_soft,
+                    soft_weight=self.soft_weight,
+                    level=k,
+                )
+            except QPError as error:
+                status[k] = STATUS_INPUT_ERROR
+                self.record(
+                    time, k, STATUS_INPUT_ERROR, "held" if x is None else "truncated", error
+                )
+                times[k] = _time.perf_counter() - start
+                break
+            code, iters = self.solve_problem(k, problem, cold=False)
+            iterations[k] = iters
+            if code != _SOLVED:
+                self.record(
+                    time, k, code, "retry", QPSolveError(k, status_name(code), problem, iters)
+                )
+                retry = build_level(  # locks relaxed into the cost, more damping
+                    self.n_x,
+                    objectives[k],
+                    hard_eq,
+                    [*hard_in, *soft_locks],
+                    softs[k],
+                    penalties=locks,
+                    epsilon=max(100.0 * self.epsilon, DEFAULT_EPSILON),
+                    n_eq=n_eq,
+                    n_in=n_in,
+                    n_soft=n_soft,
+                    soft_weight=self.soft_weight,
+                    penalty_weight=self.relaxation_weight,
+                    level=k,
+                )
+                code, iters = self.solve_problem(k, retry, cold=True)
+                iterations[k] += iters
+                if code != _SOLVED:
+                    status[k] = code
+                    action = "held" if x is None else "truncated"
+                    error = QPSolveError(k, status_name(code), retry, iters)
+                    self.record(time, k, code, action, error)
+                    times[k] = _time.perf_counter() - start
+                    break
+                if len(self.events) < self.max_events:
+                    self.events.append(QPEvent(float(time), k, status_name(code), "relaxed", ""))
+            status[k] = code
+            z = np.array(self.qps[k].results.x)
+            x = z[: self.n_x]
+            objective = objectives[k]
+            if objective is not None and np.asarray(objective.A).shape[0]:
+                locked_A.append(np.asarray(objective.A, dtype=float))
+            soft_k = softs[k]
+            if soft_k is not None and np.asarray(soft_k.G).shape[0]:
+                rows = np.asarray(soft_k.G).shape[0]
+                slack = np.maximum(z[self.n_x : self.n_x + rows], 0.0)
+                locked_soft.append(
+                    (np.asarray(soft_k.G, dtype=float), np.asarray(soft_k.h) + slack)
+                )
+            times[k] = _time.perf_counter() - start
+        levels = int(np.count_nonzero(status == _SOLVED))
+        return (self._x_held if x is None else x), levels
+
+    def _solve_weighted(
+        self,
+        objectives: Sequence[Residual | None],
+        equalities: Sequence[Equality],
+        inequalities: Sequence[Constraint],
+        softs: list[Constraint | None],
+        time: float,
+    ) -> tuple[np.ndarray, bool]:
+        """One QP with Σ_k w_k ‖A_k x − b_k‖²; (x, solved)."""
+        start = _time.perf_counter()
+        self._last_iterations = 0
+        _, n_eq, n_in, n_soft = self.dimensions[0]
+        rows_A, rows_b, soft_G, soft_h = [], [], [], []
+        for weight, objective, soft in zip(self.level_weights, objectives, softs, strict=True):
+            if objective is not None:
+                rows_A.append(np.sqrt(weight) * np.asarray(objective.A, dtype=float))
+                rows_b.append(np.sqrt(weight) * np.asarray(objective.b, dtype=float))
+            if soft is not None:
+                soft_G.append(np.asarray(soft.G, dtype=float))
+                soft_h.append(np.asarray(soft.h, dtype=float))
+        try:
+            stacked = Residual(np.vstack(rows_A), np.concatenate(rows_b)) if rows_A else None
+            soft_all = Constraint(np.vstack(soft_G), np.concatenate(soft_h)) if soft_G else None
+            problem = build_level(
+                self.n_x,
+                stacked,
+                list(equalities),
+                list(inequalities),
+                soft_all,
+                epsilon=self.epsilon,
+                n_eq=n_eq,
+                n_in=n_in,
+                n_soft=n_soft,
+                soft_weight=self.soft_weight,
+                level=0,
+            )
+        except (QPError, ValueError) as error:
+            wrapped = error if isinstance(error, QPError) else QPInputError(0, str(error))
+            self._last_status = STATUS_INPUT_ERROR
+            self._last_time = _time.perf_counter() - start
+            self.record(time, 0, STATUS_INPUT_ERROR, "held", wrapped)
+            return self._x_held, False
+        code, iters = self.solve_problem(0, problem, cold=False)
+        self._last_iterations = iters
+        if code != _SOLVED:
+            self.record(time, 0, code, "retry", QPSolveError(0, status_name(code), problem, iters))
+            code, iters = self.solve_problem(0, problem, cold=True)
+            self._last_iterations += iters
+        self._last_status = code
+        self._last_time = _time.perf_counter() - start
+        if code != _SOLVED:
+            self.record(time, 0, code, "held", QPSolveError(0, status_name(code), problem, iters))
+            return self._x_held, False
+        return np.array(self.qps[0].results.x)[: self.n_x], True
+
+    @staticmethod
+    @np.errstate(invalid="ignore", over="ignore")
+    def _residuals(
+        x: np.ndarray, objectives: Sequence[Residual | None], softs: list[Constraint | None]
+    ) -> np.ndarray:
+        residuals = np.zeros(len(objectives))
+        for k, (objective, soft) in enumerate(zip(objectives, softs, strict=True)):
+            total = 0.0
+            if objective is not None:
+                r = np.asarray(objective.A) @ x - np.asarray(objective.b)
+                total += float(r @ r)
+            if soft is not None:
+                violation = np.maximum(np.asarray(soft.G) @ x - np.asarray(soft.h), 0.0)
+                total += float(violation @ violation)
+            residuals[k] = np.sqrt(total)
+        return residuals

@@ -1,0 +1,364 @@
+"""Hard constraints of every QP level, linear in x = [v̇; U_b].
+
+Each limit is a small object whose :meth:`Limit.compute` returns a :class:`Constraint`
+``(G, h)`` meaning G x ≤ h, an :class:`Equality` ``(A, b)`` meaning A x = b, or None when it
+does not apply. ``max_rows`` is the most rows it can return: the cascade reserves them once.
+
+* :class:`BaseDynamics`: the base rows of the dynamics, M_b v̇ + h_b = U_b (attitude base).
+* :class:`TorqueLimit`: |τ| ≤ τ_max with τ = M v̇ + h − τ_contact on the joint rows, and
+  |U_b| ≤ U_max on the base.
+* :class:`AccelerationLimit`: |θ̈| ≤ θ̈_max (and optionally |ω̇_B| ≤ ω̇_max), a box.
+* :class:`DistanceBarrier`: the control-barrier inequality d̈ + k₁ ḋ + k₂ (d − d_safe) ≥ 0
+  for each pair of witness points (:func:`distance_barrier`).
+
+:class:`SoftConstraint` wraps an inequality limit as a member of a priority level instead
+(soft: slack variables, yielding to higher levels only).
+
+Contact forces. τ_contact (the generalised contact force [N m], shape (nv,)) enters the torque
+limit; it is zero until a later step feeds the measured contact forces to the inverse dynamics.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+
+from hrsm.control.qp.state import QPState
+from hrsm.errors import InvalidParameterError
+from hrsm.model.robot import Robot
+from hrsm.params import BaseMotion
+from hrsm.validation import finite
+
+__all__ = [
+    "AccelerationLimit",
+    "BaseDynamics",
+    "Constraint",
+    "DistanceBarrier",
+    "Equality",
+    "Limit",
+    "SoftConstraint",
+    "TorqueLimit",
+    "WitnessPair",
+    "distance_barrier",
+]
+
+
+class Constraint(NamedTuple):
+    """Linear inequalities G x ≤ h.
+
+    Attributes:
+        G: Shape (m, nx).
+        h: Shape (m,); +inf for an inactive row.
+    """
+
+    G: np.ndarray
+    h: np.ndarray
+
+
+class Equality(NamedTuple):
+    """Linear equalities A x = b.
+
+    Attributes:
+        A: Shape (m, nx).
+        b: Shape (m,).
+    """
+
+    A: np.ndarray
+    b: np.ndarray
+
+
+class Limit(ABC):
+    """A hard constraint of every level (module docstring).
+
+    Attributes:
+        is_equality: True when :meth:`compute` returns an :class:`Equality`.
+        max_rows: The most rows :meth:`compute` returns.
+    """
+
+    is_equality: bool = False
+    max_rows: int = 0
+
+    @abstractmethod
+    def compute(self, state: QPState) -> Constraint | Equality | None:
+        """The rows at ``state``, or None."""
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}()"
+
+
+def _limit_vector(name: str, value: npt.ArrayLike, size: int) -> np.ndarray:
+    try:
+        limit = np.broadcast_to(np.asarray(value, dtype=float), (size,)).copy()
+    except (TypeError, ValueError):
+        raise InvalidParameterError(name, value, f"a number or {size} numbers") from None
+    if np.any(np.isnan(limit)) or np.any(limit <= 0.0):
+        raise InvalidParameterError(name, value, f"numbers > 0 (inf allowed), scalar or {size}")
+    return limit
+
+
+class BaseDynamics(Limit):
+    """M_b v̇ + h_b − U_b = 0: the base rows of M v̇ + h = [U_b; τ] (attitude base only).
+
+    As an :class:`Equality` in x = [v̇; U_b]: A = [M_b, −I₃], b = −h_b. None on a fixed base.
+
+    Args:
+        robot: The arm.
+    """
+
+    is_equality = True
+
+    def __init__(self, robot: Robot) -> None:
+        self._attitude = robot.base_motion is BaseMotion.ATTITUDE
+        self.max_rows = 3 if self._attitude else 0
+
+    def compute(self, state: QPState) -> Equality | None:
+        """The three base rows, or None for a fixed base."""
+        if not self._attitude:
+            return None
+        A = np.zeros((3, state.nx))
+        A[:, : state.nv] = state.M[:3]
+        A[:, state.nv :] = -np.eye(3)
+        return Equality(A, -state.h[:3])
+
+
+class TorqueLimit(Limit):
+    """−τ_max ≤ M_j v̇ + h_j − τ_contact,j ≤ τ_max on the joint rows j; |U_b| ≤ U_max.
+
+    Args:
+        robot: The arm.
+        joint_limit: τ_max [N m], scalar or shape (n_links,), > 0 (inf: no limit).
+        base_limit: U_max [N m] per base axis, scalar or (3,) (attitude base; None: no rows).
+
+    Attributes:
+        contact_torque: τ_contact [N m], shape (nv,), or None (zero). Set it before each
+            :meth:`compute` once contact forces are measured (not used yet).
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        joint_limit: npt.ArrayLike,
+        base_limit: npt.ArrayLike | None = None,
+    ) -> None:
+        n = robot.n_links
+        self.joint_limit = _limit_vector("torque_limit", joint_limit, n)
+        self._attitude = robot.base_motion is BaseMotion.ATTITUDE
+        self.base_limit = (
+            None
+            if base_limit is None or not self._attitude
+            else _limit_vector("base_torque_limit", base_limit, 3)
+        )
+        self._joint_v = robot.joint_v_indices.copy()
+        self.contact_torque: np.ndarray | None = None
+        self.max_rows = 2 * n + (6 if self.base_limit is not None else 0)
+
+    def compute(self, state: QPState) -> Constraint:
+        """G x ≤ h, shape (max_rows, nx): joint upper rows, joint lower rows, base rows."""
+        n = self._joint_v.size
+        nv = state.nv
+        M_j = state.M[self._joint_v]
+        bias = state.h[self._joint_v]
+        if self.contact_torque is not None:
+            bias = bias - np.asarray(self.contact_torque, dtype=float)[self._joint_v]
+        G = np.zeros((self.max_rows, state.nx))
+        G[:n, :nv] = M_j
+        G[n : 2 * n, :nv] = -M_j
+        h = np.concatenate([self.joint_limit - bias, self.joint_limit + bias])
+        if self.base_limit is not None:
+            G[2 * n : 2 * n + 3, nv:] = np.eye(3)
+            G[2 * n + 3 :, nv:] = -np.eye(3)
+            h = np.concatenate([h, self.base_limit, self.base_limit])
+        return Constraint(G, h)
+
+    def __repr__(self) -> str:
+        return f"TorqueLimit(max {float(self.joint_limit.max()):g} N m)"
+
+
+class AccelerationLimit(Limit):
+    """|θ̈_j| ≤ θ̈_max,j on the joints (and |ω̇_B| ≤ ω̇_max on the base when given): a box.
+
+    Args:
+        robot: The arm.
+        joint_limit: θ̈_max [rad/s²], scalar or (n_links,), > 0.
+        base_limit: ω̇_max [rad/s²], scalar or (3,), or None (attitude base only).
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        joint_limit: npt.ArrayLike,
+        base_limit: npt.ArrayLike | None = None,
+    ) -> None:
+        limits = [_limit_vector("acceleration_limit", joint_limit, robot.n_links)]
+        indices = [robot.joint_v_indices]
+        if base_limit is not None and robot.base_motion is BaseMotion.ATTITUDE:
+            limits.append(_limit_vector("base_acceleration_limit", base_limit, 3))
+            indices.append(np.arange(3))
+        self.limit = np.concatenate(limits)
+        self._indices = np.concatenate(indices)
+        self.max_rows = 2 * self.limit.size
+        self._nx = robot.nv + (3 if robot.base_motion is BaseMotion.ATTITUDE else 0)
+        k = self.limit.size
+        G = np.zeros((self.max_rows, self._nx))
+        G[np.arange(k), self._indices] = 1.0
+        G[k + np.arange(k), self._indices] = -1.0
+        G.flags.writeable = False
+        self._G = G
+        self._h = np.concatenate([self.limit, self.limit])
+        self._h.flags.writeable = False
+
+    def compute(self, state: QPState) -> Constraint:
+        """The box rows [S; −S] x ≤ [a_max; a_max] (constant)."""
+        return Constraint(self._G, self._h)
+
+
+@dataclass(frozen=True)
+class WitnessPair:
+    """The closest points of two bodies and the unit normal between them.
+
+    Attributes:
+        joint_a: Pinocchio joint id carrying body a (0: the world).
+        point_a: Witness point on a, world [m], shape (3,).
+        joint_b: Joint id carrying body b (0: the world, e.g. a fixed obstacle).
+        point_b: Witness point on b, world [m], shape (3,).
+        normal: Unit normal from b to a, world, shape (3,).
+        offset: Subtracted from nᵀ(p_a − p_b) [m]: the sum of the radii when the points are
+            on capsule axes, 0 when they are on the surfaces.
+    """
+
+    joint_a: int
+    point_a: np.ndarray
+    joint_b: int
+    point_b: np.ndarray
+    normal: np.ndarray
+    offset: float = 0.0
+
+
+def distance_barrier(
+    state: QPState,
+    pairs: Sequence[WitnessPair],
+    k1: float,
+    k2: float,
+    d_safe: float,
+) -> Constraint | None:
+    """d̈ + k₁ ḋ + k₂ (d − d_safe) ≥ 0 for each pair, as G x ≤ h (one row per pair).
+
+    With J_rel = nᵀ (J_a − J_b) (the point Jacobians of the witness points):
+
+        d = nᵀ (p_a − p_b) − offset,  ḋ = J_rel v,  d̈ ≈ J_rel v̇ + nᵀ (J̇_a v − J̇_b v).
+
+    Approximation: the normal's rate ṅ and the sliding of the witness points over the bodies
+    are neglected (the points are taken body-fixed over one control period); the row is exact
+    for a flat contact and second order in the curvature otherwise. The row is
+
+        −J_rel v̇ ≤ nᵀ (J̇_a v − J̇_b v) + k₁ ḋ + k₂ (d − d_safe).
+
+    Args:
+        state: The robot's state.
+        pairs: The witness pairs.
+        k1: [1/s], >= 0.
+        k2: [1/s²], >= 0.
+        d_safe: Distance to keep [m].
+
+    Returns:
+        One row per pair, or None for no pairs.
+    """
+    if not pairs:
+        return None
+    G = np.zeros((len(pairs), state.nx))
+    h = np.zeros(len(pairs))
+    for row, pair in enumerate(pairs):
+        n = np.asarray(pair.normal, dtype=float)
+        p_a = np.asarray(pair.point_a, dtype=float)
+        p_b = np.asarray(pair.point_b, dtype=float)
+        J_a = state.point_jacobian(pair.joint_a, p_a)
+        J_rel = n @ (J_a - state.point_jacobian(pair.joint_b, p_b))
+        drift = n @ (state.point_drift(pair.joint_a, p_a) - state.point_drift(pair.joint_b, p_b))
+        distance = float(n @ (p_a - p_b)) - pair.offset
+        rate = float(J_rel @ state.v)
+        G[row, : state.nv] = -J_rel
+        h[row] = drift + k1 * rate + k2 * (distance - d_safe)
+    return Constraint(G, h)
+
+
+class DistanceBarrier(Limit):
+    """:func:`distance_barrier` on the pairs of each tick, at most ``max_pairs`` of them.
+
+    Args:
+        max_pairs: Rows reserved; beyond it the closest pairs (smallest d) are kept.
+        k1: [1/s], >= 0. Default 10.
+        k2: [1/s²], >= 0. Default 25 (critical damping of k1 = 10).
+        d_safe: [m]. Default 0.02.
+        pairs: A callable ``pairs(state) -> Sequence[WitnessPair]`` (e.g. a distance query on
+            the capsules), or None to set :attr:`pairs_now` before each tick.
+
+    Attributes:
+        pairs_now: The pairs used when no callable was given.
+    """
+
+    def __init__(
+        self,
+        max_pairs: int,
+        k1: float = 10.0,
+        k2: float = 25.0,
+        d_safe: float = 0.02,
+        pairs: Callable[[QPState], Sequence[WitnessPair]] | None = None,
+    ) -> None:
+        if isinstance(max_pairs, bool) or not isinstance(max_pairs, int) or max_pairs < 1:
+            raise InvalidParameterError("max_pairs", max_pairs, "an integer >= 1")
+        self.max_rows = max_pairs
+        self.k1 = finite("k1", k1)
+        self.k2 = finite("k2", k2)
+        if self.k1 < 0.0 or self.k2 < 0.0:
+            raise InvalidParameterError("k1, k2", (k1, k2), "gains >= 0")
+        self.d_safe = finite("d_safe", d_safe)
+        self.pairs = pairs
+        self.pairs_now: Sequence[WitnessPair] = ()
+
+    def compute(self, state: QPState) -> Constraint | None:
+        """One row per pair (the closest ``max_pairs``), or None without pairs."""
+        pairs = list(self.pairs(state) if self.pairs is not None else self.pairs_now)
+        if len(pairs) > self.max_rows:
+            gaps = [
+                float(np.asarray(p.normal) @ (np.asarray(p.point_a) - np.asarray(p.point_b)))
+                - p.offset
+                for p in pairs
+            ]
+            pairs = [pairs[i] for i in np.argsort(gaps)[: self.max_rows]]
+        return distance_barrier(state, pairs, self.k1, self.k2, self.d_safe)
+
+    def __repr__(self) -> str:
+        return f"DistanceBarrier(max_pairs={self.max_rows})"
+
+
+class SoftConstraint:
+    """A limit used as a *soft* inequality of a priority level (a level member, like a task).
+
+    Its rows G x ≤ h get slack variables w: the level minimises ½ ρ ‖w‖² subject to
+    G x − w ≤ h, and lower levels keep G x ≤ h + w* (the cascade's slack lock). Use it for a
+    barrier that should yield only to higher priorities, not to every task.
+
+    Args:
+        limit: An inequality :class:`Limit` (e.g. a :class:`DistanceBarrier`).
+    """
+
+    def __init__(self, limit: Limit) -> None:
+        if not isinstance(limit, Limit) or limit.is_equality:
+            raise InvalidParameterError("limit", limit, "an inequality Limit")
+        self.limit = limit
+        self.max_rows = limit.max_rows
+
+    def compute(self, state: QPState) -> Constraint | None:
+        """The limit's rows at ``state``, or None."""
+        rows = self.limit.compute(state)
+        if rows is not None and not isinstance(rows, Constraint):
+            raise InvalidParameterError("limit.compute", type(rows).__name__, "a Constraint")
+        return rows
+
+    def __repr__(self) -> str:
+        return f"SoftConstraint({self.limit!r})"

@@ -1,0 +1,291 @@
+"""The task-priority QP controller for :class:`hrsm.sim.Simulator`.
+
+Each control period :meth:`QPController.compute`:
+
+1. reads ``measurement.arm_q``, ``arm_v`` and ``time`` and updates its :class:`QPState`
+   (M, h, placements, Jacobians and drifts from the Robot's model on an own ``pin.Data``);
+2. evaluates the hard limits (the base dynamics for the attitude base, the torque limit, and
+   the given ``constraints``) and each level's tasks (rows scaled by √weight, stacked);
+3. solves the :class:`~hrsm.control.qp.cascade.TaskCascade` for x* = [v̇*; U_b*];
+4. maps it to torques by the inverse dynamics τ = M v̇* + h: the joint rows give Γ_M, the
+   base rows U_b (equal to U_b* through the base-dynamics equality).
+
+Contact forces are not in the inverse dynamics yet: τ = M v̇* + h assumes free motion. A later
+step adds the measured contact forces (τ = M v̇* + h − τ_contact, and the same τ_contact in
+:class:`~hrsm.control.qp.constraints.TorqueLimit`).
+
+Failures never raise from :meth:`QPController.compute` (a wrong measurement *shape* does: it is
+a wiring error). A non-finite input, an unsolved level or an evaluation error is recorded in
+the cascade's counters and events; when no level could be solved the previous command is held
+(zero torques before the first success).
+"""
+
+from __future__ import annotations
+
+import time as _time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from hrsm.control.qp.cascade import (
+    DEFAULT_EPSILON,
+    STATUS_INPUT_ERROR,
+    CascadeResult,
+    SolverSettings,
+    TaskCascade,
+)
+from hrsm.control.qp.constraints import (
+    BaseDynamics,
+    Constraint,
+    Equality,
+    Limit,
+    SoftConstraint,
+    TorqueLimit,
+)
+from hrsm.control.qp.errors import QPDimensionError, QPInputError
+from hrsm.control.qp.state import QPState
+from hrsm.control.qp.tasks import Residual, Task
+from hrsm.errors import HrsmError, InvalidParameterError, InvalidStateError
+from hrsm.model.robot import Robot
+from hrsm.sim.interface import Command, Measurement
+
+__all__ = ["QPController"]
+
+LevelMember = Task | SoftConstraint
+
+
+def _finite(level: int, name: str, array: np.ndarray, upper_bound: bool = False) -> None:
+    bad = np.isnan(array) | (array == -np.inf) if upper_bound else ~np.isfinite(array)
+    if bad.any():
+        rows = np.flatnonzero(bad.reshape(array.shape[0], -1).any(axis=1))[:8].tolist()
+        raise QPInputError(level, name, rows)
+
+
+class QPController:
+    """``compute(measurement) -> Command`` by a strict task-priority QP cascade.
+
+    Args:
+        robot: The arm (its model; its ``data`` is left untouched).
+        levels: The priority levels, highest first; each a list of :class:`Task` and
+            :class:`~hrsm.control.qp.constraints.SoftConstraint`.
+        constraints: Hard limits besides the torque limit and the base dynamics (e.g.
+            :class:`~hrsm.control.qp.constraints.AccelerationLimit`,
+            :class:`~hrsm.control.qp.constraints.DistanceBarrier`).
+        torque_limit: |τ| bound of the joints [N m], scalar or (n_links,); None for the arm's
+            ``joint_torque_limit`` (the simulator's default saturation); inf for none.
+        base_torque_limit: |U_b| bound per base axis [N m] (attitude base); default 50, the
+            simulator's default; None for none.
+        mode: ``"strict"`` or ``"weighted"`` (:class:`TaskCascade`).
+        epsilon: ε of the cascade's ½ ε ‖x‖².
+        level_weights: Weights of ``"weighted"`` mode.
+        settings: ProxSuite settings.
+
+    Attributes:
+        state: The :class:`QPState` of the last tick.
+        cascade: The :class:`TaskCascade`.
+        limits: The hard limits, in order.
+        last_result: The :class:`~hrsm.control.qp.cascade.CascadeResult` of the last tick.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        levels: Sequence[Sequence[LevelMember]],
+        constraints: Sequence[Limit] = (),
+        torque_limit: Any = None,
+        base_torque_limit: Any = 50.0,
+        *,
+        mode: str = "strict",
+        epsilon: float = DEFAULT_EPSILON,
+        level_weights: Sequence[float] | None = None,
+        settings: SolverSettings | None = None,
+    ) -> None:
+        if not isinstance(robot, Robot):
+            raise InvalidParameterError("robot", type(robot).__name__, "an hrsm Robot")
+        self.robot = robot
+        self.state = QPState(robot)
+        self.levels = [list(level) for level in levels]
+        if not self.levels:
+            raise InvalidParameterError("levels", levels, "at least one level")
+        for k, level in enumerate(self.levels):
+            if not level:
+                raise InvalidParameterError(f"levels[{k}]", level, "at least one task")
+            for member in level:
+                if not isinstance(member, Task | SoftConstraint):
+                    raise InvalidParameterError(
+                        f"levels[{k}]", type(member).__name__, "Task or SoftConstraint objects"
+                    )
+        limit = robot.arm.joint_torque_limit if torque_limit is None else torque_limit
+        self.limits: list[Limit] = [
+            BaseDynamics(robot),
+            TorqueLimit(robot, limit, base_torque_limit),
+        ]
+        for index, extra in enumerate(constraints):
+            if not isinstance(extra, Limit):
+                raise InvalidParameterError(f"constraints[{index}]", extra, "a Limit")
+            self.limits.append(extra)
+        self.cascade = TaskCascade(
+            self.state.nx,
+            [sum(m.n_rows for m in level if isinstance(m, Task)) for level in self.levels],
+            n_eq_hard=sum(c.max_rows for c in self.limits if c.is_equality),
+            n_in_hard=sum(c.max_rows for c in self.limits if not c.is_equality),
+            soft_rows=[
+                sum(m.max_rows for m in level if isinstance(m, SoftConstraint))
+                for level in self.levels
+            ],
+            mode=mode,
+            epsilon=epsilon,
+            level_weights=level_weights,
+            settings=settings,
+        )
+        self._joint_v = robot.joint_v_indices.copy()
+        self._attitude = self.state.n_base == 3
+        self._held = Command(np.zeros(robot.n_links), np.zeros(3))
+        self.last_result: CascadeResult | None = None
+        K = len(self.levels)
+        self._signals: dict[str, Any] = {
+            "qp_residual": np.zeros(K),
+            "qp_status": np.zeros(K, dtype=int),
+            "qp_iterations": np.zeros(K, dtype=int),
+            "qp_failures": 0,
+            "qp_held": False,
+            "qp_solve_time": 0.0,
+        }
+        self._evaluate(self.state)  # shapes checked once, at the neutral state
+
+    # ------------------------------------------------------------------ evaluation
+    def _evaluate(
+        self, state: QPState
+    ) -> tuple[list[Residual | None], list[Equality], list[Constraint], list[Constraint | None]]:
+        """Hard rows and level rows at ``state`` (raises QPInputError / QPDimensionError)."""
+        nx = state.nx
+        equalities: list[Equality] = []
+        inequalities: list[Constraint] = []
+        for limit in self.limits:
+            rows = limit.compute(state)
+            if rows is None:
+                continue
+            first, second = (np.asarray(rows[0], dtype=float), np.asarray(rows[1], dtype=float))
+            if first.ndim != 2 or first.shape[1] != nx or first.shape[0] > limit.max_rows:
+                raise QPDimensionError(
+                    f"{limit!r} rows", first.shape, f"(<= {limit.max_rows}, {nx})"
+                )
+            _finite(-1, f"{limit!r}.{rows._fields[0]}", first)
+            _finite(-1, f"{limit!r}.{rows._fields[1]}", second, isinstance(rows, Constraint))
+            if isinstance(rows, Equality):
+                equalities.append(Equality(first, second))
+            else:
+                inequalities.append(Constraint(first, second))
+        objectives: list[Residual | None] = []
+        softs: list[Constraint | None] = []
+        for k, level in enumerate(self.levels):
+            blocks_A, blocks_b, soft_G, soft_h = [], [], [], []
+            for member in level:
+                if isinstance(member, Task):
+                    A, b = member.compute_residual(state)
+                    A = np.asarray(A, dtype=float)
+                    b = np.asarray(b, dtype=float)
+                    if A.shape != (member.n_rows, nx) or b.shape != (member.n_rows,):
+                        raise QPDimensionError(
+                            f"{member!r} residual", (A.shape, b.shape), f"({member.n_rows}, {nx})"
+                        )
+                    _finite(k, f"{member!r}.A", A)
+                    _finite(k, f"{member!r}.b", b)
+                    scale = np.sqrt(member.weight)
+                    blocks_A.append(scale[:, None] * A)
+                    blocks_b.append(scale * b)
+                else:
+                    rows = member.compute(state)
+                    if rows is None:
+                        continue
+                    G = np.asarray(rows.G, dtype=float)
+                    h = np.asarray(rows.h, dtype=float)
+                    if G.ndim != 2 or G.shape[1] != nx or G.shape[0] > member.max_rows:
+                        raise QPDimensionError(
+                            f"{member!r}.G", G.shape, f"(<= {member.max_rows}, {nx})"
+                        )
+                    _finite(k, f"{member!r}.G", G)
+                    _finite(k, f"{member!r}.h", h, upper_bound=True)
+                    soft_G.append(G)
+                    soft_h.append(h)
+            objectives.append(
+                Residual(np.vstack(blocks_A), np.concatenate(blocks_b)) if blocks_A else None
+            )
+            softs.append(Constraint(np.vstack(soft_G), np.concatenate(soft_h)) if soft_G else None)
+        return objectives, equalities, inequalities, softs
+
+    # ------------------------------------------------------------------ public
+    def compute(self, measurement: Measurement) -> Command:
+        """Torques of the cascade's solution at the measured state (module docstring)."""
+        robot = self.robot
+        q = np.asarray(measurement.arm_q, dtype=float)
+        v = np.asarray(measurement.arm_v, dtype=float)
+        if q.shape != (robot.nq,) or v.shape != (robot.nv,):
+            raise InvalidStateError(
+                "measurement.arm_q/arm_v", (q.shape, v.shape), f"({robot.nq},), ({robot.nv},)"
+            )
+        t = float(measurement.time)
+        start = _time.perf_counter()
+        cascade = self.cascade
+        K = len(self.levels)
+        try:
+            with np.errstate(invalid="ignore", over="ignore"):  # a NaN state is checked below
+                self.state.update(q, v, t)
+                objectives, equalities, inequalities, softs = self._evaluate(self.state)
+        except (HrsmError, ArithmeticError, ValueError, RuntimeError) as error:
+            level = error.level if isinstance(error, QPInputError) else -1
+            wrapped = error if isinstance(error, QPInputError) else QPInputError(level, str(error))
+            cascade.record(t, level, STATUS_INPUT_ERROR, "held", wrapped)
+            cascade.holds += 1
+            status = np.full(K, STATUS_INPUT_ERROR, dtype=int)
+            self._update_signals(status, np.zeros(K, dtype=int), np.full(K, np.nan), True, start)
+            self.last_result = None
+            return self._held
+        result = cascade.solve(objectives, equalities, inequalities, softs, time=t)
+        self.last_result = result
+        command = self._held
+        if not result.held:
+            state = self.state
+            tau = state.M @ result.x[: state.nv] + state.h
+            joint = tau[self._joint_v]
+            base = tau[:3].copy() if self._attitude else np.zeros(3)
+            if np.isfinite(joint).all() and np.isfinite(base).all():
+                command = Command(joint, base)
+                self._held = command
+        self._update_signals(result.status, result.iterations, result.residuals, result.held, start)
+        return command
+
+    def _update_signals(
+        self,
+        status: np.ndarray,
+        iterations: np.ndarray,
+        residuals: np.ndarray,
+        held: bool,
+        start: float,
+    ) -> None:
+        signals = self._signals
+        signals["qp_residual"] = np.asarray(residuals, dtype=float).copy()
+        signals["qp_status"] = np.asarray(status, dtype=int).copy()
+        signals["qp_iterations"] = np.asarray(iterations, dtype=int).copy()
+        signals["qp_failures"] = self.cascade.failures
+        signals["qp_held"] = bool(held)
+        signals["qp_solve_time"] = _time.perf_counter() - start
+
+    def signals(self) -> dict[str, Any]:
+        """Values of fixed shape to log (copies).
+
+        ``qp_residual`` (K,): ‖A_k x − b_k‖ per level (NaN when held); ``qp_status`` (K,):
+        status codes (0 solved, 5 not run, −1 input error; :func:`~hrsm.control.qp.cascade
+        .status_name`); ``qp_iterations`` (K,); ``qp_failures``: failures so far;
+        ``qp_held``: the command was held; ``qp_solve_time``: this tick's wall time [s].
+        """
+        return {
+            key: value.copy() if isinstance(value, np.ndarray) else value
+            for key, value in self._signals.items()
+        }
+
+    def reset(self) -> None:
+        """Forget the held command (the QPs and their counters are kept)."""
+        self._held = Command(np.zeros(self.robot.n_links), np.zeros(3))
+        self.last_result = None

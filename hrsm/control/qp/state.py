@@ -1,0 +1,188 @@
+"""The robot's dynamics and kinematics at one measured state, as the QP tasks read them.
+
+:class:`QPState` plays the part of pink's ``Configuration``: one object that owns a Pinocchio
+data (its own, so the Robot's ``data`` is left untouched) and guarantees that everything it
+hands out describes the state of the last :meth:`QPState.update`.
+
+Decision variable of every QP level (``nx`` entries):
+
+    x = [v̇ (nv); U_b (3, attitude-free base only)]
+
+with v̇ Pinocchio's acceleration (for the attitude-free base ``v̇ = [ω̇_B; θ̈]``, ω̇_B in the
+base frame) and U_b the base torque [N m] in the base frame. U_b is a variable (and not only
+``M_b v̇ + h_b``) so that its limit is a box and a later step can add contact forces; the base
+rows of the dynamics tie it to v̇ (:class:`~hrsm.control.qp.constraints.BaseDynamics`).
+
+Point kinematics use Pinocchio's WORLD convention: the joint Jacobian J_j maps v to the
+spatial velocity of the body at the world origin, [v_o; ω]. For a body-fixed point p (world
+coordinates) on the body of joint j:
+
+    ṗ = J_p v,      J_p = J_j[:3] − [p]× J_j[3:]                                   (world)
+    p̈ = J_p v̇ + (J̇_p v),  J̇_p v = a_o + α × p + ω × ṗ
+
+where [a_o; α] is the body's spatial acceleration (world, at the origin) computed by
+``pin.forwardKinematics(q, v, 0)``: the classical acceleration of p when v̇ = 0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from hrsm.errors import InvalidParameterError, InvalidStateError
+from hrsm.model.robot import Robot
+from hrsm.params import BaseMotion
+
+__all__ = ["QPState", "skew"]
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The cross product a × b of two 3-vectors (``np.cross`` without its setup cost)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
+def skew(vector: np.ndarray) -> np.ndarray:
+    """The cross-product matrix [a]× with [a]× b = a × b, shape (3, 3)."""
+    x, y, z = vector
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+class QPState:
+    """M, h, placements, Jacobians and drifts of the robot at one state.
+
+    Args:
+        robot: The arm (its model; an own ``pin.Data`` is created).
+
+    Attributes:
+        robot: The arm.
+        model, data: Pinocchio model and this object's data.
+        nq, nv: Configuration and velocity sizes.
+        n_base: 3 for the attitude-free base (the U_b entries of x), else 0.
+        nx: Size of the decision variable x, ``nv + n_base``.
+        time: Time of the last update [s].
+        stamp: Number of updates so far (tasks cache per-state values on it).
+        q: Configuration (nq,), Pinocchio layout (quaternion ``[x, y, z, w]`` first).
+        v: Velocity (nv,).
+        M: Mass matrix [kg m²], symmetric, shape (nv, nv).
+        h: Bias forces C(q, v) v [N m], shape (nv,) (zero gravity).
+        joint_v: Index in v of each arm joint, shape (n_links,).
+        base_v: Slice of v holding ω_B (empty for a fixed base).
+    """
+
+    def __init__(self, robot: Robot) -> None:
+        if not isinstance(robot, Robot):
+            raise InvalidParameterError("robot", type(robot).__name__, "an hrsm Robot")
+        self.robot = robot
+        self.model = robot.model
+        self.data = robot.model.createData()
+        self.nq = robot.nq
+        self.nv = robot.nv
+        self.attitude_base = robot.base_motion is BaseMotion.ATTITUDE
+        self.n_base = 3 if self.attitude_base else 0
+        self.nx = self.nv + self.n_base
+        self.joint_v = robot.joint_v_indices.copy()
+        self.joint_q = robot.joint_q_indices.copy()
+        self.base_v = robot.base_v_slice
+        self._upper = np.triu(np.ones((self.nv, self.nv), dtype=bool))
+        self._zero = np.zeros(self.nv)
+        self.time = 0.0
+        self.stamp = 0
+        self.q = robot.neutral()
+        self.v = np.zeros(self.nv)
+        self.M = np.eye(self.nv)
+        self.h = np.zeros(self.nv)
+        self.update(self.q, self.v)
+
+    def update(self, q: npt.ArrayLike, v: npt.ArrayLike, time: float = 0.0) -> None:
+        """Compute everything at (q, v) and time ``time`` [s].
+
+        Only shapes are checked: a non-finite state propagates into M, h and the Jacobians,
+        where the QP input check names it (a controller must keep running).
+
+        Args:
+            q: Configuration, shape (nq,).
+            v: Velocity, shape (nv,).
+            time: Time [s] (read by the tasks' references).
+        """
+        q = np.array(q, dtype=float)
+        v = np.array(v, dtype=float)
+        if q.shape != (self.nq,) or v.shape != (self.nv,):
+            raise InvalidStateError("q, v", (q.shape, v.shape), f"({self.nq},), ({self.nv},)")
+        model, data = self.model, self.data
+        self.time = float(time)
+        self.stamp += 1
+        self.q, self.v = q, v
+        upper = pin.crba(model, data, q)
+        self.M = np.where(self._upper, upper, upper.T)
+        self.h = np.array(pin.rnea(model, data, q, v, self._zero))
+        pin.forwardKinematics(model, data, q, v, self._zero)  # data.v, data.a: the drifts
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+
+    # ------------------------------------------------------------------ measured state
+    @property
+    def joint_angles(self) -> np.ndarray:
+        """θ [rad], shape (n_links,)."""
+        return self.q[self.joint_q]
+
+    @property
+    def joint_rates(self) -> np.ndarray:
+        """θ̇ [rad/s], shape (n_links,)."""
+        return self.v[self.joint_v]
+
+    @property
+    def base_quaternion(self) -> np.ndarray | None:
+        """Base attitude [x, y, z, w] (None for a fixed base)."""
+        return self.q[:4] if self.attitude_base else None
+
+    @property
+    def base_rate(self) -> np.ndarray | None:
+        """ω_B in the base frame [rad/s], shape (3,) (None for a fixed base)."""
+        return self.v[:3] if self.attitude_base else None
+
+    # ------------------------------------------------------------------ helpers
+    def to_x(self, J: np.ndarray) -> np.ndarray:
+        """Pad a (m, nv) matrix with zero U_b columns to (m, nx)."""
+        if not self.n_base:
+            return J
+        out = np.zeros((J.shape[0], self.nx))
+        out[:, : self.nv] = J
+        return out
+
+    def frame_point(self, frame: int, point_local: np.ndarray) -> tuple[int, np.ndarray]:
+        """(parent joint id, world position [m] (3,)) of a point given in a frame."""
+        placement = self.data.oMf[frame]
+        return int(self.model.frames[frame].parentJoint), np.asarray(placement.act(point_local))
+
+    def point_jacobian(self, joint: int, point: np.ndarray) -> np.ndarray:
+        """J_p, shape (3, nv), of the world point ``point`` [m] fixed on ``joint``'s body.
+
+        Joint 0 (the universe) gives zeros: a point fixed in the world.
+        """
+        if joint == 0:
+            return np.zeros((3, self.nv))
+        J = pin.getJointJacobian(self.model, self.data, joint, pin.ReferenceFrame.WORLD)
+        return J[:3] - skew(point) @ J[3:]
+
+    def point_velocity(self, joint: int, point: np.ndarray) -> np.ndarray:
+        """ṗ = J_p v [m/s], shape (3,), of a world point fixed on ``joint``'s body."""
+        if joint == 0:
+            return np.zeros(3)
+        twist = self.data.oMi[joint].act(self.data.v[joint])
+        return np.asarray(twist.linear + _cross(twist.angular, point))
+
+    def point_drift(self, joint: int, point: np.ndarray) -> np.ndarray:
+        """J̇_p v [m/s²], shape (3,): the classical acceleration of the point when v̇ = 0."""
+        if joint == 0:
+            return np.zeros(3)
+        placement = self.data.oMi[joint]
+        twist = placement.act(self.data.v[joint])
+        acceleration = placement.act(self.data.a[joint])
+        omega = twist.angular
+        velocity = twist.linear + _cross(omega, point)
+        return np.asarray(
+            acceleration.linear + _cross(acceleration.angular, point) + _cross(omega, velocity)
+        )
