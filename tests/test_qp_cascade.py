@@ -231,16 +231,34 @@ def test_torque_limits_and_barriers_hold_at_the_solution(scenario: int, base: st
         assert result is not None and not result.held
         assert np.all(result.status == SOLVED), [status_name(s) for s in result.status]
         state = controller.state
-        assert np.max(np.abs(command.joint_torques)) <= tau_max + 1e-6
+        assert np.max(np.abs(command.joint_torques)) <= tau_max + 1e-5
         # the limits bind: the task alone would ask for far more than τ_max
         assert np.max(np.abs(command.joint_torques)) > 0.99 * tau_max, trial
         if base == "attitude":
-            assert np.max(np.abs(command.base_torque)) <= base_max + 1e-6
+            assert np.max(np.abs(command.base_torque)) <= base_max + 1e-5
             np.testing.assert_allclose(command.base_torque, result.x[state.nv :], atol=1e-6)
         rows = distance_barrier(state, barrier.pairs_now, barrier.k1, barrier.k2, barrier.d_safe)
         assert rows is not None
         assert np.max(rows.G @ result.x - rows.h) <= 1e-6, "a barrier inequality is violated"
         assert np.max(np.abs(result.x[state.joint_v])) <= 200.0 + 1e-6
+
+
+def test_weighted_controller_uses_one_qp_within_the_limits() -> None:
+    robot = Robot.paper(2, "attitude")
+    rng = np.random.default_rng(19)
+    q = robot.random_configuration(rng, angle_range=1.0)
+    far = robot.random_configuration(rng)[robot.joint_q_indices]
+    levels: list[list] = [
+        [BaseAttitudeTask(robot, kp=100.0, kd=20.0)],
+        [JointTrajectoryTask(robot, JointTrajectory(far, far, 0.0, 1.0), kp=400.0, kd=40.0)],
+    ]
+    controller = QPController(robot, levels, (), 20.0, 5.0, mode="weighted")
+    assert len(controller.cascade.qps) == 1
+    command = controller.compute(_measurement(robot, 0.0, q, np.zeros(robot.nv)))
+    signals = controller.signals()
+    assert not signals["qp_held"] and np.all(signals["qp_status"] == SOLVED)
+    assert np.max(np.abs(command.joint_torques)) <= 20.0 + 1e-5
+    assert np.max(np.abs(command.base_torque)) <= 5.0 + 1e-5
 
 
 def test_barrier_as_a_soft_top_level_member_holds_when_feasible() -> None:
@@ -411,7 +429,7 @@ def test_qp_objects_are_persistent_and_warm_started() -> None:
         result = warm.solve(levels, inequalities=[box], time=tick)
         cold = TaskCascade(n, [4, 4, 6], n_in_hard=8).solve(levels, inequalities=[box])
         assert np.all(result.status == SOLVED) and np.all(cold.status == SOLVED)
-        np.testing.assert_allclose(result.x, cold.x, atol=1e-6)
+        np.testing.assert_allclose(result.x, cold.x, atol=1e-4)  # eps_abs / ε = 1e-4
         if tick:
             warm_iterations += int(result.iterations.sum())
             cold_iterations += int(cold.iterations.sum())
@@ -419,8 +437,13 @@ def test_qp_objects_are_persistent_and_warm_started() -> None:
     assert warm.n_init == [1, 1, 1] and warm.n_update == [ticks - 1] * 3
     guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
     assert all(qp.settings.initial_guess == guess for qp in warm.qps)
-    assert all(qp.settings.eps_abs == 1e-9 and qp.settings.max_iter == 1000 for qp in warm.qps)
-    assert warm_iterations < 0.5 * cold_iterations, (warm_iterations, cold_iterations)
+    settings = SolverSettings()
+    assert all(
+        qp.settings.eps_abs == settings.eps_abs and qp.settings.max_iter == settings.max_iter
+        for qp in warm.qps
+    )
+    # warm starts save iterations (less than they could: the penalties μ restart each tick)
+    assert warm_iterations < 0.8 * cold_iterations, (warm_iterations, cold_iterations)
     assert warm.failures == 0 and warm.events == []
 
 
@@ -481,5 +504,5 @@ def test_closed_loop_tracks_a_joint_trajectory() -> None:
     assert np.all(np.diff(error[::50]) < 0.0), "the error decreases all along"
     assert np.all(np.isfinite(log["v"])) and np.max(np.abs(log["v"])) < 5.0
     limit = robot.arm.joint_torque_limit  # the QP keeps τ within it (it binds at the start)
-    assert np.max(np.abs(log["tau_commanded"])) <= limit * (1.0 + 1e-9)
+    assert np.max(np.abs(log["tau_commanded"])) <= limit * (1.0 + 1e-6)  # rows to eps_abs ‖M_j‖
     assert int(log["ctrl_qp_failures"][-1]) == 0 and not log["ctrl_qp_held"].any()

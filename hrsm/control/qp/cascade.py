@@ -14,16 +14,20 @@ the problem
 
 x*_{k−1} is the solution of level k − 1: it satisfies every lock of the levels above it, so the
 locks are consistent by construction (locking to each level's own x*_j instead would stack the
-solver tolerances). Level k therefore cannot change what the levels above achieved, however
-its own task conflicts with theirs: their residuals are preserved to the solver's tolerance.
+solver tolerances). For the same reason, at k ≥ 1 the hard rows are taken through x*_{k−1}
+(b ← A x*_{k−1}, h ← max(h, G x*_{k−1})): its tolerance-sized violations are kept, so x*_{k−1}
+is exactly feasible for level k. Level k therefore cannot change what the levels above
+achieved, however its own task conflicts with theirs: their residuals are preserved to the
+solver's tolerance.
 
 ε (``epsilon``, default 1e-4, in the units of the task rows squared per unit of x squared;
 tasks of unit weight) makes H positive definite: it picks the minimum-norm x among the optima
 of a level and damps it near singularities (damped least squares: a task direction of
 singular value σ is scaled by σ² / (σ² + ε)), at the price of an O(ε) bias of the level's
-optimum. Smaller values let ProxSuite crawl on nearly singular Jacobians (at the straight arm,
-ε = 1e-6 needs thousands of iterations where 1e-4 needs tens); ε = 0 is allowed (ProxSuite's
-proximal steps cope with a singular H) and gives the exact lexicographic optimum.
+optimum. Smaller values let ProxSuite crawl on nearly singular Jacobians (a tip task at the
+straight arm: with ε = 1e-6 the level runs out of iterations, with 1e-4 it takes ~20); ε = 0 is
+allowed (ProxSuite's proximal steps cope with a singular H; the priority tests use it) and
+gives the exact lexicographic optimum.
 ρ (``soft_weight``) weighs the slack of soft inequalities.
 
 Scaling. Every equality and inequality row is divided by its Euclidean norm (the same
@@ -117,17 +121,21 @@ class SolverSettings:
     """ProxSuite settings, all passed explicitly (its default eps_abs = 1e-3 is lax).
 
     Attributes:
-        eps_abs: Absolute tolerance on the primal and dual residuals (units of x and of the
-            cost gradient). Default 1e-9.
+        eps_abs: Absolute tolerance on the primal residual (rows scaled to unit norm, so in
+            units of x: rad/s²) and on the dual residual (the cost's gradient). Default 1e-8:
+            a level's x is then accurate to about eps_abs / ε = 1e-4 rad/s² in its damped
+            directions. The priority tests use 1e-10.
         eps_rel: Relative tolerance. Default 0 (absolute only).
-        max_iter: Outer iterations per solve. Default 1000: an infeasible level stops in a
-            few milliseconds instead of ProxSuite's 10000 iterations.
-        max_iter_in: Inner iterations per outer iteration. Default 1500 (ProxSuite's).
+        max_iter: ProxSuite's outer (proximal) iterations per solve. Default 200.
+        max_iter_in: Inner (semi-smooth Newton) iterations per outer one. Default 50. The
+            two bound a solve's work: 10⁴ inner iterations, ~50 ms at N = 24 for a level that
+            cannot converge (with 1000 × 1500 we measured a 15 s solve).
         eps_primal_inf: ProxSuite's primal-infeasibility threshold, used at level 0 (and by
-            the weighted QP) only. A lower level is feasible by construction (x*_{k−1}
-            satisfies all its rows exactly), and on its degenerate lock sets (the locks and the
-            active limits linearly dependent) ProxSuite's test misfires: it is switched off
-            there (threshold 0). Default 1e-4 (ProxSuite's).
+            the weighted QP) only. Default 1e-8: it stops an infeasible level 0 within a few
+            iterations; ProxSuite's 1e-4 misfires on feasible but tight unit-row problems.
+            A lower level is feasible by construction (x*_{k−1} satisfies all its rows
+            exactly) and on its degenerate lock sets (the locks and the active limits
+            linearly dependent) the test misfires: it is switched off there (threshold 0).
         eps_dual_inf: ProxSuite's dual-infeasibility (unboundedness) threshold, at level 0
             only. Default 0: off. A least-squares cost has g = −Aᵀb in the range of H, so it
             is never unbounded, and on a nearly singular H = AᵀA + εI the test misfires.
@@ -135,16 +143,24 @@ class SolverSettings:
             Default False: the problems change smoothly from tick to tick and the
             equilibration costs as much as a warm solve; a cold retry after a failure always
             recomputes it.
+        reset_penalties: At each warm ``update``, restart ProxSuite's augmented-Lagrangian
+            penalties μ_eq, μ_in at their defaults while keeping the warm x, y, z. Default
+            True: a warm start otherwise inherits μ at its floor (1e-9, 1e-8) tick after
+            tick, an ill-conditioned start on which degenerate levels run out of iterations
+            (measured on torque-limited N = 24 runs of 150 ticks: 59 and 92 failed solves
+            without the reset, 7 and 10 with it; the reset costs some warm-start benefit,
+            warm solves then take ~2/3 of the cold iterations instead of ~1/4).
         verbose: ProxSuite's verbose output.
     """
 
-    eps_abs: float = 1e-9
+    eps_abs: float = 1e-8
     eps_rel: float = 0.0
-    max_iter: int = 1000
-    max_iter_in: int = 1500
+    max_iter: int = 200
+    max_iter_in: int = 50
     eps_primal_inf: float = 1e-8
     eps_dual_inf: float = 0.0
     update_preconditioner: bool = False
+    reset_penalties: bool = True
     verbose: bool = False
 
     def __post_init__(self) -> None:
@@ -578,7 +594,12 @@ class TaskCascade:
             self.n_init[index] += 1
         else:
             refresh = cold or self.settings.update_preconditioner
-            qp.update(H, g, *A_in, *C_in, update_preconditioner=refresh)
+            penalties = (
+                {"mu_eq": qp.settings.default_mu_eq, "mu_in": qp.settings.default_mu_in}
+                if self.settings.reset_penalties
+                else {}
+            )
+            qp.update(H, g, *A_in, *C_in, update_preconditioner=refresh, **penalties)
             self.n_update[index] += 1
         qp.solve()
         qp.settings.initial_guess = guess.WARM_START_WITH_PREVIOUS_RESULT

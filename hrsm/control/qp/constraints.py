@@ -289,6 +289,9 @@ def distance_barrier(
 class DistanceBarrier(Limit):
     """:func:`distance_barrier` on the pairs of each tick, at most ``max_pairs`` of them.
 
+    Not in the paper: a hard (or, wrapped in :class:`SoftConstraint`, prioritised) barrier in
+    place of the potential-field avoidance forces of eqs. (56)-(61).
+
     Args:
         max_pairs: Rows reserved; beyond it the closest pairs (smallest d) are kept.
         k1: [1/s], >= 0. Default 10.

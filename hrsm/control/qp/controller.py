@@ -27,6 +27,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from hrsm.control.qp.cascade import (
     DEFAULT_EPSILON,
@@ -93,8 +94,8 @@ class QPController:
         robot: Robot,
         levels: Sequence[Sequence[LevelMember]],
         constraints: Sequence[Limit] = (),
-        torque_limit: Any = None,
-        base_torque_limit: Any = 50.0,
+        torque_limit: npt.ArrayLike | None = None,
+        base_torque_limit: npt.ArrayLike | None = 50.0,
         *,
         mode: str = "strict",
         epsilon: float = DEFAULT_EPSILON,

@@ -152,6 +152,9 @@ def _selection(nv: int, nx: int, indices: np.ndarray) -> np.ndarray:
 class JointTrajectoryTask(Task):
     """θ̈ = θ̈_d + K_p (θ_d − θ) + K_d (θ̇_d − θ̇) on chosen joints.
 
+    The acceleration inside the paper's position term of eq. (64),
+    M (q̈_H + K_p1 (q_d − q) + K_d1 (q̇_H − q̇)) (paper gains: K_p1 = 10, K_d1 = 16).
+
     Args:
         robot: The arm.
         reference: An object with ``evaluate(t) -> Reference`` (e.g.
@@ -371,6 +374,10 @@ class PointTask(Task):
 
 class BaseAttitudeTask(Task):
     """The attitude-free base's attitude PD, at acceleration level: ω̇_B = K_p e_A + K_d ė_A.
+
+    The paper's eq. (63) U = K_p e_A + K_d ė_A asks for a torque; here the PD asks for an
+    angular acceleration and the QP finds the U_b (within its limit) that realises it together
+    with the arm's reaction (eq. 62), instead of treating the arm's reaction as a disturbance.
 
     e_A = log(R_Bᵀ R_d) (or the quaternion error, see :func:`hrsm.control.attitude
     .attitude_error`) in the base frame [rad], ė_A = ω_d − ω_B [rad/s]; the Jacobian selects
