@@ -29,9 +29,8 @@ import numpy.typing as npt
 import umsgpack
 
 from hrsm.errors import HrsmError, InvalidParameterError
-from hrsm.model.robot import Robot
-from hrsm.model.world import Cylinder, FreeObject, World
-from hrsm.params import ArmParameters, BaseParameters, LinkParameters
+from hrsm.model.serialize import world_from_run_info
+from hrsm.model.world import World
 from hrsm.sim.log import RunRecord, load_run
 from hrsm.viz.scene import (
     DEFAULT_FORCE_SCALE,
@@ -75,12 +74,6 @@ class ReplayError(HrsmError):
         super().__init__(f"run folder {self.folder}: {problem}")
 
 
-def _tuples(value: Any) -> Any:
-    if isinstance(value, list):
-        return tuple(_tuples(v) for v in value)
-    return value
-
-
 def world_from_info(info: dict[str, Any], folder: str | os.PathLike[str] = "<run>") -> World:
     """Rebuild the simulated world from a run's ``run.json`` contents.
 
@@ -94,23 +87,11 @@ def world_from_info(info: dict[str, Any], folder: str | os.PathLike[str] = "<run
         InvalidParameterError: if a recorded parameter is out of range.
     """
     try:
-        arm_info = dict(info["arm"])
-        link = LinkParameters(**{k: _tuples(v) for k, v in arm_info.pop("link").items()})
-        base = BaseParameters(**{k: _tuples(v) for k, v in arm_info.pop("base").items()})
-        axes = _tuples(arm_info.pop("joint_axes"))
-        arm = ArmParameters(**arm_info, joint_axes=axes, link=link, base=base)
-        robot = Robot.from_params(arm, info["base_motion"])
-        obstacles = [Cylinder(**{k: _tuples(v) for k, v in c.items()}) for c in info["obstacles"]]
-        free = info.get("free_object")
-        free_object = None
-        if free is not None:
-            cylinder = Cylinder(**{k: _tuples(v) for k, v in free["cylinder"].items()})
-            free_object = FreeObject(cylinder, free["mass"])
+        return world_from_run_info(info)
     except KeyError as error:
         raise ReplayError(folder, f"run.json has no key {error}; not written by hrsm") from None
     except (TypeError, AttributeError) as error:
         raise ReplayError(folder, f"run.json has an unexpected structure: {error}") from None
-    return World(robot, obstacles, free_object)
 
 
 def select_samples(time: npt.ArrayLike, frame_rate: float) -> np.ndarray:
