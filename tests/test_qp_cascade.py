@@ -9,6 +9,7 @@ import proxsuite
 import pytest
 
 from hrsm.control.qp import (
+    BASE_TORQUE_UNIT,
     INFINITY,
     STATUS_INPUT_ERROR,
     AccelerationLimit,
@@ -236,7 +237,9 @@ def test_torque_limits_and_barriers_hold_at_the_solution(scenario: int, base: st
         assert np.max(np.abs(command.joint_torques)) > 0.99 * tau_max, trial
         if base == "attitude":
             assert np.max(np.abs(command.base_torque)) <= base_max + 1e-5
-            np.testing.assert_allclose(command.base_torque, result.x[state.nv :], atol=1e-6)
+            np.testing.assert_allclose(
+                command.base_torque, BASE_TORQUE_UNIT * result.x[state.nv :], atol=1e-6
+            )
         rows = distance_barrier(state, barrier.pairs_now, barrier.k1, barrier.k2, barrier.d_safe)
         assert rows is not None
         assert np.max(rows.G @ result.x - rows.h) <= 1e-6, "a barrier inequality is violated"
@@ -439,7 +442,7 @@ def test_qp_objects_are_persistent_and_warm_started() -> None:
     assert all(qp.settings.initial_guess == guess for qp in warm.qps)
     settings = SolverSettings()
     assert all(
-        qp.settings.eps_abs == settings.eps_abs and qp.settings.max_iter == settings.max_iter
+        qp.settings.eps_abs == settings.eps_abs and qp.settings.max_iter == settings.max_iter_warm
         for qp in warm.qps
     )
     # warm starts save iterations (less than they could: the penalties μ restart each tick)

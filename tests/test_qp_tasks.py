@@ -9,6 +9,7 @@ import pinocchio as pin
 import pytest
 
 from hrsm.control.qp import (
+    BASE_TORQUE_UNIT,
     AccelerationLimit,
     BaseAttitudeTask,
     BaseDynamics,
@@ -174,7 +175,7 @@ def test_dynamics_rows_match_forward_dynamics(robot: Robot) -> None:
     tau = rng.normal(scale=30.0, size=robot.nv)
     a = pin.aba(robot.model, robot.model.createData(), q, v, tau)
     state = _state_at(robot, q, v)
-    x = np.concatenate([a, tau[:3]]) if state.n_base else a
+    x = np.concatenate([a, tau[:3] / BASE_TORQUE_UNIT]) if state.n_base else a
     equality = BaseDynamics(robot).compute(state)
     if state.n_base:
         assert equality is not None
@@ -187,7 +188,8 @@ def test_dynamics_rows_match_forward_dynamics(robot: Robot) -> None:
     joint_tau = tau[robot.joint_v_indices]
     expected = np.concatenate([joint_tau - 25.0, -joint_tau - 25.0])
     if state.n_base:
-        expected = np.concatenate([expected, tau[:3] - 40.0, -tau[:3] - 40.0])
+        unit = BASE_TORQUE_UNIT  # the base rows are in kN m
+        expected = np.concatenate([expected, (tau[:3] - 40.0) / unit, (-tau[:3] - 40.0) / unit])
     np.testing.assert_allclose(G @ x - h, expected, atol=1e-8, err_msg="Wrong torque rows.")
     box = AccelerationLimit(robot, 3.0).compute(state)
     np.testing.assert_allclose(

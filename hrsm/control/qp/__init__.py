@@ -1,8 +1,14 @@
 """Strict task-priority QP control (the "[qp]" issue): tasks, limits, cascade, controller.
 
 * :mod:`~hrsm.control.qp.state`: :class:`QPState`, the robot's M, h, Jacobians and drifts at
-  one state; the decision variable x = [v̇ (nv); U_b (3, attitude base)].
+  one state; the decision variable x = [v̇ (nv); U_b / 1 kN m (3, attitude base)].
 * :mod:`~hrsm.control.qp.tasks`: acceleration tasks, each a residual A x − b.
+* :mod:`~hrsm.control.qp.force_task`: :class:`ContactForceTask`, eq. (23) along the contact
+  normal, with the measured force in the inverse dynamics.
+* :mod:`~hrsm.control.qp.object_task`: :class:`ObjectTrajectoryTask`, the virtual
+  end-effector carrying the measured object.
+* :mod:`~hrsm.control.qp.barrier_pairs`: :class:`CapsulePairs`, the witness pairs of the
+  collision barriers.
 * :mod:`~hrsm.control.qp.constraints`: hard limits, each ``Constraint(G, h)`` (G x ≤ h) or
   ``Equality(A, b)``, or None.
 * :mod:`~hrsm.control.qp.cascade`: :func:`build_level` (inspectable problems) and
@@ -17,6 +23,7 @@ Adding a limit: subclass :class:`Limit` (``compute`` → ``Constraint``/``Equali
 ``max_rows``) in ``constraints.py``.
 """
 
+from hrsm.control.qp.barrier_pairs import CapsulePairs
 from hrsm.control.qp.cascade import (
     DEFAULT_EPSILON,
     INFINITY,
@@ -44,7 +51,9 @@ from hrsm.control.qp.constraints import (
 )
 from hrsm.control.qp.controller import QPController
 from hrsm.control.qp.errors import QPDimensionError, QPError, QPInputError, QPSolveError
-from hrsm.control.qp.state import QPState, skew
+from hrsm.control.qp.force_task import ContactForceTask
+from hrsm.control.qp.object_task import ObjectTrajectoryTask
+from hrsm.control.qp.state import BASE_TORQUE_UNIT, QPState, skew
 from hrsm.control.qp.tasks import (
     BaseAttitudeTask,
     JointTrajectoryTask,
@@ -55,6 +64,7 @@ from hrsm.control.qp.tasks import (
 )
 
 __all__ = [
+    "BASE_TORQUE_UNIT",
     "DEFAULT_EPSILON",
     "INFINITY",
     "STATUS_INPUT_ERROR",
@@ -62,13 +72,16 @@ __all__ = [
     "AccelerationLimit",
     "BaseAttitudeTask",
     "BaseDynamics",
+    "CapsulePairs",
     "CascadeResult",
     "Constraint",
+    "ContactForceTask",
     "DistanceBarrier",
     "Equality",
     "JointTrajectoryTask",
     "LevelProblem",
     "Limit",
+    "ObjectTrajectoryTask",
     "PointTask",
     "PostureTask",
     "QPController",

@@ -126,7 +126,11 @@ class SolverSettings:
             a level's x is then accurate to about eps_abs / ε = 1e-4 rad/s² in its damped
             directions. The priority tests use 1e-10.
         eps_rel: Relative tolerance. Default 0 (absolute only).
-        max_iter: ProxSuite's outer (proximal) iterations per solve. Default 200.
+        max_iter: ProxSuite's outer (proximal) iterations per cold solve. Default 200.
+        max_iter_warm: Outer iterations of a warm-started solve. Default 100: a warm start
+            either converges in a few iterations or, rarely, stalls (measured in scenario 2:
+            5 of 2400 warm level solves ran out of 200 × 50 iterations, ~40 ms each, where a
+            cold solve of the same problem took 7); a stalled warm solve is retried cold.
         max_iter_in: Inner (semi-smooth Newton) iterations per outer one. Default 50. The
             two bound a solve's work: 10⁴ inner iterations, ~50 ms at N = 24 for a level that
             cannot converge (with 1000 × 1500 we measured a 15 s solve).
@@ -156,6 +160,7 @@ class SolverSettings:
     eps_abs: float = 1e-8
     eps_rel: float = 0.0
     max_iter: int = 200
+    max_iter_warm: int = 100
     max_iter_in: int = 50
     eps_primal_inf: float = 1e-8
     eps_dual_inf: float = 0.0
@@ -170,7 +175,7 @@ class SolverSettings:
                 raise InvalidParameterError(f"settings.{name}", getattr(self, name), ">= 0")
         if finite("settings.eps_rel", self.eps_rel) < 0.0:
             raise InvalidParameterError("settings.eps_rel", self.eps_rel, "a number >= 0")
-        for name in ("max_iter", "max_iter_in"):
+        for name in ("max_iter", "max_iter_warm", "max_iter_in"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise InvalidParameterError(f"settings.{name}", value, "an integer >= 1")
@@ -233,6 +238,16 @@ def _check_finite(
     if bad_v.any():
         allowed = "finite values or +inf" if upper_bound else "finite values"
         raise QPInputError(level, f"{name} vector", np.flatnonzero(bad_v)[:8].tolist(), allowed)
+
+
+def _epsilon(value: object, n_x: int) -> float | np.ndarray:
+    """ε as a finite number >= 0, or a vector (n_x,) of them (one per entry of x)."""
+    array = np.asarray(value, dtype=float) if not isinstance(value, str) else None
+    if array is None or array.shape not in ((), (n_x,)):
+        raise InvalidParameterError("epsilon", value, f"a number >= 0 or {n_x} of them")
+    if not np.all(np.isfinite(array)) or np.any(array < 0.0):
+        raise InvalidParameterError("epsilon", value, "finite numbers >= 0")
+    return float(array) if array.shape == () else array.copy()
 
 
 def build_level(
@@ -305,8 +320,7 @@ def build_level(
     ):
         if used > reserved:
             raise QPDimensionError(f"level {level} {name}", used, f"at most {reserved} (reserved)")
-    if not np.isfinite(epsilon) or epsilon < 0.0:
-        raise InvalidParameterError("epsilon", epsilon, "a finite number >= 0")
+    epsilon = _epsilon(epsilon, n_x)
     with np.errstate(invalid="ignore", over="ignore"):  # non-finite inputs: checked below
         return _assemble(
             n_x,
@@ -465,6 +479,8 @@ class TaskCascade:
         problems: The last problem built for each QP (for inspection), or None.
         failures: Number of failed solves and input errors.
         holds: Number of ticks whose solution was held.
+        warm_retries: Warm-started solves that stalled and were solved again from a cold
+            start (recorded as events, not counted as failures).
         events: The recorded failures (at most ``max_events``).
         last_error: The last :class:`~hrsm.control.qp.errors.QPError` (with the problem).
         n_init, n_update: Calls of ``init`` and ``update`` per QP.
@@ -505,9 +521,7 @@ class TaskCascade:
         if mode not in ("strict", "weighted"):
             raise InvalidParameterError("mode", mode, "'strict' or 'weighted'")
         self.mode = mode
-        self.epsilon = finite("epsilon", epsilon)
-        if self.epsilon < 0.0:
-            raise InvalidParameterError("epsilon", epsilon, "a number >= 0")
+        self.epsilon = _epsilon(epsilon, n_x)
         weights = [10.0 ** (-3 * k) for k in range(K)] if level_weights is None else level_weights
         self.level_weights = np.asarray(weights, dtype=float)
         if self.level_weights.shape != (K,) or not np.all(self.level_weights > 0.0):
@@ -531,6 +545,7 @@ class TaskCascade:
         self._cold = [False] * len(self.qps)
         self.failures = 0
         self.holds = 0
+        self.warm_retries = 0
         self.events: list[QPEvent] = []
         self.last_error: QPError | None = None
         self._x_held = np.zeros(self.n_x)
@@ -588,6 +603,11 @@ class TaskCascade:
         # only before solve, a failed solve's μ would leak into the next one).
         qp.settings.initial_guess = (
             guess.NO_INITIAL_GUESS if cold else guess.WARM_START_WITH_PREVIOUS_RESULT
+        )
+        qp.settings.max_iter = int(
+            self.settings.max_iter
+            if cold or self.n_init[index] == 0
+            else self.settings.max_iter_warm
         )
         if self.n_init[index] == 0:
             qp.init(H, g, *A_in, *C_in)
@@ -710,8 +730,19 @@ class TaskCascade:
                 )
                 times[k] = _time.perf_counter() - start
                 break
+            warm = not self._cold[k] and self.n_init[k] > 0
             code, iters = self.solve_problem(k, problem, cold=False)
             iterations[k] = iters
+            if code != _SOLVED and warm:
+                # a warm start that stalled: the same problem from a cold start (not a failure)
+                self.warm_retries += 1
+                if len(self.events) < self.max_events:
+                    message = f"warm start stalled after {iters} iterations"
+                    self.events.append(
+                        QPEvent(float(time), k, status_name(code), "cold retry", message)
+                    )
+                code, iters = self.solve_problem(k, problem, cold=True)
+                iterations[k] += iters
             if code != _SOLVED:
                 self.record(
                     time, k, code, "retry", QPSolveError(k, status_name(code), problem, iters)
@@ -723,7 +754,7 @@ class TaskCascade:
                     [*hard_in, *soft_locks],
                     softs[k],
                     penalties=locks,
-                    epsilon=max(100.0 * self.epsilon, DEFAULT_EPSILON),
+                    epsilon=np.maximum(100.0 * self.epsilon, DEFAULT_EPSILON),
                     n_eq=n_eq,
                     n_in=n_in,
                     n_soft=n_soft,

@@ -1,4 +1,4 @@
-"""Hard constraints of every QP level, linear in x = [v̇; U_b].
+"""Hard constraints of every QP level, linear in x = [v̇; U_b / 1 kN m].
 
 Each limit is a small object whose :meth:`Limit.compute` returns a :class:`Constraint`
 ``(G, h)`` meaning G x ≤ h, an :class:`Equality` ``(A, b)`` meaning A x = b, or None when it
@@ -14,8 +14,9 @@ does not apply. ``max_rows`` is the most rows it can return: the cascade reserve
 :class:`SoftConstraint` wraps an inequality limit as a member of a priority level instead
 (soft: slack variables, yielding to higher levels only).
 
-Contact forces. τ_contact (the generalised contact force [N m], shape (nv,)) enters the torque
-limit; it is zero until a later step feeds the measured contact forces to the inverse dynamics.
+Contact forces. τ_c (:attr:`QPState.contact_torque`, the generalised force of the measured
+contact forces [N m], shape (nv,)) enters the dynamics: M v̇ + h − τ_c = [U_b; τ]. The torque
+limit and the base rows use it, as the controller's inverse dynamics does.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from hrsm.control.qp.state import QPState
+from hrsm.control.qp.state import BASE_TORQUE_UNIT, QPState
 from hrsm.errors import InvalidParameterError
 from hrsm.model.robot import Robot
 from hrsm.params import BaseMotion
@@ -102,9 +103,11 @@ def _limit_vector(name: str, value: npt.ArrayLike, size: int) -> np.ndarray:
 
 
 class BaseDynamics(Limit):
-    """M_b v̇ + h_b − U_b = 0: the base rows of M v̇ + h = [U_b; τ] (attitude base only).
+    """M_b v̇ + h_b − τ_c,b − U_b = 0: the base rows of M v̇ + h − τ_c = [U_b; τ].
 
-    As an :class:`Equality` in x = [v̇; U_b]: A = [M_b, −I₃], b = −h_b. None on a fixed base.
+    As an :class:`Equality` in x = [v̇; u], u = U_b / BASE_TORQUE_UNIT: A = [M_b, −1000 I₃],
+    b = τ_c,b − h_b (attitude base only; None on a fixed base). τ_c is
+    :attr:`QPState.contact_torque`.
 
     Args:
         robot: The arm.
@@ -122,21 +125,19 @@ class BaseDynamics(Limit):
             return None
         A = np.zeros((3, state.nx))
         A[:, : state.nv] = state.M[:3]
-        A[:, state.nv :] = -np.eye(3)
-        return Equality(A, -state.h[:3])
+        A[:, state.nv :] = -BASE_TORQUE_UNIT * np.eye(3)
+        return Equality(A, state.contact_torque[:3] - state.h[:3])
 
 
 class TorqueLimit(Limit):
-    """−τ_max ≤ M_j v̇ + h_j − τ_contact,j ≤ τ_max on the joint rows j; |U_b| ≤ U_max.
+    """−τ_max ≤ M_j v̇ + h_j − τ_c,j ≤ τ_max on the joint rows j; |U_b| ≤ U_max.
+
+    τ_c is :attr:`QPState.contact_torque` (the measured contact forces).
 
     Args:
         robot: The arm.
         joint_limit: τ_max [N m], scalar or shape (n_links,), > 0 (inf: no limit).
         base_limit: U_max [N m] per base axis, scalar or (3,) (attitude base; None: no rows).
-
-    Attributes:
-        contact_torque: τ_contact [N m], shape (nv,), or None (zero). Set it before each
-            :meth:`compute` once contact forces are measured (not used yet).
     """
 
     def __init__(
@@ -154,7 +155,6 @@ class TorqueLimit(Limit):
             else _limit_vector("base_torque_limit", base_limit, 3)
         )
         self._joint_v = robot.joint_v_indices.copy()
-        self.contact_torque: np.ndarray | None = None
         self.max_rows = 2 * n + (6 if self.base_limit is not None else 0)
 
     def compute(self, state: QPState) -> Constraint:
@@ -162,9 +162,7 @@ class TorqueLimit(Limit):
         n = self._joint_v.size
         nv = state.nv
         M_j = state.M[self._joint_v]
-        bias = state.h[self._joint_v]
-        if self.contact_torque is not None:
-            bias = bias - np.asarray(self.contact_torque, dtype=float)[self._joint_v]
+        bias = state.h[self._joint_v] - state.contact_torque[self._joint_v]
         G = np.zeros((self.max_rows, state.nx))
         G[:n, :nv] = M_j
         G[n : 2 * n, :nv] = -M_j
@@ -172,7 +170,8 @@ class TorqueLimit(Limit):
         if self.base_limit is not None:
             G[2 * n : 2 * n + 3, nv:] = np.eye(3)
             G[2 * n + 3 :, nv:] = -np.eye(3)
-            h = np.concatenate([h, self.base_limit, self.base_limit])
+            u_max = self.base_limit / BASE_TORQUE_UNIT
+            h = np.concatenate([h, u_max, u_max])
         return Constraint(G, h)
 
     def __repr__(self) -> str:

@@ -3,16 +3,21 @@
 Each control period :meth:`QPController.compute`:
 
 1. reads ``measurement.arm_q``, ``arm_v`` and ``time`` and updates its :class:`QPState`
-   (M, h, placements, Jacobians and drifts from the Robot's model on an own ``pin.Data``);
-2. evaluates the hard limits (the base dynamics for the attitude base, the torque limit, and
-   the given ``constraints``) and each level's tasks (rows scaled by √weight, stacked);
-3. solves the :class:`~hrsm.control.qp.cascade.TaskCascade` for x* = [v̇*; U_b*];
-4. maps it to torques by the inverse dynamics τ = M v̇* + h: the joint rows give Γ_M, the
-   base rows U_b (equal to U_b* through the base-dynamics equality).
+   (M, h, placements, Jacobians and drifts from the Robot's model on an own ``pin.Data``; the
+   measurement itself is kept in ``state.measurement`` for the tasks that read sensors);
+2. evaluates each level's tasks (rows scaled by √weight, stacked), then the generalised force
+   of the measured contacts τ_c (the sum of the tasks' ``contact_torque(state)``, e.g.
+   :class:`~hrsm.control.qp.force_task.ContactForceTask` once in contact), then the hard
+   limits (the base dynamics for the attitude base, the torque limit, and the given
+   ``constraints``), which use τ_c;
+3. solves the :class:`~hrsm.control.qp.cascade.TaskCascade` for x* = [v̇*; U_b* / 1 kN m];
+4. maps it to torques by the inverse dynamics with the measured contact forces,
+   τ = M v̇* + h − τ_c: the joint rows give Γ_M, the base rows U_b (equal to U_b* through the
+   base-dynamics equality). Contacts no sensor measures are not in τ_c.
 
-Contact forces are not in the inverse dynamics yet: τ = M v̇* + h assumes free motion. A later
-step adds the measured contact forces (τ = M v̇* + h − τ_contact, and the same τ_contact in
-:class:`~hrsm.control.qp.constraints.TorqueLimit`).
+Signals: besides the solver's (:meth:`QPController.signals`), every task with a ``name`` and a
+``signals()`` method adds its own, e.g. ``reference_q`` of a whole-arm joint trajectory task,
+``<name>_force_desired`` of a force task, ``object_reference`` of the object task.
 
 Failures never raise from :meth:`QPController.compute` (a wrong measurement *shape* does: it is
 a wiring error). A non-finite input, an unsolved level or an evaluation error is recorded in
@@ -78,7 +83,7 @@ class QPController:
         base_torque_limit: |U_b| bound per base axis [N m] (attitude base); default 50, the
             simulator's default; None for none.
         mode: ``"strict"`` or ``"weighted"`` (:class:`TaskCascade`).
-        epsilon: ε of the cascade's ½ ε ‖x‖².
+        epsilon: ε of the cascade's ½ ε ‖x‖² (U_b in kN m: see :mod:`hrsm.control.qp.state`).
         level_weights: Weights of ``"weighted"`` mode.
         settings: ProxSuite settings.
 
@@ -142,6 +147,11 @@ class QPController:
         )
         self._joint_v = robot.joint_v_indices.copy()
         self._attitude = self.state.n_base == 3
+        members = [m for level in self.levels for m in level]
+        self._contact_sources = [m for m in members if callable(getattr(m, "contact_torque", None))]
+        self._task_signals = [
+            m for m in members if getattr(m, "name", "") and callable(getattr(m, "signals", None))
+        ]
         self._held = Command(np.zeros(robot.n_links), np.zeros(3))
         self.last_result: CascadeResult | None = None
         K = len(self.levels)
@@ -161,23 +171,6 @@ class QPController:
     ) -> tuple[list[Residual | None], list[Equality], list[Constraint], list[Constraint | None]]:
         """Hard rows and level rows at ``state`` (raises QPInputError / QPDimensionError)."""
         nx = state.nx
-        equalities: list[Equality] = []
-        inequalities: list[Constraint] = []
-        for limit in self.limits:
-            rows = limit.compute(state)
-            if rows is None:
-                continue
-            first, second = (np.asarray(rows[0], dtype=float), np.asarray(rows[1], dtype=float))
-            if first.ndim != 2 or first.shape[1] != nx or first.shape[0] > limit.max_rows:
-                raise QPDimensionError(
-                    f"{limit!r} rows", first.shape, f"(<= {limit.max_rows}, {nx})"
-                )
-            _finite(-1, f"{limit!r}.{rows._fields[0]}", first)
-            _finite(-1, f"{limit!r}.{rows._fields[1]}", second, isinstance(rows, Constraint))
-            if isinstance(rows, Equality):
-                equalities.append(Equality(first, second))
-            else:
-                inequalities.append(Constraint(first, second))
         objectives: list[Residual | None] = []
         softs: list[Constraint | None] = []
         for k, level in enumerate(self.levels):
@@ -214,6 +207,34 @@ class QPController:
                 Residual(np.vstack(blocks_A), np.concatenate(blocks_b)) if blocks_A else None
             )
             softs.append(Constraint(np.vstack(soft_G), np.concatenate(soft_h)) if soft_G else None)
+        contact = None
+        for source in self._contact_sources:
+            torque = source.contact_torque(state)
+            if torque is not None:
+                contact = torque if contact is None else contact + torque
+        if contact is not None:
+            contact = np.asarray(contact, dtype=float)
+            if contact.shape != (state.nv,):
+                raise QPDimensionError("contact_torque", contact.shape, f"({state.nv},)")
+            _finite(-1, "contact_torque", contact[:, None])
+            state.contact_torque = contact
+        equalities: list[Equality] = []
+        inequalities: list[Constraint] = []
+        for limit in self.limits:
+            rows = limit.compute(state)
+            if rows is None:
+                continue
+            first, second = (np.asarray(rows[0], dtype=float), np.asarray(rows[1], dtype=float))
+            if first.ndim != 2 or first.shape[1] != nx or first.shape[0] > limit.max_rows:
+                raise QPDimensionError(
+                    f"{limit!r} rows", first.shape, f"(<= {limit.max_rows}, {nx})"
+                )
+            _finite(-1, f"{limit!r}.{rows._fields[0]}", first)
+            _finite(-1, f"{limit!r}.{rows._fields[1]}", second, isinstance(rows, Constraint))
+            if isinstance(rows, Equality):
+                equalities.append(Equality(first, second))
+            else:
+                inequalities.append(Constraint(first, second))
         return objectives, equalities, inequalities, softs
 
     # ------------------------------------------------------------------ public
@@ -233,6 +254,7 @@ class QPController:
         try:
             with np.errstate(invalid="ignore", over="ignore"):  # a NaN state is checked below
                 self.state.update(q, v, t)
+                self.state.measurement = measurement
                 objectives, equalities, inequalities, softs = self._evaluate(self.state)
         except (HrsmError, ArithmeticError, ValueError, RuntimeError) as error:
             level = error.level if isinstance(error, QPInputError) else -1
@@ -248,7 +270,7 @@ class QPController:
         command = self._held
         if not result.held:
             state = self.state
-            tau = state.M @ result.x[: state.nv] + state.h
+            tau = state.M @ result.x[: state.nv] + state.h - state.contact_torque
             joint = tau[self._joint_v]
             base = tau[:3].copy() if self._attitude else np.zeros(3)
             if np.isfinite(joint).all() and np.isfinite(base).all():
@@ -281,12 +303,19 @@ class QPController:
         .status_name`); ``qp_iterations`` (K,); ``qp_failures``: failures so far;
         ``qp_held``: the command was held; ``qp_solve_time``: this tick's wall time [s].
         """
+        values = dict(self._signals)
+        for task in self._task_signals:
+            values.update(task.signals())
         return {
             key: value.copy() if isinstance(value, np.ndarray) else value
-            for key, value in self._signals.items()
+            for key, value in values.items()
         }
 
     def reset(self) -> None:
-        """Forget the held command (the QPs and their counters are kept)."""
+        """Forget the held command and the tasks' latches (the QPs and counters are kept)."""
         self._held = Command(np.zeros(self.robot.n_links), np.zeros(3))
         self.last_result = None
+        for level in self.levels:
+            for member in level:
+                if callable(getattr(member, "reset", None)):
+                    member.reset()

@@ -6,12 +6,19 @@ hands out describes the state of the last :meth:`QPState.update`.
 
 Decision variable of every QP level (``nx`` entries):
 
-    x = [v̇ (nv); U_b (3, attitude-free base only)]
+    x = [v̇ (nv); U_b / BASE_TORQUE_UNIT (3, attitude-free base only)]
 
 with v̇ Pinocchio's acceleration (for the attitude-free base ``v̇ = [ω̇_B; θ̈]``, ω̇_B in the
-base frame) and U_b the base torque [N m] in the base frame. U_b is a variable (and not only
-``M_b v̇ + h_b``) so that its limit is a box and a later step can add contact forces; the base
-rows of the dynamics tie it to v̇ (:class:`~hrsm.control.qp.constraints.BaseDynamics`).
+base frame) and U_b the base torque in the base frame, counted in units of
+``BASE_TORQUE_UNIT`` = 1 kN m. U_b is a variable (and not only ``M_b v̇ + h_b − τ_c,b``) so
+that its limit is a box; the base rows of the dynamics tie it to v̇
+(:class:`~hrsm.control.qp.constraints.BaseDynamics`).
+
+Why kN m. Every QP level adds ½ ε ‖x‖² (damped least squares). Counted in N m, U_b ~ 20 N m
+would carry a cost ε U_b² that the optimum trades against the joint tasks through the coupling
+M_bθ ~ 10² kg m² (measured in scenario 2: a 1.39 rad/s² joint-trajectory residual with nothing
+active); regularised at ε · 1e-6 instead, H's condition number reaches ~1e10 and ProxSuite
+runs out of iterations. In kN m the same ε is harmless and H stays well conditioned.
 
 Point kinematics use Pinocchio's WORLD convention: the joint Jacobian J_j maps v to the
 spatial velocity of the body at the world origin, [v_o; ω]. For a body-fixed point p (world
@@ -34,7 +41,10 @@ from hrsm.errors import InvalidParameterError, InvalidStateError
 from hrsm.model.robot import Robot
 from hrsm.params import BaseMotion
 
-__all__ = ["QPState", "skew"]
+__all__ = ["BASE_TORQUE_UNIT", "QPState", "skew"]
+
+#: [N m] per unit of the U_b entries of x (module docstring).
+BASE_TORQUE_UNIT = 1000.0
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -60,7 +70,7 @@ class QPState:
         robot: The arm.
         model, data: Pinocchio model and this object's data.
         nq, nv: Configuration and velocity sizes.
-        n_base: 3 for the attitude-free base (the U_b entries of x), else 0.
+        n_base: 3 for the attitude-free base (the U_b entries of x, in kN m), else 0.
         nx: Size of the decision variable x, ``nv + n_base``.
         time: Time of the last update [s].
         stamp: Number of updates so far (tasks cache per-state values on it).
@@ -70,6 +80,11 @@ class QPState:
         h: Bias forces C(q, v) v [N m], shape (nv,) (zero gravity).
         joint_v: Index in v of each arm joint, shape (n_links,).
         base_v: Slice of v holding ω_B (empty for a fixed base).
+        measurement: The :class:`~hrsm.sim.interface.Measurement` of this tick, or None (set
+            by the controller: force readings, observed object pose).
+        contact_torque: τ_c [N m], shape (nv,): the generalised force of the *measured*
+            contact forces on the arm (zero unless the controller's contact tasks set it);
+            the inverse dynamics is M v̇ + h − τ_c = [U_b; τ].
     """
 
     def __init__(self, robot: Robot) -> None:
@@ -94,6 +109,14 @@ class QPState:
         self.v = np.zeros(self.nv)
         self.M = np.eye(self.nv)
         self.h = np.zeros(self.nv)
+        self.measurement = None
+        self.contact_torque = np.zeros(self.nv)
+        self._link_frames = list(robot.link_frame_ids)
+        self._next_joint = np.asarray(robot.arm.link.next_joint_position, dtype=float)
+        self._link_joints = np.array(
+            [int(robot.model.frames[f].parentJoint) for f in self._link_frames], dtype=int
+        )
+        self._axes: tuple[int, np.ndarray, np.ndarray] | None = None
         self.update(self.q, self.v)
 
     def update(self, q: npt.ArrayLike, v: npt.ArrayLike, time: float = 0.0) -> None:
@@ -115,6 +138,7 @@ class QPState:
         self.time = float(time)
         self.stamp += 1
         self.q, self.v = q, v
+        self.contact_torque = np.zeros(self.nv)
         upper = pin.crba(model, data, q)
         self.M = np.where(self._upper, upper, upper.T)
         self.h = np.array(pin.rnea(model, data, q, v, self._zero))
@@ -142,6 +166,27 @@ class QPState:
     def base_rate(self) -> np.ndarray | None:
         """ω_B in the base frame [rad/s], shape (3,) (None for a fixed base)."""
         return self.v[:3] if self.attitude_base else None
+
+    @property
+    def link_joints(self) -> np.ndarray:
+        """Pinocchio joint id carrying each link, shape (n_links,)."""
+        return self._link_joints
+
+    def link_axes(self) -> tuple[np.ndarray, np.ndarray]:
+        """World start (its joint) and end (the next joint) of every link's axis [m].
+
+        Returns:
+            (starts, ends), shape (n_links, 3) each; computed once per update.
+        """
+        cached = self._axes
+        if cached is not None and cached[0] == self.stamp:
+            return cached[1], cached[2]
+        frames = self.data.oMf.tolist()
+        H = np.array([frames[frame].homogeneous for frame in self._link_frames])
+        starts = np.ascontiguousarray(H[:, :3, 3])
+        ends = H[:, :3, :3] @ self._next_joint + starts
+        self._axes = (self.stamp, starts, ends)
+        return starts, ends
 
     # ------------------------------------------------------------------ helpers
     def to_x(self, J: np.ndarray) -> np.ndarray:

@@ -77,7 +77,11 @@ class Task(ABC):
     Attributes:
         n_rows: m.
         kp, kd, weight: Shape (m,) each.
+        name: A label (set by whoever builds the task, e.g. the scenario's task name); a named
+            task's ``signals()`` (when it has one) is logged by the controller.
     """
+
+    name: str = ""
 
     def __init__(
         self, n_rows: int, kp: npt.ArrayLike, kd: npt.ArrayLike, weight: npt.ArrayLike = 1.0
@@ -196,12 +200,14 @@ class JointTrajectoryTask(Task):
         self.reference = reference
         self._S = _selection(robot.nv, robot.nv + (3 if _attitude(robot) else 0), self._v)
         self._cache: tuple[float, Reference] | None = None
+        self._full = np.zeros((2, size))
 
     def evaluate_reference(self, t: float) -> Reference:
         """(θ_d, θ̇_d, θ̈_d) of the chosen joints at time t [s] (cached for one t)."""
         if self._cache is not None and self._cache[0] == t:
             return self._cache[1]
         value = self.reference.evaluate(t)
+        self._full = np.array([value[0], value[1]], dtype=float)
         if self._pick is not None:
             value = Reference(*(np.asarray(part)[self._pick] for part in value))
         else:
@@ -224,6 +230,15 @@ class JointTrajectoryTask(Task):
     def compute_feedforward(self, state: QPState) -> np.ndarray:
         """θ̈_d [rad/s²], shape (m,)."""
         return self.evaluate_reference(state.time).acceleration
+
+    def signals(self) -> dict[str, np.ndarray]:
+        """The reference's (θ_d, θ̇_d) at the last evaluated time, over the reference's joints.
+
+        Keys ``reference_q``, ``reference_v`` (the names the metrics read) when the reference
+        covers the whole arm, else ``<name>_reference_q``, ``<name>_reference_v``.
+        """
+        prefix = "" if self._pick is not None else f"{self.name}_"
+        return {f"{prefix}reference_q": self._full[0], f"{prefix}reference_v": self._full[1]}
 
     def _label(self) -> str:
         return f"joints={_joints_label(self.joints)}"

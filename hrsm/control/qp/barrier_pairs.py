@@ -1,0 +1,156 @@
+"""The witness pairs of the collision barriers: link capsules against obstacles and each other.
+
+:class:`CapsulePairs` is the ``pairs`` callable of a
+:class:`~hrsm.control.qp.constraints.DistanceBarrier`. Each tick it takes the link axis
+segments of :meth:`QPState.link_axes` and finds, in ONE vectorised call over every candidate
+pair (:func:`hrsm.control.avoidance.closest_points_of_segment_stack`), the closest points of
+
+* each chosen link's axis and each fixed obstacle cylinder's axis (link–obstacle), and
+* each link of ``group_a`` and each link of ``group_b`` (link–link; adjacent links, which
+  touch at their joint by construction, are never paired).
+
+The surface distance is d = ‖p_a − p_b‖ − r_a − r_b (capsule–capsule exact; capsule–cylinder
+exact while the closest point is on the cylinder's side, which is where a link meets a long
+obstacle). ``tests/test_qp_barrier_pairs.py`` holds these points and distances against coal's
+``distance`` with its closest points. Pairs with d below ``influence`` become
+:class:`~hrsm.control.qp.constraints.WitnessPair` values with the points on the axes and
+``offset = r_a + r_b``, so the barrier's d, ḋ and J_rel are those of the surfaces.
+
+Units: [m].
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from hrsm.control.avoidance import closest_points_of_segment_stack
+from hrsm.control.qp.constraints import WitnessPair
+from hrsm.control.qp.state import QPState
+from hrsm.errors import InvalidParameterError
+from hrsm.model.robot import Robot
+from hrsm.model.world import Cylinder
+from hrsm.validation import positive
+
+__all__ = ["CapsulePairs"]
+
+
+class CapsulePairs:
+    """``pairs(state) -> list[WitnessPair]`` of the pairs closer than ``influence``.
+
+    Args:
+        robot: The arm (capsule radius, link count).
+        influence: Surface distance [m] below which a pair is returned, > 0.
+        obstacle_links: Links (1-based) paired with every obstacle.
+        obstacles: Fixed cylinders.
+        group_a: Links (1-based) paired with every link of ``group_b`` (self-collision).
+        group_b: See ``group_a``.
+
+    Attributes:
+        n_pairs: Number of candidate pairs checked each tick.
+        last_distances: Surface distances of every candidate pair at the last call [m].
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        influence: float,
+        *,
+        obstacle_links: Sequence[int] = (),
+        obstacles: Sequence[Cylinder] = (),
+        group_a: Sequence[int] = (),
+        group_b: Sequence[int] = (),
+    ) -> None:
+        n = robot.n_links
+        self.influence = positive("influence", influence)
+
+        def links(name: str, values: Sequence[int]) -> np.ndarray:
+            chosen = [int(v) for v in values]
+            if any(not 1 <= v <= n for v in chosen) or len(set(chosen)) != len(chosen):
+                raise InvalidParameterError(name, list(values), f"distinct link numbers 1..{n}")
+            return np.asarray(chosen, dtype=int) - 1
+
+        obstacle_links_ = links("obstacle_links", obstacle_links)
+        for index, obstacle in enumerate(obstacles):
+            if not isinstance(obstacle, Cylinder):
+                raise InvalidParameterError(f"obstacles[{index}]", obstacle, "a Cylinder")
+        if obstacles and not obstacle_links_.size:
+            raise InvalidParameterError("obstacle_links", [], "links to pair with the obstacles")
+        a, b = links("group_a", group_a), links("group_b", group_b)
+        if (a.size == 0) != (b.size == 0):
+            raise InvalidParameterError("group_a, group_b", (list(group_a), list(group_b)), "both")
+        radius = float(robot.arm.link.capsule_radius)
+        # link-obstacle pairs
+        link_o = np.repeat(obstacle_links_, len(obstacles))
+        obstacle_index = np.tile(np.arange(len(obstacles)), obstacle_links_.size)
+        ends = np.array(
+            [
+                [
+                    np.asarray(c.center) - 0.5 * c.length * np.asarray(c.axis),
+                    np.asarray(c.center) + 0.5 * c.length * np.asarray(c.axis),
+                ]
+                for c in obstacles
+            ]
+        ).reshape(-1, 2, 3)
+        self._obstacle_ends = ends[obstacle_index] if len(obstacles) else np.zeros((0, 2, 3))
+        self._link_o = link_o
+        self._offset_o = radius + np.array([obstacles[i].radius for i in obstacle_index])
+        # link-link pairs, not adjacent, each unordered pair once
+        pairs = sorted(
+            {(min(i, j), max(i, j)) for i in a.tolist() for j in b.tolist() if abs(i - j) > 1}
+        )
+        self._link_a = np.array([p[0] for p in pairs], dtype=int)
+        self._link_b = np.array([p[1] for p in pairs], dtype=int)
+        self._offset_s = np.full(len(pairs), 2.0 * radius)
+        self.n_pairs = link_o.size + len(pairs)
+        self._queries = np.empty((4, self.n_pairs, 3))
+        if link_o.size:
+            self._queries[2, : link_o.size] = self._obstacle_ends[:, 0]
+            self._queries[3, : link_o.size] = self._obstacle_ends[:, 1]
+        self._offsets = np.concatenate([self._offset_o, self._offset_s])
+        self.last_distances = np.full(self.n_pairs, np.inf)
+
+    def distances(self, state: QPState) -> tuple[np.ndarray, np.ndarray]:
+        """(closest points [p_a, p_b] on the axes, shape (2, m, 3); surface distances (m,))."""
+        starts, ends = state.link_axes()
+        Q = self._queries
+        m = self._link_o.size
+        Q[0, :m], Q[1, :m] = starts[self._link_o], ends[self._link_o]
+        Q[0, m:], Q[1, m:] = starts[self._link_a], ends[self._link_a]
+        Q[2, m:], Q[3, m:] = starts[self._link_b], ends[self._link_b]
+        if self.n_pairs == 0:
+            return np.zeros((2, 0, 3)), np.zeros(0)
+        points = closest_points_of_segment_stack(Q)
+        gap = points[0] - points[1]
+        distance = np.sqrt(np.einsum("ij,ij->i", gap, gap)) - self._offsets
+        self.last_distances = distance
+        return points, distance
+
+    def __call__(self, state: QPState) -> list[WitnessPair]:
+        """The witness pairs with surface distance below ``influence``."""
+        points, distance = self.distances(state)
+        close = np.flatnonzero(distance < self.influence)
+        if close.size == 0:
+            return []
+        joints = state.link_joints
+        m = self._link_o.size
+        out = []
+        for index in close.tolist():
+            p_a, p_b = points[0, index], points[1, index]
+            gap = p_a - p_b
+            norm = float(np.sqrt(gap @ gap))
+            if norm < 1e-12:  # axes crossing: no direction (deep overlap)
+                continue
+            if index < m:
+                joint_a, joint_b = int(joints[self._link_o[index]]), 0
+            else:
+                joint_a = int(joints[self._link_a[index - m]])
+                joint_b = int(joints[self._link_b[index - m]])
+            out.append(
+                WitnessPair(joint_a, p_a, joint_b, p_b, gap / norm, float(self._offsets[index]))
+            )
+        return out
+
+    def __repr__(self) -> str:
+        return f"CapsulePairs({self.n_pairs} pairs, influence {self.influence:g} m)"
