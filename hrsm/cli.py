@@ -77,6 +77,8 @@ def _print_metrics(metrics: dict) -> None:
         "grip_contact_fraction",
         "max_penetration_m",
         "base_attitude_max_deg",
+        "min_obstacle_distance_m",
+        "qp_failures",
         "realtime_factor",
     )
     for key in keys:
@@ -98,8 +100,12 @@ def run(
         bool, typer.Option("--no-impedance", help="Switch the impedance off (the paper's case)")
     ] = False,
     controller: Annotated[
-        str, typer.Option("--controller", help="Controller: 'paper' (eq. 64)")
-    ] = "paper",
+        str | None,
+        typer.Option(
+            "--controller",
+            help="'paper' (eq. 64) or 'qp' (task-priority QP); default: the file's kind",
+        ),
+    ] = None,
     duration: Annotated[
         float | None, typer.Option("--duration", help="Simulated time [s] (default: the file's)")
     ] = None,
@@ -117,10 +123,13 @@ def run(
     from hrsm.scenarios import run_scenario
 
     try:
-        if controller != "paper":
-            raise ScenarioError(scenario, "--controller", f"{controller!r}: expected 'paper'")
+        if controller not in (None, "paper", "qp"):
+            raise ScenarioError(
+                scenario, "--controller", f"{controller!r}: expected 'paper' or 'qp'"
+            )
         name = Path(scenario).stem
-        folder = out or Path("runs") / (name + ("_no_impedance" if no_impedance else ""))
+        suffix = ("_qp" if controller == "qp" else "") + ("_no_impedance" if no_impedance else "")
+        folder = out or Path("runs") / (name + suffix)
         outcome = run_scenario(
             scenario,
             folder,
@@ -129,6 +138,7 @@ def run(
             seed=seed,
             progress=not quiet,
             view=view,
+            controller=controller,
         )
     except HrsmError as error:
         _fail(error)
@@ -150,18 +160,32 @@ def compare(
     ] = None,
     seed: Annotated[int | None, typer.Option("--seed", help="Sensor-noise seed")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar")] = False,
+    controllers: Annotated[
+        bool,
+        typer.Option(
+            "--controllers",
+            help="Compare the paper controller with the QP instead (DIR/{paper,qp}/)",
+        ),
+    ] = False,
 ) -> None:
     """Run without and with impedance; write DIR/{no_impedance,impedance}/ and comparison.md."""
-    from hrsm.scenarios import compare_scenario
+    from hrsm.scenarios import compare_controllers, compare_scenario
 
-    folder = out or Path("runs") / Path(scenario).stem
+    stem = Path(scenario).stem
+    folder = out or Path("runs") / (stem + "_controllers" if controllers else stem)
+    compare_runs = compare_controllers if controllers else compare_scenario
+    labels = (
+        ("paper controller", "QP controller")
+        if controllers
+        else ("without impedance", "with impedance")
+    )
     try:
-        without, with_, path = compare_scenario(
+        without, with_, path = compare_runs(
             scenario, folder, duration=duration, seed=seed, progress=not quiet
         )
     except HrsmError as error:
         _fail(error)
-    for label, outcome in (("without impedance", without), ("with impedance", with_)):
+    for label, outcome in zip(labels, (without, with_), strict=True):
         typer.echo(f"{label}: {outcome.path} ({outcome.status})")
         _print_metrics(outcome.metrics)
     typer.echo(f"wrote {path}")

@@ -129,3 +129,86 @@ def test_cli_help_for_run_and_compare() -> None:
     for command in ("run", "compare"):
         result = _hrsm(command, "--help")
         assert result.returncode == 0 and "--duration" in result.stdout
+
+
+# --------------------------------------------------------------------------------------------
+# the QP controller's section
+# --------------------------------------------------------------------------------------------
+def _edited2(old: str, new: str) -> str:
+    text = packaged_scenario_path("scenario2").read_text()
+    assert old in text, old
+    return text.replace(old, new, 1)
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "key"),
+    [
+        ('["carry"], ["arm"]]', '["carry"], ["arms"]]', "controller.qp"),
+        ('["carry"], ["arm"]]', '["carry"]]', "controller.qp"),
+        (
+            "damping = 5000.0              # Paper B_H,d, read",
+            "# no damping",
+            "controller.qp.tasks",
+        ),
+        ('obstacles = ["post"]\nlinks', 'obstacles = ["pole"]\nlinks', "controller.qp.barriers[0]"),
+        ('kind = "object_trajectory"', 'kind = "teleport"', "controller.qp.tasks"),
+        ("influence = 0.15", "influence = 0.01", "controller.qp.barriers"),
+    ],
+)
+def test_bad_qp_values_name_the_key(tmp_path: Path, old: str, new: str, key: str) -> None:
+    path = _write(tmp_path, _edited2(old, new))
+    with pytest.raises(ScenarioError) as info:
+        build_scenario(load_scenario(path), str(path), controller="qp")
+    assert key in str(info.value), str(info.value)
+
+
+def test_qp_controller_is_built_from_the_file() -> None:
+    from hrsm.control.qp import (
+        BaseAttitudeTask,
+        ContactForceTask,
+        DistanceBarrier,
+        JointTrajectoryTask,
+        ObjectTrajectoryTask,
+        QPController,
+    )
+
+    setup = build_scenario(load_scenario("scenario2"), "scenario2", controller="qp")
+    controller = setup.controller
+    assert isinstance(controller, QPController) and setup.controller_kind == "qp"
+    kinds = [[type(m) for m in level] for level in controller.levels]
+    assert kinds == [
+        [BaseAttitudeTask, ContactForceTask],
+        [JointTrajectoryTask],
+        [ObjectTrajectoryTask],
+        [JointTrajectoryTask],
+    ]
+    assert [m.name for level in controller.levels for m in level] == [
+        "attitude",
+        "grip",
+        "wrap",
+        "carry",
+        "arm",
+    ]
+    barriers = [c for c in controller.limits if isinstance(c, DistanceBarrier)]
+    assert [b.d_safe for b in barriers] == [0.05, 0.03]
+    # the metrics' force phases come from the QP's force task
+    assert [p.target for p in setup.metrics.force_phases] == [0.0, 5.0, 10.0]
+
+
+def test_qp_rejects_no_impedance_and_paper_needs_segments(tmp_path: Path) -> None:
+    with pytest.raises(ScenarioError, match="--no-impedance"):
+        build_scenario(load_scenario("scenario1"), "scenario1", controller="qp", impedance=False)
+    text = packaged_scenario_path("scenario1").read_text()
+    start = text.index("[controller.qp]")
+    path = _write(tmp_path, text[:start].replace('kind = "paper"', 'kind = "qp"', 1))
+    with pytest.raises(ScenarioError, match=r"controller.*\[controller\.qp\]"):
+        load_scenario(path)
+    path = _write(tmp_path, text[:start])
+    with pytest.raises(ScenarioError, match=r"controller\.qp"):
+        build_scenario(load_scenario(path), str(path), controller="qp")
+
+
+def test_cli_rejects_an_unknown_controller(tmp_path: Path) -> None:
+    result = _hrsm("run", "scenario1", "--controller", "mpc", "--out", str(tmp_path / "r"))
+    assert result.returncode == 2 and "--controller" in result.stderr
+    assert "Traceback" not in result.stderr

@@ -631,7 +631,10 @@ def _split_runs(runs: Mapping[str, tuple[Log, Info]]) -> tuple[tuple[Log, Info],
 
 
 def make_comparison_figures(
-    runs: Mapping[str, tuple[Log, Info]], spec: MetricsSpec, out_dir: Path
+    runs: Mapping[str, tuple[Log, Info]],
+    spec: MetricsSpec,
+    out_dir: Path,
+    captions: tuple[str, str] = (CAPTION_WITHOUT, CAPTION_WITH),
 ) -> dict[str, Path]:
     """Side-by-side figures of a run without and a run with impedance, as the paper lays out.
 
@@ -642,6 +645,7 @@ def make_comparison_figures(
         runs: ``{"without": (log, info), "with": (log, info)}``.
         spec: What the metrics refer to (shared by both runs).
         out_dir: Folder of the PNGs (created if needed).
+        captions: Column captions of the "without" and "with" runs.
 
     Returns:
         Figure name -> written ``<out_dir>/<name>_comparison.png``.
@@ -661,9 +665,7 @@ def make_comparison_figures(
         )
         subfigures = figure.subfigures(1, 2, wspace=0.02)
         grid: list[list[Axes]] = []
-        for subfigure, caption, column in zip(
-            subfigures, (CAPTION_WITHOUT, CAPTION_WITH), data, strict=True
-        ):
+        for subfigure, caption, column in zip(subfigures, captions, data, strict=True):
             axes = [subfigure.add_subplot(kind.panels, 1, row + 1) for row in range(kind.panels)]
             kind.draw(axes, column, spec)
             subfigure.supxlabel(caption, fontsize=11, fontweight="bold")

@@ -177,7 +177,11 @@ def write_report(
     lines += [""]
     lines += _table(
         ("metric", "value"),
-        [(key, format_value(value)) for key, value in metrics.items() if key != "force_phases"],
+        [
+            (key, format_value(value))
+            for key, value in metrics.items()
+            if key not in ("force_phases", "qp_events")
+        ],
     )
     lines += ["", "### Force phases (force link, last 5 s of each phase)", ""]
     phase_rows = _phase_rows(metrics.get("force_phases"))
@@ -216,6 +220,7 @@ def write_comparison(
     figures: Mapping[str, Path],
     title: str,
     claims: Sequence[tuple[str, bool | None, str]],
+    captions: tuple[str, str] = (CAPTION_WITHOUT, CAPTION_WITH),
 ) -> Path:
     """Write ``<out_dir>/comparison.md``: a run without impedance against one with it.
 
@@ -227,6 +232,8 @@ def write_comparison(
         title: Heading of the document.
         claims: The paper's claims as (claim, met: True / False / None = not assessed,
             measured evidence).
+        captions: Column captions of runs (a) and (b) (default without / with impedance;
+            ``hrsm compare --controllers`` puts the paper controller against the QP).
 
     Returns:
         The path of ``comparison.md``.
@@ -241,11 +248,11 @@ def write_comparison(
             _ratio(metrics_without.get(key), metrics_with.get(key)),
         )
         for key in keys
-        if key != "force_phases"
+        if key not in ("force_phases", "qp_events")
     ]
     lines = [f"# {_cell(title)}", ""]
     lines += ["## Metrics", ""]
-    lines += _table(("metric", CAPTION_WITHOUT, CAPTION_WITH, "ratio (b)/(a)"), rows)
+    lines += _table(("metric", captions[0], captions[1], "ratio (b)/(a)"), rows)
     phases_a = metrics_without.get("force_phases") or []
     phases_b = metrics_with.get("force_phases") or []
     lines += ["", "### Force phases (force link, last 5 s of each phase)", ""]
@@ -272,7 +279,7 @@ def write_comparison(
     else:
         lines += ["n/a"]
     lines += ["", "## Figures", ""]
-    lines += _figures(out_dir, figures, f"Left: {CAPTION_WITHOUT}; right: {CAPTION_WITH}.")
+    lines += _figures(out_dir, figures, f"Left: {captions[0]}; right: {captions[1]}.")
     lines += ["## Paper's claims", ""]
     claim_rows = [(_cell(claim), _met(met), _cell(evidence)) for claim, met, evidence in claims]
     lines += _table(("claim", "met", "measured evidence"), claim_rows) if claim_rows else ["none"]

@@ -7,7 +7,14 @@ from hrsm.scenarios.loader import (
     packaged_scenario_path,
     parse_scenario,
 )
-from hrsm.scenarios.runner import RunOutcome, compare_scenario, paper_claims, run_scenario
+from hrsm.scenarios.runner import (
+    RunOutcome,
+    compare_controllers,
+    compare_scenario,
+    paper_claims,
+    qp_claims,
+    run_scenario,
+)
 from hrsm.scenarios.schema import ScenarioFile
 from hrsm.scenarios.wrapping import wrap_bend_angle, wrap_center_world, wrap_inradius
 
@@ -17,12 +24,14 @@ __all__ = [
     "ScenarioFile",
     "ScenarioSetup",
     "build_scenario",
+    "compare_controllers",
     "compare_scenario",
     "force_schedule",
     "load_scenario",
     "packaged_scenario_path",
     "paper_claims",
     "parse_scenario",
+    "qp_claims",
     "run_scenario",
     "wrap_bend_angle",
     "wrap_center_world",

@@ -32,6 +32,7 @@ from hrsm.control import (
     SelfCollisionGains,
     VelocityBump,
 )
+from hrsm.control.qp import QPController
 from hrsm.errors import HrsmError, ScenarioError
 from hrsm.model import Robot
 from hrsm.model.world import Cylinder, FreeObject, World
@@ -41,6 +42,7 @@ from hrsm.params import (
     ArmParameters,
     axes_from_letters,
 )
+from hrsm.scenarios.qp_builder import build_qp_controller
 from hrsm.scenarios.schema import CylinderSection, ForceSection, ScenarioFile
 from hrsm.sim import ForceSensorConfig, SimulationConfig, Simulator
 
@@ -73,7 +75,9 @@ class ScenarioSetup:
         scenario: The validated file.
         source: Where it came from (for messages).
         world: Arm, obstacles, object.
-        controller: The paper's controller (eq. 64), configured by the file.
+        controller: The paper's controller (eq. 64) or the QP controller, configured by the
+            file.
+        controller_kind: ``"paper"`` or ``"qp"``.
         config: Simulation settings.
         contact_model: The contact model of the world.
         q0: Initial world configuration.
@@ -85,13 +89,14 @@ class ScenarioSetup:
     scenario: ScenarioFile
     source: str
     world: World
-    controller: PaperController
+    controller: PaperController | QPController
     config: SimulationConfig
     contact_model: ContactModel
     q0: np.ndarray
     metrics: MetricsSpec
     impedance: bool
     duration: float
+    controller_kind: str = "paper"
 
     def simulator(self) -> Simulator:
         """A simulator for this setup (fresh controller state is the caller's concern)."""
@@ -104,6 +109,7 @@ class ScenarioSetup:
                 "scenario": self.scenario.name,
                 "description": self.scenario.description,
                 "impedance": self.impedance,
+                "controller": self.controller_kind,
                 "scenario_file": self.scenario.model_dump(mode="json"),
             },
         )
@@ -119,10 +125,11 @@ def _cylinder(section: CylinderSection) -> Cylinder:
     )
 
 
-def force_schedule(section: ForceSection) -> ForceSchedule:
+def force_schedule(section: ForceSection | list[list[float]]) -> ForceSchedule:
     """F_d(t) from ``[[t_start, F_d], ...]``: zero before the first start time (if > 0)."""
-    times = [float(t) for t, _ in section.schedule]
-    values = [float(f) for _, f in section.schedule]
+    pairs = section if isinstance(section, list) else section.schedule
+    times = [float(t) for t, _ in pairs]
+    values = [float(f) for _, f in pairs]
     if times[0] <= 0.0:
         return ForceSchedule(tuple(times[1:]), tuple(values[1:]), initial=values[0])
     return ForceSchedule(tuple(times), tuple(values), initial=0.0)
@@ -152,13 +159,16 @@ def build_scenario(
     impedance: bool | None = None,
     duration: float | None = None,
     seed: int | None = None,
+    controller: str | None = None,
 ) -> ScenarioSetup:
     """Build world, controller, simulation settings and metrics spec from a scenario.
 
     Args:
         scenario: The validated file (:func:`hrsm.scenarios.load_scenario`).
         source: Its name, for error messages.
-        impedance: Override ``controller.impedance`` (``--no-impedance``).
+        impedance: Override ``controller.impedance`` (``--no-impedance``; the paper
+            controller's switch: the QP controller's force task is always the impedance).
+        controller: Override ``controller.kind``: ``"paper"`` or ``"qp"`` (``--controller``).
         duration: Override ``simulation.duration`` [s].
         seed: Override ``simulation.seed``.
 
@@ -211,6 +221,14 @@ def build_scenario(
                     f"controller.segments[{i}].force.link",
                     f"link {segment.force.link} has no [[sensors]] entry: the controller reads "
                     "its force from a sensor",
+                )
+    if scenario.controller.qp is not None:
+        for i, task in enumerate(scenario.controller.qp.tasks):
+            if task.kind == "contact_force" and task.link not in [s.link for s in scenario.sensors]:
+                raise ScenarioError(
+                    source,
+                    f"controller.qp.tasks[{i}].link",
+                    f"link {task.link} has no [[sensors]] entry: the force task reads a sensor",
                 )
     check_link("metrics.force_link", scenario.metrics.force_link)
     for j in scenario.metrics.impedance_links:
@@ -274,6 +292,115 @@ def build_scenario(
             raise ScenarioError(source, key, f"no obstacle or object named {name!r}")
         return cylinders[name]
 
+    kind = controller_section.kind if controller is None else controller
+    if kind not in ("paper", "qp"):
+        raise ScenarioError(source, "controller.kind", f"{kind!r}: expected 'paper' or 'qp'")
+    if kind == "qp":
+        if controller_section.qp is None:
+            raise ScenarioError(
+                source, "controller.qp", "no [controller.qp] section: the file has no QP controller"
+            )
+        if impedance is False:
+            raise ScenarioError(
+                source,
+                "--no-impedance",
+                "switches the paper controller's impedance; the QP controller's force task is "
+                "the impedance of eq. (23) itself",
+            )
+        use_impedance = True
+        schedule_section = controller_section.qp
+        built_controller: PaperController | QPController = build_qp_controller(
+            controller_section.qp,
+            robot,
+            reference,
+            cylinders,
+            None if scenario.object is None else scenario.object.name,
+            angles.copy(),
+            torque_limit=robot.arm.joint_torque_limit
+            if simulation.joint_torque_limit is None
+            else simulation.joint_torque_limit,
+            base_torque_limit=simulation.base_torque_limit,
+            schedule_of=lambda pairs: force_schedule(pairs),
+            build=lambda key, factory: _build(source, key, factory),
+            source=source,
+        )
+    else:
+        if not controller_section.segments:
+            raise ScenarioError(
+                source, "controller.segments", "the paper controller needs [[controller.segments]]"
+            )
+        use_impedance = controller_section.impedance if impedance is None else impedance
+        schedule_section = None
+        built_controller = _paper_controller(
+            scenario, source, robot, reference, target, free_object, use_impedance
+        )
+
+    # metrics
+    run_duration = simulation.duration if duration is None else float(duration)
+    metrics_section = scenario.metrics
+    phases: list[ForcePhase] = []
+    schedules = (
+        [
+            task.schedule
+            for task in schedule_section.tasks
+            if task.kind == "contact_force" and task.link == metrics_section.force_link
+        ]
+        if schedule_section is not None
+        else [
+            seg.force.schedule
+            for seg in controller_section.segments
+            if seg.force is not None and seg.force.link == metrics_section.force_link
+        ]
+    )
+    for schedule in schedules:
+        if schedule is not None:
+            for k, (t_start, value) in enumerate(schedule):
+                t_end = schedule[k + 1][0] if k + 1 < len(schedule) else simulation.duration
+                phases.append(ForcePhase(float(t_start), float(t_end), float(value)))
+    metrics = MetricsSpec(
+        impedance_links=tuple(metrics_section.impedance_links),
+        force_link=metrics_section.force_link,
+        force_phases=tuple(phases),
+        tracking_interval=tuple(metrics_section.tracking_interval)
+        if metrics_section.tracking_interval
+        else None,
+        tracking_joints=tuple(metrics_section.tracking_joints)
+        if metrics_section.tracking_joints
+        else None,
+        carrying_interval=tuple(metrics_section.carrying_interval)
+        if metrics_section.carrying_interval
+        else None,
+        grip_start=metrics_section.grip_start,
+        obstacles=tuple(metrics_section.obstacles),
+    )
+    if run_duration <= 0.0 or not math.isfinite(run_duration):
+        raise ScenarioError(source, "simulation.duration", f"{run_duration} is not a time > 0")
+    return ScenarioSetup(
+        scenario=scenario,
+        source=source,
+        world=world,
+        controller=built_controller,
+        config=config,
+        contact_model=ContactModel(world),
+        q0=q0,
+        metrics=metrics,
+        impedance=use_impedance,
+        duration=run_duration,
+        controller_kind=kind,
+    )
+
+
+def _paper_controller(
+    scenario: ScenarioFile,
+    source: str,
+    robot: Robot,
+    reference: JointVelocityProfile,
+    target: Callable[[str, str], Cylinder],
+    free_object: FreeObject | None,
+    use_impedance: bool,
+) -> PaperController:
+    """The paper's controller (eq. 64) of ``[controller]``."""
+    controller_section = scenario.controller
     segments = []
     for i, seg in enumerate(controller_section.segments):
         key = f"controller.segments[{i}]"
@@ -379,7 +506,6 @@ def build_scenario(
             "controller.attitude",
             lambda: AttitudeConfig(AttitudeGains(tuple(at.kp), tuple(at.kd)), tuple(at.target)),
         )
-    use_impedance = controller_section.impedance if impedance is None else impedance
     controller_config = _build(
         source,
         "controller",
@@ -396,45 +522,4 @@ def build_scenario(
             force_before_contact=controller_section.force_before_contact,
         ),
     )
-    controller = _build(source, "controller", lambda: PaperController(robot, controller_config))
-
-    # metrics
-    run_duration = simulation.duration if duration is None else float(duration)
-    metrics_section = scenario.metrics
-    phases: list[ForcePhase] = []
-    for seg in controller_section.segments:
-        if seg.force is not None and seg.force.link == metrics_section.force_link:
-            schedule = seg.force.schedule
-            for k, (t_start, value) in enumerate(schedule):
-                t_end = schedule[k + 1][0] if k + 1 < len(schedule) else simulation.duration
-                phases.append(ForcePhase(float(t_start), float(t_end), float(value)))
-    metrics = MetricsSpec(
-        impedance_links=tuple(metrics_section.impedance_links),
-        force_link=metrics_section.force_link,
-        force_phases=tuple(phases),
-        tracking_interval=tuple(metrics_section.tracking_interval)
-        if metrics_section.tracking_interval
-        else None,
-        tracking_joints=tuple(metrics_section.tracking_joints)
-        if metrics_section.tracking_joints
-        else None,
-        carrying_interval=tuple(metrics_section.carrying_interval)
-        if metrics_section.carrying_interval
-        else None,
-        grip_start=metrics_section.grip_start,
-        obstacles=tuple(metrics_section.obstacles),
-    )
-    if run_duration <= 0.0 or not math.isfinite(run_duration):
-        raise ScenarioError(source, "simulation.duration", f"{run_duration} is not a time > 0")
-    return ScenarioSetup(
-        scenario=scenario,
-        source=source,
-        world=world,
-        controller=controller,
-        config=config,
-        contact_model=ContactModel(world),
-        q0=q0,
-        metrics=metrics,
-        impedance=use_impedance,
-        duration=run_duration,
-    )
+    return _build(source, "controller", lambda: PaperController(robot, controller_config))

@@ -2,7 +2,8 @@
 
 ``run_scenario`` is what ``hrsm run`` calls; ``compare_scenario`` (``hrsm compare``) runs it
 without and with impedance into ``DIR/no_impedance`` and ``DIR/impedance`` and writes
-``DIR/comparison.md``.
+``DIR/comparison.md``; ``compare_controllers`` (``hrsm compare --controllers``) runs the
+paper's controller and the QP controller into ``DIR/paper`` and ``DIR/qp``.
 """
 
 from __future__ import annotations
@@ -19,7 +20,14 @@ from hrsm.scenarios.builder import ScenarioSetup, build_scenario
 from hrsm.scenarios.loader import load_scenario
 from hrsm.sim.log import atomic_write
 
-__all__ = ["RunOutcome", "compare_scenario", "paper_claims", "run_scenario"]
+__all__ = [
+    "RunOutcome",
+    "compare_controllers",
+    "compare_scenario",
+    "paper_claims",
+    "qp_claims",
+    "run_scenario",
+]
 
 METRICS_FILE = "metrics.json"
 
@@ -66,6 +74,7 @@ def run_scenario(
     progress: bool = True,
     figures: bool = True,
     view: bool = False,
+    controller: str | None = None,
 ) -> RunOutcome:
     """Load, build, simulate and report one scenario run.
 
@@ -81,9 +90,17 @@ def run_scenario(
         progress: Show a progress bar.
         figures: Write figures, report.md and replay.html.
         view: Stream the run to a meshcat browser view (about 30 frames per second).
+        controller: ``"paper"`` or ``"qp"`` (default: the file's ``controller.kind``).
     """
     scenario = load_scenario(source)
-    setup = build_scenario(scenario, str(source), impedance=impedance, duration=duration, seed=seed)
+    setup = build_scenario(
+        scenario,
+        str(source),
+        impedance=impedance,
+        duration=duration,
+        seed=seed,
+        controller=controller,
+    )
     out = Path(out_dir)
     simulator = setup.simulator()
     failure = None
@@ -110,11 +127,17 @@ def run_scenario(
     metrics = compute_metrics(setup.world, log, info, setup.metrics)
     metrics = {
         "scenario": scenario.name,
+        "controller": setup.controller_kind,
         "impedance": setup.impedance,
         "status": info["status"],
         "failure": failure,
         **metrics,
     }
+    if setup.controller_kind == "qp":
+        cascade = setup.controller.cascade  # type: ignore[union-attr]
+        metrics["qp_failures"] = int(cascade.failures)
+        metrics["qp_holds"] = int(cascade.holds)
+        metrics["qp_events"] = [event._asdict() for event in cascade.events[:20]]
     _write_json(out / METRICS_FILE, metrics)
     if figures:
         from hrsm.viz import write_replay_html
@@ -263,3 +286,88 @@ def compare_scenario(
         claims,
     )
     return without, with_, path
+
+
+def qp_claims(
+    scenario: str, paper: dict[str, Any], qp: dict[str, Any], safety_distance: float | None
+) -> list[tuple[str, bool | None, str]]:
+    """The [scenarios] claims checked on the QP run, and the QP's own: (claim, met, evidence).
+
+    Args:
+        scenario: The scenario's name.
+        paper: metrics.json of the paper controller's run.
+        qp: metrics.json of the QP run.
+        safety_distance: d_safe of the QP's obstacle barriers [m], or None.
+    """
+    claims = [c for c in paper_claims(scenario, paper, qp) if "impedance" not in c[0].lower()]
+    claims.append(
+        (
+            "No QP failure (every level solved, none relaxed or held)",
+            qp.get("qp_failures") == 0 and qp.get("qp_holds") == 0,
+            f"{qp.get('qp_failures')} failures, {qp.get('qp_holds')} holds",
+        )
+    )
+    distance = qp.get("min_obstacle_distance_m")
+    if safety_distance is not None and distance is not None:
+        claims.append(
+            (
+                f"Min obstacle distance >= d_safe - 1 mm ({safety_distance - 1e-3:.3f} m)",
+                distance >= safety_distance - 1e-3,
+                f"{distance:.4f} m",
+            )
+        )
+    penetration = qp.get("max_penetration_m")
+    claims.append(
+        (
+            "Penetration below 5 mm",
+            None if penetration is None else penetration < 5e-3,
+            "n/a" if penetration is None else f"{penetration * 1e3:.2f} mm",
+        )
+    )
+    return claims
+
+
+def compare_controllers(
+    source: str | os.PathLike[str],
+    out_dir: str | os.PathLike[str],
+    *,
+    duration: float | None = None,
+    seed: int | None = None,
+    progress: bool = True,
+) -> tuple[RunOutcome, RunOutcome, Path]:
+    """Run the paper's controller (with impedance) and the QP controller; write comparison.md.
+
+    Returns:
+        (paper run, QP run, path of comparison.md).
+    """
+    out = Path(out_dir)
+    common = {"duration": duration, "seed": seed, "progress": progress}
+    paper = run_scenario(source, out / "paper", controller="paper", **common)  # type: ignore[arg-type]
+    qp = run_scenario(source, out / "qp", controller="qp", **common)  # type: ignore[arg-type]
+    from hrsm.analysis.figures import make_comparison_figures
+    from hrsm.analysis.report import write_comparison
+    from hrsm.sim.log import load_run
+
+    scenario = load_scenario(source)
+    setup = build_scenario(scenario, str(source), duration=duration, seed=seed)
+    runs = {}
+    for label, outcome in (("without", paper), ("with", qp)):
+        record = load_run(outcome.path)
+        runs[label] = (record.log, record.info)
+    captions = ("(a) paper controller (eq. 64)", "(b) task-priority QP")
+    figures = make_comparison_figures(runs, setup.metrics, out / "figures", captions)
+    section = scenario.controller.qp
+    safety = None
+    if section is not None:
+        obstacle = [b.safety_distance for b in section.barriers if b.obstacles]
+        safety = min(obstacle) if obstacle else None
+    path = write_comparison(
+        out,
+        paper.metrics,
+        qp.metrics,
+        figures,
+        f"{scenario.name}: paper controller against the task-priority QP",
+        qp_claims(scenario.name, paper.metrics, qp.metrics, safety),
+        captions,
+    )
+    return paper, qp, path

@@ -26,6 +26,9 @@ __all__ = [
     "MetricsSection",
     "ModelSection",
     "ObjectSection",
+    "QPBarrierSection",
+    "QPSection",
+    "QPTaskSection",
     "ReferenceSection",
     "ScenarioFile",
     "SegmentSection",
@@ -267,19 +270,173 @@ class AttitudeSection(_Section):
     target: Annotated[list[FiniteFloat], Field(min_length=4, max_length=4)] = [0.0, 0.0, 0.0, 1.0]
 
 
-class ControllerSection(_Section):
-    """The controller and every gain."""
+Gain = PositiveFloat | list[PositiveFloat]
 
-    kind: Literal["paper"] = "paper"
+
+class QPTaskSection(_Section):
+    """One task of the QP controller (``[[controller.qp.tasks]]``), named for ``levels``.
+
+    ``kind`` selects the task and which keys apply:
+
+    * ``joint_trajectory``: the file's ``[reference]`` on ``joints`` (default all), ``kp``,
+      ``kd`` (acceleration gains: the paper's K_p1, K_d1 of eq. 31 read as M (q̈_d + K_p e +
+      K_d ė)).
+    * ``contact_force``: eq. (23) along the contact normal on sensor ``link`` against
+      ``target``; ``schedule``, ``inertia`` M_d [kg] or ``"natural"`` (the arm's own inertia
+      along the normal), ``damping`` B_d [N s/m], ``contact_threshold`` [N], ``joints``
+      (the leaning segment's joints that realise it, default all), ``filter_time_constant``
+      [s] of the sensor's low-pass.
+    * ``object_trajectory``: the gripping ``links`` carry the object to ``goal`` over
+      [``t0``, ``t1``] on world ``axes``; ``kp``, ``kd``; ``start_time`` (default t0).
+    * ``base_attitude``: ``kp``, ``kd`` [1/s², 1/s], ``target`` quaternion.
+    * ``posture``: a regulariser towards the initial angles; ``kp``, ``kd``.
+    """
+
+    name: str = Field(min_length=1)
+    kind: Literal[
+        "joint_trajectory", "contact_force", "object_trajectory", "base_attitude", "posture"
+    ]
+    weight: PositiveFloat = 1.0
+    kp: Gain | None = None
+    kd: Gain | None = None
+    joints: JointList | None = None
+    link: int | None = Field(default=None, ge=1)
+    target: str | None = None
+    schedule: list[Annotated[list[FiniteFloat], Field(min_length=2, max_length=2)]] | None = None
+    inertia: PositiveFloat | Literal["natural"] | None = None
+    damping: PositiveFloat | None = None
+    contact_threshold: PositiveFloat = 1.0
+    filter_time_constant: NonNegativeFloat = 0.0
+    links: JointList | None = None
+    goal: Vector3 | None = None
+    t0: NonNegativeFloat | None = None
+    t1: PositiveFloat | None = None
+    start_time: NonNegativeFloat | None = None
+    axes: list[Annotated[int, Field(ge=0, le=2)]] = [0, 1]
+    quaternion: Annotated[list[FiniteFloat], Field(min_length=4, max_length=4)] = [
+        0.0,
+        0.0,
+        0.0,
+        1.0,
+    ]
+
+    @model_validator(mode="after")
+    def _keys_of_kind(self) -> QPTaskSection:
+        needed = {
+            "joint_trajectory": ("kp", "kd"),
+            "contact_force": ("link", "target", "schedule", "inertia", "damping"),
+            "object_trajectory": ("links", "goal", "t0", "t1", "kp", "kd"),
+            "base_attitude": ("kp", "kd"),
+            "posture": ("kp", "kd"),
+        }[self.kind]
+        missing = [key for key in needed if getattr(self, key) is None]
+        if missing:
+            raise ValueError(f"a {self.kind!r} task needs {', '.join(missing)}")
+        if self.kind == "object_trajectory" and self.t1 <= self.t0:  # type: ignore[operator]
+            raise ValueError(f"t1 = {self.t1} must be after t0 = {self.t0}")
+        return self
+
+
+class QPBarrierSection(_Section):
+    """Collision barriers d̈ + k₁ ḋ + k₂ (d − d_safe) ≥ 0 (``[[controller.qp.barriers]]``).
+
+    ``obstacles`` (names) against ``links``, or self-collision ``group_a`` against
+    ``group_b``; pairs closer than ``influence`` [m] get a row (at most ``max_pairs``).
+    """
+
+    name: str = Field(min_length=1)
+    obstacles: list[str] = []
+    links: JointList | None = None
+    group_a: JointList | None = None
+    group_b: JointList | None = None
+    safety_distance: PositiveFloat
+    influence: PositiveFloat
+    k1: NonNegativeFloat
+    k2: NonNegativeFloat
+    max_pairs: Annotated[int, Field(ge=1)] = 16
+    soft_level: Annotated[int, Field(ge=0)] | None = None
+
+    @model_validator(mode="after")
+    def _pairs(self) -> QPBarrierSection:
+        obstacle = bool(self.obstacles) or self.links is not None
+        self_ = self.group_a is not None or self.group_b is not None
+        if obstacle == self_:
+            raise ValueError("give either obstacles and links, or group_a and group_b")
+        if obstacle and (not self.obstacles or self.links is None):
+            raise ValueError("an obstacle barrier needs both obstacles and links")
+        if self_ and (self.group_a is None or self.group_b is None):
+            raise ValueError("a self-collision barrier needs both group_a and group_b")
+        if self.influence <= self.safety_distance:
+            raise ValueError(
+                f"influence {self.influence} must exceed safety_distance {self.safety_distance}"
+            )
+        return self
+
+
+class QPSection(_Section):
+    """The strict task-priority QP controller (``hrsm run --controller qp``).
+
+    ``levels`` lists task names, highest priority first; every task is in one level.
+    ``eps_abs``, ``eps_rel``, ``max_iter``: ProxSuite's, default those of
+    :class:`hrsm.control.qp.SolverSettings`.
+    """
+
+    mode: Literal["strict", "weighted"] = "strict"
+    epsilon: NonNegativeFloat = 1e-4
+    acceleration_limit: PositiveFloat | None = None
+    base_acceleration_limit: PositiveFloat | None = None
+    levels: list[Annotated[list[str], Field(min_length=1)]] = Field(min_length=1)
+    tasks: list[QPTaskSection] = Field(min_length=1)
+    barriers: list[QPBarrierSection] = []
+    eps_abs: PositiveFloat | None = None
+    eps_rel: NonNegativeFloat | None = None
+    max_iter: Annotated[int, Field(ge=1)] | None = None
+
+    @model_validator(mode="after")
+    def _levels(self) -> QPSection:
+        names = [t.name for t in self.tasks]
+        if len(set(names)) != len(names):
+            raise ValueError(f"task names {names} repeat")
+        placed = [name for level in self.levels for name in level]
+        unknown = sorted(set(placed) - set(names))
+        if unknown:
+            raise ValueError(f"levels name unknown tasks {unknown} (tasks: {names})")
+        if len(set(placed)) != len(placed):
+            raise ValueError(f"a task appears in more than one level: {placed}")
+        unplaced = [name for name in names if name not in placed]
+        if unplaced:
+            raise ValueError(f"tasks {unplaced} are in no level")
+        for barrier in self.barriers:
+            if barrier.soft_level is not None and barrier.soft_level >= len(self.levels):
+                raise ValueError(
+                    f"barrier {barrier.name!r}: soft_level {barrier.soft_level} but only "
+                    f"{len(self.levels)} levels"
+                )
+        return self
+
+
+class ControllerSection(_Section):
+    """The controller and every gain: the paper's (eq. 64) and, optionally, the QP's."""
+
+    kind: Literal["paper", "qp"] = "paper"
     impedance: bool = True
     force_before_contact: bool = False
     bias_compensation: bool = True
     corrected_position: bool = False
-    segments: list[SegmentSection] = Field(min_length=1)
+    segments: list[SegmentSection] = []
     transport: TransportSection | None = None
     avoidance: AvoidanceSection | None = None
     self_collision: SelfCollisionSection | None = None
     attitude: AttitudeSection | None = None
+    qp: QPSection | None = None
+
+    @model_validator(mode="after")
+    def _kind(self) -> ControllerSection:
+        if self.kind == "paper" and not self.segments:
+            raise ValueError("the paper controller needs at least one [[controller.segments]]")
+        if self.kind == "qp" and self.qp is None:
+            raise ValueError("kind = 'qp' needs a [controller.qp] section")
+        return self
 
 
 class MetricsSection(_Section):
