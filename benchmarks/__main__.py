@@ -11,7 +11,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from benchmarks import bench_contact, bench_control, bench_dynamics, bench_simulation
+from benchmarks import bench_contact, bench_control, bench_dynamics, bench_qp, bench_simulation
 from benchmarks.timing import machine_info
 from hrsm.sim.log import atomic_write
 
@@ -33,11 +33,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     contact = bench_contact.run(quick=args.quick)
     simulation = bench_simulation.run(quick=args.quick)
     control = bench_control.run(quick=args.quick)
+    qp = bench_qp.run(quick=args.quick)
     for name, result in (
         ("dynamics", dynamics),
         ("contact", contact),
         ("simulation", simulation),
         ("control", control),
+        ("qp", qp),
     ):
         _write_atomic(
             args.out / f"{name}.json",
@@ -51,7 +53,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "dynamics_scaling_exponent": dynamics["scaling_exponent"]["aba"],
         "pinocchio_over_kane_speedup": dynamics["n24"]["aba"]["speedup"],
         "paper_tick_us": control["paper_tick"]["scenario2"]["median_us"],
-        "qp_cascade_tick_us": None,
+        "qp_cascade_tick_us": qp["qp_tick"]["scenario2"]["cascade"]["median_us"],
+        "qp_over_paper_tick": qp["qp_tick"]["scenario2"]["cascade_over_paper"],
         "scenario1_realtime_factor": control["scenario_realtime"]["scenario1"]["realtime_factor"],
         "scenario2_realtime_factor": control["scenario_realtime"]["scenario2"]["realtime_factor"],
     }
@@ -81,6 +84,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "## Control",
         "",
         *bench_control.table(control),
+        "",
+        "## QP",
+        "",
+        *bench_qp.table(qp),
         "",
     ]
     _write_atomic(args.out / "README.md", "\n".join(lines))

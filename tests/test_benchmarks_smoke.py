@@ -10,10 +10,24 @@ from benchmarks.__main__ import main
 
 def test_quick_benchmarks_write_results(tmp_path: Path) -> None:
     summary = main(["--quick", "--out", str(tmp_path)])
-    for name in ("summary.json", "dynamics.json", "README.md"):
+    for name in ("summary.json", "dynamics.json", "qp.json", "README.md"):
         assert (tmp_path / name).exists(), f"{name} was not written"
     written = json.loads((tmp_path / "summary.json").read_text())
     assert written["machine"]["cores"] >= 1
     assert summary["pinocchio_over_kane_speedup"] > 1.0, "Pinocchio should beat plain numpy"
-    for key in ("physics_step_us", "contact_scaling_exponent", "qp_cascade_tick_us"):
+    for key in (
+        "physics_step_us",
+        "contact_scaling_exponent",
+        "qp_cascade_tick_us",
+        "qp_over_paper_tick",
+    ):
         assert key in written
+    assert written["qp_cascade_tick_us"] > 0.0 and written["qp_over_paper_tick"] > 0.0
+    qp = json.loads((tmp_path / "qp.json").read_text())
+    for name in ("scenario1", "scenario2"):
+        assert {"paper", "cascade", "weighted"} <= set(qp["qp_tick"][name])
+        levels = qp["level_warm_cold"][name]
+        assert levels and all({"warm", "cold"} <= set(entry) for entry in levels.values())
+        for entry in qp["solver_comparison"][name].values():
+            assert "proxsuite persistent (warm)" in entry["solvers"]
+    assert "## QP" in (tmp_path / "README.md").read_text()
