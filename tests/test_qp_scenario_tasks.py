@@ -294,3 +294,30 @@ def test_capsule_pairs_keep_only_pairs_within_the_influence_distance() -> None:
         CapsulePairs(robot, 0.1, obstacles=[post])
     with pytest.raises(InvalidParameterError, match="group_a"):
         CapsulePairs(robot, 0.1, group_a=[1, 2])
+
+
+def test_force_law_of_eq_30_enters_the_inverse_dynamics(robot: Robot) -> None:
+    """τ_c = −J_nᵀ (F_ext + K_fp F_e + K_fi ∫F_e − K_damp ẋ_n), the integral clamped."""
+    from hrsm.control.gains import ForceGains
+
+    q, v = _random(robot, 5)
+    gains = ForceGains(15.0, 7.0, (10.0,) * 6, 20.0)
+    task = ContactForceTask(
+        robot, 14, _truss(), ForceSchedule(initial=10.0), 100.0, 2000.0, force_gains=gains
+    )
+    f = 6.0
+    for tick in range(3):
+        state = _state(robot, q, v, _measurement(robot, q, v, t=1e-3 * tick, force=f))
+        task.compute_residual(state)
+    assert task.integral == pytest.approx(2 * 1e-3 * (10.0 - f))  # two steps after the latch
+    joint, point, n = task.contact(state)
+    J_n = n @ state.point_jacobian(joint, point)
+    rate = n @ state.point_velocity(joint, point)
+    commanded = f + 15.0 * (10.0 - f) + 7.0 * task.integral - 10.0 * rate
+    assert task.commanded_force(state) == pytest.approx(commanded)
+    np.testing.assert_allclose(task.contact_torque(state), -commanded * J_n, atol=1e-12)
+    # anti-windup: |K_fi ∫F_e| <= 20 N however long the error lasts
+    for tick in range(3, 2000):
+        state = _state(robot, q, v, _measurement(robot, q, v, t=1e-2 * tick, force=0.0))
+        task.compute_residual(state)
+    assert 7.0 * task.integral == pytest.approx(20.0)

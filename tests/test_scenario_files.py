@@ -143,8 +143,8 @@ def _edited2(old: str, new: str) -> str:
 @pytest.mark.parametrize(
     ("old", "new", "key"),
     [
-        ('["carry"], ["arm"]]', '["carry"], ["arms"]]', "controller.qp"),
-        ('["carry"], ["arm"]]', '["carry"]]', "controller.qp"),
+        ('["joints", "carry"]]', '["joints", "carrry"]]', "controller.qp"),
+        ('["joints", "carry"]]', '["joints"]]', "controller.qp"),
         (
             "damping = 5000.0              # Paper B_H,d, read",
             "# no damping",
@@ -178,16 +178,13 @@ def test_qp_controller_is_built_from_the_file() -> None:
     kinds = [[type(m) for m in level] for level in controller.levels]
     assert kinds == [
         [BaseAttitudeTask, ContactForceTask],
-        [JointTrajectoryTask],
-        [ObjectTrajectoryTask],
-        [JointTrajectoryTask],
+        [JointTrajectoryTask, ObjectTrajectoryTask],
     ]
     assert [m.name for level in controller.levels for m in level] == [
         "attitude",
         "grip",
-        "wrap",
+        "joints",
         "carry",
-        "arm",
     ]
     barriers = [c for c in controller.limits if isinstance(c, DistanceBarrier)]
     assert [b.d_safe for b in barriers] == [0.05, 0.03]

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from hrsm.control import JointVelocityProfile
+from hrsm.control import ForceGains, JointVelocityProfile
 from hrsm.control.qp import (
     AccelerationLimit,
     BaseAttitudeTask,
@@ -99,7 +99,16 @@ def build_qp_controller(
                     task.damping,  # type: ignore[arg-type]
                     follow_object=task.target == object_name,
                     contact_threshold=task.contact_threshold,
+                    force_gains=None
+                    if task.force_kp is None
+                    else ForceGains(
+                        task.force_kp,
+                        task.force_ki,  # type: ignore[arg-type]
+                        (task.force_damping,) * 6,  # type: ignore[arg-type]
+                        task.integral_limit,
+                    ),
                     joints=task.joints,
+                    relative_links=task.relative_links,
                     filter_time_constant=task.filter_time_constant,
                     weight=task.weight,
                 ),

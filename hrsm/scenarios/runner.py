@@ -137,6 +137,7 @@ def run_scenario(
         cascade = setup.controller.cascade  # type: ignore[union-attr]
         metrics["qp_failures"] = int(cascade.failures)
         metrics["qp_holds"] = int(cascade.holds)
+        metrics["qp_warm_retries"] = int(cascade.warm_retries)
         metrics["qp_events"] = [event._asdict() for event in cascade.events[:20]]
     _write_json(out / METRICS_FILE, metrics)
     if figures:

@@ -285,7 +285,10 @@ class QPTaskSection(_Section):
       ``target``; ``schedule``, ``inertia`` M_d [kg] or ``"natural"`` (the arm's own inertia
       along the normal), ``damping`` B_d [N s/m], ``contact_threshold`` [N], ``joints``
       (the leaning segment's joints that realise it, default all), ``filter_time_constant``
-      [s] of the sensor's low-pass.
+      [s] of the sensor's low-pass; ``relative_links`` (a free target: the row is relative
+      to these links' mean midpoint); ``force_kp``, ``force_ki``, ``force_damping``,
+      ``integral_limit``: the force law of eq. (30) in the inverse dynamics (all three or
+      none).
     * ``object_trajectory``: the gripping ``links`` carry the object to ``goal`` over
       [``t0``, ``t1``] on world ``axes``; ``kp``, ``kd``; ``start_time`` (default t0).
     * ``base_attitude``: ``kp``, ``kd`` [1/s², 1/s], ``target`` quaternion.
@@ -307,6 +310,11 @@ class QPTaskSection(_Section):
     damping: PositiveFloat | None = None
     contact_threshold: PositiveFloat = 1.0
     filter_time_constant: NonNegativeFloat = 0.0
+    relative_links: JointList | None = None
+    force_kp: PositiveFloat | None = None
+    force_ki: PositiveFloat | None = None
+    force_damping: PositiveFloat | None = None
+    integral_limit: PositiveFloat = 20.0
     links: JointList | None = None
     goal: Vector3 | None = None
     t0: NonNegativeFloat | None = None
@@ -332,6 +340,9 @@ class QPTaskSection(_Section):
         missing = [key for key in needed if getattr(self, key) is None]
         if missing:
             raise ValueError(f"a {self.kind!r} task needs {', '.join(missing)}")
+        force = (self.force_kp, self.force_ki, self.force_damping)
+        if any(v is not None for v in force) and any(v is None for v in force):
+            raise ValueError("give all of force_kp, force_ki, force_damping, or none")
         if self.kind == "object_trajectory" and self.t1 <= self.t0:  # type: ignore[operator]
             raise ValueError(f"t1 = {self.t1} must be after t0 = {self.t0}")
         return self

@@ -242,6 +242,8 @@ def _check_finite(
 
 def _epsilon(value: object, n_x: int) -> float | np.ndarray:
     """ε as a finite number >= 0, or a vector (n_x,) of them (one per entry of x)."""
+    if isinstance(value, float) and 0.0 <= value < np.inf:  # the per-tick case, checked once
+        return value
     array = np.asarray(value, dtype=float) if not isinstance(value, str) else None
     if array is None or array.shape not in ((), (n_x,)):
         raise InvalidParameterError("epsilon", value, f"a number >= 0 or {n_x} of them")

@@ -1,39 +1,46 @@
-"""The contact-force task of a leaning segment: eq. (23) along the contact normal.
+"""The contact-force task of a leaning segment: eqs. (23) and (30) along the contact normal.
 
-The paper's hybrid impedance (eqs. 15, 23-25) asks the leaning segment to behave, in the
-force-controlled direction, as a mass-damper driven by the force error:
+Two parts, as the paper's hybrid control splits the contact direction from the motion ones
+(eqs. 32-34: P for the motion, I − P for the force):
 
-    M_d ẍ_n + B_d ẋ_n = F_d − F_ext                                                 (15), (23)
+1. An acceleration row (the task's residual), the impedance of eq. (23) along the normal:
 
-with no stiffness (F_ext → F_d at rest). As an acceleration task of one row, for the contact
-point p_c of the sensor link and the unit push direction n̂:
+       n̂ᵀ (J_p v̇ + J̇_p v) = (F_d(t) − F_ext − B_d n̂ᵀ ṗ_c) / M_d               (15), (23)
 
-    n̂ᵀ (J_p v̇ + J̇_p v) = (F_d(t) − F_ext − B_d n̂ᵀ ṗ_c) / M_d
+   At a high priority it takes the contact's normal direction away from the lower levels
+   (the joint trajectory cannot press along it: the cascade's version of P), and lets the
+   contact point yield or advance by the impedance (paper: M_H,d = 100 / 400 kg, B_H,d =
+   2000 / 5000 N s/m, read along the normal; ``inertia=None`` takes the arm's own inertia
+   Λ_n = (J_n M⁻¹ J_nᵀ)⁻¹ instead).
 
-Desired inertia. By default M_d is the arm's own inertia along the normal, the operational
-space mass Λ_n = (J_n M⁻¹ J_nᵀ)⁻¹ with J_n = n̂ᵀ J_p (``inertia=None``, "natural"): the row
-then asks for the torque J_nᵀ (F_d − F_ext − B_d ẋ_n), and with the measured F_ext added by
-the inverse dynamics (below) the link pushes with F_d − B_d ẋ_n: F_ext → F_d at rest, without
-an integral, and a free link approaches at F_d / B_d (eq. 16: 5 mm/s for the paper's 10 N and
-2000 N s/m). A fixed M_d ≫ Λ_n (the paper's M_H,d = 100 or 400 read along the normal, Λ_n
-being a few kg) divides the loop gain by M_d / Λ_n: measured in scenario 2 with M_d = 400, the
-grip force drifted to 59 N against its 10 N target.
+2. The normal force itself, in the inverse dynamics: the controller computes
+   τ = M v̇* + h − τ_c with (:meth:`ContactForceTask.contact_torque`)
 
-The task is switched on at the first contact (the sensor reading above
+       τ_c = −J_nᵀ (F_ext + K_fp F_e + K_fi ∫F_e dt − K_damp ẋ_n),   F_e = F_d − F_ext
+
+   the measured contact force (what the target pushes back with) plus the correction of the
+   paper's force law, eq. (30) (paper: K_fp = 15, K_fi = 7, K_damp = 10 N s/m). With the
+   normal acceleration fixed by the row, a blocked contact point sees the force
+   F_ext + K_fp F_e + K_fi ∫F_e: at rest F_e → 0 (eq. 29), whatever the unmeasured
+   contacts of the other wound links add, which the integral absorbs. Without
+   ``force_gains`` the term is the measured force alone (a pure admittance).
+
+   Why not the row alone: with M_d = 400 kg and Λ_n ~ 4 kg the row's force authority is
+   Λ_n / M_d ~ 1 %: measured in scenario 2, the grip force drifted to 59 N for a 10 N target
+   while the joint trajectory pressed; with M_d = Λ_n the row regulates an isolated contact,
+   but its noise (0.5 N / Λ_n ~ 0.1 m/s²) mobilised the whole arm and saturated the base
+   torque, and the carry diverged (both measured).
+
+The task is switched on at the first contact (the raw sensor reading above
 ``contact_threshold``, latched), as the paper controller switches from eq. (33) to (34). Until
-then its row is zero and the lower levels (the joint trajectory) bring the link to the target.
+then its row is zero, τ_c is zero, and the lower levels bring the link to the target.
 
 Contact geometry. The controller does not know the true contact point: as the paper
 controller does, the closest points of the sensor link's axis segment and of the target
 cylinder's axis give n̂ (from the link towards the target's axis) and p_c = (link-axis point)
 + r_link n̂. A followed object's axis comes from ``measurement.object_pose``.
 
-Measured contact force. From the first contact on, the sensor's reading f enters the inverse
-dynamics: the target pushes the link with −f n̂ at p_c, so τ_c = −f J_pᵀ n̂ is added to
-:attr:`QPState.contact_torque` (:meth:`ContactForceTask.contact_torque`). Contacts without a
-sensor (the other wrapped links) are not measured and act as disturbances on the lower levels.
-
-Units: forces [N], M_d [kg], B_d [N s/m]; the row in [m/s²].
+Units: forces [N], M_d [kg], B_d and K_damp [N s/m], K_fi [1/s]; the row in [m/s²].
 """
 
 from __future__ import annotations
@@ -45,7 +52,7 @@ import numpy.typing as npt
 
 from hrsm.control.attitude import quaternion_to_matrix
 from hrsm.control.avoidance import closest_points_of_segment_pair
-from hrsm.control.gains import ForceSchedule
+from hrsm.control.gains import ForceGains, ForceSchedule
 from hrsm.control.qp.state import QPState
 from hrsm.control.qp.tasks import Residual, Task
 from hrsm.errors import InvalidParameterError
@@ -92,19 +99,24 @@ class ContactForceTask(Task):
         damping: B_d [N s/m], > 0 (the paper's B_H,d read along the normal).
         follow_object: Take the target's axis from ``measurement.object_pose``.
         contact_threshold: Reading [N] that declares the first contact (latched).
-        joints: The leaning segment's joints (1-based) that realise the row, default all (and
-            the base). The paper's force law acts through the segment's joints only (eq. 30 on
-            J_sec1); restricted, the row reads "these joints' share of the normal
-            acceleration", and the other joints are left to the lower levels.
-        filter_time_constant: τ_f [s] of a first-order low-pass on the sensor reading (0: none).
-            With M_d = Λ_n of a few kg, 0.5 N of sensor noise asks for ~0.1 m/s² of
-            acceleration noise.
+        force_gains: K_fp, K_fi, K_damp (its first, linear entry is used along the normal)
+            and the integral's anti-windup bound of eq. (30), or None (no correction).
+        joints: The leaning segment's joints (1-based) that carry the row and the force
+            law's correction, default all (and the base). The paper's force law acts through
+            the segment's Jacobian J_sec1 (eq. 30).
+        filter_time_constant: τ_f [s] of a first-order low-pass on the reading used by the
+            row and the force law (0: none; the latch reads the raw value).
+        relative_links: For a free target held by a wrap: links (1-based) whose mean axis
+            midpoint c stands for the target's motion; the row and ẋ_n are then relative,
+            n̂ᵀ (p̈_c − c̈), so the row does not forbid carrying the wrap and its object along
+            n̂ (the QP does not model the object's acceleration). Default None (fixed target).
         weight: Weight in its level.
 
     Attributes:
         active: Whether the first contact has been declared.
         normal: The last push direction n̂ (world), shape (3,).
         desired, measured: F_d and F_ext of the last tick [N].
+        integral: ∫F_e dt [N s] of eq. (30).
         last_inertia: M_d of the last active tick [kg].
     """
 
@@ -119,7 +131,9 @@ class ContactForceTask(Task):
         *,
         follow_object: bool = False,
         contact_threshold: float = 1.0,
+        force_gains: ForceGains | None = None,
         joints: Sequence[int] | None = None,
+        relative_links: Sequence[int] | None = None,
         filter_time_constant: float = 0.0,
         weight: npt.ArrayLike = 1.0,
     ) -> None:
@@ -138,6 +152,11 @@ class ContactForceTask(Task):
         self.inertia = None if inertia is None else positive("inertia", inertia)
         self.damping = positive("damping", damping)
         self.follow_object = bool(follow_object)
+        if force_gains is not None and not isinstance(force_gains, ForceGains):
+            raise InvalidParameterError("force_gains", force_gains, "ForceGains or None")
+        self.force_gains = force_gains
+        self.integral = 0.0
+        self._last_time: float | None = None
         self.contact_threshold = positive("contact_threshold", contact_threshold)
         self._radius = float(robot.arm.link.capsule_radius)
         self._frame = robot.link_frame_ids[self.sensor_link - 1]
@@ -152,6 +171,14 @@ class ContactForceTask(Task):
             self._mask = np.zeros(robot.nv)
             self._mask[robot.v_indices(chosen)] = 1.0
         self.joints = None if joints is None else tuple(int(j) for j in joints)
+        self._relative: np.ndarray | None = None
+        if relative_links is not None:
+            chosen = [int(k) for k in relative_links]
+            if not chosen or any(not 1 <= k <= robot.n_links for k in chosen):
+                raise InvalidParameterError(
+                    "relative_links", list(relative_links), f"link numbers 1..{robot.n_links}"
+                )
+            self._relative = np.asarray(chosen, dtype=int) - 1
         self.filter_time_constant = finite("filter_time_constant", filter_time_constant)
         if self.filter_time_constant < 0.0:
             raise InvalidParameterError(
@@ -167,9 +194,11 @@ class ContactForceTask(Task):
         self._cache: tuple[QPState, int, tuple[int, np.ndarray, np.ndarray]] | None = None
 
     def reset(self) -> None:
-        """Forget the first contact and the filter."""
+        """Forget the first contact, the integral and the filter."""
         self.active = False
         self.normal = np.zeros(3)
+        self.integral = 0.0
+        self._last_time = None
         self._filtered = None
         self._reading_cache = None
 
@@ -232,20 +261,47 @@ class ContactForceTask(Task):
         """n̂ᵀ J_p at the contact point, shape (1, nx)."""
         return state.to_x(self._normal_jacobian(state)[None, :])
 
+    def _reference_points(self, state: QPState) -> list[tuple[int, np.ndarray]]:
+        """(joint id, world point) of the midpoints of ``relative_links`` (empty: none)."""
+        if self._relative is None:
+            return []
+        starts, ends = state.link_axes()
+        midpoints = 0.5 * (starts[self._relative] + ends[self._relative])
+        joints = state.link_joints[self._relative]
+        return [(int(j), p) for j, p in zip(joints, midpoints, strict=True)]
+
     def _normal_jacobian(self, state: QPState) -> np.ndarray:
-        """J_n = n̂ᵀ J_p on the task's joints, shape (nv,)."""
+        """J_n = n̂ᵀ (J_p − J_c) on the task's joints, shape (nv,) (J_c: see relative_links)."""
         joint, point, direction = self.contact(state)
-        return (direction @ state.point_jacobian(joint, point)) * self._mask
+        J = state.point_jacobian(joint, point)
+        reference = self._reference_points(state)
+        if reference:
+            J = J - sum(state.point_jacobian(j, p) for j, p in reference) / len(reference)
+        return (direction @ J) * self._mask
+
+    def _normal_rate(self, state: QPState) -> float:
+        """ẋ_n = n̂ᵀ (ṗ_c − ċ) [m/s]."""
+        joint, point, direction = self.contact(state)
+        velocity = state.point_velocity(joint, point)
+        reference = self._reference_points(state)
+        if reference:
+            velocity = velocity - sum(state.point_velocity(j, p) for j, p in reference) / len(
+                reference
+            )
+        return float(direction @ velocity)
 
     def compute_error_rate(self, state: QPState) -> np.ndarray:
-        """−ẋ_n = −n̂ᵀ ṗ_c [m/s], shape (1,) (no rate reference: no stiffness)."""
-        joint, point, direction = self.contact(state)
-        return np.array([-(direction @ state.point_velocity(joint, point))])
+        """−ẋ_n [m/s], shape (1,) (no rate reference: no stiffness)."""
+        return np.array([-self._normal_rate(state)])
 
     def compute_drift(self, state: QPState) -> np.ndarray:
-        """n̂ᵀ J̇_p v [m/s²], shape (1,)."""
+        """n̂ᵀ (J̇_p v − J̇_c v) [m/s²], shape (1,)."""
         joint, point, direction = self.contact(state)
-        return np.array([direction @ state.point_drift(joint, point)])
+        drift = state.point_drift(joint, point)
+        reference = self._reference_points(state)
+        if reference:
+            drift = drift - sum(state.point_drift(j, p) for j, p in reference) / len(reference)
+        return np.array([direction @ drift])
 
     def normal_inertia(self, state: QPState) -> float:
         """M_d [kg]: the given inertia, or Λ_n = (J_n M⁻¹ J_nᵀ)⁻¹ of the arm (natural)."""
@@ -262,24 +318,69 @@ class ContactForceTask(Task):
         self.last_inertia = self.normal_inertia(state)
         return (error + self.damping * rate) / self.last_inertia
 
+    def _raw(self, state: QPState) -> float:
+        measurement = state.measurement
+        if measurement is None:
+            return 0.0
+        return finite("sensor reading", measurement.sensor_force(self.sensor_link))
+
     def compute_residual(self, state: QPState) -> Residual:
-        """The row once the contact is declared; a zero row before (no constraint)."""
+        """The row once the contact is declared; a zero row before (no constraint).
+
+        Called once per control period: it also latches the contact and integrates F_e.
+        """
         measured = self._reading(state)
         self.desired = float(self.schedule(state.time))
         self.measured = measured
-        if not self.active and measured > self.contact_threshold:
+        if not self.active and self._raw(state) > self.contact_threshold:
             self.active = True
         if not self.active:
+            self._last_time = state.time
             return Residual(np.zeros((1, self._nx)), np.zeros(1))
+        gains = self.force_gains
+        if gains is not None and self._last_time is not None and state.time > self._last_time:
+            bound = gains.integral_force_limit / gains.ki
+            self.integral = float(
+                np.clip(
+                    self.integral + (self.desired - measured) * (state.time - self._last_time),
+                    -bound,
+                    bound,
+                )
+            )
+        self._last_time = state.time
         _, _, self.normal = self.contact(state)
         return super().compute_residual(state)
 
+    def commanded_force(self, state: QPState) -> float:
+        """F_ext + K_fp F_e + K_fi ∫F_e − K_damp ẋ_n [N] (F_ext alone without force gains)."""
+        measured = self._reading(state)
+        gains = self.force_gains
+        if gains is None:
+            return measured
+        rate = self._normal_rate(state)
+        error = self.schedule(state.time) - measured
+        return measured + gains.kp * error + gains.ki * self.integral - gains.damping[0] * rate
+
     def contact_torque(self, state: QPState) -> np.ndarray | None:
-        """τ_c = −F_ext J_pᵀ n̂ [N m], shape (nv,), once active; None before."""
+        """τ_c = −J_nᵀ (commanded force) [N m], shape (nv,), once active; None before.
+
+        The measured part acts through the whole chain (it is a physical force on the link);
+        the force law's correction through the task's joints. With ``relative_links`` J_n is
+        relative, n̂ᵀ (J_p − J_c): the target's push on the link is taken as balanced by the
+        wrap's unmeasured contacts (an internal squeeze, as it is for a held free object), so
+        the joints before the wrap are not loaded with an unbalanced 10 N.
+        """
         if not self.active:
             return None
         joint, point, direction = self.contact(state)
-        return -self._reading(state) * (direction @ state.point_jacobian(joint, point))
+        J = state.point_jacobian(joint, point)
+        reference = self._reference_points(state)
+        if reference:
+            J = J - sum(state.point_jacobian(j, p) for j, p in reference) / len(reference)
+        J_full = direction @ J
+        measured = self._reading(state)
+        correction = self.commanded_force(state) - measured
+        return -measured * J_full - correction * (J_full * self._mask)
 
     def signals(self) -> dict[str, float | bool | np.ndarray]:
         """``<name>_force_desired``, ``_force_measured`` [N], ``_contact_active``, ``_normal``."""
@@ -289,6 +390,7 @@ class ContactForceTask(Task):
             f"{self.name}_contact_active": self.active,
             f"{self.name}_normal": self.normal.copy(),
             f"{self.name}_inertia": self.last_inertia,
+            f"{self.name}_force_integral": self.integral,
         }
 
     def _label(self) -> str:
