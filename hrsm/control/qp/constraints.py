@@ -269,20 +269,22 @@ def distance_barrier(
     """
     if not pairs:
         return None
-    G = np.zeros((len(pairs), state.nx))
-    h = np.zeros(len(pairs))
-    for row, pair in enumerate(pairs):
-        n = np.asarray(pair.normal, dtype=float)
-        p_a = np.asarray(pair.point_a, dtype=float)
-        p_b = np.asarray(pair.point_b, dtype=float)
-        J_a = state.point_jacobian(pair.joint_a, p_a)
-        J_rel = n @ (J_a - state.point_jacobian(pair.joint_b, p_b))
-        drift = n @ (state.point_drift(pair.joint_a, p_a) - state.point_drift(pair.joint_b, p_b))
-        distance = float(n @ (p_a - p_b)) - pair.offset
-        rate = float(J_rel @ state.v)
-        G[row, : state.nv] = -J_rel
-        h[row] = drift + k1 * rate + k2 * (distance - d_safe)
-    return Constraint(G, h)
+    m = len(pairs)
+    normals = np.array([pair.normal for pair in pairs], dtype=float)
+    points_a = np.array([pair.point_a for pair in pairs], dtype=float)
+    points_b = np.array([pair.point_b for pair in pairs], dtype=float)
+    offsets = np.array([pair.offset for pair in pairs], dtype=float)
+    joints = [pair.joint_a for pair in pairs] + [pair.joint_b for pair in pairs]
+    rows, rates, drifts = state.normal_rows(
+        joints, np.concatenate([points_a, points_b]), np.concatenate([normals, normals])
+    )
+    J_rel = rows[:m] - rows[m:]
+    drift = drifts[:m] - drifts[m:]
+    rate = rates[:m] - rates[m:]
+    distance = np.einsum("mi,mi->m", normals, points_a - points_b) - offsets
+    G = np.zeros((m, state.nx))
+    G[:, : state.nv] = -J_rel
+    return Constraint(G, drift + k1 * rate + k2 * (distance - d_safe))
 
 
 class DistanceBarrier(Limit):

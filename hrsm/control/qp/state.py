@@ -37,6 +37,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+from hrsm.control.kinematics import cross_rows
 from hrsm.errors import InvalidParameterError, InvalidStateError
 from hrsm.model.robot import Robot
 from hrsm.params import BaseMotion
@@ -139,6 +140,8 @@ class QPState:
         self.stamp += 1
         self.q, self.v = q, v
         self.contact_torque = np.zeros(self.nv)
+        self._jacobians: dict[int, np.ndarray] = {}
+        self._motions: dict[int, np.ndarray] = {}
         upper = pin.crba(model, data, q)
         self.M = np.where(self._upper, upper, upper.T)
         self.h = np.array(pin.rnea(model, data, q, v, self._zero))
@@ -202,6 +205,36 @@ class QPState:
         placement = self.data.oMf[frame]
         return int(self.model.frames[frame].parentJoint), np.asarray(placement.act(point_local))
 
+    def joint_jacobian(self, joint: int) -> np.ndarray:
+        """The joint's WORLD Jacobian [v_o; ω], shape (6, nv) (computed once per update)."""
+        J = self._jacobians.get(joint)
+        if J is None:
+            if joint == 0:
+                J = np.zeros((6, self.nv))
+            else:
+                J = pin.getJointJacobian(self.model, self.data, joint, pin.ReferenceFrame.WORLD)
+            self._jacobians[joint] = J
+        return J
+
+    def joint_motion(self, joint: int) -> np.ndarray:
+        """[v_o, ω, a_o, α] of the joint's body (world, at the origin), shape (4, 3).
+
+        a_o, α: the spatial acceleration when v̇ = 0 (the drift). Zeros for joint 0.
+        """
+        motion = self._motions.get(joint)
+        if motion is None:
+            if joint == 0:
+                motion = np.zeros((4, 3))
+            else:
+                placement = self.data.oMi[joint]
+                twist = placement.act(self.data.v[joint])
+                acceleration = placement.act(self.data.a[joint])
+                motion = np.array(
+                    [twist.linear, twist.angular, acceleration.linear, acceleration.angular]
+                )
+            self._motions[joint] = motion
+        return motion
+
     def point_jacobian(self, joint: int, point: np.ndarray) -> np.ndarray:
         """J_p, shape (3, nv), of the world point ``point`` [m] fixed on ``joint``'s body.
 
@@ -209,25 +242,47 @@ class QPState:
         """
         if joint == 0:
             return np.zeros((3, self.nv))
-        J = pin.getJointJacobian(self.model, self.data, joint, pin.ReferenceFrame.WORLD)
+        J = self.joint_jacobian(joint)
         return J[:3] - skew(point) @ J[3:]
 
     def point_velocity(self, joint: int, point: np.ndarray) -> np.ndarray:
         """ṗ = J_p v [m/s], shape (3,), of a world point fixed on ``joint``'s body."""
         if joint == 0:
             return np.zeros(3)
-        twist = self.data.oMi[joint].act(self.data.v[joint])
-        return np.asarray(twist.linear + _cross(twist.angular, point))
+        v_o, omega = self.joint_motion(joint)[:2]
+        return v_o + _cross(omega, point)
 
     def point_drift(self, joint: int, point: np.ndarray) -> np.ndarray:
         """J̇_p v [m/s²], shape (3,): the classical acceleration of the point when v̇ = 0."""
         if joint == 0:
             return np.zeros(3)
-        placement = self.data.oMi[joint]
-        twist = placement.act(self.data.v[joint])
-        acceleration = placement.act(self.data.a[joint])
-        omega = twist.angular
-        velocity = twist.linear + _cross(omega, point)
-        return np.asarray(
-            acceleration.linear + _cross(acceleration.angular, point) + _cross(omega, velocity)
+        v_o, omega, a_o, alpha = self.joint_motion(joint)
+        velocity = v_o + _cross(omega, point)
+        return a_o + _cross(alpha, point) + _cross(omega, velocity)
+
+    def normal_rows(
+        self, joints: npt.ArrayLike, points: np.ndarray, normals: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """nᵀ J_p, nᵀ ṗ and nᵀ J̇_p v of many body-fixed points at once.
+
+        Args:
+            joints: Joint id of each point (0: fixed in the world), shape (m,).
+            points: World points [m], shape (m, 3).
+            normals: World directions, shape (m, 3).
+
+        Returns:
+            (rows (m, nv), rates (m,) [m/s], drifts (m,) [m/s²]).
+        """
+        joints = np.asarray(joints, dtype=int)
+        J = np.array([self.joint_jacobian(int(j)) for j in joints])  # (m, 6, nv)
+        motion = np.array([self.joint_motion(int(j)) for j in joints])  # (m, 4, 3)
+        moment = cross_rows(normals, points)  # nᵀ [p]× w = (n × p)ᵀ w
+        rows = np.einsum("mi,min->mn", normals, J[:, :3]) - np.einsum(
+            "mi,min->mn", moment, J[:, 3:]
         )
+        v_o, omega, a_o, alpha = (motion[:, k] for k in range(4))
+        velocity = v_o + cross_rows(omega, points)
+        rates = np.einsum("mi,mi->m", normals, velocity)
+        acceleration = a_o + cross_rows(alpha, points) + cross_rows(omega, velocity)
+        drifts = np.einsum("mi,mi->m", normals, acceleration)
+        return rows, rates, drifts
