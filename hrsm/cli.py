@@ -217,10 +217,21 @@ def view(
 def demo(
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bars")] = False,
 ) -> None:
-    """The main job: both scenarios with and without impedance, into runs/."""
+    """The main job: both scenarios with and without impedance, then with the QP, into runs/."""
     info()
     for scenario in ("scenario1", "scenario2"):
         compare(scenario, out=Path("runs") / scenario, duration=None, seed=None, quiet=quiet)
+    for scenario in ("scenario1", "scenario2"):
+        run(
+            scenario,
+            no_impedance=False,
+            controller="qp",
+            duration=None,
+            seed=None,
+            out=Path("runs") / f"{scenario}_qp",
+            quiet=quiet,
+            view=False,
+        )
 
 
 @app.command()
