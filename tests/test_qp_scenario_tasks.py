@@ -224,6 +224,7 @@ def test_capsule_pairs_match_coal(seed: int) -> None:
         obstacles=[post],
         group_a=range(13, 25),
         group_b=range(1, 13),
+        chain_minima=False,
     )
     q, v = _random(robot, 10 + seed)
     state = QPState(robot)
@@ -277,6 +278,7 @@ def test_capsule_pairs_keep_only_pairs_within_the_influence_distance() -> None:
         obstacles=[post],
         group_a=range(15, 25),
         group_b=range(1, 15),
+        chain_minima=False,
     )
     state = QPState(robot)
     state.update(robot.neutral(), np.zeros(robot.nv))
@@ -321,3 +323,35 @@ def test_force_law_of_eq_30_enters_the_inverse_dynamics(robot: Robot) -> None:
         state = _state(robot, q, v, _measurement(robot, q, v, t=1e-2 * tick, force=0.0))
         task.compute_residual(state)
     assert 7.0 * task.integral == pytest.approx(20.0)
+
+
+def test_chain_minima_keep_one_row_per_approach() -> None:
+    """Links bent around a post: only the local minima of the distance along the chain."""
+    robot = Robot.paper(1, "fixed")
+    state = QPState(robot)
+    angles = np.zeros(24)
+    angles[9] = 0.6  # a kink at joint 10: links 9-11 near a post put at the kink
+    state.update(robot.configuration(angles), np.zeros(robot.nv))
+    starts, _ = state.link_axes()
+    centre = starts[9] + np.array([0.2, 0.0, 0.0])
+    post = Cylinder("post", 0.05, 2.0, tuple(centre), (0.0, 0.0, 1.0))
+    common = {"obstacle_links": range(1, 25), "obstacles": [post]}
+    every = CapsulePairs(robot, 0.5, chain_minima=False, **common)
+    minima = CapsulePairs(robot, 0.5, **common)
+    _, distances = every.distances(state)
+    near = np.flatnonzero(distances < 0.5)
+    kept = minima(state)
+    assert 0 < len(kept) < near.size, (len(kept), near.size)
+    kept_distances = sorted(p.normal @ (p.point_a - p.point_b) - p.offset for p in kept)
+    assert kept_distances[0] == pytest.approx(distances.min(), abs=1e-12)
+    for index in near:
+        is_minimum = all(
+            distances[index] <= distances[j]
+            for j in (index - 1, index + 1)
+            if 0 <= j < distances.size
+        )
+        match = any(
+            abs((p.normal @ (p.point_a - p.point_b) - p.offset) - distances[index]) < 1e-12
+            for p in kept
+        )
+        assert match == is_minimum, index

@@ -89,3 +89,27 @@ def test_unknown_scenario_and_controller(tmp_path: Path) -> None:
     assert "Traceback" not in result.stderr
     result = _hrsm("run", "scenario1", "--controller", "magic", "--quiet", "--out", str(tmp_path))
     assert result.returncode == 2 and "--controller" in result.stderr
+
+
+def test_compare_controllers_writes_paper_and_qp_runs(tmp_path: Path) -> None:
+    result = _hrsm(
+        "compare",
+        "scenario2",
+        "--controllers",
+        "--duration",
+        "0.2",
+        "--quiet",
+        "--out",
+        str(tmp_path),
+    )
+    assert result.returncode == 0, result.stderr
+    paper = json.loads((tmp_path / "paper" / "metrics.json").read_text())
+    qp = json.loads((tmp_path / "qp" / "metrics.json").read_text())
+    assert paper["controller"] == "paper" and "qp_failures" not in paper
+    assert qp["controller"] == "qp" and qp["qp_failures"] == 0 and qp["qp_holds"] == 0
+    assert set(qp) >= METRIC_KEYS, METRIC_KEYS - set(qp)
+    comparison = (tmp_path / "comparison.md").read_text()
+    assert "(a) paper controller" in comparison and "(b) task-priority QP" in comparison
+    assert "No QP failure" in comparison
+    with np.load(tmp_path / "qp" / "log.npz", allow_pickle=False) as log:
+        assert log["ctrl_qp_status"].shape[1] == 2  # two levels in scenario2.toml

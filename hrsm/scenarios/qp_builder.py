@@ -201,7 +201,7 @@ def build_qp_controller(
             levels[barrier.soft_level].append(SoftConstraint(limit))
     given = {
         key: getattr(section, key)
-        for key in ("eps_abs", "eps_rel", "max_iter")
+        for key in ("eps_abs", "eps_rel", "max_iter", "reset_penalties")
         if getattr(section, key) is not None
     }
     settings = build(prefix, lambda: SolverSettings(**given))

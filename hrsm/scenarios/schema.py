@@ -388,8 +388,8 @@ class QPSection(_Section):
     """The strict task-priority QP controller (``hrsm run --controller qp``).
 
     ``levels`` lists task names, highest priority first; every task is in one level.
-    ``eps_abs``, ``eps_rel``, ``max_iter``: ProxSuite's, default those of
-    :class:`hrsm.control.qp.SolverSettings`.
+    ``eps_abs``, ``eps_rel``, ``max_iter``, ``reset_penalties``: ProxSuite's settings,
+    default those of :class:`hrsm.control.qp.SolverSettings`.
     """
 
     mode: Literal["strict", "weighted"] = "strict"
@@ -402,6 +402,7 @@ class QPSection(_Section):
     eps_abs: PositiveFloat | None = None
     eps_rel: NonNegativeFloat | None = None
     max_iter: Annotated[int, Field(ge=1)] | None = None
+    reset_penalties: bool | None = None
 
     @model_validator(mode="after")
     def _levels(self) -> QPSection:

@@ -46,6 +46,12 @@ class CapsulePairs:
         obstacles: Fixed cylinders.
         group_a: Links (1-based) paired with every link of ``group_b`` (self-collision).
         group_b: See ``group_a``.
+        chain_minima: Keep only the pairs whose distance is a local minimum along the chain
+            (not larger than the same obstacle's distance to the neighbouring links, or, for
+            link pairs, than that of the pairs one link over). Neighbouring links near one
+            obstacle give nearly parallel rows that meet at their common joint: measured in
+            scenario 2, six such rows at the post made ProxSuite's level 0 take ~700
+            iterations per tick (18 ms) where the local minima alone take a few.
 
     Attributes:
         n_pairs: Number of candidate pairs checked each tick.
@@ -61,6 +67,7 @@ class CapsulePairs:
         obstacles: Sequence[Cylinder] = (),
         group_a: Sequence[int] = (),
         group_b: Sequence[int] = (),
+        chain_minima: bool = True,
     ) -> None:
         n = robot.n_links
         self.influence = positive("influence", influence)
@@ -110,6 +117,25 @@ class CapsulePairs:
             self._queries[3, : link_o.size] = self._obstacle_ends[:, 1]
         self._offsets = np.concatenate([self._offset_o, self._offset_s])
         self.last_distances = np.full(self.n_pairs, np.inf)
+        # neighbours of each pair along the chain: (link ± 1, same obstacle) for link-obstacle
+        # pairs, (i ± 1, j) and (i, j ± 1) for link-link pairs; -1 where there is none
+        key = {
+            ("o", int(k), int(o)): n
+            for n, (k, o) in enumerate(zip(link_o, obstacle_index, strict=True))
+        }
+        start = link_o.size
+        key.update({("s", i, j): start + n for n, (i, j) in enumerate(pairs)})
+        neighbours = np.full((self.n_pairs, 4), -1, dtype=int)
+        for n, (k, o) in enumerate(zip(link_o.tolist(), obstacle_index.tolist(), strict=True)):
+            neighbours[n, :2] = [key.get(("o", k - 1, o), -1), key.get(("o", k + 1, o), -1)]
+        for n, (i, j) in enumerate(pairs):
+            candidates = [(i - 1, j), (i + 1, j), (i, j - 1), (i, j + 1)]
+            neighbours[start + n] = [
+                key.get(("s", min(a, b), max(a, b)), -1) if abs(a - b) > 1 else -1
+                for a, b in candidates
+            ]
+        self._neighbours = neighbours
+        self.chain_minima = bool(chain_minima)
 
     def distances(self, state: QPState) -> tuple[np.ndarray, np.ndarray]:
         """(closest points [p_a, p_b] on the axes, shape (2, m, 3); surface distances (m,))."""
@@ -130,7 +156,11 @@ class CapsulePairs:
     def __call__(self, state: QPState) -> list[WitnessPair]:
         """The witness pairs with surface distance below ``influence``."""
         points, distance = self.distances(state)
-        close = np.flatnonzero(distance < self.influence)
+        keep = distance < self.influence
+        if self.chain_minima and keep.any():
+            padded = np.append(distance, np.inf)  # index -1: no neighbour
+            keep &= np.all(distance[:, None] <= padded[self._neighbours], axis=1)
+        close = np.flatnonzero(keep)
         if close.size == 0:
             return []
         joints = state.link_joints

@@ -131,6 +131,14 @@ class SolverSettings:
             either converges in a few iterations or, rarely, stalls (measured in scenario 2:
             5 of 2400 warm level solves ran out of 200 × 50 iterations, ~40 ms each, where a
             cold solve of the same problem took 7); a stalled warm solve is retried cold.
+        cold_after_stall: Control ticks a level is solved cold after its warm start stalled.
+            Default 50: stalls come in bursts (scenario 2, 27-30 s: a median of ~600
+            iterations per warm solve of level 0, ~17 ms per tick), where a cold solve takes
+            ~13 iterations (~0.7 ms).
+        slow_warm_iterations: A warm solve that needs more (inner) iterations than this counts
+            as a stall for ``cold_after_stall``, though it converged. Default 50: in scenario
+            2's last 5 s, with barrier rows active, warm solves of level 0 converged in ~400
+            iterations (~12 ms) where cold ones take ~13.
         max_iter_in: Inner (semi-smooth Newton) iterations per outer one. Default 50. The
             two bound a solve's work: 10⁴ inner iterations, ~50 ms at N = 24 for a level that
             cannot converge (with 1000 × 1500 we measured a 15 s solve).
@@ -161,6 +169,8 @@ class SolverSettings:
     eps_rel: float = 0.0
     max_iter: int = 200
     max_iter_warm: int = 100
+    cold_after_stall: int = 50
+    slow_warm_iterations: int = 50
     max_iter_in: int = 50
     eps_primal_inf: float = 1e-8
     eps_dual_inf: float = 0.0
@@ -179,6 +189,10 @@ class SolverSettings:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise InvalidParameterError(f"settings.{name}", value, "an integer >= 1")
+        for name in ("cold_after_stall", "slow_warm_iterations"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise InvalidParameterError(f"settings.{name}", value, "an integer >= 0")
 
     def apply(self, qp: _PROXQP.dense.QP, detect_infeasibility: bool = True) -> None:
         """Write these settings into a ProxSuite QP (``detect_infeasibility``: see above)."""
@@ -545,6 +559,7 @@ class TaskCascade:
         self.n_init = [0] * len(self.qps)
         self.n_update = [0] * len(self.qps)
         self._cold = [False] * len(self.qps)
+        self._cold_ticks = [0] * len(self.qps)  # ticks left to solve cold after a stall
         self.failures = 0
         self.holds = 0
         self.warm_retries = 0
@@ -598,7 +613,9 @@ class TaskCascade:
         H, g, A, b, C, lower, upper = problem[:7]
         A_in = (A, b) if A.shape[0] else (None, None)
         C_in = (C, lower, upper) if C.shape[0] else (None, None, None)
-        cold = cold or self._cold[index]
+        cold = cold or self._cold[index] or self._cold_ticks[index] > 0
+        if self._cold_ticks[index] > 0:
+            self._cold_ticks[index] -= 1
         guess = _PROXQP.InitialGuess
         # Before init/update: ProxSuite's setup, which they run, applies the initial guess (a
         # cold one clears the previous results *and* the penalty parameters μ, ρ there; set
@@ -732,9 +749,11 @@ class TaskCascade:
                 )
                 times[k] = _time.perf_counter() - start
                 break
-            warm = not self._cold[k] and self.n_init[k] > 0
+            warm = not self._cold[k] and self._cold_ticks[k] == 0 and self.n_init[k] > 0
             code, iters = self.solve_problem(k, problem, cold=False)
             iterations[k] = iters
+            if warm and code == _SOLVED and iters > self.settings.slow_warm_iterations:
+                self._cold_ticks[k] = self.settings.cold_after_stall  # warm starts hurt here
             if code != _SOLVED and warm:
                 # a warm start that stalled: the same problem from a cold start (not a failure)
                 self.warm_retries += 1
@@ -745,6 +764,7 @@ class TaskCascade:
                     )
                 code, iters = self.solve_problem(k, problem, cold=True)
                 iterations[k] += iters
+                self._cold_ticks[k] = self.settings.cold_after_stall
             if code != _SOLVED:
                 self.record(
                     time, k, code, "retry", QPSolveError(k, status_name(code), problem, iters)
