@@ -355,3 +355,29 @@ def test_chain_minima_keep_one_row_per_approach() -> None:
             for p in kept
         )
         assert match == is_minimum, index
+
+
+def test_force_row_relative_to_the_wrap_moves_with_it() -> None:
+    """relative_links: the row is n̂ᵀ (J_p − J_c), blind to the wrap's common motion."""
+    robot = Robot.paper(2, "attitude")
+    q, v = _random(robot, 6)
+    task = ContactForceTask(
+        robot, 24, _truss(), ForceSchedule(initial=5.0), 400.0, 5000.0, relative_links=range(15, 25)
+    )
+    state = _state(robot, q, v, _measurement(robot, q, v, force=5.0, link=24))
+    A, _ = task.compute_residual(state)
+    joint, point, n = task.contact(state)
+    starts, ends = state.link_axes()
+    midpoints = 0.5 * (starts[14:] + ends[14:])
+    joints = state.link_joints[14:]
+    J_c = np.mean(
+        [state.point_jacobian(int(j), p) for j, p in zip(joints, midpoints, strict=True)], axis=0
+    )
+    np.testing.assert_allclose(A[0, : robot.nv], n @ (state.point_jacobian(joint, point) - J_c))
+    # turning the base alone (ω_B, base frame) moves every point by ω × r: the relative row
+    # sees only n̂ᵀ (ω × (p_c − c))
+    turn = np.zeros(robot.nv)
+    turn[:3] = [0.0, 0.0, 1.0]
+    omega_world = state.data.oMi[1].rotation @ turn[:3]
+    expected = n @ np.cross(omega_world, point - midpoints.mean(axis=0))
+    assert A[0, : robot.nv] @ turn == pytest.approx(expected, abs=1e-9)

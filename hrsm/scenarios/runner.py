@@ -236,6 +236,30 @@ def paper_claims(
     return claims
 
 
+def _write_comparison(
+    source: str | os.PathLike[str],
+    out: Path,
+    outcomes: tuple[RunOutcome, RunOutcome],
+    title: str,
+    claims: list[tuple[str, bool | None, str]],
+    captions: tuple[str, str] | None = None,
+) -> Path:
+    """Side-by-side figures of two finished runs and ``out/comparison.md``."""
+    from hrsm.analysis.figures import make_comparison_figures
+    from hrsm.analysis.report import write_comparison
+    from hrsm.sim.log import load_run
+
+    setup = build_scenario(load_scenario(source), str(source))
+    runs = {}
+    for label, outcome in zip(("without", "with"), outcomes, strict=True):
+        record = load_run(outcome.path)
+        runs[label] = (record.log, record.info)
+    extra = {} if captions is None else {"captions": captions}
+    figures = make_comparison_figures(runs, setup.metrics, out / "figures", **extra)
+    a, b = outcomes
+    return write_comparison(out, a.metrics, b.metrics, figures, title, claims, **extra)
+
+
 def compare_scenario(
     source: str | os.PathLike[str],
     out_dir: str | os.PathLike[str],
@@ -266,25 +290,10 @@ def compare_scenario(
         seed=seed,
         progress=progress,
     )
-    from hrsm.analysis.figures import make_comparison_figures
-    from hrsm.analysis.report import write_comparison
-    from hrsm.sim.log import load_run
-
     scenario = load_scenario(source)
-    setup = build_scenario(scenario, str(source), duration=duration, seed=seed)
-    runs = {}
-    for label, outcome in (("without", without), ("with", with_)):
-        record = load_run(outcome.path)
-        runs[label] = (record.log, record.info)
-    figures = make_comparison_figures(runs, setup.metrics, out / "figures")
     claims = paper_claims(scenario.name, without.metrics, with_.metrics)
-    path = write_comparison(
-        out,
-        without.metrics,
-        with_.metrics,
-        figures,
-        f"{scenario.name}: {scenario.description}",
-        claims,
+    path = _write_comparison(
+        source, out, (without, with_), f"{scenario.name}: {scenario.description}", claims
     )
     return without, with_, path
 
@@ -345,30 +354,18 @@ def compare_controllers(
     common = {"duration": duration, "seed": seed, "progress": progress}
     paper = run_scenario(source, out / "paper", controller="paper", **common)  # type: ignore[arg-type]
     qp = run_scenario(source, out / "qp", controller="qp", **common)  # type: ignore[arg-type]
-    from hrsm.analysis.figures import make_comparison_figures
-    from hrsm.analysis.report import write_comparison
-    from hrsm.sim.log import load_run
-
     scenario = load_scenario(source)
-    setup = build_scenario(scenario, str(source), duration=duration, seed=seed)
-    runs = {}
-    for label, outcome in (("without", paper), ("with", qp)):
-        record = load_run(outcome.path)
-        runs[label] = (record.log, record.info)
-    captions = ("(a) paper controller (eq. 64)", "(b) task-priority QP")
-    figures = make_comparison_figures(runs, setup.metrics, out / "figures", captions)
     section = scenario.controller.qp
     safety = None
     if section is not None:
         obstacle = [b.safety_distance for b in section.barriers if b.obstacles]
         safety = min(obstacle) if obstacle else None
-    path = write_comparison(
+    path = _write_comparison(
+        source,
         out,
-        paper.metrics,
-        qp.metrics,
-        figures,
+        (paper, qp),
         f"{scenario.name}: paper controller against the task-priority QP",
         qp_claims(scenario.name, paper.metrics, qp.metrics, safety),
-        captions,
+        ("(a) paper controller (eq. 64)", "(b) task-priority QP"),
     )
     return paper, qp, path

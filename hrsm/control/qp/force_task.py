@@ -45,7 +45,7 @@ Units: forces [N], M_d [kg], B_d and K_damp [N s/m], K_fi [1/s]; the row in [m/s
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -270,25 +270,24 @@ class ContactForceTask(Task):
         joints = state.link_joints[self._relative]
         return [(int(j), p) for j, p in zip(joints, midpoints, strict=True)]
 
-    def _normal_jacobian(self, state: QPState) -> np.ndarray:
-        """J_n = n̂ᵀ (J_p − J_c) on the task's joints, shape (nv,) (J_c: see relative_links)."""
+    def _relative_normal(
+        self, state: QPState, quantity: Callable[[int, np.ndarray], np.ndarray]
+    ) -> np.ndarray:
+        """n̂ᵀ (quantity at p_c − mean quantity at the reference points), e.g. a Jacobian."""
         joint, point, direction = self.contact(state)
-        J = state.point_jacobian(joint, point)
+        value = quantity(joint, point)
         reference = self._reference_points(state)
         if reference:
-            J = J - sum(state.point_jacobian(j, p) for j, p in reference) / len(reference)
-        return (direction @ J) * self._mask
+            value = value - sum(quantity(j, p) for j, p in reference) / len(reference)
+        return direction @ value
+
+    def _normal_jacobian(self, state: QPState) -> np.ndarray:
+        """J_n = n̂ᵀ (J_p − J_c) on the task's joints, shape (nv,) (J_c: see relative_links)."""
+        return self._relative_normal(state, state.point_jacobian) * self._mask
 
     def _normal_rate(self, state: QPState) -> float:
         """ẋ_n = n̂ᵀ (ṗ_c − ċ) [m/s]."""
-        joint, point, direction = self.contact(state)
-        velocity = state.point_velocity(joint, point)
-        reference = self._reference_points(state)
-        if reference:
-            velocity = velocity - sum(state.point_velocity(j, p) for j, p in reference) / len(
-                reference
-            )
-        return float(direction @ velocity)
+        return float(self._relative_normal(state, state.point_velocity))
 
     def compute_error_rate(self, state: QPState) -> np.ndarray:
         """−ẋ_n [m/s], shape (1,) (no rate reference: no stiffness)."""
@@ -296,12 +295,7 @@ class ContactForceTask(Task):
 
     def compute_drift(self, state: QPState) -> np.ndarray:
         """n̂ᵀ (J̇_p v − J̇_c v) [m/s²], shape (1,)."""
-        joint, point, direction = self.contact(state)
-        drift = state.point_drift(joint, point)
-        reference = self._reference_points(state)
-        if reference:
-            drift = drift - sum(state.point_drift(j, p) for j, p in reference) / len(reference)
-        return np.array([direction @ drift])
+        return np.array([float(self._relative_normal(state, state.point_drift))])
 
     def normal_inertia(self, state: QPState) -> float:
         """M_d [kg]: the given inertia, or Λ_n = (J_n M⁻¹ J_nᵀ)⁻¹ of the arm (natural)."""
@@ -372,12 +366,7 @@ class ContactForceTask(Task):
         """
         if not self.active:
             return None
-        joint, point, direction = self.contact(state)
-        J = state.point_jacobian(joint, point)
-        reference = self._reference_points(state)
-        if reference:
-            J = J - sum(state.point_jacobian(j, p) for j, p in reference) / len(reference)
-        J_full = direction @ J
+        J_full = self._relative_normal(state, state.point_jacobian)
         measured = self._reading(state)
         correction = self.commanded_force(state) - measured
         return -measured * J_full - correction * (J_full * self._mask)
