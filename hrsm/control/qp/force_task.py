@@ -234,12 +234,7 @@ class ContactForceTask(Task):
         cached = self._reading_cache
         if cached is not None and cached[0] is state and cached[1] == state.stamp:
             return cached[2]
-        measurement = state.measurement
-        raw = (
-            0.0
-            if measurement is None
-            else finite("sensor reading", measurement.sensor_force(self.sensor_link))
-        )
+        raw = self._raw(state)
         value = raw
         if self.filter_time_constant > 0.0:
             if self._filtered is not None and state.time > self._filtered[0]:
@@ -313,6 +308,7 @@ class ContactForceTask(Task):
         return (error + self.damping * rate) / self.last_inertia
 
     def _raw(self, state: QPState) -> float:
+        """The sensor's raw reading [N] (0 without a measurement)."""
         measurement = state.measurement
         if measurement is None:
             return 0.0
