@@ -308,7 +308,7 @@ def build_scenario(
                 "the impedance of eq. (23) itself",
             )
         use_impedance = True
-        schedule_section = controller_section.qp
+        qp_section = controller_section.qp
         built_controller: PaperController | QPController = build_qp_controller(
             controller_section.qp,
             robot,
@@ -320,7 +320,7 @@ def build_scenario(
             if simulation.joint_torque_limit is None
             else simulation.joint_torque_limit,
             base_torque_limit=simulation.base_torque_limit,
-            schedule_of=lambda pairs: force_schedule(pairs),
+            schedule_of=force_schedule,
             build=lambda key, factory: _build(source, key, factory),
             source=source,
         )
@@ -330,7 +330,7 @@ def build_scenario(
                 source, "controller.segments", "the paper controller needs [[controller.segments]]"
             )
         use_impedance = controller_section.impedance if impedance is None else impedance
-        schedule_section = None
+        qp_section = None
         built_controller = _paper_controller(
             scenario, source, robot, reference, target, free_object, use_impedance
         )
@@ -342,10 +342,10 @@ def build_scenario(
     schedules = (
         [
             task.schedule
-            for task in schedule_section.tasks
+            for task in qp_section.tasks
             if task.kind == "contact_force" and task.link == metrics_section.force_link
         ]
-        if schedule_section is not None
+        if qp_section is not None
         else [
             seg.force.schedule
             for seg in controller_section.segments
