@@ -47,6 +47,10 @@ Failures never raise from :meth:`TaskCascade.solve`:
 
 1. every input is checked finite before the solve (:class:`~hrsm.control.qp.errors
    .QPInputError`, naming the level and the array);
+   a warm start that stalls (``max_iter_warm``) is re-solved from a cold start first, and a
+   level whose warm starts stall or crawl (``slow_warm_iterations``) is solved cold for the
+   next ``cold_after_stall`` ticks (counted in :attr:`TaskCascade.warm_retries`, not as
+   failures);
 2. a level not ``PROXQP_SOLVED`` is re-solved from a cold start with its locks relaxed into
    the objective (penalty ``relaxation_weight`` ‖A_j x − A_j x*‖², the slack form of the
    equality rows, same QP dimensions) and a damping max(100 ε, 1e-4);
