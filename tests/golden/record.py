@@ -1,0 +1,86 @@
+"""Record the golden logs that hold refactors to the behaviour they started from.
+
+Each case is the first ``DURATION`` seconds of a shipped scenario with one controller, run
+exactly as ``hrsm run`` runs it (seeded sensor noise included). ``tests/test_golden_logs.py``
+reruns every case and compares every logged channel to these files.
+
+Re-record only for a change that is *meant* to alter the numbers, and say so in the commit:
+
+    .venv/bin/python -m tests.golden.record
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+DURATION = 2.0
+"""Simulated time of each golden run [s]."""
+
+CASES: dict[str, dict] = {
+    "scenario1_paper": {"scenario": "scenario1", "controller": "paper", "impedance": True},
+    "scenario1_paper_no_impedance": {
+        "scenario": "scenario1",
+        "controller": "paper",
+        "impedance": False,
+    },
+    "scenario1_qp": {"scenario": "scenario1", "controller": "qp", "impedance": None},
+    "scenario2_paper": {"scenario": "scenario2", "controller": "paper", "impedance": True},
+    "scenario2_paper_no_impedance": {
+        "scenario": "scenario2",
+        "controller": "paper",
+        "impedance": False,
+    },
+    "scenario2_qp": {"scenario": "scenario2", "controller": "qp", "impedance": None},
+}
+"""Name of each golden case and the ``run_scenario`` arguments that produce it."""
+
+GOLDEN_DIRECTORY = Path(__file__).parent
+"""Where the golden ``<case>.npz`` files live."""
+
+WALL_CLOCK_SUFFIX = "_solve_time"
+"""Channels that time the controller on the wall clock: not behaviour, never compared."""
+
+STRIDE = 5
+"""Keep every STRIDE-th logged sample (the log is at 1 kHz): 400 samples per channel."""
+
+
+def run_case(name: str) -> dict[str, np.ndarray]:
+    """Run one golden case and return its numeric log channels."""
+    from hrsm.scenarios.runner import run_scenario
+    from hrsm.sim.log import load_run
+
+    case = CASES[name]
+    with tempfile.TemporaryDirectory() as folder:
+        outcome = run_scenario(
+            case["scenario"],
+            Path(folder) / name,
+            impedance=case["impedance"],
+            controller=case["controller"],
+            duration=DURATION,
+            progress=False,
+            figures=False,
+        )
+        log = load_run(outcome.path).log
+    samples = len(log["time"])
+    channels = {}
+    for key, value in log.items():
+        array = np.asarray(value)
+        if array.dtype.kind not in "fiub" or key.endswith(WALL_CLOCK_SUFFIX):
+            continue
+        channels[key] = array[::STRIDE] if array.ndim and len(array) == samples else array
+    return channels
+
+
+def main() -> None:
+    """Record every case into ``tests/golden/<case>.npz``."""
+    for name in CASES:
+        channels = run_case(name)
+        np.savez_compressed(GOLDEN_DIRECTORY / f"{name}.npz", **channels)
+        print(f"{name}: {len(channels)} channels")
+
+
+if __name__ == "__main__":
+    main()
