@@ -259,3 +259,73 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
+
+
+@app.command()
+def sweep(
+    spec: Annotated[Path, typer.Argument(help="The sweep spec (TOML)")],
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Campaign folder (default runs/sweep_<spec>)")
+    ] = None,
+    workers: Annotated[
+        int | None, typer.Option("--workers", help="LocalCluster processes (default: CPUs)")
+    ] = None,
+    scheduler: Annotated[
+        str | None, typer.Option("--scheduler", help="Dask scheduler address, tcp://HOST:PORT")
+    ] = None,
+    scheduler_file: Annotated[
+        Path | None, typer.Option("--scheduler-file", help="Dask scheduler file (JSON)")
+    ] = None,
+    serial: Annotated[
+        bool, typer.Option("--serial", help="A plain loop in this process (debugging)")
+    ] = False,
+    artifacts: Annotated[
+        str, typer.Option("--artifacts", help="What a point keeps: metrics | log | full")
+    ] = "metrics",
+    dry_run: Annotated[
+        bool, typer.Option("--dry-run", help="Validate and list the points; run nothing")
+    ] = False,
+    dashboard: Annotated[
+        bool, typer.Option("--dashboard", help="LocalCluster dashboard on 127.0.0.1:8787")
+    ] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar")] = False,
+) -> None:
+    """Run a parameter sweep or Monte-Carlo campaign on Dask (resumes into the same --out).
+
+    Exit codes: 0 every point completed; 2 bad spec, key or value (nothing ran); 3 some
+    point diverged or failed (the counts are printed).
+    """
+    import functools
+
+    from hrsm.sweep import plan_sweep, run_sweep
+    from hrsm.sweep.executor import open_executor
+
+    try:
+        if dry_run:
+            plan = plan_sweep(spec)
+            keys = plan.spec.swept_keys
+            typer.echo(f"{spec}: {len(plan.points)} points, every one valid")
+            for point in plan.points:
+                values = ", ".join(f"{key} = {point.overrides[key]!r}" for key in keys)
+                typer.echo(f"  {point.id}  seed {point.seed}  {values}")
+            return
+        executor = functools.partial(
+            open_executor,
+            serial=serial,
+            scheduler=scheduler,
+            scheduler_file=scheduler_file,
+            workers=workers,
+            dashboard=dashboard,
+        )
+        result = run_sweep(spec, out, executor=executor, artifacts=artifacts, progress=not quiet)
+    except HrsmError as error:
+        _fail(error)
+    counts = result.counts
+    skipped = len(result.rows) - len(result.ran)
+    typer.echo(
+        f"{result.out}: {len(result.rows)} points ({skipped} done before) on "
+        f"{result.executor}: {counts['completed']} completed, {counts['diverged']} diverged, "
+        f"{counts['failed']} failed; results.csv, summary.md"
+    )
+    if result.exit_code:
+        raise typer.Exit(code=result.exit_code)
