@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import csv
+import importlib.util
 import json
 import pickle
 import tomllib
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
@@ -297,6 +299,10 @@ def test_serial_run_writes_the_layout_and_the_columns(tmp_path: Path) -> None:
     frame = result.frame
     assert list(frame.columns) == header
     assert frame["controller.impedance"].tolist() == [True, True, False, False]
+    parquet = out / "results.parquet"
+    assert parquet.exists() == (importlib.util.find_spec("pyarrow") is not None)
+    if parquet.exists():  # the sweep-parquet extra
+        assert list(pd.read_parquet(parquet).columns) == header
     summary = (out / "summary.md").read_text()
     assert "4 completed, 0 diverged, 0 failed" in summary
     assert (out / "figures" / "controller.impedance.png").stat().st_size > 1000
@@ -390,3 +396,19 @@ def test_an_exception_is_retried_once_then_failed(tmp_path: Path) -> None:
     again = run_sweep(spec, tmp_path / "o", executor="serial", progress=False)
     assert again.ran == ["0002"]
     assert again.exit_code == 0
+
+
+def test_sweep_has_help() -> None:
+    result = RUNNER.invoke(app, ["sweep", "--help"])
+    assert result.exit_code == 0
+    for option in ("--scheduler-file", "--serial", "--artifacts", "--dry-run", "--workers"):
+        assert option in result.output
+
+
+def test_the_readme_spec_is_valid(tmp_path: Path) -> None:
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    section = readme.split("## Sweeps and campaigns", 1)[1]
+    text = section.split("```toml\n", 1)[1].split("```", 1)[0]
+    plan = plan_sweep(_write_spec(tmp_path / "study.toml", text))
+    assert len(plan.points) == 2 * 2 * 20 * 3  # grid x draws x seeds
+    assert plan.spec.swept_keys[0] == "controller.impedance"

@@ -123,6 +123,8 @@ class DaskExecutor:
                 else:
                     on_outcome(_failed(task, error, "", max(starts, attempt)))
             future.release()
+        if tasks:  # drop this campaign's start counters from the scheduler
+            self.client.set_metadata(["hrsm-sweep", tasks[0].campaign], {})
 
 
 def local_cluster(n_workers: int, dashboard: bool = False) -> Any:
