@@ -298,9 +298,10 @@ def sweep(
     import functools
 
     from hrsm.sweep import plan_sweep, run_sweep
-    from hrsm.sweep.executor import open_executor
+    from hrsm.sweep.executor import check_executor_options, open_executor
 
     try:
+        check_executor_options(serial, scheduler, scheduler_file, workers)
         if dry_run:
             plan = plan_sweep(spec)
             keys = plan.spec.swept_keys

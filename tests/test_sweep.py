@@ -412,3 +412,18 @@ def test_the_readme_spec_is_valid(tmp_path: Path) -> None:
     plan = plan_sweep(_write_spec(tmp_path / "study.toml", text))
     assert len(plan.points) == 2 * 2 * 20 * 3  # grid x draws x seeds
     assert plan.spec.swept_keys[0] == "controller.impedance"
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        ["--serial", "--scheduler", "tcp://127.0.0.1:1"],
+        ["--scheduler", "tcp://127.0.0.1:1", "--scheduler-file", "s.json"],
+        ["--workers", "0"],
+    ],
+)
+def test_contradictory_executor_options_exit_2(tmp_path: Path, options: list[str]) -> None:
+    spec = _write_spec(tmp_path / "s.toml", 'scenario = "scenario1"\nduration = 0.05\n')
+    result = RUNNER.invoke(app, ["sweep", str(spec), "--out", str(tmp_path / "o"), *options])
+    assert result.exit_code == 2, result.output
+    assert not (tmp_path / "o").exists()

@@ -104,6 +104,14 @@ def test_local_cluster_equals_serial_bit_for_bit(
     _assert_same_logs(tmp_path, serial.out, [row["point"] for row in serial.rows])
 
 
+def test_local_workers_run_one_blas_thread(client: Client) -> None:
+    def threads() -> tuple[str | None, ...]:
+        return tuple(os.environ.get(v) for v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"))
+
+    assert set(client.run(threads).values()) == {("1", "1")}
+    assert all(w["nthreads"] == 1 for w in client.scheduler_info()["workers"].values())
+
+
 def test_a_failed_first_attempt_is_retried(client: Client, tmp_path: Path) -> None:
     marker = tmp_path / "marker"
     spec = {"scenario": "scenario1", "duration": 0.05, "seeds": [1, 2]}

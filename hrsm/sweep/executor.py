@@ -31,6 +31,7 @@ __all__ = [
     "DaskExecutor",
     "Executor",
     "SerialExecutor",
+    "check_executor_options",
     "local_cluster",
     "open_executor",
 ]
@@ -144,6 +145,26 @@ def local_cluster(n_workers: int, dashboard: bool = False) -> Any:
     )
 
 
+def check_executor_options(
+    serial: bool,
+    scheduler: str | None,
+    scheduler_file: str | os.PathLike[str] | None,
+    workers: int | None,
+) -> None:
+    """Refuse contradictory executor options (see :func:`open_executor`).
+
+    Raises:
+        SpecError: both ``scheduler`` and ``scheduler_file``, ``serial`` with either, or
+            ``workers`` < 1.
+    """
+    if scheduler is not None and scheduler_file is not None:
+        raise SpecError("hrsm sweep", "--scheduler", "give --scheduler or --scheduler-file")
+    if serial and (scheduler is not None or scheduler_file is not None):
+        raise SpecError("hrsm sweep", "--serial", "runs here: it takes no scheduler")
+    if workers is not None and workers < 1:
+        raise SpecError("hrsm sweep", "--workers", f"{workers}: expected an integer >= 1")
+
+
 @contextlib.contextmanager
 def open_executor(
     *,
@@ -156,12 +177,9 @@ def open_executor(
     """The executor ``hrsm sweep`` uses (see the module docstring for the order).
 
     Raises:
-        SpecError: both ``scheduler`` and ``scheduler_file``, or ``workers`` < 1.
+        SpecError: contradictory options (:func:`check_executor_options`).
     """
-    if scheduler is not None and scheduler_file is not None:
-        raise SpecError("hrsm sweep", "--scheduler", "give --scheduler or --scheduler-file")
-    if workers is not None and workers < 1:
-        raise SpecError("hrsm sweep", "--workers", f"{workers}: expected an integer >= 1")
+    check_executor_options(serial, scheduler, scheduler_file, workers)
     if serial:
         yield SerialExecutor()
         return

@@ -93,6 +93,7 @@ def _plot_key(
                 )
         if not numeric:
             axis.set_xticks(range(len(categories)), categories)
+            axis.set_xlim(-0.5, len(categories) - 0.5)
         axis.set_xlabel(key)
         axis.set_ylabel(metric)
         axis.grid(alpha=0.3)
