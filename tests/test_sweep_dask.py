@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 from distributed import Client
 
-from hrsm.sweep import DaskExecutor, SweepResult, local_cluster, run_sweep
+from hrsm.sweep import DaskExecutor, SweepResult, local_cluster, open_executor, run_sweep
 from hrsm.sweep.aggregate import TIMING_COLUMNS
 
 SPEC = """\
@@ -112,6 +112,18 @@ def test_local_workers_run_one_blas_thread(client: Client) -> None:
     assert all(w["nthreads"] == 1 for w in client.scheduler_info()["workers"].values())
 
 
+def test_dask_scheduler_address_is_used_when_no_option_is_given(
+    client: Client, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    address = client.scheduler.address
+    monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", address)
+    with open_executor() as executor:
+        assert isinstance(executor, DaskExecutor)
+        assert executor.description == f"Dask scheduler {address}"
+    with open_executor(serial=True) as executor:
+        assert executor.description == "serial"
+
+
 def test_a_failed_first_attempt_is_retried(client: Client, tmp_path: Path) -> None:
     marker = tmp_path / "marker"
     spec = {"scenario": "scenario1", "duration": 0.05, "seeds": [1, 2]}
@@ -143,6 +155,8 @@ def test_a_point_that_kills_its_worker_fails_while_the_others_finish(
     assert "died" in result.rows[1]["failure"].lower()
     assert result.exit_code == 3
     assert not (tmp_path / "points" / "0001" / "metrics.json").exists()
+    info = json.loads((tmp_path / "points" / "0001" / "point.json").read_text())
+    assert info["attempts"] == 2, info  # started twice: the first time and one retry
 
 
 def _stop(process: subprocess.Popen[bytes]) -> None:

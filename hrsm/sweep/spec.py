@@ -26,7 +26,9 @@ Choices the issue leaves open, made here:
   seed (seed innermost). Either way a point's numbers depend only on its definition.
 * ``duration`` and ``controller`` are written into the point's scenario data
   (``simulation.duration``, ``controller.kind``), so ``points/<id>/scenario.toml`` alone
-  reproduces the point with ``hrsm run``.
+  reproduces the point with ``hrsm run``. (A scenario file references no other file, see
+  :mod:`hrsm.scenarios.loader`, so the written copy is self-contained wherever it lands;
+  a relative ``scenario`` path in the spec is resolved against the spec's folder.)
 
 Every point's scenario data is validated with the scenario schema while the spec is expanded,
 before anything runs; a bad key or value raises :class:`hrsm.errors.ScenarioError` naming the
