@@ -24,7 +24,13 @@ import tomli_w
 
 from hrsm.sweep.aggregate import make_row, write_results
 from hrsm.sweep.errors import SpecError
-from hrsm.sweep.executor import DaskExecutor, Executor, SerialExecutor, open_executor
+from hrsm.sweep.executor import (
+    DaskExecutor,
+    Executor,
+    SerialExecutor,
+    local_cluster,
+    open_executor,
+)
 from hrsm.sweep.folder import is_done, prepare_folder, read_point, write_point
 from hrsm.sweep.point import ARTIFACT_LEVELS, PointOutcome, PointTask
 from hrsm.sweep.report import write_summary
@@ -94,9 +100,15 @@ def plan_sweep(spec: SpecLike) -> SweepPlan:
 
 @contextlib.contextmanager
 def _executor(executor: Any, workers: int | None) -> Iterator[Executor]:
-    if executor is None or executor == "local":
+    if executor is None:
         with open_executor(workers=workers) as chosen:
             yield chosen
+    elif executor == "local":
+        from distributed import Client
+
+        n = workers or os.cpu_count() or 1
+        with local_cluster(n) as cluster, Client(cluster) as client:
+            yield DaskExecutor(client, f"LocalCluster({n} workers, 127.0.0.1)")
     elif executor == "serial":
         yield SerialExecutor()
     elif isinstance(executor, str):
@@ -148,8 +160,8 @@ def run_sweep(
     Args:
         spec: A spec file, its TOML data, or a :class:`SweepSpec`.
         out: The campaign folder (default ``runs/sweep_<spec file stem>``).
-        executor: ``None`` or ``"local"`` (``DASK_SCHEDULER_ADDRESS`` if set, else a
-            LocalCluster of ``workers``), ``"serial"``, a scheduler address, a
+        executor: ``None`` (``DASK_SCHEDULER_ADDRESS`` if set, else a LocalCluster),
+            ``"local"`` (a LocalCluster of ``workers``), ``"serial"``, a scheduler address, a
             ``distributed.Client``, an :class:`~hrsm.sweep.executor.Executor`, or a
             function returning a context manager of one (opened only if a point is left).
         workers: LocalCluster size (default: the CPU count).
@@ -191,6 +203,7 @@ def run_sweep(
 
         def on_outcome(outcome: PointOutcome) -> None:
             write_point(out, outcome, records[outcome.point], scenario_of[outcome.point])
+            outcome.files = {}  # on disk now: a campaign never holds its logs in memory
             outcomes[outcome.point] = outcome
             bar.update(1)
             counts = Counter(o.status for o in outcomes.values())
