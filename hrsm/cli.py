@@ -257,10 +257,6 @@ def main() -> None:
         sys.exit(2)
 
 
-if __name__ == "__main__":
-    main()
-
-
 @app.command()
 def sweep(
     spec: Annotated[Path, typer.Argument(help="The sweep spec (TOML)")],
@@ -330,3 +326,7 @@ def sweep(
     )
     if result.exit_code:
         raise typer.Exit(code=result.exit_code)
+
+
+if __name__ == "__main__":
+    main()
