@@ -623,11 +623,12 @@ def _share_limits(grid: Sequence[Sequence[Axes]]) -> None:
 
 
 def _split_runs(runs: Mapping[str, tuple[Log, Info]]) -> tuple[tuple[Log, Info], tuple[Log, Info]]:
-    if set(runs) != {"without", "with"}:
+    if len(runs) != 2:
         raise InvalidParameterError(
-            "runs", sorted(runs), "exactly the keys 'without' and 'with' (impedance)"
+            "runs", list(runs), "exactly two runs by arm, (a) first, e.g. no_impedance, impedance"
         )
-    return runs["without"], runs["with"]
+    first, second = runs.values()
+    return first, second
 
 
 def make_comparison_figures(
@@ -636,22 +637,24 @@ def make_comparison_figures(
     out_dir: Path,
     captions: tuple[str, str] = (CAPTION_WITHOUT, CAPTION_WITH),
 ) -> dict[str, Path]:
-    """Side-by-side figures of a run without and a run with impedance, as the paper lays out.
+    """Side-by-side figures of two runs, as the paper lays out without and with impedance.
 
-    Each figure has two columns with the same axis limits, captioned :data:`CAPTION_WITHOUT` and
-    :data:`CAPTION_WITH`; a kind is drawn only when both runs have its data.
+    Each figure has two columns with the same axis limits, captioned (default
+    :data:`CAPTION_WITHOUT` and :data:`CAPTION_WITH`); a kind is drawn only when both runs
+    have its data.
 
     Args:
-        runs: ``{"without": (log, info), "with": (log, info)}``.
+        runs: The two runs by arm, column (a) first: ``{"no_impedance": (log, info),
+            "impedance": (log, info)}`` or ``{"paper": ..., "qp": ...}``.
         spec: What the metrics refer to (shared by both runs).
         out_dir: Folder of the PNGs (created if needed).
-        captions: Column captions of the "without" and "with" runs.
+        captions: Column captions of runs (a) and (b).
 
     Returns:
         Figure name -> written ``<out_dir>/<name>_comparison.png``.
 
     Raises:
-        InvalidParameterError: if ``runs`` does not have exactly the keys "without", "with".
+        InvalidParameterError: if ``runs`` does not hold exactly two runs.
     """
     out_dir = Path(out_dir)
     columns = _split_runs(runs)

@@ -33,6 +33,7 @@ import pinocchio as pin
 from hrsm.model.world import World
 
 __all__ = [
+    "METRIC_KEYS",
     "ForcePhase",
     "MetricsSpec",
     "compute_metrics",
@@ -40,6 +41,24 @@ __all__ = [
     "moving_average",
     "pair_distances",
 ]
+
+#: The keys of :func:`compute_metrics`, in order (module docstring).
+METRIC_KEYS = (
+    "contact_transitions",
+    "peak_normal_force_N",
+    "force_phases",
+    "ee_position_rmse_m",
+    "ee_velocity_rmse_mps",
+    "object_position_error_final_m",
+    "object_position_error_max_m",
+    "grip_contact_fraction",
+    "min_obstacle_distance_m",
+    "min_self_distance_m",
+    "max_penetration_m",
+    "base_attitude_max_deg",
+    "wall_time_s",
+    "realtime_factor",
+)
 
 
 @dataclass(frozen=True)
@@ -150,24 +169,7 @@ def compute_metrics(
 ) -> dict[str, Any]:
     """All metrics of a run (see the module docstring for keys and units)."""
     time = log["time"]
-    metrics: dict[str, Any] = dict.fromkeys(
-        (
-            "contact_transitions",
-            "peak_normal_force_N",
-            "force_phases",
-            "ee_position_rmse_m",
-            "ee_velocity_rmse_mps",
-            "object_position_error_final_m",
-            "object_position_error_max_m",
-            "grip_contact_fraction",
-            "min_obstacle_distance_m",
-            "min_self_distance_m",
-            "max_penetration_m",
-            "base_attitude_max_deg",
-            "wall_time_s",
-            "realtime_factor",
-        )
-    )
+    metrics: dict[str, Any] = dict.fromkeys(METRIC_KEYS)
     if "link_in_contact" in log:
         metrics["contact_transitions"] = contact_transitions(
             log["link_in_contact"], spec.impedance_links

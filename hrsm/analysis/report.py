@@ -1,4 +1,4 @@
-"""Markdown reports: ``report.md`` for one run, ``comparison.md`` for without/with impedance.
+"""Markdown reports: ``report.md`` for one run, ``comparison.md`` for two runs side by side.
 
 Numbers are printed with four significant digits; a metric that does not apply (None, NaN)
 reads "n/a". Figures are embedded with paths relative to the Markdown file, so a run folder
@@ -14,6 +14,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from hrsm.analysis.claims import ClaimResult
 from hrsm.analysis.figures import CAPTION_WITH, CAPTION_WITHOUT, figure_titles
 from hrsm.analysis.metrics import MetricsSpec
 from hrsm.sim.log import RUN_FILE
@@ -180,7 +181,8 @@ def write_report(
         [
             (key, format_value(value))
             for key, value in metrics.items()
-            if key not in ("force_phases", "qp_events")
+            # force phases have their own table; a controller's events are in metrics.json
+            if key != "force_phases" and not isinstance(value, list)
         ],
     )
     lines += ["", "### Force phases (force link, last 5 s of each phase)", ""]
@@ -198,40 +200,44 @@ def write_report(
     return path
 
 
-def _ratio(without: Any, with_: Any) -> str:
-    """The quotient with / without when both are numbers and without > 0, else "n/a"."""
+def _ratio(a: Any, b: Any) -> str:
+    """The quotient b / a when both are numbers and a > 0, else "n/a"."""
     numbers = all(
-        isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
-        for x in (without, with_)
+        isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) for x in (a, b)
     )
-    if not numbers or without <= 0 or with_ < 0:
+    if not numbers or a <= 0 or b < 0:
         return "n/a"
-    return f"{with_ / without:.3g}"
+    return f"{b / a:.3g}"
 
 
 def _met(value: bool | None) -> str:
     return "n.a." if value is None else ("yes" if value else "no")
 
 
+def _claim_row(result: ClaimResult) -> tuple[str, str, str, str]:
+    figure = "—" if result.figure is None else _cell(result.figure)
+    return (_cell(result.claim), _met(result.met), _cell(result.evidence), figure)
+
+
 def write_comparison(
     out_dir: Path,
-    metrics_without: Mapping[str, Any],
-    metrics_with: Mapping[str, Any],
+    metrics_a: Mapping[str, Any],
+    metrics_b: Mapping[str, Any],
     figures: Mapping[str, Path],
     title: str,
-    claims: Sequence[tuple[str, bool | None, str]],
+    claims: Sequence[ClaimResult | tuple[str, bool | None, str]],
     captions: tuple[str, str] = (CAPTION_WITHOUT, CAPTION_WITH),
 ) -> Path:
-    """Write ``<out_dir>/comparison.md``: a run without impedance against one with it.
+    """Write ``<out_dir>/comparison.md``: run (a) against run (b), e.g. without/with impedance.
 
     Args:
         out_dir: Where ``comparison.md`` goes (figure paths are made relative to it).
-        metrics_without: :func:`hrsm.analysis.compute_metrics` of the run without impedance.
-        metrics_with: The same for the run with impedance.
+        metrics_a: :func:`hrsm.analysis.compute_metrics` of run (a) (e.g. without impedance).
+        metrics_b: The same for run (b) (e.g. with impedance).
         figures: Figure name -> side-by-side PNG (output of ``make_comparison_figures``).
         title: Heading of the document.
-        claims: The paper's claims as (claim, met: True / False / None = not assessed,
-            measured evidence).
+        claims: The checked claims (:func:`hrsm.analysis.claims.evaluate_claims`), or
+            (claim, met: True / False / None = not assessed, measured evidence) tuples.
         captions: Column captions of runs (a) and (b) (default without / with impedance;
             ``hrsm compare --controllers`` puts the paper controller against the QP).
 
@@ -239,22 +245,23 @@ def write_comparison(
         The path of ``comparison.md``.
     """
     out_dir = Path(out_dir)
-    keys = list(metrics_without) + [k for k in metrics_with if k not in metrics_without]
+    keys = list(metrics_a) + [k for k in metrics_b if k not in metrics_a]
     rows = [
         (
             key,
-            format_value(metrics_without.get(key)),
-            format_value(metrics_with.get(key)),
-            _ratio(metrics_without.get(key), metrics_with.get(key)),
+            format_value(metrics_a.get(key)),
+            format_value(metrics_b.get(key)),
+            _ratio(metrics_a.get(key), metrics_b.get(key)),
         )
         for key in keys
-        if key not in ("force_phases", "qp_events")
+        # force phases have their own table; a controller's events are in metrics.json
+        if key != "force_phases" and not isinstance(metrics_a.get(key, metrics_b.get(key)), list)
     ]
     lines = [f"# {_cell(title)}", ""]
     lines += ["## Metrics", ""]
     lines += _table(("metric", captions[0], captions[1], "ratio (b)/(a)"), rows)
-    phases_a = metrics_without.get("force_phases") or []
-    phases_b = metrics_with.get("force_phases") or []
+    phases_a = metrics_a.get("force_phases") or []
+    phases_b = metrics_b.get("force_phases") or []
     lines += ["", "### Force phases (force link, last 5 s of each phase)", ""]
     if phases_a or phases_b:
         phase_rows = []
@@ -281,8 +288,9 @@ def write_comparison(
     lines += ["", "## Figures", ""]
     lines += _figures(out_dir, figures, f"Left: {captions[0]}; right: {captions[1]}.")
     lines += ["## Paper's claims", ""]
-    claim_rows = [(_cell(claim), _met(met), _cell(evidence)) for claim, met, evidence in claims]
-    lines += _table(("claim", "met", "measured evidence"), claim_rows) if claim_rows else ["none"]
+    claim_rows = [_claim_row(ClaimResult(*claim)) for claim in claims]
+    header = ("claim", "met", "measured evidence", "paper")
+    lines += _table(header, claim_rows) if claim_rows else ["none"]
     path = out_dir / COMPARISON_FILE
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")

@@ -644,6 +644,25 @@ class PaperController:
             for key, value in self._signals.items()
         }
 
+    def summary(self) -> dict[str, Any]:
+        """The controller's latches, for ``metrics.json``.
+
+        Per force segment ``<name>_contact_latched``: its first contact was declared (the
+        force law is on); with object transport ``object_grip_link`` (C_j, 1-based) and
+        ``object_grip_time_s`` [s], the link and time latched at the first period t >= t0
+        (None before it).
+        """
+        values: dict[str, Any] = {
+            f"{segment.name}_contact_latched": bool(segment.law.contact_active)
+            for segment in self._segments
+            if segment.config.force is not None
+        }
+        if self.config.object_transport is not None:
+            latched = self._transport
+            values["object_grip_link"] = None if latched is None else latched.closest_link
+            values["object_grip_time_s"] = None if latched is None else float(latched.line.t0)
+        return values
+
     def compute(self, measurement: Measurement) -> Command:
         """τ_all of eq. (64) and U_b at the measured state."""
         robot = self.robot

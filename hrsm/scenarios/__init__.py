@@ -1,18 +1,22 @@
 """The paper's two scenarios as data (TOML), their loader, builder and runner."""
 
-from hrsm.scenarios.builder import ScenarioSetup, build_scenario, force_schedule
+from hrsm.scenarios.builder import (
+    ScenarioSetup,
+    build_claims,
+    build_metrics_spec,
+    build_scenario,
+)
 from hrsm.scenarios.loader import (
     PACKAGED_SCENARIOS,
     load_scenario,
     packaged_scenario_path,
     parse_scenario,
 )
+from hrsm.scenarios.references import force_schedule
 from hrsm.scenarios.runner import (
     RunOutcome,
     compare_controllers,
     compare_scenario,
-    paper_claims,
-    qp_claims,
     run_scenario,
 )
 from hrsm.scenarios.schema import ScenarioFile
@@ -23,15 +27,15 @@ __all__ = [
     "RunOutcome",
     "ScenarioFile",
     "ScenarioSetup",
+    "build_claims",
+    "build_metrics_spec",
     "build_scenario",
     "compare_controllers",
     "compare_scenario",
     "force_schedule",
     "load_scenario",
     "packaged_scenario_path",
-    "paper_claims",
     "parse_scenario",
-    "qp_claims",
     "run_scenario",
     "wrap_bend_angle",
     "wrap_center_world",

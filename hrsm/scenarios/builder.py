@@ -3,37 +3,15 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
-from dataclasses import dataclass
-from typing import TypeVar
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from hrsm.analysis.claims import Claim
 from hrsm.analysis.metrics import ForcePhase, MetricsSpec
 from hrsm.contact import ContactModel
-from hrsm.control import (
-    AttitudeConfig,
-    AttitudeGains,
-    AvoidanceConfig,
-    AvoidanceGains,
-    ForceGains,
-    ForceSchedule,
-    ForceTaskConfig,
-    ImpedanceGains,
-    JointVelocityProfile,
-    ObjectStabilisationGains,
-    ObjectTransportConfig,
-    PaperController,
-    PaperControllerConfig,
-    PositionGains,
-    SegmentConfig,
-    SelfCollisionConfig,
-    SelfCollisionGains,
-    VelocityBump,
-)
+from hrsm.control import PaperController
 from hrsm.control.qp import QPController
-from hrsm.errors import HrsmError, ScenarioError
 from hrsm.model import Robot
 from hrsm.model.world import Cylinder, FreeObject, World
 from hrsm.params import (
@@ -42,29 +20,19 @@ from hrsm.params import (
     ArmParameters,
     axes_from_letters,
 )
+from hrsm.scenarios.context import BuildContext
+from hrsm.scenarios.paper_builder import build_paper_controller
 from hrsm.scenarios.qp_builder import build_qp_controller
-from hrsm.scenarios.schema import CylinderSection, ForceSection, ScenarioFile
+from hrsm.scenarios.references import build_reference
+from hrsm.scenarios.schema import (
+    ContactForceTaskSection,
+    CylinderSection,
+    ScenarioFile,
+    SensorSection,
+)
 from hrsm.sim import ForceSensorConfig, SimulationConfig, Simulator
 
-__all__ = ["ScenarioSetup", "build_scenario", "force_schedule"]
-
-T = TypeVar("T")
-
-
-@contextmanager
-def _section(source: str, key: str) -> Iterator[None]:
-    """Re-raise hrsm errors raised while building ``key`` as a ScenarioError naming it."""
-    try:
-        yield
-    except ScenarioError:
-        raise
-    except HrsmError as error:
-        raise ScenarioError(source, key, str(error)) from None
-
-
-def _build(source: str, key: str, factory: Callable[[], T]) -> T:
-    with _section(source, key):
-        return factory()
+__all__ = ["ScenarioSetup", "build_claims", "build_metrics_spec", "build_scenario"]
 
 
 @dataclass
@@ -125,31 +93,152 @@ def _cylinder(section: CylinderSection) -> Cylinder:
     )
 
 
-def force_schedule(section: ForceSection | list[list[float]]) -> ForceSchedule:
-    """F_d(t) from ``[[t_start, F_d], ...]``: zero before the first start time (if > 0)."""
-    pairs = section if isinstance(section, list) else section.schedule
-    times = [float(t) for t, _ in pairs]
-    values = [float(f) for _, f in pairs]
-    if times[0] <= 0.0:
-        return ForceSchedule(tuple(times[1:]), tuple(values[1:]), initial=values[0])
-    return ForceSchedule(tuple(times), tuple(values), initial=0.0)
-
-
-def _arm(scenario: ScenarioFile, source: str) -> tuple[Robot, ArmParameters]:
+def _arm(context: BuildContext, scenario: ScenarioFile) -> Robot:
+    """The arm of ``[model]``: a paper table or one axis letter per joint."""
     axes = scenario.model.axes
     base = scenario.model.base
     if axes in ("table1", "table4"):
-        robot = _build(source, "model", lambda: Robot.paper(1 if axes == "table1" else 2, base))
-        return robot, robot.arm
+        with context.key("model"):
+            return Robot.paper(1 if axes == "table1" else 2, base)
     letters = {"table1": SCENARIO1_AXES, "table4": SCENARIO2_AXES}.get(axes, axes)
-    arm = _build(
-        source,
-        "model.axes",
-        lambda: ArmParameters(
+    with context.key("model.axes"):
+        arm = ArmParameters(
             n_links=len(letters), joint_axes=axes_from_letters(letters), name="hrsm_custom"
-        ),
+        )
+    with context.key("model"):
+        return Robot.from_params(arm, base)
+
+
+def _world(context: BuildContext, scenario: ScenarioFile, robot: Robot) -> World:
+    """Arm, ``[[obstacles]]`` and ``[object]``."""
+    obstacles = []
+    for index, section in enumerate(scenario.obstacles):
+        with context.key(f"obstacles[{index}]"):
+            obstacles.append(_cylinder(section))
+    free_object = None
+    if scenario.object is not None:
+        with context.key("object"):
+            free_object = FreeObject(_cylinder(scenario.object), scenario.object.mass)
+    with context.key("obstacles"):
+        return World(robot, obstacles, free_object)
+
+
+def _initial_angles(context: BuildContext, scenario: ScenarioFile, n_links: int) -> np.ndarray:
+    """θ(0) [rad] of ``[initial]``, shape (n_links,): the file's angles, others 0."""
+    angles = np.zeros(n_links)
+    for key, value in scenario.initial.joint_angles_deg.items():
+        joint = int(key)
+        if joint > n_links:
+            raise context.error(f"initial.joint_angles_deg.{key}", f"no joint {joint}")
+        angles[joint - 1] = math.radians(value)
+    return angles
+
+
+def _check_links(context: BuildContext, scenario: ScenarioFile, n_links: int) -> None:
+    """Every link a table names is a link of the arm; every force task reads a sensor."""
+
+    def check(key: str, link: int) -> None:
+        if not 1 <= link <= n_links:
+            raise context.error(key, f"link {link} is not a link of the arm (1..{n_links})")
+
+    sensed = [s.link for s in scenario.sensors]
+    for i, sensor in enumerate(scenario.sensors):
+        check(f"sensors[{i}].link", sensor.link)
+    for i, segment in enumerate(scenario.controller.segments):
+        for j in segment.joints:
+            check(f"controller.segments[{i}].joints", j)
+        if segment.force is not None:
+            check(f"controller.segments[{i}].force.link", segment.force.link)
+            if segment.force.link not in sensed:
+                raise context.error(
+                    f"controller.segments[{i}].force.link",
+                    f"link {segment.force.link} has no [[sensors]] entry: the controller reads "
+                    "its force from a sensor",
+                )
+    if scenario.controller.qp is not None:
+        for i, task in enumerate(scenario.controller.qp.tasks):
+            if isinstance(task, ContactForceTaskSection) and task.link not in sensed:
+                raise context.error(
+                    f"controller.qp.tasks[{i}].link",
+                    f"link {task.link} has no [[sensors]] entry: the force task reads a sensor",
+                )
+    check("metrics.force_link", scenario.metrics.force_link)
+    for j in scenario.metrics.impedance_links:
+        check("metrics.impedance_links", j)
+
+
+def _sensor(context: BuildContext, key: str, section: SensorSection) -> ForceSensorConfig:
+    with context.key(key):
+        return ForceSensorConfig(
+            section.link,
+            section.noise_std,
+            section.bias,
+            section.dropout_probability,
+            math.inf if section.saturation is None else section.saturation,
+        )
+
+
+def _simulation(
+    context: BuildContext, scenario: ScenarioFile, seed: int | None
+) -> SimulationConfig:
+    """``[simulation]`` and ``[[sensors]]`` (``seed`` overrides the file's)."""
+    sensors = tuple(
+        _sensor(context, f"sensors[{i}]", section) for i, section in enumerate(scenario.sensors)
     )
-    return _build(source, "model", lambda: Robot.from_params(arm, base)), arm
+    simulation = scenario.simulation
+    with context.key("simulation"):
+        return SimulationConfig(
+            dt_sim=simulation.dt_sim,
+            dt_ctrl=simulation.dt_ctrl,
+            log_dt=simulation.log_dt,
+            seed=simulation.seed if seed is None else seed,
+            joint_torque_limit=simulation.joint_torque_limit,
+            base_torque_limit=simulation.base_torque_limit,
+            max_penetration=simulation.max_penetration,
+            sensors=sensors,
+        )
+
+
+def build_metrics_spec(scenario: ScenarioFile, controller: str = "paper") -> MetricsSpec:
+    """What the metrics of ``[metrics]`` refer to, for a run of the ``controller`` kind.
+
+    The force phases are the F_d schedule of the force task on ``metrics.force_link``: the
+    paper controller's segment force task, or the QP's ``contact_force`` task.
+    """
+    section = scenario.metrics
+    qp = scenario.controller.qp
+    if controller == "qp" and qp is not None:
+        schedules = [
+            task.schedule
+            for task in qp.tasks
+            if isinstance(task, ContactForceTaskSection) and task.link == section.force_link
+        ]
+    else:
+        schedules = [
+            segment.force.schedule
+            for segment in scenario.controller.segments
+            if segment.force is not None and segment.force.link == section.force_link
+        ]
+    phases = []
+    for schedule in schedules:
+        for k, (t_start, value) in enumerate(schedule):
+            t_end = schedule[k + 1][0] if k + 1 < len(schedule) else scenario.simulation.duration
+            phases.append(ForcePhase(float(t_start), float(t_end), float(value)))
+    return MetricsSpec(
+        impedance_links=tuple(section.impedance_links),
+        force_link=section.force_link,
+        force_phases=tuple(phases),
+        tracking_interval=tuple(section.tracking_interval) if section.tracking_interval else None,
+        tracking_joints=tuple(section.tracking_joints) if section.tracking_joints else None,
+        carrying_interval=tuple(section.carrying_interval) if section.carrying_interval else None,
+        grip_start=section.grip_start,
+        obstacles=tuple(section.obstacles),
+    )
+
+
+def build_claims(scenario: ScenarioFile) -> tuple[Claim, ...]:
+    """The claims of ``[[claims]]``, in the file's order (validated with the file)."""
+    return tuple(section.claim() for section in scenario.claims)
 
 
 def build_scenario(
@@ -175,211 +264,67 @@ def build_scenario(
     Raises:
         ScenarioError: a value the file's schema accepts but the model rejects, naming the key.
     """
-    robot, arm = _arm(scenario, source)
-    n = arm.n_links
-    cylinders: dict[str, Cylinder] = {}
-    obstacles = []
-    for index, section in enumerate(scenario.obstacles):
-        cylinder = _build(source, f"obstacles[{index}]", lambda s=section: _cylinder(s))
-        obstacles.append(cylinder)
-        cylinders[cylinder.name] = cylinder
-    free_object = None
-    if scenario.object is not None:
-        section = scenario.object
-        free_object = _build(source, "object", lambda: FreeObject(_cylinder(section), section.mass))
-        cylinders[section.name] = free_object.cylinder
-    world = _build(source, "obstacles", lambda: World(robot, obstacles, free_object))
-
-    # initial state
-    angles = np.zeros(n)
-    for key, value in scenario.initial.joint_angles_deg.items():
-        joint = int(key)
-        if joint > n:
-            raise ScenarioError(source, f"initial.joint_angles_deg.{key}", f"no joint {joint}")
-        angles[joint - 1] = math.radians(value)
-    q_arm = _build(
-        source,
-        "initial",
-        lambda: robot.configuration(angles, scenario.initial.base_quaternion),
+    context = BuildContext(source)
+    robot = _arm(context, scenario)
+    world = _world(context, scenario, robot)
+    cylinders = {c.name: c for c in world.obstacles}
+    if world.free_object is not None:
+        cylinders[world.free_object.cylinder.name] = world.free_object.cylinder
+    context = replace(
+        context,
+        cylinders=cylinders,
+        object_name=None if scenario.object is None else scenario.object.name,
     )
+    angles = _initial_angles(context, scenario, robot.n_links)
+    with context.key("initial"):
+        q_arm = robot.configuration(angles, scenario.initial.base_quaternion)
     q0 = world.initial_configuration(q_arm)
+    _check_links(context, scenario, robot.n_links)
+    config = _simulation(context, scenario, seed)
+    reference = build_reference(context, scenario.reference, angles)
 
-    def check_link(key: str, link: int) -> None:
-        if not 1 <= link <= n:
-            raise ScenarioError(source, key, f"link {link} is not a link of the arm (1..{n})")
-
-    for i, sensor in enumerate(scenario.sensors):
-        check_link(f"sensors[{i}].link", sensor.link)
-    for i, segment in enumerate(scenario.controller.segments):
-        for j in segment.joints:
-            check_link(f"controller.segments[{i}].joints", j)
-        if segment.force is not None:
-            check_link(f"controller.segments[{i}].force.link", segment.force.link)
-            if segment.force.link not in [s.link for s in scenario.sensors]:
-                raise ScenarioError(
-                    source,
-                    f"controller.segments[{i}].force.link",
-                    f"link {segment.force.link} has no [[sensors]] entry: the controller reads "
-                    "its force from a sensor",
-                )
-    if scenario.controller.qp is not None:
-        for i, task in enumerate(scenario.controller.qp.tasks):
-            if task.kind == "contact_force" and task.link not in [s.link for s in scenario.sensors]:
-                raise ScenarioError(
-                    source,
-                    f"controller.qp.tasks[{i}].link",
-                    f"link {task.link} has no [[sensors]] entry: the force task reads a sensor",
-                )
-    check_link("metrics.force_link", scenario.metrics.force_link)
-    for j in scenario.metrics.impedance_links:
-        check_link("metrics.impedance_links", j)
-
-    # simulation
-    simulation = scenario.simulation
-    sensors = tuple(
-        _build(
-            source,
-            f"sensors[{i}]",
-            lambda s=s: ForceSensorConfig(
-                s.link,
-                s.noise_std,
-                s.bias,
-                s.dropout_probability,
-                math.inf if s.saturation is None else s.saturation,
-            ),
-        )
-        for i, s in enumerate(scenario.sensors)
-    )
-    config = _build(
-        source,
-        "simulation",
-        lambda: SimulationConfig(
-            dt_sim=simulation.dt_sim,
-            dt_ctrl=simulation.dt_ctrl,
-            log_dt=simulation.log_dt,
-            seed=simulation.seed if seed is None else seed,
-            joint_torque_limit=simulation.joint_torque_limit,
-            base_torque_limit=simulation.base_torque_limit,
-            max_penetration=simulation.max_penetration,
-            sensors=sensors,
-        ),
-    )
-
-    # the planned motion
-    bumps = []
-    for i, bump in enumerate(scenario.reference.bumps):
-        delta = (
-            [math.radians(d) for d in bump.displacement_deg]
-            if isinstance(bump.displacement_deg, list)
-            else math.radians(bump.displacement_deg)
-        )
-        bumps.append(
-            _build(
-                source,
-                f"reference.bumps[{i}]",
-                lambda b=bump, d=delta: VelocityBump.displacement(b.t0, b.t1, tuple(b.joints), d),
-            )
-        )
-    reference = _build(
-        source, "reference", lambda: JointVelocityProfile(angles.copy(), tuple(bumps))
-    )
-
-    # the controller
-    controller_section = scenario.controller
-
-    def target(key: str, name: str) -> Cylinder:
-        if name not in cylinders:
-            raise ScenarioError(source, key, f"no obstacle or object named {name!r}")
-        return cylinders[name]
-
-    kind = controller_section.kind if controller is None else controller
-    if kind not in ("paper", "qp"):
-        raise ScenarioError(source, "controller.kind", f"{kind!r}: expected 'paper' or 'qp'")
+    section = scenario.controller
+    kind = section.kind if controller is None else controller
+    built: PaperController | QPController
     if kind == "qp":
-        if controller_section.qp is None:
-            raise ScenarioError(
-                source, "controller.qp", "no [controller.qp] section: the file has no QP controller"
+        if section.qp is None:
+            raise context.error(
+                "controller.qp", "no [controller.qp] section: the file has no QP controller"
             )
         if impedance is False:
-            raise ScenarioError(
-                source,
+            raise context.error(
                 "--no-impedance",
                 "switches the paper controller's impedance; the QP controller's force task is "
                 "the impedance of eq. (23) itself",
             )
         use_impedance = True
-        qp_section = controller_section.qp
-        built_controller: PaperController | QPController = build_qp_controller(
-            controller_section.qp,
+        joint_limit = scenario.simulation.joint_torque_limit
+        built = build_qp_controller(
+            context,
+            section.qp,
             robot,
             reference,
-            cylinders,
-            None if scenario.object is None else scenario.object.name,
             angles.copy(),
-            torque_limit=robot.arm.joint_torque_limit
-            if simulation.joint_torque_limit is None
-            else simulation.joint_torque_limit,
-            base_torque_limit=simulation.base_torque_limit,
-            schedule_of=force_schedule,
-            build=lambda key, factory: _build(source, key, factory),
-            source=source,
+            torque_limit=robot.arm.joint_torque_limit if joint_limit is None else joint_limit,
+            base_torque_limit=scenario.simulation.base_torque_limit,
+        )
+    elif kind == "paper":
+        use_impedance = section.impedance if impedance is None else impedance
+        built = build_paper_controller(
+            context, section, robot, reference, world.free_object, use_impedance
         )
     else:
-        if not controller_section.segments:
-            raise ScenarioError(
-                source, "controller.segments", "the paper controller needs [[controller.segments]]"
-            )
-        use_impedance = controller_section.impedance if impedance is None else impedance
-        qp_section = None
-        built_controller = _paper_controller(
-            scenario, source, robot, reference, target, free_object, use_impedance
-        )
+        raise context.error("controller.kind", f"{kind!r}: expected 'paper' or 'qp'")
 
-    # metrics
-    run_duration = simulation.duration if duration is None else float(duration)
-    metrics_section = scenario.metrics
-    phases: list[ForcePhase] = []
-    schedules = (
-        [
-            task.schedule
-            for task in qp_section.tasks
-            if task.kind == "contact_force" and task.link == metrics_section.force_link
-        ]
-        if qp_section is not None
-        else [
-            seg.force.schedule
-            for seg in controller_section.segments
-            if seg.force is not None and seg.force.link == metrics_section.force_link
-        ]
-    )
-    for schedule in schedules:
-        if schedule is not None:
-            for k, (t_start, value) in enumerate(schedule):
-                t_end = schedule[k + 1][0] if k + 1 < len(schedule) else simulation.duration
-                phases.append(ForcePhase(float(t_start), float(t_end), float(value)))
-    metrics = MetricsSpec(
-        impedance_links=tuple(metrics_section.impedance_links),
-        force_link=metrics_section.force_link,
-        force_phases=tuple(phases),
-        tracking_interval=tuple(metrics_section.tracking_interval)
-        if metrics_section.tracking_interval
-        else None,
-        tracking_joints=tuple(metrics_section.tracking_joints)
-        if metrics_section.tracking_joints
-        else None,
-        carrying_interval=tuple(metrics_section.carrying_interval)
-        if metrics_section.carrying_interval
-        else None,
-        grip_start=metrics_section.grip_start,
-        obstacles=tuple(metrics_section.obstacles),
-    )
+    metrics = build_metrics_spec(scenario, kind)
+    run_duration = scenario.simulation.duration if duration is None else float(duration)
     if run_duration <= 0.0 or not math.isfinite(run_duration):
-        raise ScenarioError(source, "simulation.duration", f"{run_duration} is not a time > 0")
+        raise context.error("simulation.duration", f"{run_duration} is not a time > 0")
     return ScenarioSetup(
         scenario=scenario,
         source=source,
         world=world,
-        controller=built_controller,
+        controller=built,
         config=config,
         contact_model=ContactModel(world),
         q0=q0,
@@ -388,138 +333,3 @@ def build_scenario(
         duration=run_duration,
         controller_kind=kind,
     )
-
-
-def _paper_controller(
-    scenario: ScenarioFile,
-    source: str,
-    robot: Robot,
-    reference: JointVelocityProfile,
-    target: Callable[[str, str], Cylinder],
-    free_object: FreeObject | None,
-    use_impedance: bool,
-) -> PaperController:
-    """The paper's controller (eq. 64) of ``[controller]``."""
-    controller_section = scenario.controller
-    segments = []
-    for i, seg in enumerate(controller_section.segments):
-        key = f"controller.segments[{i}]"
-        force = None
-        if seg.force is not None:
-            f = seg.force
-            force = _build(
-                source,
-                f"{key}.force",
-                lambda f=f, k=key: ForceTaskConfig(
-                    sensor_link=f.link,
-                    target=target(f"{k}.force.target", f.target),
-                    schedule=force_schedule(f),
-                    gains=ForceGains(f.kp, f.ki, tuple(f.damping), f.integral_limit),
-                    follow_object=scenario.object is not None and f.target == scenario.object.name,
-                    contact_threshold=f.contact_threshold,
-                ),
-            )
-        impedance_gains = None
-        if seg.impedance is not None:
-            imp = seg.impedance
-            impedance_gains = _build(
-                source,
-                f"{key}.impedance",
-                lambda imp=imp: ImpedanceGains(
-                    tuple(imp.joints),
-                    imp.inertia if isinstance(imp.inertia, float) else tuple(imp.inertia),
-                    imp.damping if isinstance(imp.damping, float) else tuple(imp.damping),
-                ),
-            )
-        segments.append(
-            _build(
-                source,
-                key,
-                lambda seg=seg, force=force, imp=impedance_gains: SegmentConfig(
-                    joints=tuple(seg.joints),
-                    position=PositionGains(
-                        seg.kp if isinstance(seg.kp, float) else tuple(seg.kp),
-                        seg.kd if isinstance(seg.kd, float) else tuple(seg.kd),
-                    ),
-                    force=force,
-                    impedance=imp,
-                    name=seg.name,
-                ),
-            )
-        )
-    transport = None
-    if controller_section.transport is not None:
-        tr = controller_section.transport
-        if free_object is None:
-            raise ScenarioError(source, "controller.transport", "needs an [object] to carry")
-        transport = _build(
-            source,
-            "controller.transport",
-            lambda: ObjectTransportConfig(
-                target=free_object.cylinder,
-                goal=tuple(tr.goal),
-                t0=tr.t0,
-                t1=tr.t1,
-                candidate_links=tuple(tr.candidate_links),
-                contact_gap=tr.contact_gap,
-                gains=ObjectStabilisationGains(
-                    tuple(tr.kp1), tuple(tr.kp2), tuple(tr.ks), tuple(tr.cd)
-                ),
-                mass_weighted=tr.mass_weighted,
-                axis_subspaces=tuple(tr.axis_subspaces),
-            ),
-        )
-    avoidance = None
-    if controller_section.avoidance is not None:
-        av = controller_section.avoidance
-        avoided = tuple(
-            target(f"controller.avoidance.obstacles[{i}]", name)
-            for i, name in enumerate(av.obstacles)
-        )
-        avoidance = _build(
-            source,
-            "controller.avoidance",
-            lambda: AvoidanceConfig(
-                avoided,
-                AvoidanceGains(av.kp1, av.kp2, av.safety_distance, av.margin),
-                av.mass_weighted,
-            ),
-        )
-    self_collision = None
-    if controller_section.self_collision is not None:
-        sc = controller_section.self_collision
-        self_collision = _build(
-            source,
-            "controller.self_collision",
-            lambda: SelfCollisionConfig(
-                tuple(sc.group_a),
-                tuple(sc.group_b),
-                SelfCollisionGains(sc.k1, sc.k2, sc.safety_distance, sc.margin),
-                sc.null_space,
-            ),
-        )
-    attitude = None
-    if controller_section.attitude is not None:
-        at = controller_section.attitude
-        attitude = _build(
-            source,
-            "controller.attitude",
-            lambda: AttitudeConfig(AttitudeGains(tuple(at.kp), tuple(at.kd)), tuple(at.target)),
-        )
-    controller_config = _build(
-        source,
-        "controller",
-        lambda: PaperControllerConfig(
-            reference=reference,
-            segments=tuple(segments),
-            impedance=use_impedance,
-            object_transport=transport,
-            avoidance=avoidance,
-            self_collision=self_collision,
-            attitude=attitude,
-            bias_compensation=controller_section.bias_compensation,
-            corrected_position=controller_section.corrected_position,
-            force_before_contact=controller_section.force_before_contact,
-        ),
-    )
-    return _build(source, "controller", lambda: PaperController(robot, controller_config))

@@ -25,13 +25,22 @@ def packaged_scenario_path(name: str) -> Path:
     return Path(str(resources.files("hrsm.scenarios").joinpath(f"{name}.toml")))
 
 
-def _location(loc: tuple[object, ...]) -> str:
+def _location(loc: tuple[object, ...], data: object) -> str:
+    """The dotted key of a pydantic error location, read along the file's data.
+
+    Pydantic adds parts that are not keys of the file: the tag of a discriminated union
+    (``tasks[1].contact_force.damping``) and the member of a plain union (``kp.float``). A
+    part is kept when it is a key of the table it reads (or the last part: a missing key).
+    """
     text = ""
-    for part in loc:
+    node = data
+    for index, part in enumerate(loc):
         if isinstance(part, int):
             text += f"[{part}]"
-        else:
+            node = node[part] if isinstance(node, list) and -len(node) <= part < len(node) else None
+        elif isinstance(node, dict) and (part in node or index == len(loc) - 1):
             text += ("." if text else "") + str(part)
+            node = node.get(part)
     return text
 
 
@@ -53,12 +62,21 @@ def parse_scenario(text: str, source: str = "<string>") -> ScenarioFile:
         # a misspelt key shows up as "unknown" and "missing": name the misspelling first
         problems.sort(key=lambda problem: problem["type"] != "extra_forbidden")
         first = problems[0]
-        key = _location(tuple(first["loc"]))
+        key = _location(tuple(first["loc"]), data)
         kind = first["type"]
+        context = first.get("ctx") or {}
         if kind == "missing":
             message = "missing key"
         elif kind == "extra_forbidden":
             message = "unknown key"
+        elif kind in ("union_tag_invalid", "union_tag_not_found"):
+            discriminator = str(context.get("discriminator", "")).strip("'")
+            key += f".{discriminator}"
+            message = (
+                "missing key"
+                if kind == "union_tag_not_found"
+                else f"{context.get('tag')!r} is not one of {context.get('expected_tags')}"
+            )
         else:
             message = f"{first['msg']} (got {first.get('input')!r})"
         more = len(problems) - 1

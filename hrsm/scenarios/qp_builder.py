@@ -8,8 +8,8 @@ only maps each ``[[controller.qp.tasks]]`` entry to its :mod:`hrsm.control.qp` t
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
-from typing import Any
+from dataclasses import dataclass
+from typing import assert_never
 
 import numpy as np
 
@@ -21,6 +21,7 @@ from hrsm.control.qp import (
     ContactForceTask,
     DistanceBarrier,
     JointTrajectoryTask,
+    Limit,
     ObjectTrajectoryTask,
     PostureTask,
     QPController,
@@ -28,186 +29,219 @@ from hrsm.control.qp import (
     SolverSettings,
     Task,
 )
-from hrsm.errors import ScenarioError
 from hrsm.model.robot import Robot
-from hrsm.model.world import Cylinder
-from hrsm.scenarios.schema import QPSection, QPTaskSection
+from hrsm.scenarios.context import BuildContext
+from hrsm.scenarios.references import force_schedule
+from hrsm.scenarios.schema import (
+    BaseAttitudeTaskSection,
+    ContactForceTaskSection,
+    JointTrajectoryTaskSection,
+    ObjectTrajectoryTaskSection,
+    PostureTaskSection,
+    QPBarrierSection,
+    QPSection,
+    QPTaskSection,
+)
 
 __all__ = ["build_qp_controller"]
 
-
-def _gain(value: float | list[float] | None) -> float | tuple[float, ...]:
-    return value if not isinstance(value, list) else tuple(value)  # type: ignore[return-value]
+PREFIX = "controller.qp"
 
 
-def build_qp_controller(
-    section: QPSection,
-    robot: Robot,
-    reference: JointVelocityProfile,
-    cylinders: Mapping[str, Cylinder],
-    object_name: str | None,
-    initial_angles: np.ndarray,
-    *,
-    torque_limit: float,
-    base_torque_limit: float,
-    schedule_of: Callable[[list[list[float]]], Any],
-    build: Callable[[str, Callable[[], Any]], Any],
-    source: str,
-) -> QPController:
-    """The :class:`~hrsm.control.qp.QPController` the section describes.
+@dataclass(frozen=True)
+class _Arm:
+    """What the tasks are built on: the arm, its planned motion and initial angles [rad]."""
 
-    Args:
-        section: The validated ``[controller.qp]``.
-        robot: The arm.
-        reference: The file's planned joint motion (``[reference]``).
-        cylinders: Obstacles and the object by name.
-        object_name: The free object's name, or None.
-        initial_angles: θ(0) [rad], the posture task's target.
-        torque_limit: |τ| bound [N m] (the simulator's saturation).
-        base_torque_limit: |U_b| bound [N m].
-        schedule_of: Turns a ``[[t, F_d], ...]`` list into a ForceSchedule.
-        build: ``build(key, factory)`` runs a factory, naming ``key`` in a ScenarioError.
-        source: The file, for messages.
-    """
-    prefix = "controller.qp"
+    robot: Robot
+    reference: JointVelocityProfile
+    initial_angles: np.ndarray
 
-    def target(key: str, name: str | None) -> Cylinder:
-        if name not in cylinders:
-            raise ScenarioError(source, key, f"no obstacle or object named {name!r}")
-        return cylinders[name]
 
-    def make_task(index: int, task: QPTaskSection) -> Task:
-        key = f"{prefix}.tasks[{index}]"
-        kind = task.kind
-        if kind == "joint_trajectory":
-            return build(
-                key,
-                lambda: JointTrajectoryTask(
-                    robot, reference, task.joints, _gain(task.kp), _gain(task.kd), task.weight
-                ),
-            )
-        if kind == "contact_force":
-            cylinder = target(f"{key}.target", task.target)
-            return build(
-                key,
-                lambda: ContactForceTask(
-                    robot,
-                    task.link,  # type: ignore[arg-type]
-                    cylinder,
-                    schedule_of(task.schedule),  # type: ignore[arg-type]
-                    None if task.inertia == "natural" else task.inertia,  # type: ignore[arg-type]
-                    task.damping,  # type: ignore[arg-type]
-                    follow_object=task.target == object_name,
-                    contact_threshold=task.contact_threshold,
-                    force_gains=None
-                    if task.force_kp is None
-                    else ForceGains(
-                        task.force_kp,
-                        task.force_ki,  # type: ignore[arg-type]
-                        (task.force_damping,) * 6,  # type: ignore[arg-type]
-                        task.integral_limit,
-                    ),
-                    joints=task.joints,
-                    relative_links=task.relative_links,
-                    filter_time_constant=task.filter_time_constant,
-                    weight=task.weight,
-                ),
-            )
-        if kind == "object_trajectory":
-            if object_name is None:
-                raise ScenarioError(source, key, "an object_trajectory task needs an [object]")
-            return build(
-                key,
-                lambda: ObjectTrajectoryTask(
-                    robot,
-                    task.links,  # type: ignore[arg-type]
-                    task.goal,  # type: ignore[arg-type]
-                    task.t0,  # type: ignore[arg-type]
-                    task.t1,  # type: ignore[arg-type]
-                    start_time=task.start_time,
-                    kp=_gain(task.kp),
-                    kd=_gain(task.kd),
-                    weight=task.weight,
-                    axes=task.axes,
-                ),
-            )
-        if kind == "base_attitude":
-            if robot.base_v_slice.stop == 0:
-                raise ScenarioError(
-                    source, key, "a base_attitude task needs model.base = 'attitude'"
-                )
-            return build(
-                key,
-                lambda: BaseAttitudeTask(
-                    robot, task.quaternion, _gain(task.kp), _gain(task.kd), task.weight
-                ),
-            )
-        return build(
-            key,
-            lambda: PostureTask(
-                robot, initial_angles, _gain(task.kp), _gain(task.kd), task.weight, task.joints
-            ),
+def _gain(value: float | list[float]) -> float | tuple[float, ...]:
+    return tuple(value) if isinstance(value, list) else value
+
+
+def _joint_trajectory(
+    context: BuildContext, key: str, task: JointTrajectoryTaskSection, arm: _Arm
+) -> Task:
+    with context.key(key):
+        return JointTrajectoryTask(
+            arm.robot, arm.reference, task.joints, _gain(task.kp), _gain(task.kd), task.weight
         )
 
-    tasks: dict[str, Task] = {}
-    for index, task_section in enumerate(section.tasks):
-        task = make_task(index, task_section)
-        task.name = task_section.name
-        tasks[task_section.name] = task
-    levels: list[list[Any]] = [[tasks[name] for name in level] for level in section.levels]
 
-    constraints: list[Any] = []
-    if section.acceleration_limit is not None:
-        constraints.append(
-            build(
-                f"{prefix}.acceleration_limit",
-                lambda: AccelerationLimit(
-                    robot, section.acceleration_limit, section.base_acceleration_limit
-                ),
-            )
+def _contact_force(
+    context: BuildContext, key: str, task: ContactForceTaskSection, arm: _Arm
+) -> Task:
+    cylinder = context.target(f"{key}.target", task.target)
+    force_gains = None
+    if task.force_kp is not None and task.force_ki is not None and task.force_damping is not None:
+        force_gains = ForceGains(
+            task.force_kp, task.force_ki, (task.force_damping,) * 6, task.integral_limit
         )
-    for index, barrier in enumerate(section.barriers):
-        key = f"{prefix}.barriers[{index}]"
-        obstacles = [
-            target(f"{key}.obstacles[{i}]", name) for i, name in enumerate(barrier.obstacles)
-        ]
-        if object_name is not None and object_name in barrier.obstacles:
-            raise ScenarioError(
-                source,
-                f"{key}.obstacles",
-                f"{object_name!r} is the free object, not a fixed obstacle",
-            )
-        pairs = build(
-            key,
-            lambda b=barrier, o=obstacles: CapsulePairs(
-                robot,
-                b.influence,
-                obstacle_links=b.links or (),
-                obstacles=o,
-                group_a=b.group_a or (),
-                group_b=b.group_b or (),
-            ),
+    with context.key(key):
+        return ContactForceTask(
+            arm.robot,
+            task.link,
+            cylinder,
+            force_schedule(task.schedule),
+            None if isinstance(task.inertia, str) else task.inertia,  # "natural"
+            task.damping,
+            follow_object=task.target == context.object_name,
+            contact_threshold=task.contact_threshold,
+            force_gains=force_gains,
+            joints=task.joints,
+            relative_links=task.relative_links,
+            filter_time_constant=task.filter_time_constant,
+            weight=task.weight,
         )
-        limit = build(
-            key,
-            lambda b=barrier, p=pairs: DistanceBarrier(
-                b.max_pairs, b.k1, b.k2, b.safety_distance, pairs=p
-            ),
+
+
+def _object_trajectory(
+    context: BuildContext, key: str, task: ObjectTrajectoryTaskSection, arm: _Arm
+) -> Task:
+    if context.object_name is None:
+        raise context.error(key, "an object_trajectory task needs an [object]")
+    with context.key(key):
+        return ObjectTrajectoryTask(
+            arm.robot,
+            task.links,
+            task.goal,
+            task.t0,
+            task.t1,
+            start_time=task.start_time,
+            kp=_gain(task.kp),
+            kd=_gain(task.kd),
+            weight=task.weight,
+            axes=task.axes,
         )
-        limit.name = barrier.name
-        if barrier.soft_level is None:
-            constraints.append(limit)
-        else:
-            levels[barrier.soft_level].append(SoftConstraint(limit))
+
+
+def _base_attitude(
+    context: BuildContext, key: str, task: BaseAttitudeTaskSection, arm: _Arm
+) -> Task:
+    if arm.robot.base_v_slice.stop == 0:
+        raise context.error(key, "a base_attitude task needs model.base = 'attitude'")
+    with context.key(key):
+        return BaseAttitudeTask(
+            arm.robot, task.quaternion, _gain(task.kp), _gain(task.kd), task.weight
+        )
+
+
+def _posture(context: BuildContext, key: str, task: PostureTaskSection, arm: _Arm) -> Task:
+    with context.key(key):
+        return PostureTask(
+            arm.robot, arm.initial_angles, _gain(task.kp), _gain(task.kd), task.weight, task.joints
+        )
+
+
+def _task(context: BuildContext, key: str, section: QPTaskSection, arm: _Arm) -> Task:
+    """The task of one ``[[controller.qp.tasks]]`` entry, named as in the file."""
+    task: Task
+    match section:
+        case JointTrajectoryTaskSection():
+            task = _joint_trajectory(context, key, section, arm)
+        case ContactForceTaskSection():
+            task = _contact_force(context, key, section, arm)
+        case ObjectTrajectoryTaskSection():
+            task = _object_trajectory(context, key, section, arm)
+        case BaseAttitudeTaskSection():
+            task = _base_attitude(context, key, section, arm)
+        case PostureTaskSection():
+            task = _posture(context, key, section, arm)
+        case _:
+            assert_never(section)
+    task.name = section.name
+    return task
+
+
+def _barrier(
+    context: BuildContext, key: str, barrier: QPBarrierSection, robot: Robot
+) -> DistanceBarrier:
+    """The barrier of one ``[[controller.qp.barriers]]`` entry, named as in the file."""
+    obstacles = [
+        context.target(f"{key}.obstacles[{i}]", name) for i, name in enumerate(barrier.obstacles)
+    ]
+    if context.object_name is not None and context.object_name in barrier.obstacles:
+        raise context.error(
+            f"{key}.obstacles", f"{context.object_name!r} is the free object, not a fixed obstacle"
+        )
+    with context.key(key):
+        pairs = CapsulePairs(
+            robot,
+            barrier.influence,
+            obstacle_links=barrier.links or (),
+            obstacles=obstacles,
+            group_a=barrier.group_a or (),
+            group_b=barrier.group_b or (),
+        )
+        limit = DistanceBarrier(
+            barrier.max_pairs, barrier.k1, barrier.k2, barrier.safety_distance, pairs=pairs
+        )
+    limit.name = barrier.name
+    return limit
+
+
+def _settings(context: BuildContext, section: QPSection) -> SolverSettings:
+    """ProxSuite's settings: those the section gives, the defaults otherwise."""
     given = {
         key: getattr(section, key)
         for key in ("eps_abs", "eps_rel", "max_iter", "reset_penalties")
         if getattr(section, key) is not None
     }
-    settings = build(prefix, lambda: SolverSettings(**given))
-    return build(
-        prefix,
-        lambda: QPController(
+    with context.key(PREFIX):
+        return SolverSettings(**given)
+
+
+def build_qp_controller(
+    context: BuildContext,
+    section: QPSection,
+    robot: Robot,
+    reference: JointVelocityProfile,
+    initial_angles: np.ndarray,
+    *,
+    torque_limit: float,
+    base_torque_limit: float,
+) -> QPController:
+    """The :class:`~hrsm.control.qp.QPController` the section describes.
+
+    Args:
+        context: The file's name, its named cylinders and the free object's name.
+        section: The validated ``[controller.qp]``.
+        robot: The arm.
+        reference: The file's planned joint motion (``[reference]``).
+        initial_angles: θ(0) [rad], the posture task's target.
+        torque_limit: |τ| bound [N m] (the simulator's saturation).
+        base_torque_limit: |U_b| bound [N m].
+
+    Raises:
+        ScenarioError: a value the model rejects, naming the key.
+    """
+    arm = _Arm(robot, reference, initial_angles)
+    tasks = {
+        task.name: _task(context, f"{PREFIX}.tasks[{index}]", task, arm)
+        for index, task in enumerate(section.tasks)
+    }
+    levels: list[list[Task | SoftConstraint]] = [
+        [tasks[name] for name in level] for level in section.levels
+    ]
+    constraints: list[Limit] = []
+    if section.acceleration_limit is not None:
+        with context.key(f"{PREFIX}.acceleration_limit"):
+            constraints.append(
+                AccelerationLimit(
+                    robot, section.acceleration_limit, section.base_acceleration_limit
+                )
+            )
+    for index, barrier in enumerate(section.barriers):
+        limit = _barrier(context, f"{PREFIX}.barriers[{index}]", barrier, robot)
+        if barrier.soft_level is None:
+            constraints.append(limit)
+        else:
+            levels[barrier.soft_level].append(SoftConstraint(limit))
+    settings = _settings(context, section)
+    with context.key(PREFIX):
+        return QPController(
             robot,
             levels,
             constraints,
@@ -216,5 +250,4 @@ def build_qp_controller(
             mode=section.mode,
             epsilon=section.epsilon,
             settings=settings,
-        ),
-    )
+        )

@@ -3,7 +3,8 @@
 ``run_scenario`` is what ``hrsm run`` calls; ``compare_scenario`` (``hrsm compare``) runs it
 without and with impedance into ``DIR/no_impedance`` and ``DIR/impedance`` and writes
 ``DIR/comparison.md``; ``compare_controllers`` (``hrsm compare --controllers``) runs the
-paper's controller and the QP controller into ``DIR/paper`` and ``DIR/qp``.
+paper's controller and the QP controller into ``DIR/paper`` and ``DIR/qp``. Each comparison
+checks the scenario file's ``[[claims]]`` on its two runs, named by these arms.
 """
 
 from __future__ import annotations
@@ -14,9 +15,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from hrsm.analysis.metrics import compute_metrics
+from hrsm.analysis.claims import ClaimResult, evaluate_claims
+from hrsm.analysis.metrics import MetricsSpec, compute_metrics
 from hrsm.errors import SimulationDiverged
-from hrsm.scenarios.builder import ScenarioSetup, build_scenario
+from hrsm.scenarios.builder import (
+    ScenarioSetup,
+    build_claims,
+    build_metrics_spec,
+    build_scenario,
+)
 from hrsm.scenarios.loader import load_scenario
 from hrsm.sim.log import atomic_write
 
@@ -24,8 +31,6 @@ __all__ = [
     "RunOutcome",
     "compare_controllers",
     "compare_scenario",
-    "paper_claims",
-    "qp_claims",
     "run_scenario",
 ]
 
@@ -133,12 +138,9 @@ def run_scenario(
         "failure": failure,
         **metrics,
     }
-    if setup.controller_kind == "qp":
-        cascade = setup.controller.cascade  # type: ignore[union-attr]
-        metrics["qp_failures"] = int(cascade.failures)
-        metrics["qp_holds"] = int(cascade.holds)
-        metrics["qp_warm_retries"] = int(cascade.warm_retries)
-        metrics["qp_events"] = [event._asdict() for event in cascade.events[:20]]
+    # the controller's own counters and events, under its kind (qp_failures, ...)
+    for key, value in setup.controller.summary().items():
+        metrics[f"{setup.controller_kind}_{key}"] = value
     _write_json(out / METRICS_FILE, metrics)
     if figures:
         from hrsm.viz import write_replay_html
@@ -149,114 +151,26 @@ def run_scenario(
     return RunOutcome(out, info["status"], metrics, failure)
 
 
-def paper_claims(
-    scenario: str, without: dict[str, Any], with_: dict[str, Any]
-) -> list[tuple[str, bool | None, str]]:
-    """The paper's claims for a scenario, checked on our two runs: (claim, met, evidence)."""
-
-    def ratio(key: str) -> float | None:
-        a, b = without.get(key), with_.get(key)
-        if a in (None, 0) or b is None:
-            return None
-        return b / a
-
-    claims: list[tuple[str, bool | None, str]] = []
-    transitions = ratio("contact_transitions")
-    claims.append(
-        (
-            "At most half the contact transitions with impedance",
-            None if transitions is None else transitions <= 0.5,
-            f"{with_.get('contact_transitions')} vs {without.get('contact_transitions')} "
-            f"(ratio {transitions:.2f})"
-            if transitions is not None
-            else "n/a",
-        )
-    )
-    peak = ratio("peak_normal_force_N")
-    claims.append(
-        (
-            "At most a third of the unfiltered peak force with impedance",
-            None if peak is None else peak <= 1.0 / 3.0,
-            f"{with_.get('peak_normal_force_N', 0):.1f} N vs "
-            f"{without.get('peak_normal_force_N', 0):.1f} N (ratio {peak:.2f})"
-            if peak is not None
-            else "n/a",
-        )
-    )
-    if scenario == "scenario1":
-        phases = with_.get("force_phases") or []
-        if phases and phases[-1].get("mean_N") is not None:
-            mean = phases[-1]["mean_N"]
-            claims.append(
-                (
-                    "Link-14 force mean within 10 ± 1 N over the last 5 s (noise on)",
-                    abs(mean - phases[-1]["target_N"]) <= 1.0,
-                    f"{mean:.2f} N",
-                )
-            )
-        for key, label in (
-            ("ee_position_rmse_m", "Lower end-effector position RMSE with impedance"),
-            ("ee_velocity_rmse_mps", "Lower end-effector velocity RMSE with impedance"),
-        ):
-            a, b = without.get(key), with_.get(key)
-            claims.append((label, None if a is None or b is None else b < a, f"{b} vs {a}"))
-    if scenario == "scenario2":
-        phases = with_.get("force_phases") or []
-        for phase in phases:
-            if phase.get("target_N") and phase.get("mean_N") is not None:
-                error = abs(phase["mean_N"] - phase["target_N"]) / phase["target_N"]
-                claims.append(
-                    (
-                        f"End-effector force within 15 % of {phase['target_N']:g} N over the "
-                        f"last 5 s of [{phase['t0']:g}, {phase['t1']:g}) s",
-                        error <= 0.15,
-                        f"{phase['mean_N']:.2f} N",
-                    )
-                )
-        checks = (
-            ("grip_contact_fraction", "Object held by >= 2 links (fraction >= 0.95)", 0.95, True),
-            ("object_position_error_final_m", "Final object position error < 0.05 m", 0.05, False),
-            ("object_position_error_max_m", "Max object position error < 0.15 m", 0.15, False),
-            ("min_obstacle_distance_m", "Min distance to further obstacles > 0", 0.0, True),
-            ("min_self_distance_m", "Min self distance > 0", 0.0, True),
-            ("base_attitude_max_deg", "Base attitude deviation < 1 deg", 1.0, False),
-        )
-        for key, label, bound, above in checks:
-            value = with_.get(key)
-            met = None if value is None else (value >= bound if above else value < bound)
-            claims.append((label, met, "n/a" if value is None else f"{value:.4g}"))
-    penetration = with_.get("max_penetration_m")
-    claims.append(
-        (
-            "Penetration below 5 mm with impedance",
-            None if penetration is None else penetration < 5e-3,
-            f"{penetration * 1e3:.2f} mm" if penetration is not None else "n/a",
-        )
-    )
-    return claims
-
-
 def _write_comparison(
-    source: str | os.PathLike[str],
     out: Path,
-    outcomes: tuple[RunOutcome, RunOutcome],
+    outcomes: dict[str, RunOutcome],
+    spec: MetricsSpec,
     title: str,
-    claims: list[tuple[str, bool | None, str]],
+    claims: list[ClaimResult],
     captions: tuple[str, str] | None = None,
 ) -> Path:
-    """Side-by-side figures of two finished runs and ``out/comparison.md``."""
+    """Side-by-side figures of two finished runs (by arm, (a) first) and ``out/comparison.md``."""
     from hrsm.analysis.figures import make_comparison_figures
     from hrsm.analysis.report import write_comparison
     from hrsm.sim.log import load_run
 
-    setup = build_scenario(load_scenario(source), str(source))
     runs = {}
-    for label, outcome in zip(("without", "with"), outcomes, strict=True):
+    for arm, outcome in outcomes.items():
         record = load_run(outcome.path)
-        runs[label] = (record.log, record.info)
+        runs[arm] = (record.log, record.info)
     extra = {} if captions is None else {"captions": captions}
-    figures = make_comparison_figures(runs, setup.metrics, out / "figures", **extra)
-    a, b = outcomes
+    figures = make_comparison_figures(runs, spec, out / "figures", **extra)
+    a, b = outcomes.values()
     return write_comparison(out, a.metrics, b.metrics, figures, title, claims, **extra)
 
 
@@ -270,9 +184,13 @@ def compare_scenario(
 ) -> tuple[RunOutcome, RunOutcome, Path]:
     """Run without and with impedance, then write ``comparison.md``.
 
+    The file's claims are checked on the arms ``"no_impedance"`` and ``"impedance"``.
+
     Returns:
         (without, with, path of comparison.md).
     """
+    scenario = load_scenario(source)
+    claims = build_claims(scenario)
     out = Path(out_dir)
     without = run_scenario(
         source,
@@ -290,51 +208,16 @@ def compare_scenario(
         seed=seed,
         progress=progress,
     )
-    scenario = load_scenario(source)
-    claims = paper_claims(scenario.name, without.metrics, with_.metrics)
+    outcomes = {"no_impedance": without, "impedance": with_}
+    results = evaluate_claims(claims, {arm: o.metrics for arm, o in outcomes.items()})
     path = _write_comparison(
-        source, out, (without, with_), f"{scenario.name}: {scenario.description}", claims
+        out,
+        outcomes,
+        build_metrics_spec(scenario, scenario.controller.kind),
+        f"{scenario.name}: {scenario.description}",
+        results,
     )
     return without, with_, path
-
-
-def qp_claims(
-    scenario: str, paper: dict[str, Any], qp: dict[str, Any], safety_distance: float | None
-) -> list[tuple[str, bool | None, str]]:
-    """The [scenarios] claims checked on the QP run, and the QP's own: (claim, met, evidence).
-
-    Args:
-        scenario: The scenario's name.
-        paper: metrics.json of the paper controller's run.
-        qp: metrics.json of the QP run.
-        safety_distance: d_safe of the QP's obstacle barriers [m], or None.
-    """
-    claims = [c for c in paper_claims(scenario, paper, qp) if "impedance" not in c[0].lower()]
-    claims.append(
-        (
-            "No QP failure (every level solved, none relaxed or held)",
-            qp.get("qp_failures") == 0 and qp.get("qp_holds") == 0,
-            f"{qp.get('qp_failures')} failures, {qp.get('qp_holds')} holds",
-        )
-    )
-    distance = qp.get("min_obstacle_distance_m")
-    if safety_distance is not None and distance is not None:
-        claims.append(
-            (
-                f"Min obstacle distance >= d_safe - 1 mm ({safety_distance - 1e-3:.3f} m)",
-                distance >= safety_distance - 1e-3,
-                f"{distance:.4f} m",
-            )
-        )
-    penetration = qp.get("max_penetration_m")
-    claims.append(
-        (
-            "Penetration below 5 mm",
-            None if penetration is None else penetration < 5e-3,
-            "n/a" if penetration is None else f"{penetration * 1e3:.2f} mm",
-        )
-    )
-    return claims
 
 
 def compare_controllers(
@@ -347,25 +230,28 @@ def compare_controllers(
 ) -> tuple[RunOutcome, RunOutcome, Path]:
     """Run the paper's controller (with impedance) and the QP controller; write comparison.md.
 
+    The file's claims are checked on the arms ``"paper"`` and ``"qp"``.
+
     Returns:
         (paper run, QP run, path of comparison.md).
     """
-    out = Path(out_dir)
-    common = {"duration": duration, "seed": seed, "progress": progress}
-    paper = run_scenario(source, out / "paper", controller="paper", **common)  # type: ignore[arg-type]
-    qp = run_scenario(source, out / "qp", controller="qp", **common)  # type: ignore[arg-type]
     scenario = load_scenario(source)
-    section = scenario.controller.qp
-    safety = None
-    if section is not None:
-        obstacle = [b.safety_distance for b in section.barriers if b.obstacles]
-        safety = min(obstacle) if obstacle else None
+    claims = build_claims(scenario)
+    out = Path(out_dir)
+    paper = run_scenario(
+        source, out / "paper", controller="paper", duration=duration, seed=seed, progress=progress
+    )
+    qp = run_scenario(
+        source, out / "qp", controller="qp", duration=duration, seed=seed, progress=progress
+    )
+    outcomes = {"paper": paper, "qp": qp}
+    results = evaluate_claims(claims, {arm: o.metrics for arm, o in outcomes.items()})
     path = _write_comparison(
-        source,
         out,
-        (paper, qp),
+        outcomes,
+        build_metrics_spec(scenario, "paper"),
         f"{scenario.name}: paper controller against the task-priority QP",
-        qp_claims(scenario.name, paper.metrics, qp.metrics, safety),
+        results,
         ("(a) paper controller (eq. 64)", "(b) task-priority QP"),
     )
     return paper, qp, path

@@ -10,22 +10,42 @@ from __future__ import annotations
 
 import itertools
 import math
-from typing import Annotated, Literal
+from typing import Annotated, Literal, get_args
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    field_validator,
+    model_validator,
+)
+
+from hrsm.analysis.claims import Claim, parse_metric_path
+from hrsm.analysis.metrics import METRIC_KEYS
+from hrsm.errors import InvalidParameterError
 
 __all__ = [
+    "ArmsClaimSection",
     "AttitudeSection",
     "AvoidanceSection",
+    "BaseAttitudeTaskSection",
     "BumpSection",
+    "ClaimSection",
+    "ContactForceTaskSection",
     "ControllerSection",
     "CylinderSection",
+    "ErrorClaimSection",
     "ForceSection",
     "ImpedanceSection",
     "InitialSection",
+    "JointTrajectoryTaskSection",
     "MetricsSection",
     "ModelSection",
     "ObjectSection",
+    "ObjectTrajectoryTaskSection",
+    "PostureTaskSection",
     "QPBarrierSection",
     "QPSection",
     "QPTaskSection",
@@ -36,6 +56,7 @@ __all__ = [
     "SensorSection",
     "SimulationSection",
     "TransportSection",
+    "ValueClaimSection",
     "parse_joint_list",
 ]
 
@@ -74,6 +95,22 @@ PositiveFloat = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
 NonNegativeFloat = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 Vector3 = Annotated[list[FiniteFloat], Field(min_length=3, max_length=3)]
+Quaternion = Annotated[list[FiniteFloat], Field(min_length=4, max_length=4)]
+
+
+def _increasing_times(value: list[list[float]]) -> list[list[float]]:
+    times = [t for t, _ in value]
+    if any(b <= a for a, b in itertools.pairwise(times)):
+        raise ValueError(f"schedule times {times} must increase")
+    return value
+
+
+#: F_d(t) as ``[[t_start, F_d], ...]`` [s, N], t_start increasing.
+Schedule = Annotated[
+    list[Annotated[list[FiniteFloat], Field(min_length=2, max_length=2)]],
+    Field(min_length=1, description="[[t_start, F_d], ...] with t_start increasing"),
+    AfterValidator(_increasing_times),
+]
 
 
 class _Section(BaseModel):
@@ -186,22 +223,12 @@ class ForceSection(_Section):
 
     link: int = Field(ge=1)
     target: str
-    schedule: list[Annotated[list[FiniteFloat], Field(min_length=2, max_length=2)]] = Field(
-        min_length=1, description="[[t_start, F_d], ...] with t_start increasing"
-    )
+    schedule: Schedule
     kp: PositiveFloat
     ki: PositiveFloat
     damping: Annotated[list[PositiveFloat], Field(min_length=6, max_length=6)]
     integral_limit: PositiveFloat = 20.0
     contact_threshold: PositiveFloat = 1.0
-
-    @field_validator("schedule")
-    @classmethod
-    def _increasing(cls, value: list[list[float]]) -> list[list[float]]:
-        times = [t for t, _ in value]
-        if any(b <= a for a, b in itertools.pairwise(times)):
-            raise ValueError(f"schedule times {times} must increase")
-        return value
 
 
 class ImpedanceSection(_Section):
@@ -273,79 +300,111 @@ class AttitudeSection(_Section):
 Gain = PositiveFloat | list[PositiveFloat]
 
 
-class QPTaskSection(_Section):
-    """One task of the QP controller (``[[controller.qp.tasks]]``), named for ``levels``.
-
-    ``kind`` selects the task and which keys apply:
-
-    * ``joint_trajectory``: the file's ``[reference]`` on ``joints`` (default all), ``kp``,
-      ``kd`` (acceleration gains: the paper's K_p1, K_d1 of eq. 31 read as M (q̈_d + K_p e +
-      K_d ė)).
-    * ``contact_force``: eq. (23) along the contact normal on sensor ``link`` against
-      ``target``; ``schedule``, ``inertia`` M_d [kg] or ``"natural"`` (the arm's own inertia
-      along the normal), ``damping`` B_d [N s/m], ``contact_threshold`` [N], ``joints``
-      (the leaning segment's joints that realise it, default all), ``filter_time_constant``
-      [s] of the sensor's low-pass; ``relative_links`` (a free target: the row is relative
-      to these links' mean midpoint); ``force_kp``, ``force_ki``, ``force_damping``,
-      ``integral_limit``: the force law of eq. (30) in the inverse dynamics (all three or
-      none).
-    * ``object_trajectory``: the gripping ``links`` carry the object to ``goal`` over
-      [``t0``, ``t1``] on world ``axes``; ``kp``, ``kd``; ``start_time`` (default t0).
-    * ``base_attitude``: ``kp``, ``kd`` [1/s², 1/s], ``target`` quaternion.
-    * ``posture``: a regulariser towards the initial angles; ``kp``, ``kd``.
-    """
+class _QPTask(_Section):
+    """What every ``[[controller.qp.tasks]]`` entry has: a name for ``levels``, a weight."""
 
     name: str = Field(min_length=1)
-    kind: Literal[
-        "joint_trajectory", "contact_force", "object_trajectory", "base_attitude", "posture"
-    ]
     weight: PositiveFloat = 1.0
-    kp: Gain | None = None
-    kd: Gain | None = None
+
+
+class JointTrajectoryTaskSection(_QPTask):
+    """``kind = "joint_trajectory"``: the file's ``[reference]`` on ``joints`` (default all).
+
+    ``kp``, ``kd``: acceleration gains, the paper's K_p1, K_d1 of eq. (31) read as
+    M (q̈_d + K_p e + K_d ė).
+    """
+
+    kind: Literal["joint_trajectory"]
+    kp: Gain
+    kd: Gain
     joints: JointList | None = None
-    link: int | None = Field(default=None, ge=1)
-    target: str | None = None
-    schedule: list[Annotated[list[FiniteFloat], Field(min_length=2, max_length=2)]] | None = None
-    inertia: PositiveFloat | Literal["natural"] | None = None
-    damping: PositiveFloat | None = None
+
+
+class ContactForceTaskSection(_QPTask):
+    """``kind = "contact_force"``: eq. (23) along the contact normal on sensor ``link``.
+
+    Against ``target``; ``schedule`` F_d(t), ``inertia`` M_d [kg] or ``"natural"`` (the arm's
+    own inertia along the normal), ``damping`` B_d [N s/m], ``contact_threshold`` [N],
+    ``joints`` (the leaning segment's joints that realise it, default all),
+    ``filter_time_constant`` [s] of the sensor's low-pass; ``relative_links`` (a free target:
+    the row is relative to these links' mean midpoint); ``force_kp``, ``force_ki``,
+    ``force_damping``, ``integral_limit``: the force law of eq. (30) in the inverse dynamics
+    (all three gains or none).
+    """
+
+    kind: Literal["contact_force"]
+    link: int = Field(ge=1)
+    target: str
+    schedule: Schedule
+    inertia: PositiveFloat | Literal["natural"]
+    damping: PositiveFloat
     contact_threshold: PositiveFloat = 1.0
     filter_time_constant: NonNegativeFloat = 0.0
+    joints: JointList | None = None
     relative_links: JointList | None = None
     force_kp: PositiveFloat | None = None
     force_ki: PositiveFloat | None = None
     force_damping: PositiveFloat | None = None
     integral_limit: PositiveFloat = 20.0
-    links: JointList | None = None
-    goal: Vector3 | None = None
-    t0: NonNegativeFloat | None = None
-    t1: PositiveFloat | None = None
-    start_time: NonNegativeFloat | None = None
-    axes: list[Annotated[int, Field(ge=0, le=2)]] = [0, 1]
-    quaternion: Annotated[list[FiniteFloat], Field(min_length=4, max_length=4)] = [
-        0.0,
-        0.0,
-        0.0,
-        1.0,
-    ]
 
     @model_validator(mode="after")
-    def _keys_of_kind(self) -> QPTaskSection:
-        needed = {
-            "joint_trajectory": ("kp", "kd"),
-            "contact_force": ("link", "target", "schedule", "inertia", "damping"),
-            "object_trajectory": ("links", "goal", "t0", "t1", "kp", "kd"),
-            "base_attitude": ("kp", "kd"),
-            "posture": ("kp", "kd"),
-        }[self.kind]
-        missing = [key for key in needed if getattr(self, key) is None]
-        if missing:
-            raise ValueError(f"a {self.kind!r} task needs {', '.join(missing)}")
+    def _force_gains(self) -> ContactForceTaskSection:
         force = (self.force_kp, self.force_ki, self.force_damping)
         if any(v is not None for v in force) and any(v is None for v in force):
             raise ValueError("give all of force_kp, force_ki, force_damping, or none")
-        if self.kind == "object_trajectory" and self.t1 <= self.t0:  # type: ignore[operator]
+        return self
+
+
+class ObjectTrajectoryTaskSection(_QPTask):
+    """``kind = "object_trajectory"``: the gripping ``links`` carry the object to ``goal``.
+
+    Over [``t0``, ``t1``] [s] on world ``axes``; ``kp``, ``kd``; ``start_time`` (default t0).
+    """
+
+    kind: Literal["object_trajectory"]
+    links: JointList
+    goal: Vector3
+    t0: NonNegativeFloat
+    t1: PositiveFloat
+    kp: Gain
+    kd: Gain
+    start_time: NonNegativeFloat | None = None
+    axes: list[Annotated[int, Field(ge=0, le=2)]] = [0, 1]
+
+    @model_validator(mode="after")
+    def _order(self) -> ObjectTrajectoryTaskSection:
+        if self.t1 <= self.t0:
             raise ValueError(f"t1 = {self.t1} must be after t0 = {self.t0}")
         return self
+
+
+class BaseAttitudeTaskSection(_QPTask):
+    """``kind = "base_attitude"``: ``kp``, ``kd`` [1/s², 1/s] towards ``quaternion``."""
+
+    kind: Literal["base_attitude"]
+    kp: Gain
+    kd: Gain
+    quaternion: Quaternion = [0.0, 0.0, 0.0, 1.0]
+
+
+class PostureTaskSection(_QPTask):
+    """``kind = "posture"``: a regulariser towards the initial angles of ``joints``."""
+
+    kind: Literal["posture"]
+    kp: Gain
+    kd: Gain
+    joints: JointList | None = None
+
+
+#: One task of the QP controller (``[[controller.qp.tasks]]``); ``kind`` selects its model.
+QPTaskSection = Annotated[
+    JointTrajectoryTaskSection
+    | ContactForceTaskSection
+    | ObjectTrajectoryTaskSection
+    | BaseAttitudeTaskSection
+    | PostureTaskSection,
+    Field(discriminator="kind"),
+]
 
 
 class QPBarrierSection(_Section):
@@ -427,10 +486,13 @@ class QPSection(_Section):
         return self
 
 
+ControllerKind = Literal["paper", "qp"]
+
+
 class ControllerSection(_Section):
     """The controller and every gain: the paper's (eq. 64) and, optionally, the QP's."""
 
-    kind: Literal["paper", "qp"] = "paper"
+    kind: ControllerKind = "paper"
     impedance: bool = True
     force_before_contact: bool = False
     bias_compensation: bool = True
@@ -467,6 +529,151 @@ class MetricsSection(_Section):
     obstacles: list[str] = []
 
 
+# --------------------------------------------------------------------------------------------
+# claims
+# --------------------------------------------------------------------------------------------
+#: The runs of the comparisons: ``hrsm compare`` (no_impedance, impedance) and ``hrsm compare
+#: --controllers`` (paper, qp).
+Arm = Literal["no_impedance", "impedance", "paper", "qp"]
+Test = Literal["<", "<=", ">", ">=", "=="]
+
+
+def _metric_path(value: str) -> str:
+    try:
+        root = parse_metric_path(value)[0]
+    except InvalidParameterError as error:
+        raise ValueError(str(error)) from None
+    summaries = tuple(f"{kind}_" for kind in get_args(ControllerKind))
+    if root not in METRIC_KEYS and not str(root).startswith(summaries):
+        raise ValueError(
+            f"{value!r} is not a metric of metrics.json ({', '.join(METRIC_KEYS)}, or a "
+            f"controller summary's {'/'.join(s + '*' for s in summaries)})"
+        )
+    return value
+
+
+#: A path into metrics.json, e.g. ``"max_penetration_m"`` or ``"force_phases[-1].mean_N"``.
+MetricPath = Annotated[str, AfterValidator(_metric_path)]
+
+
+class _Claim(_Section):
+    """What every ``[[claims]]`` entry has (see :mod:`hrsm.analysis.claims`).
+
+    ``label``: the claim in words; ``figure``: the paper's figure (or section) it comes from
+    (absent: a bound of this project); ``test`` and ``bound``: quantity ``test`` bound, SI;
+    ``evidence``: a format template of the measured evidence; ``scale``: factor applied to the
+    evidence's values (1000: m -> mm).
+    """
+
+    label: str = Field(min_length=1)
+    figure: str | None = None
+    test: Test
+    bound: FiniteFloat
+    evidence: str = "{value:.4g}"
+    scale: PositiveFloat = 1.0
+
+    def claim(self) -> Claim:
+        """The claim to evaluate (:func:`hrsm.analysis.claims.evaluate_claims`)."""
+        raise NotImplementedError
+
+    @model_validator(mode="after")
+    def _valid(self) -> _Claim:
+        try:
+            self.claim()
+        except InvalidParameterError as error:
+            raise ValueError(str(error)) from None
+        return self
+
+
+def _arms(arm: str | list[str]) -> tuple[str, ...]:
+    return (arm,) if isinstance(arm, str) else tuple(arm)
+
+
+class ValueClaimSection(_Claim):
+    """``quantity = "value"``: bound one arm's ``metric`` (a list: each must pass).
+
+    ``arm``: the run(s) it is checked on, e.g. ``["impedance", "qp"]``.
+    """
+
+    quantity: Literal["value"]
+    arm: Arm | Annotated[list[Arm], Field(min_length=1)]
+    metric: MetricPath | Annotated[list[MetricPath], Field(min_length=1)]
+
+    def claim(self) -> Claim:
+        """The claim to evaluate."""
+        metrics = (self.metric,) if isinstance(self.metric, str) else tuple(self.metric)
+        return Claim(
+            self.label,
+            metrics,
+            self.test,
+            self.bound,
+            self.quantity,
+            _arms(self.arm),
+            evidence=self.evidence,
+            scale=self.scale,
+            figure=self.figure,
+        )
+
+
+class ErrorClaimSection(_Claim):
+    """``quantity = "error"`` or ``"relative_error"``: |metric − reference| (/ |reference|).
+
+    ``reference``: a metric of the same run, e.g. ``"force_phases[-1].target_N"``.
+    """
+
+    quantity: Literal["error", "relative_error"]
+    arm: Arm | Annotated[list[Arm], Field(min_length=1)]
+    metric: MetricPath
+    reference: MetricPath
+
+    def claim(self) -> Claim:
+        """The claim to evaluate."""
+        return Claim(
+            self.label,
+            (self.metric,),
+            self.test,
+            self.bound,
+            self.quantity,
+            _arms(self.arm),
+            self.reference,
+            self.evidence,
+            self.scale,
+            self.figure,
+        )
+
+
+class ArmsClaimSection(_Claim):
+    """``quantity = "ratio"`` or ``"difference"``: ``metric`` of ``arms[0]`` over/minus ``arms[1]``.
+
+    ``evidence`` names the arms, e.g. ``"{impedance} vs {no_impedance} (ratio {ratio:.2f})"``.
+    """
+
+    quantity: Literal["ratio", "difference"]
+    arms: Annotated[list[Arm], Field(min_length=2, max_length=2)]
+    metric: MetricPath
+    evidence: str
+
+    def claim(self) -> Claim:
+        """The claim to evaluate."""
+        return Claim(
+            self.label,
+            (self.metric,),
+            self.test,
+            self.bound,
+            self.quantity,
+            tuple(self.arms),
+            evidence=self.evidence,
+            scale=self.scale,
+            figure=self.figure,
+        )
+
+
+#: One ``[[claims]]`` entry; ``quantity`` selects its model.
+ClaimSection = Annotated[
+    ValueClaimSection | ErrorClaimSection | ArmsClaimSection, Field(discriminator="quantity")
+]
+
+
 class ScenarioFile(_Section):
     """A whole scenario."""
 
@@ -483,4 +690,7 @@ class ScenarioFile(_Section):
     metrics: MetricsSection
     choices: list[str] = Field(
         default=[], description="Modelling choices of this scenario, listed in report.md"
+    )
+    claims: list[ClaimSection] = Field(
+        default=[], description="The claims hrsm compare checks, in comparison.md's order"
     )

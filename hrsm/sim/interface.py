@@ -3,13 +3,15 @@
 A controller is any object with ``compute(measurement: Measurement) -> Command``. The
 simulator calls it every control period ``dt_ctrl`` and holds the command until the next call
 (zero-order hold). It may also define ``signals() -> dict[str, float | np.ndarray]``: values
-of fixed shape that the simulator logs at the log rate (for example the impedance state).
+of fixed shape that the simulator logs at the log rate (for example the impedance state), and
+``summary() -> dict``: counters and events of the whole run (JSON-able, like a solver's
+statistics) that the scenario runner writes into ``metrics.json``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
@@ -117,3 +119,7 @@ class Controller(Protocol):
     def compute(self, measurement: Measurement) -> Command:
         """Return the command for this control period."""
         ...
+
+    def summary(self) -> dict[str, Any]:
+        """Counters and events of the run so far (JSON-able); none by default."""
+        return {}

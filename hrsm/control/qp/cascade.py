@@ -597,6 +597,15 @@ class TaskCascade:
             message = "" if error is None else str(error)
             self.events.append(QPEvent(float(time), level, status_name(status), action, message))
 
+    def record_held(self, time: float, level: int, status: int, error: QPError | None) -> None:
+        """Count a tick held before any solve (its inputs could not be built).
+
+        One failure with the event action ``"held"`` (:meth:`record`) and one hold: the caller
+        keeps its previous command.
+        """
+        self.record(time, level, status, "held", error)
+        self.holds += 1
+
     # ------------------------------------------------------------------ solving
     def solve_problem(
         self, index: int, problem: LevelProblem, cold: bool = False

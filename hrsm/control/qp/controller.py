@@ -259,8 +259,7 @@ class QPController:
         except (HrsmError, ArithmeticError, ValueError, RuntimeError) as error:
             level = error.level if isinstance(error, QPInputError) else -1
             wrapped = error if isinstance(error, QPInputError) else QPInputError(level, str(error))
-            cascade.record(t, level, STATUS_INPUT_ERROR, "held", wrapped)
-            cascade.holds += 1
+            cascade.record_held(t, level, STATUS_INPUT_ERROR, wrapped)
             status = np.full(K, STATUS_INPUT_ERROR, dtype=int)
             self._update_signals(status, np.zeros(K, dtype=int), np.full(K, np.nan), True, start)
             self.last_result = None
@@ -309,6 +308,21 @@ class QPController:
         return {
             key: value.copy() if isinstance(value, np.ndarray) else value
             for key, value in values.items()
+        }
+
+    def summary(self) -> dict[str, Any]:
+        """The cascade's counters and first events, for ``metrics.json`` (like a solver's stats).
+
+        ``failures``: failed level solves and input errors; ``holds``: ticks whose command was
+        held; ``warm_retries``: stalled warm starts solved again cold; ``events``: the first 20
+        recorded :class:`~hrsm.control.qp.cascade.QPEvent` as dicts.
+        """
+        cascade = self.cascade
+        return {
+            "failures": int(cascade.failures),
+            "holds": int(cascade.holds),
+            "warm_retries": int(cascade.warm_retries),
+            "events": [event._asdict() for event in cascade.events[:20]],
         }
 
     def reset(self) -> None:
