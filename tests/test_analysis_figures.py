@@ -236,7 +236,7 @@ def test_comparison_lays_out_without_and_with_impedance(simulated, tmp_path) -> 
     without = _synthetic_log(world, seed=7, impedance=False)
     with_ = _synthetic_log(world, seed=8, impedance=True)
     del with_["base_rpy"]  # drawn only when both runs have it
-    runs = {"without": (without, info), "with": (with_, info)}
+    runs = {"no_impedance": (without, info), "impedance": (with_, info)}
     figures = make_comparison_figures(runs, SPEC, tmp_path / "figures")
     assert set(figures) == ALL_FIGURES - {"base_attitude"}
     for path in figures.values():
@@ -266,8 +266,11 @@ def test_comparison_lays_out_without_and_with_impedance(simulated, tmp_path) -> 
         assert f"](figures/{name}_comparison.png)" in text
 
 
-def test_comparison_needs_without_and_with(simulated, tmp_path) -> None:
+def test_comparison_needs_two_runs(simulated, tmp_path) -> None:
     world, info = simulated
     log = _synthetic_log(world, seed=9, impedance=True)
-    with pytest.raises(InvalidParameterError, match="'without' and 'with'"):
-        make_comparison_figures({"a": (log, info), "b": (log, info)}, SPEC, tmp_path)
+    with pytest.raises(InvalidParameterError, match="exactly two runs"):
+        make_comparison_figures({"impedance": (log, info)}, SPEC, tmp_path)
+    runs = {"paper": (log, info), "qp": (log, info), "impedance": (log, info)}
+    with pytest.raises(InvalidParameterError, match="exactly two runs"):
+        make_comparison_figures(runs, SPEC, tmp_path)

@@ -81,6 +81,9 @@ def test_compare_writes_both_runs_and_the_comparison(tmp_path: Path) -> None:
         assert (tmp_path / sub / "metrics.json").exists()
     comparison = (tmp_path / "comparison.md").read_text()
     assert "(a) without impedance" in comparison and "(b) with impedance" in comparison
+    # the file's claims, checked on the two arms, with the paper's figure they come from
+    assert "| At most half the contact transitions with impedance |" in comparison
+    assert "| Fig. 10 |" in comparison
 
 
 def test_unknown_scenario_and_controller(tmp_path: Path) -> None:
@@ -107,6 +110,10 @@ def test_compare_controllers_writes_paper_and_qp_runs(tmp_path: Path) -> None:
     qp = json.loads((tmp_path / "qp" / "metrics.json").read_text())
     assert paper["controller"] == "paper" and "qp_failures" not in paper
     assert qp["controller"] == "qp" and qp["qp_failures"] == 0 and qp["qp_holds"] == 0
+    # each controller's summary() under its kind: the paper controller's latches
+    assert isinstance(paper["paper_arm_contact_latched"], bool)
+    assert paper["paper_object_grip_link"] is None  # transport starts at 12 s
+    assert qp["qp_warm_retries"] >= 0 and isinstance(qp["qp_events"], list)
     assert set(qp) >= METRIC_KEYS, METRIC_KEYS - set(qp)
     comparison = (tmp_path / "comparison.md").read_text()
     assert "(a) paper controller" in comparison and "(b) task-priority QP" in comparison
