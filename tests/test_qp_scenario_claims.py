@@ -15,7 +15,8 @@ import sys
 
 import pytest
 
-from hrsm.scenarios import load_scenario
+from hrsm.analysis.claims import evaluate_claims
+from hrsm.scenarios import build_claims, load_scenario
 
 
 @pytest.fixture(scope="session")
@@ -85,3 +86,36 @@ def test_qp_barriers_keep_the_safety_distance(qp_runs: dict[str, dict]) -> None:
     d_safe = min(b.safety_distance for b in section.barriers if b.obstacles)
     distance = qp_runs["scenario2"]["min_obstacle_distance_m"]
     assert distance >= d_safe - 1e-3, f"min distance to the post {distance} m, d_safe {d_safe} m"
+
+
+# the file's claims on the QP arm (the paper controller's one-arm claims and the QP's own)
+QP_MET = {
+    "scenario1": {
+        "Link-14 force mean within 10 ± 1 N over the last 5 s (noise on)",
+        "Penetration below 5 mm",
+    },
+    "scenario2": {
+        "End-effector force within 15 % of 5 N over the last 5 s of [1.5, 10) s",
+        "End-effector force within 15 % of 10 N over the last 5 s of [10, 30) s",
+        "Object held by >= 2 links (fraction >= 0.95)",
+        "Final object position error < 0.05 m",
+        "Max object position error < 0.15 m",
+        "Min distance to further obstacles > 0",
+        "Min self distance > 0",
+        "Base attitude deviation < 1 deg",
+        "Min obstacle distance >= d_safe - 1 mm (0.049 m)",
+        "Penetration below 5 mm",
+    },
+}
+
+
+@pytest.mark.parametrize("scenario", ["scenario1", "scenario2"])
+def test_qp_meets_the_files_claims(qp_runs: dict[str, dict], scenario: str) -> None:
+    claims = build_claims(load_scenario(scenario))
+    results = {r.claim: r for r in evaluate_claims(claims, {"qp": qp_runs[scenario]})}
+    assert QP_MET[scenario] <= set(results), QP_MET[scenario] - set(results)
+    for label in QP_MET[scenario]:
+        assert results[label].met is True, results[label]
+    # the failure count is reported (holds are asserted above), every claim is assessed
+    assert "No QP failure (every level solved, none relaxed or held)" in results
+    assert all(result.met is not None for result in results.values())

@@ -1,10 +1,10 @@
 """The paper's claims, measured on the full runs of both scenarios, with and without impedance.
 
 The four runs (100 s of simulated time) are made once per test session by two `hrsm compare`
-processes in parallel, exactly as a user would run them. The claims our model meets are
-asserted here; the ones it does not meet with the paper's gains (see the README's
-"Reproduction" section) are measured and reported in each comparison.md, and the test
-below checks that they are reported, with their numbers.
+processes in parallel, exactly as a user would run them. The claims are the scenario files'
+``[[claims]]``; those our model meets are asserted here; the ones it does not meet with the
+paper's gains (see the README's "Reproduction" section) are measured and reported in each
+comparison.md, and the test below checks that they are reported, with their numbers.
 """
 
 from __future__ import annotations
@@ -15,6 +15,9 @@ import sys
 from pathlib import Path
 
 import pytest
+
+from hrsm.analysis.claims import evaluate_claims
+from hrsm.scenarios import build_claims, load_scenario
 
 
 @pytest.fixture(scope="session")
@@ -81,3 +84,37 @@ def test_every_claim_is_reported_with_its_numbers(compared: dict[str, Path], sce
     for claim in ("contact transitions", "peak force", "Penetration"):
         assert claim in comparison, claim
     assert "n.a." not in comparison.split("Paper's claims")[1].split("\n\n")[0]
+
+
+# the file's claims our model meets, checked by the generic evaluation (hrsm.analysis.claims)
+MET = {
+    "scenario1": {
+        "Link-14 force mean within 10 ± 1 N over the last 5 s (noise on)",
+        "Penetration below 5 mm with impedance",
+    },
+    "scenario2": {
+        "End-effector force within 15 % of 5 N over the last 5 s of [1.5, 10) s",
+        "End-effector force within 15 % of 10 N over the last 5 s of [10, 30) s",
+        "Object held by >= 2 links (fraction >= 0.95)",
+        "Final object position error < 0.05 m",
+        "Max object position error < 0.15 m",
+        "Min distance to further obstacles > 0",
+        "Min self distance > 0",
+        "Base attitude deviation < 1 deg",
+        "Penetration below 5 mm with impedance",
+    },
+}
+
+
+@pytest.mark.parametrize("scenario", ["scenario1", "scenario2"])
+def test_the_files_claims_are_met_and_reported(compared: dict[str, Path], scenario: str) -> None:
+    runs = {run: _metrics(compared[scenario], run) for run in ("no_impedance", "impedance")}
+    claims = build_claims(load_scenario(scenario))
+    results = {r.claim: r for r in evaluate_claims(claims, runs)}
+    assert MET[scenario] <= set(results), MET[scenario] - set(results)
+    for label in MET[scenario]:
+        assert results[label].met is True, results[label]
+    comparison = (compared[scenario] / "comparison.md").read_text()
+    for result in results.values():
+        assert result.met is not None, result
+        assert result.evidence in comparison, result

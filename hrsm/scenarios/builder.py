@@ -20,7 +20,7 @@ from hrsm.params import (
     ArmParameters,
     axes_from_letters,
 )
-from hrsm.scenarios.context import BuildContext
+from hrsm.scenarios.context import BuildContext, pair, vector3
 from hrsm.scenarios.paper_builder import build_paper_controller
 from hrsm.scenarios.qp_builder import build_qp_controller
 from hrsm.scenarios.references import build_reference
@@ -88,8 +88,8 @@ def _cylinder(section: CylinderSection) -> Cylinder:
         name=section.name,
         radius=section.radius,
         length=section.length,
-        center=tuple(section.center),
-        axis=tuple(section.axis),
+        center=vector3(section.center),
+        axis=vector3(section.axis),
     )
 
 
@@ -228,9 +228,9 @@ def build_metrics_spec(scenario: ScenarioFile, controller: str = "paper") -> Met
         impedance_links=tuple(section.impedance_links),
         force_link=section.force_link,
         force_phases=tuple(phases),
-        tracking_interval=tuple(section.tracking_interval) if section.tracking_interval else None,
+        tracking_interval=pair(section.tracking_interval) if section.tracking_interval else None,
         tracking_joints=tuple(section.tracking_joints) if section.tracking_joints else None,
-        carrying_interval=tuple(section.carrying_interval) if section.carrying_interval else None,
+        carrying_interval=pair(section.carrying_interval) if section.carrying_interval else None,
         grip_start=section.grip_start,
         obstacles=tuple(section.obstacles),
     )

@@ -2,14 +2,32 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 from hrsm.errors import HrsmError, ScenarioError
 from hrsm.model.world import Cylinder
 
-__all__ = ["BuildContext"]
+__all__ = ["BuildContext", "pair", "quaternion", "vector3"]
+
+
+def pair(values: Sequence[float]) -> tuple[float, float]:
+    """A validated two-entry list (an interval [t0, t1]) as a tuple."""
+    first, second = values
+    return (first, second)
+
+
+def vector3(values: Sequence[float]) -> tuple[float, float, float]:
+    """A validated three-entry list (``Vector3`` of the schema) as a tuple."""
+    x, y, z = values
+    return (x, y, z)
+
+
+def quaternion(values: Sequence[float]) -> tuple[float, float, float, float]:
+    """A validated four-entry list [x, y, z, w] as a tuple."""
+    x, y, z, w = values
+    return (x, y, z, w)
 
 
 @dataclass(frozen=True)

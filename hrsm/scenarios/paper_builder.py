@@ -27,7 +27,7 @@ from hrsm.control import (
 )
 from hrsm.model import Robot
 from hrsm.model.world import FreeObject
-from hrsm.scenarios.context import BuildContext
+from hrsm.scenarios.context import BuildContext, quaternion, vector3
 from hrsm.scenarios.references import force_schedule
 from hrsm.scenarios.schema import (
     AttitudeSection,
@@ -90,19 +90,20 @@ def _transport(
     key = "controller.transport"
     if free_object is None:
         raise context.error(key, "needs an [object] to carry")
+    first, second, third = section.axis_subspaces
     with context.key(key):
         return ObjectTransportConfig(
             target=free_object.cylinder,
-            goal=tuple(section.goal),
+            goal=vector3(section.goal),
             t0=section.t0,
             t1=section.t1,
             candidate_links=tuple(section.candidate_links),
             contact_gap=section.contact_gap,
             gains=ObjectStabilisationGains(
-                tuple(section.kp1), tuple(section.kp2), tuple(section.ks), tuple(section.cd)
+                vector3(section.kp1), vector3(section.kp2), vector3(section.ks), vector3(section.cd)
             ),
             mass_weighted=section.mass_weighted,
-            axis_subspaces=tuple(section.axis_subspaces),
+            axis_subspaces=(first, second, third),
         )
 
 
@@ -132,7 +133,7 @@ def _self_collision(context: BuildContext, section: SelfCollisionSection) -> Sel
 def _attitude(context: BuildContext, section: AttitudeSection) -> AttitudeConfig:
     with context.key("controller.attitude"):
         return AttitudeConfig(
-            AttitudeGains(tuple(section.kp), tuple(section.kd)), tuple(section.target)
+            AttitudeGains(vector3(section.kp), vector3(section.kd)), quaternion(section.target)
         )
 
 

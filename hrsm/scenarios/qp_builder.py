@@ -158,7 +158,7 @@ def _task(context: BuildContext, key: str, section: QPTaskSection, arm: _Arm) ->
 def _barrier(
     context: BuildContext, key: str, barrier: QPBarrierSection, robot: Robot
 ) -> DistanceBarrier:
-    """The barrier of one ``[[controller.qp.barriers]]`` entry, named as in the file."""
+    """The barrier of one ``[[controller.qp.barriers]]`` entry (its name is for ``key`` only)."""
     obstacles = [
         context.target(f"{key}.obstacles[{i}]", name) for i, name in enumerate(barrier.obstacles)
     ]
@@ -175,11 +175,9 @@ def _barrier(
             group_a=barrier.group_a or (),
             group_b=barrier.group_b or (),
         )
-        limit = DistanceBarrier(
+        return DistanceBarrier(
             barrier.max_pairs, barrier.k1, barrier.k2, barrier.safety_distance, pairs=pairs
         )
-    limit.name = barrier.name
-    return limit
 
 
 def _settings(context: BuildContext, section: QPSection) -> SolverSettings:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Sequence
 from typing import Annotated, Literal, get_args
 
 from pydantic import (
@@ -263,7 +264,9 @@ class TransportSection(_Section):
     ks: Vector3
     cd: Vector3
     mass_weighted: bool = True
-    axis_subspaces: list[Literal["motion", "constraint"]] = ["motion", "motion", "constraint"]
+    axis_subspaces: Annotated[
+        list[Literal["motion", "constraint"]], Field(min_length=3, max_length=3)
+    ] = ["motion", "motion", "constraint"]
 
 
 class AvoidanceSection(_Section):
@@ -585,7 +588,7 @@ class _Claim(_Section):
         return self
 
 
-def _arms(arm: str | list[str]) -> tuple[str, ...]:
+def _arms(arm: str | Sequence[str]) -> tuple[str, ...]:
     return (arm,) if isinstance(arm, str) else tuple(arm)
 
 
