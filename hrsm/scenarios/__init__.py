@@ -1,4 +1,4 @@
-"""The paper's two scenarios as data (TOML), their loader, builder and runner."""
+"""The paper's two scenarios as data (TOML, with their claims), their loader, builder and runner."""
 
 from hrsm.scenarios.builder import (
     ScenarioSetup,

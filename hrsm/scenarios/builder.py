@@ -1,4 +1,11 @@
-"""Turn a validated scenario file into the objects a run needs."""
+"""Turn a validated scenario file into the objects a run needs: one builder per section.
+
+``[model]``, ``[[obstacles]]``/``[object]``, ``[initial]``, ``[simulation]``/``[[sensors]]``
+and ``[metrics]`` are built here, ``[reference]`` in :mod:`~hrsm.scenarios.references`, the
+controllers in :mod:`~hrsm.scenarios.paper_builder` and :mod:`~hrsm.scenarios.qp_builder`;
+``[[claims]]`` in :func:`build_claims`. Every builder names the key it builds in its errors
+(:class:`~hrsm.scenarios.context.BuildContext`).
+"""
 
 from __future__ import annotations
 
@@ -10,7 +17,7 @@ import numpy as np
 from hrsm.analysis.claims import Claim
 from hrsm.analysis.metrics import ForcePhase, MetricsSpec
 from hrsm.contact import ContactModel
-from hrsm.control import PaperController
+from hrsm.control import JointVelocityProfile, PaperController
 from hrsm.control.qp import QPController
 from hrsm.model import Robot
 from hrsm.model.world import Cylinder, FreeObject, World
@@ -199,6 +206,49 @@ def _simulation(
         )
 
 
+def _controller(
+    context: BuildContext,
+    scenario: ScenarioFile,
+    kind: str,
+    impedance: bool | None,
+    world: World,
+    reference: JointVelocityProfile,
+    initial_angles: np.ndarray,
+) -> tuple[PaperController | QPController, bool]:
+    """The ``kind`` controller of ``[controller]`` and whether its impedance is on."""
+    section = scenario.controller
+    robot = world.robot
+    if kind == "paper":
+        use_impedance = section.impedance if impedance is None else impedance
+        controller = build_paper_controller(
+            context, section, robot, reference, world.free_object, use_impedance
+        )
+        return controller, use_impedance
+    if kind != "qp":
+        raise context.error("controller.kind", f"{kind!r}: expected 'paper' or 'qp'")
+    if section.qp is None:
+        raise context.error(
+            "controller.qp", "no [controller.qp] section: the file has no QP controller"
+        )
+    if impedance is False:
+        raise context.error(
+            "--no-impedance",
+            "switches the paper controller's impedance; the QP controller's force task is "
+            "the impedance of eq. (23) itself",
+        )
+    joint_limit = scenario.simulation.joint_torque_limit
+    controller_qp = build_qp_controller(
+        context,
+        section.qp,
+        robot,
+        reference,
+        initial_angles,
+        torque_limit=robot.arm.joint_torque_limit if joint_limit is None else joint_limit,
+        base_torque_limit=scenario.simulation.base_torque_limit,
+    )
+    return controller_qp, True
+
+
 def build_metrics_spec(scenario: ScenarioFile, controller: str = "paper") -> MetricsSpec:
     """What the metrics of ``[metrics]`` refer to, for a run of the ``controller`` kind.
 
@@ -283,39 +333,10 @@ def build_scenario(
     config = _simulation(context, scenario, seed)
     reference = build_reference(context, scenario.reference, angles)
 
-    section = scenario.controller
-    kind = section.kind if controller is None else controller
-    built: PaperController | QPController
-    if kind == "qp":
-        if section.qp is None:
-            raise context.error(
-                "controller.qp", "no [controller.qp] section: the file has no QP controller"
-            )
-        if impedance is False:
-            raise context.error(
-                "--no-impedance",
-                "switches the paper controller's impedance; the QP controller's force task is "
-                "the impedance of eq. (23) itself",
-            )
-        use_impedance = True
-        joint_limit = scenario.simulation.joint_torque_limit
-        built = build_qp_controller(
-            context,
-            section.qp,
-            robot,
-            reference,
-            angles.copy(),
-            torque_limit=robot.arm.joint_torque_limit if joint_limit is None else joint_limit,
-            base_torque_limit=scenario.simulation.base_torque_limit,
-        )
-    elif kind == "paper":
-        use_impedance = section.impedance if impedance is None else impedance
-        built = build_paper_controller(
-            context, section, robot, reference, world.free_object, use_impedance
-        )
-    else:
-        raise context.error("controller.kind", f"{kind!r}: expected 'paper' or 'qp'")
-
+    kind = scenario.controller.kind if controller is None else controller
+    built, use_impedance = _controller(
+        context, scenario, kind, impedance, world, reference, angles.copy()
+    )
     metrics = build_metrics_spec(scenario, kind)
     run_duration = scenario.simulation.duration if duration is None else float(duration)
     if run_duration <= 0.0 or not math.isfinite(run_duration):

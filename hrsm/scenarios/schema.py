@@ -4,6 +4,8 @@ Every table rejects unknown keys; every key without a default must be present. J
 link lists are TOML arrays of integers or range strings such as ``"6-15"``. Angles in the
 file are in degrees (``*_deg``), everything else is SI. See ``hrsm/scenarios/scenario1.toml``
 for a commented example; a user copies a file, edits it and runs ``hrsm run my.toml``.
+Tables with a ``kind`` (``[[controller.qp.tasks]]``) or a ``quantity`` (``[[claims]]``) are
+discriminated unions: each kind is its own model, with only its own keys.
 """
 
 from __future__ import annotations
