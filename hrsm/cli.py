@@ -180,12 +180,12 @@ def compare(
         else ("without impedance", "with impedance")
     )
     try:
-        without, with_, path = compare_runs(
+        first, second, path = compare_runs(
             scenario, folder, duration=duration, seed=seed, progress=not quiet
         )
     except HrsmError as error:
         _fail(error)
-    for label, outcome in zip(labels, (without, with_), strict=True):
+    for label, outcome in zip(labels, (first, second), strict=True):
         typer.echo(f"{label}: {outcome.path} ({outcome.status})")
         _print_metrics(outcome.metrics)
     typer.echo(f"wrote {path}")

@@ -10,14 +10,20 @@ around every bound, so that each claim is met in some and missed in others.
 from __future__ import annotations
 
 import copy
+import re
+import tomllib
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from pydantic import TypeAdapter
 
 from hrsm.analysis.claims import Claim, ClaimResult, evaluate_claims, metric_value
+from hrsm.analysis.report import write_comparison
 from hrsm.errors import InvalidParameterError, ScenarioError
 from hrsm.scenarios import build_claims, load_scenario, packaged_scenario_path, parse_scenario
+from hrsm.scenarios.schema import ClaimSection
 
 
 # --------------------------------------------------------------------------------------------
@@ -397,3 +403,27 @@ def test_bad_claims_in_a_file_name_the_key(old: str, new: str, key: str) -> None
     with pytest.raises(ScenarioError) as info:
         parse_scenario(text.replace(old, new, 1), "my.toml")
     assert f"my.toml: {key}" in str(info.value), str(info.value)
+
+
+def test_the_readmes_claim_examples_are_valid_claims() -> None:
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```toml\n(.*?)```", readme, re.DOTALL)
+    entries = [entry for block in blocks for entry in tomllib.loads(block).get("claims", [])]
+    assert len(entries) >= 2, "the README shows claims"
+    claims = [TypeAdapter(ClaimSection).validate_python(entry).claim() for entry in entries]
+    shipped = build_claims(load_scenario("scenario1"))
+    assert all(claim in shipped for claim in claims), "the README quotes scenario1.toml"
+
+
+def test_comparison_lists_each_claims_figure(tmp_path: Path) -> None:
+    claims = build_claims(load_scenario("scenario1"))
+    runs = {arm: RECORDED["scenario1"][arm] for arm in ("no_impedance", "impedance")}
+    results = evaluate_claims(claims, runs)
+    path = write_comparison(tmp_path, runs["no_impedance"], runs["impedance"], {}, "s1", results)
+    text = path.read_text(encoding="utf-8")
+    assert "| claim | met | measured evidence | paper |" in text
+    assert (
+        "| At most half the contact transitions with impedance | no | 14 vs 14 (ratio 1.00) |"
+        in text
+    )
+    assert "| Penetration below 5 mm with impedance | yes | 0.78 mm | — |" in text
