@@ -160,7 +160,7 @@ class Claim:
         allowed = evidence_fields(self.quantity, self.metrics, self.arms)
         try:
             _template_fields(self.evidence)
-            self.evidence.format(**dict.fromkeys(allowed, 1.0))
+            self.evidence.format(**dict.fromkeys(allowed, 1))  # ints take every number format
         except (ValueError, KeyError, IndexError) as error:
             raise InvalidParameterError(
                 "evidence", self.evidence, f"a format template of {list(allowed)} ({error!s})"
