@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from hrsm.control import JointPDController, ZeroTorqueController
 from hrsm.scenarios import build_scenario, load_scenario
 from hrsm.sim import Command, Controller, Measurement
 
@@ -71,3 +72,5 @@ def test_the_contract_summarises_nothing_by_default() -> None:
             return Command.of(np.zeros(measurement.joint_angles.size))
 
     assert Zero().summary() == {}
+    assert ZeroTorqueController(24).summary() == {}
+    assert JointPDController(np.zeros(24), 10.0, 1.0).summary() == {}

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import numpy.typing as npt
 
@@ -26,6 +28,10 @@ class ZeroTorqueController:
     def compute(self, measurement: Measurement) -> Command:
         """Zero torques."""
         return self._command
+
+    def summary(self) -> dict[str, Any]:
+        """No counters (the controller contract's ``summary``)."""
+        return {}
 
 
 class JointPDController:
@@ -61,3 +67,7 @@ class JointPDController:
         torque = self.kp * (self.target - measurement.joint_angles)
         torque -= self.kd * measurement.joint_rates
         return Command(torque, np.zeros(3))
+
+    def summary(self) -> dict[str, Any]:
+        """No counters (the controller contract's ``summary``)."""
+        return {}
