@@ -11,18 +11,14 @@ from hrsm.control import (
     ObstacleAvoidance,
     SelfCollisionAvoidance,
     SelfCollisionGains,
-    closest_points_on_segments,
     contact_jacobian_world,
     link_wrench_torque,
     obstacle_magnitude,
     self_collision_magnitude,
 )
-from hrsm.control.avoidance import (
-    closest_points_of_segment_pair,
-    closest_points_of_segment_stack,
-)
 from hrsm.control.kinematics import ArmKinematics
 from hrsm.errors import InvalidParameterError
+from hrsm.geometry import closest_points_of_segment_stack
 from hrsm.model import Robot
 from hrsm.model.world import Cylinder
 
@@ -42,21 +38,6 @@ def _link_geometry(robot: Robot, data: pin.Data, q: np.ndarray):
         ]
     )
     return starts, ends, jacobians
-
-
-def test_closest_points_match_brute_force(rng: np.random.Generator) -> None:
-    grid = np.linspace(0.0, 1.0, 401)
-    for case in range(20):
-        a0, a1, b0 = rng.standard_normal((3, 3))
-        b1 = b0 + (a1 - a0) * 0.7 if case % 5 == 0 else rng.standard_normal(3)  # some parallel
-        p_a, p_b = closest_points_on_segments(a0[None], a1[None], b0[None], b1[None])
-        on_a = a0 + grid[:, None] * (a1 - a0)
-        on_b = b0 + grid[:, None] * (b1 - b0)
-        brute = np.min(np.linalg.norm(on_a[:, None] - on_b[None], axis=-1))
-        found = float(np.linalg.norm(p_a - p_b))
-        assert found <= brute + 1e-12, f"case {case}: {found} > brute-force {brute}"
-        resolution = (np.linalg.norm(a1 - a0) + np.linalg.norm(b1 - b0)) / (len(grid) - 1)
-        assert found >= brute - resolution, f"case {case}: {found} far below brute {brute}"
 
 
 def test_obstacle_force_is_zero_beyond_activation_and_monotone() -> None:
@@ -155,35 +136,6 @@ def test_avoidance_rejects_bad_input() -> None:
         ObstacleAvoidance(["post"])  # type: ignore[list-item]
     with pytest.raises(InvalidParameterError, match="sample_fractions"):
         ObstacleAvoidance([], sample_fractions=(0.5, 1.5))
-
-
-def _segment_cases(rng: np.random.Generator) -> np.ndarray:
-    """[a0, a1, b0, b1] of general, parallel, crossing and zero-length pairs, (4, m, 3)."""
-    cases = [rng.standard_normal((4, 3)) for _ in range(30)]
-    a0, a1, b0 = rng.standard_normal((3, 3))
-    cases.append(np.array([a0, a1, b0, b0 + 0.7 * (a1 - a0)]))  # parallel
-    cases.append(np.array([a0, a1, a0, a1]))  # the same segment
-    cases.append(np.array([a0, a0, b0, b0 + a1]))  # a point and a segment
-    cases.append(np.array([a0, a0, b0, b0]))  # two points
-    cases.append(np.array([a0, a1, a0 + 0.5 * (a1 - a0) - b0, a0 + 0.5 * (a1 - a0) + b0]))
-    return np.stack(cases, axis=1)
-
-
-def test_batched_and_scalar_closest_points_agree_with_the_vectorised(
-    rng: np.random.Generator,
-) -> None:
-    queries = _segment_cases(rng)
-    p_a, p_b = closest_points_on_segments(*queries)
-    stacked = closest_points_of_segment_stack(queries)
-    assert stacked.shape == (2, queries.shape[1], 3)
-    assert np.allclose(stacked[0], p_a, atol=1e-14) and np.allclose(stacked[1], p_b, atol=1e-14)
-    for k in range(queries.shape[1]):
-        q_a, q_b = closest_points_of_segment_pair(*queries[:, k])
-        assert np.allclose(q_a, p_a[k], atol=1e-13) and np.allclose(q_b, p_b[k], atol=1e-13), k
-    single = closest_points_on_segments(queries[0, 0], queries[1, 0], queries[2], queries[3])
-    assert np.allclose(single[1][0], p_b[0], atol=1e-14), "broadcasting one first segment"
-    with pytest.raises(InvalidParameterError, match="segments"):
-        closest_points_of_segment_stack(queries[:3])
 
 
 def test_obstacle_distances_are_the_closed_form_point_to_axis(rng: np.random.Generator) -> None:

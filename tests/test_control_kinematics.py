@@ -6,8 +6,9 @@ import numpy as np
 import pinocchio as pin
 
 from hrsm.control import link_wrench_torque
-from hrsm.control.kinematics import ArmKinematics, cross_rows
+from hrsm.control.kinematics import ArmKinematics
 from hrsm.control.projection import MassSolver
+from hrsm.geometry import cross_rows
 from hrsm.model import Robot
 
 

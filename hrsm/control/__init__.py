@@ -9,14 +9,13 @@ and their composition :mod:`~hrsm.control.paper_controller` (eq. 64), which read
 state once per period through :mod:`~hrsm.control.kinematics`.
 """
 
-from hrsm.control.attitude import AttitudePD, attitude_error, quaternion_to_matrix
+from hrsm.control.attitude import AttitudePD, attitude_error
 from hrsm.control.avoidance import (
     LINK_SAMPLE_FRACTIONS,
     ObstacleAvoidance,
     ObstacleAvoidanceOutput,
     SelfCollisionAvoidance,
     SelfCollisionOutput,
-    closest_points_on_segments,
     link_wrench_torque,
     obstacle_magnitude,
     self_collision_magnitude,
@@ -88,6 +87,7 @@ from hrsm.control.trajectory import (
     Reference,
     VelocityBump,
 )
+from hrsm.geometry import closest_points_on_segments, quaternion_to_matrix
 
 __all__ = [
     "AXIS_SUBSPACES_PAPER",

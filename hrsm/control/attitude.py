@@ -6,7 +6,7 @@ spherical-joint velocity ω_B and of :attr:`hrsm.sim.Command.base_torque`), is
 
     U = K_p e_A + K_d ė_A,   ė_A = ω_d − ω_B                                    (63)
 
-Attitude error e_A (quaternions are Pinocchio's [x, y, z, w], R maps base to world):
+Attitude error e_A (R maps base to world):
 
 * ``"rotation_vector"`` (default): e_A = log(R_Bᵀ R_d), the rotation vector, in the base
   frame, that carries the current attitude onto the target (the shortest way, |e_A| ≤ π).
@@ -18,38 +18,19 @@ For small errors d/dt e_A = ω_d − ω_B, so ė_A is the rate error.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
 from hrsm.control.gains import AttitudeGains
 from hrsm.errors import InvalidParameterError, InvalidStateError
+from hrsm.geometry import unit_quaternion
 
-__all__ = ["AttitudePD", "attitude_error", "quaternion_to_matrix"]
-
-
-def _quaternion(name: str, value: npt.ArrayLike) -> np.ndarray:
-    quaternion = np.asarray(value, dtype=float)
-    values = quaternion.tolist() if quaternion.shape == (4,) else None
-    if values is None or not all(map(math.isfinite, values)):
-        raise InvalidStateError(name, quaternion.tolist(), "a quaternion [x, y, z, w]")
-    x, y, z, w = values
-    norm = math.sqrt(x * x + y * y + z * z + w * w)
-    if abs(norm - 1.0) > 1e-6:
-        raise InvalidStateError(name, quaternion.tolist(), f"a unit quaternion (norm {norm})")
-    return quaternion / norm
+__all__ = ["AttitudePD", "attitude_error"]
 
 
-def quaternion_to_matrix(quaternion: npt.ArrayLike) -> np.ndarray:
-    """Rotation matrix (3, 3) of a unit quaternion [x, y, z, w]."""
-    x, y, z, w = _quaternion("quaternion", quaternion)
-    return pin.Quaternion(w, x, y, z).matrix()
-
-
-def _matrix(unit_quaternion: np.ndarray) -> np.ndarray:
-    x, y, z, w = unit_quaternion
+def _matrix(quaternion: np.ndarray) -> np.ndarray:
+    x, y, z, w = quaternion
     return pin.Quaternion(w, x, y, z).matrix()
 
 
@@ -68,8 +49,8 @@ def attitude_error(
         target: Desired attitude [x, y, z, w].
         kind: ``"rotation_vector"`` or ``"quaternion"``.
     """
-    current = _quaternion("quaternion", quaternion)
-    desired = _quaternion("target", target)
+    current = unit_quaternion("quaternion", quaternion)
+    desired = unit_quaternion("target", target)
     if kind == "rotation_vector":
         return _rotation_vector_error(current, _matrix(desired))
     if kind == "quaternion":
@@ -100,7 +81,7 @@ class AttitudePD:
         if not isinstance(self.gains, AttitudeGains):
             raise InvalidParameterError("gains", self.gains, "an AttitudeGains")
         try:
-            self.target = _quaternion("target", target)
+            self.target = unit_quaternion("target", target)
         except InvalidStateError as failure:
             raise InvalidParameterError("target", target, failure.allowed) from None
         if error not in ("rotation_vector", "quaternion"):
@@ -108,7 +89,7 @@ class AttitudePD:
         self.error = error
         self.kp = np.asarray(self.gains.kp)
         self.kd = np.asarray(self.gains.kd)
-        self._target_matrix = _matrix(_quaternion("target", self.target))  # as attitude_error
+        self._target_matrix = _matrix(unit_quaternion("target", self.target))  # as attitude_error
 
     def compute(
         self,
@@ -143,7 +124,9 @@ class AttitudePD:
             raise InvalidStateError("rate", omega.tolist(), "three finite numbers [rad/s]")
         omega_d = np.zeros(3) if target_rate is None else np.asarray(target_rate, dtype=float)
         if self.error == "rotation_vector":
-            e = _rotation_vector_error(_quaternion("quaternion", quaternion), self._target_matrix)
+            e = _rotation_vector_error(
+                unit_quaternion("quaternion", quaternion), self._target_matrix
+            )
         else:
             e = attitude_error(quaternion, self.target, self.error)
         return self.kp * e + self.kd * (omega_d - omega), e

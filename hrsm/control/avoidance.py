@@ -57,6 +57,7 @@ from hrsm.control.projection import (
     dynamically_consistent_pinv,
 )
 from hrsm.errors import InvalidParameterError
+from hrsm.geometry import closest_points_of_segment_stack
 from hrsm.model.world import Cylinder
 from hrsm.validation import positive
 
@@ -68,9 +69,6 @@ __all__ = [
     "SelfCollisionAvoidance",
     "SelfCollisionOutput",
     "WrenchTorque",
-    "closest_points_of_segment_pair",
-    "closest_points_of_segment_stack",
-    "closest_points_on_segments",
     "link_wrench_torque",
     "obstacle_magnitude",
     "self_collision_magnitude",
@@ -95,11 +93,6 @@ def _row_dot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return (x * y) @ _ONES3
 
 
-def _unit_interval(x: np.ndarray) -> np.ndarray:
-    """Clip to [0, 1] (``ndarray.clip``: ``np.clip`` without its Python-level dispatch)."""
-    return x.clip(0.0, 1.0)
-
-
 def _matrix(M: npt.ArrayLike | MassSolver) -> np.ndarray:
     return M.matrix if isinstance(M, MassSolver) else np.asarray(M, dtype=float)
 
@@ -109,111 +102,6 @@ def _points(name: str, value: npt.ArrayLike) -> np.ndarray:
     if array.ndim != 2 or array.shape[1] != 3 or not np.isfinite(array).all():
         raise InvalidParameterError(name, array.shape, "finite points of shape (m, 3)")
     return array
-
-
-def closest_points_on_segments(
-    a0: npt.ArrayLike, a1: npt.ArrayLike, b0: npt.ArrayLike, b1: npt.ArrayLike
-) -> tuple[np.ndarray, np.ndarray]:
-    """Closest points of segment pairs [a0, a1] and [b0, b1] (Ericson, RTCD §5.1.9).
-
-    Args:
-        a0: Start points of the first segments [m], shape (m, 3) (broadcastable).
-        a1: End points of the first segments [m], shape (m, 3).
-        b0: Start points of the second segments [m], shape (m, 3).
-        b1: End points of the second segments [m], shape (m, 3).
-
-    Returns:
-        (p_a, p_b), each of shape (m, 3). Parallel pairs return one valid closest pair.
-    """
-    ends = [np.atleast_2d(np.asarray(x, dtype=float)) for x in (a0, a1, b0, b1)]
-    if len({x.shape for x in ends}) > 1:
-        ends = list(np.broadcast_arrays(*ends))
-    p_a, p_b = closest_points_of_segment_stack(np.stack(ends))
-    return p_a, p_b
-
-
-#: Rows of the stack [a0, a1, b0, b1] giving d1 = a1 − a0, d2 = b1 − b0, r = a0 − b0.
-_TO, _FROM = np.array([1, 3, 0]), np.array([0, 2, 2])
-#: Rows of [d1, d2, r] giving the dot products a = d1·d1, e = d2·d2, f = d2·r, c = d1·r, b = d1·d2.
-_LEFT, _RIGHT = np.array([0, 1, 1, 0, 0]), np.array([0, 1, 2, 2, 1])
-
-
-def closest_points_of_segment_stack(segments: npt.ArrayLike) -> np.ndarray:
-    """:func:`closest_points_on_segments` of pairs stacked as [a0, a1, b0, b1].
-
-    The arithmetic of every pair in one set of array operations (the cost is per operation,
-    hardly per pair: batch the queries).
-
-    Args:
-        segments: [a0, a1, b0, b1], shape (4, m, 3) [m].
-
-    Returns:
-        [p_a, p_b], shape (2, m, 3).
-    """
-    Q = np.asarray(segments, dtype=float)
-    if Q.ndim != 3 or Q.shape[0] != 4 or Q.shape[2] != 3:
-        raise InvalidParameterError("segments", Q.shape, "shape (4, m, 3): a0, a1, b0, b1")
-    D = Q[_TO] - Q[_FROM]  # d1, d2, r
-    a, e, f, c, b = (D[_LEFT] * D[_RIGHT]) @ _ONES3
-    tiny = 1e-300
-    denominator = a * e - b * b
-    general = denominator > 1e-12 * a * e
-    s = _unit_interval(
-        np.where(general, (b * f - c * e) / np.where(general, denominator, 1.0), 0.0)
-    )
-    t = (b * s + f) / np.maximum(e, tiny)
-    low = t < 0.0
-    high = t > 1.0
-    # t < 0: s = clip(−c / a) (on b0); t > 1: s = clip((b − c) / a) (on b1)
-    edge = _unit_interval((np.where(high, b, 0.0) - c) / np.maximum(a, tiny))
-    s = np.where(low | high, edge, s)
-    t = _unit_interval(t)
-    # a0 + s d1, b0 + t d2
-    return Q[::2] + np.concatenate((s, t)).reshape(2, -1, 1) * D[:2]
-
-
-def closest_points_of_segment_pair(
-    a0: npt.ArrayLike, a1: npt.ArrayLike, b0: npt.ArrayLike, b1: npt.ArrayLike
-) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`closest_points_on_segments` for one pair of segments, in scalar arithmetic.
-
-    The same steps as the vectorised function (and the same values up to rounding), without
-    its array overhead: for the one link and target axis of a force task.
-
-    Args:
-        a0: Start of the first segment [m], shape (3,).
-        a1: End of the first segment [m], shape (3,).
-        b0: Start of the second segment [m], shape (3,).
-        b1: End of the second segment [m], shape (3,).
-
-    Returns:
-        (p_a, p_b), each of shape (3,).
-    """
-    a0x, a0y, a0z = np.asarray(a0, dtype=float).reshape(3).tolist()
-    a1x, a1y, a1z = np.asarray(a1, dtype=float).reshape(3).tolist()
-    b0x, b0y, b0z = np.asarray(b0, dtype=float).reshape(3).tolist()
-    b1x, b1y, b1z = np.asarray(b1, dtype=float).reshape(3).tolist()
-    d1x, d1y, d1z = a1x - a0x, a1y - a0y, a1z - a0z
-    d2x, d2y, d2z = b1x - b0x, b1y - b0y, b1z - b0z
-    rx, ry, rz = a0x - b0x, a0y - b0y, a0z - b0z
-    a = d1x * d1x + d1y * d1y + d1z * d1z
-    e = d2x * d2x + d2y * d2y + d2z * d2z
-    f = d2x * rx + d2y * ry + d2z * rz
-    c = d1x * rx + d1y * ry + d1z * rz
-    b = d1x * d2x + d1y * d2y + d1z * d2z
-    tiny = 1e-300
-    denominator = a * e - b * b
-    s = min(max((b * f - c * e) / denominator, 0.0), 1.0) if denominator > 1e-12 * a * e else 0.0
-    t = (b * s + f) / max(e, tiny)
-    if t < 0.0:
-        s = min(max(-c / max(a, tiny), 0.0), 1.0)
-    elif t > 1.0:
-        s = min(max((b - c) / max(a, tiny), 0.0), 1.0)
-    t = min(max(t, 0.0), 1.0)
-    return (
-        np.array([a0x + s * d1x, a0y + s * d1y, a0z + s * d1z]),
-        np.array([b0x + t * d2x, b0y + t * d2y, b0z + t * d2z]),
-    )
 
 
 def obstacle_magnitude(distance: npt.ArrayLike, gains: AvoidanceGains) -> np.ndarray:

@@ -6,7 +6,7 @@ import numpy as np
 import numpy.typing as npt
 
 from hrsm.errors import InvalidParameterError
-from hrsm.sim.interface import Command, Measurement
+from hrsm.interface import Command, Measurement
 
 __all__ = ["JointPDController", "ZeroTorqueController"]
 

@@ -30,19 +30,13 @@ import pinocchio as pin
 
 from hrsm.control.gains import index_or_slice
 from hrsm.control.projection import MassSolver
+from hrsm.geometry import cross_rows
 from hrsm.model.robot import Robot
 
-__all__ = ["ArmKinematics", "cross_rows"]
+__all__ = ["ArmKinematics"]
 
 
-_NEXT = np.array([1, 2, 0])  # the cyclic successors of the axes x, y, z
-_AFTER_NEXT = np.array([2, 0, 1])
 _ONES6 = np.ones(6)
-
-
-def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise a × b of two (m, 3) arrays (the arithmetic of ``np.cross``, without its setup)."""
-    return a[:, _NEXT] * b[:, _AFTER_NEXT] - a[:, _AFTER_NEXT] * b[:, _NEXT]
 
 
 class ArmKinematics:

@@ -46,13 +46,8 @@ from typing import Any
 
 import numpy as np
 
-from hrsm.control.attitude import AttitudePD, quaternion_to_matrix
-from hrsm.control.avoidance import (
-    ObstacleAvoidance,
-    SelfCollisionAvoidance,
-    closest_points_of_segment_pair,
-    closest_points_of_segment_stack,
-)
+from hrsm.control.attitude import AttitudePD
+from hrsm.control.avoidance import ObstacleAvoidance, SelfCollisionAvoidance
 from hrsm.control.gains import (
     AttitudeGains,
     AvoidanceGains,
@@ -76,10 +71,16 @@ from hrsm.control.object_control import (
 from hrsm.control.projection import DEFAULT_DAMPING_THRESHOLD, MassSolver
 from hrsm.control.trajectory import CartesianLine, JointReference, Reference
 from hrsm.errors import InvalidParameterError, InvalidStateError
+from hrsm.geometry import (
+    axis_segment,
+    closest_points_of_segment_pair,
+    closest_points_of_segment_stack,
+    pose_axis_segment,
+)
+from hrsm.interface import Command, Measurement
 from hrsm.model.robot import Robot
 from hrsm.model.world import Cylinder
 from hrsm.params import BaseMotion
-from hrsm.sim.interface import Command, Measurement
 from hrsm.validation import finite, positive, vector3
 
 __all__ = [
@@ -763,16 +764,13 @@ class PaperController:
         if follow and pose is not None:
             observed = self._observed_axes.get(id(cylinder))
             if observed is None:  # once per control period
-                axis = quaternion_to_matrix(pose[3:7])[:, 2]
-                center = np.asarray(pose[:3], dtype=float)
-                half = 0.5 * cylinder.length * axis
-                observed = self._observed_axes[id(cylinder)] = (center - half, center + half)
+                observed = pose_axis_segment(pose, cylinder.length)
+                self._observed_axes[id(cylinder)] = observed
             return observed[0], observed[1], cylinder.radius
         fixed = self._fixed_axes.get(id(cylinder))
         if fixed is None:
-            center = np.asarray(cylinder.center)
-            half = 0.5 * cylinder.length * np.asarray(cylinder.axis)
-            fixed = self._fixed_axes[id(cylinder)] = (center - half, center + half)
+            fixed = axis_segment(cylinder.center, cylinder.axis, cylinder.length)
+            self._fixed_axes[id(cylinder)] = fixed
         return fixed[0], fixed[1], cylinder.radius
 
     def _closest_points(self, measurement: Measurement) -> dict[str, np.ndarray]:

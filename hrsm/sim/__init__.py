@@ -1,5 +1,6 @@
 """Simulation: the closed-loop simulator, its integrator, configuration, interface and logs."""
 
+from hrsm.interface import Command, Controller, Measurement
 from hrsm.sim.config import (
     Disturbance,
     ForceSensorConfig,
@@ -8,7 +9,6 @@ from hrsm.sim.config import (
     hertz_contact_duration,
 )
 from hrsm.sim.integrator import ConfigurationRate, rk4_step
-from hrsm.sim.interface import Command, Controller, Measurement
 from hrsm.sim.log import LogBuffer, RunRecord, load_run
 from hrsm.sim.simulator import RunResult, SimulationDiverged, Simulator
 

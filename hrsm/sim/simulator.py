@@ -51,12 +51,12 @@ from hrsm.errors import (
     InvalidStateError,
     SimulationDiverged,
 )
+from hrsm.interface import Command, Controller, Measurement
 from hrsm.model.world import World
 from hrsm.params import BaseMotion
 from hrsm.sim.config import SimulationConfig
 from hrsm.sim.contact_summary import LinkContactSummary, summarise_links
 from hrsm.sim.integrator import ConfigurationRate
-from hrsm.sim.interface import Command, Controller, Measurement
 from hrsm.sim.log import LogBuffer, RunRecord, package_versions
 
 __all__ = ["RunResult", "SimulationDiverged", "Simulator"]  # SimulationDiverged: from hrsm.errors

@@ -53,7 +53,7 @@ from hrsm.control.qp.controller import QPController
 from hrsm.control.qp.errors import QPDimensionError, QPError, QPInputError, QPSolveError
 from hrsm.control.qp.force_task import ContactForceTask
 from hrsm.control.qp.object_task import ObjectTrajectoryTask
-from hrsm.control.qp.state import BASE_TORQUE_UNIT, QPState, skew
+from hrsm.control.qp.state import BASE_TORQUE_UNIT, QPState
 from hrsm.control.qp.tasks import (
     BaseAttitudeTask,
     JointTrajectoryTask,
@@ -62,6 +62,7 @@ from hrsm.control.qp.tasks import (
     Residual,
     Task,
 )
+from hrsm.geometry import skew
 
 __all__ = [
     "BASE_TORQUE_UNIT",

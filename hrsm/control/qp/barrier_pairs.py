@@ -3,7 +3,7 @@
 :class:`CapsulePairs` is the ``pairs`` callable of a
 :class:`~hrsm.control.qp.constraints.DistanceBarrier`. Each tick it takes the link axis
 segments of :meth:`QPState.link_axes` and finds, in ONE vectorised call over every candidate
-pair (:func:`hrsm.control.avoidance.closest_points_of_segment_stack`), the closest points of
+pair (:func:`hrsm.geometry.closest_points_of_segment_stack`), the closest points of
 
 * each chosen link's axis and each fixed obstacle cylinder's axis (link–obstacle), and
 * each link of ``group_a`` and each link of ``group_b`` (link–link; adjacent links, which
@@ -25,10 +25,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from hrsm.control.avoidance import closest_points_of_segment_stack
 from hrsm.control.qp.constraints import WitnessPair
 from hrsm.control.qp.state import QPState
 from hrsm.errors import InvalidParameterError
+from hrsm.geometry import closest_points_of_segment_stack
 from hrsm.model.robot import Robot
 from hrsm.model.world import Cylinder
 from hrsm.validation import positive

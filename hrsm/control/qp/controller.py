@@ -53,8 +53,8 @@ from hrsm.control.qp.errors import QPDimensionError, QPInputError
 from hrsm.control.qp.state import QPState
 from hrsm.control.qp.tasks import Residual, Task
 from hrsm.errors import HrsmError, InvalidParameterError, InvalidStateError
+from hrsm.interface import Command, Measurement
 from hrsm.model.robot import Robot
-from hrsm.sim.interface import Command, Measurement
 
 __all__ = ["QPController"]
 

@@ -50,12 +50,11 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import numpy.typing as npt
 
-from hrsm.control.attitude import quaternion_to_matrix
-from hrsm.control.avoidance import closest_points_of_segment_pair
 from hrsm.control.gains import ForceGains, ForceSchedule
 from hrsm.control.qp.state import QPState
 from hrsm.control.qp.tasks import Residual, Task
 from hrsm.errors import InvalidParameterError
+from hrsm.geometry import axis_segment, closest_points_of_segment_pair, pose_axis_segment
 from hrsm.model.robot import Robot
 from hrsm.model.world import Cylinder
 from hrsm.validation import finite, positive
@@ -77,13 +76,8 @@ def target_axis(cylinder: Cylinder, follow: bool, state: QPState) -> tuple[np.nd
     measurement = state.measurement
     pose = None if measurement is None else measurement.object_pose
     if follow and pose is not None:
-        axis = quaternion_to_matrix(pose[3:7])[:, 2]
-        center = np.asarray(pose[:3], dtype=float)
-    else:
-        axis = np.asarray(cylinder.axis, dtype=float)
-        center = np.asarray(cylinder.center, dtype=float)
-    half = 0.5 * cylinder.length * axis
-    return center - half, center + half
+        return pose_axis_segment(pose, cylinder.length)
+    return axis_segment(cylinder.center, cylinder.axis, cylinder.length)
 
 
 class ContactForceTask(Task):

@@ -26,11 +26,11 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
-from hrsm.control.attitude import quaternion_to_matrix
 from hrsm.control.qp.state import QPState
 from hrsm.control.qp.tasks import Residual, Task
 from hrsm.control.trajectory import CartesianLine, Reference
 from hrsm.errors import InvalidParameterError, InvalidStateError
+from hrsm.geometry import quaternion_to_matrix
 from hrsm.model.robot import Robot
 from hrsm.validation import finite, vector3
 

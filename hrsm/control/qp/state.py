@@ -37,28 +37,16 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from hrsm.control.kinematics import cross_rows
 from hrsm.errors import InvalidParameterError, InvalidStateError
+from hrsm.geometry import cross as _cross
+from hrsm.geometry import cross_rows, skew
 from hrsm.model.robot import Robot
 from hrsm.params import BaseMotion
 
-__all__ = ["BASE_TORQUE_UNIT", "QPState", "skew"]
+__all__ = ["BASE_TORQUE_UNIT", "QPState"]
 
 #: [N m] per unit of the U_b entries of x (module docstring).
 BASE_TORQUE_UNIT = 1000.0
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The cross product a × b of two 3-vectors (``np.cross`` without its setup cost)."""
-    return np.array(
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-    )
-
-
-def skew(vector: np.ndarray) -> np.ndarray:
-    """The cross-product matrix [a]× with [a]× b = a × b, shape (3, 3)."""
-    x, y, z = vector
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
 class QPState:

@@ -1,0 +1,423 @@
+"""Geometry below contact and control: segments, capsules, closest points, rotations.
+
+Closest points of two segments A1A2 and B1B2 (paper eq. (8)):
+
+    P_A = A1 + s (A2 − A1),   P_B = B1 + t (B2 − B1),   s, t ∈ [0, 1]
+
+minimising ‖P_A − P_B‖², in closed form with the parameters clamped to [0, 1] (Ericson,
+*Real-Time Collision Detection*, §5.1.9). Parallel segments (sin² of their angle below
+:data:`PARALLEL_TOLERANCE`) return one of the minimising pairs; zero-length segments are
+points. Three forms compute the same arithmetic: :func:`closest_points_segments` (checked
+input, with s, t and the distance: the reference), :func:`closest_points_of_segment_stack`
+(many pairs stacked as [A1, A2, B1, B2], no checks) and :func:`closest_points_of_segment_pair`
+(one pair, scalar arithmetic).
+
+Quaternions are Pinocchio's [x, y, z, w] everywhere in hrsm; R maps the body frame to the world.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from hrsm.errors import GeometryError, InvalidParameterError, InvalidStateError
+
+__all__ = [
+    "PARALLEL_TOLERANCE",
+    "SegmentClosestPoints",
+    "SurfaceDistance",
+    "axis_segment",
+    "capsule_capsule_distance",
+    "capsule_cylinder_side_distance",
+    "closest_points_of_segment_pair",
+    "closest_points_of_segment_stack",
+    "closest_points_on_segments",
+    "closest_points_segments",
+    "cross",
+    "cross_rows",
+    "pose_axis_segment",
+    "quaternion_to_matrix",
+    "skew",
+    "unit_quaternion",
+]
+
+#: Relative tolerance on sin²(angle) below which two segments are treated as parallel.
+PARALLEL_TOLERANCE = 1e-12
+
+_TINY = np.finfo(float).tiny
+_ONES3 = np.ones(3)
+_NEXT = np.array([1, 2, 0])  # the cyclic successors of the axes x, y, z
+_AFTER_NEXT = np.array([2, 0, 1])
+
+
+# --------------------------------------------------------------------------------------------
+# vectors and rotations
+# --------------------------------------------------------------------------------------------
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """A × b of two 3-vectors, shape (3,) (``np.cross`` without its setup cost)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
+def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise a × b of two (m, 3) arrays (the arithmetic of ``np.cross``, without its setup)."""
+    return a[:, _NEXT] * b[:, _AFTER_NEXT] - a[:, _AFTER_NEXT] * b[:, _NEXT]
+
+
+def skew(vector: npt.ArrayLike) -> np.ndarray:
+    """The cross-product matrix [a]×, with [a]× b = a × b, shape (3, 3)."""
+    x, y, z = np.asarray(vector, dtype=float).reshape(3)
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def unit_quaternion(name: str, value: npt.ArrayLike) -> np.ndarray:
+    """``value`` as a unit quaternion [x, y, z, w], shape (4,) (renormalised).
+
+    Raises:
+        InvalidStateError: Not four finite numbers, or a norm off 1 by more than 1e-6
+            (the message names ``name``).
+    """
+    quaternion = np.asarray(value, dtype=float)
+    values = quaternion.tolist() if quaternion.shape == (4,) else None
+    if values is None or not all(map(math.isfinite, values)):
+        raise InvalidStateError(name, quaternion.tolist(), "a quaternion [x, y, z, w]")
+    x, y, z, w = values
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    if abs(norm - 1.0) > 1e-6:
+        raise InvalidStateError(name, quaternion.tolist(), f"a unit quaternion (norm {norm})")
+    return quaternion / norm
+
+
+def quaternion_to_matrix(quaternion: npt.ArrayLike) -> np.ndarray:
+    """Rotation matrix (3, 3) of a unit quaternion [x, y, z, w]."""
+    x, y, z, w = unit_quaternion("quaternion", quaternion)
+    return pin.Quaternion(w, x, y, z).matrix()
+
+
+def axis_segment(
+    center: npt.ArrayLike, axis: npt.ArrayLike, length: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """End points [m] of the segment of ``length`` [m] along unit ``axis`` about ``center``.
+
+    Returns:
+        (center − ½ length axis, center + ½ length axis), shape (3,) each.
+    """
+    half = 0.5 * length * np.asarray(axis, dtype=float)
+    middle = np.asarray(center, dtype=float)
+    return middle - half, middle + half
+
+
+def pose_axis_segment(pose: npt.ArrayLike, length: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`axis_segment` of a body's local z axis, pose [x, y, z, qx, qy, qz, qw] [m]."""
+    pose = np.asarray(pose, dtype=float)
+    return axis_segment(pose[:3], quaternion_to_matrix(pose[3:7])[:, 2], length)
+
+
+# --------------------------------------------------------------------------------------------
+# closest points of segments
+# --------------------------------------------------------------------------------------------
+class SegmentClosestPoints(NamedTuple):
+    """Closest points of pairs of segments (eq. (8)).
+
+    Attributes:
+        distance: ‖P_A − P_B‖ [m], shape (n,).
+        point_a: P_A [m], shape (n, 3).
+        point_b: P_B [m], shape (n, 3).
+        s: Parameter of P_A on A1A2, in [0, 1], shape (n,).
+        t: Parameter of P_B on B1B2, in [0, 1], shape (n,).
+    """
+
+    distance: np.ndarray
+    point_a: np.ndarray
+    point_b: np.ndarray
+    s: np.ndarray
+    t: np.ndarray
+
+
+def _points(name: str, value: npt.ArrayLike) -> np.ndarray:
+    array = np.asarray(value, dtype=float)
+    if array.ndim == 1:
+        array = array[np.newaxis, :]
+    if array.ndim != 2 or array.shape[1] != 3:
+        raise InvalidParameterError(name, array.shape, "shape (3,) or (n, 3)")
+    if not np.all(np.isfinite(array)):
+        raise GeometryError(name, array.tolist(), "finite segment endpoints")
+    return array
+
+
+def closest_points_segments(
+    a1: npt.ArrayLike, a2: npt.ArrayLike, b1: npt.ArrayLike, b2: npt.ArrayLike
+) -> SegmentClosestPoints:
+    """Closest points of segments A1A2 and B1B2, vectorised over pairs. Paper eq. (8).
+
+    Args:
+        a1: Start points A1 [m], shape (3,) or (n, 3).
+        a2: End points A2 [m], shape (3,) or (n, 3).
+        b1: Start points B1 [m], shape (3,) or (n, 3).
+        b2: End points B2 [m], shape (3,) or (n, 3).
+
+    Returns:
+        The closest points, their distance and parameters (module docstring).
+
+    Raises:
+        GeometryError: An endpoint is not finite.
+    """
+    a1, a2 = _points("a1", a1), _points("a2", a2)
+    b1, b2 = _points("b1", b1), _points("b2", b2)
+    a1, a2, b1, b2 = np.broadcast_arrays(a1, a2, b1, b2)
+    d1 = a2 - a1
+    d2 = b2 - b1
+    r = a1 - b1
+    a = np.einsum("ij,ij->i", d1, d1)
+    e = np.einsum("ij,ij->i", d2, d2)
+    b = np.einsum("ij,ij->i", d1, d2)
+    c = np.einsum("ij,ij->i", d1, r)
+    f = np.einsum("ij,ij->i", d2, r)
+    a_point = a <= _TINY
+    e_point = e <= _TINY
+    a_safe = np.where(a_point, 1.0, a)
+    e_safe = np.where(e_point, 1.0, e)
+    denom = a * e - b * b
+    parallel = denom <= PARALLEL_TOLERANCE * a * e
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(parallel, 0.0, np.clip((b * f - c * e) / np.where(parallel, 1.0, denom), 0, 1))
+    t = (b * s + f) / e_safe
+    # clamp t to [0, 1] and recompute s for the clamped t
+    below = t < 0.0
+    above = t > 1.0
+    s = np.where(below, np.clip(-c / a_safe, 0.0, 1.0), s)
+    s = np.where(above, np.clip((b - c) / a_safe, 0.0, 1.0), s)
+    t = np.clip(t, 0.0, 1.0)
+    # degenerate segments (points)
+    both = a_point & e_point
+    only_a = a_point & ~e_point
+    only_b = e_point & ~a_point
+    s = np.where(a_point, 0.0, s)
+    t = np.where(both, 0.0, t)
+    t = np.where(only_a, np.clip(f / e_safe, 0.0, 1.0), t)
+    s = np.where(only_b, np.clip(-c / a_safe, 0.0, 1.0), s)
+    t = np.where(only_b, 0.0, t)
+    point_a = a1 + s[:, np.newaxis] * d1
+    point_b = b1 + t[:, np.newaxis] * d2
+    distance = np.linalg.norm(point_a - point_b, axis=1)
+    return SegmentClosestPoints(distance, point_a, point_b, s, t)
+
+
+#: Rows of the stack [a0, a1, b0, b1] giving d1 = a1 − a0, d2 = b1 − b0, r = a0 − b0.
+_TO, _FROM = np.array([1, 3, 0]), np.array([0, 2, 2])
+#: Rows of [d1, d2, r] giving the dot products a = d1·d1, e = d2·d2, f = d2·r, c = d1·r, b = d1·d2.
+_LEFT, _RIGHT = np.array([0, 1, 1, 0, 0]), np.array([0, 1, 2, 2, 1])
+
+
+def closest_points_of_segment_stack(segments: npt.ArrayLike) -> np.ndarray:
+    """Closest points of segment pairs stacked as [a0, a1, b0, b1] (no input checks).
+
+    The arithmetic of every pair in one set of array operations (the cost is per operation,
+    hardly per pair: batch the queries).
+
+    Args:
+        segments: [a0, a1, b0, b1], shape (4, m, 3) [m].
+
+    Returns:
+        [p_a, p_b], shape (2, m, 3).
+    """
+    Q = np.asarray(segments, dtype=float)
+    if Q.ndim != 3 or Q.shape[0] != 4 or Q.shape[2] != 3:
+        raise InvalidParameterError("segments", Q.shape, "shape (4, m, 3): a0, a1, b0, b1")
+    D = Q[_TO] - Q[_FROM]  # d1, d2, r
+    a, e, f, c, b = (D[_LEFT] * D[_RIGHT]) @ _ONES3
+    denominator = a * e - b * b
+    general = denominator > PARALLEL_TOLERANCE * a * e
+    s = np.where(general, (b * f - c * e) / np.where(general, denominator, 1.0), 0.0).clip(0.0, 1.0)
+    t = (b * s + f) / np.maximum(e, _TINY)
+    low = t < 0.0
+    high = t > 1.0
+    # t < 0: s = clip(−c / a) (on b0); t > 1: s = clip((b − c) / a) (on b1)
+    edge = ((np.where(high, b, 0.0) - c) / np.maximum(a, _TINY)).clip(0.0, 1.0)
+    s = np.where(low | high, edge, s)
+    t = t.clip(0.0, 1.0)
+    # a0 + s d1, b0 + t d2
+    return Q[::2] + np.concatenate((s, t)).reshape(2, -1, 1) * D[:2]
+
+
+def closest_points_on_segments(
+    a0: npt.ArrayLike, a1: npt.ArrayLike, b0: npt.ArrayLike, b1: npt.ArrayLike
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`closest_points_of_segment_stack` of broadcast end points, as (p_a, p_b).
+
+    Args:
+        a0: Start points of the first segments [m], shape (m, 3) (broadcastable).
+        a1: End points of the first segments [m], shape (m, 3).
+        b0: Start points of the second segments [m], shape (m, 3).
+        b1: End points of the second segments [m], shape (m, 3).
+
+    Returns:
+        (p_a, p_b), each of shape (m, 3).
+    """
+    ends = [np.atleast_2d(np.asarray(x, dtype=float)) for x in (a0, a1, b0, b1)]
+    if len({x.shape for x in ends}) > 1:
+        ends = list(np.broadcast_arrays(*ends))
+    p_a, p_b = closest_points_of_segment_stack(np.stack(ends))
+    return p_a, p_b
+
+
+def closest_points_of_segment_pair(
+    a0: npt.ArrayLike, a1: npt.ArrayLike, b0: npt.ArrayLike, b1: npt.ArrayLike
+) -> tuple[np.ndarray, np.ndarray]:
+    """Closest points of one pair of segments, in scalar arithmetic (no input checks).
+
+    The steps of :func:`closest_points_of_segment_stack` without its array overhead.
+
+    Args:
+        a0: Start of the first segment [m], shape (3,).
+        a1: End of the first segment [m], shape (3,).
+        b0: Start of the second segment [m], shape (3,).
+        b1: End of the second segment [m], shape (3,).
+
+    Returns:
+        (p_a, p_b), each of shape (3,).
+    """
+    a0x, a0y, a0z = np.asarray(a0, dtype=float).reshape(3).tolist()
+    a1x, a1y, a1z = np.asarray(a1, dtype=float).reshape(3).tolist()
+    b0x, b0y, b0z = np.asarray(b0, dtype=float).reshape(3).tolist()
+    b1x, b1y, b1z = np.asarray(b1, dtype=float).reshape(3).tolist()
+    d1x, d1y, d1z = a1x - a0x, a1y - a0y, a1z - a0z
+    d2x, d2y, d2z = b1x - b0x, b1y - b0y, b1z - b0z
+    rx, ry, rz = a0x - b0x, a0y - b0y, a0z - b0z
+    a = d1x * d1x + d1y * d1y + d1z * d1z
+    e = d2x * d2x + d2y * d2y + d2z * d2z
+    f = d2x * rx + d2y * ry + d2z * rz
+    c = d1x * rx + d1y * ry + d1z * rz
+    b = d1x * d2x + d1y * d2y + d1z * d2z
+    denominator = a * e - b * b
+    s = (
+        min(max((b * f - c * e) / denominator, 0.0), 1.0)
+        if denominator > PARALLEL_TOLERANCE * a * e
+        else 0.0
+    )
+    t = (b * s + f) / max(e, _TINY)
+    if t < 0.0:
+        s = min(max(-c / max(a, _TINY), 0.0), 1.0)
+    elif t > 1.0:
+        s = min(max((b - c) / max(a, _TINY), 0.0), 1.0)
+    t = min(max(t, 0.0), 1.0)
+    return (
+        np.array([a0x + s * d1x, a0y + s * d1y, a0z + s * d1z]),
+        np.array([b0x + t * d2x, b0y + t * d2y, b0z + t * d2z]),
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# capsules and cylinder sides
+# --------------------------------------------------------------------------------------------
+class SurfaceDistance(NamedTuple):
+    """Signed distance and witness points of two solids.
+
+    Attributes:
+        distance: Signed distance in [m] (negative when penetrating), shape (n,).
+        point_a: Witness point on the surface of A in [m], shape (n, 3).
+        point_b: Witness point on the surface of B in [m], shape (n, 3).
+        normal: Unit normal pointing from B into A (the direction B pushes A), shape (n, 3).
+            ``point_a − point_b = distance · normal``.
+        valid: Where the closed form applies, shape (n,) of bool. Always true for capsules;
+            for a cylinder, true where the closest point on its axis is strictly interior, so
+            that the contact is on its lateral surface.
+    """
+
+    distance: np.ndarray
+    point_a: np.ndarray
+    point_b: np.ndarray
+    normal: np.ndarray
+    valid: np.ndarray
+
+
+def _radius(name: str, value: npt.ArrayLike) -> np.ndarray:
+    radius = np.asarray(value, dtype=float)
+    if not np.all(np.isfinite(radius)) or np.any(radius <= 0.0):
+        raise InvalidParameterError(name, radius.tolist(), "finite radii > 0 [m]")
+    return radius
+
+
+def _surface(
+    closest: SegmentClosestPoints,
+    radius_a: np.ndarray,
+    radius_b: np.ndarray,
+    valid: np.ndarray,
+) -> SurfaceDistance:
+    offset = closest.point_a - closest.point_b
+    length = closest.distance
+    with np.errstate(divide="ignore", invalid="ignore"):
+        normal = offset / length[:, np.newaxis]
+    normal = np.where((length > 0.0)[:, np.newaxis], normal, np.nan)
+    radius_a = np.broadcast_to(radius_a, length.shape)
+    radius_b = np.broadcast_to(radius_b, length.shape)
+    point_a = closest.point_a - radius_a[:, np.newaxis] * normal
+    point_b = closest.point_b + radius_b[:, np.newaxis] * normal
+    distance = length - radius_a - radius_b
+    return SurfaceDistance(distance, point_a, point_b, normal, valid & (length > 0.0))
+
+
+def capsule_capsule_distance(
+    a1: npt.ArrayLike,
+    a2: npt.ArrayLike,
+    radius_a: npt.ArrayLike,
+    b1: npt.ArrayLike,
+    b2: npt.ArrayLike,
+    radius_b: npt.ArrayLike,
+) -> SurfaceDistance:
+    """Signed distance of capsules around segments A1A2 and B1B2: l_AB − r_A − r_B. Eq. (8).
+
+    Args:
+        a1: Axis start of capsule A in [m], shape (3,) or (n, 3).
+        a2: Axis end of capsule A in [m], shape (3,) or (n, 3).
+        radius_a: r_A in [m], > 0, scalar or shape (n,).
+        b1: Axis start of capsule B in [m], shape (3,) or (n, 3).
+        b2: Axis end of capsule B in [m], shape (3,) or (n, 3).
+        radius_b: r_B in [m], > 0, scalar or shape (n,).
+
+    Returns:
+        Distances, witness points and normals (from B into A). ``valid`` is false only where
+        the axes intersect (l_AB = 0), where the normal is undefined (NaN).
+    """
+    radius_a = _radius("radius_a", radius_a)
+    radius_b = _radius("radius_b", radius_b)
+    closest = closest_points_segments(a1, a2, b1, b2)
+    return _surface(closest, radius_a, radius_b, np.ones(closest.distance.shape, dtype=bool))
+
+
+def capsule_cylinder_side_distance(
+    a1: npt.ArrayLike,
+    a2: npt.ArrayLike,
+    radius_a: npt.ArrayLike,
+    b1: npt.ArrayLike,
+    b2: npt.ArrayLike,
+    radius_b: npt.ArrayLike,
+) -> SurfaceDistance:
+    """Signed distance of capsule A to the lateral surface of the cylinder B with axis B1B2.
+
+    Where the closest point of the two axis segments (eq. (8)) is strictly inside the
+    cylinder's axis, the closest point of the cylinder is on its lateral surface and the
+    distance is l_AB − r_A − r_B exactly (for shallow penetrations, the minimal translation is
+    radial). Elsewhere (end faces, rims) ``valid`` is false and the values are meaningless.
+
+    Args:
+        a1: Axis start of capsule A in [m], shape (3,) or (n, 3).
+        a2: Axis end of capsule A in [m], shape (3,) or (n, 3).
+        radius_a: r_A in [m], > 0, scalar or shape (n,).
+        b1: Centre of the cylinder's first end face in [m], shape (3,) or (n, 3).
+        b2: Centre of the cylinder's second end face in [m], shape (3,) or (n, 3).
+        radius_b: Cylinder radius r_B in [m], > 0, scalar or shape (n,).
+
+    Returns:
+        Distances, witness points, normals (from B into A) and the ``valid`` mask.
+    """
+    radius_a = _radius("radius_a", radius_a)
+    radius_b = _radius("radius_b", radius_b)
+    closest = closest_points_segments(a1, a2, b1, b2)
+    interior = (closest.t > 0.0) & (closest.t < 1.0)
+    return _surface(closest, radius_a, radius_b, interior)

@@ -1,0 +1,119 @@
+"""What a controller sees and returns: the measured snapshot and the torque command.
+
+A controller is any object with ``compute(measurement: Measurement) -> Command``. The
+simulator calls it every control period ``dt_ctrl`` and holds the command until the next call
+(zero-order hold). It may also define ``signals() -> dict[str, float | np.ndarray]``: values
+of fixed shape that the simulator logs at the log rate (for example the impedance state).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+import numpy.typing as npt
+
+from hrsm.errors import InvalidParameterError
+
+__all__ = ["Command", "Controller", "Measurement"]
+
+
+def _frozen(array: npt.ArrayLike | None) -> np.ndarray | None:
+    if array is None:
+        return None
+    array = np.array(array, dtype=float)
+    array.flags.writeable = False
+    return array
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """A read-only snapshot of what the robot measures, at time ``time``.
+
+    Arrays are read-only copies: a controller cannot alter the simulator's state.
+
+    Attributes:
+        time: Simulated time [s].
+        arm_q: The arm's configuration in the Robot's layout (nq,): joint angles [rad], and
+            for an attitude-free base the base quaternion [x, y, z, w] first.
+        arm_v: The arm's velocity in the Robot's layout (nv,): joint rates [rad/s], and for an
+            attitude-free base ω_B [rad/s] (base frame) first.
+        joint_angles: θ1..θn [rad], shape (n_links,).
+        joint_rates: θ̇1..θ̇n [rad/s], shape (n_links,).
+        base_quaternion: Base attitude [x, y, z, w], or None for a fixed base.
+        base_rate: ω_B in the base frame [rad/s], shape (3,), or None for a fixed base.
+        object_pose: Object [x, y, z, qx, qy, qz, qw] in the world [m], or None when there is
+            no object or it is not observed.
+        object_twist: Object [v, ω] in its own frame [m/s, rad/s], shape (6,), or None.
+        sensor_links: Links (1-based) carrying a force sensor, shape (k,).
+        sensor_forces: Their normal-force readings [N] (noisy, as configured), shape (k,).
+    """
+
+    time: float
+    arm_q: np.ndarray
+    arm_v: np.ndarray
+    joint_angles: np.ndarray
+    joint_rates: np.ndarray
+    base_quaternion: np.ndarray | None
+    base_rate: np.ndarray | None
+    object_pose: np.ndarray | None
+    object_twist: np.ndarray | None
+    sensor_links: np.ndarray
+    sensor_forces: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in (
+            "arm_q",
+            "arm_v",
+            "joint_angles",
+            "joint_rates",
+            "base_quaternion",
+            "base_rate",
+            "object_pose",
+            "object_twist",
+            "sensor_forces",
+        ):
+            object.__setattr__(self, name, _frozen(getattr(self, name)))
+        links = np.array(self.sensor_links, dtype=int)
+        links.flags.writeable = False
+        object.__setattr__(self, "sensor_links", links)
+
+    def sensor_force(self, link: int) -> float:
+        """The reading of the sensor on ``link`` [N]."""
+        matches = np.flatnonzero(self.sensor_links == link)
+        if matches.size == 0:
+            raise InvalidParameterError(
+                "sensor link", link, f"a link with a sensor ({self.sensor_links.tolist()})"
+            )
+        return float(self.sensor_forces[matches[0]])
+
+
+@dataclass(frozen=True)
+class Command:
+    """Torques a controller asks for.
+
+    Attributes:
+        joint_torques: Γ_M [N m], shape (n_links,).
+        base_torque: U_b [N m] about the base axes (base frame), shape (3,); ignored for a
+            fixed base.
+    """
+
+    joint_torques: np.ndarray
+    base_torque: np.ndarray
+
+    @staticmethod
+    def of(joint_torques: npt.ArrayLike, base_torque: npt.ArrayLike | None = None) -> Command:
+        """Build a command from array-likes (base torque zero by default)."""
+        joint = np.asarray(joint_torques, dtype=float).reshape(-1)
+        base = np.zeros(3) if base_torque is None else np.asarray(base_torque, dtype=float)
+        return Command(joint, base.reshape(-1))
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """The controller contract: a pure function of the measured snapshot."""
+
+    def compute(self, measurement: Measurement) -> Command:
+        """Return the command for this control period."""
+        ...
