@@ -16,7 +16,7 @@ from hrsm.control import (
     obstacle_magnitude,
     self_collision_magnitude,
 )
-from hrsm.control.kinematics import ArmKinematics
+from hrsm.control.state import ControlState
 from hrsm.errors import InvalidParameterError
 from hrsm.geometry import closest_points_of_segment_stack
 from hrsm.model import Robot
@@ -177,11 +177,11 @@ def test_compute_with_world_jacobians_equals_the_stacked_frame_jacobians(
     q = robot.configuration(np.full(24, 0.45), base / np.linalg.norm(base))
     data = robot.model.createData()
     starts, ends, jacobians = _link_geometry(robot, data, q)
-    kinematics = ArmKinematics(robot)
-    kinematics.update(q, np.zeros(robot.nv))
+    kinematics = ControlState(robot)
+    kinematics.update_state(q, np.zeros(robot.nv))
     k_starts, k_ends = kinematics.link_axes()
     assert np.allclose(k_starts, starts, atol=1e-14) and np.allclose(k_ends, ends, atol=1e-14)
-    M = kinematics.M
+    M = kinematics.M_joints
     obstacle = Cylinder("post", 0.1, 1.5, center=tuple(starts[5] + [0.18, 0.0, 0.0]))
     avoid = ObstacleAvoidance((obstacle,), AvoidanceGains(kp1=0.5))
     pairs = [(i, j) for i in range(15, 25) for j in range(1, 15) if abs(i - j) >= 2]

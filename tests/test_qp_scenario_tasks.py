@@ -14,11 +14,11 @@ from hrsm.control.gains import ForceSchedule
 from hrsm.control.qp import (
     CapsulePairs,
     ContactForceTask,
+    ControlState,
     DistanceBarrier,
     JointTrajectoryTask,
     ObjectTrajectoryTask,
     QPController,
-    QPState,
 )
 from hrsm.control.trajectory import JointTrajectory
 from hrsm.errors import InvalidParameterError
@@ -53,10 +53,10 @@ def _measurement(
     )
 
 
-def _state(robot: Robot, q: np.ndarray, v: np.ndarray, measurement: Measurement) -> QPState:
-    state = QPState(robot)
-    state.update(q, v, measurement.time)
-    state.measurement = measurement
+def _state(robot: Robot, q: np.ndarray, v: np.ndarray, measurement: Measurement) -> ControlState:
+    state = ControlState(robot)
+    state.update(measurement)
+    assert np.array_equal(state.q, q) and np.array_equal(state.v, v)
     return state
 
 
@@ -107,8 +107,8 @@ def test_force_task_row_is_the_normal_admittance_of_eq_23(robot: Robot) -> None:
     dt = 1e-6
     placement = state.data.oMi[joint]
     local = placement.actInv(point)
-    moved = QPState(robot)
-    moved.update(pin.integrate(robot.model, q, v * dt), v)
+    moved = ControlState(robot)
+    moved.update_state(pin.integrate(robot.model, q, v * dt), v)
     velocity = (moved.data.oMi[joint].act(local) - point) / dt
     np.testing.assert_allclose(A[0, : state.nv] @ v, n @ velocity, atol=1e-5)
     # b = (f_d − f − B_d ẋ_n) / M_d − n̂ᵀ J̇ v
@@ -178,8 +178,8 @@ def test_object_task_latches_its_line_at_the_measured_object() -> None:
     np.testing.assert_allclose(b, -4.0 * twist[:2] - drift[:2], atol=1e-12)
     # J_c v is the velocity of the mean midpoint (finite differences)
     dt = 1e-6
-    moved = QPState(robot)
-    moved.update(pin.integrate(robot.model, q, v * dt), v)
+    moved = ControlState(robot)
+    moved.update_state(pin.integrate(robot.model, q, v * dt), v)
     s2, e2 = moved.link_axes()
     velocity = (0.5 * (s2[14:] + e2[14:]).mean(axis=0) - midpoints.mean(axis=0)) / dt
     np.testing.assert_allclose(A[:, : robot.nv] @ v, velocity[:2], atol=1e-5)
@@ -227,8 +227,8 @@ def test_capsule_pairs_match_coal(seed: int) -> None:
         chain_minima=False,
     )
     q, v = _random(robot, 10 + seed)
-    state = QPState(robot)
-    state.update(q, v)
+    state = ControlState(robot)
+    state.update_state(q, v)
     points, distances = pairs.distances(state)
     starts, ends = state.link_axes()
     r = robot.arm.link.capsule_radius
@@ -280,8 +280,8 @@ def test_capsule_pairs_keep_only_pairs_within_the_influence_distance() -> None:
         group_b=range(1, 15),
         chain_minima=False,
     )
-    state = QPState(robot)
-    state.update(robot.neutral(), np.zeros(robot.nv))
+    state = ControlState(robot)
+    state.update_state(robot.neutral(), np.zeros(robot.nv))
     _, distances = pairs.distances(state)
     chosen = pairs(state)
     assert len(chosen) == int(np.sum(distances < 0.15))
@@ -328,10 +328,10 @@ def test_force_law_of_eq_30_enters_the_inverse_dynamics(robot: Robot) -> None:
 def test_chain_minima_keep_one_row_per_approach() -> None:
     """Links bent around a post: only the local minima of the distance along the chain."""
     robot = Robot.paper(1, "fixed")
-    state = QPState(robot)
+    state = ControlState(robot)
     angles = np.zeros(24)
     angles[9] = 0.6  # a kink at joint 10: links 9-11 near a post put at the kink
-    state.update(robot.configuration(angles), np.zeros(robot.nv))
+    state.update_state(robot.configuration(angles), np.zeros(robot.nv))
     starts, _ = state.link_axes()
     centre = starts[9] + np.array([0.2, 0.0, 0.0])
     post = Cylinder("post", 0.05, 2.0, tuple(centre), (0.0, 0.0, 1.0))

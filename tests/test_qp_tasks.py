@@ -13,13 +13,13 @@ from hrsm.control.qp import (
     AccelerationLimit,
     BaseAttitudeTask,
     BaseDynamics,
+    ControlState,
     DistanceBarrier,
     JointTrajectoryTask,
     PointTask,
     PostureTask,
     QPController,
     QPDimensionError,
-    QPState,
     Task,
     TorqueLimit,
     WitnessPair,
@@ -55,9 +55,9 @@ def _tasks(robot: Robot, q: np.ndarray) -> list[Task]:
     return tasks
 
 
-def _state_at(robot: Robot, q: np.ndarray, v: np.ndarray) -> QPState:
-    state = QPState(robot)
-    state.update(q, v, 0.0)
+def _state_at(robot: Robot, q: np.ndarray, v: np.ndarray) -> ControlState:
+    state = ControlState(robot)
+    state.update_state(q, v, 0.0)
     return state
 
 
@@ -152,7 +152,7 @@ def test_point_task_follows_a_moving_reference() -> None:
     state = _state_at(robot, robot.neutral(), np.zeros(robot.nv))
     line = CartesianLine([1.0, 0.0, 0.0], [2.0, 0.0, 0.0], 0.0, 1.0)
     task = PointTask(robot, "tip", line, kp=0.0, kd=0.0)
-    state.time = 0.25
+    state.update_state(robot.neutral(), np.zeros(robot.nv), 0.25)
     np.testing.assert_allclose(task.compute_feedforward(state), line.evaluate(0.25).acceleration)
 
 
@@ -161,7 +161,7 @@ def test_joint_task_picks_its_joints_from_a_whole_arm_reference() -> None:
     reference = JointTrajectory(np.zeros(24), np.arange(24.0), 0.0, 1.0)
     task = JointTrajectoryTask(robot, reference, joints=[3, 10])
     state = _state_at(robot, robot.neutral(), np.zeros(robot.nv))
-    state.time = 2.0
+    state.update_state(robot.neutral(), np.zeros(robot.nv), 2.0)
     np.testing.assert_allclose(task.compute_error(state), [2.0, 9.0])
     assert task.compute_jacobian(state)[1, robot.joint_v_indices[9]] == 1.0
 
@@ -282,7 +282,7 @@ def test_bad_parameters_raise_named_errors(make: Callable[[Robot], object], matc
 
 
 class _WrongShapeTask(PostureTask):
-    def compute_jacobian(self, state: QPState) -> np.ndarray:
+    def compute_jacobian(self, state: ControlState) -> np.ndarray:
         return np.zeros((self.n_rows, 2))
 
 

@@ -6,7 +6,7 @@ One module per law: :mod:`~hrsm.control.trajectory` (references, eq. 36),
 :mod:`~hrsm.control.object_control` (eqs. 35-55), :mod:`~hrsm.control.avoidance`
 (eqs. 56-61), :mod:`~hrsm.control.attitude` (eqs. 62-63), :mod:`~hrsm.control.gains` (§6),
 and their composition :mod:`~hrsm.control.paper_controller` (eq. 64), which reads the arm's
-state once per period through :mod:`~hrsm.control.kinematics`.
+state once per period through :mod:`~hrsm.control.state`.
 """
 
 from hrsm.control.attitude import AttitudePD, attitude_error
@@ -77,6 +77,7 @@ from hrsm.control.projection import (
     dynamically_consistent_pinv,
     null_space_projector,
 )
+from hrsm.control.state import BASE_TORQUE_UNIT, ControlState
 from hrsm.control.trajectory import (
     QUINTIC_PEAK_RATE,
     CartesianLine,
@@ -91,6 +92,7 @@ from hrsm.geometry import closest_points_on_segments, quaternion_to_matrix
 
 __all__ = [
     "AXIS_SUBSPACES_PAPER",
+    "BASE_TORQUE_UNIT",
     "DEFAULT_DAMPING_THRESHOLD",
     "LINK_SAMPLE_FRACTIONS",
     "QUINTIC_PEAK_RATE",
@@ -101,6 +103,7 @@ __all__ = [
     "AvoidanceGains",
     "CartesianLine",
     "ContactTask",
+    "ControlState",
     "Correction",
     "ForceGains",
     "ForceLaw",

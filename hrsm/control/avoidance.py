@@ -37,7 +37,7 @@ Cost. Every step is vectorised over links, pairs and obstacles, so the cost is p
 operation, hardly per pair. A controller therefore batches: each term gives its segment pairs
 (``segment_queries``), one :func:`closest_points_of_segment_stack` call answers all of them,
 and ``compute_with`` takes those closest points and a function mapping point forces to joint
-torques (e.g. :meth:`hrsm.control.kinematics.ArmKinematics.point_forces_torque`, through the
+torques (e.g. :meth:`hrsm.control.state.ControlState.point_forces_torque`, through the
 joints' world Jacobians) instead of the stacked link Jacobians.
 """
 
@@ -321,7 +321,7 @@ class ObstacleAvoidance:
         Args:
             M: Mass matrix of the joints [kg m²], shape (n, n) (or its MassSolver).
             wrench_torque: Σ J_pᵀ f of forces at points on links (e.g.
-                :meth:`hrsm.control.kinematics.ArmKinematics.point_forces_torque`); called
+                :meth:`hrsm.control.state.ControlState.point_forces_torque`); called
                 only when some pair is within the activation distance.
             link_starts: Link start points (joints) [m], (n_links, 3).
             link_ends: Link far ends [m], (n_links, 3).

@@ -60,22 +60,20 @@ from hrsm.control.gains import (
     SelfCollisionGains,
     index_or_slice,
 )
-from hrsm.control.hybrid import ContactTask, SegmentHybridLaw, contact_jacobian_world
+from hrsm.control.hybrid import ContactTask, SegmentHybridLaw
 from hrsm.control.impedance import SegmentedImpedance
-from hrsm.control.kinematics import ArmKinematics
 from hrsm.control.object_control import (
     AXIS_SUBSPACES_PAPER,
     ObjectPositionControl,
     estimate_object_position,
 )
 from hrsm.control.projection import DEFAULT_DAMPING_THRESHOLD, MassSolver
+from hrsm.control.state import ControlState
 from hrsm.control.trajectory import CartesianLine, JointReference, Reference
 from hrsm.errors import InvalidParameterError, InvalidStateError
 from hrsm.geometry import (
-    axis_segment,
     closest_points_of_segment_pair,
     closest_points_of_segment_stack,
-    pose_axis_segment,
 )
 from hrsm.interface import Command, Measurement
 from hrsm.model.robot import Robot
@@ -439,7 +437,7 @@ class PaperController:
         robot: The arm alone (its model gives M, h and the Jacobians; its data is not used).
         config: Segments, tasks and gains (:class:`PaperControllerConfig`).
 
-    Cost: Pinocchio runs once per call (:class:`~hrsm.control.kinematics.ArmKinematics`), M is
+    Cost: Pinocchio runs once per call (:class:`~hrsm.control.state.ControlState`), M is
     factorised once per distinct block (the whole-arm factorisation is shared by a whole-arm
     segment, the object control and the self-collision null space), the link axes are taken
     only when a term needs them and the forces of the avoidance terms are mapped to torques
@@ -460,9 +458,7 @@ class PaperController:
             raise InvalidParameterError(
                 "reference.n_joints", reference_size, f"{n} (one per joint of the arm)"
             )
-        self._kinematics = ArmKinematics(robot)
-        self._model = robot.model
-        self._data = self._kinematics.data
+        self._state = ControlState(robot)
         self._jv = robot.joint_v_indices.copy()
         self._jv_at = index_or_slice(self._jv)
         self._frames = list(robot.link_frame_ids)
@@ -529,9 +525,6 @@ class PaperController:
         self._all_link_axes = (
             transport is not None or self._avoidance is not None or self._self_collision is not None
         )
-        # target axis end points by cylinder: fixed poses (kept), observed ones (of this period)
-        self._fixed_axes: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        self._observed_axes: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._previous_time: float | None = None
         self._transport: _Transport | None = None
         self._signals: dict[str, Any] = {}
@@ -630,7 +623,6 @@ class PaperController:
             segment.normal = np.zeros(3)
         self._previous_time = None
         self._transport = None
-        self._observed_axes.clear()
         self._init_signals()
 
     def signals(self) -> dict[str, Any]:
@@ -647,22 +639,15 @@ class PaperController:
 
     def compute(self, measurement: Measurement) -> Command:
         """τ_all of eq. (64) and U_b at the measured state."""
-        robot = self.robot
-        q = np.asarray(measurement.arm_q, dtype=float)
-        v = np.asarray(measurement.arm_v, dtype=float)
-        if q.shape != (robot.nq,) or v.shape != (robot.nv,):
-            raise InvalidStateError(
-                "measurement.arm_q/arm_v", (q.shape, v.shape), f"({robot.nq},), ({robot.nv},)"
-            )
-        t = float(measurement.time)
+        kinematics = self._state
+        kinematics.update(measurement)
+        v = kinematics.v
+        t = kinematics.time
         dt = 0.0 if self._previous_time is None else max(t - self._previous_time, 0.0)
         self._previous_time = t
-        kinematics = self._kinematics
-        kinematics.update(q, v)
         if self._all_link_axes:  # every term then reads the same (batched) link axes
             kinematics.link_axes()
-        self._observed_axes.clear()
-        M, h = kinematics.M, kinematics.h
+        M, h = kinematics.M_joints, kinematics.h_joints
         reference = self.config.reference.evaluate(t)
         self._signals["reference_q"] = np.asarray(reference.position, dtype=float)
         self._signals["reference_v"] = np.asarray(reference.rate, dtype=float)
@@ -756,23 +741,6 @@ class PaperController:
         return Command(torque, base_torque)
 
     # ------------------------------------------------------------------ pieces
-    def _target_axis(
-        self, cylinder: Cylinder, follow: bool, measurement: Measurement
-    ) -> tuple[np.ndarray, np.ndarray, float]:
-        """Axis end points [m] and radius of the target (observed pose when followed)."""
-        pose = measurement.object_pose
-        if follow and pose is not None:
-            observed = self._observed_axes.get(id(cylinder))
-            if observed is None:  # once per control period
-                observed = pose_axis_segment(pose, cylinder.length)
-                self._observed_axes[id(cylinder)] = observed
-            return observed[0], observed[1], cylinder.radius
-        fixed = self._fixed_axes.get(id(cylinder))
-        if fixed is None:
-            fixed = axis_segment(cylinder.center, cylinder.axis, cylinder.length)
-            self._fixed_axes[id(cylinder)] = fixed
-        return fixed[0], fixed[1], cylinder.radius
-
     def _closest_points(self, measurement: Measurement) -> dict[str, np.ndarray]:
         """Closest points [p_a, p_b], (2, m, 3), of the object, avoidance and self queries.
 
@@ -783,11 +751,11 @@ class PaperController:
         if not self._all_link_axes:
             return {}
         queries: dict[str, np.ndarray] = {}
-        starts, ends = self._kinematics.link_axes()
+        starts, ends = self._state.link_axes()
         candidates = self._candidates
         if self.config.object_transport is not None and candidates is not None:
             target = self.config.object_transport.target
-            axis_start, axis_end, _ = self._target_axis(target, True, measurement)
+            axis_start, axis_end = self._state.target_axis(target, True)
             query = np.empty((4, candidates.size, 3))
             query[0], query[1] = starts[candidates], ends[candidates]
             query[2], query[3] = axis_start, axis_end
@@ -838,15 +806,15 @@ class PaperController:
         measured: float,
         v: np.ndarray,
     ) -> tuple[ContactTask, np.ndarray]:
-        axis_start, axis_end, _ = self._target_axis(task.target, task.follow_object, measurement)
-        link_start, link_end = self._kinematics.link_axis(task.sensor_link)
+        axis_start, axis_end = self._state.target_axis(task.target, task.follow_object)
+        link_start, link_end = self._state.link_axis(task.sensor_link)
         direction, point_on_axis, _ = self._closest_on_link(
             link_start, link_end, axis_start, axis_end, segment.normal
         )
         segment.normal = direction
         point = point_on_axis + self._radius * direction
         frame = self._frames[task.sensor_link - 1]
-        J_full = contact_jacobian_world(self._model, self._data, frame, point)
+        J_full = self._state.frame_point_jacobian(frame, point)
         velocity = J_full @ v
         J_arm = J_full[:, self._jv_at]
         contact = ContactTask(J_arm[:, segment.at], direction, desired, measured, velocity)
@@ -882,8 +850,9 @@ class PaperController:
         candidates = self._candidates
         if transport is None or control is None or candidates is None:
             return np.zeros(self.n_links)
-        kinematics = self._kinematics
-        axis_start, axis_end, radius = self._target_axis(transport.target, True, measurement)
+        kinematics = self._state
+        axis_start, axis_end = kinematics.target_axis(transport.target, True)
+        radius = transport.target.radius
         p_link, p_axis = closest
         separation = p_axis - p_link
         gaps = np.sqrt((separation * separation) @ _ONES3) - radius - self._radius
@@ -893,7 +862,7 @@ class PaperController:
         self._signals["virtual_end_effector"] = mask
         if t < transport.t0:
             return np.zeros(self.n_links)
-        data = self._data
+        data = kinematics.data
         if self._transport is None:
             pool = np.flatnonzero(in_contact) if np.any(in_contact) else np.arange(gaps.size)
             best = int(pool[np.argmin(gaps[pool])])
@@ -918,7 +887,7 @@ class PaperController:
         frame = self._frames[latched.closest_link - 1]
         placement = data.oMf[frame]
         point = placement.act(latched.offset_link)
-        J_full = contact_jacobian_world(self._model, data, frame, point)
+        J_full = kinematics.frame_point_jacobian(frame, point)
         velocity = J_full[:3] @ v
         J_linear = J_full[:3, self._jv_at]
         desired = latched.line.evaluate(t)

@@ -1,7 +1,8 @@
 """Strict task-priority QP control (the "[qp]" issue): tasks, limits, cascade, controller.
 
-* :mod:`~hrsm.control.qp.state`: :class:`QPState`, the robot's M, h, Jacobians and drifts at
-  one state; the decision variable x = [v̇ (nv); U_b / 1 kN m (3, attitude base)].
+* :class:`~hrsm.control.state.ControlState` (shared with the paper's controller): M, h,
+  Jacobians and drifts at one state; the decision variable x = [v̇ (nv); U_b / 1 kN m (3,
+  attitude base)].
 * :mod:`~hrsm.control.qp.tasks`: acceleration tasks, each a residual A x − b.
 * :mod:`~hrsm.control.qp.force_task`: :class:`ContactForceTask`, eq. (23) along the contact
   normal, with the measured force in the inverse dynamics.
@@ -53,7 +54,6 @@ from hrsm.control.qp.controller import QPController
 from hrsm.control.qp.errors import QPDimensionError, QPError, QPInputError, QPSolveError
 from hrsm.control.qp.force_task import ContactForceTask
 from hrsm.control.qp.object_task import ObjectTrajectoryTask
-from hrsm.control.qp.state import BASE_TORQUE_UNIT, QPState
 from hrsm.control.qp.tasks import (
     BaseAttitudeTask,
     JointTrajectoryTask,
@@ -62,6 +62,7 @@ from hrsm.control.qp.tasks import (
     Residual,
     Task,
 )
+from hrsm.control.state import BASE_TORQUE_UNIT, ControlState
 from hrsm.geometry import skew
 
 __all__ = [
@@ -77,6 +78,7 @@ __all__ = [
     "CascadeResult",
     "Constraint",
     "ContactForceTask",
+    "ControlState",
     "DistanceBarrier",
     "Equality",
     "JointTrajectoryTask",
@@ -91,7 +93,6 @@ __all__ = [
     "QPEvent",
     "QPInputError",
     "QPSolveError",
-    "QPState",
     "Residual",
     "SoftConstraint",
     "SolverSettings",

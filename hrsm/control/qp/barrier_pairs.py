@@ -2,7 +2,7 @@
 
 :class:`CapsulePairs` is the ``pairs`` callable of a
 :class:`~hrsm.control.qp.constraints.DistanceBarrier`. Each tick it takes the link axis
-segments of :meth:`QPState.link_axes` and finds, in ONE vectorised call over every candidate
+segments of :meth:`ControlState.link_axes` and finds, in ONE vectorised call over every candidate
 pair (:func:`hrsm.geometry.closest_points_of_segment_stack`), the closest points of
 
 * each chosen link's axis and each fixed obstacle cylinder's axis (link–obstacle), and
@@ -26,7 +26,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from hrsm.control.qp.constraints import WitnessPair
-from hrsm.control.qp.state import QPState
+from hrsm.control.state import ControlState
 from hrsm.errors import InvalidParameterError
 from hrsm.geometry import closest_points_of_segment_stack
 from hrsm.model.robot import Robot
@@ -137,7 +137,7 @@ class CapsulePairs:
         self._neighbours = neighbours
         self.chain_minima = bool(chain_minima)
 
-    def distances(self, state: QPState) -> tuple[np.ndarray, np.ndarray]:
+    def distances(self, state: ControlState) -> tuple[np.ndarray, np.ndarray]:
         """(closest points [p_a, p_b] on the axes, shape (2, m, 3); surface distances (m,))."""
         starts, ends = state.link_axes()
         Q = self._queries
@@ -153,7 +153,7 @@ class CapsulePairs:
         self.last_distances = distance
         return points, distance
 
-    def __call__(self, state: QPState) -> list[WitnessPair]:
+    def __call__(self, state: ControlState) -> list[WitnessPair]:
         """The witness pairs with surface distance below ``influence``."""
         points, distance = self.distances(state)
         keep = distance < self.influence

@@ -14,7 +14,7 @@ does not apply. ``max_rows`` is the most rows it can return: the cascade reserve
 :class:`SoftConstraint` wraps an inequality limit as a member of a priority level instead
 (soft: slack variables, yielding to higher levels only).
 
-Contact forces. τ_c (:attr:`QPState.contact_torque`, the generalised force of the measured
+Contact forces. τ_c (:attr:`ControlState.contact_torque`, the generalised force of the measured
 contact forces [N m], shape (nv,)) enters the dynamics: M v̇ + h − τ_c = [U_b; τ]. The torque
 limit and the base rows use it, as the controller's inverse dynamics does.
 """
@@ -29,7 +29,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from hrsm.control.qp.state import BASE_TORQUE_UNIT, QPState
+from hrsm.control.state import BASE_TORQUE_UNIT, ControlState
 from hrsm.errors import InvalidParameterError
 from hrsm.model.robot import Robot
 from hrsm.params import BaseMotion
@@ -85,7 +85,7 @@ class Limit(ABC):
     max_rows: int = 0
 
     @abstractmethod
-    def compute(self, state: QPState) -> Constraint | Equality | None:
+    def compute(self, state: ControlState) -> Constraint | Equality | None:
         """The rows at ``state``, or None."""
 
     def __repr__(self) -> str:
@@ -107,7 +107,7 @@ class BaseDynamics(Limit):
 
     As an :class:`Equality` in x = [v̇; u], u = U_b / BASE_TORQUE_UNIT: A = [M_b, −1000 I₃],
     b = τ_c,b − h_b (attitude base only; None on a fixed base). τ_c is
-    :attr:`QPState.contact_torque`.
+    :attr:`ControlState.contact_torque`.
 
     Args:
         robot: The arm.
@@ -119,7 +119,7 @@ class BaseDynamics(Limit):
         self._attitude = robot.base_motion is BaseMotion.ATTITUDE
         self.max_rows = 3 if self._attitude else 0
 
-    def compute(self, state: QPState) -> Equality | None:
+    def compute(self, state: ControlState) -> Equality | None:
         """The three base rows, or None for a fixed base."""
         if not self._attitude:
             return None
@@ -132,7 +132,7 @@ class BaseDynamics(Limit):
 class TorqueLimit(Limit):
     """−τ_max ≤ M_j v̇ + h_j − τ_c,j ≤ τ_max on the joint rows j; |U_b| ≤ U_max.
 
-    τ_c is :attr:`QPState.contact_torque` (the measured contact forces).
+    τ_c is :attr:`ControlState.contact_torque` (the measured contact forces).
 
     Args:
         robot: The arm.
@@ -157,7 +157,7 @@ class TorqueLimit(Limit):
         self._joint_v = robot.joint_v_indices.copy()
         self.max_rows = 2 * n + (6 if self.base_limit is not None else 0)
 
-    def compute(self, state: QPState) -> Constraint:
+    def compute(self, state: ControlState) -> Constraint:
         """G x ≤ h, shape (max_rows, nx): joint upper rows, joint lower rows, base rows."""
         n = self._joint_v.size
         nv = state.nv
@@ -211,7 +211,7 @@ class AccelerationLimit(Limit):
         self._h = np.concatenate([self.limit, self.limit])
         self._h.flags.writeable = False
 
-    def compute(self, state: QPState) -> Constraint:
+    def compute(self, state: ControlState) -> Constraint:
         """The box rows [S; −S] x ≤ [a_max; a_max] (constant)."""
         return Constraint(self._G, self._h)
 
@@ -239,7 +239,7 @@ class WitnessPair:
 
 
 def distance_barrier(
-    state: QPState,
+    state: ControlState,
     pairs: Sequence[WitnessPair],
     k1: float,
     k2: float,
@@ -311,7 +311,7 @@ class DistanceBarrier(Limit):
         k1: float = 10.0,
         k2: float = 25.0,
         d_safe: float = 0.02,
-        pairs: Callable[[QPState], Sequence[WitnessPair]] | None = None,
+        pairs: Callable[[ControlState], Sequence[WitnessPair]] | None = None,
     ) -> None:
         if isinstance(max_pairs, bool) or not isinstance(max_pairs, int) or max_pairs < 1:
             raise InvalidParameterError("max_pairs", max_pairs, "an integer >= 1")
@@ -324,7 +324,7 @@ class DistanceBarrier(Limit):
         self.pairs = pairs
         self.pairs_now: Sequence[WitnessPair] = ()
 
-    def compute(self, state: QPState) -> Constraint | None:
+    def compute(self, state: ControlState) -> Constraint | None:
         """One row per pair (the closest ``max_pairs``), or None without pairs."""
         pairs = list(self.pairs(state) if self.pairs is not None else self.pairs_now)
         if len(pairs) > self.max_rows:
@@ -357,7 +357,7 @@ class SoftConstraint:
         self.limit = limit
         self.max_rows = limit.max_rows
 
-    def compute(self, state: QPState) -> Constraint | None:
+    def compute(self, state: ControlState) -> Constraint | None:
         """The limit's rows at ``state``, or None."""
         rows = self.limit.compute(state)
         if rows is not None and not isinstance(rows, Constraint):

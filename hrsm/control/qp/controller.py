@@ -2,14 +2,13 @@
 
 Each control period :meth:`QPController.compute`:
 
-1. reads ``measurement.arm_q``, ``arm_v`` and ``time`` and updates its :class:`QPState`
-   (M, h, placements, Jacobians and drifts from the Robot's model on an own ``pin.Data``; the
-   measurement itself is kept in ``state.measurement`` for the tasks that read sensors);
-2. evaluates each level's tasks (rows scaled by √weight, stacked), then the generalised force
-   of the measured contacts τ_c (the sum of the tasks' ``contact_torque(state)``, e.g.
-   :class:`~hrsm.control.qp.force_task.ContactForceTask` once in contact), then the hard
-   limits (the base dynamics for the attitude base, the torque limit, and the given
-   ``constraints``), which use τ_c;
+1. updates its :class:`~hrsm.control.state.ControlState` from the measurement (M, h,
+   placements, Jacobians and drifts; the tasks read sensors through ``state.measurement``);
+2. evaluates each level's tasks (rows scaled by √weight, stacked), then the hard limits (the
+   base dynamics for the attitude base, the torque limit, and the given ``constraints``),
+   which read τ_c, the state's generalised force of the measured contacts (the sum of the
+   members' ``contact_torque(state)``, e.g.
+   :class:`~hrsm.control.qp.force_task.ContactForceTask` once in contact);
 3. solves the :class:`~hrsm.control.qp.cascade.TaskCascade` for x* = [v̇*; U_b* / 1 kN m];
 4. maps it to torques by the inverse dynamics with the measured contact forces,
    τ = M v̇* + h − τ_c: the joint rows give Γ_M, the base rows U_b (equal to U_b* through the
@@ -50,8 +49,8 @@ from hrsm.control.qp.constraints import (
     TorqueLimit,
 )
 from hrsm.control.qp.errors import QPDimensionError, QPInputError
-from hrsm.control.qp.state import QPState
 from hrsm.control.qp.tasks import Residual, Task
+from hrsm.control.state import ControlState
 from hrsm.errors import HrsmError, InvalidParameterError, InvalidStateError
 from hrsm.interface import Command, Measurement
 from hrsm.model.robot import Robot
@@ -83,12 +82,12 @@ class QPController:
         base_torque_limit: |U_b| bound per base axis [N m] (attitude base); default 50, the
             simulator's default; None for none.
         mode: ``"strict"`` or ``"weighted"`` (:class:`TaskCascade`).
-        epsilon: ε of the cascade's ½ ε ‖x‖² (U_b in kN m: see :mod:`hrsm.control.qp.state`).
+        epsilon: ε of the cascade's ½ ε ‖x‖² (U_b in kN m: see :mod:`hrsm.control.state`).
         level_weights: Weights of ``"weighted"`` mode.
         settings: ProxSuite settings.
 
     Attributes:
-        state: The :class:`QPState` of the last tick.
+        state: The :class:`ControlState` of the last tick.
         cascade: The :class:`TaskCascade`.
         limits: The hard limits, in order.
         last_result: The :class:`~hrsm.control.qp.cascade.CascadeResult` of the last tick.
@@ -110,7 +109,6 @@ class QPController:
         if not isinstance(robot, Robot):
             raise InvalidParameterError("robot", type(robot).__name__, "an hrsm Robot")
         self.robot = robot
-        self.state = QPState(robot)
         self.levels = [list(level) for level in levels]
         if not self.levels:
             raise InvalidParameterError("levels", levels, "at least one level")
@@ -131,6 +129,11 @@ class QPController:
             if not isinstance(extra, Limit):
                 raise InvalidParameterError(f"constraints[{index}]", extra, "a Limit")
             self.limits.append(extra)
+        members = [m for level in self.levels for m in level]
+        self.state = ControlState(
+            robot,
+            [m.contact_torque for m in members if callable(getattr(m, "contact_torque", None))],
+        )
         self.cascade = TaskCascade(
             self.state.nx,
             [sum(m.n_rows for m in level if isinstance(m, Task)) for level in self.levels],
@@ -147,8 +150,6 @@ class QPController:
         )
         self._joint_v = robot.joint_v_indices.copy()
         self._attitude = self.state.n_base == 3
-        members = [m for level in self.levels for m in level]
-        self._contact_sources = [m for m in members if callable(getattr(m, "contact_torque", None))]
         self._task_signals = [
             m for m in members if getattr(m, "name", "") and callable(getattr(m, "signals", None))
         ]
@@ -167,7 +168,7 @@ class QPController:
 
     # ------------------------------------------------------------------ evaluation
     def _evaluate(
-        self, state: QPState
+        self, state: ControlState
     ) -> tuple[list[Residual | None], list[Equality], list[Constraint], list[Constraint | None]]:
         """Hard rows and level rows at ``state`` (raises QPInputError / QPDimensionError)."""
         nx = state.nx
@@ -207,17 +208,7 @@ class QPController:
                 Residual(np.vstack(blocks_A), np.concatenate(blocks_b)) if blocks_A else None
             )
             softs.append(Constraint(np.vstack(soft_G), np.concatenate(soft_h)) if soft_G else None)
-        contact = None
-        for source in self._contact_sources:
-            torque = source.contact_torque(state)
-            if torque is not None:
-                contact = torque if contact is None else contact + torque
-        if contact is not None:
-            contact = np.asarray(contact, dtype=float)
-            if contact.shape != (state.nv,):
-                raise QPDimensionError("contact_torque", contact.shape, f"({state.nv},)")
-            _finite(-1, "contact_torque", contact[:, None])
-            state.contact_torque = contact
+        _finite(-1, "contact_torque", state.contact_torque[:, None])
         equalities: list[Equality] = []
         inequalities: list[Constraint] = []
         for limit in self.limits:
@@ -253,8 +244,7 @@ class QPController:
         K = len(self.levels)
         try:
             with np.errstate(invalid="ignore", over="ignore"):  # a NaN state is checked below
-                self.state.update(q, v, t)
-                self.state.measurement = measurement
+                self.state.update(measurement)
                 objectives, equalities, inequalities, softs = self._evaluate(self.state)
         except (HrsmError, ArithmeticError, ValueError, RuntimeError) as error:
             level = error.level if isinstance(error, QPInputError) else -1

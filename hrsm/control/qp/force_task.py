@@ -51,33 +51,15 @@ import numpy as np
 import numpy.typing as npt
 
 from hrsm.control.gains import ForceGains, ForceSchedule
-from hrsm.control.qp.state import QPState
 from hrsm.control.qp.tasks import Residual, Task
+from hrsm.control.state import ControlState
 from hrsm.errors import InvalidParameterError
-from hrsm.geometry import axis_segment, closest_points_of_segment_pair, pose_axis_segment
+from hrsm.geometry import closest_points_of_segment_pair
 from hrsm.model.robot import Robot
 from hrsm.model.world import Cylinder
 from hrsm.validation import finite, positive
 
-__all__ = ["ContactForceTask", "target_axis"]
-
-
-def target_axis(cylinder: Cylinder, follow: bool, state: QPState) -> tuple[np.ndarray, np.ndarray]:
-    """World end points [m] of a cylinder's axis: observed when ``follow`` and a pose is measured.
-
-    Args:
-        cylinder: The target (its pose at construction is the fallback).
-        follow: Read the axis from ``state.measurement.object_pose`` when there is one.
-        state: The state of this tick.
-
-    Returns:
-        (start, end), shape (3,) each.
-    """
-    measurement = state.measurement
-    pose = None if measurement is None else measurement.object_pose
-    if follow and pose is not None:
-        return pose_axis_segment(pose, cylinder.length)
-    return axis_segment(cylinder.center, cylinder.axis, cylinder.length)
+__all__ = ["ContactForceTask"]
 
 
 class ContactForceTask(Task):
@@ -179,13 +161,14 @@ class ContactForceTask(Task):
                 "filter_time_constant", filter_time_constant, "a time >= 0 [s]"
             )
         self._filtered: tuple[float, float] | None = None  # (time, value)
-        self._reading_cache: tuple[QPState, int, float] | None = None
+        self._reading_cache: tuple[ControlState, int, float] | None = None
         self.active = False
         self.normal = np.zeros(3)
         self.desired = 0.0
         self.measured = 0.0
         self.last_inertia = float("nan") if inertia is None else float(inertia)
-        self._cache: tuple[QPState, int, tuple[int, np.ndarray, np.ndarray]] | None = None
+        self._cache: tuple[ControlState, int, tuple[int, np.ndarray, np.ndarray]] | None = None
+        self._advanced: tuple[ControlState | None, int] = (None, -1)  # the last state advanced
 
     def reset(self) -> None:
         """Forget the first contact, the integral and the filter."""
@@ -195,16 +178,17 @@ class ContactForceTask(Task):
         self._last_time = None
         self._filtered = None
         self._reading_cache = None
+        self._advanced = (None, -1)
 
     # ------------------------------------------------------------------ geometry
-    def contact(self, state: QPState) -> tuple[int, np.ndarray, np.ndarray]:
+    def contact(self, state: ControlState) -> tuple[int, np.ndarray, np.ndarray]:
         """(joint id, contact point p_c [m], push direction n̂) at this state (cached)."""
         cached = self._cache
         if cached is not None and cached[0] is state and cached[1] == state.stamp:
             return cached[2]
         starts, ends = state.link_axes()
         k = self.sensor_link - 1
-        axis_start, axis_end = target_axis(self.target, self.follow_object, state)
+        axis_start, axis_end = state.target_axis(self.target, self.follow_object)
         p_link, p_axis = closest_points_of_segment_pair(starts[k], ends[k], axis_start, axis_end)
         offset = p_axis - p_link
         distance = float(np.sqrt(offset @ offset))
@@ -223,7 +207,7 @@ class ContactForceTask(Task):
         self._cache = (state, state.stamp, value)
         return value
 
-    def _reading(self, state: QPState) -> float:
+    def _reading(self, state: ControlState) -> float:
         """F_ext [N]: the sensor reading, low-passed when τ_f > 0 (once per state)."""
         cached = self._reading_cache
         if cached is not None and cached[0] is state and cached[1] == state.stamp:
@@ -242,15 +226,15 @@ class ContactForceTask(Task):
         return value
 
     # ------------------------------------------------------------------ task contract
-    def compute_error(self, state: QPState) -> np.ndarray:
+    def compute_error(self, state: ControlState) -> np.ndarray:
         """F_d − F_ext [N], shape (1,)."""
         return np.array([self.schedule(state.time) - self._reading(state)])
 
-    def compute_jacobian(self, state: QPState) -> np.ndarray:
+    def compute_jacobian(self, state: ControlState) -> np.ndarray:
         """n̂ᵀ J_p at the contact point, shape (1, nx)."""
         return state.to_x(self._normal_jacobian(state)[None, :])
 
-    def _reference_points(self, state: QPState) -> list[tuple[int, np.ndarray]]:
+    def _reference_points(self, state: ControlState) -> list[tuple[int, np.ndarray]]:
         """(joint id, world point) of the midpoints of ``relative_links`` (empty: none)."""
         if self._relative is None:
             return []
@@ -260,7 +244,7 @@ class ContactForceTask(Task):
         return [(int(j), p) for j, p in zip(joints, midpoints, strict=True)]
 
     def _relative_normal(
-        self, state: QPState, quantity: Callable[[int, np.ndarray], np.ndarray]
+        self, state: ControlState, quantity: Callable[[int, np.ndarray], np.ndarray]
     ) -> np.ndarray:
         """n̂ᵀ (quantity at p_c − mean quantity at the reference points), e.g. a Jacobian."""
         joint, point, direction = self.contact(state)
@@ -270,23 +254,23 @@ class ContactForceTask(Task):
             value = value - sum(quantity(j, p) for j, p in reference) / len(reference)
         return direction @ value
 
-    def _normal_jacobian(self, state: QPState) -> np.ndarray:
+    def _normal_jacobian(self, state: ControlState) -> np.ndarray:
         """J_n = n̂ᵀ (J_p − J_c) on the task's joints, shape (nv,) (J_c: see relative_links)."""
         return self._relative_normal(state, state.point_jacobian) * self._mask
 
-    def _normal_rate(self, state: QPState) -> float:
+    def _normal_rate(self, state: ControlState) -> float:
         """ẋ_n = n̂ᵀ (ṗ_c − ċ) [m/s]."""
         return float(self._relative_normal(state, state.point_velocity))
 
-    def compute_error_rate(self, state: QPState) -> np.ndarray:
+    def compute_error_rate(self, state: ControlState) -> np.ndarray:
         """−ẋ_n [m/s], shape (1,) (no rate reference: no stiffness)."""
         return np.array([-self._normal_rate(state)])
 
-    def compute_drift(self, state: QPState) -> np.ndarray:
+    def compute_drift(self, state: ControlState) -> np.ndarray:
         """n̂ᵀ (J̇_p v − J̇_c v) [m/s²], shape (1,)."""
         return np.array([float(self._relative_normal(state, state.point_drift))])
 
-    def normal_inertia(self, state: QPState) -> float:
+    def normal_inertia(self, state: ControlState) -> float:
         """M_d [kg]: the given inertia, or Λ_n = (J_n M⁻¹ J_nᵀ)⁻¹ of the arm (natural)."""
         if self.inertia is not None:
             return self.inertia
@@ -294,25 +278,25 @@ class ContactForceTask(Task):
         mobility = float(J_n @ np.linalg.solve(state.M, J_n))
         return 1.0 / max(mobility, 1e-9)
 
-    def compute_desired_acceleration(self, state: QPState) -> np.ndarray:
+    def compute_desired_acceleration(self, state: ControlState) -> np.ndarray:
         """ẍ_n,d = (F_d − F_ext − B_d ẋ_n) / M_d [m/s²], shape (1,)."""
         error = self.compute_error(state)
         rate = self.compute_error_rate(state)
         self.last_inertia = self.normal_inertia(state)
         return (error + self.damping * rate) / self.last_inertia
 
-    def _raw(self, state: QPState) -> float:
+    def _raw(self, state: ControlState) -> float:
         """The sensor's raw reading [N] (0 without a measurement)."""
         measurement = state.measurement
         if measurement is None:
             return 0.0
         return finite("sensor reading", measurement.sensor_force(self.sensor_link))
 
-    def compute_residual(self, state: QPState) -> Residual:
-        """The row once the contact is declared; a zero row before (no constraint).
-
-        Called once per control period: it also latches the contact and integrates F_e.
-        """
+    def _advance(self, state: ControlState) -> None:
+        """Once per state: latch the first contact and integrate F_e (eq. 30)."""
+        if self._advanced[0] is state and self._advanced[1] == state.stamp:
+            return
+        self._advanced = (state, state.stamp)
         measured = self._reading(state)
         self.desired = float(self.schedule(state.time))
         self.measured = measured
@@ -320,7 +304,7 @@ class ContactForceTask(Task):
             self.active = True
         if not self.active:
             self._last_time = state.time
-            return Residual(np.zeros((1, self._nx)), np.zeros(1))
+            return
         gains = self.force_gains
         if gains is not None and self._last_time is not None and state.time > self._last_time:
             bound = gains.integral_force_limit / gains.ki
@@ -333,9 +317,15 @@ class ContactForceTask(Task):
             )
         self._last_time = state.time
         _, _, self.normal = self.contact(state)
+
+    def compute_residual(self, state: ControlState) -> Residual:
+        """The row once the contact is declared; a zero row before (no constraint)."""
+        self._advance(state)
+        if not self.active:
+            return Residual(np.zeros((1, self._nx)), np.zeros(1))
         return super().compute_residual(state)
 
-    def commanded_force(self, state: QPState) -> float:
+    def commanded_force(self, state: ControlState) -> float:
         """F_ext + K_fp F_e + K_fi ∫F_e − K_damp ẋ_n [N] (F_ext alone without force gains)."""
         measured = self._reading(state)
         gains = self.force_gains
@@ -345,7 +335,7 @@ class ContactForceTask(Task):
         error = self.schedule(state.time) - measured
         return measured + gains.kp * error + gains.ki * self.integral - gains.damping[0] * rate
 
-    def contact_torque(self, state: QPState) -> np.ndarray | None:
+    def contact_torque(self, state: ControlState) -> np.ndarray | None:
         """τ_c = −J_nᵀ (commanded force) [N m], shape (nv,), once active; None before.
 
         The measured part acts through the whole chain (it is a physical force on the link);
@@ -354,6 +344,7 @@ class ContactForceTask(Task):
         wrap's unmeasured contacts (an internal squeeze, as it is for a held free object), so
         the joints before the wrap are not loaded with an unbalanced 10 N.
         """
+        self._advance(state)
         if not self.active:
             return None
         J_full = self._relative_normal(state, state.point_jacobian)

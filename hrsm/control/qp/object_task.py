@@ -26,8 +26,8 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
-from hrsm.control.qp.state import QPState
 from hrsm.control.qp.tasks import Residual, Task
+from hrsm.control.state import ControlState
 from hrsm.control.trajectory import CartesianLine, Reference
 from hrsm.errors import InvalidParameterError, InvalidStateError
 from hrsm.geometry import quaternion_to_matrix
@@ -94,14 +94,14 @@ class ObjectTrajectoryTask(Task):
         self.line: CartesianLine | None = None
         self.object_position = np.full(3, np.nan)
         self._time = 0.0
-        self._cache: tuple[QPState, int, tuple] | None = None
+        self._cache: tuple[ControlState, int, tuple] | None = None
 
     def reset(self) -> None:
         """Forget the latched start."""
         self.line = None
 
     # ------------------------------------------------------------------ measured object
-    def _object(self, state: QPState) -> tuple[np.ndarray, np.ndarray]:
+    def _object(self, state: ControlState) -> tuple[np.ndarray, np.ndarray]:
         measurement = state.measurement
         if measurement is None or measurement.object_pose is None:
             raise InvalidStateError(
@@ -116,7 +116,7 @@ class ObjectTrajectoryTask(Task):
         )
         return pose[:3], velocity
 
-    def _points(self, state: QPState) -> tuple:
+    def _points(self, state: ControlState) -> tuple:
         """(joint ids, midpoints (k, 3)) of the gripping links (cached per state)."""
         cached = self._cache
         if cached is not None and cached[0] is state and cached[1] == state.stamp:
@@ -134,33 +134,33 @@ class ObjectTrajectoryTask(Task):
         return self.line.evaluate(t)
 
     # ------------------------------------------------------------------ task contract
-    def compute_error(self, state: QPState) -> np.ndarray:
+    def compute_error(self, state: ControlState) -> np.ndarray:
         """p_d − p_obj [m] on the controlled axes."""
         position, _ = self._object(state)
         return (self.evaluate_reference(state.time).position - position)[self.axes]
 
-    def compute_jacobian(self, state: QPState) -> np.ndarray:
+    def compute_jacobian(self, state: ControlState) -> np.ndarray:
         """J_c, the mean of the midpoints' point Jacobians, shape (m, nx)."""
         joints, points = self._points(state)
         J = sum(state.point_jacobian(int(j), p) for j, p in zip(joints, points, strict=True))
         return state.to_x((J / len(joints))[self.axes])
 
-    def compute_error_rate(self, state: QPState) -> np.ndarray:
+    def compute_error_rate(self, state: ControlState) -> np.ndarray:
         """ṗ_d − ṗ_obj [m/s] on the controlled axes."""
         _, velocity = self._object(state)
         return (self.evaluate_reference(state.time).rate - velocity)[self.axes]
 
-    def compute_feedforward(self, state: QPState) -> np.ndarray:
+    def compute_feedforward(self, state: ControlState) -> np.ndarray:
         """p̈_d [m/s²] on the controlled axes."""
         return np.asarray(self.evaluate_reference(state.time).acceleration)[self.axes]
 
-    def compute_drift(self, state: QPState) -> np.ndarray:
+    def compute_drift(self, state: ControlState) -> np.ndarray:
         """J̇_c v [m/s²] on the controlled axes."""
         joints, points = self._points(state)
         drift = sum(state.point_drift(int(j), p) for j, p in zip(joints, points, strict=True))
         return (drift / len(joints))[self.axes]
 
-    def compute_residual(self, state: QPState) -> Residual:
+    def compute_residual(self, state: ControlState) -> Residual:
         """Zero rows before ``start_time``; the latched line from then on."""
         if state.time < self.start_time:
             return Residual(np.zeros((self.n_rows, self._nx)), np.zeros(self.n_rows))

@@ -26,7 +26,7 @@ import numpy as np
 import numpy.typing as npt
 
 from hrsm.control.attitude import attitude_error
-from hrsm.control.qp.state import QPState
+from hrsm.control.state import ControlState
 from hrsm.control.trajectory import Reference
 from hrsm.errors import InvalidParameterError
 from hrsm.model.robot import Robot
@@ -92,26 +92,26 @@ class Task(ABC):
         self.weight = _gain(f"{type(self).__name__}.weight", weight, self.n_rows)
 
     @abstractmethod
-    def compute_error(self, state: QPState) -> np.ndarray:
+    def compute_error(self, state: ControlState) -> np.ndarray:
         """The error e = y_d − y, shape (m,)."""
 
     @abstractmethod
-    def compute_jacobian(self, state: QPState) -> np.ndarray:
+    def compute_jacobian(self, state: ControlState) -> np.ndarray:
         """The Jacobian J with ÿ = J x + J̇ v, shape (m, nx)."""
 
     @abstractmethod
-    def compute_error_rate(self, state: QPState) -> np.ndarray:
+    def compute_error_rate(self, state: ControlState) -> np.ndarray:
         """The error rate ė = ẏ_d − ẏ, shape (m,)."""
 
-    def compute_feedforward(self, state: QPState) -> np.ndarray:
+    def compute_feedforward(self, state: ControlState) -> np.ndarray:
         """ÿ_d, shape (m,) (zero unless overridden)."""
         return np.zeros(self.n_rows)
 
-    def compute_drift(self, state: QPState) -> np.ndarray:
+    def compute_drift(self, state: ControlState) -> np.ndarray:
         """J̇ v, shape (m,) (zero unless overridden)."""
         return np.zeros(self.n_rows)
 
-    def compute_desired_acceleration(self, state: QPState) -> np.ndarray:
+    def compute_desired_acceleration(self, state: ControlState) -> np.ndarray:
         """ÿ_d + K_p e + K_d ė, shape (m,)."""
         return (
             self.compute_feedforward(state)
@@ -119,7 +119,7 @@ class Task(ABC):
             + self.kd * self.compute_error_rate(state)
         )
 
-    def compute_residual(self, state: QPState) -> Residual:
+    def compute_residual(self, state: ControlState) -> Residual:
         """(A, b) = (J, ÿ_d + K_p e + K_d ė − J̇ v), unweighted."""
         A = self.compute_jacobian(state)
         b = self.compute_desired_acceleration(state) - self.compute_drift(state)
@@ -215,19 +215,19 @@ class JointTrajectoryTask(Task):
         self._cache = (t, value)
         return value
 
-    def compute_error(self, state: QPState) -> np.ndarray:
+    def compute_error(self, state: ControlState) -> np.ndarray:
         """θ_d − θ [rad], shape (m,)."""
         return self.evaluate_reference(state.time).position - state.q[self._q]
 
-    def compute_jacobian(self, state: QPState) -> np.ndarray:
+    def compute_jacobian(self, state: ControlState) -> np.ndarray:
         """The selection of the chosen joints' accelerations, shape (m, nx)."""
         return self._S
 
-    def compute_error_rate(self, state: QPState) -> np.ndarray:
+    def compute_error_rate(self, state: ControlState) -> np.ndarray:
         """θ̇_d − θ̇ [rad/s], shape (m,)."""
         return self.evaluate_reference(state.time).rate - state.v[self._v]
 
-    def compute_feedforward(self, state: QPState) -> np.ndarray:
+    def compute_feedforward(self, state: ControlState) -> np.ndarray:
         """θ̈_d [rad/s²], shape (m,)."""
         return self.evaluate_reference(state.time).acceleration
 
@@ -279,15 +279,15 @@ class PostureTask(Task):
         self.posture = target[np.asarray(self.joints) - 1]
         self._S = _selection(robot.nv, robot.nv + (3 if _attitude(robot) else 0), self._v)
 
-    def compute_error(self, state: QPState) -> np.ndarray:
+    def compute_error(self, state: ControlState) -> np.ndarray:
         """θ_ref − θ [rad], shape (m,)."""
         return self.posture - state.q[self._q]
 
-    def compute_jacobian(self, state: QPState) -> np.ndarray:
+    def compute_jacobian(self, state: ControlState) -> np.ndarray:
         """The selection of the joints' accelerations, shape (m, nx)."""
         return self._S
 
-    def compute_error_rate(self, state: QPState) -> np.ndarray:
+    def compute_error_rate(self, state: ControlState) -> np.ndarray:
         """−θ̇ [rad/s], shape (m,)."""
         return -state.v[self._v]
 
@@ -341,7 +341,7 @@ class PointTask(Task):
                     "target", target, "a world position (3,) [m] or an object with evaluate(t)"
                 )
             self.target = Reference(fixed, np.zeros(3), np.zeros(3))
-        self._point: tuple[QPState, int, tuple[int, np.ndarray]] | None = None
+        self._point: tuple[ControlState, int, tuple[int, np.ndarray]] | None = None
 
     def evaluate_reference(self, t: float) -> Reference:
         """(p_d [m], ṗ_d [m/s], p̈_d [m/s²]) at time t [s], full 3-vectors."""
@@ -349,7 +349,7 @@ class PointTask(Task):
             return self.target
         return self.target.evaluate(t)
 
-    def point(self, state: QPState) -> tuple[int, np.ndarray]:
+    def point(self, state: ControlState) -> tuple[int, np.ndarray]:
         """(parent joint id, world position of the point [m]), computed once per state."""
         cached = self._point
         if cached is not None and cached[0] is state and cached[1] == state.stamp:
@@ -358,27 +358,27 @@ class PointTask(Task):
         self._point = (state, state.stamp, value)
         return value
 
-    def compute_error(self, state: QPState) -> np.ndarray:
+    def compute_error(self, state: ControlState) -> np.ndarray:
         """p_d − p [m], shape (m,)."""
         _, p = self.point(state)
         return (self.evaluate_reference(state.time).position - p)[self.axes]
 
-    def compute_jacobian(self, state: QPState) -> np.ndarray:
+    def compute_jacobian(self, state: ControlState) -> np.ndarray:
         """J_p rows of the controlled axes, shape (m, nx)."""
         joint, p = self.point(state)
         return state.to_x(state.point_jacobian(joint, p)[self.axes])
 
-    def compute_error_rate(self, state: QPState) -> np.ndarray:
+    def compute_error_rate(self, state: ControlState) -> np.ndarray:
         """ṗ_d − ṗ [m/s], shape (m,)."""
         joint, p = self.point(state)
         rate = self.evaluate_reference(state.time).rate - state.point_velocity(joint, p)
         return rate[self.axes]
 
-    def compute_feedforward(self, state: QPState) -> np.ndarray:
+    def compute_feedforward(self, state: ControlState) -> np.ndarray:
         """p̈_d [m/s²], shape (m,)."""
         return np.asarray(self.evaluate_reference(state.time).acceleration)[self.axes]
 
-    def compute_drift(self, state: QPState) -> np.ndarray:
+    def compute_drift(self, state: ControlState) -> np.ndarray:
         """J̇_p v [m/s²], shape (m,)."""
         joint, p = self.point(state)
         return state.point_drift(joint, p)[self.axes]
@@ -434,15 +434,15 @@ class BaseAttitudeTask(Task):
         self.error = error
         self._S = _selection(robot.nv, robot.nv + 3, np.arange(3))
 
-    def compute_error(self, state: QPState) -> np.ndarray:
+    def compute_error(self, state: ControlState) -> np.ndarray:
         """e_A [rad] in the base frame, shape (3,)."""
         return attitude_error(state.q[:4], self.target, self.error)
 
-    def compute_jacobian(self, state: QPState) -> np.ndarray:
+    def compute_jacobian(self, state: ControlState) -> np.ndarray:
         """Selects ω̇_B, shape (3, nx)."""
         return self._S
 
-    def compute_error_rate(self, state: QPState) -> np.ndarray:
+    def compute_error_rate(self, state: ControlState) -> np.ndarray:
         """−ω_B [rad/s] (ω_d = 0), shape (3,)."""
         return -state.v[:3]
 
