@@ -8,9 +8,20 @@ import numpy as np
 
 from hrsm.errors import InvalidParameterError
 
-__all__ = ["Vector3", "check_com_inertia", "finite", "positive", "vector3"]
+_ADD = np.add.reduce
+
+__all__ = ["Vector3", "all_finite", "check_com_inertia", "finite", "positive", "vector3"]
 
 Vector3 = tuple[float, float, float]
+
+
+def all_finite(array: np.ndarray) -> bool:
+    """Whether every entry of a float array is finite (one reduction: cheaper than isfinite).
+
+    NaN and ±inf propagate into the sum; a finite sum overflowing (entries ~1e308) also
+    reads as non-finite, which no physical quantity here reaches.
+    """
+    return math.isfinite(_ADD(array, axis=None))
 
 
 def finite(field_name: str, value: object) -> float:

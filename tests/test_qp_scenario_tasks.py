@@ -10,7 +10,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from hrsm.control.gains import ForceSchedule
+from hrsm.control.force_schedule import ForceSchedule
 from hrsm.control.qp import (
     CapsulePairs,
     ContactForceTask,

@@ -21,11 +21,11 @@ from hrsm.control.avoidance import (
     self_collision_magnitude,
 )
 from hrsm.control.basic import JointPDController, ZeroTorqueController
+from hrsm.control.force_schedule import ForceSchedule
 from hrsm.control.gains import (
     AttitudeGains,
     AvoidanceGains,
     ForceGains,
-    ForceSchedule,
     ImpedanceGains,
     ObjectStabilisationGains,
     PositionGains,

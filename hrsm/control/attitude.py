@@ -18,6 +18,8 @@ For small errors d/dt e_A = ω_d − ω_B, so ė_A is the rate error.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
@@ -120,7 +122,7 @@ class AttitudePD:
             target_rate: ω_d in the base frame [rad/s], shape (3,) (zero by default).
         """
         omega = np.asarray(rate, dtype=float)
-        if omega.shape != (3,) or not np.isfinite(omega).all():
+        if omega.shape != (3,) or not all(map(math.isfinite, omega.tolist())):
             raise InvalidStateError("rate", omega.tolist(), "three finite numbers [rad/s]")
         omega_d = np.zeros(3) if target_rate is None else np.asarray(target_rate, dtype=float)
         if self.error == "rotation_vector":

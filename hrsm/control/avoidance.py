@@ -59,7 +59,7 @@ from hrsm.control.projection import (
 from hrsm.errors import InvalidParameterError
 from hrsm.geometry import closest_points_of_segment_stack
 from hrsm.model.world import Cylinder
-from hrsm.validation import positive
+from hrsm.validation import all_finite, positive
 
 __all__ = [
     "LINK_SAMPLE_FRACTIONS",
@@ -99,7 +99,7 @@ def _matrix(M: npt.ArrayLike | MassSolver) -> np.ndarray:
 
 def _points(name: str, value: npt.ArrayLike) -> np.ndarray:
     array = np.asarray(value, dtype=float)
-    if array.ndim != 2 or array.shape[1] != 3 or not np.isfinite(array).all():
+    if array.ndim != 2 or array.shape[1] != 3 or not all_finite(array):
         raise InvalidParameterError(name, array.shape, "finite points of shape (m, 3)")
     return array
 

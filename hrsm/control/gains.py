@@ -14,14 +14,13 @@ Units: joint-space gains act on [rad], [rad/s]; Cartesian gains on [m], [m/s], [
 
 from __future__ import annotations
 
-import bisect
-import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
+from hrsm.control.force_schedule import ForceSchedule
 from hrsm.errors import InvalidParameterError
 from hrsm.validation import finite, positive
 
@@ -29,7 +28,6 @@ __all__ = [
     "AttitudeGains",
     "AvoidanceGains",
     "ForceGains",
-    "ForceSchedule",
     "ImpedanceGains",
     "ObjectStabilisationGains",
     "PositionGains",
@@ -156,55 +154,6 @@ def _joints(field_name: str, joints: Sequence[int]) -> tuple[int, ...]:
     if len(set(values)) != len(values):
         raise InvalidParameterError(field_name, values, "distinct joint numbers >= 1")
     return tuple(int(j) for j in values)
-
-
-# --------------------------------------------------------------------------------------------
-# the desired force
-# --------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class ForceSchedule:
-    """A piecewise-constant desired normal force F_d(t) [N].
-
-    ``F_d(t) = initial`` for t < times[0], ``values[i]`` for times[i] <= t < times[i+1], and
-    ``values[-1]`` from times[-1] on.
-
-    Attributes:
-        times: Switching times [s], strictly increasing (may be empty for a constant force).
-        values: Force after each switching time [N], >= 0, one per time.
-        initial: Force before the first switching time [N], >= 0.
-    """
-
-    times: tuple[float, ...] = ()
-    values: tuple[float, ...] = ()
-    initial: float = 0.0
-
-    def __post_init__(self) -> None:
-        times = tuple(finite(f"force_schedule.times[{i}]", t) for i, t in enumerate(self.times))
-        values = tuple(finite(f"force_schedule.values[{i}]", v) for i, v in enumerate(self.values))
-        if len(times) != len(values):
-            raise InvalidParameterError(
-                "force_schedule.values", values, f"one value per switching time ({len(times)})"
-            )
-        if any(b <= a for a, b in itertools.pairwise(times)):
-            raise InvalidParameterError("force_schedule.times", times, "strictly increasing times")
-        initial = finite("force_schedule.initial", self.initial)
-        if initial < 0.0 or any(v < 0.0 for v in values):
-            raise InvalidParameterError(
-                "force_schedule.values", (initial, *values), "forces >= 0 [N] (the arm pushes)"
-            )
-        object.__setattr__(self, "times", times)
-        object.__setattr__(self, "values", values)
-        object.__setattr__(self, "initial", initial)
-
-    @classmethod
-    def constant(cls, force: float) -> ForceSchedule:
-        """F_d(t) = force for all t."""
-        return cls(initial=force)
-
-    def __call__(self, t: float) -> float:
-        """F_d at time t [s], in [N]."""
-        index = bisect.bisect_right(self.times, t)
-        return self.initial if index == 0 else self.values[index - 1]
 
 
 # --------------------------------------------------------------------------------------------

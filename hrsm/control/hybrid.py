@@ -70,7 +70,7 @@ def contact_jacobian_world(
         point_world: The point in world coordinates [m], shape (3,).
     """
     point = np.asarray(point_world, dtype=float)
-    if point.shape != (3,) or not np.isfinite(point).all():
+    if point.shape != (3,) or not all(map(math.isfinite, point.tolist())):
         raise InvalidParameterError("point_world", point.tolist(), "three finite numbers [m]")
     J = np.array(pin.getFrameJacobian(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED))
     rx, ry, rz = (point - data.oMf[frame_id].translation).tolist()

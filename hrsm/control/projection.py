@@ -36,6 +36,7 @@ import numpy as np
 import numpy.typing as npt
 
 from hrsm.errors import InvalidParameterError
+from hrsm.validation import all_finite
 
 __all__ = [
     "DEFAULT_DAMPING_THRESHOLD",
@@ -59,7 +60,7 @@ def _mass_matrix(M: npt.ArrayLike) -> np.ndarray:
     M = np.asarray(M, dtype=float)
     if M.ndim != 2 or M.shape[0] != M.shape[1] or M.shape[0] == 0:
         raise InvalidParameterError("M", M.shape, "a square (n, n) mass matrix")
-    if not np.isfinite(M).all():
+    if not all_finite(M):
         raise InvalidParameterError("M", "non-finite entries", "a finite SPD matrix")
     return M
 
@@ -70,7 +71,7 @@ def _rows(name: str, A: npt.ArrayLike, n: int) -> np.ndarray:
         A = A[np.newaxis, :]
     if A.ndim != 2 or A.shape[1] != n:
         raise InvalidParameterError(name, A.shape, f"shape (k, {n}) to match M ({n}x{n})")
-    if not np.isfinite(A).all():
+    if not all_finite(A):
         raise InvalidParameterError(name, "non-finite entries", "finite values")
     return A
 

@@ -111,6 +111,10 @@ class ControlState:
                 if joint in moving:
                     self._support[j, k] = 1.0
         self._fixed_axes: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._observed_axes: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._jacobians: dict[int, np.ndarray] = {}  # per update
+        self._motions: dict[int, np.ndarray] = {}  # per update
+        self._link_joint_list = [int(j) for j in self.link_joints]
         self._selection: tuple[np.ndarray, np.ndarray] | None = None
         self._stamp = 0
         self.update_state(robot.neutral(), np.zeros(self.nv))
@@ -173,9 +177,9 @@ class ControlState:
         self._axes: tuple[np.ndarray, np.ndarray] | None = None
         self._world_jacobian_t: np.ndarray | None = None
         self._drift_pass = False
-        self._jacobians: dict[int, np.ndarray] = {}
-        self._motions: dict[int, np.ndarray] = {}
-        self._observed_axes: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._jacobians.clear()
+        self._motions.clear()
+        self._observed_axes.clear()
         self._contact_torque: np.ndarray | None = None
 
     # ------------------------------------------------------------------ measured state
@@ -293,7 +297,7 @@ class ControlState:
             data = self._data
             if self._chain:  # the joint origins and the tip
                 joints = data.oMi.tolist()
-                points = [joints[joint].translation for joint in self.link_joints.tolist()]
+                points = [joints[joint].translation for joint in self._link_joint_list]
                 points.append(data.oMf[self._tip_frame].translation)
                 chain = np.array(points)
                 chain.flags.writeable = False

@@ -50,7 +50,8 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import numpy.typing as npt
 
-from hrsm.control.gains import ForceGains, ForceSchedule
+from hrsm.control.force_schedule import ForceSchedule
+from hrsm.control.gains import ForceGains
 from hrsm.control.qp.tasks import Residual, Task
 from hrsm.control.state import ControlState
 from hrsm.errors import InvalidParameterError

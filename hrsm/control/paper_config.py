@@ -1,0 +1,332 @@
+"""The frozen configuration of the paper's controller, eq. (64): segments, tasks and gains.
+
+Every term of :class:`~hrsm.control.paper_controller.PaperController` is configured by one
+dataclass here, validated at construction (an :class:`~hrsm.errors.InvalidParameterError`
+names the field); :class:`PaperControllerConfig` bundles them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hrsm.control.attitude import AttitudePD
+from hrsm.control.avoidance import ObstacleAvoidance, SelfCollisionAvoidance
+from hrsm.control.force_schedule import ForceSchedule
+from hrsm.control.gains import (
+    AttitudeGains,
+    AvoidanceGains,
+    ForceGains,
+    ImpedanceGains,
+    ObjectStabilisationGains,
+    PositionGains,
+    ScenarioGains,
+    SelfCollisionGains,
+)
+from hrsm.control.object_control import AXIS_SUBSPACES_PAPER, ObjectPositionControl
+from hrsm.control.projection import DEFAULT_DAMPING_THRESHOLD
+from hrsm.control.trajectory import JointReference
+from hrsm.errors import InvalidParameterError
+from hrsm.model.world import Cylinder
+from hrsm.validation import finite, positive, vector3
+
+__all__ = [
+    "AttitudeConfig",
+    "AvoidanceConfig",
+    "ForceTaskConfig",
+    "ObjectTransportConfig",
+    "PaperControllerConfig",
+    "SegmentConfig",
+    "SelfCollisionConfig",
+    "scenario_segment",
+]
+
+
+def _link_numbers(field_name: str, links: Sequence[int]) -> tuple[int, ...]:
+    values = tuple(links)
+    allowed = "distinct link/joint numbers >= 1"
+    if not values or len(set(values)) != len(values):
+        raise InvalidParameterError(field_name, values, allowed)
+    for value in values:
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+            raise InvalidParameterError(field_name, values, allowed)
+    return tuple(int(v) for v in values)
+
+
+# --------------------------------------------------------------------------------------------
+# configuration
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ForceTaskConfig:
+    """A segment's normal-force task on one link (eqs. 28-30).
+
+    Attributes:
+        sensor_link: The link whose normal force is regulated; it must carry a sensor
+            (``measurement.sensor_force(sensor_link)``). Scenario 1: 14; scenario 2: 24.
+        target: The cylinder pushed on (truss or object), with its pose at construction.
+        schedule: F_d(t) [N].
+        gains: K_fp, K_fi, K_damp, anti-windup.
+        follow_object: Take the target's axis from ``measurement.object_pose`` when it is
+            observed (a free object); else the pose in ``target``.
+        contact_threshold: Sensor reading [N] above which the segment's first contact is
+            declared (eq. 33 → 34). Chosen 1 N by default: 10 % of the paper's F_d, several
+            standard deviations of a plausible sensor noise.
+    """
+
+    sensor_link: int
+    target: Cylinder
+    schedule: ForceSchedule
+    gains: ForceGains = field(default_factory=ForceGains)
+    follow_object: bool = False
+    contact_threshold: float = 1.0
+
+    def __post_init__(self) -> None:
+        _link_numbers("force.sensor_link", (self.sensor_link,))
+        for name, kind in (("target", Cylinder), ("schedule", ForceSchedule)):
+            if not isinstance(getattr(self, name), kind):
+                raise InvalidParameterError(f"force.{name}", getattr(self, name), kind.__name__)
+        if not isinstance(self.gains, ForceGains):
+            raise InvalidParameterError("force.gains", self.gains, "a ForceGains")
+        object.__setattr__(
+            self, "contact_threshold", positive("force.contact_threshold", self.contact_threshold)
+        )
+
+
+@dataclass(frozen=True)
+class SegmentConfig:
+    """One segment of the arm.
+
+    Attributes:
+        joints: The segment's joints (1-based). Segments must partition 1..n_links.
+        position: K_p1, K_d1 (one value or one per segment joint). Paper: 10 and 16.
+        force: Its force task, or None for pure position control (P = I).
+        impedance: Hybrid impedance on a subset of its joints (needs ``force``), or None.
+        name: Prefix of its logged signals (default ``seg<k>``).
+    """
+
+    joints: tuple[int, ...]
+    position: PositionGains = field(default_factory=PositionGains)
+    force: ForceTaskConfig | None = None
+    impedance: ImpedanceGains | None = None
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        joints = _link_numbers("segment.joints", self.joints)
+        object.__setattr__(self, "joints", joints)
+        self.position.vectors(len(joints))
+        if self.impedance is not None:
+            if self.force is None:
+                raise InvalidParameterError(
+                    "segment.impedance", self.impedance.joints, "None for a segment with no force"
+                )
+            outside = sorted(set(self.impedance.joints) - set(joints))
+            if outside:
+                raise InvalidParameterError(
+                    "segment.impedance.joints", outside, f"joints of the segment {joints}"
+                )
+        if self.force is not None and self.force.sensor_link < min(joints):
+            raise InvalidParameterError(
+                "segment.force.sensor_link",
+                self.force.sensor_link,
+                f"a link moved by the segment's joints (>= {min(joints)})",
+            )
+        if not isinstance(self.name, str):
+            raise InvalidParameterError("segment.name", self.name, "a string")
+
+
+@dataclass(frozen=True)
+class ObjectTransportConfig:
+    """Carry the object along a straight line through the virtual end-effector (eqs. 35-55).
+
+    At the first control period with t >= t0 the controller latches C_j, the candidate link
+    closest to the object among those whose estimated gap is below ``contact_gap`` (the
+    closest candidate if none is), the contact point p_offset in C_j's frame and the offset d
+    to the object's centre (eq. 35). C_j's contact point then follows
+    p_b,d(t) = p_b,i + s(t) (p_b,f − p_b,i) (eq. 36) with p_b,f − p_b,i = goal − p_O(t0).
+
+    Attributes:
+        target: The object's cylinder and its pose at construction (used when
+            ``measurement.object_pose`` is not observed).
+        goal: Desired object centre at t1 in the world [m], shape (3,).
+        t0, t1: Transport interval [s].
+        candidate_links: Links that may form the virtual end-effector (scenario 2: 15-24).
+        contact_gap: Estimated surface gap [m] below which a candidate counts as in contact.
+            Chosen 1 cm: a few times the penetration of a 10 N Hertz contact (≈ 1 mm).
+        gains: Stabilisation gains.
+        mass_weighted: τ_a = M Jᵀ f_a (paper) or Jᵀ f_a.
+        axis_subspaces: P_a or I − P_a per axis; default eq. (55) as printed.
+    """
+
+    target: Cylinder
+    goal: tuple[float, float, float]
+    t0: float
+    t1: float
+    candidate_links: tuple[int, ...]
+    contact_gap: float = 0.01
+    gains: ObjectStabilisationGains = field(default_factory=ObjectStabilisationGains)
+    mass_weighted: bool = True
+    axis_subspaces: tuple[str, str, str] = AXIS_SUBSPACES_PAPER
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.target, Cylinder):
+            raise InvalidParameterError("object.target", self.target, "a Cylinder")
+        object.__setattr__(self, "goal", vector3("object.goal", self.goal))
+        t0, t1 = finite("object.t0", self.t0), finite("object.t1", self.t1)
+        if t1 <= t0:
+            raise InvalidParameterError("object.t1", t1, f"a time > t0 = {t0} [s]")
+        object.__setattr__(self, "t0", t0)
+        object.__setattr__(self, "t1", t1)
+        object.__setattr__(
+            self, "candidate_links", _link_numbers("object.candidate_links", self.candidate_links)
+        )
+        object.__setattr__(self, "contact_gap", positive("object.contact_gap", self.contact_gap))
+        ObjectPositionControl(self.gains, self.mass_weighted, self.axis_subspaces)
+
+
+@dataclass(frozen=True)
+class AvoidanceConfig:
+    """Obstacle avoidance (eqs. 56-58).
+
+    Attributes:
+        obstacles: Fixed cylinders to avoid (not the target or the carried object).
+        gains: k_p1, k_p2, d_safety, d_0.
+        mass_weighted: τ = M Jᵀ f (paper) or Jᵀ f.
+    """
+
+    obstacles: tuple[Cylinder, ...]
+    gains: AvoidanceGains = field(default_factory=AvoidanceGains)
+    mass_weighted: bool = True
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "obstacles", tuple(self.obstacles))
+        ObstacleAvoidance(self.obstacles, self.gains, mass_weighted=self.mass_weighted)
+
+
+@dataclass(frozen=True)
+class SelfCollisionConfig:
+    """Self-collision avoidance between two groups of links (eqs. 59-61).
+
+    Attributes:
+        group_a: E.g. the virtual end-effector's links (scenario 2: 15-24).
+        group_b: E.g. the rest of the arm (1-14). Pairs (i, j) with |i − j| < 2 are skipped.
+        gains: k1, k2, d_safety, d_0.
+        null_space: ``"dynamic"`` (J_aug M⁻¹ τ_self = 0) or ``"paper"`` (J_aug τ_self = 0).
+    """
+
+    group_a: tuple[int, ...]
+    group_b: tuple[int, ...]
+    gains: SelfCollisionGains = field(default_factory=SelfCollisionGains)
+    null_space: str = "dynamic"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "group_a", _link_numbers("self.group_a", self.group_a))
+        object.__setattr__(self, "group_b", _link_numbers("self.group_b", self.group_b))
+        if not self.pairs:
+            raise InvalidParameterError(
+                "self.group_b", self.group_b, "links non-adjacent to at least one of group_a"
+            )
+        SelfCollisionAvoidance(self.pairs, self.gains, null_space=self.null_space)
+
+    @property
+    def pairs(self) -> tuple[tuple[int, int], ...]:
+        """The link pairs (i in group_a, j in group_b, |i − j| >= 2), without duplicates."""
+        seen: set[tuple[int, int]] = set()
+        pairs = []
+        for i in self.group_a:
+            for j in self.group_b:
+                key = (min(i, j), max(i, j))
+                if abs(i - j) >= 2 and key not in seen:
+                    seen.add(key)
+                    pairs.append((i, j))
+        return tuple(pairs)
+
+
+@dataclass(frozen=True)
+class AttitudeConfig:
+    """Base attitude PD (eqs. 62-63); ignored for a fixed base.
+
+    Attributes:
+        gains: K_p, K_d per base axis.
+        target: Desired base attitude [x, y, z, w].
+        error: ``"rotation_vector"`` or ``"quaternion"``.
+    """
+
+    gains: AttitudeGains = field(default_factory=AttitudeGains)
+    target: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+    error: str = "rotation_vector"
+
+    def __post_init__(self) -> None:
+        pd = AttitudePD(self.gains, self.target, self.error)
+        object.__setattr__(self, "target", tuple(float(x) for x in pd.target))
+
+
+@dataclass(frozen=True)
+class PaperControllerConfig:
+    """Everything :class:`PaperController` needs, as data.
+
+    Attributes:
+        reference: The planned joint motion (q_d, q̇_d, q̈_d) of all n_links joints (e.g. a
+            :class:`~hrsm.control.trajectory.JointVelocityProfile`).
+        segments: The segments; their joints partition 1..n_links.
+        impedance: False: never build the impedance (the paper's comparison case, eq. 33).
+        object_transport: Eqs. (35)-(55), or None.
+        avoidance: Eqs. (56)-(58), or None.
+        self_collision: Eqs. (59)-(61), or None.
+        attitude: Eqs. (62)-(63), or None (U_b = 0).
+        bias_compensation: Add h(q, q̇) to τ_position (see :mod:`hrsm.control.hybrid`).
+        corrected_position: Use q_d + Δq in the stiffness term (eq. 14) instead of q_d (34).
+        force_before_contact: Run the force law before the first contact (eq. 33, the
+            paper); False holds pure position control until the first contact.
+        damping_threshold: Regularisation of every projector.
+    """
+
+    reference: JointReference
+    segments: tuple[SegmentConfig, ...]
+    impedance: bool = True
+    object_transport: ObjectTransportConfig | None = None
+    avoidance: AvoidanceConfig | None = None
+    self_collision: SelfCollisionConfig | None = None
+    attitude: AttitudeConfig | None = None
+    bias_compensation: bool = True
+    corrected_position: bool = False
+    force_before_contact: bool = True
+    damping_threshold: float = DEFAULT_DAMPING_THRESHOLD
+
+    def __post_init__(self) -> None:
+        if not callable(getattr(self.reference, "evaluate", None)):
+            raise InvalidParameterError(
+                "reference", self.reference, "a JointReference with evaluate(t)"
+            )
+        segments = tuple(self.segments)
+        if not segments:
+            raise InvalidParameterError("segments", segments, "at least one SegmentConfig")
+        for index, segment in enumerate(segments):
+            if not isinstance(segment, SegmentConfig):
+                raise InvalidParameterError(f"segments[{index}]", segment, "a SegmentConfig")
+        object.__setattr__(self, "segments", segments)
+        positive("damping_threshold", self.damping_threshold)
+
+
+def scenario_segment(
+    joints: Sequence[int],
+    gains: ScenarioGains,
+    target: Cylinder,
+    follow_object: bool = False,
+    name: str = "",
+) -> SegmentConfig:
+    """A segment carrying a scenario's force task (on ``gains.force_link``) and impedance."""
+    return SegmentConfig(
+        joints=tuple(joints),
+        position=gains.position,
+        force=ForceTaskConfig(
+            sensor_link=gains.force_link,
+            target=target,
+            schedule=gains.force_schedule,
+            gains=gains.force,
+            follow_object=follow_object,
+        ),
+        impedance=gains.impedance,
+        name=name,
+    )

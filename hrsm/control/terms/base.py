@@ -1,0 +1,83 @@
+"""What a term of eq. (64) is, and the closest points the geometric terms share per tick.
+
+A :class:`Term` maps the tick's :class:`~hrsm.control.state.ControlState` and read-only
+:class:`~hrsm.interface.Measurement` to a joint torque [N m], shape (n_links,). Its
+configuration is frozen at construction (a ``*Config`` of :mod:`hrsm.control.paper_config`);
+what it remembers between ticks (latches, integrals, the impedance state) is its run-time
+state, cleared by :meth:`Term.reset`.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from hrsm.control.state import ControlState
+from hrsm.geometry import closest_points_of_segment_stack
+from hrsm.interface import Measurement
+
+__all__ = ["ClosestPointBatch", "Term"]
+
+
+class Term(ABC):
+    """One term of eq. (64).
+
+    Attributes:
+        needs_link_axes: The term reads every link's axis (the controller then takes them
+            once, before any term, so all terms of a tick read the same arrays).
+    """
+
+    needs_link_axes = False
+
+    @abstractmethod
+    def torque(self, state: ControlState, measurement: Measurement) -> np.ndarray:
+        """The term's joint torque [N m] at this tick, shape (n_links,)."""
+
+    def signals(self) -> dict[str, Any]:
+        """The term's logged values of the last tick (fixed shapes); none by default."""
+        return {}
+
+    def reset(self) -> None:  # noqa: B027 (a stateless term has nothing to forget)
+        """Forget the run-time state (latches, integrals, impedance); nothing by default."""
+
+    @property
+    def primary_rows(self) -> tuple[np.ndarray, ...]:
+        """Rows of the primary-task Jacobian J_aug this term imposed at the last tick."""
+        return ()
+
+
+class ClosestPointBatch:
+    """The closest points of all registered segment queries, in one vectorised call per tick.
+
+    :func:`~hrsm.geometry.closest_points_of_segment_stack` costs per call, hardly per pair:
+    the terms register their query builders once, and the first :meth:`points` of a tick
+    answers all of them.
+    """
+
+    def __init__(self) -> None:
+        self._builders: list[Callable[[ControlState], np.ndarray]] = []
+        self._state: ControlState | None = None
+        self._stamp = -1
+        self._points: list[np.ndarray] = []
+
+    def add(self, queries: Callable[[ControlState], np.ndarray]) -> int:
+        """Register a builder of segment pairs [a0, a1, b0, b1], (4, m, 3); returns its slot."""
+        self._builders.append(queries)
+        return len(self._builders) - 1
+
+    def points(self, slot: int, state: ControlState) -> np.ndarray:
+        """[p_a, p_b], shape (2, m, 3), of the slot's queries at ``state``."""
+        if self._state is not state or self._stamp != state.stamp:
+            queries = [build(state) for build in self._builders]
+            points = closest_points_of_segment_stack(np.concatenate(queries, axis=1))
+            self._points = []
+            begin = 0
+            for query in queries:
+                end = begin + query.shape[1]
+                self._points.append(points[:, begin:end])
+                begin = end
+            self._state, self._stamp = state, state.stamp
+        return self._points[slot]

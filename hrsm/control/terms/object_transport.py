@@ -1,0 +1,187 @@
+"""τ_Hybrid of eq. (64): carry the object with the virtual end-effector (eqs. 35-55).
+
+At the first tick with t >= t0 the term latches C_j, the candidate link closest to the
+object among those whose estimated surface gap is below ``contact_gap`` (the closest
+candidate if none is), its contact point p_offset in C_j's frame and the offset d to the
+object's centre (eq. 35). The contact point then follows p_b,d(t) = p_b,i + s(t) (p_b,f −
+p_b,i) (eq. 36), p_b,f − p_b,i = goal − p_O(t0), through
+:class:`~hrsm.control.object_control.ObjectPositionControl`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hrsm.control.gains import index_or_slice
+from hrsm.control.object_control import ObjectPositionControl, estimate_object_position
+from hrsm.control.paper_config import ObjectTransportConfig
+from hrsm.control.state import ControlState
+from hrsm.control.terms.base import ClosestPointBatch, Term
+from hrsm.control.trajectory import CartesianLine
+from hrsm.errors import InvalidParameterError
+from hrsm.interface import Measurement
+from hrsm.model.robot import Robot
+
+__all__ = ["ObjectTransportTerm"]
+
+_ONES3 = np.ones(3)
+
+
+@dataclass(frozen=True)
+class _Transport:
+    """What the term latched at t0: C_j (1-based), p_offset (link frame), d (world), the line."""
+
+    closest_link: int
+    offset_link: np.ndarray
+    offset_world: np.ndarray
+    line: CartesianLine
+
+
+class ObjectTransportTerm(Term):
+    """τ_Hybrid, eqs. (35)-(55) (module docstring).
+
+    Args:
+        robot: The arm.
+        config: The transport (target, goal, interval, candidates, gains).
+        damping_threshold: Regularisation of the projectors.
+        batch: The closest-point batch shared with the avoidance terms.
+
+    Signals: ``virtual_end_effector`` (candidates in contact), ``object_closest_link``,
+    ``object_reference``, ``object_error`` and ``object_estimate`` [m].
+    """
+
+    needs_link_axes = True
+
+    def __init__(
+        self,
+        robot: Robot,
+        config: ObjectTransportConfig,
+        damping_threshold: float,
+        batch: ClosestPointBatch,
+    ) -> None:
+        n = robot.n_links
+        if max(config.candidate_links) > n:
+            raise InvalidParameterError(
+                "object.candidate_links", config.candidate_links, f"links in 1..{n}"
+            )
+        self.config = config
+        self.n_links = n
+        self._candidates = np.asarray(config.candidate_links, dtype=int) - 1
+        self._control = ObjectPositionControl(
+            config.gains, config.mass_weighted, config.axis_subspaces, damping_threshold
+        )
+        self._radius = float(robot.arm.link.capsule_radius)
+        self._frames = list(robot.link_frame_ids)
+        self._jv_at = index_or_slice(robot.joint_v_indices.copy())
+        self._batch = batch
+        self._slot = batch.add(self._queries)
+        self._transport: _Transport | None = None
+        self._rows: tuple[np.ndarray, ...] = ()
+        self._signals: dict[str, Any] = {}
+        self._init_signals()
+
+    def _init_signals(self) -> None:
+        self._signals = {
+            "object_closest_link": 0,
+            "object_reference": np.zeros(3),
+            "object_error": np.zeros(3),
+            "object_estimate": np.zeros(3),
+            "virtual_end_effector": np.zeros(self.n_links, dtype=bool),
+        }
+
+    def _queries(self, state: ControlState) -> np.ndarray:
+        """The candidate links' axes against the object's (observed) axis, (4, m, 3)."""
+        starts, ends = state.link_axes()
+        axis_start, axis_end = state.target_axis(self.config.target, True)
+        candidates = self._candidates
+        query = np.empty((4, candidates.size, 3))
+        query[0], query[1] = starts[candidates], ends[candidates]
+        query[2], query[3] = axis_start, axis_end
+        return query
+
+    # ------------------------------------------------------------------ Term
+    def reset(self) -> None:
+        """Forget the latched virtual end-effector and line."""
+        self._transport = None
+        self._rows = ()
+        self._init_signals()
+
+    def signals(self) -> dict[str, Any]:
+        """The transport's values of the last tick (class docstring)."""
+        return self._signals
+
+    @property
+    def primary_rows(self) -> tuple[np.ndarray, ...]:
+        """J_lin of C_j's contact point, (3, n_links), once transporting."""
+        return self._rows
+
+    def torque(self, state: ControlState, measurement: Measurement) -> np.ndarray:
+        """τ_Hybrid [N m], shape (n_links,); zero before t0."""
+        transport = self.config
+        t = state.time
+        self._rows = ()
+        p_link, p_axis = self._batch.points(self._slot, state)
+        separation = p_axis - p_link
+        gaps = np.sqrt((separation * separation) @ _ONES3) - transport.target.radius - self._radius
+        in_contact = gaps < transport.contact_gap
+        mask = np.zeros(self.n_links, dtype=bool)
+        mask[self._candidates[in_contact]] = True
+        self._signals["virtual_end_effector"] = mask
+        if t < transport.t0:
+            return np.zeros(self.n_links)
+        data = state.data
+        if self._transport is None:
+            self._transport = self._latch(state, gaps, in_contact, p_link, p_axis)
+        latched = self._transport
+        frame = self._frames[latched.closest_link - 1]
+        placement = data.oMf[frame]
+        point = placement.act(latched.offset_link)
+        J_full = state.frame_point_jacobian(frame, point)
+        velocity = J_full[:3] @ state.v
+        J_linear = J_full[:3, self._jv_at]
+        desired = latched.line.evaluate(t)
+        output = self._control.compute(
+            state.mass, J_linear, desired.position - point, desired.rate - velocity
+        )
+        self._rows = (J_linear,)
+        self._signals["object_closest_link"] = latched.closest_link
+        self._signals["object_reference"] = desired.position + latched.offset_world
+        self._signals["object_error"] = desired.position - point
+        self._signals["object_estimate"] = estimate_object_position(
+            placement, latched.offset_link, latched.offset_world
+        )
+        return output.torque
+
+    def _latch(
+        self,
+        state: ControlState,
+        gaps: np.ndarray,
+        in_contact: np.ndarray,
+        p_link: np.ndarray,
+        p_axis: np.ndarray,
+    ) -> _Transport:
+        """C_j, p_offset, d and the line of eqs. (35)-(36), at the first tick after t0."""
+        transport = self.config
+        t = state.time
+        pool = np.flatnonzero(in_contact) if np.any(in_contact) else np.arange(gaps.size)
+        best = int(pool[np.argmin(gaps[pool])])
+        link = int(self._candidates[best]) + 1
+        offset = p_axis[best] - p_link[best]
+        direction = offset / max(float(np.linalg.norm(offset)), 1e-12)
+        point = p_link[best] + self._radius * direction
+        offset_link = state.data.oMf[self._frames[link - 1]].actInv(point)
+        axis_start, axis_end = state.target_axis(transport.target, True)
+        center = 0.5 * (axis_start + axis_end)
+        offset_world = center - point
+        goal_point = point + (np.asarray(transport.goal) - center)
+        start_time = max(transport.t0, t)
+        end_time = max(transport.t1, start_time + 1e-3)
+        return _Transport(
+            link,
+            np.asarray(offset_link),
+            offset_world,
+            CartesianLine(point, goal_point, start_time, end_time),
+        )

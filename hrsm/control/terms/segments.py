@@ -1,0 +1,318 @@
+"""The segments' term of eq. (64): PD through P and the hybrid force law through I − P.
+
+    Σ_segments [P (M (q̈_H + K_p1 (q_d − q) + K_d1 (q̇_H − q̇))) + (I − P) Jᵀ (F_d + K_fp F_e
+                + K_fi ∫F_e − K_damp ν)]                                         (33), (34)
+
+per segment, by :class:`~hrsm.control.hybrid.SegmentHybridLaw`. The segments share one
+computed torque M q̈_cmd: each adds the inertial coupling M_so q̈_cmd,o of the others'
+commanded accelerations (the block-diagonal M alone destabilises the arm).
+
+Contact direction. The controller does not know the true contact point: the closest points of
+the sensor link's axis and the target cylinder's axis give the push direction n̂ (from the
+link towards the axis) and p_c = (link-axis point) + r_link n̂. The Pfaffian constraint is
+A = n̂ᵀ J_lin(p_c), F_d = [f_d n̂; 0], F_ext = [f_ext n̂; 0].
+
+First contact. A segment switches from eq. (33) to eq. (34) the first time its sensor reads
+more than ``ForceTaskConfig.contact_threshold`` [N] (latched).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hrsm.control.gains import index_or_slice
+from hrsm.control.hybrid import ContactTask, SegmentHybridLaw
+from hrsm.control.impedance import SegmentedImpedance
+from hrsm.control.paper_config import ForceTaskConfig, PaperControllerConfig, SegmentConfig
+from hrsm.control.projection import MassSolver
+from hrsm.control.state import ControlState
+from hrsm.control.terms.base import Term
+from hrsm.control.trajectory import Reference
+from hrsm.errors import InvalidParameterError
+from hrsm.geometry import closest_points_of_segment_pair
+from hrsm.interface import Measurement
+from hrsm.model.robot import Robot
+
+__all__ = ["SegmentsTerm"]
+
+
+@dataclass
+class _Segment:
+    """One segment: its frozen indexing and its law (which holds the run-time state)."""
+
+    config: SegmentConfig
+    name: str
+    local: np.ndarray  # 0-based joint positions in the arm's joint vector
+    law: SegmentHybridLaw
+    impedance_size: int
+    # indexing, precomputed (slices where the joints are consecutive: views, no copies)
+    at: np.ndarray | slice = field(default_factory=lambda: slice(0, 0))
+    others: np.ndarray | slice = field(default_factory=lambda: slice(0, 0))
+    has_others: bool = False
+    block: tuple[Any, ...] = ()  # M[block] = M_ss
+    coupling: tuple[Any, ...] = ()  # M[coupling] = M_so
+    whole_arm: bool = False  # the segment is the whole arm: M_ss = M
+    # run-time state besides the law's: the last push direction n̂
+    normal: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+
+def _sensor_reading(measurement: Measurement, link: int) -> float:
+    """``measurement.sensor_force(link)`` (the first sensor on the link), looked up in a list."""
+    links = measurement.sensor_links.tolist()
+    if link in links:
+        return float(measurement.sensor_forces[links.index(link)])
+    return measurement.sensor_force(link)  # raises, naming the link
+
+
+def _block(rows: np.ndarray | slice, columns: np.ndarray | slice) -> tuple[Any, ...]:
+    """The index of M[rows × columns] (basic slicing when both are slices)."""
+    if isinstance(rows, slice) and isinstance(columns, slice):
+        return (rows, columns)
+    n_rows = np.arange(rows.start, rows.stop) if isinstance(rows, slice) else rows
+    n_columns = np.arange(columns.start, columns.stop) if isinstance(columns, slice) else columns
+    return np.ix_(n_rows, n_columns)
+
+
+class SegmentsTerm(Term):
+    """Eqs. (31)-(34) on every segment, with the joint reference and the force tasks.
+
+    Args:
+        robot: The arm.
+        config: The controller's configuration (segments, reference, law options).
+
+    Signals: per force segment ``<name>_force_desired``, ``_force_measured``,
+    ``_force_integral``, ``_contact_active``, ``_normal`` and (with an impedance)
+    ``_impedance_dq``, ``_impedance_dq_rate``; ``reference_q``, ``reference_v``.
+    """
+
+    def __init__(self, robot: Robot, config: PaperControllerConfig) -> None:
+        self.config = config
+        self.n_links = n = robot.n_links
+        self._radius = float(robot.arm.link.capsule_radius)
+        self._frames = list(robot.link_frame_ids)
+        self._jv_at = index_or_slice(robot.joint_v_indices.copy())
+        self._segments = self._build_segments(robot, config)
+        for segment in self._segments:
+            others = np.setdiff1d(np.arange(n), segment.local)
+            segment.at = index_or_slice(segment.local)
+            segment.others = index_or_slice(others)
+            segment.has_others = bool(others.size)
+            segment.block = _block(segment.at, segment.at)
+            segment.coupling = _block(segment.at, segment.others)
+            segment.whole_arm = isinstance(segment.at, slice) and segment.at == slice(0, n)
+        self._previous_time: float | None = None
+        self._rows: tuple[np.ndarray, ...] = ()
+        self._signals: dict[str, Any] = {}
+        self._init_signals()
+
+    @staticmethod
+    def _build_segments(robot: Robot, config: PaperControllerConfig) -> list[_Segment]:
+        n = robot.n_links
+        owner: dict[int, int] = {}
+        segments = []
+        for index, segment in enumerate(config.segments):
+            for joint in segment.joints:
+                if joint > n:
+                    raise InvalidParameterError(
+                        f"segments[{index}].joints", segment.joints, f"joints in 1..{n}"
+                    )
+                if joint in owner:
+                    raise InvalidParameterError(
+                        f"segments[{index}].joints",
+                        segment.joints,
+                        f"joints not already in segments[{owner[joint]}] (joint {joint})",
+                    )
+                owner[joint] = index
+            if segment.force is not None and segment.force.sensor_link > n:
+                raise InvalidParameterError(
+                    f"segments[{index}].force.sensor_link",
+                    segment.force.sensor_link,
+                    f"a link in 1..{n}",
+                )
+            local = np.asarray(segment.joints, dtype=int) - 1
+            impedance = None
+            size = 0
+            if config.impedance and segment.impedance is not None:
+                positions = [segment.joints.index(j) for j in segment.impedance.joints]
+                size = len(positions)
+                impedance = SegmentedImpedance(
+                    segment.impedance.inertia, segment.impedance.damping, local.size, positions
+                )
+            law = SegmentHybridLaw(
+                local.size,
+                segment.position,
+                None if segment.force is None else segment.force.gains,
+                impedance,
+                corrected_position=config.corrected_position,
+                bias_compensation=config.bias_compensation,
+                damping_threshold=config.damping_threshold,
+            )
+            name = segment.name or f"seg{index + 1}"
+            segments.append(_Segment(segment, name, local, law, size))
+        missing = sorted(set(range(1, n + 1)) - set(owner))
+        if missing:
+            raise InvalidParameterError(
+                "segments",
+                [s.joints for s in config.segments],
+                f"a partition of 1..{n} (joints {missing} are in no segment)",
+            )
+        names = [s.name for s in segments]
+        if len(set(names)) != len(names):
+            raise InvalidParameterError("segments.name", names, "distinct names")
+        return segments
+
+    def _init_signals(self) -> None:
+        signals: dict[str, Any] = {}
+        for segment in self._segments:
+            if segment.config.force is not None:
+                prefix = segment.name
+                signals[f"{prefix}_force_desired"] = 0.0
+                signals[f"{prefix}_force_measured"] = 0.0
+                signals[f"{prefix}_force_integral"] = 0.0
+                signals[f"{prefix}_contact_active"] = False
+                signals[f"{prefix}_normal"] = np.zeros(3)
+                if segment.impedance_size:
+                    signals[f"{prefix}_impedance_dq"] = np.zeros(segment.impedance_size)
+                    signals[f"{prefix}_impedance_dq_rate"] = np.zeros(segment.impedance_size)
+        signals["reference_q"] = np.zeros(self.n_links)
+        signals["reference_v"] = np.zeros(self.n_links)
+        self._signals = signals
+
+    # ------------------------------------------------------------------ Term
+    def reset(self) -> None:
+        """No contact, zero force integrals and impedance states, no previous time."""
+        for segment in self._segments:
+            segment.law.reset()
+            segment.normal = np.zeros(3)
+        self._previous_time = None
+        self._rows = ()
+        self._init_signals()
+
+    def signals(self) -> dict[str, Any]:
+        """The force tasks' and the reference's values of the last tick (class docstring)."""
+        return self._signals
+
+    @property
+    def primary_rows(self) -> tuple[np.ndarray, ...]:
+        """n̂ᵀ J_lin(p_c) of each force task (its constraint row A), shape (n_links,) each."""
+        return self._rows
+
+    def torque(self, state: ControlState, measurement: Measurement) -> np.ndarray:
+        """Σ over segments of the hybrid law's torque [N m], shape (n_links,)."""
+        t = state.time
+        dt = 0.0 if self._previous_time is None else max(t - self._previous_time, 0.0)
+        self._previous_time = t
+        M, h, v = state.M_joints, state.h_joints, state.v
+        reference = self.config.reference.evaluate(t)
+        self._signals["reference_q"] = np.asarray(reference.position, dtype=float)
+        self._signals["reference_v"] = np.asarray(reference.rate, dtype=float)
+        angles = np.asarray(measurement.joint_angles, dtype=float)
+        rates = np.asarray(measurement.joint_rates, dtype=float)
+        segment_references = [
+            Reference(
+                reference.position[s.at],
+                reference.rate[s.at],
+                reference.acceleration[s.at],
+            )
+            for s in self._segments
+        ]
+        command = np.zeros(self.n_links)
+        for segment, segment_reference in zip(self._segments, segment_references, strict=True):
+            command[segment.at] = segment.law.acceleration_command(
+                angles[segment.at], rates[segment.at], segment_reference
+            )
+        torque = np.zeros(self.n_links)
+        rows = []
+        for segment, segment_reference in zip(self._segments, segment_references, strict=True):
+            at = segment.at
+            coupling = M[segment.coupling] @ command[segment.others] if segment.has_others else None
+            contact = None
+            task = segment.config.force
+            desired = measured = 0.0
+            if task is not None:
+                desired = task.schedule(t)
+                measured = _sensor_reading(measurement, task.sensor_link)
+                contact, row = self._contact_task(state, segment, task, desired, measured, v)
+                rows.append(row)
+                if not segment.law.contact_active and measured > task.contact_threshold:
+                    segment.law.activate()
+                if not (self.config.force_before_contact or segment.law.contact_active):
+                    contact = None
+            if segment.whole_arm:
+                mass: np.ndarray | MassSolver = state.mass
+            elif contact is None:  # no projector: the block alone
+                mass = M[segment.block]
+            else:
+                mass = MassSolver(np.ascontiguousarray(M[segment.block]))
+            output = segment.law.compute(
+                mass, angles[at], rates[at], segment_reference, dt, h[at], contact, coupling
+            )
+            torque[at] += output.torque
+            if task is not None:
+                self._record(segment, output.force, desired, measured)
+        self._rows = tuple(rows)
+        return torque
+
+    # ------------------------------------------------------------------ pieces
+    def _push_direction(
+        self,
+        link_start: np.ndarray,
+        link_end: np.ndarray,
+        axis_start: np.ndarray,
+        axis_end: np.ndarray,
+        fallback: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(unit push direction, link-axis point) of a link towards a target's axis."""
+        p_link, p_axis = closest_points_of_segment_pair(link_start, link_end, axis_start, axis_end)
+        offset = p_axis - p_link
+        distance = float(np.sqrt(offset @ offset))
+        if distance > 1e-9:
+            direction = offset / distance
+        elif np.sqrt(fallback @ fallback) > 0.5:
+            direction = fallback
+        else:  # on the axis, no history: any direction normal to the axis
+            axis = axis_end - axis_start
+            direction = np.cross(axis, [1.0, 0.0, 0.0])
+            if np.linalg.norm(direction) < 1e-9 * np.linalg.norm(axis):
+                direction = np.cross(axis, [0.0, 1.0, 0.0])
+            direction = direction / np.linalg.norm(direction)
+        return direction, p_link
+
+    def _contact_task(
+        self,
+        state: ControlState,
+        segment: _Segment,
+        task: ForceTaskConfig,
+        desired: float,
+        measured: float,
+        v: np.ndarray,
+    ) -> tuple[ContactTask, np.ndarray]:
+        axis_start, axis_end = state.target_axis(task.target, task.follow_object)
+        link_start, link_end = state.link_axis(task.sensor_link)
+        direction, point_on_axis = self._push_direction(
+            link_start, link_end, axis_start, axis_end, segment.normal
+        )
+        segment.normal = direction
+        point = point_on_axis + self._radius * direction
+        J_full = state.frame_point_jacobian(self._frames[task.sensor_link - 1], point)
+        velocity = J_full @ v
+        J_arm = J_full[:, self._jv_at]
+        contact = ContactTask(J_arm[:, segment.at], direction, desired, measured, velocity)
+        return contact, direction @ J_arm[:3]
+
+    def _record(self, segment: _Segment, force: Any, desired: float, measured: float) -> None:
+        prefix = segment.name
+        signals = self._signals
+        signals[f"{prefix}_force_desired"] = desired
+        signals[f"{prefix}_force_measured"] = measured
+        signals[f"{prefix}_force_integral"] = 0.0 if force is None else force.integral
+        signals[f"{prefix}_contact_active"] = segment.law.contact_active
+        signals[f"{prefix}_normal"] = segment.normal.copy()
+        impedance = segment.law.impedance
+        if impedance is not None:
+            dq, dq_rate = impedance.state
+            signals[f"{prefix}_impedance_dq"] = dq
+            signals[f"{prefix}_impedance_dq_rate"] = dq_rate
