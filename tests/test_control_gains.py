@@ -15,22 +15,17 @@ from hrsm.control import (
     gain_matrix,
     gain_vector,
     index_array,
-    scenario1_gains,
     scenario2_gains,
 )
 from hrsm.errors import InvalidParameterError
 
 
 def test_scenario_gains_are_the_papers() -> None:
-    one, two = scenario1_gains(), scenario2_gains()
-    for gains in (one, two):
-        assert (gains.force.kp, gains.force.ki) == (15.0, 7.0)
-        assert gains.force.damping == (10.0,) * 6
-        kp, kd = gains.position.vectors(len(gains.impedance.joints))
-        assert np.all(kp == 10.0) and np.all(kd == 16.0)
-    assert one.impedance.joints == tuple(range(6, 16)) and len(one.impedance.joints) == 10
-    assert (one.impedance.inertia, one.impedance.damping) == (100.0, 2000.0)
-    assert one.force_link == 14 and one.force_schedule(3.0) == 10.0
+    two = scenario2_gains()
+    assert (two.force.kp, two.force.ki) == (15.0, 7.0)
+    assert two.force.damping == (10.0,) * 6
+    kp, kd = two.position.vectors(len(two.impedance.joints))
+    assert np.all(kp == 10.0) and np.all(kd == 16.0)
     assert two.impedance.joints == tuple(range(14, 25)) and len(two.impedance.joints) == 11
     assert (two.impedance.inertia, two.impedance.damping) == (400.0, 5000.0)
     assert two.force_link == 24

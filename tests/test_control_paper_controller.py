@@ -11,6 +11,7 @@ from hrsm.control import (
     AttitudePD,
     AvoidanceConfig,
     AvoidanceGains,
+    ForceGains,
     ForceSchedule,
     ForceTaskConfig,
     ImpedanceGains,
@@ -20,12 +21,13 @@ from hrsm.control import (
     ObstacleAvoidance,
     PaperController,
     PaperControllerConfig,
+    PositionGains,
+    ScenarioGains,
     SegmentConfig,
     SelfCollisionAvoidance,
     SelfCollisionConfig,
     SelfCollisionGains,
     VelocityBump,
-    scenario1_gains,
     scenario2_gains,
     scenario_segment,
 )
@@ -87,7 +89,13 @@ def _truss_near_link14(robot: Robot, q: np.ndarray, gap: float = 0.02) -> Cylind
 def _scenario1_config(
     robot: Robot, q: np.ndarray, impedance: bool = True
 ) -> tuple[PaperControllerConfig, Cylinder]:
-    gains = scenario1_gains()
+    gains = ScenarioGains(  # paper §6.1, as scenarios/scenario1.toml
+        force=ForceGains(),
+        position=PositionGains(),
+        impedance=ImpedanceGains(joints=tuple(range(6, 16)), inertia=100.0, damping=2000.0),
+        force_schedule=ForceSchedule.constant(10.0),
+        force_link=14,
+    )
     truss = _truss_near_link14(robot, q)
     angles = q[robot.joint_q_indices]
     reference = JointTrajectory(angles, angles, 0.0, 10.0)
@@ -342,6 +350,6 @@ def test_configuration_errors_name_the_field(robot1: Robot) -> None:
             PaperControllerConfig(JointVelocityProfile(np.zeros(5)), (SegmentConfig((1,)),)),
         )
     with pytest.raises(InvalidParameterError, match=r"position\.kp"):
-        SegmentConfig((1, 2, 3), position=scenario1_gains().position.__class__(kp=(1.0, 2.0)))
+        SegmentConfig((1, 2, 3), position=PositionGains(kp=(1.0, 2.0)))
     with pytest.raises(InvalidParameterError, match=r"force\.contact_threshold"):
         ForceTaskConfig(14, truss, ForceSchedule.constant(10.0), contact_threshold=0.0)

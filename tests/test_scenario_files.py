@@ -10,7 +10,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hrsm.control import scenario1_gains, scenario2_gains
 from hrsm.errors import ScenarioError
 from hrsm.scenarios import (
     build_scenario,
@@ -22,29 +21,37 @@ from hrsm.scenarios import (
     wrap_inradius,
 )
 
+#: The paper's §6 values each shipped file must carry: force link, impedance joints, M_H,d
+#: [kg], B_H,d [N s/m], and F_d(t) [N] at sample times [s].
+PAPER = {
+    "scenario1": (14, tuple(range(6, 16)), 100.0, 2000.0, {0.5: 10.0, 2.0: 10.0, 25.0: 10.0}),
+    "scenario2": (
+        24,
+        tuple(range(14, 25)),
+        400.0,
+        5000.0,
+        {0.5: 0.0, 1.49: 0.0, 1.5: 5.0, 9.99: 5.0, 10.0: 10.0, 25.0: 10.0},
+    ),
+}
 
-@pytest.mark.parametrize(
-    ("name", "gains"), [("scenario1", scenario1_gains), ("scenario2", scenario2_gains)]
-)
-def test_shipped_files_carry_the_papers_gains(name: str, gains) -> None:
-    paper = gains()
+
+@pytest.mark.parametrize("name", sorted(PAPER))
+def test_shipped_files_carry_the_papers_gains(name: str) -> None:
+    link, joints, inertia, damping, forces = PAPER[name]
     scenario = load_scenario(name)
     force_segment = next(s for s in scenario.controller.segments if s.force is not None)
     force = force_segment.force
-    assert force.link == paper.force_link
-    assert (force.kp, force.ki) == (paper.force.kp, paper.force.ki)
-    assert tuple(force.damping) == paper.force.damping
-    assert (force_segment.kp, force_segment.kd) == (paper.position.kp, paper.position.kd)
+    assert force.link == link
+    assert (force.kp, force.ki) == (15.0, 7.0)  # paper §6: K_fp, K_fi
+    assert tuple(force.damping) == (10.0,) * 6  # K_damp
+    assert (force_segment.kp, force_segment.kd) == (10.0, 16.0)  # K_p1, K_d1
     impedance = force_segment.impedance
-    assert tuple(impedance.joints) == paper.impedance.joints
-    assert (impedance.inertia, impedance.damping) == (
-        paper.impedance.inertia,
-        paper.impedance.damping,
-    )
+    assert tuple(impedance.joints) == joints
+    assert (impedance.inertia, impedance.damping) == (inertia, damping)
     setup = build_scenario(scenario, name)
     schedule = setup.controller.config.segments[0].force.schedule
-    for t in (0.5, 2.0, 12.0, 25.0):
-        assert schedule(t) == pytest.approx(paper.force_schedule(t)), t
+    for t, expected in forces.items():
+        assert schedule(t) == pytest.approx(expected), t
 
 
 @pytest.mark.parametrize("name", ["scenario1", "scenario2"])

@@ -34,7 +34,6 @@ from hrsm.control.gains import (
     gain_matrix,
     gain_vector,
     index_array,
-    scenario1_gains,
     scenario2_gains,
 )
 from hrsm.control.hybrid import (
@@ -157,7 +156,6 @@ __all__ = [
     "obstacle_magnitude",
     "position_torque",
     "quaternion_to_matrix",
-    "scenario1_gains",
     "scenario2_gains",
     "scenario_segment",
     "self_collision_magnitude",

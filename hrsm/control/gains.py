@@ -2,8 +2,8 @@
 
 Every gain the control laws of :mod:`hrsm.control` use is defined here once, as a frozen
 dataclass validated at construction. Values printed in the paper are marked "Paper §6"; every
-other value says why it was chosen. :func:`scenario1_gains` and :func:`scenario2_gains` bundle
-them per scenario.
+other value says why it was chosen. :func:`scenario2_gains` bundles
+the paper's §6.2 values (the scenario files are the source of truth for the runs).
 
 The validators at the bottom (:func:`gain_matrix`, :func:`gain_vector`, :func:`index_array`)
 are shared by the control laws: each raises :class:`~hrsm.errors.InvalidParameterError` naming
@@ -37,7 +37,6 @@ __all__ = [
     "gain_vector",
     "index_array",
     "index_or_slice",
-    "scenario1_gains",
     "scenario2_gains",
 ]
 
@@ -402,17 +401,6 @@ class ScenarioGains:
         link = self.force_link
         if isinstance(link, bool) or not isinstance(link, int | np.integer) or link < 1:
             raise InvalidParameterError("force_link", link, "a link number >= 1")
-
-
-def scenario1_gains() -> ScenarioGains:
-    """Paper §6.1: M_H,d = 100, B_H,d = 2000 on joints 6-15, F_d = 10 N on link 14."""
-    return ScenarioGains(
-        force=ForceGains(),
-        position=PositionGains(),
-        impedance=ImpedanceGains(joints=tuple(range(6, 16)), inertia=100.0, damping=2000.0),
-        force_schedule=ForceSchedule.constant(10.0),
-        force_link=14,
-    )
 
 
 def scenario2_gains() -> ScenarioGains:
