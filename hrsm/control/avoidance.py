@@ -1,44 +1,32 @@
 """Obstacle and self-collision avoidance, eqs. (56)-(61).
 
-**Obstacles** (eqs. 56-58). Each link is sampled at two points on its axis, at 1/4 and 3/4
-of its length (the paper's "above and below the joint", covering the obstacle's height). The
-distance of a point to a cylinder obstacle is the closed form
-
-    d = ‖p − c(p)‖ − R_obstacle − r_link,   c(p) the closest point of the obstacle's axis segment,
-
-which treats the obstacle as the capsule around its axis (never larger than the true
-distance to the cylinder: conservative near the caps). For every (link, obstacle) pair with
-d_min < d_safety + d_0, at the sample point that achieves d_min,
+**Obstacles** (eqs. 56-58). Each link is sampled on its axis at 1/4 and 3/4 of its length.
+The distance of a sample p to a cylinder obstacle (taken as the capsule around its axis:
+conservative near the caps) is d = ‖p − c(p)‖ − R_obstacle − r_link, c(p) the closest point of
+the obstacle's axis. For every (link, obstacle) pair with d_min < d_safety + d_0, at the sample
+achieving d_min,
 
     h = k_p1 (e^{k_p2 (d_safety + d_0 − d_min)} − 1),   f = h (p − c)/‖p − c‖          (56)-(57)
     τ_avoid = M Jᵀ f   (or Jᵀ f with ``mass_weighted=False``)                        (58)
 
-The direction pushes the link away from the obstacle (spec §5: the scrape's
-"p_closest − p_desired" is not what the text describes).
+pushing the link away from the obstacle (spec §5: the scrape's "p_closest − p_desired" is not
+what the text describes).
 
-**Self-collision** (eqs. 59-61). For each listed pair of links (i, j) the closest points p_i,
-p_j of their axis segments give d = ‖p_i − p_j‖ − 2 r_link and
+**Self-collision** (eqs. 59-61). For each pair of links (i, j), the closest points p_i, p_j of
+their axes give d = ‖p_i − p_j‖ − 2 r_link and
 
     h = k1 / (1 + e^{k2 (d − (d_safety + d_0))})                                      (59)
     f_i = h (p_i − p_j)/‖p_i − p_j‖ on link i at p_i, −f_i on link j at p_j           (60)
     τ_self = N (J_iᵀ f_i + J_jᵀ f_j)                                                 (61)
 
-with N the null-space projector of the primary tasks' stacked Jacobian J_aug. Default
-``null_space="dynamic"``: the dynamically consistent torque projector N = I − J_augᵀ
-(J_aug^#)ᵀ, so that J_aug M⁻¹ τ_self = 0 (no primary-task acceleration). ``"paper"``: the
-literal (I − J_aug^# J_aug) of eq. (61), which gives J_aug τ_self = 0 instead (a velocity
-projector applied to a torque; not dynamically consistent).
+with N the null-space projector of the primary tasks' Jacobian J_aug: ``null_space="dynamic"``
+(default) N = I − J_augᵀ (J_aug^#)ᵀ, so J_aug M⁻¹ τ_self = 0; ``"paper"`` the literal
+I − J_aug^# J_aug (J_aug τ_self = 0, not dynamically consistent).
 
-Forces at points are applied through the links' frame Jacobians: for a force f at point p on
-link k with origin o_k, J_pᵀ f = J_k,linᵀ f + J_k,angᵀ ((p − o_k) × f), so the pure functions
-here take the stacked world-aligned link Jacobians (n_links, 6, n) and link origins.
-
-Cost. Every step is vectorised over links, pairs and obstacles, so the cost is per array
-operation, hardly per pair. A controller therefore batches: each term gives its segment pairs
-(``segment_queries``), one :func:`closest_points_of_segment_stack` call answers all of them,
-and ``compute_with`` takes those closest points and a function mapping point forces to joint
-torques (e.g. :meth:`hrsm.control.state.ControlState.point_forces_torque`, through the
-joints' world Jacobians) instead of the stacked link Jacobians.
+Forces at points map to torques by J_pᵀ f = J_k,linᵀ f + J_k,angᵀ ((p − o_k) × f) for link k
+with origin o_k; ``compute_with`` takes that map (e.g.
+:meth:`hrsm.control.state.ControlState.point_forces_torque`) and the closest points of
+``segment_queries`` computed elsewhere (batched). Units: [m], [N], [N m].
 """
 
 from __future__ import annotations

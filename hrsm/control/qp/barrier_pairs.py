@@ -51,7 +51,7 @@ class CapsulePairs:
             link pairs, than that of the pairs one link over). Neighbouring links near one
             obstacle give nearly parallel rows that meet at their common joint: measured in
             scenario 2, six such rows at the post made ProxSuite's level 0 take ~700
-            iterations per tick (18 ms) where the local minima alone take a few.
+            iterations per tick where the local minima alone take a few.
 
     Attributes:
         n_pairs: Number of candidate pairs checked each tick.

@@ -1,10 +1,6 @@
 """Strict task priority as a cascade of QPs, one persistent ProxSuite QP per level.
 
-Level k (0 = highest priority) solves, in ProxSuite's dense form
-
-    min_z ½ zᵀ H z + gᵀ z   s.t.   A z = b,   l ≤ C z ≤ u,     z = [x; w_k]
-
-the problem
+Level k (0 = highest priority) solves, z = [x; w_k],
 
     min  ½ ‖A_k x − b_k‖² + ½ ε ‖x‖² + ½ ρ ‖w_k‖²
     s.t. hard equalities and inequalities (the limits, the same at every level),
@@ -12,56 +8,26 @@ the problem
          G_j x ≤ h_j + w*_j                   for every higher soft-inequality level j < k,
          G_k x − w_k ≤ h_k                    (this level's soft inequalities, slack w_k).
 
-x*_{k−1} is the solution of level k − 1: it satisfies every lock of the levels above it, so the
-locks are consistent by construction (locking to each level's own x*_j instead would stack the
-solver tolerances). For the same reason, at k ≥ 1 the hard rows are taken through x*_{k−1}
-(b ← A x*_{k−1}, h ← max(h, G x*_{k−1})): its tolerance-sized violations are kept, so x*_{k−1}
-is exactly feasible for level k. Level k therefore cannot change what the levels above
-achieved, however its own task conflicts with theirs: their residuals are preserved to the
-solver's tolerance.
+Locking to x*_{k−1} (which satisfies every lock above it; at k ≥ 1 the hard rows are also
+taken through it) keeps the locks consistent, so a level cannot change what the levels above
+achieved. ε (``epsilon``, default 1e-4; 0 allowed, the exact lexicographic optimum) is damped
+least squares: a task direction of singular value σ is scaled by σ² / (σ² + ε). ρ
+(``soft_weight``) weighs the soft slacks. Every constraint row is divided by its norm, so
+``eps_abs`` bounds violations in units of x [rad/s²].
 
-ε (``epsilon``, default 1e-4, in the units of the task rows squared per unit of x squared;
-tasks of unit weight) makes H positive definite: it picks the minimum-norm x among the optima
-of a level and damps it near singularities (damped least squares: a task direction of
-singular value σ is scaled by σ² / (σ² + ε)), at the price of an O(ε) bias of the level's
-optimum. Smaller values let ProxSuite crawl on nearly singular Jacobians (a tip task at the
-straight arm: with ε = 1e-6 the level runs out of iterations, with 1e-4 it takes ~20); ε = 0 is
-allowed (ProxSuite's proximal steps cope with a singular H; the priority tests use it) and
-gives the exact lexicographic optimum.
-ρ (``soft_weight``) weighs the slack of soft inequalities.
+Each level's QP has fixed dimensions (unused rows padded: zero equalities, inequalities with
+bounds ±1e20), is created at the first tick and warm-started from the previous tick's result.
 
-Scaling. Every equality and inequality row is divided by its Euclidean norm (the same
-feasible set): a torque-limit row carries a row of M (~1e3 kg m² at the arm's root) and,
-unscaled, ProxSuite needs hundreds of iterations (or thousands, warm-started after a failure)
-where the unit rows need tens. ``eps_abs`` therefore bounds each row's violation in units of
-x (rad/s²), i.e. a torque row to eps_abs ‖M_j‖ [N m].
+Failures never raise from :meth:`TaskCascade.solve`: non-finite input is a
+:class:`~hrsm.control.qp.errors.QPInputError`; a stalled warm start is re-solved cold (and
+the level solved cold for ``cold_after_stall`` ticks, counted in
+:attr:`TaskCascade.warm_retries`); an unsolved level is re-solved with its locks relaxed into
+the objective; if still unsolved the cascade keeps the level above's solution (at level 0, or
+with no level solved, the previous solution is *held*). Each failure is counted
+(:attr:`TaskCascade.failures`) and recorded as a :class:`QPEvent`.
 
-Persistence. Each level's QP is created once with fixed dimensions: its equality rows are the
-hard equalities plus the task rows of every higher level, its inequality rows the hard
-inequalities plus the soft rows of the levels up to it. Unused rows are padded: zero equality
-rows with b = 0, zero inequality rows with l = −1e20, u = 1e20 (never active). The first tick
-calls ``init``, later ticks ``update`` and solve warm-started from the previous tick's result
-(``InitialGuess.WARM_START_WITH_PREVIOUS_RESULT``).
-
-Failures never raise from :meth:`TaskCascade.solve`:
-
-1. every input is checked finite before the solve (:class:`~hrsm.control.qp.errors
-   .QPInputError`, naming the level and the array);
-   a warm start that stalls (``max_iter_warm``) is re-solved from a cold start first, and a
-   level whose warm starts stall or crawl (``slow_warm_iterations``) is solved cold for the
-   next ``cold_after_stall`` ticks (counted in :attr:`TaskCascade.warm_retries`, not as
-   failures);
-2. a level not ``PROXQP_SOLVED`` is re-solved from a cold start with its locks relaxed into
-   the objective (penalty ``relaxation_weight`` ‖A_j x − A_j x*‖², the slack form of the
-   equality rows, same QP dimensions) and a damping max(100 ε, 1e-4);
-3. if it is still unsolved, the cascade stops there: the solution of the level above is kept
-   (it satisfies the hard constraints and every higher priority); at level 0, or when no level
-   was solved, the previous solution is *held*.
-
-Each failure is counted (:attr:`TaskCascade.failures`) and recorded as a :class:`QPEvent`.
-
-``mode="weighted"`` solves one QP instead: Σ_k w_k ‖A_k x − b_k‖² with the hard constraints
-(soft priority), with weights ``level_weights`` (default 10^(−3k)).
+``mode="weighted"`` solves one QP, Σ_k w_k ‖A_k x − b_k‖² with the hard constraints (soft
+priority, ``level_weights`` default 10^(−3k)).
 """
 
 from __future__ import annotations
@@ -133,19 +99,17 @@ class SolverSettings:
         max_iter: ProxSuite's outer (proximal) iterations per cold solve. Default 200.
         max_iter_warm: Outer iterations of a warm-started solve. Default 100: a warm start
             either converges in a few iterations or, rarely, stalls (measured in scenario 2:
-            5 of 2400 warm level solves ran out of 200 × 50 iterations, ~40 ms each, where a
+            5 of 2400 warm level solves ran out of 200 × 50 iterations where a
             cold solve of the same problem took 7); a stalled warm solve is retried cold.
         cold_after_stall: Control ticks a level is solved cold after its warm start stalled.
             Default 50: stalls come in bursts (scenario 2, 27-30 s: a median of ~600
-            iterations per warm solve of level 0, ~17 ms per tick), where a cold solve takes
-            ~13 iterations (~0.7 ms).
+            iterations per warm solve of level 0), where a cold solve takes ~13 iterations.
         slow_warm_iterations: A warm solve that needs more (inner) iterations than this counts
             as a stall for ``cold_after_stall``, though it converged. Default 50: in scenario
             2's last 5 s, with barrier rows active, warm solves of level 0 converged in ~400
-            iterations (~12 ms) where cold ones take ~13.
+            iterations where cold ones take ~13.
         max_iter_in: Inner (semi-smooth Newton) iterations per outer one. Default 50. The
-            two bound a solve's work: 10⁴ inner iterations, ~50 ms at N = 24 for a level that
-            cannot converge (with 1000 × 1500 we measured a 15 s solve).
+            two bound a solve's work: 10⁴ inner iterations for a level that cannot converge.
         eps_primal_inf: ProxSuite's primal-infeasibility threshold, used at level 0 (and by
             the weighted QP) only. Default 1e-8: it stops an infeasible level 0 within a few
             iterations; ProxSuite's 1e-4 misfires on feasible but tight unit-row problems.

@@ -1,44 +1,27 @@
 """The contact-force task of a leaning segment: eqs. (23) and (30) along the contact normal.
 
-Two parts, as the paper's hybrid control splits the contact direction from the motion ones
-(eqs. 32-34: P for the motion, I − P for the force):
+The paper's hybrid split (eqs. 32-34: P for the motion, I − P for the force) in two parts:
 
 1. An acceleration row (the task's residual), the impedance of eq. (23) along the normal:
 
        n̂ᵀ (J_p v̇ + J̇_p v) = (F_d(t) − F_ext − B_d n̂ᵀ ṗ_c) / M_d               (15), (23)
 
-   At a high priority it takes the contact's normal direction away from the lower levels
-   (the joint trajectory cannot press along it: the cascade's version of P), and lets the
-   contact point yield or advance by the impedance (paper: M_H,d = 100 / 400 kg, B_H,d =
-   2000 / 5000 N s/m, read along the normal; ``inertia=None`` takes the arm's own inertia
-   Λ_n = (J_n M⁻¹ J_nᵀ)⁻¹ instead).
+   At a high priority it takes the normal away from the lower levels (the cascade's P) and
+   lets the contact point yield by the impedance (paper: M_H,d = 100 / 400 kg, B_H,d = 2000 /
+   5000 N s/m along the normal; ``inertia=None`` takes the arm's Λ_n = (J_n M⁻¹ J_nᵀ)⁻¹).
 
-2. The normal force itself, in the inverse dynamics: the controller computes
-   τ = M v̇* + h − τ_c with (:meth:`ContactForceTask.contact_torque`)
+2. The normal force itself, in the inverse dynamics τ = M v̇* + h − τ_c, with
+   (:meth:`ContactForceTask.contact_torque`)
 
-       τ_c = −J_nᵀ (F_ext + K_fp F_e + K_fi ∫F_e dt − K_damp ẋ_n),   F_e = F_d − F_ext
+       τ_c = −J_nᵀ (F_ext + K_fp F_e + K_fi ∫F_e dt − K_damp ẋ_n),   F_e = F_d − F_ext   (30)
 
-   the measured contact force (what the target pushes back with) plus the correction of the
-   paper's force law, eq. (30) (paper: K_fp = 15, K_fi = 7, K_damp = 10 N s/m). With the
-   normal acceleration fixed by the row, a blocked contact point sees the force
-   F_ext + K_fp F_e + K_fi ∫F_e: at rest F_e → 0 (eq. 29), whatever the unmeasured
-   contacts of the other wound links add, which the integral absorbs. Without
-   ``force_gains`` the term is the measured force alone (a pure admittance).
+   (paper: K_fp = 15, K_fi = 7, K_damp = 10 N s/m); without ``force_gains`` the measured force
+   alone. The row alone has too little force authority (Λ_n / M_d ~ 1 % with M_d = 400 kg).
 
-   Why not the row alone: with M_d = 400 kg and Λ_n ~ 4 kg the row's force authority is
-   Λ_n / M_d ~ 1 %: measured in scenario 2, the grip force drifted to 59 N for a 10 N target
-   while the joint trajectory pressed; with M_d = Λ_n the row regulates an isolated contact,
-   but its noise (0.5 N / Λ_n ~ 0.1 m/s²) mobilised the whole arm and saturated the base
-   torque, and the carry diverged (both measured).
-
-The task is switched on at the first contact (the raw sensor reading above
-``contact_threshold``, latched), as the paper controller switches from eq. (33) to (34). Until
-then its row is zero, τ_c is zero, and the lower levels bring the link to the target.
-
-Contact geometry. The controller does not know the true contact point: as the paper
-controller does, the closest points of the sensor link's axis segment and of the target
-cylinder's axis give n̂ (from the link towards the target's axis) and p_c = (link-axis point)
-+ r_link n̂. A followed object's axis comes from ``measurement.object_pose``.
+The task switches on at the first contact (the raw reading above ``contact_threshold``,
+latched), as the paper controller switches from eq. (33) to (34): before, its row and τ_c are
+zero. n̂ and p_c come from the closest points of the sensor link's axis and the target's axis
+(:meth:`~hrsm.control.state.ControlState.target_axis`), as in the paper controller.
 
 Units: forces [N], M_d [kg], B_d and K_damp [N s/m], K_fi [1/s]; the row in [m/s²].
 """
