@@ -51,6 +51,7 @@ import numpy as np
 import numpy.typing as npt
 
 from hrsm.errors import InvalidParameterError, InvalidStateError, UrdfError
+from hrsm.geometry import skew
 from hrsm.params import ArmParameters, BaseMotion
 
 __all__ = [
@@ -76,18 +77,12 @@ QUATERNION_NORM_TOLERANCE = 1e-6
 # --------------------------------------------------------------------------------------------
 # small rotation helpers
 # --------------------------------------------------------------------------------------------
-def _skew(vector: np.ndarray) -> np.ndarray:
-    """Cross-product matrix [v]×, so that [v]× w = v × w. Shape (3, 3)."""
-    x, y, z = vector
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-
-
 def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
     """Rotation about a unit ``axis`` by ``angle`` [rad] (Rodrigues), shape (3, 3).
 
     R = I + sin θ [a]× + (1 - cos θ) [a]×².
     """
-    K = _skew(axis)
+    K = skew(axis)
     return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
 
 
@@ -672,7 +667,7 @@ def _partial_linear(chain: KaneChain, kin: _Kinematics, body: int, point: np.nda
     v_p = np.zeros((3, chain.nv))
     offset = chain.n_base_dofs
     if offset:
-        v_p[:, :3] = -_skew(point) @ kin.rotations[0]  # v = (R_world_0 ω_B) × r
+        v_p[:, :3] = -skew(point) @ kin.rotations[0]  # v = (R_world_0 ω_B) × r
     for i in range(1, body + 1):
         v_p[:, offset + i - 1] = np.cross(kin.axes[i], point - kin.origins[i])
     return v_p

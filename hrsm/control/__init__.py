@@ -5,8 +5,10 @@ One module per law: :mod:`~hrsm.control.trajectory` (references, eq. 36),
 (eqs. 11-14, 21-25), :mod:`~hrsm.control.hybrid` (eqs. 26-34),
 :mod:`~hrsm.control.object_control` (eqs. 35-55), :mod:`~hrsm.control.avoidance`
 (eqs. 56-61), :mod:`~hrsm.control.attitude` (eqs. 62-63), :mod:`~hrsm.control.gains` (§6),
-and their composition :mod:`~hrsm.control.paper_controller` (eq. 64), which reads the arm's
-state once per period through :mod:`~hrsm.control.state`.
+:mod:`~hrsm.control.force_schedule` (F_d(t)). :mod:`~hrsm.control.paper_controller` (eq. 64)
+sums the terms of :mod:`~hrsm.control.terms`, configured by :mod:`~hrsm.control.paper_config`.
+Both it and the QP controller (:mod:`~hrsm.control.qp`) read the robot once per tick through
+one :class:`~hrsm.control.state.ControlState`.
 """
 
 from hrsm.control.attitude import AttitudePD, attitude_error
