@@ -5,28 +5,29 @@ One module per law: :mod:`~hrsm.control.trajectory` (references, eq. 36),
 (eqs. 11-14, 21-25), :mod:`~hrsm.control.hybrid` (eqs. 26-34),
 :mod:`~hrsm.control.object_control` (eqs. 35-55), :mod:`~hrsm.control.avoidance`
 (eqs. 56-61), :mod:`~hrsm.control.attitude` (eqs. 62-63), :mod:`~hrsm.control.gains` (§6),
-and their composition :mod:`~hrsm.control.paper_controller` (eq. 64), which reads the arm's
-state once per period through :mod:`~hrsm.control.kinematics`.
+:mod:`~hrsm.control.force_schedule` (F_d(t)). :mod:`~hrsm.control.paper_controller` (eq. 64)
+sums the terms of :mod:`~hrsm.control.terms`, configured by :mod:`~hrsm.control.paper_config`.
+Both it and the QP controller (:mod:`~hrsm.control.qp`) read the robot once per tick through
+one :class:`~hrsm.control.state.ControlState`.
 """
 
-from hrsm.control.attitude import AttitudePD, attitude_error, quaternion_to_matrix
+from hrsm.control.attitude import AttitudePD, attitude_error
 from hrsm.control.avoidance import (
     LINK_SAMPLE_FRACTIONS,
     ObstacleAvoidance,
     ObstacleAvoidanceOutput,
     SelfCollisionAvoidance,
     SelfCollisionOutput,
-    closest_points_on_segments,
     link_wrench_torque,
     obstacle_magnitude,
     self_collision_magnitude,
 )
 from hrsm.control.basic import JointPDController, ZeroTorqueController
+from hrsm.control.force_schedule import ForceSchedule
 from hrsm.control.gains import (
     AttitudeGains,
     AvoidanceGains,
     ForceGains,
-    ForceSchedule,
     ImpedanceGains,
     ObjectStabilisationGains,
     PositionGains,
@@ -35,7 +36,6 @@ from hrsm.control.gains import (
     gain_matrix,
     gain_vector,
     index_array,
-    scenario1_gains,
     scenario2_gains,
 )
 from hrsm.control.hybrid import (
@@ -78,6 +78,7 @@ from hrsm.control.projection import (
     dynamically_consistent_pinv,
     null_space_projector,
 )
+from hrsm.control.state import BASE_TORQUE_UNIT, ControlState
 from hrsm.control.trajectory import (
     QUINTIC_PEAK_RATE,
     CartesianLine,
@@ -88,9 +89,11 @@ from hrsm.control.trajectory import (
     Reference,
     VelocityBump,
 )
+from hrsm.geometry import closest_points_on_segments, quaternion_to_matrix
 
 __all__ = [
     "AXIS_SUBSPACES_PAPER",
+    "BASE_TORQUE_UNIT",
     "DEFAULT_DAMPING_THRESHOLD",
     "LINK_SAMPLE_FRACTIONS",
     "QUINTIC_PEAK_RATE",
@@ -101,6 +104,7 @@ __all__ = [
     "AvoidanceGains",
     "CartesianLine",
     "ContactTask",
+    "ControlState",
     "Correction",
     "ForceGains",
     "ForceLaw",
@@ -154,7 +158,6 @@ __all__ = [
     "obstacle_magnitude",
     "position_torque",
     "quaternion_to_matrix",
-    "scenario1_gains",
     "scenario2_gains",
     "scenario_segment",
     "self_collision_magnitude",

@@ -1,44 +1,27 @@
 """The contact-force task of a leaning segment: eqs. (23) and (30) along the contact normal.
 
-Two parts, as the paper's hybrid control splits the contact direction from the motion ones
-(eqs. 32-34: P for the motion, I − P for the force):
+The paper's hybrid split (eqs. 32-34: P for the motion, I − P for the force) in two parts:
 
 1. An acceleration row (the task's residual), the impedance of eq. (23) along the normal:
 
        n̂ᵀ (J_p v̇ + J̇_p v) = (F_d(t) − F_ext − B_d n̂ᵀ ṗ_c) / M_d               (15), (23)
 
-   At a high priority it takes the contact's normal direction away from the lower levels
-   (the joint trajectory cannot press along it: the cascade's version of P), and lets the
-   contact point yield or advance by the impedance (paper: M_H,d = 100 / 400 kg, B_H,d =
-   2000 / 5000 N s/m, read along the normal; ``inertia=None`` takes the arm's own inertia
-   Λ_n = (J_n M⁻¹ J_nᵀ)⁻¹ instead).
+   At a high priority it takes the normal away from the lower levels (the cascade's P) and
+   lets the contact point yield by the impedance (paper: M_H,d = 100 / 400 kg, B_H,d = 2000 /
+   5000 N s/m along the normal; ``inertia=None`` takes the arm's Λ_n = (J_n M⁻¹ J_nᵀ)⁻¹).
 
-2. The normal force itself, in the inverse dynamics: the controller computes
-   τ = M v̇* + h − τ_c with (:meth:`ContactForceTask.contact_torque`)
+2. The normal force itself, in the inverse dynamics τ = M v̇* + h − τ_c, with
+   (:meth:`ContactForceTask.contact_torque`)
 
-       τ_c = −J_nᵀ (F_ext + K_fp F_e + K_fi ∫F_e dt − K_damp ẋ_n),   F_e = F_d − F_ext
+       τ_c = −J_nᵀ (F_ext + K_fp F_e + K_fi ∫F_e dt − K_damp ẋ_n),   F_e = F_d − F_ext   (30)
 
-   the measured contact force (what the target pushes back with) plus the correction of the
-   paper's force law, eq. (30) (paper: K_fp = 15, K_fi = 7, K_damp = 10 N s/m). With the
-   normal acceleration fixed by the row, a blocked contact point sees the force
-   F_ext + K_fp F_e + K_fi ∫F_e: at rest F_e → 0 (eq. 29), whatever the unmeasured
-   contacts of the other wound links add, which the integral absorbs. Without
-   ``force_gains`` the term is the measured force alone (a pure admittance).
+   (paper: K_fp = 15, K_fi = 7, K_damp = 10 N s/m); without ``force_gains`` the measured force
+   alone. The row alone has too little force authority (Λ_n / M_d ~ 1 % with M_d = 400 kg).
 
-   Why not the row alone: with M_d = 400 kg and Λ_n ~ 4 kg the row's force authority is
-   Λ_n / M_d ~ 1 %: measured in scenario 2, the grip force drifted to 59 N for a 10 N target
-   while the joint trajectory pressed; with M_d = Λ_n the row regulates an isolated contact,
-   but its noise (0.5 N / Λ_n ~ 0.1 m/s²) mobilised the whole arm and saturated the base
-   torque, and the carry diverged (both measured).
-
-The task is switched on at the first contact (the raw sensor reading above
-``contact_threshold``, latched), as the paper controller switches from eq. (33) to (34). Until
-then its row is zero, τ_c is zero, and the lower levels bring the link to the target.
-
-Contact geometry. The controller does not know the true contact point: as the paper
-controller does, the closest points of the sensor link's axis segment and of the target
-cylinder's axis give n̂ (from the link towards the target's axis) and p_c = (link-axis point)
-+ r_link n̂. A followed object's axis comes from ``measurement.object_pose``.
+The task switches on at the first contact (the raw reading above ``contact_threshold``,
+latched), as the paper controller switches from eq. (33) to (34): before, its row and τ_c are
+zero. n̂ and p_c come from the closest points of the sensor link's axis and the target's axis
+(:meth:`~hrsm.control.state.ControlState.target_axis`), as in the paper controller.
 
 Units: forces [N], M_d [kg], B_d and K_damp [N s/m], K_fi [1/s]; the row in [m/s²].
 """
@@ -50,40 +33,17 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import numpy.typing as npt
 
-from hrsm.control.attitude import quaternion_to_matrix
-from hrsm.control.avoidance import closest_points_of_segment_pair
-from hrsm.control.gains import ForceGains, ForceSchedule
-from hrsm.control.qp.state import QPState
+from hrsm.control.force_schedule import ForceSchedule
+from hrsm.control.gains import ForceGains
 from hrsm.control.qp.tasks import Residual, Task
+from hrsm.control.state import ControlState
 from hrsm.errors import InvalidParameterError
+from hrsm.geometry import closest_points_of_segment_pair
 from hrsm.model.robot import Robot
 from hrsm.model.world import Cylinder
 from hrsm.validation import finite, positive
 
-__all__ = ["ContactForceTask", "target_axis"]
-
-
-def target_axis(cylinder: Cylinder, follow: bool, state: QPState) -> tuple[np.ndarray, np.ndarray]:
-    """World end points [m] of a cylinder's axis: observed when ``follow`` and a pose is measured.
-
-    Args:
-        cylinder: The target (its pose at construction is the fallback).
-        follow: Read the axis from ``state.measurement.object_pose`` when there is one.
-        state: The state of this tick.
-
-    Returns:
-        (start, end), shape (3,) each.
-    """
-    measurement = state.measurement
-    pose = None if measurement is None else measurement.object_pose
-    if follow and pose is not None:
-        axis = quaternion_to_matrix(pose[3:7])[:, 2]
-        center = np.asarray(pose[:3], dtype=float)
-    else:
-        axis = np.asarray(cylinder.axis, dtype=float)
-        center = np.asarray(cylinder.center, dtype=float)
-    half = 0.5 * cylinder.length * axis
-    return center - half, center + half
+__all__ = ["ContactForceTask"]
 
 
 class ContactForceTask(Task):
@@ -185,13 +145,14 @@ class ContactForceTask(Task):
                 "filter_time_constant", filter_time_constant, "a time >= 0 [s]"
             )
         self._filtered: tuple[float, float] | None = None  # (time, value)
-        self._reading_cache: tuple[QPState, int, float] | None = None
+        self._reading_cache: tuple[ControlState, int, float] | None = None
         self.active = False
         self.normal = np.zeros(3)
         self.desired = 0.0
         self.measured = 0.0
         self.last_inertia = float("nan") if inertia is None else float(inertia)
-        self._cache: tuple[QPState, int, tuple[int, np.ndarray, np.ndarray]] | None = None
+        self._cache: tuple[ControlState, int, tuple[int, np.ndarray, np.ndarray]] | None = None
+        self._advanced: tuple[ControlState | None, int] = (None, -1)  # the last state advanced
 
     def reset(self) -> None:
         """Forget the first contact, the integral and the filter."""
@@ -201,16 +162,17 @@ class ContactForceTask(Task):
         self._last_time = None
         self._filtered = None
         self._reading_cache = None
+        self._advanced = (None, -1)
 
     # ------------------------------------------------------------------ geometry
-    def contact(self, state: QPState) -> tuple[int, np.ndarray, np.ndarray]:
+    def contact(self, state: ControlState) -> tuple[int, np.ndarray, np.ndarray]:
         """(joint id, contact point p_c [m], push direction n̂) at this state (cached)."""
         cached = self._cache
         if cached is not None and cached[0] is state and cached[1] == state.stamp:
             return cached[2]
         starts, ends = state.link_axes()
         k = self.sensor_link - 1
-        axis_start, axis_end = target_axis(self.target, self.follow_object, state)
+        axis_start, axis_end = state.target_axis(self.target, self.follow_object)
         p_link, p_axis = closest_points_of_segment_pair(starts[k], ends[k], axis_start, axis_end)
         offset = p_axis - p_link
         distance = float(np.sqrt(offset @ offset))
@@ -229,7 +191,7 @@ class ContactForceTask(Task):
         self._cache = (state, state.stamp, value)
         return value
 
-    def _reading(self, state: QPState) -> float:
+    def _reading(self, state: ControlState) -> float:
         """F_ext [N]: the sensor reading, low-passed when τ_f > 0 (once per state)."""
         cached = self._reading_cache
         if cached is not None and cached[0] is state and cached[1] == state.stamp:
@@ -248,15 +210,15 @@ class ContactForceTask(Task):
         return value
 
     # ------------------------------------------------------------------ task contract
-    def compute_error(self, state: QPState) -> np.ndarray:
+    def compute_error(self, state: ControlState) -> np.ndarray:
         """F_d − F_ext [N], shape (1,)."""
         return np.array([self.schedule(state.time) - self._reading(state)])
 
-    def compute_jacobian(self, state: QPState) -> np.ndarray:
+    def compute_jacobian(self, state: ControlState) -> np.ndarray:
         """n̂ᵀ J_p at the contact point, shape (1, nx)."""
         return state.to_x(self._normal_jacobian(state)[None, :])
 
-    def _reference_points(self, state: QPState) -> list[tuple[int, np.ndarray]]:
+    def _reference_points(self, state: ControlState) -> list[tuple[int, np.ndarray]]:
         """(joint id, world point) of the midpoints of ``relative_links`` (empty: none)."""
         if self._relative is None:
             return []
@@ -266,7 +228,7 @@ class ContactForceTask(Task):
         return [(int(j), p) for j, p in zip(joints, midpoints, strict=True)]
 
     def _relative_normal(
-        self, state: QPState, quantity: Callable[[int, np.ndarray], np.ndarray]
+        self, state: ControlState, quantity: Callable[[int, np.ndarray], np.ndarray]
     ) -> np.ndarray:
         """n̂ᵀ (quantity at p_c − mean quantity at the reference points), e.g. a Jacobian."""
         joint, point, direction = self.contact(state)
@@ -276,23 +238,23 @@ class ContactForceTask(Task):
             value = value - sum(quantity(j, p) for j, p in reference) / len(reference)
         return direction @ value
 
-    def _normal_jacobian(self, state: QPState) -> np.ndarray:
+    def _normal_jacobian(self, state: ControlState) -> np.ndarray:
         """J_n = n̂ᵀ (J_p − J_c) on the task's joints, shape (nv,) (J_c: see relative_links)."""
         return self._relative_normal(state, state.point_jacobian) * self._mask
 
-    def _normal_rate(self, state: QPState) -> float:
+    def _normal_rate(self, state: ControlState) -> float:
         """ẋ_n = n̂ᵀ (ṗ_c − ċ) [m/s]."""
         return float(self._relative_normal(state, state.point_velocity))
 
-    def compute_error_rate(self, state: QPState) -> np.ndarray:
+    def compute_error_rate(self, state: ControlState) -> np.ndarray:
         """−ẋ_n [m/s], shape (1,) (no rate reference: no stiffness)."""
         return np.array([-self._normal_rate(state)])
 
-    def compute_drift(self, state: QPState) -> np.ndarray:
+    def compute_drift(self, state: ControlState) -> np.ndarray:
         """n̂ᵀ (J̇_p v − J̇_c v) [m/s²], shape (1,)."""
         return np.array([float(self._relative_normal(state, state.point_drift))])
 
-    def normal_inertia(self, state: QPState) -> float:
+    def normal_inertia(self, state: ControlState) -> float:
         """M_d [kg]: the given inertia, or Λ_n = (J_n M⁻¹ J_nᵀ)⁻¹ of the arm (natural)."""
         if self.inertia is not None:
             return self.inertia
@@ -300,25 +262,25 @@ class ContactForceTask(Task):
         mobility = float(J_n @ np.linalg.solve(state.M, J_n))
         return 1.0 / max(mobility, 1e-9)
 
-    def compute_desired_acceleration(self, state: QPState) -> np.ndarray:
+    def compute_desired_acceleration(self, state: ControlState) -> np.ndarray:
         """ẍ_n,d = (F_d − F_ext − B_d ẋ_n) / M_d [m/s²], shape (1,)."""
         error = self.compute_error(state)
         rate = self.compute_error_rate(state)
         self.last_inertia = self.normal_inertia(state)
         return (error + self.damping * rate) / self.last_inertia
 
-    def _raw(self, state: QPState) -> float:
+    def _raw(self, state: ControlState) -> float:
         """The sensor's raw reading [N] (0 without a measurement)."""
         measurement = state.measurement
         if measurement is None:
             return 0.0
         return finite("sensor reading", measurement.sensor_force(self.sensor_link))
 
-    def compute_residual(self, state: QPState) -> Residual:
-        """The row once the contact is declared; a zero row before (no constraint).
-
-        Called once per control period: it also latches the contact and integrates F_e.
-        """
+    def _advance(self, state: ControlState) -> None:
+        """Once per state: latch the first contact and integrate F_e (eq. 30)."""
+        if self._advanced[0] is state and self._advanced[1] == state.stamp:
+            return
+        self._advanced = (state, state.stamp)
         measured = self._reading(state)
         self.desired = float(self.schedule(state.time))
         self.measured = measured
@@ -326,7 +288,7 @@ class ContactForceTask(Task):
             self.active = True
         if not self.active:
             self._last_time = state.time
-            return Residual(np.zeros((1, self._nx)), np.zeros(1))
+            return
         gains = self.force_gains
         if gains is not None and self._last_time is not None and state.time > self._last_time:
             bound = gains.integral_force_limit / gains.ki
@@ -339,9 +301,15 @@ class ContactForceTask(Task):
             )
         self._last_time = state.time
         _, _, self.normal = self.contact(state)
+
+    def compute_residual(self, state: ControlState) -> Residual:
+        """The row once the contact is declared; a zero row before (no constraint)."""
+        self._advance(state)
+        if not self.active:
+            return Residual(np.zeros((1, self._nx)), np.zeros(1))
         return super().compute_residual(state)
 
-    def commanded_force(self, state: QPState) -> float:
+    def commanded_force(self, state: ControlState) -> float:
         """F_ext + K_fp F_e + K_fi ∫F_e − K_damp ẋ_n [N] (F_ext alone without force gains)."""
         measured = self._reading(state)
         gains = self.force_gains
@@ -351,7 +319,7 @@ class ContactForceTask(Task):
         error = self.schedule(state.time) - measured
         return measured + gains.kp * error + gains.ki * self.integral - gains.damping[0] * rate
 
-    def contact_torque(self, state: QPState) -> np.ndarray | None:
+    def contact_torque(self, state: ControlState) -> np.ndarray | None:
         """τ_c = −J_nᵀ (commanded force) [N m], shape (nv,), once active; None before.
 
         The measured part acts through the whole chain (it is a physical force on the link);
@@ -360,6 +328,7 @@ class ContactForceTask(Task):
         wrap's unmeasured contacts (an internal squeeze, as it is for a held free object), so
         the joints before the wrap are not loaded with an unbalanced 10 N.
         """
+        self._advance(state)
         if not self.active:
             return None
         J_full = self._relative_normal(state, state.point_jacobian)
