@@ -23,8 +23,10 @@ FLOORS = {
     "analysis": 7,
     "viz": 7,
     "scenarios": 8,
-    "cli": 9,
-    "__main__": 10,
+    "sweep": 9,
+    "tune": 10,
+    "cli": 11,
+    "__main__": 12,
 }
 
 

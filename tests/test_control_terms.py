@@ -64,10 +64,14 @@ def test_every_term_keeps_the_contract(scenario) -> None:
         torque = term.torque(state, measurements[0])
         assert torque.shape == (controller.n_links,) and np.isfinite(torque).all(), term
         assert isinstance(term.signals(), dict)
+        assert isinstance(term.summary(), dict)
     if controller.attitude is not None:
         assert isinstance(controller.attitude, BaseAttitudeTerm)
         assert controller.attitude.torque(state, measurements[0]).shape == (3,)
-    assert controller.summary() == {}
+    merged: dict = {}
+    for term in controller.terms:
+        merged.update(term.summary())
+    assert controller.summary() == merged
 
 
 def test_compute_is_the_sum_of_the_terms(scenario, monkeypatch: pytest.MonkeyPatch) -> None:
