@@ -5,6 +5,8 @@ Space Manipulators", Appl. Sci. 2025, 15(3), 1133, on Pinocchio (dynamics), coal
 geometry) and ProxSuite (QPs).
 """
 
+from importlib import metadata
+
 from hrsm.errors import HrsmError, HrsmWarning, InvalidParameterError, InvalidStateError, UrdfError
 from hrsm.model import Robot
 from hrsm.params import (
@@ -17,7 +19,12 @@ from hrsm.params import (
     paper_arm,
 )
 
-__version__ = "0.1.0"
+try:
+    #: The version, in one place: ``[project] version`` in pyproject.toml, read from the
+    #: installed metadata (an editable install has it too).
+    __version__ = metadata.version("hrsm")
+except metadata.PackageNotFoundError:  # imported from a source tree that was never installed
+    __version__ = "0+unknown"
 
 __all__ = [
     "ArmParameters",

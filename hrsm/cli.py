@@ -22,6 +22,26 @@ app = typer.Typer(
 )
 
 
+def _print_version(value: bool) -> None:
+    if value:
+        from hrsm import __version__
+
+        typer.echo(f"hrsm {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _options(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", callback=_print_version, is_eager=True, help="Print the version and exit."
+        ),
+    ] = False,
+) -> None:
+    """hrsm: control and simulation of hyper-redundant space manipulators."""
+
+
 def _fail(error: HrsmError) -> None:
     typer.echo(f"error: {error}", err=True)
     raise typer.Exit(code=2)
@@ -33,10 +53,13 @@ def urdf(
         bool, typer.Option("--check", help="Fail if the committed files differ from the tables.")
     ] = False,
     out: Annotated[
-        Path | None, typer.Option("--out", help="Folder to write to (default: the repo's urdf/).")
+        Path | None,
+        typer.Option(
+            "--out", help="Folder (default: urdf/ in a clone of hrsm, else the current directory)"
+        ),
     ] = None,
 ) -> None:
-    """Generate urdf/hrsm_scenario{1,2}.urdf from the paper's tables (or check them)."""
+    """Generate hrsm_scenario{1,2}.urdf from the paper's tables (or check them)."""
     from hrsm.model.urdf import check_paper_urdfs, write_paper_urdfs
 
     if check:

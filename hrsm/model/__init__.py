@@ -11,8 +11,8 @@ from hrsm.model.loading import (
 from hrsm.model.robot import Robot, RobotSummary
 from hrsm.model.serialize import arm_from_dict, cylinder_from_dict, world_from_run_info
 from hrsm.model.urdf import (
-    URDF_DIRECTORY,
     check_paper_urdfs,
+    default_urdf_directory,
     generate_urdf,
     paper_urdf_path,
     write_paper_urdfs,
@@ -21,7 +21,6 @@ from hrsm.model.world import Cylinder, FreeObject, World
 
 __all__ = [
     "BASE_JOINT_NAME",
-    "URDF_DIRECTORY",
     "Cylinder",
     "FreeObject",
     "Robot",
@@ -32,6 +31,7 @@ __all__ = [
     "capsule_placement",
     "check_paper_urdfs",
     "cylinder_from_dict",
+    "default_urdf_directory",
     "generate_urdf",
     "link_capsule_name",
     "link_capsules_geometry_model",

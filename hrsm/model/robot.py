@@ -123,21 +123,20 @@ class Robot:
 
     @classmethod
     def paper(cls, scenario: int, base_motion: BaseMotion | str | None = None) -> Robot:
-        """The paper's robot of scenario 1 or 2, loaded from the committed ``urdf/`` file.
+        """The paper's robot of scenario 1 or 2, from its URDF generated in memory.
+
+        The text is the one committed as ``urdf/hrsm_scenario{1,2}.urdf`` (``hrsm urdf
+        --check`` holds them equal), so no file is read: an installed hrsm builds the same
+        model with or without a repository around it.
 
         Args:
             scenario: 1 (Table 1 axes) or 2 (Table 4 axes).
             base_motion: Defaults to the paper's: fixed in scenario 1, attitude-free in 2.
         """
-        from hrsm.model.urdf import paper_urdf_path
-
         arm = paper_arm(scenario)
         if base_motion is None:
             base_motion = BaseMotion.FIXED if scenario == 1 else BaseMotion.ATTITUDE
-        path = paper_urdf_path(scenario)
-        if path.exists():
-            return cls.from_urdf(path, arm, base_motion)
-        return cls(arm, base_motion)
+        return cls(arm, base_motion, source=f"hrsm_scenario{scenario}.urdf (generated)")
 
     @classmethod
     def from_urdf(

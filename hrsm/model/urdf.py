@@ -1,8 +1,10 @@
 """Generate the arm's URDF from the parameter tables (paper Tables 1, 2 and 4).
 
-The URDF files in ``urdf/`` are produced by :func:`write_paper_urdfs` and committed;
-:func:`check_paper_urdfs` regenerates them in memory and reports any difference, so the tables
-in :mod:`hrsm.params` and the files cannot drift apart.
+The URDF files in the repository's top-level ``urdf/`` are produced by
+:func:`write_paper_urdfs` and committed; :func:`check_paper_urdfs` regenerates them in memory
+and reports any difference, so the tables in :mod:`hrsm.params` and the files cannot drift
+apart. At run time nothing reads them: :meth:`hrsm.model.Robot.paper` generates the same text
+in memory, so an installed hrsm (a wheel, no repository) builds the same models.
 
 Layout of the generated robot:
     * ``base``: the satellite, inertia at its centre of mass (the base frame's origin), a box.
@@ -28,15 +30,30 @@ import numpy as np
 from hrsm.params import ArmParameters, paper_arm
 
 __all__ = [
-    "URDF_DIRECTORY",
     "check_paper_urdfs",
+    "default_urdf_directory",
     "generate_urdf",
     "paper_urdf_path",
     "write_paper_urdfs",
 ]
 
-#: The repository's ``urdf/`` folder, where the generated files are committed.
-URDF_DIRECTORY = Path(__file__).resolve().parents[2] / "urdf"
+#: The source checkout's root, if hrsm runs from one (an editable install or ``PYTHONPATH``):
+#: the folder holding ``pyproject.toml`` beside the ``hrsm`` package. In an installed wheel it
+#: is ``site-packages``, which has no ``pyproject.toml``.
+_SOURCE_ROOT = Path(__file__).resolve().parents[2]
+
+
+def default_urdf_directory() -> Path:
+    """Where ``hrsm urdf`` writes and checks when no folder is given.
+
+    Returns:
+        The repository's ``urdf/`` folder when hrsm runs from a source checkout (where the
+        generated files are committed), otherwise the current directory (an installed hrsm
+        never writes into ``site-packages`` or beside it).
+    """
+    if (_SOURCE_ROOT / "pyproject.toml").is_file():
+        return _SOURCE_ROOT / "urdf"
+    return Path.cwd()
 
 
 def _number(value: float) -> str:
@@ -145,17 +162,21 @@ def generate_urdf(arm: ArmParameters) -> str:
 
 
 def paper_urdf_path(scenario: int, directory: Path | None = None) -> Path:
-    """Path of the committed URDF of scenario 1 or 2."""
-    return (directory or URDF_DIRECTORY) / f"hrsm_scenario{scenario}.urdf"
+    """Path of the URDF of scenario 1 or 2 in ``directory`` (default: the default folder)."""
+    return (directory or default_urdf_directory()) / f"hrsm_scenario{scenario}.urdf"
 
 
 def write_paper_urdfs(directory: Path | None = None) -> list[Path]:
     """Write ``hrsm_scenario1.urdf`` and ``hrsm_scenario2.urdf`` from the tables.
 
+    Args:
+        directory: Folder to write to (created if missing); default
+            :func:`default_urdf_directory`.
+
     Returns:
         The paths written.
     """
-    directory = directory or URDF_DIRECTORY
+    directory = directory or default_urdf_directory()
     directory.mkdir(parents=True, exist_ok=True)
     written = []
     for scenario in (1, 2):
@@ -167,6 +188,9 @@ def write_paper_urdfs(directory: Path | None = None) -> list[Path]:
 
 def check_paper_urdfs(directory: Path | None = None) -> list[str]:
     """Compare the committed URDFs with freshly generated ones.
+
+    Args:
+        directory: Folder holding the files; default :func:`default_urdf_directory`.
 
     Returns:
         One message per file that is missing or differs (with a short unified diff); an

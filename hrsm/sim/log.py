@@ -93,9 +93,11 @@ def atomic_write(path: Path, write: Any, suffix: str = ".tmp") -> None:
 
 
 def package_versions() -> dict[str, str | None]:
-    """Versions of the packages a run depends on."""
-    versions: dict[str, str | None] = {}
-    for package in ("hrsm", "pin", "coal", "numpy", "proxsuite"):
+    """Versions of the packages a run depends on (hrsm's is :data:`hrsm.__version__`)."""
+    from hrsm import __version__
+
+    versions: dict[str, str | None] = {"hrsm": __version__}
+    for package in ("pin", "coal", "numpy", "proxsuite"):
         try:
             versions[package] = metadata.version(package)
         except metadata.PackageNotFoundError:
