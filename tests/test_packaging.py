@@ -15,10 +15,12 @@ import subprocess
 import sys
 import tomllib
 import zipfile
+from importlib import metadata
 from pathlib import Path
 
 import numpy as np
 import pytest
+from packaging.version import Version
 
 import hrsm
 import hrsm.model.robot as robot_module
@@ -41,6 +43,13 @@ BUILD_INPUTS = ("pyproject.toml", "README.md", "LICENSE", "hrsm")
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
     """The wheel built from the checkout, and pip's combined output."""
+    try:
+        setuptools = Version(metadata.version("setuptools"))
+    except metadata.PackageNotFoundError:
+        setuptools = Version("0")
+    assert setuptools >= Version("77"), (
+        f"setuptools {setuptools} cannot build hrsm (needs >= 77): reinstall the test extra"
+    )
     source = tmp_path_factory.mktemp("source")
     for name in BUILD_INPUTS:
         path = ROOT / name
@@ -69,7 +78,10 @@ def _package_files() -> set[str]:
     return {
         path.relative_to(ROOT).as_posix()
         for path in (ROOT / "hrsm").rglob("*")
-        if path.is_file() and "__pycache__" not in path.parts and path.suffix != ".pyc"
+        if path.is_file()
+        and "__pycache__" not in path.parts
+        and not path.name.startswith(".")  # editor swap files, .DS_Store
+        and not path.name.endswith(("~", ".pyc", ".orig", ".rej"))
     }
 
 
