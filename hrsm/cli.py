@@ -330,3 +330,62 @@ def sweep(
     )
     if result.exit_code:
         raise typer.Exit(code=result.exit_code)
+
+
+@app.command()
+def tune(
+    spec: Annotated[Path, typer.Argument(help="The tuning spec (TOML)")],
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Study folder (default runs/tune_<spec>)")
+    ] = None,
+    workers: Annotated[
+        int | None, typer.Option("--workers", help="LocalCluster processes (default: CPUs)")
+    ] = None,
+    scheduler: Annotated[
+        str | None, typer.Option("--scheduler", help="Dask scheduler address, tcp://HOST:PORT")
+    ] = None,
+    scheduler_file: Annotated[
+        Path | None, typer.Option("--scheduler-file", help="Dask scheduler file (JSON)")
+    ] = None,
+    serial: Annotated[
+        bool, typer.Option("--serial", help="A plain loop in this process (debugging)")
+    ] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar")] = False,
+) -> None:
+    """Tune gains with Optuna; trials run as sweep points (resumes into the same --out).
+
+    Writes DIR/study.journal, trials.csv, best.toml (a scenario file for hrsm run) and
+    summary.md. Exit codes: 0 a feasible trial was found; 2 bad spec, key or value, or an
+    unusable baseline (no trial ran); 3 no trial is feasible (no best.toml).
+    """
+    import functools
+
+    from hrsm.sweep.executor import check_executor_options, open_executor
+    from hrsm.tune import load_tune_spec, run_study
+
+    try:
+        check_executor_options(serial, scheduler, scheduler_file, workers)
+        parsed = load_tune_spec(spec)
+        executor = functools.partial(
+            open_executor,
+            serial=serial,
+            scheduler=scheduler,
+            scheduler_file=scheduler_file,
+            workers=workers,
+        )
+        result = run_study(parsed, out, executor=executor, progress=not quiet)
+    except HrsmError as error:
+        _fail(error)
+    done = len(result.rows) - len(result.ran)
+    feasible = sum(row["feasible"] for row in result.rows)
+    typer.echo(
+        f"{result.out}: {len(result.rows)} trials ({done} done before) on {result.executor}: "
+        f"{feasible} feasible; trials.csv, summary.md"
+    )
+    if result.best is None:
+        typer.echo("error: no feasible trial: no best.toml written", err=True)
+        raise typer.Exit(code=result.exit_code)
+    typer.echo(
+        f"best: trial {result.best['number']}, objective {result.best['objective']:.4g}: "
+        f"{result.out / 'best.toml'}"
+    )
