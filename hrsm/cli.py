@@ -360,11 +360,15 @@ def tune(
     """
     import functools
 
+    from hrsm.sweep import SpecError
     from hrsm.sweep.executor import check_executor_options, open_executor
     from hrsm.tune import load_tune_spec, run_study
 
     try:
-        check_executor_options(serial, scheduler, scheduler_file, workers)
+        try:
+            check_executor_options(serial, scheduler, scheduler_file, workers)
+        except SpecError as error:  # its messages name hrsm sweep
+            raise SpecError("hrsm tune", error.key, error.problem) from None
         parsed = load_tune_spec(spec)
         executor = functools.partial(
             open_executor,

@@ -366,6 +366,17 @@ def test_best_toml_is_a_scenario_file_hrsm_run_accepts(serial: TuneResult, tmp_p
     )
     assert result.returncode == 0, result.stderr
     assert (tmp_path / "run" / "metrics.json").is_file()
+    result = subprocess.run(
+        [
+            *(str(BIN / "hrsm"), "compare", str(best), "--duration", "0.05", "--quiet"),
+            *("--out", str(tmp_path / "compare")),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "compare" / "comparison.md").is_file()
 
 
 def test_the_same_spec_gives_the_same_trials(serial: TuneResult, folder: Path) -> None:
@@ -461,3 +472,31 @@ def test_no_feasible_trial_means_no_best_toml_and_exit_3(folder: Path) -> None:
     rows = _csv(out / "trials.csv")
     assert len(rows) == 1 and rows[0]["feasible"] == "False" and rows[0]["state"] == "COMPLETE"
     assert math.isfinite(float(rows[0]["objective"]))
+
+
+def test_a_zero_baseline_metric_stops_before_any_trial_and_a_fix_resumes(folder: Path) -> None:
+    out = folder / "zero"
+    no_contact = _write(
+        folder, "zero.toml", _spec(trials=1, batch=1, objective={"peak_normal_force_N": 1.0})
+    )
+    with pytest.raises(TuneError, match=r"objective.peak_normal_force_N: is 0 in the baseline"):
+        run_study(no_contact, out, executor="serial", progress=False)
+    assert (out / "study.journal").is_file() and not (out / "trials.csv").exists()
+    fixed = _write(
+        folder, "zero.toml", _spec(trials=1, batch=1, objective={"ee_position_rmse_m": 1.0})
+    )
+    result = run_study(fixed, out, executor="serial", progress=False)
+    assert result.ran == [0] and result.best is not None
+
+
+@pytest.mark.parametrize(
+    "options", [["--serial", "--scheduler", "tcp://127.0.0.1:1"], ["--workers", "0"]]
+)
+def test_contradictory_executor_options_exit_2(folder: Path, options: list[str]) -> None:
+    result = subprocess.run(
+        [str(BIN / "hrsm"), "tune", str(folder / "study.toml"), *options],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 2 and "hrsm tune" in result.stderr, result.stderr

@@ -83,6 +83,15 @@ class TuneResult:
     executor: str = ""
 
     @property
+    def frame(self) -> Any:
+        """The rows as a ``pandas.DataFrame`` (columns as in trials.csv)."""
+        import pandas as pd
+
+        from hrsm.tune.outputs import trial_columns
+
+        return pd.DataFrame(self.rows, columns=trial_columns(self.spec))
+
+    @property
     def exit_code(self) -> int:
         """0 with a feasible trial (best.toml written), else 3 (``hrsm tune``'s exit code)."""
         return 0 if self.best is not None else 3
@@ -117,6 +126,8 @@ def _storage(out: Path) -> Any:
 def open_study(out: str | os.PathLike[str], spec: TuneSpec) -> Any:
     """Create or load the study of ``spec`` in ``out/study.journal``.
 
+    A study in which nothing ran yet (its baseline stopped it, say) takes the new spec.
+
     Raises:
         TuneError: the journal holds a study of another spec or scenario file.
     """
@@ -129,7 +140,8 @@ def open_study(out: str | os.PathLike[str], spec: TuneSpec) -> Any:
     )
     identity = _identity(spec)
     stored = study.user_attrs.get("identity")
-    if stored is None:
+    untouched = "baseline" not in study.user_attrs and not study.get_trials(deepcopy=False)
+    if stored is None or (stored != identity and untouched):  # nothing ran: a fixed spec
         study.set_user_attr("identity", identity)
     elif stored != identity:
         what = next(k for k in identity if identity[k] != stored.get(k))
