@@ -122,6 +122,8 @@ def serial(folder: Path) -> TuneResult:
         ({"space": {KD: {"low": -1.0, "high": 2.0, "log": True}}}, SpecError, f"space.{KD}.low"),
         ({"space": {KD: {"low": 1.0, "high": 2.0, "step": 1}}}, SpecError, f"space.{KD}.step"),
         ({"space": {KP: {"low": 1.0}}}, SpecError, f"space.{KP}.high"),
+        ({"space": {KP: {"low": 1.5, "high": 3, "int": True}}}, SpecError, f"space.{KP}"),
+        ({"space": {KP: {"low": 1.0, "high": 3.0, "log": "yes"}}}, SpecError, f"space.{KP}.log"),
         ({"space": {}}, SpecError, "space"),
         ({"space": {"simulation.seed": {"low": 1, "high": 2}}}, SpecError, "space.simulation.seed"),
         (
@@ -164,6 +166,11 @@ def test_a_good_spec_parses_with_its_defaults(folder: Path) -> None:
     assert spec.seeds == (1,)  # the scenario file's simulation.seed
     assert list(spec.space) == [KP, KD] and spec.space[KD].log and not spec.space[KP].log
     assert spec.bounds == () and spec.status is None and spec.baseline == {}
+    integer = parse_tune_spec(
+        _spec(space={KP: {"low": 2, "high": 30, "int": True, "log": True}}), "study.toml", folder
+    )
+    distribution = integer.space[KP].distribution()
+    assert type(distribution).__name__ == "IntDistribution" and distribution.log
 
 
 def test_the_gp_sampler_names_what_it_needs(folder: Path) -> None:

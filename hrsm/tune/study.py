@@ -39,6 +39,7 @@ from typing import Any
 
 import tomli_w
 
+# the sweep's own executor choice (serial | local | address | Client | Executor | factory)
 from hrsm.sweep.campaign import _executor as sweep_executor
 from hrsm.sweep.executor import Executor
 from hrsm.sweep.point import PointOutcome, PointTask
@@ -168,7 +169,7 @@ def _run_metrics(spec: TuneSpec, seed: int, outcome: PointOutcome | None) -> Run
 
 
 def _run_points(
-    executor: Executor, jobs: Sequence[tuple[str, PointPlan]], on_outcome: Any = None
+    executor: Executor, jobs: Sequence[tuple[str, PointPlan]]
 ) -> dict[str, PointOutcome]:
     """Run ``(point id, plan)`` jobs at once; the outcomes by point id."""
     campaign = uuid.uuid4().hex[:12]
@@ -178,8 +179,6 @@ def _run_points(
     def collect(outcome: PointOutcome) -> None:
         outcome.files = {}  # the metrics are in outcome.metrics; no file is kept
         outcomes[outcome.point] = outcome
-        if on_outcome is not None:
-            on_outcome(outcome)
 
     executor.run(tasks, collect)
     return outcomes
