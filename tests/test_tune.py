@@ -507,3 +507,20 @@ def test_contradictory_executor_options_exit_2(folder: Path, options: list[str])
         timeout=120,
     )
     assert result.returncode == 2 and "hrsm tune" in result.stderr, result.stderr
+
+
+def test_every_trial_runs_on_every_seed(folder: Path) -> None:
+    spec = _write(folder, "seeds.toml", _spec(trials=2, seeds=[3, 4], aggregate="worst"))
+    result = run_study(spec, folder / "seeds", executor="serial", progress=False)
+    baseline = result.study.user_attrs["baseline"]
+    assert [run["seed"] for run in baseline["runs"]] == [3, 4]
+    scales = baseline["scales"]
+    for trial, row in zip(result.study.trials, result.rows, strict=True):
+        runs = trial.user_attrs["runs"]
+        assert [run["seed"] for run in runs] == [3, 4]
+        scores = [
+            run["metrics"]["ee_position_rmse_m"] / scales["ee_position_rmse_m"]
+            + 0.5 * run["metrics"]["ee_velocity_rmse_mps"] / scales["ee_velocity_rmse_mps"]
+            for run in runs
+        ]
+        assert row["objective"] == pytest.approx(max(scores), rel=1e-12)
