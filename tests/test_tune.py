@@ -260,7 +260,9 @@ def test_a_diverged_seed_is_infeasible_and_a_failed_one_fails(folder: Path) -> N
     failed = evaluate(spec, scales, [_run(1), RunMetrics(2, "failed", None, "boom")])
     assert failed.status == "failed" and failed.objective is None and failed.error == "boom"
     missing = evaluate(spec, scales, [_run(1), _run(2, ee_velocity_rmse_mps=None)])
-    assert missing.status == "failed" and "ee_velocity_rmse_mps" in (missing.error or "")
+    assert missing.objective is None and "ee_velocity_rmse_mps" in (missing.error or "")
+    diverged_early = evaluate(spec, scales, [_run(1), _run(2, "diverged", ee_position_rmse_m=None)])
+    assert diverged_early.status == "diverged" and diverged_early.objective is None
 
 
 def test_an_unusable_baseline_stops_the_study(folder: Path) -> None:

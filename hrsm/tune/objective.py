@@ -16,8 +16,11 @@ objective below that beats the baseline. Choices made here:
   convention: a constraint value ``<= 0`` is satisfied (``metric - max``, ``min - metric``,
   and 0 or 1 for the status).
 * A trial with a seed that failed (no metrics) or lacks an objective or constraint metric is
-  an Optuna ``FAIL`` (the sampler ignores it); a diverged run has metrics and is scored,
-  so ``status = "completed"`` is what keeps diverging gains out of the best trial.
+  an Optuna ``FAIL`` (the sampler ignores it; no value is made up for it). A diverged run
+  has the metrics of what it simulated and is scored when they are all there, so
+  ``status = "completed"`` is what keeps diverging gains out of the best trial; a run that
+  diverged before a metric's interval (``ee_position_rmse_m`` is measured over
+  ``metrics.tracking_interval``) is a ``FAIL`` whose ``status`` says ``diverged``.
 * A baseline metric that is 0 (or missing) cannot normalise: the study stops before any
   trial with an error naming it (a short run may have no contact at all, say).
 """
@@ -170,7 +173,7 @@ def evaluate(spec: TuneSpec, scales: Mapping[str, float], runs: Sequence[RunMetr
     if missing:
         seed, name = missing[0]
         problem = f"{name} has no finite value on seed {seed}" + (f" ({error})" if error else "")
-        return Evaluation("failed", empty, None, {}, problem, tuple(runs))
+        return Evaluation(status, empty, None, {}, problem, tuple(runs))
     values = [{name: float(run.metrics[name]) for name in spec.metrics} for run in runs]  # type: ignore[index, arg-type]
     scores = [
         math.fsum(w * v[name] / scales[name] for name, w in spec.objective.items()) for v in values

@@ -142,11 +142,11 @@ def _plot_pareto(
     on_front = {row["number"] for row in front}
     for axis, (x, y) in zip(axes, pairs, strict=False):
         groups = (
-            ([r for r in rows if not r["feasible"]], "x", "C3", "infeasible"),
-            ([r for r in rows if r["feasible"] and r["number"] not in on_front], "o", "C0", ""),
-            (list(front), "o", "C1", "Pareto front"),
+            ([r for r in rows if not r["feasible"]], "x", "C3", "infeasible", 2),
+            ([r for r in rows if r["feasible"] and r["number"] not in on_front], "o", "C0", "", 2),
+            (list(front), "o", "C1", "Pareto front", 3),
         )
-        for chosen, marker, colour, label in groups:
+        for chosen, marker, colour, label, order in groups:
             if chosen:
                 axis.scatter(
                     [r[x] for r in chosen],
@@ -154,10 +154,18 @@ def _plot_pareto(
                     marker=marker,
                     color=colour,
                     label=label or "feasible",
+                    zorder=order,
                 )
-        if baseline is not None:
+        if baseline is not None:  # hollow and below, so that a trial on it stays visible
             axis.scatter(
-                [baseline[x]], [baseline[y]], marker="*", s=120, color="k", label="baseline"
+                [baseline[x]],
+                [baseline[y]],
+                marker="*",
+                s=220,
+                facecolors="none",
+                edgecolors="k",
+                label="baseline",
+                zorder=4,
             )
         axis.set_xlabel(x)
         axis.set_ylabel(y)
@@ -226,6 +234,8 @@ def write_summary(
     figures.mkdir(exist_ok=True)
     _plot_history(figures / "history.png", spec, rows)
     lines += ["## Optimisation history", "", "![history](figures/history.png)", ""]
+    if failed:
+        lines += [f"{len(failed)} failed trial(s) have no objective and are not drawn.", ""]
     values, note = importances(spec, study)
     lines += ["## Parameter importances", "", note, ""]
     if values is not None:
