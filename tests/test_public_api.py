@@ -53,7 +53,14 @@ def test_cli_urdf_check_and_info() -> None:
 
 
 def test_cli_help_on_every_command() -> None:
-    for command in ([], ["urdf"], ["info"], ["demo"], ["run"], ["compare"], ["view"], ["bench"]):
+    from hrsm.cli import app
+
+    names = [
+        command.name or command.callback.__name__.replace("_", "-")
+        for command in app.registered_commands
+    ]
+    assert {"run", "compare", "sweep", "tune", "view"} <= set(names), names
+    for command in ([], *([name] for name in names)):
         result = _hrsm(*command, "--help")
         assert result.returncode == 0 and "Usage" in result.stdout, command
 

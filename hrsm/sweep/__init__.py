@@ -9,7 +9,7 @@ resumes (:mod:`hrsm.sweep.folder`) and ends with ``results.csv``
 """
 
 from hrsm.sweep.aggregate import flatten, write_results
-from hrsm.sweep.campaign import SweepResult, plan_sweep, run_sweep
+from hrsm.sweep.campaign import SweepResult, choose_executor, plan_sweep, run_sweep
 from hrsm.sweep.errors import SpecError, SweepFolderError
 from hrsm.sweep.executor import DaskExecutor, SerialExecutor, local_cluster, open_executor
 from hrsm.sweep.overrides import apply_overrides, format_key, parse_key, set_value
@@ -29,6 +29,7 @@ __all__ = [
     "SweepResult",
     "SweepSpec",
     "apply_overrides",
+    "choose_executor",
     "expand",
     "flatten",
     "format_key",

@@ -99,7 +99,15 @@ def plan_sweep(spec: SpecLike) -> SweepPlan:
 
 
 @contextlib.contextmanager
-def _executor(executor: Any, workers: int | None) -> Iterator[Executor]:
+def choose_executor(executor: Any, workers: int | None) -> Iterator[Executor]:
+    """Open the executor that ``run_sweep``'s (and ``run_study``'s) ``executor`` names.
+
+    Args:
+        executor: None (the environment's or a LocalCluster), ``"local"``, ``"serial"``, a
+            scheduler address, an opened executor, a ``distributed.Client``, or a callable
+            that opens one (called only when a point is left to run).
+        workers: LocalCluster processes (default: the CPUs).
+    """
     if executor is None:
         with open_executor(workers=workers) as chosen:
             yield chosen
@@ -212,7 +220,7 @@ def run_sweep(
             )
 
         try:
-            with _executor(executor, workers) as chosen:
+            with choose_executor(executor, workers) as chosen:
                 description = chosen.description
                 chosen.run(tasks, on_outcome)
         finally:
