@@ -325,7 +325,7 @@ class ContactGeometry:
         self._callback = pin.CollisionCallBackCollect(self.geometry_model, self.geometry_data)
         self._found = self._callback.pair_indexes  # a live view of the callback's vector
         self._v: np.ndarray | None = None
-        self._jacobian = self.data.J
+        self._jacobian = self.data.J.reshape(6, self.model.nv)  # (6,) when nv = 1
         self._q_shape = (self.model.nq,)
         self._v_shape = (self.model.nv,)
         self._tabulate_pairs()
@@ -454,7 +454,8 @@ class ContactGeometry:
         self._v = v
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateGeometryPlacements(self.model, self.data, self.geometry_model, self.geometry_data)
-        self._jacobian = self.data.J  # a view of data.J, refreshed with the data
+        # a view of data.J, refreshed with the data (reshaped: eigenpy gives (6,) for nv = 1)
+        self._jacobian = self.data.J.reshape(6, self.model.nv)
 
     # ---------------------------------------------------------------- queries
     def _candidates(self) -> list[int]:
