@@ -7,8 +7,8 @@ numpy Kane's method of ``hrsm.kane`` (paper eqs. (4)-(7), built from the paper's
 not from the URDF).
 
 Prints: the largest relative difference of each quantity between the two, and the median
-wall time of each computation (Pinocchio in µs, Kane in ms). Exits with code 1 if they
-disagree beyond 1e-9.
+wall time of each computation (Pinocchio in µs, called through ``Robot`` with its input
+checks; Kane in ms). Exits with code 1 if they disagree beyond 1e-9.
 
 Run: ``python examples/dynamics.py [--quick]`` (or ``HRSM_EXAMPLES_QUICK=1``).
 """

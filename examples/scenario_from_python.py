@@ -9,7 +9,8 @@ none, need ``hrsm compare`` and are left out).
 
 Writes: ``scenario1_override.toml`` and the run folder ``runs/scenario1_override/`` (log,
 ``run.json``, ``metrics.json``; figures, report and replay unless ``--quick``). Prints the
-overrides, a few metrics and one line per claim (met, not met or n.a., with its evidence).
+overrides, a few metrics and one line per claim (met, not met or n.a., with its evidence):
+a run of a few seconds ends before the wrap closes (the force claim is then not met).
 
 Run: ``python examples/scenario_from_python.py [--quick]`` (or ``HRSM_EXAMPLES_QUICK=1``).
 """

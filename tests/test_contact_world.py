@@ -647,3 +647,21 @@ def test_end_face_contact_uses_the_flat_stiffness(free: bool) -> None:
     for contact, K in zip(wrap.contacts, wrap.stiffness, strict=True):
         assert not model.geometry.cylinder_face_contact(contact.pair, contact.point_other_world)
         assert abs(K - curved) <= 1e-15 * curved
+
+
+def test_one_dof_world_matches_the_same_link_in_a_longer_chain() -> None:
+    """A one-link world (eigenpy gives its Jacobian as (6,)) has link 1's forces of two links."""
+    rate = np.array([-2.0, 0.0])  # link 1 swings into the cylinder, link 2 rigidly with it
+    evaluations = []
+    for n_links in (1, 2):
+        robot = Robot.from_params(chain_arm(n_links, "x"), "fixed")
+        points = joint_positions(robot, robot.neutral())
+        truss = cylinder_beside(points, 1, np.array([0.0, 0.0, -1.0]), (1, 0, 0), 0.25, 2e-4, "t")
+        world = World(robot, obstacles=[truss])
+        q = world.initial_configuration(robot.neutral())
+        evaluations.append(ContactModel(world).evaluate(q, rate[:n_links]))
+    one, two = evaluations
+    assert len(one.contacts) == len(two.contacts) == 1, "link 1 touches the cylinder"
+    assert one.normal_forces[0] > 0.0
+    npt.assert_allclose(one.forces_world, two.forces_world, rtol=1e-12)
+    npt.assert_allclose(one.generalized_force, two.generalized_force[:1], rtol=1e-12)
