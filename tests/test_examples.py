@@ -30,6 +30,7 @@ PROMISES: dict[str, tuple[tuple[str, str], ...]] = {
     ),
     "scenario_from_python.py": (("stdout", "claim [met] Penetration below 5 mm"),),
     "sweep.py": (("file", "runs/sweep_example_quick/results.csv"),),
+    "tune.py": (("file", "runs/tune_example_quick/best.toml"), ("stdout", "best trial")),
 }
 #: file -> arguments after ``--quick``
 ARGUMENTS: dict[str, tuple[str, ...]] = {"live_view.py": ("--no-browser",)}
