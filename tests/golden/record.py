@@ -6,18 +6,19 @@ reruns every case and compares every logged channel to these files.
 
 Re-record only for a change that is *meant* to alter the numbers, and say so in the commit:
 
-    .venv/bin/python -m tests.golden.record
+    .venv/bin/python -m tests.golden.record [CASE ...]
 """
 
 from __future__ import annotations
 
+import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
 DURATION = 2.0
-"""Simulated time of each golden run [s]."""
+"""Simulated time of each golden run [s], unless its case names another."""
 
 CASES: dict[str, dict] = {
     "scenario1_paper": {"scenario": "scenario1", "controller": "paper", "impedance": True},
@@ -34,6 +35,14 @@ CASES: dict[str, dict] = {
         "impedance": False,
     },
     "scenario2_qp": {"scenario": "scenario2", "controller": "qp", "impedance": None},
+    # No case above touches anything (scenario 2's first contact is at 2.92 s): this one
+    # holds the contact path (first impacts of the wrap on the object) to the same bound.
+    "scenario2_paper_contact": {
+        "scenario": "scenario2",
+        "controller": "paper",
+        "impedance": True,
+        "duration": 3.5,
+    },
 }
 """Name of each golden case and the ``run_scenario`` arguments that produce it."""
 
@@ -59,7 +68,7 @@ def run_case(name: str) -> dict[str, np.ndarray]:
             Path(folder) / name,
             impedance=case["impedance"],
             controller=case["controller"],
-            duration=DURATION,
+            duration=case.get("duration", DURATION),
             progress=False,
             figures=False,
         )
@@ -76,7 +85,7 @@ def run_case(name: str) -> dict[str, np.ndarray]:
 
 def main() -> None:
     """Record every case into ``tests/golden/<case>.npz``."""
-    for name in CASES:
+    for name in sys.argv[1:] or CASES:
         channels = run_case(name)
         np.savez_compressed(GOLDEN_DIRECTORY / f"{name}.npz", **channels)
         print(f"{name}: {len(channels)} channels")
