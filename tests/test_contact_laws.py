@@ -239,47 +239,64 @@ def test_friction_rejects_bad_inputs() -> None:
     assert isinstance(ContactMaterial(), ContactMaterial)
 
 
-# ------------------------------------------------------------------ scalar hot-path kernels
-def test_scalar_kernels_match_the_vectorised_laws() -> None:
-    """The per-contact float kernels of ContactModel.evaluate are the same laws."""
-    from hrsm.contact.friction import _stribeck_friction_scale
-    from hrsm.contact.normal_force import _flores_normal_force_scalar
+# ------------------------------------------------------------------ the compiled hot path
+@pytest.mark.parametrize("restitution", [MATERIAL.restitution, 0.3, 1.0])
+def test_compiled_kernel_runs_the_array_laws(restitution: float) -> None:
+    """contact_kernel's Flores, Stribeck, kinematics and τ_c equal the numpy forms (1e-12)."""
+    from hrsm.contact.kernel import LAW_COLUMNS, ROW_COLUMNS, contact_kernel
 
+    material = dataclasses.replace(MATERIAL, restitution=restitution)
     rng = np.random.default_rng(7)
-    n = 400
+    n, nv = 400, 6
     K = 10.0 ** rng.uniform(6, 10, n)
-    depth = rng.uniform(-1e-3, 5e-3, n)
-    rate = rng.normal(scale=0.5, size=n)
-    impact = np.abs(rng.normal(scale=0.3, size=n))
-    materials = (
-        MATERIAL,
-        self_contact_material(MATERIAL),
-        dataclasses.replace(MATERIAL, restitution=1.0),
+    depth = rng.uniform(1e-7, 5e-3, n)
+    normals = rng.normal(size=(n, 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    points = rng.normal(size=(n, 3))
+    # J = identity and a random relative support m per pair: the twist of contact c is m_c ∘ v
+    jacobian = np.eye(6)
+    support = rng.normal(size=(n, nv)) * 10.0 ** rng.uniform(-8, 0, (n, 1))
+    support[0] = 0.0  # zero slip and zero rate
+    v = rng.normal(size=nv)
+    stored = np.where(rng.random(n) < 0.5, np.abs(rng.normal(scale=0.3, size=n)), -1.0)
+    laws = np.empty((n, len(LAW_COLUMNS)))
+    laws[:] = (
+        0.0,
+        0.0,
+        restitution,
+        material.force_exponent,
+        material.dynamic_friction,
+        material.static_friction,
+        material.stribeck_velocity,
+        material.stribeck_exponent,
     )
-    for material in materials:
-        expected = flores_normal_force(
-            K, depth, rate, impact, material.restitution, material.force_exponent
-        )
-        scalar = [
-            _flores_normal_force_scalar(
-                *args, material.restitution, material.force_exponent, IMPACT_SPEED_FLOOR
-            )
-            for args in zip(K.tolist(), depth.tolist(), rate.tolist(), impact.tolist(), strict=True)
-        ]
-        npt.assert_allclose(scalar, expected, rtol=1e-13, atol=0.0, err_msg="Flores, scalar")
-        slip = rng.normal(size=(n, 3)) * 10.0 ** rng.uniform(-8, 1, (n, 1))
-        slip[0] = 0.0
-        f_n = np.maximum(expected, 0.0)
-        expected_friction = stribeck_friction_force(slip, f_n, material)
-        speeds = np.linalg.norm(slip, axis=1)
-        scales = [
-            _stribeck_friction_scale(speed, force, material, 1e-2)
-            for speed, force in zip(speeds.tolist(), f_n.tolist(), strict=True)
-        ]
-        npt.assert_allclose(
-            np.array(scales)[:, None] * slip,
-            expected_friction,
-            rtol=1e-12,
-            atol=1e-300,
-            err_msg="Stribeck, scalar",
-        )
+    laws[:, 0] = laws[:, 1] = K
+    rows = np.empty((n, len(ROW_COLUMNS)))
+    tau, wrench = np.zeros(nv), np.zeros(6)
+    count = contact_kernel(
+        np.arange(n), -depth, points, points, normals, np.ones(n, dtype=bool), jacobian, v,
+        support, np.ones(n), laws, np.zeros(n, dtype=bool), np.zeros((n, 3)), np.zeros((n, 3)),
+        np.full(n, math.inf), stored, IMPACT_SPEED_FLOOR, 1e-2, np.zeros(3), rows,
+        np.empty(n, dtype=np.int64), np.empty(n, dtype=bool), tau, wrench,
+    )  # fmt: skip
+    assert count == n
+    twist = support * v
+    velocity = twist[:, :3] + np.cross(twist[:, 3:], points)
+    normal_velocity = np.einsum("ij,ij->i", velocity, normals)
+    slip = velocity - normal_velocity[:, None] * normals
+    npt.assert_allclose(rows[:, 1], -normal_velocity, rtol=1e-12, atol=1e-300, err_msg="rate")
+    npt.assert_allclose(
+        rows[:, 8:11], slip, rtol=0, atol=1e-12 * np.abs(velocity).max(), err_msg="slip"
+    )
+    speed = np.where(stored >= 0.0, stored, np.maximum(rows[:, 1], IMPACT_SPEED_FLOOR))
+    npt.assert_array_equal(rows[:, 14], speed)
+    f_n = flores_normal_force(
+        K, depth, rows[:, 1], speed, restitution, material.force_exponent, IMPACT_SPEED_FLOOR
+    )
+    npt.assert_allclose(rows[:, 15], f_n, rtol=1e-12, atol=0.0, err_msg="Flores")
+    f_t = stribeck_friction_force(rows[:, 8:11], f_n, material, 1e-2)
+    npt.assert_allclose(rows[:, 19:22], f_t, rtol=1e-12, atol=1e-300, err_msg="Stribeck")
+    force = f_n[:, None] * normals + f_t
+    npt.assert_allclose(rows[:, 16:19], force, rtol=1e-12, atol=1e-12 * np.abs(force).max())
+    expected_tau = np.sum(support * np.hstack((force, np.cross(points, force))), axis=0)
+    npt.assert_allclose(tau, expected_tau, rtol=0, atol=1e-12 * np.abs(expected_tau).max())

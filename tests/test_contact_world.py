@@ -596,15 +596,18 @@ def test_evaluations_keep_their_own_state() -> None:
         npt.assert_array_equal(late.normal_world, now.normal_world)
     assert first.memory == fresh.memory
     assert first.contacts is first.contacts, "built once"
-    # detect_contacts on the public distance queries finds the same contacts
+    # detect_contacts on the public distance queries finds the same contacts; its velocities
+    # are a numpy product where the compiled kernel sums a loop: equal to the last bits
     geometry = ContactGeometry(world)
     geometry.update(q, v)
     detected = detect_contacts(geometry, geometry.nearby_pairs())
     for found, now in zip(detected, fresh.contacts, strict=True):
         assert found.pair == now.pair
         npt.assert_array_equal(found.point_world, now.point_world)
-        npt.assert_array_equal(found.tangential_velocity_world, now.tangential_velocity_world)
-        assert found.depth_rate == now.depth_rate
+        npt.assert_allclose(
+            found.tangential_velocity_world, now.tangential_velocity_world, rtol=0, atol=1e-15
+        )
+        assert found.depth_rate == pytest.approx(now.depth_rate, rel=0, abs=1e-15)
 
 
 def test_point_velocity_matches_pinocchio() -> None:

@@ -197,6 +197,7 @@ def test_determinism_and_round_trip(tmp_path) -> None:
         ({"log_dt": 7.5e-4}, "log_dt"),
         ({"base_torque_limit": 0.0}, "base_torque_limit"),
         ({"sensors": (ForceSensorConfig(3), ForceSensorConfig(3))}, "sensors.link"),
+        ({"integrator": "rk45"}, "integrator"),
     ],
 )
 def test_bad_config(kwargs: dict, field: str) -> None:

@@ -7,6 +7,8 @@ Where things are:
     * :mod:`~hrsm.contact.normal_force`: Flores force, eqs. (9)-(10);
     * :mod:`~hrsm.contact.friction`: Coulomb-Stribeck friction;
     * :mod:`~hrsm.contact.generalized`: J_pᵀ f, the object's wrench, force-sensor readings;
+    * :mod:`~hrsm.contact.kernel`: the hot path compiled with numba (detection, the laws,
+      τ_c in one call), held equal to the array laws above by tests;
     * :mod:`~hrsm.contact.model`: :class:`ContactModel`, which ties them together and keeps
       the per-pair first-touch memory.
 """

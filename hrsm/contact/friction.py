@@ -11,8 +11,6 @@ contact behaves as a stiff viscous damper of coefficient μs f_n / v_ε, which i
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import numpy.typing as npt
 
@@ -66,6 +64,9 @@ def stribeck_friction_force(
 ) -> np.ndarray:
     """Regularised Coulomb-Stribeck friction f_t = −μ(|v_t|) f_n tanh(|v_t|/v_ε) v_t/|v_t|.
 
+    The reference of the compiled hot path (:func:`hrsm.contact.kernel.contact_kernel`),
+    which runs the same operations on scalars.
+
     Args:
         tangential_velocity: Slip velocity v_t of the body the force acts on relative to the
             other body, in [m/s], shape (3,) or (n_pairs, 3), world frame.
@@ -93,44 +94,11 @@ def stribeck_friction_force(
     f_n = np.asarray(normal_force, dtype=float)
     if not np.isfinite(f_n).all() or (f_n < 0.0).any():
         raise InvalidParameterError("normal_force", f_n.tolist(), "finite numbers >= 0 [N]")
-    force = _stribeck_friction_force(
-        velocity, np.broadcast_to(f_n, velocity.shape[:1]), material, v_eps
-    )
-    return force[0] if single else force
-
-
-def _stribeck_friction_force(
-    velocity: np.ndarray, normal_force: np.ndarray, material: ContactMaterial, v_eps: float
-) -> np.ndarray:
-    """Friction on validated (n, 3) slips and (n,) normal forces (kernel of the above)."""
+    f_n = np.broadcast_to(f_n, velocity.shape[:1])
     speed = np.sqrt(np.einsum("ij,ij->i", velocity, velocity))
-    ratio = speed / v_eps
     # f_t = -mu f_n tanh(x) v_t / |v_t| with x = |v_t| / v_eps; at v_t = 0 the guarded
     # division gives tanh(0) / tiny = 0 times v_t = 0, the continuous limit
-    direction_scale = np.tanh(ratio) / np.maximum(speed, _TINY)
-    scale = -_stribeck_coefficient(speed, material) * normal_force * direction_scale
-    return scale[:, np.newaxis] * velocity
-
-
-def _stribeck_friction_scale(
-    speed: float, normal_force: float, material: ContactMaterial, v_eps: float
-) -> float:
-    """The scalar s of f_t = s v_t for one contact: :func:`_stribeck_friction_force` on floats.
-
-    The same operations in the same order on Python floats (``math`` instead of numpy):
-    for the handful of contacts of one evaluation a loop of these is several times faster
-    than the array kernel, whose cost is numpy's per-call overhead.
-
-    Args:
-        speed: |v_t| in [m/s], ≥ 0.
-        normal_force: f_n in [N], ≥ 0.
-        material: Friction parameters (Table 3).
-        v_eps: Regularisation velocity v_ε in [m/s], > 0.
-
-    Returns:
-        s in [N s/m], ≤ 0.
-    """
-    mu_d = material.dynamic_friction
-    ratio = speed / material.stribeck_velocity
-    mu = mu_d + (material.static_friction - mu_d) * math.exp(-(ratio**material.stribeck_exponent))
-    return -mu * normal_force * (math.tanh(speed / v_eps) / max(speed, _TINY))
+    direction_scale = np.tanh(speed / v_eps) / np.maximum(speed, _TINY)
+    force = (-_stribeck_coefficient(speed, material) * f_n * direction_scale)[:, np.newaxis]
+    force = force * velocity
+    return force[0] if single else force

@@ -11,18 +11,13 @@ obstacle). It is computed as J_bodyᵀ [F; p × F] with J_body the body's 6×nv 
 in the world frame, which equals J(p)ᵀ F without forming J(p). The object's share is also
 returned as a world wrench about its centre.
 
-Two implementations: :func:`generalized_contact_force`, a loop over the contacts with one
-``pin.getJointJacobian`` per body (the readable reference), and the vectorised kernel that
-:class:`hrsm.contact.ContactModel` uses. The kernel reads the world-frame Jacobian ``data.J``
-of every dof once: body j's Jacobian is J ∘ s_j (J with the columns of the dofs that do not
-move body j zeroed), so J_link − J_other = J ∘ m with m = s_link − s_other, and
+:func:`generalized_contact_force` is a loop over the contacts with one
+``pin.getJointJacobian`` per body: the readable reference. The hot path
+(:func:`hrsm.contact.kernel.contact_kernel`) reads the world-frame Jacobian ``data.J`` of
+every dof once: body j's Jacobian is J ∘ s_j (J with the columns of the dofs that do not move
+body j zeroed), so J_link − J_other = J ∘ m with m = s_link − s_other, and
 
-    τ_c = Σ_c m_c ∘ (Jᵀ [F_c; p_c × F_c])
-
-is one small matrix product and a masked sum for all the contacts (~3 µs for five, against
-~5 µs per contact for the loop; ``pin.rnea`` with external forces, the other one-call
-option, costs ~3 µs by itself, before each force is turned into a ``pin.Force`` in its
-joint's frame).
+    τ_c = Σ_c m_c ∘ (Jᵀ [F_c; p_c × F_c]).
 """
 
 from __future__ import annotations
@@ -141,25 +136,6 @@ def generalized_contact_force(
             object_force -= force
             object_moment -= _cross(point - centre, force)
     return GeneralizedContactForce(tau, object_force, object_moment)
-
-
-def _generalized_force_rows(
-    jacobian: np.ndarray, relative_support: np.ndarray, wrenches_world: np.ndarray
-) -> np.ndarray:
-    """τ_c = Σ_c m_c ∘ (Jᵀ [F_c; p_c × F_c]): :func:`generalized_contact_force`, vectorised.
-
-    Args:
-        jacobian: The world-frame Jacobian of every dof, ``data.J`` after
-            ``pin.computeJointJacobians`` (linear part at the world origin), (6, nv).
-        relative_support: m_c = s_link − s_other of each contact, (n, nv) (see
-            ``_Touching.relative_support`` in :mod:`hrsm.contact.geometry`).
-        wrenches_world: Each contact's force on the link as a wrench about the world origin,
-            [F_c; p_c × F_c] in [N, N m], world frame, (n, 6).
-
-    Returns:
-        τ_c in joint space, (nv,).
-    """
-    return np.add.reduce((wrenches_world @ jacobian) * relative_support, axis=0)
 
 
 def link_normal_force(

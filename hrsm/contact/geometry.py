@@ -13,19 +13,12 @@ One :class:`ContactGeometry` owns a Pinocchio data and geometry data for a
    (``pin.computeDistance``: coal's analytic capsule-capsule solver, GJK/EPA for
    capsule-cylinder with tolerances tightened to :data:`DISTANCE_TOLERANCE`), read back as
    Python floats;
-4. turns the touching pairs (signed distance < 0) into contacts: one matrix product
-   J (m ∘ v) gives the relative spatial velocities of the two bodies of every contact (J the
-   world-frame Jacobian of every dof, m the pair's relative support: +1 on the dofs moving
-   the link only, −1 on those moving the other body only), so no per-contact Jacobian or
-   spatial velocity is formed; the rest is a loop on Python floats, which for a handful of
-   contacts beats numpy operations on (n, 3) arrays (their cost is numpy's per-call
-   overhead, ~0.5-1 µs each).
-
-Measured on scenario 1's arm wrapped on a truss (277 pairs, 8 candidates, 5 within the
-margin): the kinematics, broad phase, exact queries and read-back of the 5 nearby pairs take
-~40 µs, against ~100 µs for ``pin.computeDistances`` on all pairs (~18 µs of C++) followed by
-the unavoidable Python read-back of 277 results, and ~240 µs for a Python loop of
-``coal.distance`` (``benchmarks/bench_contact.py``).
+4. turns the touching pairs (signed distance < 0) into contacts: J (m ∘ v) gives the
+   relative spatial velocity of the two bodies of a contact (J the world-frame Jacobian of
+   every dof, m the pair's relative support: +1 on the dofs moving the link only, −1 on
+   those moving the other body only), so no per-contact Jacobian is formed. The simulator's
+   path does this in the compiled :func:`hrsm.contact.kernel.contact_kernel`;
+   :func:`detect_contacts` is the Python reference.
 
 What coal 3 returns when the shapes overlap (with ``enable_signed_distance``): a negative
 distance equal to minus the penetration depth, witness points that are the deepest point of
@@ -73,6 +66,7 @@ __all__ = [
     "ContactGeometry",
     "ContactKind",
     "ContactPair",
+    "NearPairs",
     "PairDistance",
     "contact_normal",
     "detect_contacts",
@@ -252,6 +246,46 @@ class _Near(NamedTuple):
     touching: list[int]
 
 
+class NearPairs(NamedTuple):
+    """The pairs within the contact margin at one state, k ≥ 1 of them, as arrays.
+
+    Attributes:
+        indices: Their indices in ``geometry_model.collisionPairs``, in order, (k,) int.
+        distances: Signed distances in [m], negative when penetrating, (k,).
+        points_link: Witness points on the links in [m], world frame, (k, 3).
+        points_other: Witness points on the other bodies in [m], (k, 3).
+        normals: coal's normals turned to point from the other body into the link (zero
+            where coal's is not finite), (k, 3).
+    """
+
+    indices: np.ndarray
+    distances: np.ndarray
+    points_link: np.ndarray
+    points_other: np.ndarray
+    normals: np.ndarray
+
+    def pair_distances(self, pairs: tuple[ContactPair, ...]) -> tuple[PairDistance, ...]:
+        """One :class:`PairDistance` per row (read-only views of copies of the arrays)."""
+        links, others, normals = (
+            _frozen(self.points_link.copy()),
+            _frozen(self.points_other.copy()),
+            _frozen(self.normals.copy()),
+        )
+        return tuple(
+            _record(
+                PairDistance,
+                pair=pairs[index],
+                distance=distance,
+                point_link_world=links[k],
+                point_other_world=others[k],
+                normal_world=normals[k],
+            )
+            for k, (index, distance) in enumerate(
+                zip(self.indices.tolist(), self.distances.tolist(), strict=True)
+            )
+        )
+
+
 class _Touching(NamedTuple):
     """The touching pairs, n ≥ 1 of them, in pair order, on Python floats (internal).
 
@@ -413,6 +447,28 @@ class ContactGeometry:
             )
         return pairs
 
+    @property
+    def jacobian_world(self) -> np.ndarray:
+        """World-frame Jacobian of every dof, ``data.J``, (6, nv), at the last update.
+
+        The linear part is the velocity of the point at the world origin.
+        """
+        return self._jacobian
+
+    @property
+    def relative_support(self) -> np.ndarray:
+        """The relative support m = s_link − s_other of every pair, (n_pairs, nv), read-only.
+
+        s_j is the 0/1 support of joint j's body over the dofs: J (m ∘ v) is the relative
+        spatial velocity of a pair's two bodies and (J ∘ m)ᵀ = J_linkᵀ − J_otherᵀ.
+        """
+        return self._relative_support
+
+    @property
+    def velocity(self) -> np.ndarray | None:
+        """The velocity given to the last :meth:`update` (a copy), or None."""
+        return self._v
+
     # ---------------------------------------------------------------- state
     def check_configuration(self, q: npt.ArrayLike) -> np.ndarray:
         """Return q as a float array, or raise :class:`GeometryError` (shape, NaN, quaternion)."""
@@ -524,6 +580,20 @@ class ContactGeometry:
         if not indices:
             return None
         return self._stack(indices, distances, results)
+
+    def near_pairs(self) -> NearPairs | None:
+        """The pairs within the margin at the last :meth:`update`, as arrays, or None.
+
+        Raises:
+            GeometryError: coal returned a non-finite distance or witness points.
+        """
+        near = self._near()
+        if near is None:
+            return None
+        points = np.array((near.points_link, near.points_other, near.normals))
+        return NearPairs(
+            np.array(near.indices), np.array(near.distances), points[0], points[1], points[2]
+        )
 
     def pair_distance(self, index: int) -> PairDistance:
         """Exact signed distance of one pair (coal), at the placements of the last update.

@@ -35,23 +35,20 @@ from types import MappingProxyType
 import numpy as np
 import numpy.typing as npt
 
-from hrsm.contact.friction import FRICTION_REGULARISATION_VELOCITY, _stribeck_friction_scale
-from hrsm.contact.generalized import _generalized_force_rows, link_normal_force
+from hrsm.contact.friction import FRICTION_REGULARISATION_VELOCITY
+from hrsm.contact.generalized import link_normal_force
 from hrsm.contact.geometry import (
     CONTACT_MARGIN,
     Contact,
     ContactGeometry,
     ContactKind,
     ContactPair,
+    NearPairs,
     PairDistance,
-    _contacts,
-    _Near,
-    _pair_distances,
-    _record,
-    _Touching,
-    _touching,
+    contact_normal,
 )
-from hrsm.contact.normal_force import IMPACT_SPEED_FLOOR, _flores_normal_force_scalar
+from hrsm.contact.kernel import LAW_COLUMNS, ROW_COLUMNS, contact_kernel
+from hrsm.contact.normal_force import IMPACT_SPEED_FLOOR
 from hrsm.contact.stiffness import hertz_stiffness, self_contact_material
 from hrsm.errors import InvalidParameterError
 from hrsm.model.world import World
@@ -60,9 +57,26 @@ from hrsm.validation import positive
 
 __all__ = ["ContactEvaluation", "ContactMemory", "ContactModel"]
 
+_NO_SPEED = -1.0  # stored_speed of a pair without memory (speeds are >= the floor > 0)
+
 
 def _readonly(mapping: Mapping) -> Mapping:
     return MappingProxyType(dict(mapping))
+
+
+def _frozen(array: np.ndarray) -> np.ndarray:
+    array.setflags(write=False)
+    return array
+
+
+def _new(cls: type, **fields: object) -> object:
+    """``cls(**fields)`` for a frozen dataclass, without its per-field ``__setattr__`` calls.
+
+    For the records the simulator builds by the thousand (four evaluations per RK4 step).
+    """
+    record = object.__new__(cls)
+    record.__dict__.update(fields)
+    return record
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,15 +113,12 @@ class ContactMemory:
 class ContactEvaluation:
     """All contact quantities of a world at one state. Immutable.
 
-    The forces are computed when the evaluation is; :attr:`contacts`, :attr:`nearby` and
-    :attr:`memory` are assembled on first access from data the evaluation owns (the
-    simulator's intermediate RK4 stages read only the forces), with the same values as if
-    built eagerly. The force arrays share buffers (e.g. ``forces_world`` and
-    ``friction_forces`` are columns of one table) but are distinct arrays.
+    The forces are computed when the evaluation is (by :func:`hrsm.contact.kernel.
+    contact_kernel`); :attr:`contacts`, :attr:`nearby` and :attr:`memory` are assembled on
+    first access from the arrays the evaluation owns (the simulator's intermediate RK4 stages
+    read only the forces). The force arrays are read-only views of one table.
 
     Attributes:
-        contacts: The touching pairs, n of them, in pair order.
-        nearby: Every pair within the contact margin (touching or not), with its distance.
         stiffness: Hertz stiffness K of each contact in [N/m^1.5], (n,).
         impact_speeds: δ̇⁽⁻⁾ used for each contact in [m/s], (n,).
         normal_forces: f_n of each contact in [N], ≥ 0, (n,). Eqs. (9)-(10).
@@ -117,7 +128,6 @@ class ContactEvaluation:
         generalized_force: τ_c in the world model's joint space, (nv,).
         object_force_world: Total contact force on the free object in [N], (3,).
         object_moment_world: Moment on the object about its centre in [N m], (3,).
-        memory: The memory this state leaves (commit it only for an accepted state).
     """
 
     stiffness: np.ndarray
@@ -129,35 +139,67 @@ class ContactEvaluation:
     object_force_world: np.ndarray
     object_moment_world: np.ndarray
     # what the lazy attributes are built from: the pairs of the world, the pairs within the
-    # margin and the touching ones, and the impact speed of each contact
+    # margin, the kernel's contact rows (ROW_COLUMNS) and the near row of each contact
     _pairs: tuple[ContactPair, ...] = field(repr=False)
-    _near: _Near | None = field(repr=False)
-    _touching: _Touching | None = field(repr=False)
-    _impact_speeds: list[float] = field(repr=False)
+    _near: NearPairs | None = field(repr=False)
+    _rows: np.ndarray = field(repr=False)
+    _contact_rows: np.ndarray = field(repr=False)
 
     @cached_property
     def contacts(self) -> tuple[Contact, ...]:
         """The touching pairs, n of them, in pair order."""
-        return _contacts(self._touching)
+        near = self._near
+        if near is None or not len(self._contact_rows):
+            return ()
+        rows, which = self._rows, self._contact_rows
+        links = _frozen(near.points_link[which])
+        others = _frozen(near.points_other[which])
+        points = _frozen(rows[:, 2:5].copy())
+        normals = _frozen(rows[:, 5:8].copy())
+        slips = _frozen(rows[:, 8:11].copy())
+        pairs = self._pairs
+        return tuple(
+            _new(
+                Contact,
+                pair=pairs[index],
+                point_link_world=links[k],
+                point_other_world=others[k],
+                point_world=points[k],
+                normal_world=normals[k],
+                depth=depth,
+                depth_rate=rate,
+                tangential_velocity_world=slips[k],
+                sticking=stuck > 0.5,
+            )
+            for k, (index, depth, rate, stuck) in enumerate(
+                zip(
+                    near.indices[which].tolist(),
+                    rows[:, 0].tolist(),
+                    rows[:, 1].tolist(),
+                    rows[:, 12].tolist(),
+                    strict=True,
+                )
+            )
+        )
 
     @cached_property
     def nearby(self) -> tuple[PairDistance, ...]:
         """Every pair within the contact margin (touching or not), with its distance."""
-        return _pair_distances(self._pairs, self._near)
+        return () if self._near is None else self._near.pair_distances(self._pairs)
 
     @cached_property
     def memory(self) -> ContactMemory:
         """The memory this state leaves (commit it only for an accepted state)."""
-        touching = self._touching
-        if touching is None:
+        if self._near is None or not len(self._contact_rows):
             return ContactMemory()
-        indices = touching.indices
-        return _record(
+        indices = self._near.indices[self._contact_rows].tolist()
+        return _new(
             ContactMemory,
-            impact_speeds=MappingProxyType(dict(zip(indices, self._impact_speeds, strict=True))),
-            # the normal is entry 5 of a contact's row (see _Touching)
+            impact_speeds=MappingProxyType(
+                dict(zip(indices, self._rows[:, 14].tolist(), strict=True))
+            ),
             normals=MappingProxyType(
-                {index: row[5] for index, row in zip(indices, touching.rows, strict=True)}
+                dict(zip(indices, map(tuple, self._rows[:, 5:8].tolist()), strict=True))
             ),
         )
 
@@ -219,22 +261,54 @@ class ContactModel:
         )
         self.geometry = ContactGeometry(world, margin)
         self.world = world
-        # per pair: Hertz stiffness of a lateral (curved) and of an end-face (flat) contact,
-        # the materials, and whether the other body is the free object
-        object_joint = world.object_joint_id
-        self._pair_laws: list[tuple[float, float, ContactMaterial, bool]] = []
-        for pair in self.geometry.pairs:
-            pair_material = self_material if pair.kind is ContactKind.LINK_LINK else material
-            self._pair_laws.append(
-                (
-                    hertz_stiffness(pair_material, pair.link_radius, pair.other_radius),
-                    hertz_stiffness(pair_material, pair.link_radius, math.inf),
-                    pair_material,
-                    object_joint is not None and pair.other_joint_id == object_joint,
-                )
-            )
         self._nv = world.nv
         self._memory = ContactMemory()
+        self._tabulate(world)
+
+    def _tabulate(self, world: World) -> None:
+        """The kernel's per-pair tables (laws, cylinder frames) and its work arrays."""
+        pairs = self.geometry.pairs
+        objects = world.geometry_model.geometryObjects
+        object_joint = world.object_joint_id
+        n_pairs = len(pairs)
+        laws = np.zeros((n_pairs, len(LAW_COLUMNS)))
+        self._on_object = np.zeros(n_pairs, dtype=bool)
+        self._link_radius = np.array([pair.link_radius for pair in pairs])
+        self._face_axis = np.zeros((n_pairs, 3))
+        self._face_centre = np.zeros((n_pairs, 3))
+        self._face_threshold = np.full(n_pairs, math.inf)
+        for pair in pairs:
+            index = pair.index
+            m = self.self_material if pair.kind is ContactKind.LINK_LINK else self.material
+            laws[index] = (
+                hertz_stiffness(m, pair.link_radius, pair.other_radius),
+                hertz_stiffness(m, pair.link_radius, math.inf),
+                m.restitution,
+                m.force_exponent,
+                m.dynamic_friction,
+                m.static_friction,
+                m.stribeck_velocity,
+                m.stribeck_exponent,
+            )
+            self._on_object[index] = (
+                object_joint is not None and pair.other_joint_id == object_joint
+            )
+            if pair.other_is_cylinder:
+                # a witness point this close to an end face's plane is on the face
+                self._face_threshold[index] = pair.other_half_length - 1e-6
+                placement = objects[pair.other_geometry_id].placement  # = its oMg if fixed
+                self._face_axis[index] = placement.rotation[:, 2]
+                self._face_centre[index] = placement.translation
+        self._laws = laws
+        self._object_pairs = np.flatnonzero(self._on_object)
+        self._object_geometry = (
+            pairs[int(self._object_pairs[0])].other_geometry_id if len(self._object_pairs) else None
+        )
+        self._object_centre = np.zeros(3)
+        self._stored_for: ContactMemory | None = None
+        self._stored = np.full(n_pairs, _NO_SPEED)
+        self._tau = np.zeros(self._nv)
+        self._wrench = np.zeros(6)
 
     # ---------------------------------------------------------------- memory
     @property
@@ -252,18 +326,26 @@ class ContactModel:
         """Forget every contact (as at the start of a simulation)."""
         self._memory = ContactMemory()
 
+    def _stored_speeds(self, memory: ContactMemory) -> np.ndarray:
+        """δ̇⁽⁻⁾ of every pair by index (``_NO_SPEED`` where none), cached per memory."""
+        if memory is not self._stored_for:
+            stored = np.full(len(self.geometry.pairs), _NO_SPEED)
+            speeds = memory.impact_speeds
+            if speeds:
+                stored[list(speeds)] = list(speeds.values())
+            self._stored, self._stored_for = stored, memory
+        return self._stored
+
     # ---------------------------------------------------------------- evaluation
     def evaluate(
         self, q: npt.ArrayLike, v: npt.ArrayLike, memory: ContactMemory | None = None
     ) -> ContactEvaluation:
         """All contacts, forces and the generalised force at the state (q, v).
 
-        The simulator's hot path (four calls per RK4 step). The C++ work (kinematics with the
-        joint Jacobians, broad phase, one exact distance per candidate) is ~10 µs; per
-        touching contact, a loop on Python floats runs the detection, the force laws
-        (eqs. (9)-(10), Stribeck friction) and the wrench, and two small matrix products
-        give the relative velocities and τ_c of all the contacts at once
-        (``benchmarks/bench_contact.py``).
+        The simulator's hot path (four calls per RK4 step): the C++ side (kinematics with the
+        joint Jacobians, broad phase, one exact coal distance per candidate), then one call
+        of the compiled :func:`hrsm.contact.kernel.contact_kernel` (detection, eqs. (9)-(10),
+        Stribeck friction, τ_c and the object's wrench).
 
         Args:
             q: World configuration, shape (world.nq,).
@@ -276,105 +358,103 @@ class ContactModel:
         Raises:
             GeometryError: q is not finite or malformed.
             InvalidStateError: v is not finite or malformed.
+            InvalidParameterError: A contact force is not finite.
         """
         memory = self._memory if memory is None else memory
         geometry = self.geometry
         geometry.update(q, v)
-        near = geometry._near()
-        touching = _touching(geometry, near, memory.normals, self.friction_regularisation_velocity)
-        if touching is None:
-            return _record(
-                ContactEvaluation,
-                stiffness=np.zeros(0),
-                impact_speeds=np.zeros(0),
-                normal_forces=np.zeros(0),
-                friction_forces=np.zeros((0, 3)),
-                forces_world=np.zeros((0, 3)),
-                generalized_force=np.zeros(self._nv),
-                object_force_world=np.zeros(3),
-                object_moment_world=np.zeros(3),
-                _pairs=geometry.pairs,
-                _near=near,
-                _touching=None,
-                _impact_speeds=[],
+        near = geometry.near_pairs()
+        if near is None or not near.distances.min() < 0.0:
+            return self._empty(near)
+        k = len(near.indices)
+        if self._object_geometry is not None and self._on_object[near.indices].any():
+            placement = geometry.geometry_data.oMg[self._object_geometry]
+            self._face_axis[self._object_pairs] = placement.rotation[:, 2]
+            self._face_centre[self._object_pairs] = placement.translation
+            self._object_centre[:] = geometry.data.oMi[self.world.object_joint_id].translation
+        rows = np.empty((k, len(ROW_COLUMNS)))
+        contact_rows = np.empty(k, dtype=np.int64)
+        needs_normal = np.empty(k, dtype=bool)
+        fixed = np.zeros(k, dtype=bool)
+        normals = near.normals
+        stored = self._stored_speeds(memory)
+        for _ in range(2):
+            n = contact_kernel(
+                near.indices,
+                near.distances,
+                near.points_link,
+                near.points_other,
+                normals,
+                fixed,
+                geometry.jacobian_world,
+                geometry.velocity,
+                geometry.relative_support,
+                self._link_radius,
+                self._laws,
+                self._on_object,
+                self._face_axis,
+                self._face_centre,
+                self._face_threshold,
+                stored,
+                self.impact_speed_floor,
+                self.friction_regularisation_velocity,
+                self._object_centre,
+                rows,
+                contact_rows,
+                needs_normal,
+                self._tau,
+                self._wrench,
             )
-        stored = memory.impact_speeds
-        floor = self.impact_speed_floor
-        v_eps = self.friction_regularisation_velocity
-        laws = self._pair_laws
-        others = touching.near.points_other  # witness points on the other bodies
-        cylinder = geometry._cylinder_frames  # None for a capsule
-        moving: dict[int, tuple] = {}  # frames of the moving cylinders at this state
-        touches_object = any(laws[index][3] for index in touching.indices)
-        if touches_object:
-            cx, cy, cz = geometry.data.oMi[self.world.object_joint_id].translation.tolist()
-        object_force = [0.0, 0.0, 0.0]
-        object_moment = [0.0, 0.0, 0.0]
-        stiffness, speeds, normal_forces, rows = [], [], [], []
-        total = 0.0  # finite only if every force is
-        for row, pair, depth, rate, point, normal, slip, slip_speed, _ in touching.rows:
-            index = pair.index
-            px, py, pz = point
-            nx, ny, nz = normal
-            tx, ty, tz = slip
-            curved, flat, material, on_object = laws[index]
-            # Hertz stiffness of a lateral or end-face contact; δ̇⁽⁻⁾ remembered from the
-            # first touch, else this state's δ̇ (eq. (10))
-            on_face = cylinder[index] is not None and geometry._face_contact(
-                pair, others[row], moving
-            )
-            K = flat if on_face else curved
-            speed = stored.get(index)
-            if speed is None:
-                speed = max(rate, floor)
-            f_n = _flores_normal_force_scalar(
-                K, depth, rate, speed, material.restitution, material.force_exponent, floor
-            )
-            scale = _stribeck_friction_scale(slip_speed, f_n, material, v_eps)
-            ftx, fty, ftz = scale * tx, scale * ty, scale * tz
-            fx, fy, fz = f_n * nx + ftx, f_n * ny + fty, f_n * nz + ftz
-            total += fx + fy + fz
-            # [F; p × F], the force on the link as a wrench about the world origin, then f_t
-            rows.append(
-                (fx, fy, fz, py * fz - pz * fy, pz * fx - px * fz, px * fy - py * fx, ftx, fty, ftz)
-            )
-            stiffness.append(K)
-            speeds.append(speed)
-            normal_forces.append(f_n)
-            if on_object:  # −F on the object at p, moment about its centre
-                rx, ry, rz = px - cx, py - cy, pz - cz
-                object_force[0] -= fx
-                object_force[1] -= fy
-                object_force[2] -= fz
-                object_moment[0] -= ry * fz - rz * fy
-                object_moment[1] -= rz * fx - rx * fz
-                object_moment[2] -= rx * fy - ry * fx
-        table = np.array(rows)
-        forces = table[:, :3]
-        if not math.isfinite(total) and not np.isfinite(forces).all():
-            raise InvalidParameterError(
-                "forces_world", forces.shape, f"finite, shape ({len(rows)}, 3)"
-            )
-        scalars = np.array([stiffness, speeds, normal_forces])
-        wrench = (
-            np.array([object_force, object_moment])
-            if touches_object
-            else (np.zeros(3), np.zeros(3))
-        )
-        return _record(
+            if n >= 0:
+                break
+            # a possibly degenerate normal: contact_normal decides, then the kernel again
+            normals = normals.copy()
+            for r in np.flatnonzero(needs_normal).tolist():
+                index = int(near.indices[r])
+                found = PairDistance(
+                    geometry.pairs[index],
+                    float(near.distances[r]),
+                    near.points_link[r],
+                    near.points_other[r],
+                    near.normals[r],
+                )
+                normals[r] = contact_normal(geometry, found, memory.normals.get(index))
+                fixed[r] = True
+        table = _frozen(rows[:n])
+        forces = table[:, 16:19]
+        if not math.isfinite(float(forces.sum())):
+            raise InvalidParameterError("forces_world", forces.tolist(), "finite forces [N]")
+        touches_object = bool(self._on_object[near.indices[contact_rows[:n]]].any())
+        return _new(
             ContactEvaluation,
-            stiffness=scalars[0],
-            impact_speeds=scalars[1],
-            normal_forces=scalars[2],
-            friction_forces=table[:, 6:],
+            stiffness=table[:, 13],
+            impact_speeds=table[:, 14],
+            normal_forces=table[:, 15],
+            friction_forces=table[:, 19:22],
             forces_world=forces,
-            generalized_force=_generalized_force_rows(
-                geometry._jacobian, touching.relative_support, table[:, :6]
-            ),
-            object_force_world=wrench[0],
-            object_moment_world=wrench[1],
+            generalized_force=self._tau.copy(),
+            object_force_world=self._wrench[:3].copy() if touches_object else np.zeros(3),
+            object_moment_world=self._wrench[3:].copy() if touches_object else np.zeros(3),
             _pairs=geometry.pairs,
             _near=near,
-            _touching=touching,
-            _impact_speeds=speeds,
+            _rows=table,
+            _contact_rows=contact_rows[:n],
+        )
+
+    def _empty(self, near: NearPairs | None) -> ContactEvaluation:
+        """The evaluation of a state where nothing touches."""
+        return _new(
+            ContactEvaluation,
+            stiffness=np.zeros(0),
+            impact_speeds=np.zeros(0),
+            normal_forces=np.zeros(0),
+            friction_forces=np.zeros((0, 3)),
+            forces_world=np.zeros((0, 3)),
+            generalized_force=np.zeros(self._nv),
+            object_force_world=np.zeros(3),
+            object_moment_world=np.zeros(3),
+            _pairs=self.geometry.pairs,
+            _near=near,
+            _rows=np.zeros((0, len(ROW_COLUMNS))),
+            _contact_rows=np.zeros(0, dtype=np.int64),
         )

@@ -83,7 +83,9 @@ def flores_normal_force(
 ) -> np.ndarray:
     """Normal contact force f_n = K δⁿ (1 + 8 (1 − Cr) δ̇ / (5 Cr δ̇⁽⁻⁾)) ≥ 0. Eqs. (9)-(10).
 
-    Vectorised over contact pairs; every array argument broadcasts against the others.
+    Vectorised over contact pairs; every array argument broadcasts against the others. The
+    reference of the compiled hot path (:func:`hrsm.contact.kernel.contact_kernel`), which
+    runs the same operations on scalars.
 
     Args:
         stiffness: Hertz stiffness K in [N/m^n], > 0, scalar or shape (n_pairs,).
@@ -112,46 +114,8 @@ def flores_normal_force(
     speed = _array("impact_speed", impact_speed)
     if (speed < 0.0).any():
         raise InvalidParameterError("impact_speed", speed.tolist(), "numbers >= 0 [m/s]")
-    return _flores_normal_force(
-        K, _array("depth", depth), _array("depth_rate", depth_rate), speed, cr, n, floor
-    )
-
-
-def _flores_normal_force(
-    K: np.ndarray,
-    depth: np.ndarray,
-    depth_rate: np.ndarray,
-    impact_speed: np.ndarray,
-    restitution: float,
-    exponent: float,
-    impact_speed_floor: float,
-) -> np.ndarray:
-    """Eqs. (9)-(10) on validated arrays (the kernel of :func:`flores_normal_force`)."""
-    chi_over_K = (
-        8.0
-        * (1.0 - restitution)
-        / (5.0 * restitution * np.maximum(impact_speed, impact_speed_floor))
-    )
-    force = K * np.maximum(depth, 0.0) ** exponent * (1.0 + chi_over_K * depth_rate)
+    depth = _array("depth", depth)
+    depth_rate = _array("depth_rate", depth_rate)
+    chi_over_K = 8.0 * (1.0 - cr) / (5.0 * cr * np.maximum(speed, floor))
+    force = K * np.maximum(depth, 0.0) ** n * (1.0 + chi_over_K * depth_rate)
     return np.maximum(force, 0.0)
-
-
-def _flores_normal_force_scalar(
-    K: float,
-    depth: float,
-    depth_rate: float,
-    impact_speed: float,
-    restitution: float,
-    exponent: float,
-    impact_speed_floor: float,
-) -> float:
-    """Eqs. (9)-(10) for one contact: :func:`_flores_normal_force` on floats.
-
-    The same operations in the same order on Python floats: for the handful of contacts of
-    one evaluation a loop of these is several times faster than the array kernel.
-    """
-    chi_over_K = (
-        8.0 * (1.0 - restitution) / (5.0 * restitution * max(impact_speed, impact_speed_floor))
-    )
-    force = K * max(depth, 0.0) ** exponent * (1.0 + chi_over_K * depth_rate)
-    return max(force, 0.0)

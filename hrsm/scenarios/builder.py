@@ -262,6 +262,7 @@ def build_scenario(
             base_torque_limit=simulation.base_torque_limit,
             max_penetration=simulation.max_penetration,
             sensors=sensors,
+            integrator=simulation.integrator,
         ),
     )
 

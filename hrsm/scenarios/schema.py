@@ -98,6 +98,7 @@ class SimulationSection(_Section):
     max_penetration: PositiveFloat = 0.02
     base_torque_limit: PositiveFloat = 50.0
     joint_torque_limit: PositiveFloat | None = None
+    integrator: Literal["rk4", "heun", "semi_implicit_euler"] = "rk4"
 
 
 class CylinderSection(_Section):

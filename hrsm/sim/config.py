@@ -9,6 +9,7 @@ import numpy as np
 
 from hrsm.errors import InvalidParameterError
 from hrsm.params import PAPER_LINK, TABLE3_MATERIAL, ContactMaterial, LinkParameters
+from hrsm.sim.integrator import INTEGRATORS
 from hrsm.validation import finite, positive, vector3
 
 __all__ = [
@@ -138,6 +139,8 @@ class SimulationConfig:
         quaternion_tolerance: Allowed |‖q‖ − 1| of a quaternion before renormalisation (1e-6).
         sensors: Force sensors.
         disturbances: Wrenches on the free object.
+        integrator: The physics integrator, a key of :data:`hrsm.sim.integrator.INTEGRATORS`:
+            ``"rk4"`` (default), ``"heun"`` or ``"semi_implicit_euler"``. RECOMMENDATION
     """
 
     dt_sim: float | None = None
@@ -151,8 +154,13 @@ class SimulationConfig:
     quaternion_tolerance: float = 1e-6
     sensors: tuple[ForceSensorConfig, ...] = ()
     disturbances: tuple[Disturbance, ...] = field(default=())
+    integrator: str = "rk4"
 
     def __post_init__(self) -> None:
+        if self.integrator not in INTEGRATORS:
+            raise InvalidParameterError(
+                "integrator", self.integrator, f"one of {sorted(INTEGRATORS)}"
+            )
         dt_ctrl = positive("dt_ctrl", self.dt_ctrl)
         object.__setattr__(self, "dt_ctrl", dt_ctrl)
         dt_sim = default_physics_step(dt_ctrl) if self.dt_sim is None else self.dt_sim

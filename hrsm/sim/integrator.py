@@ -1,9 +1,19 @@
-"""Fixed-step explicit Runge–Kutta 4 on Pinocchio configurations with quaternions.
+"""Fixed-step integrators on Pinocchio configurations with quaternions: RK4, Heun, symplectic Euler.
 
 Quaternion coordinates are integrated as ordinary coordinates with their exact kinematic rate
 (q̇ = ½ q ⊗ (ω, 0) for a body-frame ω), then renormalised once per step. This keeps the
 classical fourth order of RK4 (the normalisation error is of higher order), which a naive
 "integrate the averaged tangent vector" update on SO(3) would lose.
+
+The three schemes, for (q̇, v̇) = (rate(q, v), a(q, v)) and a step h:
+
+    * ``"rk4"``: classical Runge–Kutta 4, four evaluations of a, order 4;
+    * ``"heun"``: Heun's RK2 (explicit trapezoid), two evaluations, order 2;
+    * ``"semi_implicit_euler"``: v⁺ = v + h a(q, v), q⁺ = q ⊕ h rate(q, v⁺) (symplectic
+      Euler), one evaluation, order 1, no secular energy drift on a conservative system.
+
+:data:`STAGE_WEIGHTS` gives each scheme's quadrature weights b_i of its evaluations (a
+stage-weighted sum Σ b_i h F_i of a force is the impulse the step applies).
 
 Supported joints: revolute (any axis), spherical, free-flyer; those are all hrsm builds.
 """
@@ -17,7 +27,15 @@ import pinocchio as pin
 
 from hrsm.errors import InvalidParameterError
 
-__all__ = ["ConfigurationRate", "rk4_step"]
+__all__ = [
+    "INTEGRATORS",
+    "STAGE_WEIGHTS",
+    "ConfigurationRate",
+    "heun_step",
+    "integrator_step",
+    "rk4_step",
+    "semi_implicit_euler_step",
+]
 
 AccelerationFunction = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
@@ -111,6 +129,8 @@ def rk4_step(
     v: np.ndarray,
     acceleration: AccelerationFunction,
     dt: float,
+    *,
+    normalise: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One classical RK4 step of (q̇, v̇) = (rate(q, v), acceleration(q, v)).
 
@@ -121,9 +141,11 @@ def rk4_step(
         acceleration: Returns v̇ [rad/s², m/s²] at a stage (q, v); called four times, each
             time with unit quaternions in q.
         dt: Step [s].
+        normalise: Renormalise the quaternions of q_next (False: the caller checks their
+            drift first, then renormalises).
 
     Returns:
-        (q_next, v_next), with quaternions renormalised.
+        (q_next, v_next), with quaternions renormalised when ``normalise``.
     """
     dq1 = rate(q, v, np.empty(rate.nq))
     dv1 = acceleration(q, v)
@@ -141,5 +163,101 @@ def rk4_step(
     dv4 = acceleration(rate.normalised(q4), v4)
     q_next = q + (dt / 6.0) * (dq1 + 2.0 * dq2 + 2.0 * dq3 + dq4)
     v_next = v + (dt / 6.0) * (dv1 + 2.0 * dv2 + 2.0 * dv3 + dv4)
-    rate.normalise(q_next)
+    if normalise:
+        rate.normalise(q_next)
     return q_next, v_next
+
+
+def heun_step(
+    rate: ConfigurationRate,
+    q: np.ndarray,
+    v: np.ndarray,
+    acceleration: AccelerationFunction,
+    dt: float,
+    *,
+    normalise: bool = True,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One step of Heun's method (explicit trapezoid, RK2) of (q̇, v̇) = (rate, acceleration).
+
+    Args:
+        rate: The configuration-rate map of the model.
+        q: Configuration, shape (nq,).
+        v: Velocity, shape (nv,).
+        acceleration: Returns v̇ at a stage (q, v); called twice, with unit quaternions in q.
+            The returned array is copied before the next call.
+        dt: Step [s].
+        normalise: Renormalise the quaternions of q_next (False: the caller checks their
+            drift first, then renormalises).
+
+    Returns:
+        (q_next, v_next), with quaternions renormalised when ``normalise``.
+    """
+    dq1 = rate(q, v, np.empty(rate.nq))
+    dv1 = np.array(acceleration(q, v))
+    q2 = q + dt * dq1
+    v2 = v + dt * dv1
+    dq2 = rate(q2, v2, np.empty(rate.nq))
+    dv2 = acceleration(rate.normalised(q2), v2)
+    q_next = q + (0.5 * dt) * (dq1 + dq2)
+    v_next = v + (0.5 * dt) * (dv1 + dv2)
+    if normalise:
+        rate.normalise(q_next)
+    return q_next, v_next
+
+
+def semi_implicit_euler_step(
+    rate: ConfigurationRate,
+    q: np.ndarray,
+    v: np.ndarray,
+    acceleration: AccelerationFunction,
+    dt: float,
+    *,
+    normalise: bool = True,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One semi-implicit (symplectic) Euler step: v⁺ = v + h a(q, v), q⁺ = q + h rate(q, v⁺).
+
+    Args:
+        rate: The configuration-rate map of the model.
+        q: Configuration, shape (nq,).
+        v: Velocity, shape (nv,).
+        acceleration: Returns v̇ at (q, v); called once.
+        dt: Step [s].
+        normalise: Renormalise the quaternions of q_next (False: the caller checks their
+            drift first, then renormalises).
+
+    Returns:
+        (q_next, v_next), with quaternions renormalised when ``normalise``.
+    """
+    v_next = v + dt * acceleration(q, v)
+    q_next = q + dt * rate(q, v_next, np.empty(rate.nq))
+    if normalise:
+        rate.normalise(q_next)
+    return q_next, v_next
+
+
+StepFunction = Callable[..., tuple[np.ndarray, np.ndarray]]
+
+#: The integrators by name (``SimulationConfig.integrator``).
+INTEGRATORS: dict[str, StepFunction] = {
+    "rk4": rk4_step,
+    "heun": heun_step,
+    "semi_implicit_euler": semi_implicit_euler_step,
+}
+
+#: Quadrature weights b_i of each integrator's acceleration evaluations, in call order.
+STAGE_WEIGHTS: dict[str, tuple[float, ...]] = {
+    "rk4": (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0),
+    "heun": (0.5, 0.5),
+    "semi_implicit_euler": (1.0,),
+}
+
+
+def integrator_step(name: str) -> StepFunction:
+    """The step function of the integrator ``name`` (a key of :data:`INTEGRATORS`).
+
+    Raises:
+        InvalidParameterError: ``name`` is not an integrator.
+    """
+    if name not in INTEGRATORS:
+        raise InvalidParameterError("integrator", name, f"one of {sorted(INTEGRATORS)}")
+    return INTEGRATORS[name]

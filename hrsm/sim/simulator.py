@@ -55,7 +55,7 @@ from hrsm.model.world import World
 from hrsm.params import BaseMotion
 from hrsm.sim.config import SimulationConfig
 from hrsm.sim.contact_summary import LinkContactSummary, summarise_links
-from hrsm.sim.integrator import ConfigurationRate
+from hrsm.sim.integrator import STAGE_WEIGHTS, ConfigurationRate, integrator_step
 from hrsm.sim.interface import Command, Controller, Measurement
 from hrsm.sim.log import LogBuffer, RunRecord, package_versions
 
@@ -117,6 +117,8 @@ class Simulator:
                     "sensor.link", sensor.link, f"a link in 1..{robot.n_links}"
                 )
         self._rate = ConfigurationRate(world.model)
+        # RK4 keeps its in-place stepper; the other schemes go through integrator.py
+        self._advance = self._rk4 if self.config.integrator == "rk4" else self._scheme_step
         self._attitude = robot.base_motion is BaseMotion.ATTITUDE
         self._joint_v = robot.joint_v_indices.copy()
         self._joint_q = robot.joint_q_indices.copy()
@@ -219,6 +221,30 @@ class Simulator:
         self._summary = None
         error = rate.quaternion_norm_error(q)
         rate.normalise(q)
+        return error
+
+    def _scheme_step(self, t: float, dt: float) -> float:
+        """:meth:`_rk4` for the integrator ``config.integrator`` of :mod:`hrsm.sim.integrator`."""
+        name = self.config.integrator
+        first = [self._state_evaluation()]  # stage 1 reuses the state's evaluation
+        if first[0] is not None:
+            self.contact_model.commit(first[0].memory)
+        disturbance = self._object_disturbance(t)
+        weights = iter(STAGE_WEIGHTS[name])
+
+        def acceleration(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+            dv = self._acceleration(q, v, first.pop() if first else None, disturbance).copy()
+            self._object_impulse += (next(weights) * dt) * self._stage_object_force
+            return dv
+
+        step = integrator_step(name)
+        self._q[:], self._v[:] = step(
+            self._rate, self._q, self._v, acceleration, dt, normalise=False
+        )
+        self._evaluation = None
+        self._summary = None
+        error = self._rate.quaternion_norm_error(self._q)
+        self._rate.normalise(self._q)
         return error
 
     # ------------------------------------------------------------------ sensing and control
@@ -416,7 +442,7 @@ class Simulator:
             log.record(self._sample(0.0))
             for step in range(1, n_steps + 1):
                 try:
-                    quaternion_error = self._rk4(t, dt)
+                    quaternion_error = self._advance(t, dt)
                 except (ArithmeticError, GeometryError, InvalidStateError) as error:
                     # an intermediate RK4 stage left the valid domain (overflow, NaN pose)
                     raise SimulationDiverged(
@@ -496,7 +522,7 @@ class Simulator:
             The new (q, v) (views of the simulator's state: copy them to keep them).
         """
         dt = self.config.physics_step
-        self._rk4(self._time if t is None else t, dt)
+        self._advance(self._time if t is None else t, dt)
         self._time += dt
         return self._q, self._v
 

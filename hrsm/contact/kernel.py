@@ -1,0 +1,420 @@
+"""The contact hot path, compiled with numba: one call per contact evaluation.
+
+:func:`contact_kernel` takes what the C++ side produced for one state (the pairs within the
+contact margin with coal's signed distances, witness points and normals; the world-frame
+Jacobian ``data.J`` of every dof after one ``pin.computeJointJacobians``; the velocity) and the
+per-pair tables of :class:`hrsm.contact.ContactModel` (relative supports, Hertz stiffnesses
+and materials, cylinder end-face frames, the impact-speed memory), and returns in one call
+every contact's kinematics, the Flores normal force (eqs. (9)-(10)), the regularised
+Coulomb-Stribeck friction, τ_c = Σ_c m_c ∘ (Jᵀ [F_c; p_c × F_c]) and the free object's wrench.
+The laws are the same operations as the array references
+(:func:`hrsm.contact.flores_normal_force`, :func:`hrsm.contact.stribeck_friction_force`,
+:func:`hrsm.contact.generalized_contact_force`), on scalars in explicit loops.
+
+Pairs whose normal may be degenerate (not unit, or penetrating deeper than the link's radius:
+the axes may intersect) are handed back: the kernel flags them and returns a negative count;
+the caller repairs their normals with :func:`hrsm.contact.contact_normal` and calls again.
+
+:func:`closest_points_segments_scalar` and :func:`capsule_distance_kernel` are the closed form
+of eq. (8) (segment-segment, capsule-capsule and capsule-cylinder side) in the same style,
+held equal to :mod:`hrsm.contact.segment_distance` by a test.
+
+The compiled code is cached on disk (``@njit(cache=True)``). numba writes the cache next to
+this file when its folder is writable, else in the user's cache folder; when neither is
+writable (a read-only install in a container without a home), :func:`numba_cache_dir` picks a
+writable folder and it is set before anything is compiled.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+import numpy as np
+
+__all__ = [
+    "LAW_COLUMNS",
+    "ROW_COLUMNS",
+    "capsule_distance_kernel",
+    "closest_points_segments_scalar",
+    "contact_kernel",
+    "numba_cache_dir",
+]
+
+
+def _writable(folder: Path) -> bool:
+    """Whether files can be created in ``folder`` (created if missing)."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        tempfile.TemporaryFile(dir=folder).close()
+    except OSError:
+        return False
+    return True
+
+
+def numba_cache_dir(
+    package_dir: Path,
+    environ: Mapping[str, str],
+    writable: Callable[[Path], bool] = _writable,
+) -> Path | None:
+    """Where numba should cache the kernel, or None to let numba choose (the usual case).
+
+    None when ``NUMBA_CACHE_DIR`` is set (the user chose) or when the package's
+    ``__pycache__`` is writable (numba's in-tree cache). Otherwise the first writable of the
+    user cache folder (``$XDG_CACHE_HOME`` or ``~/.cache``, then ``hrsm/numba``) and a
+    per-user folder in the temporary directory.
+
+    Args:
+        package_dir: The folder of this module.
+        environ: The environment (``os.environ``).
+        writable: Predicate telling whether a folder can be written (for tests).
+
+    Returns:
+        The folder to set as numba's cache directory, or None.
+    """
+    if environ.get("NUMBA_CACHE_DIR"):
+        return None
+    if writable(package_dir / "__pycache__"):
+        return None
+    home = environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    user = Path(home) / "hrsm" / "numba"
+    if writable(user):
+        return user
+    uid = os.getuid() if hasattr(os, "getuid") else 0
+    return Path(tempfile.gettempdir()) / f"hrsm-numba-{uid}"
+
+
+_CACHE_DIR = numba_cache_dir(Path(__file__).resolve().parent, os.environ)
+if _CACHE_DIR is not None:
+    os.environ["NUMBA_CACHE_DIR"] = str(_CACHE_DIR)  # before numba reads its configuration
+
+import numba  # noqa: E402  (after the cache folder is chosen)
+from numba import njit  # noqa: E402
+
+if _CACHE_DIR is not None:
+    numba.config.CACHE_DIR = str(_CACHE_DIR)  # numba may have been imported already
+
+#: Columns of the per-pair law table: Hertz stiffness of a lateral and of an end-face contact
+#: [N/m^n], restitution Cr, exponent n, μd, μs, Stribeck velocity v_s [m/s], exponent δs.
+LAW_COLUMNS = ("K_curved", "K_flat", "Cr", "n", "mu_d", "mu_s", "v_s", "delta_s")
+#: Columns of a contact row written by :func:`contact_kernel` (world frame, SI units).
+ROW_COLUMNS = (
+    "depth",
+    "depth_rate",
+    "px",
+    "py",
+    "pz",
+    "nx",
+    "ny",
+    "nz",
+    "tx",
+    "ty",
+    "tz",
+    "slip_speed",
+    "sticking",
+    "K",
+    "impact_speed",
+    "f_n",
+    "fx",
+    "fy",
+    "fz",
+    "ftx",
+    "fty",
+    "ftz",
+)
+_TINY = float(np.finfo(float).tiny)
+_PARALLEL_TOLERANCE = 1e-12  # as hrsm.contact.segment_distance.PARALLEL_TOLERANCE
+
+
+@njit(cache=True)
+def contact_kernel(
+    indices: np.ndarray,
+    distances: np.ndarray,
+    points_link: np.ndarray,
+    points_other: np.ndarray,
+    normals: np.ndarray,
+    fixed: np.ndarray,
+    jacobian: np.ndarray,
+    v: np.ndarray,
+    relative_support: np.ndarray,
+    link_radius: np.ndarray,
+    laws: np.ndarray,
+    on_object: np.ndarray,
+    face_axis: np.ndarray,
+    face_centre: np.ndarray,
+    face_threshold: np.ndarray,
+    stored_speed: np.ndarray,
+    impact_speed_floor: float,
+    regularisation_velocity: float,
+    object_centre: np.ndarray,
+    rows: np.ndarray,
+    contact_rows: np.ndarray,
+    needs_normal: np.ndarray,
+    tau: np.ndarray,
+    wrench: np.ndarray,
+) -> int:
+    """Contacts, forces and τ_c of the pairs within the margin, in one pass. Eqs. (9)-(10).
+
+    Args:
+        indices: Pair index of each near row, (k,) int.
+        distances: coal's signed distance of each row in [m], (k,); < 0 is touching.
+        points_link: Witness point on the link in [m], world frame, (k, 3).
+        points_other: Witness point on the other body in [m], (k, 3).
+        normals: Normal from the other body into the link, (k, 3): coal's (normalised here)
+            or, where ``fixed``, a repaired unit normal used as is.
+        fixed: Rows whose normal was repaired by the caller, (k,) bool.
+        jacobian: World-frame Jacobian of every dof, ``data.J``, (6, nv).
+        v: World velocity, (nv,).
+        relative_support: m = s_link − s_other of every pair, (n_pairs, nv).
+        link_radius: The link capsule's radius of every pair in [m], (n_pairs,).
+        laws: Per-pair law table, (n_pairs, 8), columns :data:`LAW_COLUMNS`.
+        on_object: Whether the other body of each pair is the free object, (n_pairs,) bool.
+        face_axis: Unit axis of the other cylinder of each pair, world frame, (n_pairs, 3).
+        face_centre: Its centre in [m], (n_pairs, 3).
+        face_threshold: |axial coordinate| of a witness point from which it is on an end
+            face, in [m], (n_pairs,); inf for a capsule.
+        stored_speed: Remembered impact speed δ̇⁽⁻⁾ of each pair in [m/s], (n_pairs,); < 0
+            where the pair has none (first touch: this state's δ̇, floored).
+        impact_speed_floor: Floor on δ̇⁽⁻⁾ in [m/s].
+        regularisation_velocity: v_ε of the friction law in [m/s] (also the sticking
+            threshold).
+        object_centre: The free object's centre in [m], (3,) (unused without one).
+        rows: Output, one row per contact, (k, 22), columns :data:`ROW_COLUMNS`.
+        contact_rows: Output, the near row of each contact, (k,) int.
+        needs_normal: Output, rows whose normal the caller must repair, (k,) bool.
+        tau: Output, τ_c in joint space, (nv,).
+        wrench: Output, the object's contact force [N] and moment about its centre [N m],
+            world frame, (6,).
+
+    Returns:
+        The number of contacts n ≥ 0 (rows[:n]), or −(number of rows to repair) < 0.
+    """
+    k = indices.shape[0]
+    nv = v.shape[0]
+    flagged = 0
+    for r in range(k):
+        needs_normal[r] = False
+        if distances[r] < 0.0 and not fixed[r]:
+            nx, ny, nz = normals[r, 0], normals[r, 1], normals[r, 2]
+            norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+            if abs(norm - 1.0) > 1e-6 or -distances[r] > link_radius[indices[r]]:
+                needs_normal[r] = True
+                flagged += 1
+    if flagged > 0:
+        return -flagged
+    for j in range(nv):
+        tau[j] = 0.0
+    for j in range(6):
+        wrench[j] = 0.0
+    cx, cy, cz = object_centre[0], object_centre[1], object_centre[2]
+    threshold = regularisation_velocity * regularisation_velocity
+    n = 0
+    for r in range(k):
+        if not distances[r] < 0.0:
+            continue
+        pair = indices[r]
+        depth = -distances[r]
+        nx, ny, nz = normals[r, 0], normals[r, 1], normals[r, 2]
+        if not fixed[r]:
+            norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+            nx, ny, nz = nx / norm, ny / norm, nz / norm
+        ax, ay, az = points_link[r, 0], points_link[r, 1], points_link[r, 2]
+        bx, by, bz = points_other[r, 0], points_other[r, 1], points_other[r, 2]
+        px, py, pz = 0.5 * (ax + bx), 0.5 * (ay + by), 0.5 * (az + bz)
+        # relative spatial velocity J (m ∘ v), linear part at the world origin, then at p
+        lx = ly = lz = wx = wy = wz = 0.0
+        for j in range(nv):
+            mv = relative_support[pair, j] * v[j]
+            if mv != 0.0:
+                lx += jacobian[0, j] * mv
+                ly += jacobian[1, j] * mv
+                lz += jacobian[2, j] * mv
+                wx += jacobian[3, j] * mv
+                wy += jacobian[4, j] * mv
+                wz += jacobian[5, j] * mv
+        rx = lx + (wy * pz - wz * py)
+        ry = ly + (wz * px - wx * pz)
+        rz = lz + (wx * py - wy * px)
+        normal_velocity = rx * nx + ry * ny + rz * nz
+        tx = rx - normal_velocity * nx
+        ty = ry - normal_velocity * ny
+        tz = rz - normal_velocity * nz
+        slip_squared = tx * tx + ty * ty + tz * tz
+        slip = math.sqrt(slip_squared)
+        rate = -normal_velocity
+        # Hertz stiffness of a lateral or end-face contact
+        on_face = False
+        if face_threshold[pair] < math.inf:
+            axial = (
+                face_axis[pair, 0] * (bx - face_centre[pair, 0])
+                + face_axis[pair, 1] * (by - face_centre[pair, 1])
+                + face_axis[pair, 2] * (bz - face_centre[pair, 2])
+            )
+            on_face = abs(axial) >= face_threshold[pair]
+        K = laws[pair, 1] if on_face else laws[pair, 0]
+        # δ̇⁽⁻⁾ remembered from the first touch, else this state's δ̇ (eq. (10))
+        speed = stored_speed[pair]
+        if speed < 0.0:
+            speed = max(rate, impact_speed_floor)
+        restitution, exponent = laws[pair, 2], laws[pair, 3]
+        chi_over_K = (
+            8.0 * (1.0 - restitution) / (5.0 * restitution * max(speed, impact_speed_floor))
+        )
+        f_n = max(K * max(depth, 0.0) ** exponent * (1.0 + chi_over_K * rate), 0.0)
+        # regularised Coulomb-Stribeck friction f_t = s v_t
+        mu_d, mu_s = laws[pair, 4], laws[pair, 5]
+        mu = mu_d + (mu_s - mu_d) * math.exp(-((slip / laws[pair, 6]) ** laws[pair, 7]))
+        scale = -mu * f_n * (math.tanh(slip / regularisation_velocity) / max(slip, _TINY))
+        ftx, fty, ftz = scale * tx, scale * ty, scale * tz
+        fx, fy, fz = f_n * nx + ftx, f_n * ny + fty, f_n * nz + ftz
+        # τ_c += m ∘ (Jᵀ [F; p × F])
+        mx, my, mz = py * fz - pz * fy, pz * fx - px * fz, px * fy - py * fx
+        for j in range(nv):
+            m = relative_support[pair, j]
+            if m != 0.0:
+                tau[j] += m * (
+                    jacobian[0, j] * fx
+                    + jacobian[1, j] * fy
+                    + jacobian[2, j] * fz
+                    + jacobian[3, j] * mx
+                    + jacobian[4, j] * my
+                    + jacobian[5, j] * mz
+                )
+        if on_object[pair]:  # −F on the object at p, moment about its centre
+            qx, qy, qz = px - cx, py - cy, pz - cz
+            wrench[0] -= fx
+            wrench[1] -= fy
+            wrench[2] -= fz
+            wrench[3] -= qy * fz - qz * fy
+            wrench[4] -= qz * fx - qx * fz
+            wrench[5] -= qx * fy - qy * fx
+        row = rows[n]
+        row[0], row[1] = depth, rate
+        row[2], row[3], row[4] = px, py, pz
+        row[5], row[6], row[7] = nx, ny, nz
+        row[8], row[9], row[10] = tx, ty, tz
+        row[11] = slip
+        row[12] = 1.0 if slip_squared < threshold else 0.0
+        row[13], row[14], row[15] = K, speed, f_n
+        row[16], row[17], row[18] = fx, fy, fz
+        row[19], row[20], row[21] = ftx, fty, ftz
+        contact_rows[n] = r
+        n += 1
+    return n
+
+
+@njit(cache=True)
+def closest_points_segments_scalar(
+    a1: np.ndarray, a2: np.ndarray, b1: np.ndarray, b2: np.ndarray, out: np.ndarray
+) -> None:
+    """Closest points of segments A1A2 and B1B2 (eq. (8)), one pair, into ``out``.
+
+    The scalar form of :func:`hrsm.contact.closest_points_segments` (Ericson's clamped
+    closed form, same degenerate and parallel rules).
+
+    Args:
+        a1: Start of segment A in [m], (3,).
+        a2: End of segment A in [m], (3,).
+        b1: Start of segment B in [m], (3,).
+        b2: End of segment B in [m], (3,).
+        out: Output (9,): l_AB, P_A (3), P_B (3), s, t.
+    """
+    d1x, d1y, d1z = a2[0] - a1[0], a2[1] - a1[1], a2[2] - a1[2]
+    d2x, d2y, d2z = b2[0] - b1[0], b2[1] - b1[1], b2[2] - b1[2]
+    rx, ry, rz = a1[0] - b1[0], a1[1] - b1[1], a1[2] - b1[2]
+    a = d1x * d1x + d1y * d1y + d1z * d1z
+    e = d2x * d2x + d2y * d2y + d2z * d2z
+    b = d1x * d2x + d1y * d2y + d1z * d2z
+    c = d1x * rx + d1y * ry + d1z * rz
+    f = d2x * rx + d2y * ry + d2z * rz
+    a_point = a <= _TINY
+    e_point = e <= _TINY
+    a_safe = 1.0 if a_point else a
+    e_safe = 1.0 if e_point else e
+    denom = a * e - b * b
+    parallel = denom <= _PARALLEL_TOLERANCE * a * e
+    s = 0.0 if parallel else min(max((b * f - c * e) / denom, 0.0), 1.0)
+    t = (b * s + f) / e_safe
+    if t < 0.0:
+        s = min(max(-c / a_safe, 0.0), 1.0)
+    elif t > 1.0:
+        s = min(max((b - c) / a_safe, 0.0), 1.0)
+    t = min(max(t, 0.0), 1.0)
+    if a_point:
+        s = 0.0
+    if a_point and e_point:
+        t = 0.0
+    elif a_point:
+        t = min(max(f / e_safe, 0.0), 1.0)
+    elif e_point:
+        s = min(max(-c / a_safe, 0.0), 1.0)
+        t = 0.0
+    pax, pay, paz = a1[0] + s * d1x, a1[1] + s * d1y, a1[2] + s * d1z
+    pbx, pby, pbz = b1[0] + t * d2x, b1[1] + t * d2y, b1[2] + t * d2z
+    dx, dy, dz = pax - pbx, pay - pby, paz - pbz
+    out[0] = math.sqrt(dx * dx + dy * dy + dz * dz)
+    out[1], out[2], out[3] = pax, pay, paz
+    out[4], out[5], out[6] = pbx, pby, pbz
+    out[7], out[8] = s, t
+
+
+@njit(cache=True)
+def capsule_distance_kernel(
+    a1: np.ndarray,
+    a2: np.ndarray,
+    radius_a: float,
+    b1: np.ndarray,
+    b2: np.ndarray,
+    radius_b: float,
+    cylinder: bool,
+    out: np.ndarray,
+) -> bool:
+    """Signed distance of capsule A to capsule B or to the side of cylinder B. Eq. (8).
+
+    The scalar form of :func:`hrsm.contact.capsule_capsule_distance` and
+    :func:`hrsm.contact.capsule_cylinder_side_distance`.
+
+    Args:
+        a1: Axis start of capsule A in [m], (3,).
+        a2: Axis end of capsule A in [m], (3,).
+        radius_a: r_A in [m].
+        b1: Axis start of capsule (or cylinder) B in [m], (3,).
+        b2: Axis end of B in [m], (3,).
+        radius_b: r_B in [m].
+        cylinder: B is a cylinder (only its lateral surface is handled).
+        out: Output (10,): distance l_AB − r_A − r_B, witness on A (3), witness on B (3),
+            normal from B into A (3).
+
+    Returns:
+        Whether the closed form applies: false where the axes intersect (undefined normal)
+        or, for a cylinder, where the closest axis point is at an end (an end face or rim:
+        hand the pair to coal).
+    """
+    closest = np.empty(9)
+    closest_points_segments_scalar(a1, a2, b1, b2, closest)
+    length = closest[0]
+    valid = length > 0.0
+    if cylinder:
+        valid = valid and 0.0 < closest[8] < 1.0
+    if length > 0.0:
+        nx = (closest[1] - closest[4]) / length
+        ny = (closest[2] - closest[5]) / length
+        nz = (closest[3] - closest[6]) / length
+    else:
+        nx = ny = nz = math.nan
+    out[0] = length - radius_a - radius_b
+    out[1], out[2], out[3] = (
+        closest[1] - radius_a * nx,
+        closest[2] - radius_a * ny,
+        closest[3] - radius_a * nz,
+    )
+    out[4], out[5], out[6] = (
+        closest[4] + radius_b * nx,
+        closest[5] + radius_b * ny,
+        closest[6] + radius_b * nz,
+    )
+    out[7], out[8], out[9] = nx, ny, nz
+    return valid
