@@ -49,6 +49,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "physics_step_us": simulation["physics_step_us"],
         "physics_step_over_cpp_floor": simulation["physics_step_over_cpp_floor"],
         "physics_step_over_mujoco": simulation.get("physics_step_over_mujoco"),
+        "physics_step_over_mujoco_implicitfast": simulation.get(
+            "physics_step_over_mujoco_implicitfast"
+        ),
         "contact_scaling_exponent": contact["scaling_exponent"]["contact_model_evaluate"],
         "dynamics_scaling_exponent": dynamics["scaling_exponent"]["aba"],
         "pinocchio_over_kane_speedup": dynamics["n24"]["aba"]["speedup"],

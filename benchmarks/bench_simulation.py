@@ -7,8 +7,9 @@ tested). Measured in the same run:
     * hrsm's physics step (RK4: four contact evaluations and four ABA calls);
     * the C++ floor: four × (``pin.aba`` + ``pin.computeDistances`` over all pairs), the
       work an RK4 step cannot avoid, called straight from Python;
-    * MuJoCo's ``mj_step`` (RK4, 0.5 ms) on the same chain loaded from ``urdf/`` with the
-      same truss added, at the same configuration;
+    * MuJoCo's ``mj_step`` on the same chain loaded from ``urdf/`` with the same truss
+      added, at the same configuration and dt (0.5 ms), with RK4 and with MuJoCo's default
+      ``implicitfast``;
     * the real-time factor of a closed-loop run (joint PD holding the wrap, contacts on).
 """
 
@@ -46,14 +47,15 @@ def wrapped_world() -> tuple[World, np.ndarray]:
     return world, world.initial_configuration(q)
 
 
-def _mujoco_step(world: World, q: np.ndarray) -> tuple[Any, int] | None:
+def _mujoco_step(world: World, q: np.ndarray, integrator: str = "RK4") -> tuple[Any, int] | None:
+    """MuJoCo's step on the same arm and truss, with ``integrator`` ("RK4", "IMPLICITFAST")."""
     try:
         import mujoco
     except ImportError:
         return None
     spec = mujoco.MjSpec.from_file(str(paper_urdf_path(1)))
     spec.option.timestep = 5e-4
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator}")
     spec.option.gravity = [0.0, 0.0, 0.0]
     truss = world.obstacles[0]
     geom = spec.worldbody.add_geom()
@@ -117,13 +119,17 @@ def run(quick: bool = False) -> dict[str, Any]:
         "cpp_floor": floor,
         "physics_step_over_cpp_floor": step_us / floor["median_us"],
     }
-    mujoco_case = _mujoco_step(world, q)
-    if mujoco_case is not None:
-        mujoco_step, contacts = mujoco_case
-        timing = time_call(mujoco_step, repeats=repeats)
-        result["mujoco_step"] = timing
-        result["mujoco_contacts"] = contacts
-        result["physics_step_over_mujoco"] = step_us / timing["median_us"]
+    for integrator, key, ratio in (
+        ("RK4", "mujoco_step", "physics_step_over_mujoco"),
+        ("IMPLICITFAST", "mujoco_implicitfast_step", "physics_step_over_mujoco_implicitfast"),
+    ):
+        mujoco_case = _mujoco_step(world, q, integrator)
+        if mujoco_case is not None:
+            mujoco_step, contacts = mujoco_case
+            timing = time_call(mujoco_step, repeats=repeats)
+            result[key] = timing
+            result["mujoco_contacts"] = contacts
+            result[ratio] = step_us / timing["median_us"]
     duration = 1.0 if quick else 10.0
     closed_loop = simulator.run(q, duration=duration, progress=False)
     result["closed_loop_duration_s"] = duration
@@ -156,6 +162,13 @@ def table(result: dict[str, Any]) -> list[str]:
             f"| MuJoCo mj_step (RK4, {result['mujoco_contacts']} contacts) | "
             f"{mj['median_us']:.1f} ({mj['min_us']:.1f}–{mj['max_us']:.1f}) "
             f"| step / MuJoCo = {result['physics_step_over_mujoco']:.2f} |"
+        )
+    if "mujoco_implicitfast_step" in result:
+        mj = result["mujoco_implicitfast_step"]
+        rows.append(
+            f"| MuJoCo mj_step (implicitfast, same dt) | "
+            f"{mj['median_us']:.1f} ({mj['min_us']:.1f}–{mj['max_us']:.1f}) "
+            f"| step / MuJoCo = {result['physics_step_over_mujoco_implicitfast']:.2f} |"
         )
     rows.append("")
     rows.append(

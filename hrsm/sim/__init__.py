@@ -7,12 +7,20 @@ from hrsm.sim.config import (
     default_physics_step,
     hertz_contact_duration,
 )
-from hrsm.sim.integrator import ConfigurationRate, rk4_step
+from hrsm.sim.integrator import (
+    INTEGRATORS,
+    ConfigurationRate,
+    heun_step,
+    integrator_step,
+    rk4_step,
+    semi_implicit_euler_step,
+)
 from hrsm.sim.interface import Command, Controller, Measurement
 from hrsm.sim.log import LogBuffer, RunRecord, load_run
 from hrsm.sim.simulator import RunResult, SimulationDiverged, Simulator
 
 __all__ = [
+    "INTEGRATORS",
     "Command",
     "ConfigurationRate",
     "Controller",
@@ -27,6 +35,9 @@ __all__ = [
     "Simulator",
     "default_physics_step",
     "hertz_contact_duration",
+    "heun_step",
+    "integrator_step",
     "load_run",
     "rk4_step",
+    "semi_implicit_euler_step",
 ]
