@@ -52,6 +52,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+from hrsm.contact import kernel
 from hrsm.contact.friction import FRICTION_REGULARISATION_VELOCITY
 from hrsm.contact.segment_distance import closest_points_segments
 from hrsm.errors import GeometryError, InvalidParameterError, InvalidStateError
@@ -62,6 +63,8 @@ __all__ = [
     "AXIS_DEGENERACY_TOLERANCE",
     "CONTACT_MARGIN",
     "DISTANCE_TOLERANCE",
+    "NARROW_PHASE",
+    "NARROW_PHASES",
     "Contact",
     "ContactGeometry",
     "ContactKind",
@@ -80,6 +83,23 @@ CONTACT_MARGIN = 5e-3
 #: up to 1e-6 m on capsule-cylinder pairs; 1e-9 makes them agree with the closed form to
 #: 1e-9 m for about 1 µs per query.
 DISTANCE_TOLERANCE = 1e-9
+#: How :meth:`ContactGeometry.near_pairs` finds the pairs within the margin:
+#:
+#: * ``"coal"``: coal's broad phase, then coal's exact distance of each candidate (analytic
+#:   for capsule-capsule, GJK/EPA for capsule-cylinder);
+#: * ``"closed_form_capsules"``: the compiled closed form of eq. (8) for capsule-capsule
+#:   pairs (:func:`hrsm.contact.kernel.narrow_phase_kernel`, bounding spheres instead of the
+#:   broad phase), coal for every capsule-cylinder pair;
+#: * ``"closed_form"``: the closed form also for capsule-cylinder side contacts; coal only
+#:   for end faces, rims and intersecting axes.
+NARROW_PHASES = ("coal", "closed_form_capsules", "closed_form")
+#: The default narrow phase. Chosen ``"closed_form_capsules"``: it reproduces coal to
+#: rounding (its capsule-capsule solver is the same closed form), so runs match the logs
+#: recorded with coal to 1e-10, while skipping coal's broad phase and most of its read-back.
+#: ``"closed_form"`` is exact where coal's EPA on capsule-cylinder pairs reports the depth
+#: ~2.5e-11 m too deep (at DISTANCE_TOLERANCE = 1e-9), which moves forces by ~4e-8 of their
+#: size: it would not reproduce those logs to 1e-10.
+NARROW_PHASE = "closed_form_capsules"
 #: Axis segments closer than this, in [m], are "intersecting": the contact normal is then
 #: undefined (coal returns a zero or arbitrary normal) and :func:`contact_normal` falls back.
 AXIS_DEGENERACY_TOLERANCE = 1e-6
@@ -321,6 +341,8 @@ class ContactGeometry:
         margin: Pairs with a signed distance below this are reported by :meth:`nearby_pairs`,
             in [m], > 0.
         tolerance: GJK/EPA tolerance of the distance queries in [m], > 0.
+        narrow_phase: How :meth:`near_pairs` finds the pairs within the margin, one of
+            :data:`NARROW_PHASES` (default :data:`NARROW_PHASE`).
 
     Attributes:
         world: The world.
@@ -334,10 +356,17 @@ class ContactGeometry:
     """
 
     def __init__(
-        self, world: World, margin: float = CONTACT_MARGIN, tolerance: float = DISTANCE_TOLERANCE
+        self,
+        world: World,
+        margin: float = CONTACT_MARGIN,
+        tolerance: float = DISTANCE_TOLERANCE,
+        narrow_phase: str = NARROW_PHASE,
     ) -> None:
         if not isinstance(world, World):
             raise InvalidParameterError("world", type(world).__name__, "an hrsm.model.World")
+        if narrow_phase not in NARROW_PHASES:
+            raise InvalidParameterError("narrow_phase", narrow_phase, f"one of {NARROW_PHASES}")
+        self.narrow_phase = narrow_phase
         self.world = world
         self.margin = positive("margin", margin)
         self.tolerance = positive("tolerance", tolerance)
@@ -363,6 +392,59 @@ class ContactGeometry:
         self._q_shape = (self.model.nq,)
         self._v_shape = (self.model.nv,)
         self._tabulate_pairs()
+        self._q: np.ndarray | None = None
+        if narrow_phase != "coal":
+            self._tabulate_closed_form()
+
+    def _tabulate_closed_form(self) -> None:
+        """The tables of the compiled narrow phase (joint kinds, placements, pair shapes)."""
+        model, objects = self.model, self.geometry_model.geometryObjects
+        kinds = {
+            "JointModelRX": kernel.JOINT_RX,
+            "JointModelRY": kernel.JOINT_RY,
+            "JointModelRZ": kernel.JOINT_RZ,
+            "JointModelSpherical": kernel.JOINT_SPHERICAL,
+            "JointModelFreeFlyer": kernel.JOINT_FREE_FLYER,
+        }
+        names = [model.joints[i].shortname() for i in range(1, model.njoints)]
+        unknown = sorted(set(names) - set(kinds))
+        if unknown:
+            raise InvalidParameterError(
+                "narrow_phase", self.narrow_phase, f"'coal' for a model with joints {unknown}"
+            )
+        self._kinds = np.array([0] + [kinds[name] for name in names], dtype=np.int64)
+        self._parents = np.array(model.parents, dtype=np.int64)
+        self._idx_q = np.array(
+            [0] + [model.joints[i].idx_q for i in range(1, model.njoints)], dtype=np.int64
+        )
+        self._joint_rotation = np.array([m.rotation for m in model.jointPlacements])
+        self._joint_translation = np.array([m.translation for m in model.jointPlacements])
+        self._rotation = np.empty((model.njoints, 3, 3))
+        self._translation = np.empty((model.njoints, 3))
+        self._geometry_joint = np.array([o.parentJoint for o in objects], dtype=np.int64)
+        self._axis_local = np.array([o.placement.rotation[:, 2] for o in objects])
+        self._centre_local = np.array([o.placement.translation for o in objects])
+        self._half_lengths = np.array([float(o.geometry.halfLength) for o in objects])
+        pairs = self.pairs
+        self._pair_geometries = np.array(
+            [(p.link_geometry_id, p.other_geometry_id) for p in pairs], dtype=np.int64
+        ).reshape(-1, 2)
+        self._pair_radii = np.array([(p.link_radius, p.other_radius) for p in pairs]).reshape(-1, 2)
+        self._pair_cylinder = np.array([p.other_is_cylinder for p in pairs], dtype=bool)
+        self._pair_coal = (
+            self._pair_cylinder.copy()
+            if self.narrow_phase == "closed_form_capsules"
+            else np.zeros(len(pairs), dtype=bool)
+        )
+        n = len(pairs)
+        self._out = (
+            np.empty(n, dtype=np.int64),
+            np.empty(n),
+            np.empty((n, 3)),
+            np.empty((n, 3)),
+            np.empty((n, 3)),
+            np.empty(n, dtype=np.int64),
+        )
 
     def _tabulate_pairs(self) -> None:
         """Per-pair constants, looked up by pair index in the queries."""
@@ -508,6 +590,7 @@ class ContactGeometry:
             if v is not None and (v.shape != self._v_shape or not _all_finite(v)):
                 raise InvalidStateError("v", v.tolist(), f"finite, shape ({self.model.nv},)")
         self._v = v
+        self._q = q
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateGeometryPlacements(self.model, self.data, self.geometry_model, self.geometry_data)
         self._jacobian = self.data.J  # a view of data.J, refreshed with the data
@@ -565,12 +648,16 @@ class ContactGeometry:
 
     def _near(self) -> _Near | None:
         """The pairs within the margin at the last update, or None (internal)."""
+        return self._coal_near(self._candidates())
+
+    def _coal_near(self, candidates: list[int]) -> _Near | None:
+        """Coal's exact distances of ``candidates`` (pair indices): those within the margin."""
         geometry_model, geometry_data, margin = self.geometry_model, self.geometry_data, self.margin
         compute = pin.computeDistance
         indices: list[int] = []
         distances: list[float] = []
         results: list[coal.DistanceResult] = []
-        for index in self._candidates():
+        for index in candidates:
             result = compute(geometry_model, geometry_data, index)
             distance = result.min_distance
             if not distance >= margin:  # also catches NaN
@@ -587,13 +674,56 @@ class ContactGeometry:
         Raises:
             GeometryError: coal returned a non-finite distance or witness points.
         """
-        near = self._near()
-        if near is None:
-            return None
-        points = np.array((near.points_link, near.points_other, near.normals))
-        return NearPairs(
-            np.array(near.indices), np.array(near.distances), points[0], points[1], points[2]
+        if self.narrow_phase != "coal":
+            return self._near_closed_form()
+        return _arrays(self._near())
+
+    def _near_closed_form(self) -> NearPairs | None:
+        """:meth:`near_pairs` by the compiled closed form, coal for the pairs handed back."""
+        if self._q is None:
+            raise InvalidStateError("q", None, "a configuration: call update(q) first")
+        kernel.placements_kernel(
+            self._q,
+            self._parents,
+            self._kinds,
+            self._idx_q,
+            self._joint_rotation,
+            self._joint_translation,
+            self._rotation,
+            self._translation,
         )
+        indices, distances, links, others, normals, hand_back = self._out
+        k, h = kernel.narrow_phase_kernel(
+            self._rotation,
+            self._translation,
+            self._geometry_joint,
+            self._axis_local,
+            self._centre_local,
+            self._half_lengths,
+            self._pair_geometries,
+            self._pair_radii,
+            self._pair_cylinder,
+            self._pair_coal,
+            self.margin,
+            indices,
+            distances,
+            links,
+            others,
+            normals,
+            hand_back,
+        )
+        near = NearPairs(
+            indices[:k].copy(),
+            distances[:k].copy(),
+            links[:k].copy(),
+            others[:k].copy(),
+            normals[:k].copy(),
+        )
+        if h:
+            coal_near = _arrays(self._coal_near(hand_back[:h].tolist()))
+            if coal_near is not None:
+                near = _merge(near, coal_near)
+        return near if len(near.indices) else None
 
     def pair_distance(self, index: int) -> PairDistance:
         """Exact signed distance of one pair (coal), at the placements of the last update.
@@ -812,6 +942,24 @@ def _touching(
             )
         )
     return _Touching(near, indices, contacts, relative_support)
+
+
+def _arrays(near: _Near | None) -> NearPairs | None:
+    """:class:`_Near` lists as :class:`NearPairs` arrays."""
+    if near is None:
+        return None
+    points = np.array((near.points_link, near.points_other, near.normals))
+    return NearPairs(
+        np.array(near.indices), np.array(near.distances), points[0], points[1], points[2]
+    )
+
+
+def _merge(a: NearPairs, b: NearPairs) -> NearPairs:
+    """The rows of two :class:`NearPairs` in pair order."""
+    order = np.argsort(np.concatenate((a.indices, b.indices)), kind="stable")
+    return NearPairs(
+        *(np.concatenate((x, y))[order] for x, y in zip(a, b, strict=True))  # type: ignore[arg-type]
+    )
 
 
 def _pair_distances(pairs: tuple[ContactPair, ...], near: _Near | None) -> tuple[PairDistance, ...]:

@@ -36,12 +36,19 @@ from pathlib import Path
 import numpy as np
 
 __all__ = [
+    "JOINT_FREE_FLYER",
+    "JOINT_RX",
+    "JOINT_RY",
+    "JOINT_RZ",
+    "JOINT_SPHERICAL",
     "LAW_COLUMNS",
     "ROW_COLUMNS",
     "capsule_distance_kernel",
     "closest_points_segments_scalar",
     "contact_kernel",
+    "narrow_phase_kernel",
     "numba_cache_dir",
+    "placements_kernel",
 ]
 
 
@@ -418,3 +425,192 @@ def capsule_distance_kernel(
     )
     out[7], out[8], out[9] = nx, ny, nz
     return valid
+
+
+#: Joint kinds of :func:`placements_kernel` (the joints hrsm builds).
+JOINT_RX, JOINT_RY, JOINT_RZ, JOINT_SPHERICAL, JOINT_FREE_FLYER = 0, 1, 2, 3, 4
+
+
+@njit(cache=True)
+def _quaternion_matrix(x: float, y: float, z: float, w: float, out: np.ndarray) -> None:
+    """Rotation matrix of the unit quaternion [x, y, z, w] (Pinocchio's order) into ``out``."""
+    out[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    out[0, 1] = 2.0 * (x * y - z * w)
+    out[0, 2] = 2.0 * (x * z + y * w)
+    out[1, 0] = 2.0 * (x * y + z * w)
+    out[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    out[1, 2] = 2.0 * (y * z - x * w)
+    out[2, 0] = 2.0 * (x * z - y * w)
+    out[2, 1] = 2.0 * (y * z + x * w)
+    out[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+
+
+@njit(cache=True)
+def placements_kernel(
+    q: np.ndarray,
+    parents: np.ndarray,
+    kinds: np.ndarray,
+    idx_q: np.ndarray,
+    joint_rotation: np.ndarray,
+    joint_translation: np.ndarray,
+    rotation: np.ndarray,
+    translation: np.ndarray,
+) -> None:
+    """Forward kinematics: every joint's placement in the world, oMi = oMi[parent] liMi.
+
+    liMi = jointPlacement · M_joint(q), as Pinocchio computes it, for revolute joints about
+    x, y, z, spherical and free-flyer joints (quaternions [x, y, z, w], unit).
+
+    Args:
+        q: Configuration, (nq,).
+        parents: Parent joint of each joint, (njoints,) int (joint 0 is the universe).
+        kinds: ``JOINT_*`` kind of each joint, (njoints,) int.
+        idx_q: First configuration index of each joint, (njoints,) int.
+        joint_rotation: Rotation of ``model.jointPlacements``, (njoints, 3, 3).
+        joint_translation: Translation of ``model.jointPlacements`` in [m], (njoints, 3).
+        rotation: Output, world rotation of each joint, (njoints, 3, 3).
+        translation: Output, world position of each joint in [m], (njoints, 3).
+    """
+    local = np.empty((3, 3))
+    offset = np.empty(3)
+    local_rotation = np.empty((3, 3))
+    local_translation = np.empty(3)
+    rotation[0] = np.eye(3)
+    translation[0] = 0.0
+    for i in range(1, parents.shape[0]):
+        kind = kinds[i]
+        iq = idx_q[i]
+        offset[:] = 0.0
+        if kind <= JOINT_RZ:
+            c, s = math.cos(q[iq]), math.sin(q[iq])
+            local[:] = 0.0
+            a, b = (kind + 1) % 3, (kind + 2) % 3
+            local[kind, kind] = 1.0
+            local[a, a] = c
+            local[a, b] = -s
+            local[b, a] = s
+            local[b, b] = c
+        elif kind == JOINT_SPHERICAL:
+            _quaternion_matrix(q[iq], q[iq + 1], q[iq + 2], q[iq + 3], local)
+        else:
+            _quaternion_matrix(q[iq + 3], q[iq + 4], q[iq + 5], q[iq + 6], local)
+            offset[0], offset[1], offset[2] = q[iq], q[iq + 1], q[iq + 2]
+        # liMi = jointPlacement M_joint: R = Rp Rj, t = Rp tj + tp
+        for r in range(3):
+            acc = joint_translation[i, r]
+            for m in range(3):
+                acc += joint_rotation[i, r, m] * offset[m]
+            local_translation[r] = acc
+            for col in range(3):
+                acc = 0.0
+                for m in range(3):
+                    acc += joint_rotation[i, r, m] * local[m, col]
+                local_rotation[r, col] = acc
+        # oMi = oMi[parent] liMi
+        p = parents[i]
+        for r in range(3):
+            acc = translation[p, r]
+            for m in range(3):
+                acc += rotation[p, r, m] * local_translation[m]
+            translation[i, r] = acc
+            for col in range(3):
+                acc = 0.0
+                for m in range(3):
+                    acc += rotation[p, r, m] * local_rotation[m, col]
+                rotation[i, r, col] = acc
+
+
+@njit(cache=True)
+def narrow_phase_kernel(
+    rotation: np.ndarray,
+    translation: np.ndarray,
+    geometry_joint: np.ndarray,
+    geometry_axis_local: np.ndarray,
+    geometry_centre_local: np.ndarray,
+    half_lengths: np.ndarray,
+    pair_geometries: np.ndarray,
+    pair_radii: np.ndarray,
+    pair_cylinder: np.ndarray,
+    pair_coal: np.ndarray,
+    margin: float,
+    indices: np.ndarray,
+    distances: np.ndarray,
+    points_link: np.ndarray,
+    points_other: np.ndarray,
+    normals: np.ndarray,
+    hand_back: np.ndarray,
+) -> tuple[int, int]:
+    """The pairs within ``margin`` by the closed form of eq. (8), every pair, in pair order.
+
+    Each geometry's axis segment is placed from its joint's placement; pairs whose bounding
+    spheres are farther apart than the margin are skipped; the others get
+    :func:`capsule_distance_kernel`. Pairs the closed form does not cover (a cylinder's end
+    face or rim, intersecting axes) are listed in ``hand_back`` for coal.
+
+    Args:
+        rotation: World rotation of each joint, (njoints, 3, 3) (:func:`placements_kernel`).
+        translation: World position of each joint in [m], (njoints, 3).
+        geometry_joint: Parent joint of each geometry object, (ngeoms,) int.
+        geometry_axis_local: Its axis (local z of its placement) in its joint's frame,
+            (ngeoms, 3).
+        geometry_centre_local: Its centre in its joint's frame in [m], (ngeoms, 3).
+        half_lengths: Half its axis length in [m], (ngeoms,).
+        pair_geometries: Link and other geometry of each pair, (n_pairs, 2) int.
+        pair_radii: Link and other radius of each pair in [m], (n_pairs, 2).
+        pair_cylinder: Whether the other body of each pair is a cylinder, (n_pairs,) bool.
+        pair_coal: Pairs always handed to coal when their bounding spheres are within the
+            margin, (n_pairs,) bool.
+        margin: Contact margin in [m].
+        indices: Output, the near pairs, (n_pairs,) int (first k used).
+        distances: Output, their signed distances in [m], (n_pairs,).
+        points_link: Output, witness points on the links in [m], (n_pairs, 3).
+        points_other: Output, witness points on the other bodies in [m], (n_pairs, 3).
+        normals: Output, unit normals from the other body into the link, (n_pairs, 3).
+        hand_back: Output, the pairs coal must compute, (n_pairs,) int (first h used).
+
+    Returns:
+        (k, h): the number of near pairs and of pairs handed back.
+    """
+    n_geometries = geometry_joint.shape[0]
+    ends = np.empty((n_geometries, 2, 3))
+    centres = np.empty((n_geometries, 3))
+    for g in range(n_geometries):
+        j = geometry_joint[g]
+        for r in range(3):
+            c = translation[j, r]
+            a = 0.0
+            for k in range(3):
+                c += rotation[j, r, k] * geometry_centre_local[g, k]
+                a += rotation[j, r, k] * geometry_axis_local[g, k]
+            centres[g, r] = c
+            ends[g, 0, r] = c - a * half_lengths[g]
+            ends[g, 1, r] = c + a * half_lengths[g]
+    out = np.empty(10)
+    k = 0
+    h = 0
+    for pair in range(pair_geometries.shape[0]):
+        ga, gb = pair_geometries[pair, 0], pair_geometries[pair, 1]
+        ra, rb = pair_radii[pair, 0], pair_radii[pair, 1]
+        dx = centres[ga, 0] - centres[gb, 0]
+        dy = centres[ga, 1] - centres[gb, 1]
+        dz = centres[ga, 2] - centres[gb, 2]
+        reach = half_lengths[ga] + ra + half_lengths[gb] + rb + margin
+        if dx * dx + dy * dy + dz * dz > reach * reach:
+            continue
+        valid = not pair_coal[pair] and capsule_distance_kernel(
+            ends[ga, 0], ends[ga, 1], ra, ends[gb, 0], ends[gb, 1], rb, pair_cylinder[pair], out
+        )
+        if not valid:
+            hand_back[h] = pair
+            h += 1
+            continue
+        if not out[0] < margin:
+            continue
+        indices[k] = pair
+        distances[k] = out[0]
+        for r in range(3):
+            points_link[k, r] = out[1 + r]
+            points_other[k, r] = out[4 + r]
+            normals[k, r] = out[7 + r]
+        k += 1
+    return k, h

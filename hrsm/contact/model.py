@@ -39,6 +39,7 @@ from hrsm.contact.friction import FRICTION_REGULARISATION_VELOCITY
 from hrsm.contact.generalized import link_normal_force
 from hrsm.contact.geometry import (
     CONTACT_MARGIN,
+    NARROW_PHASE,
     Contact,
     ContactGeometry,
     ContactKind,
@@ -230,6 +231,9 @@ class ContactModel:
         impact_speed_floor: Floor on δ̇⁽⁻⁾ in [m/s], > 0.
         friction_regularisation_velocity: v_ε of the friction law in [m/s], > 0; also the
             sticking threshold.
+        narrow_phase: How the pairs within the margin are found, one of
+            :data:`hrsm.contact.geometry.NARROW_PHASES` (default
+            :data:`hrsm.contact.geometry.NARROW_PHASE`).
 
     Attributes:
         geometry: The distance queries (owns its Pinocchio data).
@@ -246,6 +250,7 @@ class ContactModel:
         margin: float = CONTACT_MARGIN,
         impact_speed_floor: float = IMPACT_SPEED_FLOOR,
         friction_regularisation_velocity: float = FRICTION_REGULARISATION_VELOCITY,
+        narrow_phase: str = NARROW_PHASE,
     ) -> None:
         if not isinstance(material, ContactMaterial):
             raise InvalidParameterError("material", material, "a ContactMaterial")
@@ -259,7 +264,7 @@ class ContactModel:
         self.friction_regularisation_velocity = positive(
             "friction_regularisation_velocity", friction_regularisation_velocity
         )
-        self.geometry = ContactGeometry(world, margin)
+        self.geometry = ContactGeometry(world, margin, narrow_phase=narrow_phase)
         self.world = world
         self._nv = world.nv
         self._memory = ContactMemory()
