@@ -26,6 +26,7 @@ from hrsm.contact.kernel import (
     closest_points_segments_scalar,
     numba_cache_dir,
 )
+from hrsm.errors import InvalidParameterError
 from tests.test_contact_world import SCENES
 
 TOLERANCE = 1e-12
@@ -139,7 +140,8 @@ def test_closed_form_kernel_equals_the_array_reference() -> None:
             valid = capsule_distance_kernel(
                 a1[k], a2[k], radius_a, b1[k], b2[k], radius_b, cylinder, surface
             )
-            assert valid == reference.valid[k], f"pair {k}: valid"
+            # the kernel's side form is stricter: the capsule within the end-face planes
+            assert valid == reference.valid[k] if not cylinder else not valid or reference.valid[k]
             if valid:
                 npt.assert_allclose(surface[0], reference.distance[k], rtol=0, atol=TOLERANCE)
                 npt.assert_allclose(surface[1:4], reference.point_a[k], rtol=0, atol=TOLERANCE)
@@ -154,10 +156,16 @@ def test_closed_form_kernel_hands_intersecting_axes_back() -> None:
     out = np.empty(10)
     for cylinder in (False, True):
         assert not capsule_distance_kernel(a1, a2, 0.05, b1, b2, 0.1, cylinder, out)
-    # and a capsule beyond a cylinder's end face is not the side's business
+    # and a capsule beyond a cylinder's end face, or poking into it, is not the side's
     assert not capsule_distance_kernel(
         np.array([0.0, 2.0, 0.0]), np.array([1.0, 2.0, 0.0]), 0.05, b1, b2, 0.1, True, out
     )
+    poking = np.array([0.55, 0.99, 0.0]), np.array([0.55, 1.5, 0.0])  # 1 cm into the face
+    assert not capsule_distance_kernel(*poking[:1], poking[1], 0.05, b1, b2, 0.1, True, out)
+    # while one lying along the side, within the faces' planes, is
+    side = np.array([0.7, 0.2, 0.0]), np.array([0.7, 0.8, 0.0])
+    assert capsule_distance_kernel(side[0], side[1], 0.05, b1, b2, 0.1, True, out)
+    npt.assert_allclose(out[0], 0.2 - 0.15, rtol=0, atol=1e-15)
 
 
 def test_numba_cache_folder_for_read_only_installs(tmp_path: Path) -> None:
@@ -181,3 +189,35 @@ def test_numba_cache_folder_for_read_only_installs(tmp_path: Path) -> None:
     writable_dirs.clear()
     fallback = numba_cache_dir(package, environ, writable)
     assert fallback is not None and fallback.name.startswith("hrsm-numba-")
+
+
+@pytest.mark.parametrize("scene", sorted(SCENES))
+def test_narrow_phases_agree_with_coal(scene: str) -> None:
+    """The compiled closed form finds coal's pairs, distances to coal's EPA tolerance."""
+    world, q = SCENES[scene]()
+    v = np.random.default_rng(5).normal(scale=0.05, size=world.nv)
+    reference = ContactModel(world, narrow_phase="coal").evaluate(q, v)
+    for narrow_phase in ("closed_form_capsules", "closed_form"):
+        evaluation = ContactModel(world, narrow_phase=narrow_phase).evaluate(q, v)
+        assert [p.pair for p in evaluation.nearby] == [p.pair for p in reference.nearby]
+        npt.assert_allclose(
+            [p.distance for p in evaluation.nearby],
+            [p.distance for p in reference.nearby],
+            rtol=0,
+            atol=1e-9,  # DISTANCE_TOLERANCE
+            err_msg=f"{scene}, {narrow_phase}: distances",
+        )
+        scale = np.abs(reference.generalized_force).max()
+        npt.assert_allclose(
+            evaluation.generalized_force,
+            reference.generalized_force,
+            rtol=0,
+            atol=1e-6 * scale,
+            err_msg=f"{scene}, {narrow_phase}: τ_c",
+        )
+
+
+def test_unknown_narrow_phase_is_named() -> None:
+    world, _ = SCENES["wrap"]()
+    with pytest.raises(InvalidParameterError, match="narrow_phase"):
+        ContactModel(world, narrow_phase="gjk")

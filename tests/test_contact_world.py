@@ -596,11 +596,11 @@ def test_evaluations_keep_their_own_state() -> None:
         npt.assert_array_equal(late.normal_world, now.normal_world)
     assert first.memory == fresh.memory
     assert first.contacts is first.contacts, "built once"
-    # detect_contacts on the public distance queries finds the same contacts; its velocities
+    # detect_contacts on the same distance queries finds the same contacts; its velocities
     # are a numpy product where the compiled kernel sums a loop: equal to the last bits
     geometry = ContactGeometry(world)
     geometry.update(q, v)
-    detected = detect_contacts(geometry, geometry.nearby_pairs())
+    detected = detect_contacts(geometry, geometry.near_pairs().pair_distances(geometry.pairs))
     for found, now in zip(detected, fresh.contacts, strict=True):
         assert found.pair == now.pair
         npt.assert_array_equal(found.point_world, now.point_world)

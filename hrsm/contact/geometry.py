@@ -86,20 +86,19 @@ DISTANCE_TOLERANCE = 1e-9
 #: How :meth:`ContactGeometry.near_pairs` finds the pairs within the margin:
 #:
 #: * ``"coal"``: coal's broad phase, then coal's exact distance of each candidate (analytic
-#:   for capsule-capsule, GJK/EPA for capsule-cylinder);
+#:   for capsule-capsule, GJK/EPA for capsule-cylinder): the reference;
 #: * ``"closed_form_capsules"``: the compiled closed form of eq. (8) for capsule-capsule
 #:   pairs (:func:`hrsm.contact.kernel.narrow_phase_kernel`, bounding spheres instead of the
 #:   broad phase), coal for every capsule-cylinder pair;
-#: * ``"closed_form"``: the closed form also for capsule-cylinder side contacts; coal only
-#:   for end faces, rims and intersecting axes.
+#: * ``"closed_form"``: the closed form also for a capsule against a cylinder's side (the
+#:   whole capsule between the planes of its end faces); coal for the rest (near an end
+#:   face or rim) and for intersecting axes.
 NARROW_PHASES = ("coal", "closed_form_capsules", "closed_form")
-#: The default narrow phase. Chosen ``"closed_form_capsules"``: it reproduces coal to
-#: rounding (its capsule-capsule solver is the same closed form), so runs match the logs
-#: recorded with coal to 1e-10, while skipping coal's broad phase and most of its read-back.
-#: ``"closed_form"`` is exact where coal's EPA on capsule-cylinder pairs reports the depth
-#: ~2.5e-11 m too deep (at DISTANCE_TOLERANCE = 1e-9), which moves forces by ~4e-8 of their
-#: size: it would not reproduce those logs to 1e-10.
-NARROW_PHASE = "closed_form_capsules"
+#: The default narrow phase. Chosen ``"closed_form"``: exact for side contacts, where coal's
+#: EPA reports capsule-cylinder depths ~2.5e-11 m too deep at DISTANCE_TOLERANCE (forces off
+#: by ~4e-8 of their size), and it skips coal's broad phase and the read-back of its
+#: results, the largest cost of an evaluation. Capsule pairs agree with coal to rounding.
+NARROW_PHASE = "closed_form"
 #: Axis segments closer than this, in [m], are "intersecting": the contact normal is then
 #: undefined (coal returns a zero or arbitrary normal) and :func:`contact_normal` falls back.
 AXIS_DEGENERACY_TOLERANCE = 1e-6

@@ -397,15 +397,26 @@ def capsule_distance_kernel(
 
     Returns:
         Whether the closed form applies: false where the axes intersect (undefined normal)
-        or, for a cylinder, where the closest axis point is at an end (an end face or rim:
-        hand the pair to coal).
+        or, for a cylinder, unless the whole capsule lies between the planes of its end
+        faces (an end face or rim may be nearest: hand the pair to coal). Where true for a
+        cylinder, :func:`hrsm.contact.capsule_cylinder_side_distance` is valid too and equal.
     """
     closest = np.empty(9)
     closest_points_segments_scalar(a1, a2, b1, b2, closest)
     length = closest[0]
     valid = length > 0.0
     if cylinder:
-        valid = valid and 0.0 < closest[8] < 1.0
+        # the closed form is the distance to the infinite cylinder: exact when the whole
+        # capsule lies between the planes of the end faces (then no face can be nearer)
+        ux, uy, uz = b2[0] - b1[0], b2[1] - b1[1], b2[2] - b1[2]
+        half = 0.5 * math.sqrt(ux * ux + uy * uy + uz * uz)
+        cx, cy, cz = 0.5 * (b1[0] + b2[0]), 0.5 * (b1[1] + b2[1]), 0.5 * (b1[2] + b2[2])
+        inside = half > 0.0
+        if inside:
+            u1 = ((a1[0] - cx) * ux + (a1[1] - cy) * uy + (a1[2] - cz) * uz) / (2.0 * half)
+            u2 = ((a2[0] - cx) * ux + (a2[1] - cy) * uy + (a2[2] - cz) * uz) / (2.0 * half)
+            inside = max(abs(u1), abs(u2)) + radius_a < half
+        valid = valid and inside and 0.0 < closest[8] < 1.0
     if length > 0.0:
         nx = (closest[1] - closest[4]) / length
         ny = (closest[2] - closest[5]) / length
@@ -543,9 +554,10 @@ def narrow_phase_kernel(
     """The pairs within ``margin`` by the closed form of eq. (8), every pair, in pair order.
 
     Each geometry's axis segment is placed from its joint's placement; pairs whose bounding
-    spheres are farther apart than the margin are skipped; the others get
-    :func:`capsule_distance_kernel`. Pairs the closed form does not cover (a cylinder's end
-    face or rim, intersecting axes) are listed in ``hand_back`` for coal.
+    spheres are farther apart than the margin are skipped, and so are cylinder pairs whose
+    enclosing capsule is; the others get :func:`capsule_distance_kernel`. Pairs the closed
+    form does not cover (a cylinder's end face or rim, intersecting axes) are listed in
+    ``hand_back`` for coal.
 
     Args:
         rotation: World rotation of each joint, (njoints, 3, 3) (:func:`placements_kernel`).
@@ -597,9 +609,16 @@ def narrow_phase_kernel(
         reach = half_lengths[ga] + ra + half_lengths[gb] + rb + margin
         if dx * dx + dy * dy + dz * dz > reach * reach:
             continue
-        valid = not pair_coal[pair] and capsule_distance_kernel(
-            ends[ga, 0], ends[ga, 1], ra, ends[gb, 0], ends[gb, 1], rb, pair_cylinder[pair], out
-        )
+        a1, a2, b1, b2 = ends[ga, 0], ends[ga, 1], ends[gb, 0], ends[gb, 1]
+        valid = capsule_distance_kernel(a1, a2, ra, b1, b2, rb, False, out)
+        if pair_cylinder[pair]:
+            # the capsule around a cylinder contains it: farther than the margin from the
+            # capsule is farther from the cylinder
+            if not out[0] < margin:
+                continue
+            valid = not pair_coal[pair] and capsule_distance_kernel(
+                a1, a2, ra, b1, b2, rb, True, out
+            )
         if not valid:
             hand_back[h] = pair
             h += 1
