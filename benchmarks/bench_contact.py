@@ -4,10 +4,12 @@ Joints 6-14 bent 0.35 rad each around a vertical cylinder (radius 0.5 m) pressed
 link 10: 277 collision pairs (24 link-truss, 253 link-link), 3 touching. Compared, per
 evaluation (medians of repeated timings after a warm-up, ``time.perf_counter``):
 
-    * ``ContactModel.evaluate``: kinematics, broad phase, exact distances of the candidates,
-      detection, Flores + Stribeck forces, generalised force (the simulator's hot path); also
-      with the arm straight (no contact) and on the simulation benchmark's 0.25 m truss
-      (5 touching pairs, ``benchmarks.bench_simulation.wrapped_world``);
+    * ``ContactModel.evaluate``: kinematics, the compiled narrow phase (closed form of eq. (8)
+      on every pair after a bounding-sphere test), detection, Flores + Stribeck forces,
+      generalised force (the simulator's hot path); also with the arm straight (no contact)
+      and on the simulation benchmark's 0.25 m truss (5 touching pairs,
+      ``benchmarks.bench_simulation.wrapped_world``), there also with coal's narrow phase
+      (broad phase and one coal distance per candidate, ``narrow_phase="coal"``);
     * ``generalized_contact_force``, the per-contact Jacobian loop that evaluate's
       vectorised τ_c replaces (the reference), on the 3 contacts;
     * ``ContactGeometry`` alone: kinematics, broad phase, exact distances of the candidates;
@@ -152,6 +154,7 @@ def run(quick: bool = False) -> dict[str, Any]:
     scene["n_contacts_straight"] = len(free.contacts)
     five_world, five_q = wrapped_world()
     five_model = ContactModel(five_world)
+    five_coal = ContactModel(five_world, narrow_phase="coal")
     five_v = np.random.default_rng(0).normal(scale=0.01, size=five_world.nv)
     scene["n_contacts_five"] = len(five_model.evaluate(five_q, five_v).contacts)
 
@@ -186,6 +189,9 @@ def run(quick: bool = False) -> dict[str, Any]:
         ),
         "contact_model_evaluate_5_contacts": time_call(
             lambda: five_model.evaluate(five_q, five_v), repeats=repeats
+        ),
+        "contact_model_evaluate_5_contacts_coal_narrow_phase": time_call(
+            lambda: five_coal.evaluate(five_q, five_v), repeats=repeats
         ),
         "generalized_contact_force_loop": time_call(jacobian_loop, repeats=repeats),
         "contact_geometry_nearby_pairs": time_call(geometry_only, repeats=repeats),

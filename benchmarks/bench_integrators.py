@@ -11,8 +11,11 @@ range of physics steps dt, and compared with RK4 at a much finer step:
 
 Errors, against the reference: the contact impulse ∫ Σ f_n dt as the integrator applies it
 (each evaluation weighted by its stage's quadrature weight), the peak of Σ f_n over the
-accepted states, and the final joint angles (max |q − q_ref| in [rad]). Cost: wall time per
-simulated second. A run that diverges (the penetration stop rule) is reported as such.
+accepted states, and the final joint angles (max |q − q_ref| in [rad]). Cost: the number of
+contact evaluations (each with one ABA call) per simulated second, s/dt for an s-stage scheme,
+which is what the physics' wall time is proportional to (the wall time per simulated second
+is recorded too, but on a shared machine it is noisy). A run that diverges (the penetration
+stop rule) is reported as such.
 
 Run ``python -m benchmarks.bench_integrators [--quick] [--window S] [--out DIR]``; writes
 ``integrators.json`` and ``integrators.png`` into DIR (default ``benchmarks/results``).
@@ -96,6 +99,7 @@ def _measure(
         "simulated_s": simulated,
         "wall_s": wall,
         "cost_s_per_s": wall / simulated if simulated > 0 else math.inf,
+        "evaluations_per_s": stages / dt,
         "impulse_Ns": impulse,
         "peak_force_N": peak[0],
         "q_final": None if q_final is None else q_final.tolist(),
@@ -201,12 +205,12 @@ def plot(results: dict[str, dict[str, Any]], path: Path) -> None:
             ax = axes[row][column]
             for integrator in INTEGRATORS:
                 mine = [r for r in runs if r["integrator"] == integrator and key in r]
-                cost = [r["cost_s_per_s"] for r in mine]
+                cost = [len(STAGE_WEIGHTS[integrator]) / r["dt"] for r in mine]
                 error = [max(r[key], 1e-16) for r in mine]
                 ax.loglog(cost, error, "o-", label=integrator)
                 for r, x, y in zip(mine, cost, error, strict=True):
                     ax.annotate(f"{r['dt'] * 1e3:g}", (x, y), fontsize=7)
-            ax.set_xlabel("wall time per simulated second [s/s]")
+            ax.set_xlabel("contact evaluations + ABA calls per simulated second")
             ax.set_ylabel(label)
             ax.set_title(f"{case} (labels: dt [ms])")
             ax.grid(True, which="both", alpha=0.3)

@@ -314,6 +314,17 @@ class ContactModel:
         self._stored = np.full(n_pairs, _NO_SPEED)
         self._tau = np.zeros(self._nv)
         self._wrench = np.zeros(6)
+        self._zeros = tuple(
+            _frozen(array)
+            for array in (
+                np.zeros(0),
+                np.zeros((0, 3)),
+                np.zeros(self._nv),
+                np.zeros(3),
+                np.zeros((0, len(ROW_COLUMNS))),
+                np.zeros(0, dtype=np.int64),
+            )
+        )
 
     # ---------------------------------------------------------------- memory
     @property
@@ -447,19 +458,20 @@ class ContactModel:
         )
 
     def _empty(self, near: NearPairs | None) -> ContactEvaluation:
-        """The evaluation of a state where nothing touches."""
+        """The evaluation of a state where nothing touches (shared read-only zeros)."""
+        zeros = self._zeros
         return _new(
             ContactEvaluation,
-            stiffness=np.zeros(0),
-            impact_speeds=np.zeros(0),
-            normal_forces=np.zeros(0),
-            friction_forces=np.zeros((0, 3)),
-            forces_world=np.zeros((0, 3)),
-            generalized_force=np.zeros(self._nv),
-            object_force_world=np.zeros(3),
-            object_moment_world=np.zeros(3),
+            stiffness=zeros[0],
+            impact_speeds=zeros[0],
+            normal_forces=zeros[0],
+            friction_forces=zeros[1],
+            forces_world=zeros[1],
+            generalized_force=zeros[2],
+            object_force_world=zeros[3],
+            object_moment_world=zeros[3],
             _pairs=self.geometry.pairs,
             _near=near,
-            _rows=np.zeros((0, len(ROW_COLUMNS))),
-            _contact_rows=np.zeros(0, dtype=np.int64),
+            _rows=zeros[4],
+            _contact_rows=zeros[5],
         )
