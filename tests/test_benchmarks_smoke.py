@@ -17,6 +17,7 @@ def test_quick_benchmarks_write_results(tmp_path: Path) -> None:
     assert summary["pinocchio_over_kane_speedup"] > 1.0, "Pinocchio should beat plain numpy"
     for key in (
         "physics_step_us",
+        "physics_step_over_mujoco_implicitfast",
         "contact_scaling_exponent",
         "qp_cascade_tick_us",
         "qp_over_paper_tick",
@@ -31,3 +32,19 @@ def test_quick_benchmarks_write_results(tmp_path: Path) -> None:
         for entry in qp["solver_comparison"][name].values():
             assert "proxsuite persistent (warm)" in entry["solvers"]
     assert "## QP" in (tmp_path / "README.md").read_text()
+
+
+def test_integrator_study_measures_errors_and_plots(tmp_path: Path) -> None:
+    """A short impact (the first bounce) through the study: finite errors, one plot."""
+    from benchmarks.bench_integrators import impact_case, plot, study
+    from hrsm.sim import INTEGRATORS
+
+    results = {"impact": study(impact_case(0.2), (1e-3,), 5e-4)}
+    assert results["impact"]["reference"]["impulse_Ns"] > 0.0, "the capsule should hit"
+    runs = results["impact"]["runs"]
+    assert {run["integrator"] for run in runs} == set(INTEGRATORS)
+    for run in runs:
+        if run["status"] == "completed":
+            assert 0.0 <= run["impulse_error"] < 1.0 and run["q_final_error_rad"] >= 0.0
+    plot(results, tmp_path / "integrators.png")
+    assert (tmp_path / "integrators.png").stat().st_size > 1000
