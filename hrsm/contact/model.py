@@ -358,9 +358,9 @@ class ContactModel:
     ) -> ContactEvaluation:
         """All contacts, forces and the generalised force at the state (q, v).
 
-        The simulator's hot path (four calls per RK4 step): the C++ side (kinematics with the
-        joint Jacobians, broad phase, one exact coal distance per candidate), then one call
-        of the compiled :func:`hrsm.contact.kernel.contact_kernel` (detection, eqs. (9)-(10),
+        The simulator's hot path (four calls per RK4 step): the C++ kinematics with the joint
+        Jacobians, the narrow phase (:meth:`ContactGeometry.near_pairs`), then one call of
+        the compiled :func:`hrsm.contact.kernel.contact_kernel` (detection, eqs. (9)-(10),
         Stribeck friction, τ_c and the object's wrench).
 
         Args:
@@ -380,7 +380,7 @@ class ContactModel:
         geometry = self.geometry
         geometry.update(q, v)
         near = geometry.near_pairs()
-        if near is None or not near.distances.min() < 0.0:
+        if near is None:
             return self._empty(near)
         k = len(near.indices)
         if self._object_geometry is not None and self._on_object[near.indices].any():
@@ -436,11 +436,16 @@ class ContactModel:
                 )
                 normals[r] = contact_normal(geometry, found, memory.normals.get(index))
                 fixed[r] = True
+        if n == 0:
+            return self._empty(near)
         table = _frozen(rows[:n])
         forces = table[:, 16:19]
-        if not math.isfinite(float(forces.sum())):
+        tau = self._tau
+        if not math.isfinite(tau @ tau):  # a non-finite force reaches τ_c through its link
             raise InvalidParameterError("forces_world", forces.tolist(), "finite forces [N]")
-        touches_object = bool(self._on_object[near.indices[contact_rows[:n]]].any())
+        touches_object = self._object_geometry is not None and bool(
+            self._on_object[near.indices[contact_rows[:n]]].any()
+        )
         return _new(
             ContactEvaluation,
             stiffness=table[:, 13],
@@ -448,7 +453,7 @@ class ContactModel:
             normal_forces=table[:, 15],
             friction_forces=table[:, 19:22],
             forces_world=forces,
-            generalized_force=self._tau.copy(),
+            generalized_force=tau.copy(),
             object_force_world=self._wrench[:3].copy() if touches_object else np.zeros(3),
             object_moment_world=self._wrench[3:].copy() if touches_object else np.zeros(3),
             _pairs=geometry.pairs,
