@@ -6,13 +6,14 @@ One :class:`ContactGeometry` owns a Pinocchio data and geometry data for a
 1. runs the forward kinematics with the joint Jacobians (``pin.computeJointJacobians``: the
    placements and the world-frame Jacobian ``data.J`` in one C++ pass) and updates the
    geometry placements;
-2. finds candidate pairs in C++ with a coal broad phase (the naive all-pairs AABB manager,
-   the fastest for the world's ~25 objects), the AABBs inflated by the contact margin, so
-   that the Python side only sees the handful of pairs whose boxes overlap;
-3. computes the exact signed distance and witness points of those candidates only
-   (``pin.computeDistance``: coal's analytic capsule-capsule solver, GJK/EPA for
-   capsule-cylinder with tolerances tightened to :data:`DISTANCE_TOLERANCE`), read back as
-   Python floats;
+2. finds the pairs within the contact margin (:data:`NARROW_PHASE`): by default with the
+   compiled closed form of eq. (8) on every pair whose bounding spheres are close
+   (:func:`hrsm.contact.kernel.narrow_phase_kernel`), handing to coal the pairs it does not
+   cover; with ``narrow_phase="coal"``, a coal broad phase (the naive all-pairs AABB
+   manager, AABBs inflated by the margin) then coal's exact distance of each candidate;
+3. coal's signed distances and witness points (``pin.computeDistance``: analytic
+   capsule-capsule, GJK/EPA for capsule-cylinder with tolerances tightened to
+   :data:`DISTANCE_TOLERANCE`) are read back as Python floats;
 4. turns the touching pairs (signed distance < 0) into contacts: J (m ∘ v) gives the
    relative spatial velocity of the two bodies of a contact (J the world-frame Jacobian of
    every dof, m the pair's relative support: +1 on the dofs moving the link only, −1 on
@@ -330,7 +331,7 @@ class _Touching(NamedTuple):
 
 
 class ContactGeometry:
-    """Distance queries on one world: a broad phase in C++, exact distances for candidates.
+    """Distance queries on one world: the compiled closed form of eq. (8), or coal's.
 
     The object owns its own Pinocchio ``data`` and ``geometry_data`` (so evaluating contacts
     never disturbs the world's), kept fresh by :meth:`update`.
