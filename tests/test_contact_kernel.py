@@ -7,9 +7,11 @@ from pathlib import Path
 
 import numpy as np
 import numpy.testing as npt
+import pinocchio as pin
 import pytest
 
 from hrsm.contact import (
+    ContactGeometry,
     ContactKind,
     ContactModel,
     capsule_capsule_distance,
@@ -221,3 +223,24 @@ def test_unknown_narrow_phase_is_named() -> None:
     world, _ = SCENES["wrap"]()
     with pytest.raises(InvalidParameterError, match="narrow_phase"):
         ContactModel(world, narrow_phase="gjk")
+
+
+@pytest.mark.parametrize("scene", sorted(SCENES))
+def test_compiled_placements_equal_pinocchio(scene: str) -> None:
+    """The narrow phase's forward kinematics is Pinocchio's (revolute, spherical, free)."""
+    world, _ = SCENES[scene]()
+    geometry = ContactGeometry(world)
+    pin.seed(3)
+    data = world.model.createData()
+    for _ in range(5):
+        q = pin.randomConfiguration(world.model, -np.ones(world.nq) * 3.0, np.ones(world.nq) * 3.0)
+        geometry.update(q)
+        geometry.near_pairs()  # runs the compiled placements
+        pin.forwardKinematics(world.model, data, q)
+        for joint in range(world.model.njoints):
+            npt.assert_allclose(
+                geometry._rotation[joint], data.oMi[joint].rotation, rtol=0, atol=TOLERANCE
+            )
+            npt.assert_allclose(
+                geometry._translation[joint], data.oMi[joint].translation, rtol=0, atol=TOLERANCE
+            )
