@@ -7,6 +7,8 @@ Where things are:
     * :mod:`~hrsm.contact.normal_force`: Flores force, eqs. (9)-(10);
     * :mod:`~hrsm.contact.friction`: Coulomb-Stribeck friction;
     * :mod:`~hrsm.contact.generalized`: J_pᵀ f, the object's wrench, force-sensor readings;
+    * :mod:`~hrsm.contact.kernel`: the hot path compiled with numba (detection, the laws,
+      τ_c in one call), held equal to the array laws above by tests;
     * :mod:`~hrsm.contact.model`: :class:`ContactModel`, which ties them together and keeps
       the per-pair first-touch memory.
 """
@@ -26,10 +28,13 @@ from hrsm.contact.geometry import (
     AXIS_DEGENERACY_TOLERANCE,
     CONTACT_MARGIN,
     DISTANCE_TOLERANCE,
+    NARROW_PHASE,
+    NARROW_PHASES,
     Contact,
     ContactGeometry,
     ContactKind,
     ContactPair,
+    NearPairs,
     PairDistance,
     contact_normal,
     detect_contacts,
@@ -52,6 +57,8 @@ __all__ = [
     "DISTANCE_TOLERANCE",
     "FRICTION_REGULARISATION_VELOCITY",
     "IMPACT_SPEED_FLOOR",
+    "NARROW_PHASE",
+    "NARROW_PHASES",
     "PARALLEL_TOLERANCE",
     "Contact",
     "ContactEvaluation",
@@ -61,6 +68,7 @@ __all__ = [
     "ContactModel",
     "ContactPair",
     "GeneralizedContactForce",
+    "NearPairs",
     "PairDistance",
     "SegmentClosestPoints",
     "SurfaceDistance",

@@ -6,26 +6,20 @@ One :class:`ContactGeometry` owns a Pinocchio data and geometry data for a
 1. runs the forward kinematics with the joint Jacobians (``pin.computeJointJacobians``: the
    placements and the world-frame Jacobian ``data.J`` in one C++ pass) and updates the
    geometry placements;
-2. finds candidate pairs in C++ with a coal broad phase (the naive all-pairs AABB manager,
-   the fastest for the world's ~25 objects), the AABBs inflated by the contact margin, so
-   that the Python side only sees the handful of pairs whose boxes overlap;
-3. computes the exact signed distance and witness points of those candidates only
-   (``pin.computeDistance``: coal's analytic capsule-capsule solver, GJK/EPA for
-   capsule-cylinder with tolerances tightened to :data:`DISTANCE_TOLERANCE`), read back as
-   Python floats;
-4. turns the touching pairs (signed distance < 0) into contacts: one matrix product
-   J (m ∘ v) gives the relative spatial velocities of the two bodies of every contact (J the
-   world-frame Jacobian of every dof, m the pair's relative support: +1 on the dofs moving
-   the link only, −1 on those moving the other body only), so no per-contact Jacobian or
-   spatial velocity is formed; the rest is a loop on Python floats, which for a handful of
-   contacts beats numpy operations on (n, 3) arrays (their cost is numpy's per-call
-   overhead, ~0.5-1 µs each).
-
-Measured on scenario 1's arm wrapped on a truss (277 pairs, 8 candidates, 5 within the
-margin): the kinematics, broad phase, exact queries and read-back of the 5 nearby pairs take
-~40 µs, against ~100 µs for ``pin.computeDistances`` on all pairs (~18 µs of C++) followed by
-the unavoidable Python read-back of 277 results, and ~240 µs for a Python loop of
-``coal.distance`` (``benchmarks/bench_contact.py``).
+2. finds the pairs within the contact margin (:data:`NARROW_PHASE`): by default with the
+   compiled closed form of eq. (8) on every pair whose bounding spheres are close
+   (:func:`hrsm.contact.kernel.narrow_phase_kernel`), handing to coal the pairs it does not
+   cover; with ``narrow_phase="coal"``, a coal broad phase (the naive all-pairs AABB
+   manager, AABBs inflated by the margin) then coal's exact distance of each candidate;
+3. coal's signed distances and witness points (``pin.computeDistance``: analytic
+   capsule-capsule, GJK/EPA for capsule-cylinder with tolerances tightened to
+   :data:`DISTANCE_TOLERANCE`) are read back as Python floats;
+4. turns the touching pairs (signed distance < 0) into contacts: J (m ∘ v) gives the
+   relative spatial velocity of the two bodies of a contact (J the world-frame Jacobian of
+   every dof, m the pair's relative support: +1 on the dofs moving the link only, −1 on
+   those moving the other body only), so no per-contact Jacobian is formed. The simulator's
+   path does this in the compiled :func:`hrsm.contact.kernel.contact_kernel`;
+   :func:`detect_contacts` is the Python reference.
 
 What coal 3 returns when the shapes overlap (with ``enable_signed_distance``): a negative
 distance equal to minus the penetration depth, witness points that are the deepest point of
@@ -59,6 +53,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+from hrsm.contact import kernel
 from hrsm.contact.friction import FRICTION_REGULARISATION_VELOCITY
 from hrsm.contact.segment_distance import closest_points_segments
 from hrsm.errors import GeometryError, InvalidParameterError, InvalidStateError
@@ -69,10 +64,13 @@ __all__ = [
     "AXIS_DEGENERACY_TOLERANCE",
     "CONTACT_MARGIN",
     "DISTANCE_TOLERANCE",
+    "NARROW_PHASE",
+    "NARROW_PHASES",
     "Contact",
     "ContactGeometry",
     "ContactKind",
     "ContactPair",
+    "NearPairs",
     "PairDistance",
     "contact_normal",
     "detect_contacts",
@@ -86,6 +84,22 @@ CONTACT_MARGIN = 5e-3
 #: up to 1e-6 m on capsule-cylinder pairs; 1e-9 makes them agree with the closed form to
 #: 1e-9 m for about 1 µs per query.
 DISTANCE_TOLERANCE = 1e-9
+#: How :meth:`ContactGeometry.near_pairs` finds the pairs within the margin:
+#:
+#: * ``"coal"``: coal's broad phase, then coal's exact distance of each candidate (analytic
+#:   for capsule-capsule, GJK/EPA for capsule-cylinder): the reference;
+#: * ``"closed_form_capsules"``: the compiled closed form of eq. (8) for capsule-capsule
+#:   pairs (:func:`hrsm.contact.kernel.narrow_phase_kernel`, bounding spheres instead of the
+#:   broad phase), coal for every capsule-cylinder pair;
+#: * ``"closed_form"``: the closed form also for a capsule against a cylinder's side (the
+#:   whole capsule between the planes of its end faces); coal for the rest (near an end
+#:   face or rim) and for intersecting axes.
+NARROW_PHASES = ("coal", "closed_form_capsules", "closed_form")
+#: The default narrow phase. Chosen ``"closed_form"``: exact for side contacts, where coal's
+#: EPA reports capsule-cylinder depths ~2.5e-11 m too deep at DISTANCE_TOLERANCE (forces off
+#: by ~4e-8 of their size), and it skips coal's broad phase and the read-back of its
+#: results, the largest cost of an evaluation. Capsule pairs agree with coal to rounding.
+NARROW_PHASE = "closed_form"
 #: Axis segments closer than this, in [m], are "intersecting": the contact normal is then
 #: undefined (coal returns a zero or arbitrary normal) and :func:`contact_normal` falls back.
 AXIS_DEGENERACY_TOLERANCE = 1e-6
@@ -252,6 +266,46 @@ class _Near(NamedTuple):
     touching: list[int]
 
 
+class NearPairs(NamedTuple):
+    """The pairs within the contact margin at one state, k ≥ 1 of them, as arrays.
+
+    Attributes:
+        indices: Their indices in ``geometry_model.collisionPairs``, in order, (k,) int.
+        distances: Signed distances in [m], negative when penetrating, (k,).
+        points_link: Witness points on the links in [m], world frame, (k, 3).
+        points_other: Witness points on the other bodies in [m], (k, 3).
+        normals: coal's normals turned to point from the other body into the link (zero
+            where coal's is not finite), (k, 3).
+    """
+
+    indices: np.ndarray
+    distances: np.ndarray
+    points_link: np.ndarray
+    points_other: np.ndarray
+    normals: np.ndarray
+
+    def pair_distances(self, pairs: tuple[ContactPair, ...]) -> tuple[PairDistance, ...]:
+        """One :class:`PairDistance` per row (read-only views of copies of the arrays)."""
+        links, others, normals = (
+            _frozen(self.points_link.copy()),
+            _frozen(self.points_other.copy()),
+            _frozen(self.normals.copy()),
+        )
+        return tuple(
+            _record(
+                PairDistance,
+                pair=pairs[index],
+                distance=distance,
+                point_link_world=links[k],
+                point_other_world=others[k],
+                normal_world=normals[k],
+            )
+            for k, (index, distance) in enumerate(
+                zip(self.indices.tolist(), self.distances.tolist(), strict=True)
+            )
+        )
+
+
 class _Touching(NamedTuple):
     """The touching pairs, n ≥ 1 of them, in pair order, on Python floats (internal).
 
@@ -277,7 +331,7 @@ class _Touching(NamedTuple):
 
 
 class ContactGeometry:
-    """Distance queries on one world: a broad phase in C++, exact distances for candidates.
+    """Distance queries on one world: the compiled closed form of eq. (8), or coal's.
 
     The object owns its own Pinocchio ``data`` and ``geometry_data`` (so evaluating contacts
     never disturbs the world's), kept fresh by :meth:`update`.
@@ -287,6 +341,8 @@ class ContactGeometry:
         margin: Pairs with a signed distance below this are reported by :meth:`nearby_pairs`,
             in [m], > 0.
         tolerance: GJK/EPA tolerance of the distance queries in [m], > 0.
+        narrow_phase: How :meth:`near_pairs` finds the pairs within the margin, one of
+            :data:`NARROW_PHASES` (default :data:`NARROW_PHASE`).
 
     Attributes:
         world: The world.
@@ -300,10 +356,17 @@ class ContactGeometry:
     """
 
     def __init__(
-        self, world: World, margin: float = CONTACT_MARGIN, tolerance: float = DISTANCE_TOLERANCE
+        self,
+        world: World,
+        margin: float = CONTACT_MARGIN,
+        tolerance: float = DISTANCE_TOLERANCE,
+        narrow_phase: str = NARROW_PHASE,
     ) -> None:
         if not isinstance(world, World):
             raise InvalidParameterError("world", type(world).__name__, "an hrsm.model.World")
+        if narrow_phase not in NARROW_PHASES:
+            raise InvalidParameterError("narrow_phase", narrow_phase, f"one of {NARROW_PHASES}")
+        self.narrow_phase = narrow_phase
         self.world = world
         self.margin = positive("margin", margin)
         self.tolerance = positive("tolerance", tolerance)
@@ -329,6 +392,59 @@ class ContactGeometry:
         self._q_shape = (self.model.nq,)
         self._v_shape = (self.model.nv,)
         self._tabulate_pairs()
+        self._q: np.ndarray | None = None
+        if narrow_phase != "coal":
+            self._tabulate_closed_form()
+
+    def _tabulate_closed_form(self) -> None:
+        """The tables of the compiled narrow phase (joint kinds, placements, pair shapes)."""
+        model, objects = self.model, self.geometry_model.geometryObjects
+        kinds = {
+            "JointModelRX": kernel.JOINT_RX,
+            "JointModelRY": kernel.JOINT_RY,
+            "JointModelRZ": kernel.JOINT_RZ,
+            "JointModelSpherical": kernel.JOINT_SPHERICAL,
+            "JointModelFreeFlyer": kernel.JOINT_FREE_FLYER,
+        }
+        names = [model.joints[i].shortname() for i in range(1, model.njoints)]
+        unknown = sorted(set(names) - set(kinds))
+        if unknown:
+            raise InvalidParameterError(
+                "narrow_phase", self.narrow_phase, f"'coal' for a model with joints {unknown}"
+            )
+        self._kinds = np.array([0] + [kinds[name] for name in names], dtype=np.int64)
+        self._parents = np.array(model.parents, dtype=np.int64)
+        self._idx_q = np.array(
+            [0] + [model.joints[i].idx_q for i in range(1, model.njoints)], dtype=np.int64
+        )
+        self._joint_rotation = np.array([m.rotation for m in model.jointPlacements])
+        self._joint_translation = np.array([m.translation for m in model.jointPlacements])
+        self._rotation = np.empty((model.njoints, 3, 3))
+        self._translation = np.empty((model.njoints, 3))
+        self._geometry_joint = np.array([o.parentJoint for o in objects], dtype=np.int64)
+        self._axis_local = np.array([o.placement.rotation[:, 2] for o in objects])
+        self._centre_local = np.array([o.placement.translation for o in objects])
+        self._half_lengths = np.array([float(o.geometry.halfLength) for o in objects])
+        pairs = self.pairs
+        self._pair_geometries = np.array(
+            [(p.link_geometry_id, p.other_geometry_id) for p in pairs], dtype=np.int64
+        ).reshape(-1, 2)
+        self._pair_radii = np.array([(p.link_radius, p.other_radius) for p in pairs]).reshape(-1, 2)
+        self._pair_cylinder = np.array([p.other_is_cylinder for p in pairs], dtype=bool)
+        self._pair_coal = (
+            self._pair_cylinder.copy()
+            if self.narrow_phase == "closed_form_capsules"
+            else np.zeros(len(pairs), dtype=bool)
+        )
+        n = len(pairs)
+        self._out = (
+            np.empty(n, dtype=np.int64),
+            np.empty(n),
+            np.empty((n, 3)),
+            np.empty((n, 3)),
+            np.empty((n, 3)),
+            np.empty(n, dtype=np.int64),
+        )
 
     def _tabulate_pairs(self) -> None:
         """Per-pair constants, looked up by pair index in the queries."""
@@ -413,6 +529,28 @@ class ContactGeometry:
             )
         return pairs
 
+    @property
+    def jacobian_world(self) -> np.ndarray:
+        """World-frame Jacobian of every dof, ``data.J``, (6, nv), at the last update.
+
+        The linear part is the velocity of the point at the world origin.
+        """
+        return self._jacobian
+
+    @property
+    def relative_support(self) -> np.ndarray:
+        """The relative support m = s_link − s_other of every pair, (n_pairs, nv), read-only.
+
+        s_j is the 0/1 support of joint j's body over the dofs: J (m ∘ v) is the relative
+        spatial velocity of a pair's two bodies and (J ∘ m)ᵀ = J_linkᵀ − J_otherᵀ.
+        """
+        return self._relative_support
+
+    @property
+    def velocity(self) -> np.ndarray | None:
+        """The velocity given to the last :meth:`update` (a copy), or None."""
+        return self._v
+
     # ---------------------------------------------------------------- state
     def check_configuration(self, q: npt.ArrayLike) -> np.ndarray:
         """Return q as a float array, or raise :class:`GeometryError` (shape, NaN, quaternion)."""
@@ -452,6 +590,7 @@ class ContactGeometry:
             if v is not None and (v.shape != self._v_shape or not _all_finite(v)):
                 raise InvalidStateError("v", v.tolist(), f"finite, shape ({self.model.nv},)")
         self._v = v
+        self._q = q
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateGeometryPlacements(self.model, self.data, self.geometry_model, self.geometry_data)
         # a view of data.J, refreshed with the data (reshaped: eigenpy gives (6,) for nv = 1)
@@ -510,12 +649,16 @@ class ContactGeometry:
 
     def _near(self) -> _Near | None:
         """The pairs within the margin at the last update, or None (internal)."""
+        return self._coal_near(self._candidates())
+
+    def _coal_near(self, candidates: list[int]) -> _Near | None:
+        """Coal's exact distances of ``candidates`` (pair indices): those within the margin."""
         geometry_model, geometry_data, margin = self.geometry_model, self.geometry_data, self.margin
         compute = pin.computeDistance
         indices: list[int] = []
         distances: list[float] = []
         results: list[coal.DistanceResult] = []
-        for index in self._candidates():
+        for index in candidates:
             result = compute(geometry_model, geometry_data, index)
             distance = result.min_distance
             if not distance >= margin:  # also catches NaN
@@ -525,6 +668,63 @@ class ContactGeometry:
         if not indices:
             return None
         return self._stack(indices, distances, results)
+
+    def near_pairs(self) -> NearPairs | None:
+        """The pairs within the margin at the last :meth:`update`, as arrays, or None.
+
+        Raises:
+            GeometryError: coal returned a non-finite distance or witness points.
+        """
+        if self.narrow_phase != "coal":
+            return self._near_closed_form()
+        return _arrays(self._near())
+
+    def _near_closed_form(self) -> NearPairs | None:
+        """:meth:`near_pairs` by the compiled closed form, coal for the pairs handed back."""
+        if self._q is None:
+            raise InvalidStateError("q", None, "a configuration: call update(q) first")
+        kernel.placements_kernel(
+            self._q,
+            self._parents,
+            self._kinds,
+            self._idx_q,
+            self._joint_rotation,
+            self._joint_translation,
+            self._rotation,
+            self._translation,
+        )
+        indices, distances, links, others, normals, hand_back = self._out
+        k, h = kernel.narrow_phase_kernel(
+            self._rotation,
+            self._translation,
+            self._geometry_joint,
+            self._axis_local,
+            self._centre_local,
+            self._half_lengths,
+            self._pair_geometries,
+            self._pair_radii,
+            self._pair_cylinder,
+            self._pair_coal,
+            self.margin,
+            indices,
+            distances,
+            links,
+            others,
+            normals,
+            hand_back,
+        )
+        near = NearPairs(
+            indices[:k].copy(),
+            distances[:k].copy(),
+            links[:k].copy(),
+            others[:k].copy(),
+            normals[:k].copy(),
+        )
+        if h:
+            coal_near = _arrays(self._coal_near(hand_back[:h].tolist()))
+            if coal_near is not None:
+                near = _merge(near, coal_near)
+        return near if len(near.indices) else None
 
     def pair_distance(self, index: int) -> PairDistance:
         """Exact signed distance of one pair (coal), at the placements of the last update.
@@ -743,6 +943,24 @@ def _touching(
             )
         )
     return _Touching(near, indices, contacts, relative_support)
+
+
+def _arrays(near: _Near | None) -> NearPairs | None:
+    """:class:`_Near` lists as :class:`NearPairs` arrays."""
+    if near is None:
+        return None
+    points = np.array((near.points_link, near.points_other, near.normals))
+    return NearPairs(
+        np.array(near.indices), np.array(near.distances), points[0], points[1], points[2]
+    )
+
+
+def _merge(a: NearPairs, b: NearPairs) -> NearPairs:
+    """The rows of two :class:`NearPairs` in pair order."""
+    order = np.argsort(np.concatenate((a.indices, b.indices)), kind="stable")
+    return NearPairs(
+        *(np.concatenate((x, y))[order] for x, y in zip(a, b, strict=True))  # type: ignore[arg-type]
+    )
 
 
 def _pair_distances(pairs: tuple[ContactPair, ...], near: _Near | None) -> tuple[PairDistance, ...]:

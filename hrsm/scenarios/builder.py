@@ -203,6 +203,7 @@ def _simulation(
             base_torque_limit=simulation.base_torque_limit,
             max_penetration=simulation.max_penetration,
             sensors=sensors,
+            integrator=simulation.integrator,
         )
 
 
