@@ -216,3 +216,14 @@ def test_cli_rejects_an_unknown_controller(tmp_path: Path) -> None:
     result = _hrsm("run", "scenario1", "--controller", "mpc", "--out", str(tmp_path / "r"))
     assert result.returncode == 2 and "--controller" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def test_narrow_phase_choices_are_the_contact_packages() -> None:
+    import typing
+
+    from hrsm.contact import NARROW_PHASE, NARROW_PHASES
+    from hrsm.scenarios.schema import SimulationSection
+
+    field = SimulationSection.model_fields["narrow_phase"]
+    assert typing.get_args(field.annotation) == NARROW_PHASES
+    assert field.default == NARROW_PHASE

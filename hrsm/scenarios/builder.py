@@ -348,7 +348,7 @@ def build_scenario(
         world=world,
         controller=built,
         config=config,
-        contact_model=ContactModel(world),
+        contact_model=ContactModel(world, narrow_phase=scenario.simulation.narrow_phase),
         q0=q0,
         metrics=metrics,
         impedance=use_impedance,

@@ -27,6 +27,7 @@ from pydantic import (
 
 from hrsm.analysis.claims import Claim, parse_metric_path
 from hrsm.analysis.metrics import METRIC_KEYS
+from hrsm.contact.geometry import NARROW_PHASE
 from hrsm.errors import InvalidParameterError
 
 __all__ = [
@@ -139,6 +140,9 @@ class SimulationSection(_Section):
     base_torque_limit: PositiveFloat = 50.0
     joint_torque_limit: PositiveFloat | None = None
     integrator: Literal["rk4", "heun", "semi_implicit_euler"] = "rk4"
+    # how contact pairs are found: one of hrsm.contact.NARROW_PHASES (the choice is documented
+    # at hrsm.contact.geometry.NARROW_PHASE)
+    narrow_phase: Literal["coal", "closed_form_capsules", "closed_form"] = NARROW_PHASE
 
 
 class CylinderSection(_Section):

@@ -37,11 +37,16 @@ CASES: dict[str, dict] = {
     "scenario2_qp": {"scenario": "scenario2", "controller": "qp", "impedance": None},
     # No case above touches anything (scenario 2's first contact is at 2.92 s): this one
     # holds the contact path (first impacts of the wrap on the object) to the same bound.
+    # Recorded on 73e82bc, whose narrow phase used coal for capsule-cylinder pairs: run with
+    # that narrow phase. The default closed form is exact where coal's EPA is ~2.5e-11 m
+    # deep; through 0.6 s of impacts that moves q by 7e-7 rad (measured), a change of the
+    # physics that this redesign-only check cannot hold.
     "scenario2_paper_contact": {
         "scenario": "scenario2",
         "controller": "paper",
         "impedance": True,
         "duration": 3.5,
+        "overrides": {"simulation.narrow_phase": "closed_form_capsules"},
     },
 }
 """Name of each golden case and the ``run_scenario`` arguments that produce it."""
@@ -56,6 +61,21 @@ STRIDE = 5
 """Keep every STRIDE-th logged sample (the log is at 1 kHz): 400 samples per channel."""
 
 
+def _scenario_with(name: str, overrides: dict, folder: Path) -> Path:
+    """A copy of the shipped scenario ``name`` with dotted-key overrides, written in folder."""
+    import tomllib
+
+    import tomli_w
+
+    from hrsm.scenarios import packaged_scenario_path
+    from hrsm.sweep import apply_overrides
+
+    data = tomllib.loads(packaged_scenario_path(name).read_text(encoding="utf-8"))
+    path = folder / f"{name}.toml"
+    path.write_text(tomli_w.dumps(apply_overrides(data, overrides, name)), encoding="utf-8")
+    return path
+
+
 def run_case(name: str) -> dict[str, np.ndarray]:
     """Run one golden case and return its numeric log channels."""
     from hrsm.scenarios.runner import run_scenario
@@ -63,8 +83,11 @@ def run_case(name: str) -> dict[str, np.ndarray]:
 
     case = CASES[name]
     with tempfile.TemporaryDirectory() as folder:
+        source = case["scenario"]
+        if "overrides" in case:
+            source = _scenario_with(source, case["overrides"], Path(folder))
         outcome = run_scenario(
-            case["scenario"],
+            source,
             Path(folder) / name,
             impedance=case["impedance"],
             controller=case["controller"],
