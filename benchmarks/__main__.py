@@ -2,12 +2,15 @@
 
 Usage: ``python -m benchmarks [--quick] [--out DIR]``. Figures are medians of >= 5 repeats
 after a warm-up; compare them as ratios measured in the same run (the machine is shared).
+Only a full run writes the committed ``benchmarks/results/`` by default; ``--quick`` (a smoke
+test) writes into ``--out`` or a fresh temporary folder, and says where.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -22,12 +25,33 @@ def _write_atomic(path: Path, text: str) -> None:
     atomic_write(path, lambda stream: stream.write(text.encode("utf-8")), ".tmp")
 
 
+def _folder(text: str) -> Path:
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty path would write into the current folder")
+    return Path(text)
+
+
+def results_folder(quick: bool, out: Path | None) -> Path:
+    """``out`` if given; else the committed results (full run) or a fresh temporary folder."""
+    if out is not None:
+        return out
+    if quick:
+        return Path(tempfile.mkdtemp(prefix="hrsm-bench-quick-"))
+    return RESULTS
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     """Run every suite; return the summary."""
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
     parser.add_argument("--quick", action="store_true", help="fewer repeats and sizes (smoke)")
-    parser.add_argument("--out", type=Path, default=RESULTS, help="results folder")
+    parser.add_argument(
+        "--out",
+        type=_folder,
+        default=None,
+        help="results folder (default: benchmarks/results/; --quick: a temporary folder)",
+    )
     args = parser.parse_args(argv)
+    args.out = results_folder(args.quick, args.out)
     machine = machine_info()
     dynamics = bench_dynamics.run(quick=args.quick)
     contact = bench_contact.run(quick=args.quick)
@@ -92,6 +116,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ]
     _write_atomic(args.out / "README.md", "\n".join(lines))
     print("\n".join(lines))
+    print(f"results written to {args.out}")
     return summary
 
 

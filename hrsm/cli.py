@@ -1,18 +1,22 @@
 """The ``hrsm`` command line.
 
-Every command has ``--help``. Errors hrsm detects (bad parameters, bad files) print one line
-naming the problem and exit with code 2, without a traceback.
+Every command has ``--help``. Exit codes: 0 done; 2 an error hrsm detected (bad parameters,
+bad files, an unusable ``--out``: one line naming the problem, no traceback); 3 a run (or
+either run of a comparison) stopped early and saved what it had; 130 (SIGINT, Ctrl-C) or 143
+(SIGTERM) an interrupted run, saved and marked ``interrupted``, with one line saying where.
 """
 
 from __future__ import annotations
 
+import contextlib
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from hrsm.errors import HrsmError
+from hrsm.errors import HrsmError, RunInterrupted, Terminated
 
 app = typer.Typer(
     help="hrsm: control and simulation of hyper-redundant space manipulators.",
@@ -25,6 +29,39 @@ app = typer.Typer(
 def _fail(error: HrsmError) -> None:
     typer.echo(f"error: {error}", err=True)
     raise typer.Exit(code=2)
+
+
+#: Exit code of a run that stopped early (diverged) and saved what it had.
+EXIT_STOPPED_EARLY = 3
+
+
+@contextlib.contextmanager
+def _handled() -> Iterator[None]:
+    """HrsmError -> exit 2; SIGINT/SIGTERM -> one line saying where the partial run is."""
+    from hrsm.sim.interrupts import sigterm_as_interrupt
+
+    try:
+        with sigterm_as_interrupt():
+            yield
+    except HrsmError as error:
+        _fail(error)
+    except RunInterrupted as interrupt:
+        where = f": the partial run is in {interrupt.path}" if interrupt.path else ""
+        typer.echo(f"{interrupt}{where} (status 'interrupted')", err=True)
+        raise typer.Exit(code=interrupt.exit_code) from None
+    except KeyboardInterrupt as interrupt:  # before a run started: nothing to save
+        terminated = isinstance(interrupt, Terminated)
+        typer.echo(f"interrupted by {'SIGTERM' if terminated else 'SIGINT'}", err=True)
+        raise typer.Exit(code=143 if terminated else 130) from None
+
+
+def _out_option(value: str | None) -> Path | None:
+    """``--out``: None for the default; an empty path is refused (it would mean '.')."""
+    if value is None:
+        return None
+    if not value.strip():
+        raise typer.BadParameter("an empty path would write into the current folder")
+    return Path(value)
 
 
 @app.command()
@@ -87,9 +124,11 @@ def _print_metrics(metrics: dict) -> None:
             typer.echo(f"  {key}: {value:.4g}" if isinstance(value, float) else f"  {key}: {value}")
     for phase in metrics.get("force_phases") or []:
         if phase.get("mean_N") is not None:
+            window = min(5.0, phase["t1"] - phase["t0"])
             typer.echo(
                 f"  force {phase['t0']:g}-{phase['t1']:g} s: target {phase['target_N']:g} N, "
-                f"mean {phase['mean_N']:.3g} N, rmse {phase['rmse_N']:.3g} N (last 5 s)"
+                f"mean {phase['mean_N']:.3g} N, rmse {phase['rmse_N']:.3g} N "
+                f"(last {window:g} s)"
             )
 
 
@@ -109,9 +148,12 @@ def run(
     duration: Annotated[
         float | None, typer.Option("--duration", help="Simulated time [s] (default: the file's)")
     ] = None,
-    seed: Annotated[int | None, typer.Option("--seed", help="Sensor-noise seed")] = None,
+    seed: Annotated[
+        int | None, typer.Option("--seed", min=0, help="Sensor-noise seed (>= 0)")
+    ] = None,
     out: Annotated[
-        Path | None, typer.Option("--out", help="Run folder (default runs/<scenario>)")
+        Path | None,
+        typer.Option("--out", help="Run folder (default runs/<scenario>)", parser=_out_option),
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar")] = False,
     view: Annotated[
@@ -122,7 +164,7 @@ def run(
     from hrsm.errors import ScenarioError
     from hrsm.scenarios import run_scenario
 
-    try:
+    with _handled():
         if controller not in (None, "paper", "qp"):
             raise ScenarioError(
                 scenario, "--controller", f"{controller!r}: expected 'paper' or 'qp'"
@@ -140,25 +182,26 @@ def run(
             view=view,
             controller=controller,
         )
-    except HrsmError as error:
-        _fail(error)
     typer.echo(f"{outcome.path}: {outcome.status}")
     _print_metrics(outcome.metrics)
     if outcome.failure:
         typer.echo(f"error: {outcome.failure}", err=True)
-        raise typer.Exit(code=3)
+        raise typer.Exit(code=EXIT_STOPPED_EARLY)
 
 
 @app.command()
 def compare(
     scenario: Annotated[str, typer.Argument(help=_SCENARIO_HELP)],
     out: Annotated[
-        Path | None, typer.Option("--out", help="Folder (default runs/<scenario>)")
+        Path | None,
+        typer.Option("--out", help="Folder (default runs/<scenario>)", parser=_out_option),
     ] = None,
     duration: Annotated[
         float | None, typer.Option("--duration", help="Simulated time [s] (default: the file's)")
     ] = None,
-    seed: Annotated[int | None, typer.Option("--seed", help="Sensor-noise seed")] = None,
+    seed: Annotated[
+        int | None, typer.Option("--seed", min=0, help="Sensor-noise seed (>= 0)")
+    ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar")] = False,
     controllers: Annotated[
         bool,
@@ -179,16 +222,19 @@ def compare(
         if controllers
         else ("without impedance", "with impedance")
     )
-    try:
+    with _handled():
         without, with_, path = compare_runs(
             scenario, folder, duration=duration, seed=seed, progress=not quiet
         )
-    except HrsmError as error:
-        _fail(error)
     for label, outcome in zip(labels, (without, with_), strict=True):
         typer.echo(f"{label}: {outcome.path} ({outcome.status})")
         _print_metrics(outcome.metrics)
     typer.echo(f"wrote {path}")
+    failures = [(label, o) for label, o in zip(labels, (without, with_), strict=True) if o.failure]
+    for label, outcome in failures:
+        typer.echo(f"error: {label}: {outcome.failure}", err=True)
+    if failures:
+        raise typer.Exit(code=EXIT_STOPPED_EARLY)
 
 
 @app.command()
@@ -198,7 +244,10 @@ def view(
         bool, typer.Option("--no-browser", help="Print the URL only; do not open a browser")
     ] = False,
     port: Annotated[
-        int | None, typer.Option("--port", help="Web port (default: meshcat's first free one)")
+        int | None,
+        typer.Option(
+            "--port", help="Web port 1-65535, or 0 for any free one (default: from 7000 up)"
+        ),
     ] = None,
     host: Annotated[
         str, typer.Option("--host", help="Address to listen on (default loopback only)")
@@ -207,10 +256,8 @@ def view(
     """Replay a saved run in meshcat: real time, time slider, contact forces; Ctrl-C stops."""
     from hrsm.viz import serve
 
-    try:
+    with _handled():
         serve(run_dir, host=host, port=port, open_browser=not no_browser, echo=typer.echo)
-    except HrsmError as error:
-        _fail(error)
 
 
 @app.command()
@@ -237,24 +284,41 @@ def demo(
 @app.command()
 def bench(
     quick: Annotated[bool, typer.Option("--quick", help="Fewer repeats and sizes (smoke)")] = False,
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out",
+            help="Results folder (default: benchmarks/results/; --quick: a temporary folder)",
+            parser=_out_option,
+        ),
+    ] = None,
 ) -> None:
-    """Run the benchmark suite (from a source checkout) into benchmarks/results/."""
+    """Run the benchmark suite (from a source checkout) into benchmarks/results/.
+
+    Only a full run updates the committed results; ``--quick`` writes elsewhere.
+    """
     root = Path(__file__).resolve().parents[1]
     if not (root / "benchmarks" / "__main__.py").exists():
         _fail(HrsmError(f"no benchmarks/ beside {root / 'hrsm'}: run from a clone of hrsm"))
     sys.path.insert(0, str(root))
     from benchmarks.__main__ import main as run_benchmarks
 
-    run_benchmarks(["--quick"] if quick else [])
+    run_benchmarks((["--quick"] if quick else []) + ([] if out is None else ["--out", str(out)]))
 
 
 def main() -> None:
-    """Console-script entry point."""
+    """Console-script entry point (SIGTERM is handled like Ctrl-C for the whole command)."""
+    from hrsm.sim.interrupts import sigterm_as_interrupt
+
     try:
-        app()
+        with sigterm_as_interrupt():
+            app()
     except HrsmError as error:  # pragma: no cover - commands catch their own
         typer.echo(f"error: {error}", err=True)
         sys.exit(2)
+    except Terminated:  # outside a run (the commands report their own)
+        typer.echo("interrupted by SIGTERM", err=True)
+        sys.exit(143)
 
 
 if __name__ == "__main__":

@@ -7,14 +7,19 @@ a traceback from deep inside numpy or Pinocchio.
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 __all__ = [
     "GeometryError",
     "HrsmError",
     "HrsmWarning",
     "InvalidParameterError",
     "InvalidStateError",
+    "RunFolderError",
+    "RunInterrupted",
     "ScenarioError",
     "SimulationDiverged",
+    "Terminated",
     "UrdfError",
 ]
 
@@ -108,3 +113,56 @@ class ScenarioError(HrsmError):
         self.problem = problem
         location = f" {key}:" if key else ""
         super().__init__(f"{source}:{location} {problem}")
+
+
+class RunFolderError(HrsmError):
+    """A run cannot be written where it was asked to go (checked before simulating).
+
+    Args:
+        path: The requested run folder.
+        problem: What is wrong (a file, not a run folder, not writable) and what to do.
+    """
+
+    def __init__(self, path: str, problem: str) -> None:
+        self.path = path
+        self.problem = problem
+        super().__init__(f"run folder {path!r}: {problem}")
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """A run was stopped by SIGINT (Ctrl-C) or SIGTERM; what it had was saved.
+
+    A :class:`KeyboardInterrupt`, so code that catches Ctrl-C keeps working; it carries where
+    the partial run is and which signal stopped it.
+
+    Attributes:
+        time: Simulated time reached [s].
+        signal_name: ``"SIGINT"`` or ``"SIGTERM"``.
+        result: The partial :class:`hrsm.sim.RunResult`.
+        path: The run folder holding the partial run, or None when nothing was saved.
+    """
+
+    #: Exit codes of the shell convention 128 + signal number.
+    EXIT_CODES: ClassVar[dict[str, int]] = {"SIGINT": 130, "SIGTERM": 143}
+
+    def __init__(
+        self,
+        time: float,
+        signal_name: str = "SIGINT",
+        result: object | None = None,
+        path: object | None = None,
+    ) -> None:
+        self.time = time
+        self.signal_name = signal_name
+        self.result = result
+        self.path = path
+        super().__init__(f"interrupted by {signal_name} at t = {time:.6f} s")
+
+    @property
+    def exit_code(self) -> int:
+        """130 for SIGINT, 143 for SIGTERM."""
+        return self.EXIT_CODES.get(self.signal_name, 130)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C (see :func:`hrsm.sim.interrupts.sigterm_as_interrupt`)."""

@@ -52,6 +52,13 @@ import numpy.typing as npt
 
 from hrsm.errors import InvalidParameterError, InvalidStateError, UrdfError
 from hrsm.params import ArmParameters, BaseMotion
+from hrsm.urdf_limits import (
+    MAX_BODY_MASS,
+    MAX_INERTIA,
+    MAX_LENGTH,
+    check_link_count,
+    check_magnitude,
+)
 
 __all__ = [
     "KaneChain",
@@ -382,6 +389,9 @@ def _origin(source: str, element: ET.Element) -> tuple[np.ndarray, np.ndarray]:
     """(R, p) of an element's ``<origin>`` child (identity when absent)."""
     origin = element.find("origin")
     xyz = _floats(source, origin, "xyz", "0 0 0")
+    for axis, value in zip("xyz", xyz, strict=True):
+        what = f"<{element.tag} name='{element.get('name', '')}'> origin {axis}"
+        check_magnitude(source, what, float(value), MAX_LENGTH, "m")
     rpy = _floats(source, origin, "rpy", "0 0 0")
     return rpy_to_rotation(rpy), xyz
 
@@ -397,6 +407,7 @@ def _link_inertial(source: str, link: ET.Element) -> _Inertial:
         raise UrdfError(source, f"link '{link.get('name')}' has a non-numeric mass") from None
     if not math.isfinite(mass) or mass < 0.0:
         raise UrdfError(source, f"link '{link.get('name')}' has mass {mass!r}: expected >= 0")
+    check_magnitude(source, f"link '{link.get('name')}' mass", mass, MAX_BODY_MASS, "kg")
     R, p = _origin(source, inertial)
     element = inertial.find("inertia")
     names = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
@@ -409,6 +420,10 @@ def _link_inertial(source: str, link: ET.Element) -> _Inertial:
     inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
     if not np.all(np.isfinite(inertia)):
         raise UrdfError(source, f"link '{link.get('name')}' has a non-finite inertia")
+    largest = float(np.max(np.abs(inertia)))
+    check_magnitude(
+        source, f"link '{link.get('name')}' inertia entry", largest, MAX_INERTIA, "kg m^2"
+    )
     return _Inertial(mass, p, R @ inertia @ R.T)
 
 
@@ -431,9 +446,12 @@ def _chain_from_urdf(path: Path, base_motion: BaseMotion) -> KaneChain:
         text = path.read_text(encoding="utf-8")
     except OSError as error:
         raise UrdfError(source, f"cannot be read ({error.strerror})") from None
+    except UnicodeDecodeError:
+        raise UrdfError(source, "is not UTF-8 text: expected a URDF (XML) file") from None
     match = _UNSAFE_XML.search(text)
     if match:
         raise UrdfError(source, f"contains '<!{match.group(1)}': not allowed in a URDF")
+    check_link_count(text, source)
     try:
         robot = ET.fromstring(text)
     except ET.ParseError as error:

@@ -14,6 +14,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 _MISSING = "no-such-browser-hrsm"
+_MAKE_CHROMIUM = ("make", "--no-print-directory", "-C", str(ROOT), "chromium")
 
 
 def _stub(folder: Path, name: str, body: str) -> None:
@@ -29,9 +30,8 @@ def _make_chromium(tmp_path: Path, uid: int) -> tuple[subprocess.CompletedProces
     _stub(stubs, "apt-get", f'echo "$@" >> {calls}')
     _stub(stubs, "id", f"echo {uid}")
     env = {**os.environ, "PATH": f"{stubs}:{os.environ['PATH']}"}
-    command = ["make", "--no-print-directory", "-C", str(ROOT), "chromium"]
     result = subprocess.run(
-        [*command, f"CHROMIUM_COMMANDS={_MISSING}"],
+        [*_MAKE_CHROMIUM, f"CHROMIUM_COMMANDS={_MISSING}"],
         env=env,
         capture_output=True,
         text=True,
@@ -81,8 +81,7 @@ def test_an_installed_chromium_is_left_alone(tmp_path: Path) -> None:
     stubs = tmp_path / "bin"
     _stub(stubs, "fake-chromium", "exit 0")
     again = subprocess.run(
-        ["make", "--no-print-directory", "-C", str(ROOT), "chromium"]
-        + ["CHROMIUM_COMMANDS=fake-chromium"],
+        [*_MAKE_CHROMIUM, "CHROMIUM_COMMANDS=fake-chromium"],
         env={**os.environ, "PATH": f"{stubs}:{os.environ['PATH']}"},
         capture_output=True,
         text=True,

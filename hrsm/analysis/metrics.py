@@ -92,8 +92,11 @@ def contact_transitions(in_contact: np.ndarray, links: Sequence[int]) -> int:
 
 
 def moving_average(signal: np.ndarray, window: int) -> np.ndarray:
-    """Centred moving average over ``window`` samples (edges use the available samples)."""
-    window = max(1, int(window))
+    """Centred moving average over ``window`` samples (edges use the available samples).
+
+    A window longer than the signal is cut to its length (a run of a few samples).
+    """
+    window = max(1, min(int(window), len(signal)))
     kernel = np.ones(window)
     total = np.convolve(signal, kernel, mode="same")
     count = np.convolve(np.ones_like(signal), kernel, mode="same")
@@ -177,13 +180,15 @@ def compute_metrics(
         phases = []
         for phase in spec.force_phases:
             end = min(phase.t1, float(time[-1]))
+            if phase.t0 > end:  # the run stopped before this phase began
+                continue
             start = max(phase.t0, end - 5.0)
             window = _window(time, start, end)
             values = force[window]
             phases.append(
                 {
                     "t0": phase.t0,
-                    "t1": phase.t1,
+                    "t1": end,  # the simulated part of the phase (a short run ends early)
                     "target_N": phase.target,
                     "mean_N": float(values.mean()) if values.size else None,
                     "rmse_N": _rms(values - phase.target) if values.size else None,

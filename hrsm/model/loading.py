@@ -27,6 +27,13 @@ import pinocchio as pin
 
 from hrsm.errors import UrdfError
 from hrsm.params import BaseMotion
+from hrsm.urdf_limits import (
+    MAX_BODY_MASS,
+    MAX_INERTIA,
+    MAX_LENGTH,
+    check_link_count,
+    check_magnitude,
+)
 
 __all__ = [
     "BASE_JOINT_NAME",
@@ -103,9 +110,11 @@ def build_pinocchio_model(
         The model; ``model.gravity`` is set to zero (orbit).
 
     Raises:
-        UrdfError: unsafe XML, a parse failure, or any "Error" urdfdom printed.
+        UrdfError: unsafe XML, more than :data:`hrsm.urdf_limits.MAX_URDF_LINKS` links, a
+            parse failure, or any "Error" urdfdom printed.
     """
     reject_unsafe_xml(urdf_text, source)
+    check_link_count(urdf_text, source)  # before urdfdom's recursive walk can overflow
     base_motion = BaseMotion(base_motion)
     with _captured_c_stderr() as messages:
         try:
@@ -159,6 +168,7 @@ def validate_model(
                 f"the body carried by joint '{name}' has mass {mass!r}: expected a finite mass "
                 "> 0 (a missing or unparsable <inertial> gives mass 0)",
             )
+        _check_magnitudes(source, name, mass, placement.translation, inertia)
         pseudo = inertia.toPseudoInertia().toMatrix()
         if not np.all(np.isfinite(pseudo)):
             raise UrdfError(source, f"the body carried by joint '{name}' has a non-finite inertia")
@@ -189,6 +199,20 @@ def validate_model(
             raise UrdfError(
                 source, f"joint '{name}' turns about {axis.tolist()}: expected {wanted.tolist()}"
             )
+
+
+def _check_magnitudes(
+    source: str, name: str, mass: float, origin: np.ndarray, inertia: pin.Inertia
+) -> None:
+    """Bound the mass, origin, COM and inertia of the body carried by joint ``name``."""
+    body = f"the body carried by joint '{name}'"
+    check_magnitude(source, f"{body}: mass", mass, MAX_BODY_MASS, "kg")
+    for axis, value in zip("xyz", np.asarray(origin, dtype=float), strict=True):
+        check_magnitude(source, f"joint '{name}' origin {axis}", float(value), MAX_LENGTH, "m")
+    for axis, value in zip("xyz", np.asarray(inertia.lever, dtype=float), strict=True):
+        check_magnitude(source, f"{body}: COM {axis}", float(value), MAX_LENGTH, "m")
+    largest = float(np.max(np.abs(inertia.inertia)))
+    check_magnitude(source, f"{body}: inertia entry", largest, MAX_INERTIA, "kg m^2")
 
 
 def _revolute_axis(joint: pin.JointModel) -> np.ndarray:

@@ -6,8 +6,9 @@ import os
 import tomllib
 from importlib import resources
 from pathlib import Path
+from typing import get_args
 
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 
 from hrsm.errors import ScenarioError
 from hrsm.scenarios.schema import ScenarioFile
@@ -25,13 +26,45 @@ def packaged_scenario_path(name: str) -> Path:
     return Path(str(resources.files("hrsm.scenarios").joinpath(f"{name}.toml")))
 
 
+def _field_names(model: type[BaseModel], seen: set[type] | None = None) -> set[str]:
+    """Every field name of ``model`` and of the models nested in it."""
+    seen = set() if seen is None else seen
+    if model in seen:
+        return set()
+    seen.add(model)
+    names = set(model.model_fields)
+    for field in model.model_fields.values():
+        for kind in _nested_types(field.annotation):
+            if isinstance(kind, type) and issubclass(kind, BaseModel):
+                names |= _field_names(kind, seen)
+    return names
+
+
+def _nested_types(annotation: object) -> list[object]:
+    found = [annotation]
+    for argument in get_args(annotation):
+        found += _nested_types(argument)
+    return found
+
+
 def _location(loc: tuple[object, ...]) -> str:
+    """Dotted key of a pydantic error location, without union-member tags.
+
+    pydantic names the union member that failed (``kd.constrained-float``,
+    ``kd.list[constrained-float]``); the file has only ``kd``. A part is kept when it is a
+    field name of the schema, an index, or a key of a table of numbers (joint angles).
+    """
+    names = _field_names(ScenarioFile)
     text = ""
+    previous: object = None
     for part in loc:
         if isinstance(part, int):
             text += f"[{part}]"
-        else:
+        elif part in names or previous == "joint_angles_deg":
             text += ("." if text else "") + str(part)
+        else:
+            continue
+        previous = part
     return text
 
 
@@ -52,6 +85,9 @@ def parse_scenario(text: str, source: str = "<string>") -> ScenarioFile:
         problems = error.errors(include_url=False)
         # a misspelt key shows up as "unknown" and "missing": name the misspelling first
         problems.sort(key=lambda problem: problem["type"] != "extra_forbidden")
+        # one problem per key (each member of a union such as "kp = 15 or [15, ...]" fails)
+        keys = [_location(tuple(problem["loc"])) for problem in problems]
+        problems = [p for i, p in enumerate(problems) if keys[i] not in keys[:i]]
         first = problems[0]
         key = _location(tuple(first["loc"]))
         kind = first["type"]
@@ -80,5 +116,9 @@ def load_scenario(source: str | os.PathLike[str]) -> ScenarioFile:
     except OSError as error:
         raise ScenarioError(
             name, "", f"cannot be read ({error.strerror}); expected a path or {PACKAGED_SCENARIOS}"
+        ) from None
+    except UnicodeDecodeError as error:
+        raise ScenarioError(
+            name, "", f"is not a UTF-8 text file (byte {error.start}): expected a TOML file"
         ) from None
     return parse_scenario(text, str(path) if name not in PACKAGED_SCENARIOS else f"{name}.toml")

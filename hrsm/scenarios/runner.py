@@ -10,15 +10,18 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from hrsm.analysis.metrics import compute_metrics
-from hrsm.errors import SimulationDiverged
+from hrsm.errors import RunInterrupted, SimulationDiverged
 from hrsm.scenarios.builder import ScenarioSetup, build_scenario
 from hrsm.scenarios.loader import load_scenario
+from hrsm.sim.interrupts import interrupt_signal_name
 from hrsm.sim.log import atomic_write
+from hrsm.sim.run_folder import StagedRunFolder, mark_interrupted
 
 __all__ = [
     "RunOutcome",
@@ -64,7 +67,107 @@ def _figures_and_report(
     write_report(out, metrics, setup.metrics, figures, list(setup.scenario.choices), notes)
 
 
+_Result = TypeVar("_Result")
+
+
+def _in_staged_folder(
+    out_dir: str | os.PathLike[str],
+    work: Callable[[Path], _Result],
+    rebase: Callable[[_Result, StagedRunFolder], _Result],
+) -> _Result:
+    """Run ``work(folder)`` in a fresh folder and move it to ``out_dir`` when it returns.
+
+    ``out_dir`` is checked (and its parent created) before ``work`` starts; an error in
+    ``work`` leaves ``out_dir`` as it was; SIGINT or SIGTERM moves what was written into place,
+    marked ``interrupted`` (see :mod:`hrsm.sim.run_folder`), and raises
+    :class:`RunInterrupted` naming where it is.
+    """
+    staging = StagedRunFolder(out_dir)
+    try:
+        result = work(staging.path)
+    except KeyboardInterrupt as interrupt:
+        _commit_interrupted(staging, interrupt)
+        raise  # nothing was saved: the destination is as it was
+    except BaseException:
+        staging.discard()
+        raise
+    staging.commit()
+    return rebase(result, staging)
+
+
+def _commit_interrupted(staging: StagedRunFolder, interrupt: KeyboardInterrupt) -> None:
+    """Move an interrupted run into place and raise RunInterrupted; return if nothing to keep."""
+    signal_name = interrupt_signal_name(interrupt)
+    time = None
+    folder = staging.path
+    if isinstance(interrupt, RunInterrupted):
+        signal_name, time = interrupt.signal_name, interrupt.time
+        if interrupt.path is not None and Path(interrupt.path).is_relative_to(staging.path):
+            folder = Path(interrupt.path)
+    marked = mark_interrupted(folder, signal_name, time, METRICS_FILE)
+    if not marked and not any(staging.path.glob("*/run.json")):  # nothing simulated yet
+        staging.discard()
+        return
+    staging.commit()
+    raise RunInterrupted(
+        time if time is not None else float("nan"),
+        signal_name,
+        getattr(interrupt, "result", None),
+        staging.rebase(folder),
+    ) from None
+
+
+def _rebase_outcomes(
+    result: tuple[RunOutcome, RunOutcome, Path], staging: StagedRunFolder
+) -> tuple[RunOutcome, RunOutcome, Path]:
+    a, b, path = result
+    return (
+        replace(a, path=staging.rebase(a.path)),
+        replace(b, path=staging.rebase(b.path)),
+        staging.rebase(path),
+    )
+
+
 def run_scenario(
+    source: str | os.PathLike[str],
+    out_dir: str | os.PathLike[str],
+    *,
+    impedance: bool | None = None,
+    duration: float | None = None,
+    seed: int | None = None,
+    progress: bool = True,
+    figures: bool = True,
+    view: bool = False,
+    controller: str | None = None,
+) -> RunOutcome:
+    """Load, build, simulate and report one scenario run into ``out_dir``.
+
+    The run is written into a fresh folder and moved to ``out_dir`` at the end, replacing a
+    previous run there as a whole (see :mod:`hrsm.sim.run_folder`); a bad ``out_dir`` is
+    refused before anything is simulated. Arguments as for :func:`_run_scenario_into`.
+
+    Raises:
+        RunFolderError: ``out_dir`` is a file, not an hrsm folder, or not writable.
+        RunInterrupted: SIGINT or SIGTERM; the partial run is in ``out_dir``, marked
+            ``interrupted``.
+    """
+    options = {
+        "impedance": impedance,
+        "duration": duration,
+        "seed": seed,
+        "progress": progress,
+        "figures": figures,
+        "view": view,
+        "controller": controller,
+    }
+    return _in_staged_folder(
+        out_dir,
+        lambda folder: _run_scenario_into(source, folder, **options),  # type: ignore[arg-type]
+        lambda outcome, staging: replace(outcome, path=staging.destination),
+    )
+
+
+def _run_scenario_into(
     source: str | os.PathLike[str],
     out_dir: str | os.PathLike[str],
     *,
@@ -268,6 +371,29 @@ def compare_scenario(
     seed: int | None = None,
     progress: bool = True,
 ) -> tuple[RunOutcome, RunOutcome, Path]:
+    """Run without and with impedance into ``out_dir``, then write ``comparison.md``.
+
+    Written into a fresh folder moved into place at the end, as :func:`run_scenario`.
+
+    Returns:
+        (without, with, path of comparison.md).
+    """
+    common = {"duration": duration, "seed": seed, "progress": progress}
+    return _in_staged_folder(
+        out_dir,
+        lambda folder: _compare_scenario_into(source, folder, **common),  # type: ignore[arg-type]
+        _rebase_outcomes,
+    )
+
+
+def _compare_scenario_into(
+    source: str | os.PathLike[str],
+    out_dir: str | os.PathLike[str],
+    *,
+    duration: float | None = None,
+    seed: int | None = None,
+    progress: bool = True,
+) -> tuple[RunOutcome, RunOutcome, Path]:
     """Run without and with impedance, then write ``comparison.md``.
 
     Returns:
@@ -338,6 +464,29 @@ def qp_claims(
 
 
 def compare_controllers(
+    source: str | os.PathLike[str],
+    out_dir: str | os.PathLike[str],
+    *,
+    duration: float | None = None,
+    seed: int | None = None,
+    progress: bool = True,
+) -> tuple[RunOutcome, RunOutcome, Path]:
+    """Run the paper's controller and the QP into ``out_dir``; write comparison.md.
+
+    Written into a fresh folder moved into place at the end, as :func:`run_scenario`.
+
+    Returns:
+        (paper run, QP run, path of comparison.md).
+    """
+    common = {"duration": duration, "seed": seed, "progress": progress}
+    return _in_staged_folder(
+        out_dir,
+        lambda folder: _compare_controllers_into(source, folder, **common),  # type: ignore[arg-type]
+        _rebase_outcomes,
+    )
+
+
+def _compare_controllers_into(
     source: str | os.PathLike[str],
     out_dir: str | os.PathLike[str],
     *,

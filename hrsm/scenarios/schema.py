@@ -77,7 +77,9 @@ Vector3 = Annotated[list[FiniteFloat], Field(min_length=3, max_length=3)]
 
 
 class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # strict: "15", "no" or true where a number or a bool belongs is an error naming the key
+    # (pydantic's strict mode still accepts an int where a float belongs)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
 
 
 class ModelSection(_Section):
@@ -94,7 +96,7 @@ class SimulationSection(_Section):
     dt_sim: PositiveFloat | None = None
     dt_ctrl: PositiveFloat = 1e-3
     log_dt: PositiveFloat = 1e-3
-    seed: int = 0
+    seed: int = Field(default=0, ge=0)
     max_penetration: PositiveFloat = 0.02
     base_torque_limit: PositiveFloat = 50.0
     joint_torque_limit: PositiveFloat | None = None

@@ -12,12 +12,30 @@ from hrsm.params import PAPER_LINK, TABLE3_MATERIAL, ContactMaterial, LinkParame
 from hrsm.validation import finite, positive, vector3
 
 __all__ = [
+    "MAX_TIME_STEP",
+    "MIN_TIME_STEP",
     "Disturbance",
     "ForceSensorConfig",
     "SimulationConfig",
     "default_physics_step",
     "hertz_contact_duration",
 ]
+
+#: Shortest time step accepted for dt_sim, dt_ctrl and log_dt [s]: 1 µs, 500× below the
+#: default physics step (a shorter one is a typo: 1e-300 asked for 5e299 steps).
+MIN_TIME_STEP = 1e-6
+#: Longest time step accepted [s]: 1 s; a contact lasts ~7 ms, the arm's motions seconds.
+MAX_TIME_STEP = 1.0
+
+
+def _time_step(name: str, value: object) -> float:
+    """``value`` as a time step in [MIN_TIME_STEP, MAX_TIME_STEP] [s], else raise naming it."""
+    step = positive(name, value)
+    if not MIN_TIME_STEP <= step <= MAX_TIME_STEP:
+        raise InvalidParameterError(
+            name, value, f"a time step in [{MIN_TIME_STEP:g}, {MAX_TIME_STEP:g}] s"
+        )
+    return step
 
 
 def hertz_contact_duration(
@@ -153,20 +171,24 @@ class SimulationConfig:
     disturbances: tuple[Disturbance, ...] = field(default=())
 
     def __post_init__(self) -> None:
-        dt_ctrl = positive("dt_ctrl", self.dt_ctrl)
+        dt_ctrl = _time_step("dt_ctrl", self.dt_ctrl)
         object.__setattr__(self, "dt_ctrl", dt_ctrl)
         dt_sim = default_physics_step(dt_ctrl) if self.dt_sim is None else self.dt_sim
-        dt_sim = positive("dt_sim", dt_sim)
+        dt_sim = _time_step("dt_sim", dt_sim)
         object.__setattr__(self, "dt_sim", dt_sim)
-        object.__setattr__(self, "log_dt", positive("log_dt", self.log_dt))
+        object.__setattr__(self, "log_dt", _time_step("log_dt", self.log_dt))
         for name in ("dt_ctrl", "log_dt"):
             ratio = getattr(self, name) / dt_sim
             if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
                 raise InvalidParameterError(
                     name, getattr(self, name), f"a whole multiple of dt_sim = {dt_sim}"
                 )
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer):
-            raise InvalidParameterError("seed", self.seed, "an integer")
+        if (
+            isinstance(self.seed, bool)
+            or not isinstance(self.seed, int | np.integer)
+            or self.seed < 0
+        ):
+            raise InvalidParameterError("seed", self.seed, "an integer >= 0")
         if self.joint_torque_limit is not None:
             object.__setattr__(
                 self, "joint_torque_limit", positive("joint_torque_limit", self.joint_torque_limit)

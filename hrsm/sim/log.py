@@ -14,6 +14,8 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import zipfile
+import zlib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import metadata
@@ -39,11 +41,18 @@ RUN_FILE = "run.json"
 
 
 class LogBuffer:
-    """Fixed-capacity log: channels are allocated once, at their first sample.
+    """Log of at most ``capacity`` samples; channels are created at their first sample.
+
+    Memory grows with what was recorded, not with the capacity: each channel starts with
+    :attr:`INITIAL_ROWS` rows and doubles when full (a run that diverges early, or a capacity
+    computed for a long duration, costs only the samples taken).
 
     Args:
         capacity: Maximum number of samples.
     """
+
+    #: Rows allocated per channel at its first sample.
+    INITIAL_ROWS = 1024
 
     def __init__(self, capacity: int) -> None:
         if capacity < 1:
@@ -52,16 +61,35 @@ class LogBuffer:
         self.count = 0
         self._channels: dict[str, np.ndarray] = {}
 
+    @property
+    def bytes_per_sample(self) -> int:
+        """Bytes one sample takes across the channels created so far."""
+        return sum(channel[0].nbytes for channel in self._channels.values())
+
+    def _rows(self) -> int:
+        """Rows allocated per channel (all channels have the same), 0 before any sample."""
+        return len(next(iter(self._channels.values()))) if self._channels else 0
+
+    def _grow(self) -> None:
+        rows = min(self.capacity, 2 * self.count)
+        for name, channel in self._channels.items():
+            grown = np.zeros((rows, *channel.shape[1:]), dtype=channel.dtype)
+            grown[: self.count] = channel[: self.count]
+            self._channels[name] = grown
+
     def record(self, values: Mapping[str, Any]) -> None:
         """Append one sample: a mapping channel name -> scalar or fixed-shape array."""
         if self.count >= self.capacity:
             return
+        if self._channels and self.count >= self._rows():
+            self._grow()
         for name, value in values.items():
             array = np.asarray(value)
             channel = self._channels.get(name)
             if channel is None:
                 dtype = bool if array.dtype == bool else float
-                channel = np.zeros((self.capacity, *array.shape), dtype=dtype)
+                rows = self._rows() or min(self.capacity, self.INITIAL_ROWS)
+                channel = np.zeros((rows, *array.shape), dtype=dtype)
                 self._channels[name] = channel
             elif channel.shape[1:] != array.shape:
                 raise InvalidParameterError(
@@ -155,6 +183,8 @@ def load_run(path: str | os.PathLike[str]) -> RunRecord:
         HrsmError: if the folder, ``log.npz`` or ``run.json`` is missing or unreadable.
     """
     folder = Path(path)
+    if folder.exists() and not folder.is_dir():
+        raise HrsmError(f"{folder} is a file, not a run folder (a folder with log.npz, run.json)")
     if not folder.is_dir():
         raise HrsmError(f"run folder {folder} does not exist")
     log_path, info_path = folder / LOG_FILE, folder / RUN_FILE
@@ -163,10 +193,32 @@ def load_run(path: str | os.PathLike[str]) -> RunRecord:
             raise HrsmError(
                 f"run folder {folder} has no {required.name}: not a finished or saved run"
             )
+    log = _read_npz(log_path)
     try:
-        with np.load(log_path, allow_pickle=False) as archive:
-            log = {name: archive[name] for name in archive.files}
         info = json.loads(info_path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as error:
-        raise HrsmError(f"run folder {folder} is unreadable: {error}") from None
+    except (OSError, ValueError) as error:  # UnicodeDecodeError and JSONDecodeError too
+        raise HrsmError(f"{info_path} is unreadable: {error}") from None
+    if not isinstance(info, dict):
+        raise HrsmError(f"{info_path} holds a JSON {type(info).__name__}: expected an object")
     return RunRecord(folder, log, info)
+
+
+_ZIP_MAGIC = (b"PK\x03\x04", b"PK\x05\x06")  # a member, or an empty archive
+
+
+def _read_npz(path: Path) -> dict[str, np.ndarray]:
+    """Every array of an ``.npz`` archive, or an :class:`HrsmError` saying it is not one."""
+    try:
+        with path.open("rb") as stream:
+            magic = stream.read(4)
+    except OSError as error:
+        raise HrsmError(f"{path} cannot be read ({error.strerror})") from None
+    if magic not in _ZIP_MAGIC:
+        raise HrsmError(f"{path} is not a valid .npz archive (no zip header)")
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            return {name: archive[name] for name in archive.files}
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as error:
+        raise HrsmError(
+            f"{path} is not a valid .npz archive (truncated or corrupt: {error})"
+        ) from None

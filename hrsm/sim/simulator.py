@@ -34,8 +34,10 @@ Log channels (first axis = sample, every ``log_dt``; SI units, world frame unles
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -49,6 +51,7 @@ from hrsm.errors import (
     GeometryError,
     InvalidParameterError,
     InvalidStateError,
+    RunInterrupted,
     SimulationDiverged,
 )
 from hrsm.model.world import World
@@ -57,9 +60,24 @@ from hrsm.sim.config import SimulationConfig
 from hrsm.sim.contact_summary import LinkContactSummary, summarise_links
 from hrsm.sim.integrator import ConfigurationRate
 from hrsm.sim.interface import Command, Controller, Measurement
+from hrsm.sim.interrupts import interrupt_signal_name, sigterm_as_interrupt
 from hrsm.sim.log import LogBuffer, RunRecord, package_versions
 
-__all__ = ["RunResult", "SimulationDiverged", "Simulator"]  # SimulationDiverged: from hrsm.errors
+__all__ = [
+    "MAX_LOG_BYTES",
+    "MAX_PHYSICS_STEPS",
+    "RunResult",
+    "SimulationDiverged",  # from hrsm.errors
+    "Simulator",
+]
+
+#: Most physics steps one run may take: 5e4 s at the default 0.5 ms step, about 10 hours of
+#: wall time at the measured ~370 µs per step. A longer run is refused before it starts (a
+#: mistyped duration or dt_sim would otherwise run for years).
+MAX_PHYSICS_STEPS = 100_000_000
+#: Most memory the in-memory log may take [bytes]: 2 GiB, about 500 s of a scenario logged
+#: every 1 ms (~4 kB a sample). Checked after the first sample, before the first step.
+MAX_LOG_BYTES = 2 * 1024**3
 
 
 @dataclass
@@ -264,6 +282,31 @@ class Simulator:
             self._has_reading[index] = True
         return readings
 
+    def _control(self, t: float) -> None:
+        """One control tick at time t [s]: measure, compute, saturate and hold the command.
+
+        Raises:
+            SimulationDiverged: the controller returned NaN or infinite torques (or overflowed
+                computing them): the run stops there like any divergence.
+        """
+        try:
+            command = self.controller.compute(self._measure(t))
+        except ArithmeticError as error:
+            raise SimulationDiverged(t, f"the controller failed numerically: {error}") from None
+        joint = np.asarray(command.joint_torques, dtype=float)
+        base = np.asarray(command.base_torque, dtype=float)
+        bad_joints = np.flatnonzero(~np.isfinite(joint)) + 1 if joint.ndim == 1 else []
+        bad_base = base.ndim == 1 and not np.all(np.isfinite(base))
+        if len(bad_joints) or bad_base:
+            listed = ", ".join(str(int(j)) for j in bad_joints[:8])
+            listed += ", ..." if len(bad_joints) > 8 else ""
+            where = [f"{len(bad_joints)} joints: {listed}"] if len(bad_joints) else []
+            where += ["base"] if bad_base else []
+            raise SimulationDiverged(
+                t, f"the controller returned non-finite torques ({', '.join(where)})"
+            )
+        self._apply(command)
+
     def _apply(self, command: Command) -> None:
         robot = self.world.robot
         joint = np.asarray(command.joint_torques, dtype=float)
@@ -318,6 +361,27 @@ class Simulator:
                     f"penetration {depth * 1e3:.2f} mm exceeds "
                     f"{self.config.max_penetration * 1e3:.2f} mm",
                 )
+
+    def _check_initial_contacts(self) -> None:
+        """Refuse an initial state whose bodies already penetrate beyond the stop rule."""
+        evaluation = self._state_evaluation()
+        if evaluation is None:
+            return
+        limit = self.config.max_penetration
+        deep = [c for c in evaluation.contacts if c.depth > limit]
+        if not deep:
+            return
+        deep.sort(key=lambda contact: -contact.depth)
+        pairs = ", ".join(
+            f"link {c.pair.link} into {c.pair.other!r} by {c.depth * 1e3:.1f} mm" for c in deep[:4]
+        )
+        more = f" and {len(deep) - 4} more pairs" if len(deep) > 4 else ""
+        raise InvalidStateError(
+            "initial state (q0)",
+            pairs + more,
+            f"no penetration deeper than max_penetration = {limit * 1e3:g} mm: move the "
+            "object or obstacle, or the initial joint angles",
+        )
 
     def _sample(self, t: float) -> dict[str, Any]:
         q, v = self._q, self._v
@@ -385,8 +449,14 @@ class Simulator:
             The log and metadata.
 
         Raises:
-            SimulationDiverged: after saving the partial log (when ``out_dir`` is given).
-            KeyboardInterrupt: after saving the partial log.
+            SimulationDiverged: after saving the partial log (when ``out_dir`` is given); also
+                when the controller returns non-finite torques.
+            RunInterrupted: (a KeyboardInterrupt) on Ctrl-C or SIGTERM, after saving the
+                partial log with status ``interrupted`` and ``interrupted_by`` the signal.
+            InvalidParameterError: before the first step, when the run would take more than
+                :data:`MAX_PHYSICS_STEPS` steps or its log more than :data:`MAX_LOG_BYTES`.
+            InvalidStateError: before the first step, when two bodies already penetrate
+                deeper than the stop rule's ``max_penetration`` (naming them).
         """
         world = self.world
         duration = float(duration)
@@ -401,19 +471,30 @@ class Simulator:
         config = self.config
         dt = config.physics_step
         n_steps = round(duration / dt)
+        if n_steps > MAX_PHYSICS_STEPS:
+            raise InvalidParameterError(
+                "duration",
+                duration,
+                f"at most MAX_PHYSICS_STEPS = {MAX_PHYSICS_STEPS:.0e} physics steps of "
+                f"dt_sim = {dt:g} s, i.e. <= {MAX_PHYSICS_STEPS * dt:g} s",
+            )
         self.reset(q0, v0)
+        self._check_initial_contacts()
         log = LogBuffer(n_steps // config.steps_per_log + 1)
         info = self._info(duration)
         status = "completed"
         failure: SimulationDiverged | None = None
-        interrupted = False
+        interrupted: str | None = None
         bar = _progress_bar(duration, progress)
         wall_start = time.perf_counter()
         t = 0.0
         step = 0
+        signals = contextlib.ExitStack()  # SIGTERM stops the run like Ctrl-C (saved, interrupted)
         try:
-            self._apply(self.controller.compute(self._measure(0.0)))
+            signals.enter_context(sigterm_as_interrupt())
+            self._control(0.0)
             log.record(self._sample(0.0))
+            _check_log_size(log, n_steps // config.steps_per_log + 1)
             for step in range(1, n_steps + 1):
                 try:
                     quaternion_error = self._rk4(t, dt)
@@ -425,7 +506,7 @@ class Simulator:
                 t = step * dt
                 self._check(t, quaternion_error)
                 if step % config.steps_per_control == 0 and step < n_steps:
-                    self._apply(self.controller.compute(self._measure(t)))
+                    self._control(t)
                 if step % config.steps_per_log == 0:
                     log.record(self._sample(t))
                 if observer is not None:
@@ -434,9 +515,12 @@ class Simulator:
                     _advance(bar, t, wall_start)
         except SimulationDiverged as error:
             status, failure = "diverged", error
-        except KeyboardInterrupt:
-            status, interrupted = "interrupted", True
+            if log.count == 0:  # the first command failed: keep the (checked) initial state
+                log.record(self._sample(t))
+        except KeyboardInterrupt as error:
+            status, interrupted = "interrupted", interrupt_signal_name(error)
         finally:
+            signals.close()
             if bar is not None:
                 bar.close()
         wall = time.perf_counter() - wall_start
@@ -450,14 +534,16 @@ class Simulator:
         )
         if failure is not None:
             info.update(failure_time_s=failure.time, failure_cause=failure.cause)
+        if interrupted is not None:
+            info.update(interrupted_by=interrupted)
         result = RunResult(log.arrays(), info, status)
         if out_dir is not None:
             result.path = RunRecord.save(out_dir, result.log, info)
         if failure is not None:
             failure.result = result
             raise failure
-        if interrupted:
-            raise KeyboardInterrupt
+        if interrupted is not None:
+            raise RunInterrupted(t, interrupted, result, result.path)
         return result
 
     def reset(self, q0: np.ndarray, v0: np.ndarray | None = None) -> None:
@@ -526,20 +612,43 @@ class Simulator:
         }
 
 
+def _check_log_size(log: LogBuffer, samples: int) -> None:
+    """Refuse a run whose log of ``samples`` samples would exceed :data:`MAX_LOG_BYTES`."""
+    size = log.bytes_per_sample * samples
+    if size > MAX_LOG_BYTES:
+        raise InvalidParameterError(
+            "duration",
+            f"{samples} log samples of {log.bytes_per_sample} bytes ({size / 1024**3:.3g} GiB)",
+            f"a log of at most MAX_LOG_BYTES = {MAX_LOG_BYTES / 1024**3:g} GiB: shorten the run "
+            "or raise log_dt",
+        )
+
+
+#: Seconds between progress updates when stderr is not a terminal (a log file, CI, a sweep
+#: worker), where every tqdm update is a new chunk of the log; a terminal gets tqdm's 0.1 s.
+NON_TERMINAL_PROGRESS_INTERVAL_S = 30.0
+
+
 def _progress_bar(duration: float, enabled: bool) -> Any:
     if not enabled:
         return None
     from tqdm import tqdm
 
+    try:
+        terminal = sys.stderr.isatty()
+    except (AttributeError, ValueError):  # replaced or closed stderr
+        terminal = False
     return tqdm(
         total=round(duration, 6),
         unit="s sim",
         bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s {postfix}",
+        mininterval=0.1 if terminal else NON_TERMINAL_PROGRESS_INTERVAL_S,
+        file=sys.stderr,
     )
 
 
 def _advance(bar: Any, t: float, wall_start: float) -> None:
+    """Move the bar to t [s]; tqdm prints only when its ``mininterval`` has passed."""
     wall = time.perf_counter() - wall_start
-    bar.n = round(t, 6)
-    bar.set_postfix_str(f"RTF {t / wall:.2f}" if wall > 0 else "")
-    bar.refresh()
+    bar.set_postfix_str(f"RTF {t / wall:.2f}" if wall > 0 else "", refresh=False)
+    bar.update(round(t, 6) - bar.n)

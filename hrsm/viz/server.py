@@ -31,6 +31,7 @@ import argparse
 import asyncio
 import atexit
 import contextlib
+import ipaddress
 import os
 import select
 import signal
@@ -69,6 +70,8 @@ __all__ = [
     "LiveView",
     "LoopbackBridge",
     "ViewerError",
+    "check_port",
+    "exposure_warning",
     "main",
     "pack_batch",
     "serve",
@@ -154,12 +157,23 @@ class LoopbackBridge(ZMQWebSocketBridge):
     """
 
     def __init__(self, host: str = DEFAULT_HOST, port: int | None = None) -> None:
+        port = check_port(port)
         try:
             super().__init__(host=host, port=port)
         except OSError as error:
             raise ViewerError(f"cannot listen on {host} port {port}: {error}") from None
-        if ":" in host:  # an IPv6 literal
-            self.web_url = f"http://[{host}]:{self.fileserver_port}/static/"
+        self.fileserver_port = self._bound_port()  # the real one, for port 0
+        shown = f"[{host}]" if ":" in host else host  # an IPv6 literal
+        self.web_url = f"http://{shown}:{self.fileserver_port}/static/"
+
+    def _bound_port(self) -> int:
+        """The web port the server actually listens on (the OS picks one for port 0)."""
+        app = self.app
+        if isinstance(app, _AddressedApplication) and app.servers:
+            sockets = getattr(app.servers[-1], "_sockets", {})  # tornado's TCPServer
+            for sock in sockets.values():
+                return int(sock.getsockname()[1])
+        return int(self.fileserver_port)
 
     def make_app(self) -> tornado.web.Application:
         """The same routes as meshcat's, on an application bound to ``self.host``."""
@@ -234,6 +248,40 @@ class LoopbackBridge(ZMQWebSocketBridge):
         self.zmq_stream.close(linger=0)
 
 
+#: Web ports a viewer accepts; 0 asks the OS for any free one.
+MAX_PORT = 65535
+
+
+def check_port(port: object) -> int | None:
+    """Return ``port`` if it is None, 0 (any free port) or 1-65535, else raise.
+
+    Raises:
+        InvalidParameterError: naming the port (tornado would wrap 99999 to 34463).
+    """
+    if port is None:
+        return None
+    if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= MAX_PORT:
+        raise InvalidParameterError(
+            "port", port, f"an integer in 1-{MAX_PORT}, or 0 for any free port"
+        )
+    return port
+
+
+def exposure_warning(host: str) -> str | None:
+    """A warning line when ``host`` is not a loopback address, else None."""
+    if host == "localhost":
+        return None
+    try:
+        if ipaddress.ip_address(host.strip("[]")).is_loopback:
+            return None
+    except ValueError:  # a host name: may resolve to any interface
+        pass
+    return (
+        f"warning: listening on {host}: the viewer is reachable from other machines on the "
+        f"network (--host {DEFAULT_HOST} keeps it on this machine)"
+    )
+
+
 def _fresh_event_loop() -> asyncio.AbstractEventLoop:
     loop = asyncio.new_event_loop()
     asyncio.set_event_loop(loop)
@@ -270,7 +318,11 @@ def serve(
         HrsmError: if the run folder has no log or cannot be replayed.
         ViewerError: if the port cannot be bound.
     """
+    port = check_port(port)
     replay = load_replay(run_dir, frame_rate=frame_rate, force_scale=force_scale)
+    warning = exposure_warning(host)
+    if warning is not None:
+        echo(warning)
     loop = _fresh_event_loop()
     bridge = LoopbackBridge(host, port)
     try:
