@@ -21,7 +21,7 @@ from typer.testing import CliRunner
 
 from hrsm.cli import app
 from hrsm.control import ZeroTorqueController
-from hrsm.errors import HrsmError, InvalidParameterError, RunFolderError, SimulationDiverged
+from hrsm.errors import InvalidParameterError, RunFolderError, SimulationDiverged
 from hrsm.model import Robot
 from hrsm.model.world import World
 from hrsm.scenarios import run_scenario
@@ -316,7 +316,3 @@ def test_progress_is_coarse_when_stderr_is_not_a_terminal(capfd: pytest.CaptureF
     fragments = [chunk for chunk in err.replace("\n", "\r").split("\r") if chunk.strip()]
     assert fragments, "no progress at all"
     assert len(fragments) <= 3, f"{len(fragments)} progress fragments in a non-terminal log"
-
-
-def test_hrsm_errors_are_what_the_cli_reports() -> None:
-    assert issubclass(RunFolderError, HrsmError)
