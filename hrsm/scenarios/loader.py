@@ -6,7 +6,7 @@ import os
 import tomllib
 from importlib import resources
 from pathlib import Path
-from typing import get_args
+from typing import Any, get_args
 
 from pydantic import BaseModel, ValidationError
 
@@ -47,25 +47,32 @@ def _nested_types(annotation: object) -> list[object]:
     return found
 
 
-def _location(loc: tuple[object, ...]) -> str:
+def _location(loc: tuple[object, ...], unknown: bool = False) -> str:
     """Dotted key of a pydantic error location, without union-member tags.
 
     pydantic names the union member that failed (``kd.constrained-float``,
     ``kd.list[constrained-float]``); the file has only ``kd``. A part is kept when it is a
-    field name of the schema, an index, or a key of a table of numbers (joint angles).
+    field name of the schema, an index, or a key of a table of numbers (joint angles); the
+    last part of an ``unknown`` key (a misspelling) is kept too.
     """
     names = _field_names(ScenarioFile)
     text = ""
     previous: object = None
-    for part in loc:
+    for index, part in enumerate(loc):
+        last = unknown and index == len(loc) - 1
         if isinstance(part, int):
             text += f"[{part}]"
-        elif part in names or previous == "joint_angles_deg":
+        elif part in names or previous == "joint_angles_deg" or last:
             text += ("." if text else "") + str(part)
         else:
             continue
         previous = part
     return text
+
+
+def _key(problem: Any) -> str:
+    """The dotted key a pydantic problem is about."""
+    return _location(tuple(problem["loc"]), unknown=problem["type"] == "extra_forbidden")
 
 
 def parse_scenario(text: str, source: str = "<string>") -> ScenarioFile:
@@ -86,10 +93,10 @@ def parse_scenario(text: str, source: str = "<string>") -> ScenarioFile:
         # a misspelt key shows up as "unknown" and "missing": name the misspelling first
         problems.sort(key=lambda problem: problem["type"] != "extra_forbidden")
         # one problem per key (each member of a union such as "kp = 15 or [15, ...]" fails)
-        keys = [_location(tuple(problem["loc"])) for problem in problems]
+        keys = [_key(problem) for problem in problems]
         problems = [p for i, p in enumerate(problems) if keys[i] not in keys[:i]]
         first = problems[0]
-        key = _location(tuple(first["loc"]))
+        key = _key(first)
         kind = first["type"]
         if kind == "missing":
             message = "missing key"
