@@ -39,7 +39,10 @@ _LOCAL_HOSTS = ("localhost", "127.0.0.1", "[::1]")
 def chromium() -> str:
     path = shutil.which("chromium") or shutil.which("chromium-browser")
     if path is None:
-        pytest.fail("Chromium is needed: apt-get install chromium (Debian's package)")
+        pytest.fail(
+            "Chromium is missing: install it (Debian/Ubuntu: sudo apt-get install chromium); "
+            "`make test` installs it when run as root on Debian"
+        )
     return path
 
 
