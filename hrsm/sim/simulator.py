@@ -494,7 +494,7 @@ class Simulator:
             signals.enter_context(sigterm_as_interrupt())
             self._control(0.0)
             log.record(self._sample(0.0))
-            _check_log_size(log, n_steps // config.steps_per_log + 1)
+            _check_log_size(log, n_steps // config.steps_per_log + 1, duration, config.log_dt)
             for step in range(1, n_steps + 1):
                 try:
                     quaternion_error = self._rk4(t, dt)
@@ -612,15 +612,18 @@ class Simulator:
         }
 
 
-def _check_log_size(log: LogBuffer, samples: int) -> None:
+def _check_log_size(log: LogBuffer, samples: int, duration: float, log_dt: float) -> None:
     """Refuse a run whose log of ``samples`` samples would exceed :data:`MAX_LOG_BYTES`."""
-    size = log.bytes_per_sample * samples
+    per_sample = log.bytes_per_sample
+    size = per_sample * samples
     if size > MAX_LOG_BYTES:
+        longest = (MAX_LOG_BYTES // max(per_sample, 1) - 1) * log_dt
         raise InvalidParameterError(
             "duration",
-            f"{samples} log samples of {log.bytes_per_sample} bytes ({size / 1024**3:.3g} GiB)",
-            f"a log of at most MAX_LOG_BYTES = {MAX_LOG_BYTES / 1024**3:g} GiB: shorten the run "
-            "or raise log_dt",
+            duration,
+            f"at most {longest:g} s with log_dt = {log_dt:g} s: {samples} samples of "
+            f"{per_sample} bytes would take {size / 1024**3:.3g} GiB, above MAX_LOG_BYTES = "
+            f"{MAX_LOG_BYTES / 1024**3:g} GiB (shorten the run or raise log_dt)",
         )
 
 
