@@ -21,10 +21,11 @@ from typer.testing import CliRunner
 
 from hrsm.cli import app
 from hrsm.control import ZeroTorqueController
-from hrsm.errors import InvalidParameterError, RunFolderError, SimulationDiverged
+from hrsm.errors import InvalidParameterError, RunFolderError, RunInterrupted, SimulationDiverged
 from hrsm.model import Robot
 from hrsm.model.world import World
 from hrsm.scenarios import run_scenario
+from hrsm.scenarios import runner as runner_module
 from hrsm.scenarios.loader import packaged_scenario_path
 from hrsm.sim import SimulationConfig, Simulator
 from hrsm.sim import simulator as simulator_module
@@ -316,3 +317,35 @@ def test_progress_is_coarse_when_stderr_is_not_a_terminal(capfd: pytest.CaptureF
     fragments = [chunk for chunk in err.replace("\n", "\r").split("\r") if chunk.strip()]
     assert fragments, "no progress at all"
     assert len(fragments) <= 3, f"{len(fragments)} progress fragments in a non-terminal log"
+
+
+def test_an_interrupt_while_reporting_keeps_the_finished_simulation(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def interrupted(*args: object, **kwargs: object) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(runner_module, "_figures_and_report", interrupted)
+    out = tmp_path / "run"
+    with pytest.raises(RunInterrupted) as caught:
+        run_scenario("scenario1", out, duration=0.01, progress=False)
+    assert caught.value.path == out and caught.value.time == pytest.approx(0.01)
+    assert _json(out / "run.json")["status"] == "interrupted"
+    assert _json(out / "metrics.json")["status"] == "interrupted"
+
+
+def test_an_interrupt_before_the_simulation_leaves_the_folder_as_it_was(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    out = tmp_path / "run"
+    run_scenario("scenario1", out, duration=0.01, progress=False, figures=False)
+    before = (out / "metrics.json").read_text()
+
+    def interrupted(*args: object, **kwargs: object) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(runner_module, "build_scenario", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run_scenario("scenario1", out, duration=0.01, progress=False)
+    assert (out / "metrics.json").read_text() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"], "staging left behind"

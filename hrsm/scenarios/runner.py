@@ -104,13 +104,13 @@ def _commit_interrupted(staging: StagedRunFolder, interrupt: KeyboardInterrupt) 
         signal_name, time = interrupt.signal_name, interrupt.time
         if interrupt.path is not None and Path(interrupt.path).is_relative_to(staging.path):
             folder = Path(interrupt.path)
-    marked = mark_interrupted(folder, signal_name, time, METRICS_FILE)
-    if not marked and not any(staging.path.glob("*/run.json")):  # nothing simulated yet
+    reached = mark_interrupted(folder, signal_name, time, METRICS_FILE)
+    if reached is None and not any(staging.path.glob("*/run.json")):  # nothing simulated yet
         staging.discard()
         return
     staging.commit()
     raise RunInterrupted(
-        time if time is not None else float("nan"),
+        time if time is not None else (reached if reached is not None else float("nan")),
         signal_name,
         getattr(interrupt, "result", None),
         staging.rebase(folder),

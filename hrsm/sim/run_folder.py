@@ -119,7 +119,7 @@ class StagedRunFolder:
 
 def mark_interrupted(
     folder: Path, signal_name: str, time: float | None, metrics_file: str = "metrics.json"
-) -> bool:
+) -> float | None:
     """Set ``status = "interrupted"`` in a run folder's run.json and metrics.json.
 
     Args:
@@ -129,11 +129,11 @@ def mark_interrupted(
         metrics_file: Name of the metrics file.
 
     Returns:
-        Whether the folder holds a run (a run.json) to mark.
+        The simulated time reached [s], or None when the folder holds no run (no run.json).
     """
     run_path = folder / RUN_FILE
     if not run_path.exists():
-        return False
+        return None
     run = _read_json(run_path)
     if time is None:
         time = run.get("simulated_time_s")
@@ -149,7 +149,7 @@ def mark_interrupted(
         + (f" at t = {time:.6f} s" if isinstance(time, float | int) else ""),
     )
     _write_json(metrics_path, metrics)
-    return True
+    return float(time) if isinstance(time, float | int) else float("nan")
 
 
 def _read_json(path: Path) -> dict[str, Any]:
