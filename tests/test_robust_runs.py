@@ -349,3 +349,12 @@ def test_an_interrupt_before_the_simulation_leaves_the_folder_as_it_was(
         run_scenario("scenario1", out, duration=0.01, progress=False)
     assert (out / "metrics.json").read_text() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"], "staging left behind"
+
+
+def test_a_run_folder_with_foreign_files_is_refused(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    run_scenario("scenario1", out, duration=0.01, progress=False, figures=False)
+    (out / "my_notes.txt").write_text("keep me")
+    with pytest.raises(RunFolderError, match=r"my_notes\.txt"):
+        run_scenario("scenario1", out, duration=0.01, progress=False, figures=False)
+    assert (out / "my_notes.txt").read_text() == "keep me"

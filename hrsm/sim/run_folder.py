@@ -5,9 +5,9 @@ folder kept ``object_wrench.png``; an interrupted run kept the previous run's "c
 ``metrics.json``). :class:`StagedRunFolder`:
 
     1. checks the destination before anything is simulated: it must be absent, an empty
-       folder, or a folder hrsm wrote (it holds ``run.json`` or ``comparison.md``); a regular
-       file, an unnamed path ("" or ".") or a folder of other files is refused with
-       :class:`hrsm.errors.RunFolderError`;
+       folder, or a folder hrsm wrote (it holds ``run.json`` or ``comparison.md`` and nothing
+       but what runs and comparisons hold); a regular file, an unnamed path ("" or ".") or a
+       folder with other files is refused with :class:`hrsm.errors.RunFolderError`;
     2. creates a fresh hidden folder ``.<name>.partial-XXXX`` beside it (same file system,
        so the final move is a rename), which fails at once if the place is not writable;
     3. :meth:`StagedRunFolder.commit` replaces the destination by the finished folder: the
@@ -31,10 +31,36 @@ from typing import Any
 from hrsm.errors import RunFolderError
 from hrsm.sim.log import RUN_FILE, atomic_write
 
-__all__ = ["HRSM_FOLDER_MARKERS", "StagedRunFolder", "check_run_destination", "mark_interrupted"]
+__all__ = [
+    "HRSM_FOLDER_FILES",
+    "HRSM_FOLDER_MARKERS",
+    "StagedRunFolder",
+    "check_run_destination",
+    "mark_interrupted",
+]
 
 #: Files whose presence makes a folder one hrsm wrote (a run, or a comparison of two runs).
 HRSM_FOLDER_MARKERS = (RUN_FILE, "comparison.md")
+#: Everything else a run or comparison folder holds (besides hidden temporary files and the
+#: run folders of a comparison).
+HRSM_FOLDER_FILES = frozenset(
+    {*HRSM_FOLDER_MARKERS, "log.npz", "metrics.json", "report.md", "replay.html", "figures"}
+)
+
+
+def _foreign_entries(folder: Path, depth: int = 0) -> list[str] | None:
+    """Entries of ``folder`` hrsm did not write; None if it holds no hrsm marker at all."""
+    entries = [entry for entry in folder.iterdir() if not entry.name.startswith(".")]
+    if not any(entry.name in HRSM_FOLDER_MARKERS for entry in entries):
+        return None
+    foreign = []
+    for entry in entries:
+        if entry.name in HRSM_FOLDER_FILES:
+            continue
+        inner = _foreign_entries(entry, depth + 1) if entry.is_dir() and depth == 0 else None
+        if inner is None or inner:  # not a run folder of a comparison, or one with extras
+            foreign.append(entry.name)
+    return foreign
 
 
 def check_run_destination(path: str | os.PathLike[str]) -> Path:
@@ -54,14 +80,21 @@ def check_run_destination(path: str | os.PathLike[str]) -> Path:
         raise RunFolderError(text, "exists and is a file: expected a run folder")
     if destination.is_dir():
         try:
-            entries = {entry.name for entry in destination.iterdir()}
+            empty = not any(destination.iterdir())
+            foreign = None if empty else _foreign_entries(destination)
         except OSError as error:
             raise RunFolderError(text, f"cannot be listed ({error.strerror})") from None
-        if entries and not entries.intersection(HRSM_FOLDER_MARKERS):
+        if not empty and foreign is None:
             raise RunFolderError(
                 text,
                 "exists and is not an hrsm run folder (no run.json or comparison.md): "
                 "choose another folder or remove it",
+            )
+        if foreign:
+            raise RunFolderError(
+                text,
+                f"holds files hrsm did not write ({', '.join(sorted(foreign)[:5])}): it would "
+                "be replaced as a whole; choose another folder or move them",
             )
     return destination
 
