@@ -6,6 +6,7 @@ import os
 import tomllib
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 from pydantic import ValidationError
 
@@ -44,6 +45,11 @@ def _location(loc: tuple[object, ...], data: object) -> str:
     return text
 
 
+def _key(problem: Any, data: object) -> str:
+    """The dotted key of the file that a pydantic problem is about."""
+    return _location(tuple(problem["loc"]), data)
+
+
 def parse_scenario(text: str, source: str = "<string>") -> ScenarioFile:
     """Validate TOML text as a scenario.
 
@@ -61,8 +67,11 @@ def parse_scenario(text: str, source: str = "<string>") -> ScenarioFile:
         problems = error.errors(include_url=False)
         # a misspelt key shows up as "unknown" and "missing": name the misspelling first
         problems.sort(key=lambda problem: problem["type"] != "extra_forbidden")
+        # one problem per key (each member of a union such as "kp = 15 or [15, ...]" fails)
+        keys = [_key(problem, data) for problem in problems]
+        problems = [p for i, p in enumerate(problems) if keys[i] not in keys[:i]]
         first = problems[0]
-        key = _location(tuple(first["loc"]), data)
+        key = _key(first, data)
         kind = first["type"]
         context = first.get("ctx") or {}
         if kind == "missing":
@@ -98,5 +107,9 @@ def load_scenario(source: str | os.PathLike[str]) -> ScenarioFile:
     except OSError as error:
         raise ScenarioError(
             name, "", f"cannot be read ({error.strerror}); expected a path or {PACKAGED_SCENARIOS}"
+        ) from None
+    except UnicodeDecodeError as error:
+        raise ScenarioError(
+            name, "", f"is not a UTF-8 text file (byte {error.start}): expected a TOML file"
         ) from None
     return parse_scenario(text, str(path) if name not in PACKAGED_SCENARIOS else f"{name}.toml")
