@@ -253,7 +253,7 @@ def compare(
         typer.echo(f"{label}: {outcome.path} ({outcome.status})")
         _print_metrics(outcome.metrics)
     typer.echo(f"wrote {path}")
-    failures = [(label, o) for label, o in zip(labels, (without, with_), strict=True) if o.failure]
+    failures = [(label, o) for label, o in zip(labels, (first, second), strict=True) if o.failure]
     for label, outcome in failures:
         typer.echo(f"error: {label}: {outcome.failure}", err=True)
     if failures:

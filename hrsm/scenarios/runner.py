@@ -9,6 +9,7 @@ checks the scenario file's ``[[claims]]`` on its two runs, named by these arms.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 from collections.abc import Callable
@@ -16,21 +17,15 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, TypeVar
 
-<<<<<<< HEAD
 from hrsm.analysis.claims import ClaimResult, evaluate_claims
 from hrsm.analysis.metrics import MetricsSpec, compute_metrics
-from hrsm.errors import SimulationDiverged
+from hrsm.errors import RunInterrupted, SimulationDiverged
 from hrsm.scenarios.builder import (
     ScenarioSetup,
     build_claims,
     build_metrics_spec,
     build_scenario,
 )
-=======
-from hrsm.analysis.metrics import compute_metrics
-from hrsm.errors import RunInterrupted, SimulationDiverged
-from hrsm.scenarios.builder import ScenarioSetup, build_scenario
->>>>>>> robust
 from hrsm.scenarios.loader import load_scenario
 from hrsm.sim.interrupts import interrupt_signal_name
 from hrsm.sim.log import atomic_write
@@ -162,19 +157,19 @@ def run_scenario(
         RunInterrupted: SIGINT or SIGTERM; the partial run is in ``out_dir``, marked
             ``interrupted``.
     """
-    options = {
-        "impedance": impedance,
-        "duration": duration,
-        "seed": seed,
-        "progress": progress,
-        "figures": figures,
-        "view": view,
-        "controller": controller,
-    }
+    work = functools.partial(
+        _run_scenario_into,
+        source,
+        impedance=impedance,
+        duration=duration,
+        seed=seed,
+        progress=progress,
+        figures=figures,
+        view=view,
+        controller=controller,
+    )
     return _in_staged_folder(
-        out_dir,
-        lambda folder: _run_scenario_into(source, folder, **options),  # type: ignore[arg-type]
-        lambda outcome, staging: replace(outcome, path=staging.destination),
+        out_dir, work, lambda outcome, staging: replace(outcome, path=staging.destination)
     )
 
 
@@ -298,12 +293,10 @@ def compare_scenario(
     Returns:
         (without, with, path of comparison.md).
     """
-    common = {"duration": duration, "seed": seed, "progress": progress}
-    return _in_staged_folder(
-        out_dir,
-        lambda folder: _compare_scenario_into(source, folder, **common),  # type: ignore[arg-type]
-        _rebase_outcomes,
+    work = functools.partial(
+        _compare_scenario_into, source, duration=duration, seed=seed, progress=progress
     )
+    return _in_staged_folder(out_dir, work, _rebase_outcomes)
 
 
 def _compare_scenario_into(
@@ -367,12 +360,10 @@ def compare_controllers(
     Returns:
         (paper run, QP run, path of comparison.md).
     """
-    common = {"duration": duration, "seed": seed, "progress": progress}
-    return _in_staged_folder(
-        out_dir,
-        lambda folder: _compare_controllers_into(source, folder, **common),  # type: ignore[arg-type]
-        _rebase_outcomes,
+    work = functools.partial(
+        _compare_controllers_into, source, duration=duration, seed=seed, progress=progress
     )
+    return _in_staged_folder(out_dir, work, _rebase_outcomes)
 
 
 def _compare_controllers_into(
