@@ -17,12 +17,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hrsm.sim.interface import Command
 from typer.testing import CliRunner
 
 from hrsm.cli import app
 from hrsm.control import ZeroTorqueController
 from hrsm.errors import InvalidParameterError, RunFolderError, RunInterrupted, SimulationDiverged
+from hrsm.interface import Command
 from hrsm.model import Robot
 from hrsm.model.world import World
 from hrsm.scenarios import run_scenario
