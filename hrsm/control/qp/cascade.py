@@ -70,6 +70,12 @@ STATUS_INPUT_ERROR = -1
 STATUS_NON_FINITE = -2
 
 _PROXQP = proxsuite.proxqp
+#: ProxSuite's dense backends by their settings name (:attr:`SolverSettings.dense_backend`).
+DENSE_BACKENDS = {
+    "primal_dual": _PROXQP.dense.DenseBackend.PrimalDualLDLT,
+    "primal": _PROXQP.dense.DenseBackend.PrimalLDLT,
+    "automatic": _PROXQP.dense.DenseBackend.Automatic,
+}
 _SOLVED = _PROXQP.QPSolverOutput.PROXQP_SOLVED.value
 _NOT_RUN = _PROXQP.QPSolverOutput.PROXQP_NOT_RUN.value
 _STATUS_NAMES = {
@@ -130,6 +136,12 @@ class SolverSettings:
             (measured on torque-limited N = 24 runs of 150 ticks: 59 and 92 failed solves
             without the reset, 7 and 10 with it; the reset costs some warm-start benefit,
             warm solves then take ~2/3 of the cold iterations instead of ~1/4).
+        dense_backend: ProxSuite's dense factorisation, ``"primal_dual"`` (an LDLᵀ of the
+            KKT matrix with the equality and active inequality rows), ``"primal"`` (an LDLᵀ of
+            H + ρI + Aᵀ A / μ_eq + Cᵀ C / μ_in) or ``"automatic"`` (ProxSuite's pick: primal
+            when n_in ≫ n, which is every level here). Default ``"primal_dual"``, chosen by
+            measurement (benchmarks/bench_qp.py, 30 recorded ticks of both scenarios): see
+            :data:`DENSE_BACKENDS`.
         verbose: ProxSuite's verbose output.
     """
 
@@ -144,6 +156,7 @@ class SolverSettings:
     eps_dual_inf: float = 0.0
     update_preconditioner: bool = False
     reset_penalties: bool = True
+    dense_backend: str = "primal_dual"
     verbose: bool = False
 
     def __post_init__(self) -> None:
@@ -157,6 +170,10 @@ class SolverSettings:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise InvalidParameterError(f"settings.{name}", value, "an integer >= 1")
+        if self.dense_backend not in DENSE_BACKENDS:
+            raise InvalidParameterError(
+                "settings.dense_backend", self.dense_backend, " or ".join(map(repr, DENSE_BACKENDS))
+            )
         for name in ("cold_after_stall", "slow_warm_iterations"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
@@ -519,7 +536,10 @@ class TaskCascade:
         self.n_levels = K
         self.dimensions = self._dimensions()
         self.qps: tuple[_PROXQP.dense.QP, ...] = tuple(
-            _PROXQP.dense.QP(nz, n_eq, n_in) for nz, n_eq, n_in, _ in self.dimensions
+            _PROXQP.dense.QP(
+                nz, n_eq, n_in, dense_backend=DENSE_BACKENDS[self.settings.dense_backend]
+            )
+            for nz, n_eq, n_in, _ in self.dimensions
         )
         for index, qp in enumerate(self.qps):
             self.settings.apply(qp, detect_infeasibility=index == 0)
