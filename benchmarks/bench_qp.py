@@ -198,7 +198,7 @@ def _record(
         else:
             posed.add(index)
             problems[index].append(_copy(problem))
-            solutions[index].append(np.array(cascade.qps[index].results.x))
+            solutions[index].append(np.array(cascade.solvers[index].z))
             statuses[index].append(status_name(status))
         return status, iterations
 
@@ -393,7 +393,7 @@ def _persistent_call(
         status, _ = cascade.solve_problem(index, problem, cold=False)
         if status != _SOLVED:
             raise RuntimeError(status_name(status))
-        return np.array(cascade.qps[index].results.x)
+        return np.array(cascade.solvers[index].z)
 
     return solve
 

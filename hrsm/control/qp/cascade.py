@@ -33,15 +33,22 @@ priority, ``level_weights`` default 10^(−3k)).
 from __future__ import annotations
 
 import time as _time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 import proxsuite
 
-from hrsm.control.qp.constraints import Constraint, Equality
+from hrsm.control.qp.constraints import Constraint, Equality, Interval
 from hrsm.control.qp.errors import QPDimensionError, QPError, QPInputError, QPSolveError
+from hrsm.control.qp.solvers import (
+    DAQP_STATUS_NAMES,
+    DENSE_BACKENDS,
+    SOLVERS,
+    LevelSolver,
+    make_level_solver,
+)
 from hrsm.control.qp.tasks import Residual
 from hrsm.errors import InvalidParameterError
 from hrsm.validation import finite, positive
@@ -70,12 +77,6 @@ STATUS_INPUT_ERROR = -1
 STATUS_NON_FINITE = -2
 
 _PROXQP = proxsuite.proxqp
-#: ProxSuite's dense backends by their settings name (:attr:`SolverSettings.dense_backend`).
-DENSE_BACKENDS = {
-    "primal_dual": _PROXQP.dense.DenseBackend.PrimalDualLDLT,
-    "primal": _PROXQP.dense.DenseBackend.PrimalLDLT,
-    "automatic": _PROXQP.dense.DenseBackend.Automatic,
-}
 _SOLVED = _PROXQP.QPSolverOutput.PROXQP_SOLVED.value
 _NOT_RUN = _PROXQP.QPSolverOutput.PROXQP_NOT_RUN.value
 _STATUS_NAMES = {
@@ -85,6 +86,7 @@ _STATUS_NAMES = {
 }
 _STATUS_NAMES[STATUS_INPUT_ERROR] = "INPUT_ERROR"
 _STATUS_NAMES[STATUS_NON_FINITE] = "NON_FINITE_SOLUTION"
+_STATUS_NAMES.update(DAQP_STATUS_NAMES)
 
 
 def status_name(code: int) -> str:
@@ -94,9 +96,12 @@ def status_name(code: int) -> str:
 
 @dataclass(frozen=True)
 class SolverSettings:
-    """ProxSuite settings, all passed explicitly (its default eps_abs = 1e-3 is lax).
+    """The level solvers' settings, all passed explicitly (ProxSuite's eps_abs = 1e-3 is lax).
 
     Attributes:
+        solver: The back-end of every level, ``"proxsuite"`` (default) or ``"daqp"``
+            (:mod:`hrsm.control.qp.solvers`; DAQP is the ``qp-daqp`` extra). The other
+            settings are ProxSuite's; DAQP reads ``eps_abs`` and ``max_iter`` only.
         eps_abs: Absolute tolerance on the primal residual (rows scaled to unit norm, so in
             units of x: rad/s²) and on the dual residual (the cost's gradient). Default 1e-8:
             a level's x is then accurate to about eps_abs / ε = 1e-4 rad/s² in its damped
@@ -158,6 +163,7 @@ class SolverSettings:
     reset_penalties: bool = True
     dense_backend: str = "primal_dual"
     verbose: bool = False
+    solver: str = "proxsuite"
 
     def __post_init__(self) -> None:
         positive("settings.eps_abs", self.eps_abs)
@@ -170,6 +176,10 @@ class SolverSettings:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise InvalidParameterError(f"settings.{name}", value, "an integer >= 1")
+        if self.solver not in SOLVERS:
+            raise InvalidParameterError(
+                "settings.solver", self.solver, " or ".join(map(repr, SOLVERS))
+            )
         if self.dense_backend not in DENSE_BACKENDS:
             raise InvalidParameterError(
                 "settings.dense_backend", self.dense_backend, " or ".join(map(repr, DENSE_BACKENDS))
@@ -217,6 +227,11 @@ class LevelProblem(NamedTuple):
     level: int
 
 
+def copy_problem(problem: LevelProblem) -> LevelProblem:
+    """A copy of a problem (the cascade's own problems live in buffers reused every tick)."""
+    return problem._replace(**{f: np.array(getattr(problem, f)) for f in "HgAbClu"})
+
+
 def _shaped(name: str, M: object, v: object, n_x: int) -> tuple[np.ndarray, np.ndarray]:
     """(M, v) as float arrays of shapes (m, n_x) and (m,), else QPDimensionError."""
     M = np.asarray(M, dtype=float)
@@ -224,6 +239,22 @@ def _shaped(name: str, M: object, v: object, n_x: int) -> tuple[np.ndarray, np.n
     if M.ndim != 2 or M.shape[1] != n_x or v.shape != (M.shape[0],):
         raise QPDimensionError(name, (M.shape, v.shape), f"(m, {n_x}) and (m,)")
     return M, v
+
+
+#: Rows l ≤ C x ≤ u as checked arrays (C (m, n_x), l (m,), u (m,)).
+_Rows = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+def _two_sided(name: str, rows: Constraint | Interval, n_x: int) -> _Rows:
+    """(C, l, u) of a one-sided Constraint (l = −inf) or a two-sided Interval, checked."""
+    if isinstance(rows, Interval):
+        C, upper = _shaped(name, rows.C, rows.upper, n_x)
+        lower = np.asarray(rows.lower, dtype=float).reshape(-1)
+        if lower.shape != upper.shape:
+            raise QPDimensionError(f"{name} lower", lower.shape, f"({upper.size},)")
+        return C, lower, upper
+    G, h = _shaped(name, rows.G, rows.h, n_x)
+    return G, np.full(h.shape, -np.inf), h
 
 
 def _check_finite(
@@ -239,6 +270,16 @@ def _check_finite(
         raise QPInputError(level, f"{name} vector", np.flatnonzero(bad_v)[:8].tolist(), allowed)
 
 
+def _check_rows(level: int, name: str, rows: _Rows) -> None:
+    """:func:`_check_finite` of two-sided rows (l may be −inf, u +inf)."""
+    C, lower, upper = rows
+    _check_finite(level, name, C, upper, upper_bound=True)
+    bad = np.isnan(lower) | (lower == np.inf)
+    if bad.any():
+        rows_bad = np.flatnonzero(bad)[:8].tolist()
+        raise QPInputError(level, f"{name} lower vector", rows_bad, "finite values or -inf")
+
+
 def _epsilon(value: object, n_x: int) -> float | np.ndarray:
     """ε as a finite number >= 0, or a vector (n_x,) of them (one per entry of x)."""
     if isinstance(value, float) and 0.0 <= value < np.inf:  # the per-tick case, checked once
@@ -251,11 +292,168 @@ def _epsilon(value: object, n_x: int) -> float | np.ndarray:
     return float(array) if array.shape == () else array.copy()
 
 
+class LevelBuffer:
+    """One level's problem arrays, allocated once at the reserved sizes, filled in place.
+
+    H, g, A, b, C, l, u are views of one flat array, so one ``np.isfinite(flat).all()`` checks
+    the assembled level. A filled buffer is a :class:`LevelProblem` of views (overwritten by
+    the next fill: :func:`copy_problem` keeps one).
+
+    Args:
+        n_x: Size of x.
+        n_eq: Equality rows reserved.
+        n_in: Inequality rows reserved, the soft rows included.
+        n_soft: Slack variables reserved.
+        level: Priority level, for error messages.
+    """
+
+    def __init__(self, n_x: int, n_eq: int, n_in: int, n_soft: int, level: int) -> None:
+        nz = n_x + n_soft
+        self.n_x, self.n_eq, self.n_in, self.n_soft, self.level = n_x, n_eq, n_in, n_soft, level
+        sizes = [nz * nz, nz, n_eq * nz, n_eq, n_in * nz, n_in, n_in]
+        self.flat = np.zeros(sum(sizes))
+        views = np.split(self.flat, np.cumsum(sizes)[:-1])
+        self.H = views[0].reshape(nz, nz)
+        self.g = views[1]
+        self.A = views[2].reshape(n_eq, nz)
+        self.b = views[3]
+        self.C = views[4].reshape(n_in, nz)
+        self.lower = views[5]
+        self.upper = views[6]
+        self.problem = LevelProblem(
+            self.H, self.g, self.A, self.b, self.C, self.lower, self.upper, n_x, level
+        )
+
+    def fill(
+        self,
+        objective: tuple[np.ndarray, np.ndarray] | None,
+        equalities: Sequence[tuple[np.ndarray, np.ndarray]],
+        inequalities: Sequence[_Rows],
+        soft: tuple[np.ndarray, np.ndarray] | None,
+        penalties: Sequence[tuple[np.ndarray, np.ndarray]],
+        epsilon: float | np.ndarray,
+        soft_weight: float,
+        penalty_weight: float,
+        names: Callable[[], list[tuple[str, tuple, str]]] | None = None,
+    ) -> LevelProblem:
+        """Assemble the level (module docstring) from checked arrays; one finiteness check.
+
+        Args:
+            objective: (A_k, b_k), or None.
+            equalities: (A, b) pairs: the hard equalities, then the locks.
+            inequalities: (C, l, u) triples: the hard limits, then the locked soft rows.
+            soft: This level's (G, h), or None.
+            penalties: (A, b) pairs moved into the cost with ``penalty_weight``.
+            epsilon: ε, checked.
+            soft_weight: ρ.
+            penalty_weight: The penalties' weight.
+            names: Called only when a value is not finite: (name, arrays, kind) of every
+                input, kind ``"pair"``, ``"upper"`` (h may be +inf) or ``"rows"``, to name it.
+
+        Raises:
+            QPDimensionError: More rows than reserved.
+            QPInputError: A non-finite value (named through ``names``).
+        """
+        level = self.level
+        rows_eq = sum(M.shape[0] for M, _ in equalities)
+        rows_soft = 0 if soft is None else soft[0].shape[0]
+        rows_in = sum(rows[0].shape[0] for rows in inequalities) + rows_soft
+        for what, used, reserved in (
+            ("equality rows", rows_eq, self.n_eq),
+            ("inequality rows", rows_in, self.n_in),
+            ("soft rows", rows_soft, self.n_soft),
+        ):
+            if used > reserved:
+                raise QPDimensionError(
+                    f"level {level} {what}", used, f"at most {reserved} (reserved)"
+                )
+        with np.errstate(invalid="ignore", over="ignore"):  # non-finite inputs: checked below
+            self._fill(
+                objective,
+                equalities,
+                inequalities,
+                soft,
+                penalties,
+                epsilon,
+                soft_weight,
+                penalty_weight,
+            )
+        if not np.isfinite(self.flat).all():  # one pass; then find it
+            for name, arrays, kind in [] if names is None else names():
+                if kind == "rows":
+                    _check_rows(level, name, arrays)
+                else:
+                    _check_finite(level, name, *arrays, upper_bound=kind == "upper")
+            for name, array in zip("HgAbClu", self.problem[:7], strict=True):
+                if not np.isfinite(array).all():  # finite inputs can still overflow in AᵀA
+                    raise QPInputError(level, name, allowed="finite values (overflow)")
+        return self.problem
+
+    def _fill(
+        self,
+        objective: tuple[np.ndarray, np.ndarray] | None,
+        equalities: Sequence[tuple[np.ndarray, np.ndarray]],
+        inequalities: Sequence[_Rows],
+        soft: tuple[np.ndarray, np.ndarray] | None,
+        penalties: Sequence[tuple[np.ndarray, np.ndarray]],
+        epsilon: float | np.ndarray,
+        soft_weight: float,
+        penalty_weight: float,
+    ) -> None:
+        n_x = self.n_x
+        nz = n_x + self.n_soft
+        H, g, A, b, C = self.H, self.g, self.A, self.b, self.C
+        lower, upper = self.lower, self.upper
+        H.fill(0.0)
+        g.fill(0.0)
+        Hx = H[:n_x, :n_x]
+        if objective is not None:
+            A_k, b_k = objective
+            Hx += A_k.T @ A_k
+            g[:n_x] -= A_k.T @ b_k
+        for M, v in penalties:
+            Hx += penalty_weight * (M.T @ M)
+            g[:n_x] -= penalty_weight * (M.T @ v)
+        Hx[np.diag_indices(n_x)] += epsilon
+        H[np.arange(n_x, nz), np.arange(n_x, nz)] = soft_weight
+        A.fill(0.0)
+        b.fill(0.0)
+        row = 0
+        for M, v in equalities:
+            A[row : row + M.shape[0], :n_x] = M
+            b[row : row + M.shape[0]] = v
+            row += M.shape[0]
+        C.fill(0.0)
+        lower.fill(-INFINITY)
+        upper.fill(INFINITY)
+        row = 0
+        for M, low, up in inequalities:
+            m = M.shape[0]
+            C[row : row + m, :n_x] = M
+            np.maximum(low, -INFINITY, out=lower[row : row + m])
+            np.minimum(up, INFINITY, out=upper[row : row + m])
+            row += m
+        if soft is not None:
+            M, v = soft
+            m = M.shape[0]
+            C[row : row + m, :n_x] = M
+            C[row + np.arange(m), n_x + np.arange(m)] = -1.0
+            np.minimum(v, INFINITY, out=upper[row : row + m])
+        # Unit rows: the same feasible set, far better conditioned (torque rows carry M, ~1e3;
+        # unscaled, ProxSuite's penalties crawl: hundreds of iterations instead of tens).
+        for M, vectors in ((A, (b,)), (C, (lower, upper))):
+            norms = np.sqrt(np.einsum("ij,ij->i", M, M))
+            scale = np.where(norms > 0.0, norms, 1.0)
+            M /= scale[:, None]
+            for v in vectors:
+                np.divide(v, scale, out=v, where=np.abs(v) < INFINITY)
+
+
 def build_level(
     n_x: int,
     objective: Residual | None,
     equalities: Sequence[Equality] = (),
-    inequalities: Sequence[Constraint] = (),
+    inequalities: Sequence[Constraint | Interval] = (),
     soft: Constraint | None = None,
     penalties: Sequence[Equality] = (),
     *,
@@ -273,8 +471,8 @@ def build_level(
         n_x: Size of x.
         objective: The level's stacked, weighted residual A_k x − b_k, or None.
         equalities: Rows A x = b: the hard equalities, then the locks of higher levels.
-        inequalities: Rows G x ≤ h: the hard limits, then the locked soft rows (h may be
-            +inf: an inactive row).
+        inequalities: Rows G x ≤ h (h may be +inf: an inactive row) or two-sided
+            l ≤ C x ≤ u: the hard limits, then the locked soft rows.
         soft: This level's soft inequalities G x − w ≤ h, or None.
         penalties: Equalities moved into the cost as ½ penalty_weight ‖A x − b‖² (the
             relaxed locks of a failed level).
@@ -287,122 +485,48 @@ def build_level(
         level: Priority level, for error messages.
 
     Returns:
-        The problem; z = [x; w] with ``n_soft`` slacks.
+        The problem (fresh arrays); z = [x; w] with ``n_soft`` slacks.
 
     Raises:
         QPInputError: A non-finite entry (the message names the level and the input).
         QPDimensionError: A wrong shape, or more rows than reserved.
     """
-    named: list[tuple[str, tuple[np.ndarray, np.ndarray], bool]] = []
     pairs_eq = [_shaped(f"equalities[{i}]", e.A, e.b, n_x) for i, e in enumerate(equalities)]
-    pairs_in = [_shaped(f"inequalities[{i}]", c.G, c.h, n_x) for i, c in enumerate(inequalities)]
+    rows_in = [_two_sided(f"inequalities[{i}]", c, n_x) for i, c in enumerate(inequalities)]
     pairs_pen = [_shaped(f"penalties[{i}]", e.A, e.b, n_x) for i, e in enumerate(penalties)]
     soft_pair = None if soft is None else _shaped("soft", soft.G, soft.h, n_x)
     objective_pair = (
         None if objective is None else _shaped("objective", objective.A, objective.b, n_x)
     )
-    named += [(f"equalities[{i}]", p, False) for i, p in enumerate(pairs_eq)]
-    named += [(f"inequalities[{i}]", p, True) for i, p in enumerate(pairs_in)]
-    named += [(f"penalties[{i}]", p, False) for i, p in enumerate(pairs_pen)]
-    if soft_pair is not None:
-        named.append(("soft", soft_pair, True))
-    if objective_pair is not None:
-        named.append(("objective", objective_pair, False))
-    rows_eq = sum(M.shape[0] for M, _ in pairs_eq)
+
+    def names() -> list[tuple[str, tuple, str]]:
+        named: list[tuple[str, tuple, str]] = []
+        named += [(f"equalities[{i}]", p, "pair") for i, p in enumerate(pairs_eq)]
+        named += [(f"inequalities[{i}]", r, "rows") for i, r in enumerate(rows_in)]
+        named += [(f"penalties[{i}]", p, "pair") for i, p in enumerate(pairs_pen)]
+        if soft_pair is not None:
+            named.append(("soft", soft_pair, "upper"))
+        if objective_pair is not None:
+            named.append(("objective", objective_pair, "pair"))
+        return named
+
     rows_soft = 0 if soft_pair is None else soft_pair[0].shape[0]
-    rows_in = sum(M.shape[0] for M, _ in pairs_in) + rows_soft
-    n_eq = rows_eq if n_eq is None else int(n_eq)
+    n_eq = sum(M.shape[0] for M, _ in pairs_eq) if n_eq is None else int(n_eq)
     n_soft = rows_soft if n_soft is None else int(n_soft)
-    n_in = rows_in if n_in is None else int(n_in)
-    for name, used, reserved in (
-        ("equality rows", rows_eq, n_eq),
-        ("inequality rows", rows_in, n_in),
-        ("soft rows", rows_soft, n_soft),
-    ):
-        if used > reserved:
-            raise QPDimensionError(f"level {level} {name}", used, f"at most {reserved} (reserved)")
-    epsilon = _epsilon(epsilon, n_x)
-    with np.errstate(invalid="ignore", over="ignore"):  # non-finite inputs: checked below
-        return _assemble(
-            n_x,
-            level,
-            named,
-            objective_pair,
-            pairs_eq,
-            pairs_in,
-            pairs_pen,
-            soft_pair,
-            (n_eq, n_in, n_soft, rows_soft),
-            epsilon,
-            soft_weight,
-            penalty_weight,
-        )
-
-
-def _assemble(
-    n_x: int,
-    level: int,
-    named: list[tuple[str, tuple[np.ndarray, np.ndarray], bool]],
-    objective_pair: tuple[np.ndarray, np.ndarray] | None,
-    pairs_eq: list[tuple[np.ndarray, np.ndarray]],
-    pairs_in: list[tuple[np.ndarray, np.ndarray]],
-    pairs_pen: list[tuple[np.ndarray, np.ndarray]],
-    soft_pair: tuple[np.ndarray, np.ndarray] | None,
-    sizes: tuple[int, int, int, int],
-    epsilon: float,
-    soft_weight: float,
-    penalty_weight: float,
-) -> LevelProblem:
-    """The arrays of :func:`build_level` from checked shapes, then the finiteness check."""
-    n_eq, n_in, n_soft, rows_soft = sizes
-    nz = n_x + n_soft
-    H = np.zeros((nz, nz))
-    g = np.zeros(nz)
-    Hx = H[:n_x, :n_x]
-    if objective_pair is not None:
-        A_k, b_k = objective_pair
-        Hx += A_k.T @ A_k
-        g[:n_x] -= A_k.T @ b_k
-    for M, v in pairs_pen:
-        Hx += penalty_weight * (M.T @ M)
-        g[:n_x] -= penalty_weight * (M.T @ v)
-    Hx[np.diag_indices(n_x)] += epsilon
-    H[np.arange(n_x, nz), np.arange(n_x, nz)] = soft_weight
-    A = np.zeros((n_eq, nz))
-    b = np.zeros(n_eq)
-    row = 0
-    for M, v in pairs_eq:
-        A[row : row + M.shape[0], :n_x] = M
-        b[row : row + M.shape[0]] = v
-        row += M.shape[0]
-    C = np.zeros((n_in, nz))
-    lower = np.full(n_in, -INFINITY)
-    upper = np.full(n_in, INFINITY)
-    row = 0
-    for M, v in pairs_in:
-        C[row : row + M.shape[0], :n_x] = M
-        upper[row : row + M.shape[0]] = np.minimum(v, INFINITY)
-        row += M.shape[0]
-    if soft_pair is not None:
-        M, v = soft_pair
-        C[row : row + rows_soft, :n_x] = M
-        C[row + np.arange(rows_soft), n_x + np.arange(rows_soft)] = -1.0
-        upper[row : row + rows_soft] = np.minimum(v, INFINITY)
-    # Unit rows: the same feasible set, far better conditioned (torque rows carry M, ~1e3;
-    # unscaled, ProxSuite's penalties crawl: hundreds of iterations instead of tens).
-    for M, v in ((A, b), (C, upper)):
-        norms = np.sqrt(np.einsum("ij,ij->i", M, M))
-        scale = np.where(norms > 0.0, norms, 1.0)
-        M /= scale[:, None]
-        np.divide(v, scale, out=v, where=np.abs(v) < INFINITY)
-    arrays = (("H", H), ("g", g), ("A", A), ("b", b), ("C", C), ("u", upper))
-    if not all(np.isfinite(array).all() for _, array in arrays):  # one pass; then find it
-        for name, (M, v), upper_bound in named:
-            _check_finite(level, name, M, v, upper_bound)
-        for name, array in arrays:  # finite inputs can still overflow in AᵀA
-            if not np.isfinite(array).all():
-                raise QPInputError(level, name, allowed="finite values (overflow)")
-    return LevelProblem(H, g, A, b, C, lower, upper, n_x, level)
+    if n_in is None:
+        n_in = sum(r[0].shape[0] for r in rows_in) + rows_soft
+    buffer = LevelBuffer(n_x, n_eq, int(n_in), n_soft, level)
+    return buffer.fill(
+        objective_pair,
+        pairs_eq,
+        rows_in,
+        soft_pair,
+        pairs_pen,
+        _epsilon(epsilon, n_x),
+        soft_weight,
+        penalty_weight,
+        names,
+    )
 
 
 class QPEvent(NamedTuple):
@@ -535,14 +659,15 @@ class TaskCascade:
         self.max_events = _row_count(max_events, "max_events")
         self.n_levels = K
         self.dimensions = self._dimensions()
-        self.qps: tuple[_PROXQP.dense.QP, ...] = tuple(
-            _PROXQP.dense.QP(
-                nz, n_eq, n_in, dense_backend=DENSE_BACKENDS[self.settings.dense_backend]
-            )
-            for nz, n_eq, n_in, _ in self.dimensions
+        self.solvers: tuple[LevelSolver, ...] = tuple(
+            make_level_solver(nz, n_eq, n_in, self.settings, detect_infeasibility=index == 0)
+            for index, (nz, n_eq, n_in, _) in enumerate(self.dimensions)
         )
-        for index, qp in enumerate(self.qps):
-            self.settings.apply(qp, detect_infeasibility=index == 0)
+        self.qps = tuple(solver.handle for solver in self.solvers)
+        self.buffers = [
+            LevelBuffer(self.n_x, n_eq, n_in, n_soft, index)
+            for index, (_, n_eq, n_in, n_soft) in enumerate(self.dimensions)
+        ]
         self.problems: list[LevelProblem | None] = [None] * len(self.qps)
         self.n_init = [0] * len(self.qps)
         self.n_update = [0] * len(self.qps)
@@ -596,62 +721,37 @@ class TaskCascade:
     ) -> tuple[int, int]:
         """Load a built problem into QP ``index`` and solve it: (status code, iterations).
 
-        The first call on a QP runs ``init``, later ones ``update``; the solve is warm-started
+        The first call on a QP sets it up, later ones update it; the solve is warm-started
         from the QP's previous result unless ``cold`` (or the previous solve failed), in which
-        case the equilibration is recomputed and the solve starts from zero. Used by
-        :meth:`solve`; public for tests and post-mortem (the solution is
-        ``qps[index].results.x``). It records no event.
+        case (ProxSuite) the equilibration is recomputed and the solve starts from zero. Used
+        by :meth:`solve`; public for tests and post-mortem (the solution is
+        ``solvers[index].z``). It records no event.
         """
         if problem[0].shape[0] != self.dimensions[index][0]:
             raise QPDimensionError(
                 f"problem for QP {index}", problem[0].shape, f"nz = {self.dimensions[index][0]}"
             )
-        qp = self.qps[index]
-        H, g, A, b, C, lower, upper = problem[:7]
-        A_in = (A, b) if A.shape[0] else (None, None)
-        C_in = (C, lower, upper) if C.shape[0] else (None, None, None)
         cold = cold or self._cold[index] or self._cold_ticks[index] > 0
         if self._cold_ticks[index] > 0:
             self._cold_ticks[index] -= 1
-        guess = _PROXQP.InitialGuess
-        # Before init/update: ProxSuite's setup, which they run, applies the initial guess (a
-        # cold one clears the previous results *and* the penalty parameters μ, ρ there; set
-        # only before solve, a failed solve's μ would leak into the next one).
-        qp.settings.initial_guess = (
-            guess.NO_INITIAL_GUESS if cold else guess.WARM_START_WITH_PREVIOUS_RESULT
-        )
-        qp.settings.max_iter = int(
-            self.settings.max_iter
-            if cold or self.n_init[index] == 0
-            else self.settings.max_iter_warm
-        )
-        if self.n_init[index] == 0:
-            qp.init(H, g, *A_in, *C_in)
+        first = self.n_init[index] == 0
+        max_iter = self.settings.max_iter if cold or first else self.settings.max_iter_warm
+        status, iterations = self.solvers[index].solve(problem, cold, first, max_iter)
+        if first:
             self.n_init[index] += 1
         else:
-            refresh = cold or self.settings.update_preconditioner
-            penalties = (
-                {"mu_eq": qp.settings.default_mu_eq, "mu_in": qp.settings.default_mu_in}
-                if self.settings.reset_penalties
-                else {}
-            )
-            qp.update(H, g, *A_in, *C_in, update_preconditioner=refresh, **penalties)
             self.n_update[index] += 1
-        qp.solve()
-        qp.settings.initial_guess = guess.WARM_START_WITH_PREVIOUS_RESULT
-        info = qp.results.info
-        status = int(info.status.value)
-        if status == _SOLVED and not np.isfinite(qp.results.x).all():
+        if status == _SOLVED and not np.isfinite(self.solvers[index].z).all():
             status = STATUS_NON_FINITE
         self._cold[index] = status != _SOLVED  # after a failure, the next solve starts cold
         self.problems[index] = problem
-        return status, int(info.iter)
+        return status, iterations
 
     def solve(
         self,
         objectives: Sequence[Residual | None],
         equalities: Sequence[Equality] = (),
-        inequalities: Sequence[Constraint] = (),
+        inequalities: Sequence[Constraint | Interval] = (),
         soft: Sequence[Constraint | None] | None = None,
         time: float = 0.0,
     ) -> CascadeResult:
@@ -660,7 +760,7 @@ class TaskCascade:
         Args:
             objectives: Each level's stacked, weighted residual (A_k, b_k), or None.
             equalities: The hard equalities (the same at every level).
-            inequalities: The hard inequalities.
+            inequalities: The hard inequalities, one-sided G x ≤ h or two-sided l ≤ C x ≤ u.
             soft: Each level's soft inequalities, or None.
             time: Time of the tick [s], for the events.
 
@@ -676,16 +776,24 @@ class TaskCascade:
         status = np.full(K, _NOT_RUN, dtype=int)
         iterations = np.zeros(K, dtype=int)
         times = np.zeros(K)
-        if self.mode == "weighted":
-            x, solved = self._solve_weighted(objectives, equalities, inequalities, softs, time)
+        start = _time.perf_counter()
+        try:  # shapes checked once per tick, not per level
+            inputs = _Inputs(self.n_x, objectives, equalities, inequalities, softs)
+        except QPError as error:
+            status[0] = STATUS_INPUT_ERROR
+            self.record(time, 0, STATUS_INPUT_ERROR, "held", error)
+            times[0] = _time.perf_counter() - start
+            inputs = None
+        if inputs is None:
+            x, levels = self._x_held, 0
+        elif self.mode == "weighted":
+            x, solved = self._solve_weighted(inputs, time)
             status[:] = self._last_status
             iterations[:] = self._last_iterations
             times[:] = self._last_time
             levels = K if solved else 0
         else:
-            x, levels = self._solve_strict(
-                objectives, equalities, inequalities, softs, time, status, iterations, times
-            )
+            x, levels = self._solve_strict(inputs, time, status, iterations, times)
         held = levels == 0
         if held:
             self.holds += 1
@@ -693,15 +801,50 @@ class TaskCascade:
             residuals = np.full(K, np.nan)
         else:
             self._x_held = x.copy()
-            residuals = self._residuals(x, objectives, softs)
+            residuals = self._residuals(x, inputs.objectives, inputs.softs)
         return CascadeResult(x, status, iterations, residuals, times, held, levels)
+
+    def _fill(
+        self,
+        k: int,
+        inputs: _Inputs,
+        equalities: Sequence[tuple[np.ndarray, np.ndarray]],
+        inequalities: Sequence[_Rows],
+        penalties: Sequence[tuple[np.ndarray, np.ndarray]] = (),
+        epsilon: float | np.ndarray | None = None,
+        buffer: LevelBuffer | None = None,
+    ) -> LevelProblem:
+        """Level k's problem in its buffer (or ``buffer``), naming a non-finite input."""
+        objective = inputs.objectives[k]
+        soft = inputs.softs[k]
+
+        def names() -> list[tuple[str, tuple, str]]:
+            named: list[tuple[str, tuple, str]] = [
+                (f"equalities[{i}]", pair, "pair") for i, pair in enumerate(equalities)
+            ]
+            named += [(f"inequalities[{i}]", rows, "rows") for i, rows in enumerate(inequalities)]
+            named += [(f"penalties[{i}]", pair, "pair") for i, pair in enumerate(penalties)]
+            if soft is not None:
+                named.append(("soft", soft, "upper"))
+            if objective is not None:
+                named.append(("objective", objective, "pair"))
+            return named
+
+        return (self.buffers[k] if buffer is None else buffer).fill(
+            objective,
+            equalities,
+            inequalities,
+            soft,
+            penalties,
+            self.epsilon if epsilon is None else epsilon,
+            self.soft_weight,
+            self.relaxation_weight,
+            names,
+        )
 
     def _solve_strict(
         self,
-        objectives: Sequence[Residual | None],
-        equalities: Sequence[Equality],
-        inequalities: Sequence[Constraint],
-        softs: list[Constraint | None],
+        inputs: _Inputs,
         time: float,
         status: np.ndarray,
         iterations: np.ndarray,
@@ -713,32 +856,23 @@ class TaskCascade:
         locked_soft: list[tuple[np.ndarray, np.ndarray]] = []  # (G_j, h_j + w*_j)
         for k in range(self.n_levels):
             start = _time.perf_counter()
-            _, n_eq, n_in, n_soft = self.dimensions[k]
             if x is None:
-                hard_eq, hard_in = list(equalities), list(inequalities)
-                locks: list[Equality] = []
-                soft_locks: list[Constraint] = []
+                hard_eq, hard_in = inputs.equalities, inputs.inequalities
+                locks: list[tuple[np.ndarray, np.ndarray]] = []
+                soft_locks: list[_Rows] = []
             else:  # x*_{k-1} made exactly feasible: its tolerance-sized violations are kept
-                hard_eq = [Equality(E.A, np.asarray(E.A) @ x) for E in equalities]
-                hard_in = [
-                    Constraint(c.G, np.maximum(c.h, np.asarray(c.G) @ x)) for c in inequalities
+                hard_eq = [(E, E @ x) for E, _ in inputs.equalities]
+                hard_in = []
+                for C, lower, upper in inputs.inequalities:
+                    Cx = C @ x
+                    hard_in.append((C, np.minimum(lower, Cx), np.maximum(upper, Cx)))
+                locks = [(M, M @ x) for M in locked_A]
+                soft_locks = [
+                    (G, np.full(bound.shape, -np.inf), np.maximum(bound, G @ x))
+                    for G, bound in locked_soft
                 ]
-                locks = [Equality(M, M @ x) for M in locked_A]
-                soft_locks = [Constraint(G, np.maximum(bound, G @ x)) for G, bound in locked_soft]
             try:
-                problem = build_level(
-                    self.n_x,
-                    objectives[k],
-                    [*hard_eq, *locks],
-                    [*hard_in, *soft_locks],
-                    softs[k],
-                    epsilon=self.epsilon,
-                    n_eq=n_eq,
-                    n_in=n_in,
-                    n_soft=n_soft,
-                    soft_weight=self.soft_weight,
-                    level=k,
-                )
+                problem = self._fill(k, inputs, [*hard_eq, *locks], [*hard_in, *soft_locks])
             except QPError as error:
                 status[k] = STATUS_INPUT_ERROR
                 self.record(
@@ -763,120 +897,129 @@ class TaskCascade:
                 iterations[k] += iters
                 self._cold_ticks[k] = self.settings.cold_after_stall
             if code != _SOLVED:
+                failed = copy_problem(problem)  # the buffer is refilled by the retry
                 self.record(
-                    time, k, code, "retry", QPSolveError(k, status_name(code), problem, iters)
+                    time, k, code, "retry", QPSolveError(k, status_name(code), failed, iters)
                 )
-                retry = build_level(  # locks relaxed into the cost, more damping
-                    self.n_x,
-                    objectives[k],
+                retry = self._fill(  # locks relaxed into the cost, more damping
+                    k,
+                    inputs,
                     hard_eq,
                     [*hard_in, *soft_locks],
-                    softs[k],
                     penalties=locks,
                     epsilon=np.maximum(100.0 * self.epsilon, DEFAULT_EPSILON),
-                    n_eq=n_eq,
-                    n_in=n_in,
-                    n_soft=n_soft,
-                    soft_weight=self.soft_weight,
-                    penalty_weight=self.relaxation_weight,
-                    level=k,
                 )
                 code, iters = self.solve_problem(k, retry, cold=True)
                 iterations[k] += iters
                 if code != _SOLVED:
                     status[k] = code
                     action = "held" if x is None else "truncated"
-                    error = QPSolveError(k, status_name(code), retry, iters)
+                    error = QPSolveError(k, status_name(code), copy_problem(retry), iters)
                     self.record(time, k, code, action, error)
                     times[k] = _time.perf_counter() - start
                     break
                 if len(self.events) < self.max_events:
                     self.events.append(QPEvent(float(time), k, status_name(code), "relaxed", ""))
             status[k] = code
-            z = np.array(self.qps[k].results.x)
+            z = np.array(self.solvers[k].z)
             x = z[: self.n_x]
-            objective = objectives[k]
-            if objective is not None and np.asarray(objective.A).shape[0]:
-                locked_A.append(np.asarray(objective.A, dtype=float))
-            soft_k = softs[k]
-            if soft_k is not None and np.asarray(soft_k.G).shape[0]:
-                rows = np.asarray(soft_k.G).shape[0]
+            objective = inputs.objectives[k]
+            if objective is not None and objective[0].shape[0]:
+                locked_A.append(objective[0])
+            soft_k = inputs.softs[k]
+            if soft_k is not None and soft_k[0].shape[0]:
+                rows = soft_k[0].shape[0]
                 slack = np.maximum(z[self.n_x : self.n_x + rows], 0.0)
-                locked_soft.append(
-                    (np.asarray(soft_k.G, dtype=float), np.asarray(soft_k.h) + slack)
-                )
+                locked_soft.append((soft_k[0], soft_k[1] + slack))
             times[k] = _time.perf_counter() - start
         levels = int(np.count_nonzero(status == _SOLVED))
         return (self._x_held if x is None else x), levels
 
-    def _solve_weighted(
-        self,
-        objectives: Sequence[Residual | None],
-        equalities: Sequence[Equality],
-        inequalities: Sequence[Constraint],
-        softs: list[Constraint | None],
-        time: float,
-    ) -> tuple[np.ndarray, bool]:
+    def _solve_weighted(self, inputs: _Inputs, time: float) -> tuple[np.ndarray, bool]:
         """One QP with Σ_k w_k ‖A_k x − b_k‖²; (x, solved)."""
         start = _time.perf_counter()
         self._last_iterations = 0
-        _, n_eq, n_in, n_soft = self.dimensions[0]
         rows_A, rows_b, soft_G, soft_h = [], [], [], []
-        for weight, objective, soft in zip(self.level_weights, objectives, softs, strict=True):
+        for weight, objective, soft in zip(
+            self.level_weights, inputs.objectives, inputs.softs, strict=True
+        ):
             if objective is not None:
-                rows_A.append(np.sqrt(weight) * np.asarray(objective.A, dtype=float))
-                rows_b.append(np.sqrt(weight) * np.asarray(objective.b, dtype=float))
+                rows_A.append(np.sqrt(weight) * objective[0])
+                rows_b.append(np.sqrt(weight) * objective[1])
             if soft is not None:
-                soft_G.append(np.asarray(soft.G, dtype=float))
-                soft_h.append(np.asarray(soft.h, dtype=float))
+                soft_G.append(soft[0])
+                soft_h.append(soft[1])
+        stacked = _Inputs(
+            self.n_x,
+            [Residual(np.vstack(rows_A), np.concatenate(rows_b)) if rows_A else None],
+            (),
+            (),
+            [Constraint(np.vstack(soft_G), np.concatenate(soft_h)) if soft_G else None],
+        )
         try:
-            stacked = Residual(np.vstack(rows_A), np.concatenate(rows_b)) if rows_A else None
-            soft_all = Constraint(np.vstack(soft_G), np.concatenate(soft_h)) if soft_G else None
-            problem = build_level(
-                self.n_x,
-                stacked,
-                list(equalities),
-                list(inequalities),
-                soft_all,
-                epsilon=self.epsilon,
-                n_eq=n_eq,
-                n_in=n_in,
-                n_soft=n_soft,
-                soft_weight=self.soft_weight,
-                level=0,
-            )
-        except (QPError, ValueError) as error:
-            wrapped = error if isinstance(error, QPError) else QPInputError(0, str(error))
+            problem = self._fill(0, stacked, inputs.equalities, inputs.inequalities)
+        except QPError as error:
             self._last_status = STATUS_INPUT_ERROR
             self._last_time = _time.perf_counter() - start
-            self.record(time, 0, STATUS_INPUT_ERROR, "held", wrapped)
+            self.record(time, 0, STATUS_INPUT_ERROR, "held", error)
             return self._x_held, False
         code, iters = self.solve_problem(0, problem, cold=False)
         self._last_iterations = iters
         if code != _SOLVED:
-            self.record(time, 0, code, "retry", QPSolveError(0, status_name(code), problem, iters))
+            failed = QPSolveError(0, status_name(code), copy_problem(problem), iters)
+            self.record(time, 0, code, "retry", failed)
             code, iters = self.solve_problem(0, problem, cold=True)
             self._last_iterations += iters
         self._last_status = code
         self._last_time = _time.perf_counter() - start
         if code != _SOLVED:
-            self.record(time, 0, code, "held", QPSolveError(0, status_name(code), problem, iters))
+            failed = QPSolveError(0, status_name(code), copy_problem(problem), iters)
+            self.record(time, 0, code, "held", failed)
             return self._x_held, False
-        return np.array(self.qps[0].results.x)[: self.n_x], True
+        return np.array(self.solvers[0].z)[: self.n_x], True
 
     @staticmethod
     @np.errstate(invalid="ignore", over="ignore")
     def _residuals(
-        x: np.ndarray, objectives: Sequence[Residual | None], softs: list[Constraint | None]
+        x: np.ndarray,
+        objectives: Sequence[tuple[np.ndarray, np.ndarray] | None],
+        softs: Sequence[tuple[np.ndarray, np.ndarray] | None],
     ) -> np.ndarray:
         residuals = np.zeros(len(objectives))
         for k, (objective, soft) in enumerate(zip(objectives, softs, strict=True)):
             total = 0.0
             if objective is not None:
-                r = np.asarray(objective.A) @ x - np.asarray(objective.b)
+                r = objective[0] @ x - objective[1]
                 total += float(r @ r)
             if soft is not None:
-                violation = np.maximum(np.asarray(soft.G) @ x - np.asarray(soft.h), 0.0)
+                violation = np.maximum(soft[0] @ x - soft[1], 0.0)
                 total += float(violation @ violation)
             residuals[k] = np.sqrt(total)
         return residuals
+
+
+class _Inputs:
+    """One tick's cascade inputs as checked float arrays (shapes checked once per tick)."""
+
+    def __init__(
+        self,
+        n_x: int,
+        objectives: Sequence[Residual | None],
+        equalities: Sequence[Equality],
+        inequalities: Sequence[Constraint | Interval],
+        softs: Sequence[Constraint | None],
+    ) -> None:
+        self.objectives = [
+            None if o is None else _shaped(f"objectives[{k}]", o[0], o[1], n_x)
+            for k, o in enumerate(objectives)
+        ]
+        self.equalities = [
+            _shaped(f"equalities[{i}]", e[0], e[1], n_x) for i, e in enumerate(equalities)
+        ]
+        self.inequalities = [
+            _two_sided(f"inequalities[{i}]", c, n_x) for i, c in enumerate(inequalities)
+        ]
+        self.softs = [
+            None if c is None else _shaped(f"soft[{k}]", c[0], c[1], n_x)
+            for k, c in enumerate(softs)
+        ]

@@ -41,6 +41,7 @@ __all__ = [
     "Constraint",
     "DistanceBarrier",
     "Equality",
+    "Interval",
     "Limit",
     "SoftConstraint",
     "TorqueLimit",
@@ -61,6 +62,20 @@ class Constraint(NamedTuple):
     h: np.ndarray
 
 
+class Interval(NamedTuple):
+    """Two-sided linear inequalities l ≤ C x ≤ u (ProxSuite's native form).
+
+    Attributes:
+        C: Shape (m, nx).
+        lower: Shape (m,); −inf for a row without a lower bound.
+        upper: Shape (m,); +inf for a row without an upper bound.
+    """
+
+    C: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+
+
 class Equality(NamedTuple):
     """Linear equalities A x = b.
 
@@ -79,14 +94,31 @@ class Limit(ABC):
     Attributes:
         is_equality: True when :meth:`compute` returns an :class:`Equality`.
         max_rows: The most rows :meth:`compute` returns.
+        interval_rows: The most rows :meth:`two_sided` returns (what the cascade reserves).
     """
 
     is_equality: bool = False
     max_rows: int = 0
 
+    @property
+    def interval_rows(self) -> int:
+        """The most rows of :meth:`two_sided` (default :attr:`max_rows`)."""
+        return self.max_rows
+
     @abstractmethod
     def compute(self, state: ControlState) -> Constraint | Equality | None:
         """The rows at ``state``, or None."""
+
+    def two_sided(self, state: ControlState) -> Interval | Equality | None:
+        """The rows as the controller poses them: an :class:`Interval`, an Equality, or None.
+
+        Default: :meth:`compute`'s G x ≤ h as −inf ≤ G x ≤ h. A limit whose rows come in
+        ±pairs overrides it to give each pair once.
+        """
+        rows = self.compute(state)
+        if isinstance(rows, Constraint):
+            return Interval(rows.G, np.full(np.shape(rows.h), -np.inf), rows.h)
+        return rows
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}()"
@@ -155,24 +187,43 @@ class TorqueLimit(Limit):
             else _limit_vector("base_torque_limit", base_limit, 3)
         )
         self._joint_v = robot.joint_v_indices.copy()
-        self.max_rows = 2 * n + (6 if self.base_limit is not None else 0)
+        self._base_rows = 3 if self.base_limit is not None else 0
+        self.max_rows = 2 * (n + self._base_rows)
+        nx = robot.nv + (3 if self._attitude else 0)
+        self._C = np.zeros((n + self._base_rows, nx))  # filled in place: the M_j rows change
+        self._lower = np.zeros(n + self._base_rows)
+        self._upper = np.zeros(n + self._base_rows)
+        if self.base_limit is not None:
+            self._C[n:, robot.nv :] = np.eye(3)
+            u_max = self.base_limit / BASE_TORQUE_UNIT
+            self._lower[n:] = -u_max
+            self._upper[n:] = u_max
+
+    @property
+    def interval_rows(self) -> int:
+        """One two-sided row per joint (and per base axis)."""
+        return self.max_rows // 2
+
+    def two_sided(self, state: ControlState) -> Interval:
+        """−τ_max − bias ≤ M_j v̇ ≤ τ_max − bias (and −U_max ≤ U_b ≤ U_max), one row each.
+
+        The arrays are the limit's own, refilled at each call (copy to keep them).
+        """
+        n = self._joint_v.size
+        bias = state.h[self._joint_v] - state.contact_torque[self._joint_v]
+        self._C[:n, : state.nv] = state.M[self._joint_v]
+        np.subtract(-self.joint_limit, bias, out=self._lower[:n])
+        np.subtract(self.joint_limit, bias, out=self._upper[:n])
+        return Interval(self._C, self._lower, self._upper)
 
     def compute(self, state: ControlState) -> Constraint:
         """G x ≤ h, shape (max_rows, nx): joint upper rows, joint lower rows, base rows."""
+        C, lower, upper = (np.array(a) for a in self.two_sided(state))
         n = self._joint_v.size
-        nv = state.nv
-        M_j = state.M[self._joint_v]
-        bias = state.h[self._joint_v] - state.contact_torque[self._joint_v]
-        G = np.zeros((self.max_rows, state.nx))
-        G[:n, :nv] = M_j
-        G[n : 2 * n, :nv] = -M_j
-        h = np.concatenate([self.joint_limit - bias, self.joint_limit + bias])
-        if self.base_limit is not None:
-            G[2 * n : 2 * n + 3, nv:] = np.eye(3)
-            G[2 * n + 3 :, nv:] = -np.eye(3)
-            u_max = self.base_limit / BASE_TORQUE_UNIT
-            h = np.concatenate([h, u_max, u_max])
-        return Constraint(G, h)
+        order = [C[:n], -C[:n], C[n:], -C[n:]]
+        return Constraint(
+            np.vstack(order), np.concatenate([upper[:n], -lower[:n], upper[n:], -lower[n:]])
+        )
 
     def __repr__(self) -> str:
         return f"TorqueLimit(max {float(self.joint_limit.max()):g} N m)"
@@ -210,6 +261,16 @@ class AccelerationLimit(Limit):
         self._G = G
         self._h = np.concatenate([self.limit, self.limit])
         self._h.flags.writeable = False
+        self._interval = Interval(G[:k], -self._h[:k], self._h[:k])
+
+    @property
+    def interval_rows(self) -> int:
+        """One two-sided row per bounded acceleration."""
+        return self.limit.size
+
+    def two_sided(self, state: ControlState) -> Interval:
+        """−a_max ≤ S x ≤ a_max (constant, read-only)."""
+        return self._interval
 
     def compute(self, state: ControlState) -> Constraint:
         """The box rows [S; −S] x ≤ [a_max; a_max] (constant)."""

@@ -44,6 +44,7 @@ from hrsm.control.qp.constraints import (
     BaseDynamics,
     Constraint,
     Equality,
+    Interval,
     Limit,
     SoftConstraint,
     TorqueLimit,
@@ -65,6 +66,36 @@ def _finite(level: int, name: str, array: np.ndarray, upper_bound: bool = False)
     if bad.any():
         rows = np.flatnonzero(bad.reshape(array.shape[0], -1).any(axis=1))[:8].tolist()
         raise QPInputError(level, name, rows)
+
+
+class _LevelBlock:
+    """One level's rows, preallocated.
+
+    The task rows A (m, nx) and b (m,) are views of one flat array (one finiteness check);
+    the soft rows G, h have their reserved size.
+    """
+
+    def __init__(self, level: Sequence[LevelMember], nx: int) -> None:
+        self.tasks = [m for m in level if isinstance(m, Task)]
+        self.softs = [m for m in level if isinstance(m, SoftConstraint)]
+        rows = sum(m.n_rows for m in self.tasks)
+        self.task_flat = np.zeros(rows * nx + rows)
+        self.A = self.task_flat[: rows * nx].reshape(rows, nx)
+        self.b = self.task_flat[rows * nx :]
+        soft_rows = sum(m.max_rows for m in self.softs)
+        self.G = np.zeros((soft_rows, nx))
+        self.h = np.zeros(soft_rows)
+
+
+class _HardBlock:
+    """The hard limits' rows, preallocated: equalities E x = e, intervals l ≤ C x ≤ u."""
+
+    def __init__(self, nx: int, n_eq: int, n_in: int) -> None:
+        self.E = np.zeros((n_eq, nx))
+        self.e = np.zeros(n_eq)
+        self.C = np.zeros((n_in, nx))
+        self.lower = np.zeros(n_in)
+        self.upper = np.zeros(n_in)
 
 
 class QPController:
@@ -138,7 +169,7 @@ class QPController:
             self.state.nx,
             [sum(m.n_rows for m in level if isinstance(m, Task)) for level in self.levels],
             n_eq_hard=sum(c.max_rows for c in self.limits if c.is_equality),
-            n_in_hard=sum(c.max_rows for c in self.limits if not c.is_equality),
+            n_in_hard=sum(c.interval_rows for c in self.limits if not c.is_equality),
             soft_rows=[
                 sum(m.max_rows for m in level if isinstance(m, SoftConstraint))
                 for level in self.levels
@@ -147,6 +178,12 @@ class QPController:
             epsilon=epsilon,
             level_weights=level_weights,
             settings=settings,
+        )
+        self._blocks = [_LevelBlock(level, self.state.nx) for level in self.levels]
+        self._hard = _HardBlock(
+            self.state.nx,
+            self.cascade.n_eq_hard,
+            self.cascade.n_in_hard,
         )
         self._joint_v = robot.joint_v_indices.copy()
         self._attitude = self.state.n_base == 3
@@ -169,64 +206,104 @@ class QPController:
     # ------------------------------------------------------------------ evaluation
     def _evaluate(
         self, state: ControlState
-    ) -> tuple[list[Residual | None], list[Equality], list[Constraint], list[Constraint | None]]:
-        """Hard rows and level rows at ``state`` (raises QPInputError / QPDimensionError)."""
+    ) -> tuple[list[Residual | None], list[Equality], list[Interval], list[Constraint | None]]:
+        """Hard rows and level rows at ``state`` (raises QPInputError / QPDimensionError).
+
+        Every member writes its rows into the level's preallocated block (a view per
+        member); the finiteness of each assembled block is checked once, and only a failed
+        check looks for the member to name.
+        """
         nx = state.nx
         objectives: list[Residual | None] = []
         softs: list[Constraint | None] = []
-        for k, level in enumerate(self.levels):
-            blocks_A, blocks_b, soft_G, soft_h = [], [], [], []
-            for member in level:
-                if isinstance(member, Task):
-                    A, b = member.compute_residual(state)
-                    A = np.asarray(A, dtype=float)
-                    b = np.asarray(b, dtype=float)
-                    if A.shape != (member.n_rows, nx) or b.shape != (member.n_rows,):
-                        raise QPDimensionError(
-                            f"{member!r} residual", (A.shape, b.shape), f"({member.n_rows}, {nx})"
-                        )
-                    _finite(k, f"{member!r}.A", A)
-                    _finite(k, f"{member!r}.b", b)
-                    scale = np.sqrt(member.weight)
-                    blocks_A.append(scale[:, None] * A)
-                    blocks_b.append(scale * b)
-                else:
-                    rows = member.compute(state)
-                    if rows is None:
-                        continue
-                    G = np.asarray(rows.G, dtype=float)
-                    h = np.asarray(rows.h, dtype=float)
-                    if G.ndim != 2 or G.shape[1] != nx or G.shape[0] > member.max_rows:
-                        raise QPDimensionError(
-                            f"{member!r}.G", G.shape, f"(<= {member.max_rows}, {nx})"
-                        )
-                    _finite(k, f"{member!r}.G", G)
-                    _finite(k, f"{member!r}.h", h, upper_bound=True)
-                    soft_G.append(G)
-                    soft_h.append(h)
-            objectives.append(
-                Residual(np.vstack(blocks_A), np.concatenate(blocks_b)) if blocks_A else None
-            )
-            softs.append(Constraint(np.vstack(soft_G), np.concatenate(soft_h)) if soft_G else None)
+        for k, block in enumerate(self._blocks):
+            row = 0
+            for member in block.tasks:
+                A, b = member.compute_residual(state)
+                m = member.n_rows
+                if np.shape(A) != (m, nx) or np.shape(b) != (m,):
+                    raise QPDimensionError(
+                        f"{member!r} residual", (np.shape(A), np.shape(b)), f"({m}, {nx})"
+                    )
+                scale = np.sqrt(member.weight)
+                np.multiply(scale[:, None], A, out=block.A[row : row + m])
+                np.multiply(scale, b, out=block.b[row : row + m])
+                row += m
+            if not np.isfinite(block.task_flat).all():
+                row = 0
+                for member in block.tasks:
+                    m = member.n_rows
+                    _finite(k, f"{member!r}.A", block.A[row : row + m])
+                    _finite(k, f"{member!r}.b", block.b[row : row + m])
+                    row += m
+            objectives.append(Residual(block.A, block.b) if block.tasks else None)
+            row = 0
+            for member in block.softs:
+                rows = member.compute(state)
+                if rows is None:
+                    continue
+                G, h = rows
+                m = np.shape(G)[0] if np.ndim(G) == 2 else -1
+                if m < 0 or np.shape(G)[1] != nx or m > member.max_rows or np.shape(h) != (m,):
+                    raise QPDimensionError(
+                        f"{member!r}.G", np.shape(G), f"(<= {member.max_rows}, {nx})"
+                    )
+                block.G[row : row + m] = G
+                block.h[row : row + m] = h
+                _finite(k, f"{member!r}.G", block.G[row : row + m])
+                _finite(k, f"{member!r}.h", block.h[row : row + m], upper_bound=True)
+                row += m
+            softs.append(Constraint(block.G[:row], block.h[:row]) if row else None)
         _finite(-1, "contact_torque", state.contact_torque[:, None])
-        equalities: list[Equality] = []
-        inequalities: list[Constraint] = []
+        hard = self._hard
+        row_eq = row_in = 0
         for limit in self.limits:
-            rows = limit.compute(state)
+            rows = limit.two_sided(state)
             if rows is None:
                 continue
-            first, second = (np.asarray(rows[0], dtype=float), np.asarray(rows[1], dtype=float))
-            if first.ndim != 2 or first.shape[1] != nx or first.shape[0] > limit.max_rows:
-                raise QPDimensionError(
-                    f"{limit!r} rows", first.shape, f"(<= {limit.max_rows}, {nx})"
-                )
-            _finite(-1, f"{limit!r}.{rows._fields[0]}", first)
-            _finite(-1, f"{limit!r}.{rows._fields[1]}", second, isinstance(rows, Constraint))
+            first = rows[0]
+            size = limit.max_rows if isinstance(rows, Equality) else limit.interval_rows
+            m = np.shape(first)[0] if np.ndim(first) == 2 else -1
+            if m < 0 or np.shape(first)[1] != nx or m > size:
+                raise QPDimensionError(f"{limit!r} rows", np.shape(first), f"(<= {size}, {nx})")
             if isinstance(rows, Equality):
-                equalities.append(Equality(first, second))
+                hard.E[row_eq : row_eq + m] = first
+                hard.e[row_eq : row_eq + m] = rows.b
+                row_eq += m
             else:
-                inequalities.append(Constraint(first, second))
+                hard.C[row_in : row_in + m] = first
+                hard.lower[row_in : row_in + m] = rows.lower
+                hard.upper[row_in : row_in + m] = rows.upper
+                row_in += m
+        C, lower, upper = hard.C[:row_in], hard.lower[:row_in], hard.upper[:row_in]
+        E, e = hard.E[:row_eq], hard.e[:row_eq]
+        valid = (
+            np.isfinite(E).all()
+            and np.isfinite(e).all()
+            and np.isfinite(C).all()
+            and (lower < np.inf).all()
+            and (upper > -np.inf).all()
+        )
+        if not valid:  # find the limit to name
+            self._name_bad_limit(state)
+        equalities = [Equality(E, e)] if row_eq else []
+        inequalities = [Interval(C, lower, upper)] if row_in else []
         return objectives, equalities, inequalities, softs
+
+    def _name_bad_limit(self, state: ControlState) -> None:
+        """Raise the QPInputError naming the limit whose rows are not valid."""
+        for limit in self.limits:
+            rows = limit.two_sided(state)
+            if rows is None:
+                continue
+            if isinstance(rows, Equality):
+                _finite(-1, f"{limit!r}.A", np.asarray(rows.A, dtype=float))
+                _finite(-1, f"{limit!r}.b", np.asarray(rows.b, dtype=float))
+            else:
+                _finite(-1, f"{limit!r}.G", np.asarray(rows.C, dtype=float))
+                _finite(-1, f"{limit!r}.h", np.asarray(rows.upper, dtype=float), True)
+                _finite(-1, f"{limit!r}.lower", -np.asarray(rows.lower, dtype=float), True)
+        raise QPInputError(-1, "hard constraints", allowed="finite values")
 
     # ------------------------------------------------------------------ public
     def compute(self, measurement: Measurement) -> Command:
