@@ -181,14 +181,14 @@ def _barrier(
 
 
 def _settings(context: BuildContext, section: QPSection) -> SolverSettings:
-    """ProxSuite's settings: those the section gives, the defaults otherwise."""
+    """The solver and its settings: those the section gives, the defaults otherwise."""
     given = {
         key: getattr(section, key)
         for key in ("eps_abs", "eps_rel", "max_iter", "reset_penalties")
         if getattr(section, key) is not None
     }
     with context.key(PREFIX):
-        return SolverSettings(**given)
+        return SolverSettings(solver=section.solver, **given)
 
 
 def build_qp_controller(

@@ -453,9 +453,11 @@ class QPSection(_Section):
 
     ``levels`` lists task names, highest priority first; every task is in one level.
     ``eps_abs``, ``eps_rel``, ``max_iter``, ``reset_penalties``: ProxSuite's settings,
-    default those of :class:`hrsm.control.qp.SolverSettings`.
+    default those of :class:`hrsm.control.qp.SolverSettings`. ``solver``: every level's
+    back-end, ``"proxsuite"`` (default) or ``"daqp"`` (the ``qp-daqp`` extra).
     """
 
+    solver: Literal["proxsuite", "daqp"] = "proxsuite"
     mode: Literal["strict", "weighted"] = "strict"
     epsilon: NonNegativeFloat = 1e-4
     acceleration_limit: PositiveFloat | None = None

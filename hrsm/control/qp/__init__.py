@@ -11,9 +11,10 @@
 * :mod:`~hrsm.control.qp.barrier_pairs`: :class:`CapsulePairs`, the witness pairs of the
   collision barriers.
 * :mod:`~hrsm.control.qp.constraints`: hard limits, each ``Constraint(G, h)`` (G x ≤ h) or
-  ``Equality(A, b)``, or None.
+  ``Equality(A, b)``, or None; posed two-sided, ``Interval(C, lower, upper)``.
 * :mod:`~hrsm.control.qp.cascade`: :func:`build_level` (inspectable problems) and
   :class:`TaskCascade` (one persistent, warm-started ProxSuite QP per level).
+* :mod:`~hrsm.control.qp.solvers`: the level back-ends, ProxSuite (default) and DAQP.
 * :mod:`~hrsm.control.qp.controller`: :class:`QPController`, ``compute(measurement)``.
 * :mod:`~hrsm.control.qp.errors`: :class:`QPError` and its subclasses.
 
@@ -44,6 +45,7 @@ from hrsm.control.qp.constraints import (
     Constraint,
     DistanceBarrier,
     Equality,
+    Interval,
     Limit,
     SoftConstraint,
     TorqueLimit,
@@ -54,6 +56,7 @@ from hrsm.control.qp.controller import QPController
 from hrsm.control.qp.errors import QPDimensionError, QPError, QPInputError, QPSolveError
 from hrsm.control.qp.force_task import ContactForceTask
 from hrsm.control.qp.object_task import ObjectTrajectoryTask
+from hrsm.control.qp.solvers import DaqpLevel, LevelSolver, ProxSuiteLevel
 from hrsm.control.qp.tasks import (
     BaseAttitudeTask,
     JointTrajectoryTask,
@@ -79,14 +82,18 @@ __all__ = [
     "Constraint",
     "ContactForceTask",
     "ControlState",
+    "DaqpLevel",
     "DistanceBarrier",
     "Equality",
+    "Interval",
     "JointTrajectoryTask",
     "LevelProblem",
+    "LevelSolver",
     "Limit",
     "ObjectTrajectoryTask",
     "PointTask",
     "PostureTask",
+    "ProxSuiteLevel",
     "QPController",
     "QPDimensionError",
     "QPError",
