@@ -6,11 +6,14 @@ Three measurements at N = 24, on the scenario-1 wrap and the scenario-2 carry sn
 integrated along the measured velocity, so a warm start sees what it sees in a run.
 
 1. The control tick [µs] of the paper controller (eq. 64), of the QP cascade controller
-   (strict priority) and of the same QP controller in weighted mode (one QP), on the same
-   snapshots, and the ratio cascade / paper (the issue's aim: at most 2).
-2. Each level's ProxSuite solve [µs] warm-started from the previous tick's result (the
-   cascade's normal path) and cold (equilibration recomputed, no initial guess), with the
-   iterations, on the level problems recorded over consecutive ticks.
+   (strict priority, its scenario's solver: ProxSuite), of the same cascade on DAQP
+   (``solver = "daqp"``) and of the same QP controller in weighted mode (one QP), on the
+   same snapshots, and the ratios to the paper's tick (the issue's aim: at most 1.5).
+2. Each level's solve [µs] warm-started from the previous tick's result (the cascade's
+   normal path) and cold (ProxSuite: equilibration recomputed, no initial guess; DAQP: set
+   up again), with the iterations, on the level problems recorded over consecutive ticks,
+   by the cascade's ProxSuite QPs and by a DAQP cascade's (``daqp.Model``) on the same
+   problems.
 3. The same recorded level problems solved by quadprog, DAQP, OSQP and ProxQP through
    ``qpsolvers.solve_qp`` (l ≤ C z ≤ u turned into G z ≤ h, padded rows dropped), by a fresh
    ``proxsuite.proxqp.dense.solve`` and by the cascade's persistent warm-started QP: the
@@ -108,6 +111,25 @@ def _weighted(controller: QPController) -> QPController:
         relaxation_weight=strict.relaxation_weight,
     )
     return weighted
+
+
+def _with_solver(controller: QPController, solver: str) -> QPController:
+    """A shallow copy of the controller whose cascade (same rows, ε, settings) uses ``solver``."""
+    strict = controller.cascade
+    other = copy.copy(controller)
+    other.cascade = TaskCascade(
+        strict.n_x,
+        strict.task_rows,
+        strict.n_eq_hard,
+        strict.n_in_hard,
+        strict.soft_rows,
+        mode=strict.mode,
+        epsilon=strict.epsilon,
+        settings=replace(strict.settings, solver=solver),
+        soft_weight=strict.soft_weight,
+        relaxation_weight=strict.relaxation_weight,
+    )
+    return other
 
 
 def _snapshots(setup: ScenarioSetup, name: str, count: int) -> list[Measurement]:
@@ -428,6 +450,19 @@ def _compare(
     except ImportError:
         available = set()
         missing_reason = "qpsolvers is not installed"
+    try:
+        daqp_cascade: TaskCascade | None = TaskCascade(
+            cascade.n_x,
+            cascade.task_rows,
+            cascade.n_eq_hard,
+            cascade.n_in_hard,
+            cascade.soft_rows,
+            mode=cascade.mode,
+            epsilon=cascade.epsilon,
+            settings=replace(cascade.settings, solver="daqp"),
+        )
+    except Exception:  # DAQP not installed: reported in the table
+        daqp_cascade = None
     levels = {}
     for index, sequence in enumerate(problems):
         if len(sequence) < 2:
@@ -443,6 +478,11 @@ def _compare(
             "proxsuite persistent (warm)": [
                 _Guarded(_persistent_call(cascade, index, problem)) for problem in sequence
             ],
+            "daqp persistent (warm, the cascade's DAQP back-end)": (
+                [_Guarded(_persistent_call(daqp_cascade, index, problem)) for problem in sequence]
+                if daqp_cascade is not None
+                else "DAQP is not installed"
+            ),
             "proxsuite dense.solve (fresh)": [
                 _Guarded(_fresh_proxsuite_call(problem, cascade.settings)) for problem in sequence
             ],
@@ -509,6 +549,15 @@ def run(quick: bool = False) -> dict[str, Any]:
         }
         entry["cascade_over_paper"] = entry["cascade"]["median_us"] / entry["paper"]["median_us"]
         try:
+            daqp_controller = _with_solver(cascade_controller, "daqp")
+            entry["cascade_daqp"] = _time_ticks(daqp_controller, snapshots, repeats)
+            entry["cascade_daqp_over_paper"] = (
+                entry["cascade_daqp"]["median_us"] / entry["paper"]["median_us"]
+            )
+        except Exception as error:  # DAQP not installed: reported, not fatal
+            daqp_controller = None
+            entry["cascade_daqp"] = {"error": f"{type(error).__name__}: {error}"[:200]}
+        try:
             weighted = _weighted(cascade_controller)
             entry["weighted"] = _time_ticks(weighted, snapshots, repeats)
             entry["weighted_over_paper"] = (
@@ -521,6 +570,13 @@ def run(quick: bool = False) -> dict[str, Any]:
         ticks[name] = entry
         problems, solutions, recording[name] = _record(cascade_controller, snapshots, recorded)
         warm_cold[name] = _warm_cold(cascade_controller.cascade, problems, repeats)
+        if daqp_controller is not None:
+            fresh = _with_solver(cascade_controller, "daqp").cascade
+            for level, entry_daqp in _warm_cold(fresh, problems, repeats).items():
+                warm_cold[name][level]["daqp"] = entry_daqp
+                warm_cold[name][level]["proxsuite_over_daqp_warm"] = (
+                    warm_cold[name][level]["warm"]["median_us"] / entry_daqp["warm"]["median_us"]
+                )
         solvers[name] = _compare(cascade_controller.cascade, problems, solutions, repeats)
     return {
         "qp_tick": ticks,
@@ -557,8 +613,9 @@ def table(result: dict[str, Any]) -> list[str]:
         "solved); both over the timed ticks.",
         "",
         "| case | paper tick | cascade tick (failed, held) | cascade / paper "
+        "| DAQP cascade tick (failed, held), / paper "
         "| weighted tick (failed, held), / paper | cascade share in build+solve |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name, entry in result["qp_tick"].items():
         weighted = entry["weighted"]
@@ -568,10 +625,16 @@ def table(result: dict[str, Any]) -> list[str]:
             else f"{_range(weighted)}{_health(weighted)}, {entry['weighted_over_paper']:.2f}"
         )
         share = result["recording"][name]["solve_share_median"]
+        daqp = entry.get("cascade_daqp", {"error": "not run"})
+        daqp_text = (
+            daqp["error"]
+            if "error" in daqp
+            else f"{_range(daqp)}{_health(daqp)}, {entry['cascade_daqp_over_paper']:.2f}"
+        )
         rows.append(
             f"| {name}, {entry['levels']} levels ({entry['mode']}) | {_range(entry['paper'])} "
             f"| {_range(entry['cascade'])}{_health(entry['cascade'])} "
-            f"| {entry['cascade_over_paper']:.2f} | {weighted_text} "
+            f"| {entry['cascade_over_paper']:.2f} | {daqp_text} | {weighted_text} "
             f"| {'–' if share is None else f'{share:.0%}'} |"
         )
     rows += [
@@ -580,9 +643,10 @@ def table(result: dict[str, Any]) -> list[str]:
         "retry), recorded over consecutive ticks; warm: from the previous tick's result (after "
         "an unsolved level the cascade starts cold), cold: equilibration recomputed, no guess.",
         "",
-        "| level | (nz, n_eq, n_in) | first solve in the ticks | warm solve (iterations "
-        "median/max) | cold solve (iterations median/max) | cold / warm |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| level | (nz, n_eq, n_in) | first solve in the ticks | ProxSuite warm solve "
+        "(iterations median/max) | ProxSuite cold solve (iterations median/max) | cold / warm "
+        "| DAQP warm solve (iterations median/max) | ProxSuite warm / DAQP warm |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name, levels in result["level_warm_cold"].items():
         first = result["recording"][name]["first_solve"]
@@ -592,11 +656,18 @@ def table(result: dict[str, Any]) -> list[str]:
                 f"{count} {status.removeprefix('PROXQP_')}"
                 for status, count in first[level]["statuses"].items()
             )
+            daqp = entry.get("daqp")
+            daqp_text = (
+                "– | –"
+                if daqp is None
+                else f"{_range(daqp['warm'])} ({daqp['warm']['iterations_median']:g}/"
+                f"{daqp['warm']['iterations_max']}) | {entry['proxsuite_over_daqp_warm']:.2f}"
+            )
             rows.append(
                 f"| {name} {level} | {tuple(entry['dimensions'])} | {statuses} "
                 f"| {_range(warm)} ({warm['iterations_median']:g}/{warm['iterations_max']}) "
                 f"| {_range(cold)} ({cold['iterations_median']:g}/{cold['iterations_max']}) "
-                f"| {entry['cold_over_warm']:.2f} |"
+                f"| {entry['cold_over_warm']:.2f} | {daqp_text} |"
             )
     rows += [
         "",
