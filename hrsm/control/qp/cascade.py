@@ -323,6 +323,9 @@ class LevelBuffer:
         self.problem = LevelProblem(
             self.H, self.g, self.A, self.b, self.C, self.lower, self.upper, n_x, level
         )
+        flat_H = views[0]  # strided views of the diagonals of H's x and slack blocks
+        self._diagonal = flat_H[: n_x * (nz + 1) : nz + 1]
+        self._slack_diagonal = flat_H[n_x * (nz + 1) :: nz + 1]
 
     def fill(
         self,
@@ -335,6 +338,7 @@ class LevelBuffer:
         soft_weight: float,
         penalty_weight: float,
         names: Callable[[], list[tuple[str, tuple, str]]] | None = None,
+        normalized: bool = False,
     ) -> LevelProblem:
         """Assemble the level (module docstring) from checked arrays; one finiteness check.
 
@@ -349,6 +353,8 @@ class LevelBuffer:
             penalty_weight: The penalties' weight.
             names: Called only when a value is not finite: (name, arrays, kind) of every
                 input, kind ``"pair"``, ``"upper"`` (h may be +inf) or ``"rows"``, to name it.
+            normalized: The equality and inequality rows are unit rows already (only the
+                soft rows, which carry their slack's −1, are normalised here).
 
         Raises:
             QPDimensionError: More rows than reserved.
@@ -377,6 +383,7 @@ class LevelBuffer:
                 epsilon,
                 soft_weight,
                 penalty_weight,
+                normalized,
             )
         if not np.isfinite(self.flat).all():  # one pass; then find it
             for name, arrays, kind in [] if names is None else names():
@@ -399,33 +406,32 @@ class LevelBuffer:
         epsilon: float | np.ndarray,
         soft_weight: float,
         penalty_weight: float,
+        normalized: bool,
     ) -> None:
         n_x = self.n_x
-        nz = n_x + self.n_soft
         H, g, A, b, C = self.H, self.g, self.A, self.b, self.C
         lower, upper = self.lower, self.upper
-        H.fill(0.0)
-        g.fill(0.0)
-        Hx = H[:n_x, :n_x]
+        Hx, gx = H[:n_x, :n_x], g[:n_x]  # the slack blocks keep their constant values
         if objective is not None:
             A_k, b_k = objective
-            Hx += A_k.T @ A_k
-            g[:n_x] -= A_k.T @ b_k
+            np.matmul(A_k.T, A_k, out=Hx)
+            np.matmul(b_k, A_k, out=gx)
+            np.negative(gx, out=gx)
+        else:
+            Hx.fill(0.0)
+            gx.fill(0.0)
         for M, v in penalties:
             Hx += penalty_weight * (M.T @ M)
-            g[:n_x] -= penalty_weight * (M.T @ v)
-        Hx[np.diag_indices(n_x)] += epsilon
-        H[np.arange(n_x, nz), np.arange(n_x, nz)] = soft_weight
-        A.fill(0.0)
-        b.fill(0.0)
+            gx -= penalty_weight * (M.T @ v)
+        self._diagonal += epsilon
+        self._slack_diagonal[:] = soft_weight
         row = 0
         for M, v in equalities:
             A[row : row + M.shape[0], :n_x] = M
             b[row : row + M.shape[0]] = v
             row += M.shape[0]
-        C.fill(0.0)
-        lower.fill(-INFINITY)
-        upper.fill(INFINITY)
+        A[row:].fill(0.0)
+        b[row:].fill(0.0)
         row = 0
         for M, low, up in inequalities:
             m = M.shape[0]
@@ -433,20 +439,41 @@ class LevelBuffer:
             np.maximum(low, -INFINITY, out=lower[row : row + m])
             np.minimum(up, INFINITY, out=upper[row : row + m])
             row += m
+        first_soft = row
+        if self.n_soft:
+            C[:, n_x:].fill(0.0)
         if soft is not None:
             M, v = soft
             m = M.shape[0]
             C[row : row + m, :n_x] = M
             C[row + np.arange(m), n_x + np.arange(m)] = -1.0
+            lower[row : row + m] = -INFINITY
             np.minimum(v, INFINITY, out=upper[row : row + m])
+            row += m
+        C[row:].fill(0.0)
+        lower[row:].fill(-INFINITY)
+        upper[row:].fill(INFINITY)
         # Unit rows: the same feasible set, far better conditioned (torque rows carry M, ~1e3;
         # unscaled, ProxSuite's penalties crawl: hundreds of iterations instead of tens).
-        for M, vectors in ((A, (b,)), (C, (lower, upper))):
+        # Rows the caller normalised (the cascade: once per tick) are left as they are.
+        blocks = (
+            ((A, (b,)), (C, (lower, upper)))
+            if not normalized
+            else ((C[first_soft:row], (upper[first_soft:row],)),)
+        )
+        for M, vectors in blocks:
             norms = np.sqrt(np.einsum("ij,ij->i", M, M))
             scale = np.where(norms > 0.0, norms, 1.0)
             M /= scale[:, None]
             for v in vectors:
                 np.divide(v, scale, out=v, where=np.abs(v) < INFINITY)
+
+
+def _unit_rows(M: np.ndarray, *vectors: np.ndarray) -> tuple[np.ndarray, ...]:
+    """M and the vectors divided by M's row norms (zero rows kept; ±inf bounds stay ±inf)."""
+    norms = np.sqrt(np.einsum("ij,ij->i", M, M))
+    scale = np.where(norms > 0.0, norms, 1.0)
+    return (M / scale[:, None], *(v / scale for v in vectors))
 
 
 def build_level(
@@ -840,6 +867,7 @@ class TaskCascade:
             self.soft_weight,
             self.relaxation_weight,
             names,
+            normalized=True,
         )
 
     def _solve_strict(
@@ -925,12 +953,12 @@ class TaskCascade:
             x = z[: self.n_x]
             objective = inputs.objectives[k]
             if objective is not None and objective[0].shape[0]:
-                locked_A.append(objective[0])
+                locked_A.append(_unit_rows(objective[0])[0])
             soft_k = inputs.softs[k]
             if soft_k is not None and soft_k[0].shape[0]:
                 rows = soft_k[0].shape[0]
                 slack = np.maximum(z[self.n_x : self.n_x + rows], 0.0)
-                locked_soft.append((soft_k[0], soft_k[1] + slack))
+                locked_soft.append(_unit_rows(soft_k[0], soft_k[1] + slack))
             times[k] = _time.perf_counter() - start
         levels = int(np.count_nonzero(status == _SOLVED))
         return (self._x_held if x is None else x), levels
@@ -999,7 +1027,10 @@ class TaskCascade:
 
 
 class _Inputs:
-    """One tick's cascade inputs as checked float arrays (shapes checked once per tick)."""
+    """One tick's cascade inputs as checked float arrays (shapes checked once per tick).
+
+    The hard rows are made unit rows here, once per tick (every level poses them).
+    """
 
     def __init__(
         self,
@@ -1013,12 +1044,15 @@ class _Inputs:
             None if o is None else _shaped(f"objectives[{k}]", o[0], o[1], n_x)
             for k, o in enumerate(objectives)
         ]
-        self.equalities = [
-            _shaped(f"equalities[{i}]", e[0], e[1], n_x) for i, e in enumerate(equalities)
-        ]
-        self.inequalities = [
-            _two_sided(f"inequalities[{i}]", c, n_x) for i, c in enumerate(inequalities)
-        ]
+        with np.errstate(invalid="ignore", over="ignore"):  # non-finite: named when filled
+            self.equalities = [
+                _unit_rows(*_shaped(f"equalities[{i}]", e[0], e[1], n_x))
+                for i, e in enumerate(equalities)
+            ]
+            self.inequalities = [
+                _unit_rows(*_two_sided(f"inequalities[{i}]", c, n_x))
+                for i, c in enumerate(inequalities)
+            ]
         self.softs = [
             None if c is None else _shaped(f"soft[{k}]", c[0], c[1], n_x)
             for k, c in enumerate(softs)

@@ -30,11 +30,21 @@ from hrsm.control.qp.tasks import Residual, Task
 from hrsm.control.state import ControlState
 from hrsm.control.trajectory import CartesianLine, Reference
 from hrsm.errors import InvalidParameterError, InvalidStateError
-from hrsm.geometry import quaternion_to_matrix
+from hrsm.geometry import cross_rows, quaternion_to_matrix
 from hrsm.model.robot import Robot
 from hrsm.validation import finite, vector3
 
 __all__ = ["ObjectTrajectoryTask"]
+
+
+def _skew_rows(points: np.ndarray) -> np.ndarray:
+    """[p]× of each row of ``points`` (k, 3), shape (k, 3, 3)."""
+    x, y, z = points.T
+    zero = np.zeros_like(x)
+    return np.stack(
+        [np.stack([zero, -z, y], -1), np.stack([z, zero, -x], -1), np.stack([-y, x, zero], -1)],
+        axis=1,
+    )
 
 
 class ObjectTrajectoryTask(Task):
@@ -95,6 +105,7 @@ class ObjectTrajectoryTask(Task):
         self.object_position = np.full(3, np.nan)
         self._time = 0.0
         self._cache: tuple[ControlState, int, tuple] | None = None
+        self._joint_list: list[int] = []  # the links' joint ids, as ints (set by _points)
 
     def reset(self) -> None:
         """Forget the latched start."""
@@ -124,6 +135,7 @@ class ObjectTrajectoryTask(Task):
         starts, ends = state.link_axes()
         midpoints = 0.5 * (starts[self.links] + ends[self.links])
         value = (state.link_joints[self.links], midpoints)
+        self._joint_list = [int(j) for j in value[0]]
         self._cache = (state, state.stamp, value)
         return value
 
@@ -142,8 +154,11 @@ class ObjectTrajectoryTask(Task):
     def compute_jacobian(self, state: ControlState) -> np.ndarray:
         """J_c, the mean of the midpoints' point Jacobians, shape (m, nx)."""
         joints, points = self._points(state)
-        J = sum(state.point_jacobian(int(j), p) for j, p in zip(joints, points, strict=True))
-        return state.to_x((J / len(joints))[self.axes])
+        J = np.array([state.joint_jacobian(j) for j in self._joint_list])  # (k, 6, nv)
+        # J_p = J_lin − [p]× J_ang of each midpoint, averaged in one pass over the stack
+        moment = np.einsum("kij,kjn->in", _skew_rows(points), J[:, 3:])
+        mean = (J[:, :3].sum(axis=0) - moment) / len(joints)
+        return state.to_x(mean[self.axes])
 
     def compute_error_rate(self, state: ControlState) -> np.ndarray:
         """ṗ_d − ṗ_obj [m/s] on the controlled axes."""
@@ -157,8 +172,11 @@ class ObjectTrajectoryTask(Task):
     def compute_drift(self, state: ControlState) -> np.ndarray:
         """J̇_c v [m/s²] on the controlled axes."""
         joints, points = self._points(state)
-        drift = sum(state.point_drift(int(j), p) for j, p in zip(joints, points, strict=True))
-        return (drift / len(joints))[self.axes]
+        motion = np.array([state.joint_motion(j) for j in self._joint_list])  # (k, 4, 3)
+        v_o, omega, a_o, alpha = (motion[:, i] for i in range(4))
+        velocity = v_o + cross_rows(omega, points)
+        drift = a_o + cross_rows(alpha, points) + cross_rows(omega, velocity)
+        return (drift.sum(axis=0) / len(joints))[self.axes]
 
     def compute_residual(self, state: ControlState) -> Residual:
         """Zero rows before ``start_time``; the latched line from then on."""
