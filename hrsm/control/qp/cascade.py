@@ -27,7 +27,15 @@ with no level solved, the previous solution is *held*). Each failure is counted
 (:attr:`TaskCascade.failures`) and recorded as a :class:`QPEvent`.
 
 ``mode="weighted"`` solves one QP, Σ_k w_k ‖A_k x − b_k‖² with the hard constraints (soft
-priority, ``level_weights`` default 10^(−3k)).
+priority, ``level_weights`` default 10^(−3k)). Its H is ill-conditioned by those weights; on
+ProxSuite's former ``PrimalLDLT`` backend a warm solve took up to ~1500–1800 iterations
+(12–14 ms a tick); on ``PrimalDualLDLT`` (the default, :class:`SolverSettings`) it takes 2,
+and a weighted tick costs about what a strict one does (benchmarks/bench_qp.py).
+
+Level arrays (:class:`LevelBuffer`) are allocated once at their reserved sizes and filled in
+place; the hard rows are made unit rows once per tick; one finiteness check per level. Each
+level's solver is a :class:`~hrsm.control.qp.solvers.LevelSolver`: ProxSuite (default) or
+DAQP (``SolverSettings.solver``).
 """
 
 from __future__ import annotations
@@ -109,7 +117,8 @@ class SolverSettings:
         eps_rel: Relative tolerance. Default 0 (absolute only).
         max_iter: ProxSuite's outer (proximal) iterations per cold solve. Default 200.
         max_iter_warm: Outer iterations of a warm-started solve. Default 100: a warm start
-            either converges in a few iterations or, rarely, stalls (measured in scenario 2:
+            either converges in a few iterations or, rarely, stalls (measured on the former
+            ``PrimalLDLT`` backend, which stalled far more often, in scenario 2:
             5 of 2400 warm level solves ran out of 200 × 50 iterations where a
             cold solve of the same problem took 7); a stalled warm solve is retried cold.
         cold_after_stall: Control ticks a level is solved cold after its warm start stalled.
