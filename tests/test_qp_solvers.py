@@ -17,6 +17,7 @@ from hrsm.control.qp import (
     JointTrajectoryTask,
     PostureTask,
     QPController,
+    QPInputError,
     Residual,
     SolverSettings,
     TaskCascade,
@@ -164,3 +165,27 @@ def test_scenario_file_selects_the_solver(monkeypatch: pytest.MonkeyPatch) -> No
     monkeypatch.setitem(sys.modules, "daqp", None)
     with pytest.raises(ScenarioError, match=r"controller\.qp.*qp-daqp"):
         build_scenario(daqp_config, "scenario1", controller="qp")
+
+
+class _NaNLimit(AccelerationLimit):
+    """An acceleration box whose upper bounds turn NaN (a broken limit)."""
+
+    def two_sided(self, state: ControlState) -> Interval:
+        C, lower, upper = super().two_sided(state)
+        return Interval(C, lower, np.full(upper.shape, np.nan))
+
+
+def test_non_finite_rows_in_the_preallocated_blocks_name_their_source() -> None:
+    robot = Robot.paper(1, "fixed")
+    q = robot.neutral()
+    reference = JointTrajectory(np.zeros(24), np.zeros(24), 0.0, 1.0)
+    task = JointTrajectoryTask(robot, reference)
+    controller = QPController(robot, [[task], [PostureTask(robot)]])
+    good = controller.compute(_measurement(robot, 0.0, q, np.zeros(robot.nv)))
+    task.kp = np.full(24, np.nan)  # the task's b turns NaN
+    held = controller.compute(_measurement(robot, 0.001, q, np.zeros(robot.nv)))
+    assert held is good and controller.signals()["qp_held"]
+    event = controller.cascade.events[-1]
+    assert "JointTrajectoryTask" in event.message and ".b" in event.message, event.message
+    with pytest.raises(QPInputError, match=r"hard constraints: _NaNLimit\(\)\.h is invalid"):
+        QPController(robot, [[PostureTask(robot)]], [_NaNLimit(robot, 5.0)])  # checked at init
