@@ -50,6 +50,7 @@ from hrsm.control.qp.constraints import (
     SoftConstraint,
     TorqueLimit,
     WitnessPair,
+    WitnessRows,
     distance_barrier,
 )
 from hrsm.control.qp.controller import QPController
@@ -107,6 +108,7 @@ __all__ = [
     "TaskCascade",
     "TorqueLimit",
     "WitnessPair",
+    "WitnessRows",
     "build_level",
     "distance_barrier",
     "skew",

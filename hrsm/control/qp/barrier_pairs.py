@@ -25,7 +25,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from hrsm.control.qp.constraints import WitnessPair
+from hrsm.control.qp.constraints import WitnessPair, WitnessRows
 from hrsm.control.state import ControlState
 from hrsm.errors import InvalidParameterError
 from hrsm.geometry import closest_points_of_segment_stack
@@ -117,6 +117,7 @@ class CapsulePairs:
             self._queries[3, : link_o.size] = self._obstacle_ends[:, 1]
         self._offsets = np.concatenate([self._offset_o, self._offset_s])
         self.last_distances = np.full(self.n_pairs, np.inf)
+        self._joints: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # per link_joints
         # neighbours of each pair along the chain: (link ± 1, same obstacle) for link-obstacle
         # pairs, (i ± 1, j) and (i, j ± 1) for link-link pairs; -1 where there is none
         key = {
@@ -153,34 +154,37 @@ class CapsulePairs:
         self.last_distances = distance
         return points, distance
 
-    def __call__(self, state: ControlState) -> list[WitnessPair]:
-        """The witness pairs with surface distance below ``influence``."""
+    def rows(self, state: ControlState) -> WitnessRows:
+        """The witness pairs with surface distance below ``influence``, stacked."""
         points, distance = self.distances(state)
         keep = distance < self.influence
         if self.chain_minima and keep.any():
             padded = np.append(distance, np.inf)  # index -1: no neighbour
             keep &= np.all(distance[:, None] <= padded[self._neighbours], axis=1)
         close = np.flatnonzero(keep)
-        if close.size == 0:
-            return []
+        p_a, p_b = points[0, close], points[1, close]
+        gap = p_a - p_b
+        norm = np.sqrt(np.einsum("ij,ij->i", gap, gap))
+        direction = norm >= 1e-12  # axes crossing: no direction (deep overlap)
+        if not direction.all():
+            close, p_a, p_b, gap, norm = (a[direction] for a in (close, p_a, p_b, gap, norm))
         joints = state.link_joints
-        m = self._link_o.size
-        out = []
-        for index in close.tolist():
-            p_a, p_b = points[0, index], points[1, index]
-            gap = p_a - p_b
-            norm = float(np.sqrt(gap @ gap))
-            if norm < 1e-12:  # axes crossing: no direction (deep overlap)
-                continue
-            if index < m:
-                joint_a, joint_b = int(joints[self._link_o[index]]), 0
-            else:
-                joint_a = int(joints[self._link_a[index - m]])
-                joint_b = int(joints[self._link_b[index - m]])
-            out.append(
-                WitnessPair(joint_a, p_a, joint_b, p_b, gap / norm, float(self._offsets[index]))
-            )
-        return out
+        if self._joints is None or self._joints[0] is not joints:
+            joints_a = np.concatenate([joints[self._link_o], joints[self._link_a]])
+            joints_b = np.concatenate([np.zeros(self._link_o.size, int), joints[self._link_b]])
+            self._joints = (joints, joints_a.astype(int), joints_b.astype(int))
+        _, joints_a, joints_b = self._joints
+        return WitnessRows(
+            joints_a[close], p_a, joints_b[close], p_b, gap / norm[:, None], self._offsets[close]
+        )
+
+    def __call__(self, state: ControlState) -> list[WitnessPair]:
+        """The witness pairs with surface distance below ``influence``."""
+        rows = self.rows(state)
+        return [
+            WitnessPair(int(ja), pa, int(jb), pb, n, float(o))
+            for ja, pa, jb, pb, n, o in zip(*rows, strict=True)
+        ]
 
     def __repr__(self) -> str:
         return f"CapsulePairs({self.n_pairs} pairs, influence {self.influence:g} m)"

@@ -46,6 +46,7 @@ __all__ = [
     "SoftConstraint",
     "TorqueLimit",
     "WitnessPair",
+    "WitnessRows",
     "distance_barrier",
 ]
 
@@ -299,9 +300,49 @@ class WitnessPair:
     offset: float = 0.0
 
 
+class WitnessRows(NamedTuple):
+    """Many :class:`WitnessPair` values as stacked arrays (m pairs).
+
+    Attributes:
+        joints_a: Joint ids of the bodies a, shape (m,) (ints).
+        points_a: Witness points on a, world [m], (m, 3).
+        joints_b: Joint ids of the bodies b (0: the world), (m,).
+        points_b: Witness points on b, world [m], (m, 3).
+        normals: Unit normals from b to a, (m, 3).
+        offsets: Subtracted from nᵀ(p_a − p_b) [m], (m,).
+    """
+
+    joints_a: np.ndarray
+    points_a: np.ndarray
+    joints_b: np.ndarray
+    points_b: np.ndarray
+    normals: np.ndarray
+    offsets: np.ndarray
+
+    @classmethod
+    def of(cls, pairs: Sequence[WitnessPair]) -> WitnessRows:
+        """The rows of a sequence of pairs."""
+        return cls(
+            np.array([pair.joint_a for pair in pairs], dtype=int),
+            np.array([pair.point_a for pair in pairs], dtype=float).reshape(-1, 3),
+            np.array([pair.joint_b for pair in pairs], dtype=int),
+            np.array([pair.point_b for pair in pairs], dtype=float).reshape(-1, 3),
+            np.array([pair.normal for pair in pairs], dtype=float).reshape(-1, 3),
+            np.array([pair.offset for pair in pairs], dtype=float),
+        )
+
+    def gaps(self) -> np.ndarray:
+        """nᵀ(p_a − p_b) − offset of each pair [m], shape (m,)."""
+        return np.einsum("mi,mi->m", self.normals, self.points_a - self.points_b) - self.offsets
+
+    def take(self, indices: np.ndarray) -> WitnessRows:
+        """The rows of the chosen pairs."""
+        return WitnessRows(*(array[indices] for array in self))
+
+
 def distance_barrier(
     state: ControlState,
-    pairs: Sequence[WitnessPair],
+    pairs: Sequence[WitnessPair] | WitnessRows,
     k1: float,
     k2: float,
     d_safe: float,
@@ -320,7 +361,7 @@ def distance_barrier(
 
     Args:
         state: The robot's state.
-        pairs: The witness pairs.
+        pairs: The witness pairs (or their stacked :class:`WitnessRows`).
         k1: [1/s], >= 0.
         k2: [1/s²], >= 0.
         d_safe: Distance to keep [m].
@@ -328,21 +369,20 @@ def distance_barrier(
     Returns:
         One row per pair, or None for no pairs.
     """
-    if not pairs:
+    witness = pairs if isinstance(pairs, WitnessRows) else WitnessRows.of(pairs)
+    m = witness.offsets.size
+    if m == 0:
         return None
-    m = len(pairs)
-    normals = np.array([pair.normal for pair in pairs], dtype=float)
-    points_a = np.array([pair.point_a for pair in pairs], dtype=float)
-    points_b = np.array([pair.point_b for pair in pairs], dtype=float)
-    offsets = np.array([pair.offset for pair in pairs], dtype=float)
-    joints = [pair.joint_a for pair in pairs] + [pair.joint_b for pair in pairs]
+    normals = witness.normals
     rows, rates, drifts = state.normal_rows(
-        joints, np.concatenate([points_a, points_b]), np.concatenate([normals, normals])
+        np.concatenate([witness.joints_a, witness.joints_b]),
+        np.concatenate([witness.points_a, witness.points_b]),
+        np.concatenate([normals, normals]),
     )
     J_rel = rows[:m] - rows[m:]
     drift = drifts[:m] - drifts[m:]
     rate = rates[:m] - rates[m:]
-    distance = np.einsum("mi,mi->m", normals, points_a - points_b) - offsets
+    distance = witness.gaps()
     G = np.zeros((m, state.nx))
     G[:, : state.nv] = -J_rel
     return Constraint(G, drift + k1 * rate + k2 * (distance - d_safe))
@@ -386,16 +426,21 @@ class DistanceBarrier(Limit):
         self.pairs_now: Sequence[WitnessPair] = ()
 
     def compute(self, state: ControlState) -> Constraint | None:
-        """One row per pair (the closest ``max_pairs``), or None without pairs."""
-        pairs = list(self.pairs(state) if self.pairs is not None else self.pairs_now)
-        if len(pairs) > self.max_rows:
-            gaps = [
-                float(np.asarray(p.normal) @ (np.asarray(p.point_a) - np.asarray(p.point_b)))
-                - p.offset
-                for p in pairs
-            ]
-            pairs = [pairs[i] for i in np.argsort(gaps)[: self.max_rows]]
-        return distance_barrier(state, pairs, self.k1, self.k2, self.d_safe)
+        """One row per pair (the closest ``max_pairs``), or None without pairs.
+
+        A ``pairs`` callable with a ``rows(state) -> WitnessRows`` method (e.g.
+        :class:`~hrsm.control.qp.barrier_pairs.CapsulePairs`) is asked for the stacked rows.
+        """
+        rows_of = getattr(self.pairs, "rows", None)
+        if callable(rows_of):
+            witness = rows_of(state)
+        else:
+            witness = WitnessRows.of(
+                list(self.pairs(state) if self.pairs is not None else self.pairs_now)
+            )
+        if witness.offsets.size > self.max_rows:
+            witness = witness.take(np.argsort(witness.gaps(), kind="stable")[: self.max_rows])
+        return distance_barrier(state, witness, self.k1, self.k2, self.d_safe)
 
     def __repr__(self) -> str:
         return f"DistanceBarrier(max_pairs={self.max_rows})"
