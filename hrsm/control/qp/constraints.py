@@ -41,10 +41,12 @@ __all__ = [
     "Constraint",
     "DistanceBarrier",
     "Equality",
+    "Interval",
     "Limit",
     "SoftConstraint",
     "TorqueLimit",
     "WitnessPair",
+    "WitnessRows",
     "distance_barrier",
 ]
 
@@ -59,6 +61,20 @@ class Constraint(NamedTuple):
 
     G: np.ndarray
     h: np.ndarray
+
+
+class Interval(NamedTuple):
+    """Two-sided linear inequalities l ≤ C x ≤ u (ProxSuite's native form).
+
+    Attributes:
+        C: Shape (m, nx).
+        lower: Shape (m,); −inf for a row without a lower bound.
+        upper: Shape (m,); +inf for a row without an upper bound.
+    """
+
+    C: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
 
 
 class Equality(NamedTuple):
@@ -79,14 +95,31 @@ class Limit(ABC):
     Attributes:
         is_equality: True when :meth:`compute` returns an :class:`Equality`.
         max_rows: The most rows :meth:`compute` returns.
+        interval_rows: The most rows :meth:`two_sided` returns (what the cascade reserves).
     """
 
     is_equality: bool = False
     max_rows: int = 0
 
+    @property
+    def interval_rows(self) -> int:
+        """The most rows of :meth:`two_sided` (default :attr:`max_rows`)."""
+        return self.max_rows
+
     @abstractmethod
     def compute(self, state: ControlState) -> Constraint | Equality | None:
         """The rows at ``state``, or None."""
+
+    def two_sided(self, state: ControlState) -> Interval | Equality | None:
+        """The rows as the controller poses them: an :class:`Interval`, an Equality, or None.
+
+        Default: :meth:`compute`'s G x ≤ h as −inf ≤ G x ≤ h. A limit whose rows come in
+        ±pairs overrides it to give each pair once.
+        """
+        rows = self.compute(state)
+        if isinstance(rows, Constraint):
+            return Interval(rows.G, np.full(np.shape(rows.h), -np.inf), rows.h)
+        return rows
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}()"
@@ -155,24 +188,43 @@ class TorqueLimit(Limit):
             else _limit_vector("base_torque_limit", base_limit, 3)
         )
         self._joint_v = robot.joint_v_indices.copy()
-        self.max_rows = 2 * n + (6 if self.base_limit is not None else 0)
+        self._base_rows = 3 if self.base_limit is not None else 0
+        self.max_rows = 2 * (n + self._base_rows)
+        nx = robot.nv + (3 if self._attitude else 0)
+        self._C = np.zeros((n + self._base_rows, nx))  # filled in place: the M_j rows change
+        self._lower = np.zeros(n + self._base_rows)
+        self._upper = np.zeros(n + self._base_rows)
+        if self.base_limit is not None:
+            self._C[n:, robot.nv :] = np.eye(3)
+            u_max = self.base_limit / BASE_TORQUE_UNIT
+            self._lower[n:] = -u_max
+            self._upper[n:] = u_max
+
+    @property
+    def interval_rows(self) -> int:
+        """One two-sided row per joint (and per base axis)."""
+        return self.max_rows // 2
+
+    def two_sided(self, state: ControlState) -> Interval:
+        """−τ_max − bias ≤ M_j v̇ ≤ τ_max − bias (and −U_max ≤ U_b ≤ U_max), one row each.
+
+        The arrays are the limit's own, refilled at each call (copy to keep them).
+        """
+        n = self._joint_v.size
+        bias = state.h[self._joint_v] - state.contact_torque[self._joint_v]
+        self._C[:n, : state.nv] = state.M[self._joint_v]
+        np.subtract(-self.joint_limit, bias, out=self._lower[:n])
+        np.subtract(self.joint_limit, bias, out=self._upper[:n])
+        return Interval(self._C, self._lower, self._upper)
 
     def compute(self, state: ControlState) -> Constraint:
         """G x ≤ h, shape (max_rows, nx): joint upper rows, joint lower rows, base rows."""
+        C, lower, upper = (np.array(a) for a in self.two_sided(state))
         n = self._joint_v.size
-        nv = state.nv
-        M_j = state.M[self._joint_v]
-        bias = state.h[self._joint_v] - state.contact_torque[self._joint_v]
-        G = np.zeros((self.max_rows, state.nx))
-        G[:n, :nv] = M_j
-        G[n : 2 * n, :nv] = -M_j
-        h = np.concatenate([self.joint_limit - bias, self.joint_limit + bias])
-        if self.base_limit is not None:
-            G[2 * n : 2 * n + 3, nv:] = np.eye(3)
-            G[2 * n + 3 :, nv:] = -np.eye(3)
-            u_max = self.base_limit / BASE_TORQUE_UNIT
-            h = np.concatenate([h, u_max, u_max])
-        return Constraint(G, h)
+        order = [C[:n], -C[:n], C[n:], -C[n:]]
+        return Constraint(
+            np.vstack(order), np.concatenate([upper[:n], -lower[:n], upper[n:], -lower[n:]])
+        )
 
     def __repr__(self) -> str:
         return f"TorqueLimit(max {float(self.joint_limit.max()):g} N m)"
@@ -210,6 +262,16 @@ class AccelerationLimit(Limit):
         self._G = G
         self._h = np.concatenate([self.limit, self.limit])
         self._h.flags.writeable = False
+        self._interval = Interval(G[:k], -self._h[:k], self._h[:k])
+
+    @property
+    def interval_rows(self) -> int:
+        """One two-sided row per bounded acceleration."""
+        return self.limit.size
+
+    def two_sided(self, state: ControlState) -> Interval:
+        """−a_max ≤ S x ≤ a_max (constant, read-only)."""
+        return self._interval
 
     def compute(self, state: ControlState) -> Constraint:
         """The box rows [S; −S] x ≤ [a_max; a_max] (constant)."""
@@ -238,9 +300,49 @@ class WitnessPair:
     offset: float = 0.0
 
 
+class WitnessRows(NamedTuple):
+    """Many :class:`WitnessPair` values as stacked arrays (m pairs).
+
+    Attributes:
+        joints_a: Joint ids of the bodies a, shape (m,) (ints).
+        points_a: Witness points on a, world [m], (m, 3).
+        joints_b: Joint ids of the bodies b (0: the world), (m,).
+        points_b: Witness points on b, world [m], (m, 3).
+        normals: Unit normals from b to a, (m, 3).
+        offsets: Subtracted from nᵀ(p_a − p_b) [m], (m,).
+    """
+
+    joints_a: np.ndarray
+    points_a: np.ndarray
+    joints_b: np.ndarray
+    points_b: np.ndarray
+    normals: np.ndarray
+    offsets: np.ndarray
+
+    @classmethod
+    def of(cls, pairs: Sequence[WitnessPair]) -> WitnessRows:
+        """The rows of a sequence of pairs."""
+        return cls(
+            np.array([pair.joint_a for pair in pairs], dtype=int),
+            np.array([pair.point_a for pair in pairs], dtype=float).reshape(-1, 3),
+            np.array([pair.joint_b for pair in pairs], dtype=int),
+            np.array([pair.point_b for pair in pairs], dtype=float).reshape(-1, 3),
+            np.array([pair.normal for pair in pairs], dtype=float).reshape(-1, 3),
+            np.array([pair.offset for pair in pairs], dtype=float),
+        )
+
+    def gaps(self) -> np.ndarray:
+        """nᵀ(p_a − p_b) − offset of each pair [m], shape (m,)."""
+        return np.einsum("mi,mi->m", self.normals, self.points_a - self.points_b) - self.offsets
+
+    def take(self, indices: np.ndarray) -> WitnessRows:
+        """The rows of the chosen pairs."""
+        return WitnessRows(*(array[indices] for array in self))
+
+
 def distance_barrier(
     state: ControlState,
-    pairs: Sequence[WitnessPair],
+    pairs: Sequence[WitnessPair] | WitnessRows,
     k1: float,
     k2: float,
     d_safe: float,
@@ -259,7 +361,7 @@ def distance_barrier(
 
     Args:
         state: The robot's state.
-        pairs: The witness pairs.
+        pairs: The witness pairs (or their stacked :class:`WitnessRows`).
         k1: [1/s], >= 0.
         k2: [1/s²], >= 0.
         d_safe: Distance to keep [m].
@@ -267,21 +369,20 @@ def distance_barrier(
     Returns:
         One row per pair, or None for no pairs.
     """
-    if not pairs:
+    witness = pairs if isinstance(pairs, WitnessRows) else WitnessRows.of(pairs)
+    m = witness.offsets.size
+    if m == 0:
         return None
-    m = len(pairs)
-    normals = np.array([pair.normal for pair in pairs], dtype=float)
-    points_a = np.array([pair.point_a for pair in pairs], dtype=float)
-    points_b = np.array([pair.point_b for pair in pairs], dtype=float)
-    offsets = np.array([pair.offset for pair in pairs], dtype=float)
-    joints = [pair.joint_a for pair in pairs] + [pair.joint_b for pair in pairs]
+    normals = witness.normals
     rows, rates, drifts = state.normal_rows(
-        joints, np.concatenate([points_a, points_b]), np.concatenate([normals, normals])
+        np.concatenate([witness.joints_a, witness.joints_b]),
+        np.concatenate([witness.points_a, witness.points_b]),
+        np.concatenate([normals, normals]),
     )
     J_rel = rows[:m] - rows[m:]
     drift = drifts[:m] - drifts[m:]
     rate = rates[:m] - rates[m:]
-    distance = np.einsum("mi,mi->m", normals, points_a - points_b) - offsets
+    distance = witness.gaps()
     G = np.zeros((m, state.nx))
     G[:, : state.nv] = -J_rel
     return Constraint(G, drift + k1 * rate + k2 * (distance - d_safe))
@@ -325,16 +426,21 @@ class DistanceBarrier(Limit):
         self.pairs_now: Sequence[WitnessPair] = ()
 
     def compute(self, state: ControlState) -> Constraint | None:
-        """One row per pair (the closest ``max_pairs``), or None without pairs."""
-        pairs = list(self.pairs(state) if self.pairs is not None else self.pairs_now)
-        if len(pairs) > self.max_rows:
-            gaps = [
-                float(np.asarray(p.normal) @ (np.asarray(p.point_a) - np.asarray(p.point_b)))
-                - p.offset
-                for p in pairs
-            ]
-            pairs = [pairs[i] for i in np.argsort(gaps)[: self.max_rows]]
-        return distance_barrier(state, pairs, self.k1, self.k2, self.d_safe)
+        """One row per pair (the closest ``max_pairs``), or None without pairs.
+
+        A ``pairs`` callable with a ``rows(state) -> WitnessRows`` method (e.g.
+        :class:`~hrsm.control.qp.barrier_pairs.CapsulePairs`) is asked for the stacked rows.
+        """
+        rows_of = getattr(self.pairs, "rows", None)
+        if callable(rows_of):
+            witness = rows_of(state)
+        else:
+            witness = WitnessRows.of(
+                list(self.pairs(state) if self.pairs is not None else self.pairs_now)
+            )
+        if witness.offsets.size > self.max_rows:
+            witness = witness.take(np.argsort(witness.gaps(), kind="stable")[: self.max_rows])
+        return distance_barrier(state, witness, self.k1, self.k2, self.d_safe)
 
     def __repr__(self) -> str:
         return f"DistanceBarrier(max_pairs={self.max_rows})"
