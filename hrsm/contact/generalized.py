@@ -29,8 +29,9 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from hrsm.contact.geometry import Contact, _cross
+from hrsm.contact.geometry import Contact
 from hrsm.errors import InvalidParameterError
+from hrsm.geometry import cross, skew
 
 __all__ = [
     "GeneralizedContactForce",
@@ -56,11 +57,6 @@ class GeneralizedContactForce(NamedTuple):
     object_moment_world: np.ndarray
 
 
-def _skew(vector: np.ndarray) -> np.ndarray:
-    x, y, z = vector
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-
-
 def point_jacobian_world(
     model: pin.Model, data: pin.Data, joint_id: int, point_world: npt.ArrayLike
 ) -> np.ndarray:
@@ -81,7 +77,7 @@ def point_jacobian_world(
     if joint_id == 0:
         return np.zeros((3, model.nv))
     J = pin.getJointJacobian(model, data, joint_id, pin.ReferenceFrame.WORLD)
-    return J[:3] - _skew(np.asarray(point_world, dtype=float)) @ J[3:]
+    return J[:3] - skew(point_world) @ J[3:]
 
 
 def generalized_contact_force(
@@ -128,13 +124,13 @@ def generalized_contact_force(
         pair = contact.pair
         point = contact.point_world
         # J_pᵀ F = J_worldᵀ [F; p × F]: the force as a wrench about the world origin
-        wrench = np.concatenate((force, _cross(point, force)))
+        wrench = np.concatenate((force, cross(point, force)))
         tau += pin.getJointJacobian(model, data, pair.link_joint_id, world).T @ wrench
         if pair.other_joint_id != 0:
             tau -= pin.getJointJacobian(model, data, pair.other_joint_id, world).T @ wrench
         if centre is not None and pair.other_joint_id == object_joint_id:
             object_force -= force
-            object_moment -= _cross(point - centre, force)
+            object_moment -= cross(point - centre, force)
     return GeneralizedContactForce(tau, object_force, object_moment)
 
 

@@ -57,6 +57,7 @@ from hrsm.contact import kernel
 from hrsm.contact.friction import FRICTION_REGULARISATION_VELOCITY
 from hrsm.contact.segment_distance import closest_points_segments
 from hrsm.errors import GeometryError, InvalidParameterError, InvalidStateError
+from hrsm.geometry import cross
 from hrsm.model.world import World
 from hrsm.validation import positive
 
@@ -82,7 +83,7 @@ __all__ = [
 CONTACT_MARGIN = 5e-3
 #: GJK and EPA tolerance of coal's distance queries, in [m]. coal's default 1e-6 gives errors
 #: up to 1e-6 m on capsule-cylinder pairs; 1e-9 makes them agree with the closed form to
-#: 1e-9 m for about 1 µs per query.
+#: 1e-9 m.
 DISTANCE_TOLERANCE = 1e-9
 #: How :meth:`ContactGeometry.near_pairs` finds the pairs within the margin:
 #:
@@ -219,19 +220,12 @@ class Contact:
 def _record(cls: type, **fields: object) -> object:
     """An instance of the frozen dataclass ``cls`` with ``fields`` (all of them).
 
-    What ``cls(**fields)`` builds, without its per-field ``object.__setattr__`` calls
-    (~0.1 µs each): for the records built by the thousand in the simulator's hot path.
+    What ``cls(**fields)`` builds, without its per-field ``object.__setattr__`` calls: for the
+    records built by the thousand in the simulator's hot path.
     """
     record = object.__new__(cls)
     record.__dict__.update(fields)
     return record
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product of two 3-vectors (np.cross costs ~15 µs on 3-vectors, this ~1 µs)."""
-    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
-    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
-    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def _all_finite(array: np.ndarray) -> bool:
@@ -745,8 +739,7 @@ class ContactGeometry:
     def nearby_pairs(self) -> tuple[PairDistance, ...]:
         """Every pair whose signed distance is below the margin, at the last update.
 
-        Only the broad-phase candidates are queried exactly, so this costs about 1 µs per
-        candidate on top of the ~6 µs broad phase, instead of one query per pair.
+        Only the broad-phase candidates are queried exactly, not every pair.
 
         Raises:
             GeometryError: coal returned a non-finite distance or witness points.
@@ -798,7 +791,7 @@ class ContactGeometry:
         if joint_id == 0:
             return np.zeros(3)
         twist = self._jacobian @ (self._support[joint_id] * v)  # [linear at origin; angular]
-        return twist[:3] + _cross(twist[3:], np.asarray(point_world))
+        return twist[:3] + cross(twist[3:], np.asarray(point_world))
 
     def cylinder_face_contact(self, pair: ContactPair, point_other_world: np.ndarray) -> bool:
         """True when the witness point on a cylinder lies on (or at the rim of) an end face."""
