@@ -21,7 +21,13 @@ from typer.testing import CliRunner
 
 from hrsm.cli import app
 from hrsm.control import ZeroTorqueController
-from hrsm.errors import InvalidParameterError, RunFolderError, RunInterrupted, SimulationDiverged
+from hrsm.errors import (
+    InvalidParameterError,
+    InvalidStateError,
+    RunFolderError,
+    RunInterrupted,
+    SimulationDiverged,
+)
 from hrsm.interface import Command
 from hrsm.model import Robot
 from hrsm.model.world import World
@@ -127,6 +133,34 @@ def test_simulator_stops_on_a_nan_command_with_time_and_joint(tmp_path: Path) ->
     assert _json(tmp_path / "run.json")["status"] == "diverged"
     with np.load(tmp_path / "log.npz") as log:  # every sample before the failed tick
         assert log["time"][-1] == pytest.approx(0.004)
+
+
+class _RejectsAfter:
+    """Zero torques, then an ``InvalidStateError`` from ``start`` on (a state check failing)."""
+
+    def __init__(self, n_links: int, start: float) -> None:
+        self.n_links, self.start = n_links, start
+
+    def compute(self, measurement: object) -> Command:
+        if measurement.time >= self.start:  # type: ignore[attr-defined]
+            raise InvalidStateError("measurement.arm_v", float("nan"), "finite rates")
+        return Command(joint_torques=np.zeros(self.n_links), base_torque=np.zeros(3))
+
+
+def test_a_controller_rejecting_the_state_is_a_divergence_that_saves(tmp_path: Path) -> None:
+    robot = Robot.paper(1)
+    world = World(robot)
+    simulator = Simulator(world, _RejectsAfter(robot.n_links, 0.005), SimulationConfig())
+    with pytest.raises(SimulationDiverged) as caught:
+        simulator.run(
+            world.initial_configuration(robot.neutral()),
+            duration=0.02,
+            out_dir=tmp_path,
+            progress=False,
+        )
+    assert caught.value.time == pytest.approx(0.005)
+    assert "rejected the state" in caught.value.cause and "arm_v" in caught.value.cause
+    assert _json(tmp_path / "run.json")["status"] == "diverged"
 
 
 # ------------------------------------------------------------------ --out checked first (item 4)

@@ -312,13 +312,16 @@ class Simulator:
         """One control tick at time t [s]: measure, compute, saturate and hold the command.
 
         Raises:
-            SimulationDiverged: the controller returned NaN or infinite torques (or overflowed
-                computing them): the run stops there like any divergence.
+            SimulationDiverged: the controller returned NaN or infinite torques, overflowed
+                computing them, or rejected the measured state (``InvalidStateError``): the
+                run stops there like any divergence.
         """
         try:
             command = self.controller.compute(self._measure(t))
         except ArithmeticError as error:
             raise SimulationDiverged(t, f"the controller failed numerically: {error}") from None
+        except InvalidStateError as error:  # e.g. the QP's check of a state gone non-finite
+            raise SimulationDiverged(t, f"the controller rejected the state: {error}") from None
         joint = np.asarray(command.joint_torques, dtype=float)
         base = np.asarray(command.base_torque, dtype=float)
         bad_joints = np.flatnonzero(~np.isfinite(joint)) + 1 if joint.ndim == 1 else []
