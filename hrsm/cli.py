@@ -92,7 +92,9 @@ def urdf(
     out: Annotated[
         Path | None,
         typer.Option(
-            "--out", help="Folder (default: urdf/ in a clone of hrsm, else the current directory)"
+            "--out",
+            help="Folder (default: urdf/ in a clone of hrsm, else the current directory)",
+            parser=_out_option,
         ),
     ] = None,
 ) -> None:
@@ -348,7 +350,10 @@ def main() -> None:
 def sweep(
     spec: Annotated[Path, typer.Argument(help="The sweep spec (TOML)")],
     out: Annotated[
-        Path | None, typer.Option("--out", help="Campaign folder (default runs/sweep_<spec>)")
+        Path | None,
+        typer.Option(
+            "--out", help="Campaign folder (default runs/sweep_<spec>)", parser=_out_option
+        ),
     ] = None,
     workers: Annotated[
         int | None, typer.Option("--workers", help="LocalCluster processes (default: CPUs)")
@@ -419,7 +424,8 @@ def sweep(
 def tune(
     spec: Annotated[Path, typer.Argument(help="The tuning spec (TOML)")],
     out: Annotated[
-        Path | None, typer.Option("--out", help="Study folder (default runs/tune_<spec>)")
+        Path | None,
+        typer.Option("--out", help="Study folder (default runs/tune_<spec>)", parser=_out_option),
     ] = None,
     workers: Annotated[
         int | None, typer.Option("--workers", help="LocalCluster processes (default: CPUs)")

@@ -163,7 +163,16 @@ def test_an_empty_bench_out_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
     assert caught.value.code == 2
 
 
-@pytest.mark.parametrize("command", ["run", "compare"])
-def test_an_empty_out_is_refused(command: str) -> None:
-    result = runner.invoke(app, [command, "scenario1", "--quiet", "--out", ""])
+@pytest.mark.parametrize(
+    "arguments",
+    [
+        ["run", "scenario1", "--quiet"],
+        ["compare", "scenario1", "--quiet"],
+        ["urdf"],
+        ["sweep", "spec.toml", "--serial"],
+        ["tune", "spec.toml", "--serial"],
+    ],
+)
+def test_an_empty_out_is_refused(arguments: list[str]) -> None:
+    result = runner.invoke(app, [*arguments, "--out", ""])
     assert result.exit_code == 2 and "--out" in result.output, result.output
