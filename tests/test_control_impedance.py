@@ -140,3 +140,55 @@ def test_non_diagonal_inertia_is_solved(rng: np.random.Generator) -> None:
     force = rng.standard_normal(3)
     impedance.step(np.zeros((3, 3)), force, np.zeros(3), 1e-3)
     assert np.allclose(impedance.correction().acceleration, np.linalg.solve(inertia, force))
+
+
+def test_segmented_impedance_step_response_is_first_order_per_joint(
+    rng: np.random.Generator,
+) -> None:
+    """Eq. (23) alone: a step ΔF gives Δq̇_i = (Jᵀ ΔF)_i / B_i (1 − e^(−t B_i / M_i)).
+
+    The force error acts along the constraint normal, so (I − P) Jᵀ F_d = Jᵀ F_d with the real
+    projector of a random segment; diagonal gains differ per joint, so each joint has its own
+    time constant M_i / B_i. The integrator's error at dt = 1e-4 s is O(dt B / M) ≈ 0.2 %.
+    """
+    n = 10
+    M_arm, J, normal = _contact(rng, n)
+    A = normal @ J[:3]
+    P = constraint_projector(M_arm, A)
+    indices = np.arange(3, 10)
+    inertia = np.array([50.0, 100.0, 100.0, 200.0, 80.0, 150.0, 100.0])
+    damping = np.array([1000.0, 2000.0, 500.0, 4000.0, 2000.0, 1500.0, 3000.0])
+    impedance = SegmentedImpedance(inertia, damping, n, indices=indices)
+    impedance.activate()
+    f_desired, f_measured = 10.0, 7.0  # a step of ΔF = 3 N along n̂ at t = 0
+    tau_d = J.T @ contact_wrench(normal, f_desired)
+    tau_ext = J.T @ contact_wrench(normal, f_measured)
+    delta_tau = J.T @ contact_wrench(normal, f_desired - f_measured)
+    dt, steps = 1e-4, 15000  # 1.5 s: 7.5 of the slowest time constants (0.2 s)
+    rates = np.empty((steps, indices.size))
+    positions = np.empty((steps, indices.size))
+    for k in range(steps):
+        correction = impedance.step(P, tau_d, tau_ext, dt)
+        rates[k] = correction.rate[indices]
+        positions[k] = correction.position[indices]
+    terminal = delta_tau[indices] / damping
+    time_constant = inertia / damping
+    t = dt * np.arange(1, steps + 1)[:, None]
+    expected_rate = terminal * (1.0 - np.exp(-t / time_constant))
+    expected_position = terminal * (t - time_constant * (1.0 - np.exp(-t / time_constant)))
+    scale = np.abs(terminal)
+    assert np.all(np.abs(rates - expected_rate) <= 5e-3 * scale), (
+        "Δq̇(t) is not (Jᵀ ΔF)/B_H,d (1 − exp(−t B_H,d/M_H,d)) per joint"
+    )
+    assert np.allclose(rates[-1], terminal, rtol=1e-3), "terminal rate ≠ (Jᵀ ΔF)/B_H,d"
+    assert np.all(np.abs(positions - expected_position) <= 5e-3 * scale * t[-1]), (
+        "Δq(t) is not the integral of the first-order rate"
+    )
+    # the time constant read from the response: the first time the rate passes 1 − 1/e
+    crossed = np.argmax(rates / terminal >= 1.0 - np.exp(-1.0), axis=0)
+    measured_constant = dt * (crossed + 1)
+    assert np.allclose(measured_constant, time_constant, atol=2 * dt), (
+        f"time constants {measured_constant} ≠ M_H,d/B_H,d = {time_constant}"
+    )
+    others = np.setdiff1d(np.arange(n), indices)
+    assert np.all(correction.rate[others] == 0.0), "the correction leaked off its joints"

@@ -174,6 +174,7 @@ class ForceLaw:
         measured: float,
         velocity: npt.ArrayLike,
         dt: float,
+        magnitude_limit: float | None = None,
     ) -> ForceOutput:
         """Integrate F_e over dt, then return τ_force, eq. (30).
 
@@ -184,10 +185,19 @@ class ForceLaw:
             measured: f_ext [N] along n̂ (the sensor reading).
             velocity: ν, the contact frame's [linear; angular] velocity [m/s, rad/s], (6,).
             dt: Control period [s], >= 0 (forward Euler on the integral).
+            magnitude_limit: Upper bound [N] on the PI output F_d + K_fp F_e + K_fi ∫F_e
+                along n̂ (the bounded approach before contact, see
+                :attr:`~hrsm.control.paper_config.ForceTaskConfig.approach_speed`); while the
+                output is at the bound the integral is held (conditional-integration
+                anti-windup). None: no bound, eq. (30) as printed.
 
         Returns:
             The torque, wrench, error and integral.
         """
+        if magnitude_limit is not None:
+            return self._compute_bounded(
+                J, direction, desired, measured, velocity, dt, float(magnitude_limit)
+            )
         J = np.asarray(J, dtype=float)
         if J.ndim != 2 or J.shape[0] != 6:
             raise InvalidParameterError("J", J.shape, "shape (6, n)")
@@ -203,6 +213,38 @@ class ForceLaw:
         wrench = contact_wrench(direction, magnitude) - self.damping @ nu
         return ForceOutput(J.T @ wrench, wrench, error, self._integral)
 
+    def _compute_bounded(
+        self,
+        J: npt.ArrayLike,
+        direction: npt.ArrayLike,
+        desired: float,
+        measured: float,
+        velocity: npt.ArrayLike,
+        dt: float,
+        magnitude_limit: float,
+    ) -> ForceOutput:
+        """:meth:`compute` with the PI output bounded by ``magnitude_limit`` [N]."""
+        J = np.asarray(J, dtype=float)
+        if J.ndim != 2 or J.shape[0] != 6:
+            raise InvalidParameterError("J", J.shape, "shape (6, n)")
+        nu = np.asarray(velocity, dtype=float)
+        if nu.shape != (6,):
+            raise InvalidParameterError("velocity", nu.shape, "shape (6,)")
+        error = float(desired) - float(measured)
+        if not math.isfinite(error) or not math.isfinite(dt) or dt < 0.0:
+            raise InvalidParameterError("force/dt", (desired, measured, dt), "finite, dt >= 0")
+        if not math.isfinite(magnitude_limit) or magnitude_limit <= 0.0:
+            raise InvalidParameterError("magnitude_limit", magnitude_limit, "a number > 0 [N]")
+        limit = self._limit
+        candidate = min(max(self._integral + error * dt, -limit), limit)
+        magnitude = float(desired) + self.gains.kp * error + self.gains.ki * candidate
+        if magnitude >= magnitude_limit:
+            magnitude = magnitude_limit  # saturated: hold the integral
+        else:
+            self._integral = candidate
+        wrench = contact_wrench(direction, magnitude) - self.damping @ nu
+        return ForceOutput(J.T @ wrench, wrench, error, self._integral)
+
 
 class ContactTask(NamedTuple):
     """The force task of a segment at one control period.
@@ -213,6 +255,11 @@ class ContactTask(NamedTuple):
         desired: f_d [N].
         measured: f_ext [N] (sensor).
         velocity: ν [m/s, rad/s], shape (6,) (from the whole arm's velocity).
+        magnitude_limit: Bound [N] on the PI output along n̂ (the bounded approach before
+            contact), or None (eq. 30 as printed).
+        external_torque: τ_ext of eq. (23) on the segment's joints [N m], shape (n,), when
+            it is read from more than the force link (``impedance.sensing = "segment"``);
+            None: f_ext Aᵀ from the force link's reading.
     """
 
     jacobian: np.ndarray
@@ -220,6 +267,8 @@ class ContactTask(NamedTuple):
     desired: float
     measured: float
     velocity: np.ndarray
+    magnitude_limit: float | None = None
+    external_torque: np.ndarray | None = None
 
 
 class HybridOutput(NamedTuple):
@@ -382,13 +431,23 @@ class SegmentHybridLaw:
             A = direction @ J[:3]
             P = constraint_projector(M if solver is None else solver, A, self.damping_threshold)
             force_output = self.force_law.compute(
-                J, direction, contact.desired, contact.measured, contact.velocity, dt
+                J,
+                direction,
+                contact.desired,
+                contact.measured,
+                contact.velocity,
+                dt,
+                contact.magnitude_limit,
             )
             tau_force = force_output.torque
             if self.impedance is not None:
                 # Jᵀ [f n̂; 0] = f Aᵀ
                 tau_d = float(contact.desired) * A
-                tau_ext = float(contact.measured) * A
+                tau_ext = (
+                    float(contact.measured) * A
+                    if contact.external_torque is None
+                    else contact.external_torque
+                )
                 self.impedance.advance(P, tau_d, tau_ext, dt)
         used = self.used_reference(reference)
         acceleration = self._command(used, q, v)  # position_torque(), eq. (31)

@@ -33,6 +33,7 @@ from hrsm.model.world import Cylinder
 from hrsm.validation import finite, positive, vector3
 
 __all__ = [
+    "IMPEDANCE_SENSING",
     "AttitudeConfig",
     "AvoidanceConfig",
     "ForceTaskConfig",
@@ -42,6 +43,10 @@ __all__ = [
     "SelfCollisionConfig",
     "scenario_segment",
 ]
+
+
+#: The readings of τ_ext in eq. (23) (:attr:`SegmentConfig.impedance_sensing`).
+IMPEDANCE_SENSING = ("force_link", "segment")
 
 
 def _link_numbers(field_name: str, links: Sequence[int]) -> tuple[int, ...]:
@@ -73,6 +78,19 @@ class ForceTaskConfig:
         contact_threshold: Sensor reading [N] above which the segment's first contact is
             declared (eq. 33 → 34). Chosen 1 N by default: 10 % of the paper's F_d, several
             standard deviations of a plausible sensor noise.
+        approach_speed: v_a [m/s], or None (default: no bounded approach). Eq. (33) drives
+            the force link towards the target before contact with the PI law's output
+            F_d + K_fp F_e + K_fi ∫F_e, which with no contact (F_e = F_d) is 16 F_d; against
+            K_damp its terminal speed is 16 F_d / K_damp (16 m/s for the paper's gains).
+            With ``approach_speed`` the pre-contact drive runs (whatever
+            ``PaperControllerConfig.force_before_contact`` says) with that output bounded
+            by k_n v_a, k_n = n̂ᵀ K_damp,lin n̂, so the link arrives along n̂ at v_a at most
+            (the integral is held while bounded). This project's reading of eq. (33), for a
+            target that is not where the plan put it: the plan can stop short of the
+            target or run into it; the bounded drive finds the surface either way.
+        approach_start: Time [s] from which the bounded approach drives the link (before
+            it, and without ``approach_speed``, pure position control until the first
+            contact). Default 0: eq. (33) from the start.
     """
 
     sensor_link: int
@@ -81,6 +99,8 @@ class ForceTaskConfig:
     gains: ForceGains = field(default_factory=ForceGains)
     follow_object: bool = False
     contact_threshold: float = 1.0
+    approach_speed: float | None = None
+    approach_start: float = 0.0
 
     def __post_init__(self) -> None:
         _link_numbers("force.sensor_link", (self.sensor_link,))
@@ -92,6 +112,14 @@ class ForceTaskConfig:
         object.__setattr__(
             self, "contact_threshold", positive("force.contact_threshold", self.contact_threshold)
         )
+        if self.approach_speed is not None:
+            object.__setattr__(
+                self, "approach_speed", positive("force.approach_speed", self.approach_speed)
+            )
+        start = finite("force.approach_start", self.approach_start)
+        if start < 0.0:
+            raise InvalidParameterError("force.approach_start", start, "a time >= 0 [s]")
+        object.__setattr__(self, "approach_start", start)
 
 
 @dataclass(frozen=True)
@@ -104,6 +132,22 @@ class SegmentConfig:
         force: Its force task, or None for pure position control (P = I).
         impedance: Hybrid impedance on a subset of its joints (needs ``force``), or None.
         name: Prefix of its logged signals (default ``seg<k>``).
+        impedance_sensing: What enters τ_ext of eq. (23). ``"force_link"`` (default): the
+            force link's sensor alone, τ_ext = f_ext Aᵀ. ``"segment"``: every contact on the
+            links of the impedance joints, as a tactile skin would measure it: each such
+            link's sensor reading f_k (the scenario gives them all the force link's noise
+            model) along its own estimated push direction n̂_k (link axis → target axis,
+            as for the force link), τ_ext = Σ_k f_k n̂_kᵀ J_lin,k(p_c,k). Which one the
+            paper means is open. For "segment": §4.5 defines F_ext over the whole segment
+            ("Representing the contact force between the manipulator's first segment and
+            the target by F_ext"), §4.4 puts the impedance "into the joints that come into
+            contact with external objects", and Fig. 5 turns "the concentrated contact
+            force in the workspace" into the joint-space active force. For "force_link":
+            §6 has a single sensor ("We introduce noise to the link 14 normal force
+            sensor") and eq. (23)'s (I − P) F_d − F_ext compares F_ext with the force
+            link's F_d, which vanishes only if both are on the same link. The text
+            supports "segment" for F_ext's definition and "force_link" for what the
+            simulations could measure; the default keeps the project's earlier reading.
     """
 
     joints: tuple[int, ...]
@@ -111,6 +155,7 @@ class SegmentConfig:
     force: ForceTaskConfig | None = None
     impedance: ImpedanceGains | None = None
     name: str = ""
+    impedance_sensing: str = "force_link"
 
     def __post_init__(self) -> None:
         joints = _link_numbers("segment.joints", self.joints)
@@ -134,6 +179,10 @@ class SegmentConfig:
             )
         if not isinstance(self.name, str):
             raise InvalidParameterError("segment.name", self.name, "a string")
+        if self.impedance_sensing not in IMPEDANCE_SENSING:
+            raise InvalidParameterError(
+                "segment.impedance.sensing", self.impedance_sensing, " or ".join(IMPEDANCE_SENSING)
+            )
 
 
 @dataclass(frozen=True)
@@ -280,6 +329,10 @@ class PaperControllerConfig:
         force_before_contact: Run the force law before the first contact (eq. 33, the
             paper); False holds pure position control until the first contact.
         damping_threshold: Regularisation of every projector.
+        force_control: False: the segments run their PD through P = I only: no force law,
+            no projector, no impedance (the study's arm (a), position control only; the
+            force tasks still read their sensors and latch the first contact for the
+            signals). True (default): eqs. (33)-(34).
     """
 
     reference: JointReference
@@ -293,6 +346,7 @@ class PaperControllerConfig:
     corrected_position: bool = False
     force_before_contact: bool = True
     damping_threshold: float = DEFAULT_DAMPING_THRESHOLD
+    force_control: bool = True
 
     def __post_init__(self) -> None:
         if not callable(getattr(self.reference, "evaluate", None)):

@@ -188,10 +188,24 @@ def _sensor(context: BuildContext, key: str, section: SensorSection) -> ForceSen
 def _simulation(
     context: BuildContext, scenario: ScenarioFile, seed: int | None
 ) -> SimulationConfig:
-    """``[simulation]`` and ``[[sensors]]`` (``seed`` overrides the file's)."""
-    sensors = tuple(
+    """``[simulation]`` and ``[[sensors]]`` (``seed`` overrides the file's), plus the skins.
+
+    A segment whose impedance reads ``sensing = "segment"`` gets a sensor on every link of
+    its impedance joints that has none, with its force link's noise model (bias, noise,
+    dropout, saturation), after the file's sensors.
+    """
+    sensors = [
         _sensor(context, f"sensors[{i}]", section) for i, section in enumerate(scenario.sensors)
-    )
+    ]
+    for segment in scenario.controller.segments:
+        if segment.impedance is None or segment.impedance.sensing != "segment":
+            continue
+        if segment.force is None:
+            continue  # the schema's model rejects an impedance without a force task
+        model = next(s for s in sensors if s.link == segment.force.link)
+        for link in segment.impedance.joints:
+            if all(s.link != link for s in sensors):
+                sensors.append(replace(model, link=link))
     simulation = scenario.simulation
     with context.key("simulation"):
         return SimulationConfig(
@@ -202,7 +216,7 @@ def _simulation(
             joint_torque_limit=simulation.joint_torque_limit,
             base_torque_limit=simulation.base_torque_limit,
             max_penetration=simulation.max_penetration,
-            sensors=sensors,
+            sensors=tuple(sensors),
         )
 
 

@@ -59,6 +59,8 @@ def _force_task(context: BuildContext, key: str, section: ForceSection) -> Force
             ),
             follow_object=section.target == context.object_name,
             contact_threshold=section.contact_threshold,
+            approach_speed=section.approach_speed,
+            approach_start=section.approach_start,
         )
 
 
@@ -81,6 +83,9 @@ def _segment(context: BuildContext, key: str, section: SegmentSection) -> Segmen
             force=force,
             impedance=impedance,
             name=section.name,
+            impedance_sensing="force_link"
+            if section.impedance is None
+            else section.impedance.sensing,
         )
 
 
@@ -186,5 +191,6 @@ def build_paper_controller(
             bias_compensation=section.bias_compensation,
             corrected_position=section.corrected_position,
             force_before_contact=section.force_before_contact,
+            force_control=section.force_control,
         )
         return PaperController(robot, config)

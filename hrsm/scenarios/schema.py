@@ -222,7 +222,14 @@ class ReferenceSection(_Section):
 
 
 class ForceSection(_Section):
-    """A segment's normal-force task (eqs. 28-30)."""
+    """A segment's normal-force task (eqs. 28-30).
+
+    ``approach_speed`` [m/s] (default none): eq. (33)'s pre-contact drive with the PI
+    output bounded so the force link approaches the target along the push direction at that
+    speed, from ``approach_start`` [s] (default 0) until the first contact; it runs whatever
+    ``controller.force_before_contact`` says (see
+    :class:`hrsm.control.paper_config.ForceTaskConfig`).
+    """
 
     link: int = Field(ge=1)
     target: str
@@ -232,14 +239,24 @@ class ForceSection(_Section):
     damping: Annotated[list[PositiveFloat], Field(min_length=6, max_length=6)]
     integral_limit: PositiveFloat = 20.0
     contact_threshold: PositiveFloat = 1.0
+    approach_speed: PositiveFloat | None = None
+    approach_start: NonNegativeFloat = 0.0
 
 
 class ImpedanceSection(_Section):
-    """Hybrid impedance on some of a segment's joints (eqs. 21-25)."""
+    """Hybrid impedance on some of a segment's joints (eqs. 21-25).
+
+    ``sensing``: what enters τ_ext of eq. (23): ``"force_link"`` (default) the force link's
+    sensor; ``"segment"`` every contact on the links of ``joints``, as a tactile skin would
+    measure (the builder adds a sensor with the force link's noise model on each of those
+    links that has none; see :class:`hrsm.control.paper_config.SegmentConfig` for which
+    reading the paper supports).
+    """
 
     joints: JointList
     inertia: PositiveFloat | list[PositiveFloat]
     damping: PositiveFloat | list[PositiveFloat]
+    sensing: Literal["force_link", "segment"] = "force_link"
 
 
 class SegmentSection(_Section):
@@ -495,10 +512,17 @@ ControllerKind = Literal["paper", "qp"]
 
 
 class ControllerSection(_Section):
-    """The controller and every gain: the paper's (eq. 64) and, optionally, the QP's."""
+    """The controller and every gain: the paper's (eq. 64) and, optionally, the QP's.
+
+    The paper controller's arms: ``force_control = false`` is position control only (the
+    segments' PD through P = I, no force law, no impedance); ``impedance = false`` (or
+    ``--no-impedance``) is hybrid motion/force without impedance (eq. 33 throughout);
+    both true (the default) is the hybrid impedance controller (eq. 34 after contact).
+    """
 
     kind: ControllerKind = "paper"
     impedance: bool = True
+    force_control: bool = True
     force_before_contact: bool = False
     bias_compensation: bool = True
     corrected_position: bool = False

@@ -14,6 +14,12 @@ A = n̂ᵀ J_lin(p_c), F_d = [f_d n̂; 0], F_ext = [f_ext n̂; 0].
 
 First contact. A segment switches from eq. (33) to eq. (34) the first time its sensor reads
 more than ``ForceTaskConfig.contact_threshold`` [N] (latched).
+
+Options (all off by default): ``ForceTaskConfig.approach_speed`` bounds eq. (33)'s
+pre-contact drive (the PI output limited to k_n v_a along n̂); ``SegmentConfig.
+impedance_sensing = "segment"`` reads τ_ext of eq. (23) from every impedance link's sensor,
+each along its own estimated push direction; ``PaperControllerConfig.force_control = False``
+leaves the PD through P = I alone (no force law, no impedance).
 """
 
 from __future__ import annotations
@@ -55,6 +61,7 @@ class _Segment:
     block: tuple[Any, ...] = ()  # M[block] = M_ss
     coupling: tuple[Any, ...] = ()  # M[coupling] = M_so
     whole_arm: bool = False  # the segment is the whole arm: M_ss = M
+    skin: tuple[int, ...] = ()  # links read into τ_ext (impedance_sensing = "segment")
     # run-time state besides the law's: the last push direction n̂
     normal: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
@@ -135,23 +142,29 @@ class SegmentsTerm(Term):
             local = np.asarray(segment.joints, dtype=int) - 1
             impedance = None
             size = 0
-            if config.impedance and segment.impedance is not None:
+            if config.impedance and config.force_control and segment.impedance is not None:
                 positions = [segment.joints.index(j) for j in segment.impedance.joints]
                 size = len(positions)
                 impedance = SegmentedImpedance(
                     segment.impedance.inertia, segment.impedance.damping, local.size, positions
                 )
+            force_gains = None
+            if segment.force is not None and config.force_control:
+                force_gains = segment.force.gains
             law = SegmentHybridLaw(
                 local.size,
                 segment.position,
-                None if segment.force is None else segment.force.gains,
+                force_gains,
                 impedance,
                 corrected_position=config.corrected_position,
                 bias_compensation=config.bias_compensation,
                 damping_threshold=config.damping_threshold,
             )
             name = segment.name or f"seg{index + 1}"
-            segments.append(_Segment(segment, name, local, law, size))
+            skin: tuple[int, ...] = ()
+            if impedance is not None and segment.impedance_sensing == "segment":
+                skin = tuple(segment.impedance.joints)  # link k is moved by joint k
+            segments.append(_Segment(segment, name, local, law, size, skin=skin))
         missing = sorted(set(range(1, n + 1)) - set(owner))
         if missing:
             raise InvalidParameterError(
@@ -244,11 +257,27 @@ class SegmentsTerm(Term):
                 desired = task.schedule(t)
                 measured = _sensor_reading(measurement, task.sensor_link)
                 contact, row = self._contact_task(state, segment, task, desired, measured, v)
-                rows.append(row)
+                if self.config.force_control:  # no force task, no primary row
+                    rows.append(row)
                 if not segment.law.contact_active and measured > task.contact_threshold:
                     segment.law.activate()
-                if not (self.config.force_before_contact or segment.law.contact_active):
+                approach = (
+                    task.approach_speed is not None
+                    and not segment.law.contact_active
+                    and t >= task.approach_start
+                )
+                if not self.config.force_control or not (
+                    self.config.force_before_contact or segment.law.contact_active or approach
+                ):
                     contact = None
+                elif approach:
+                    contact = contact._replace(
+                        magnitude_limit=self._approach_limit(task, contact.direction)
+                    )
+                if contact is not None and segment.skin:
+                    contact = contact._replace(
+                        external_torque=self._skin_torque(state, segment, task, measurement)
+                    )
             if segment.whole_arm:
                 mass: np.ndarray | MassSolver = state.mass
             elif contact is None:  # no projector: the block alone
@@ -310,6 +339,42 @@ class SegmentsTerm(Term):
         J_arm = J_full[:, self._jv_at]
         contact = ContactTask(J_arm[:, segment.at], direction, desired, measured, velocity)
         return contact, direction @ J_arm[:3]
+
+    @staticmethod
+    def _approach_limit(task: ForceTaskConfig, direction: np.ndarray) -> float:
+        """k_n v_a [N]: the PI output that holds the link at v_a along n̂ against K_damp."""
+        damping = np.asarray(task.gains.damping[:3], dtype=float)
+        k_normal = float(direction @ (damping * direction))
+        return k_normal * float(task.approach_speed or 0.0)
+
+    def _skin_torque(
+        self,
+        state: ControlState,
+        segment: _Segment,
+        task: ForceTaskConfig,
+        measurement: Measurement,
+    ) -> np.ndarray:
+        """τ_ext = Σ_k f_k n̂_kᵀ J_lin,k(p_c,k) over the skin links [N m], shape (n_segment,).
+
+        Each link's normal n̂_k and contact point p_c,k are estimated like the force link's
+        (link axis → target axis); a link reading exactly 0 N adds nothing.
+        """
+        axis_start, axis_end = state.target_axis(task.target, task.follow_object)
+        torque = np.zeros(segment.local.size)
+        no_history = np.zeros(3)
+        for link in segment.skin:
+            reading = _sensor_reading(measurement, link)
+            if reading == 0.0:
+                continue
+            link_start, link_end = state.link_axis(link)
+            direction, point_on_axis = self._push_direction(
+                link_start, link_end, axis_start, axis_end, no_history
+            )
+            point = point_on_axis + self._radius * direction
+            J_full = state.frame_point_jacobian(self._frames[link - 1], point)
+            row = direction @ J_full[:3][:, self._jv_at]
+            torque += reading * row[segment.at]
+        return torque
 
     def _record(self, segment: _Segment, force: Any, desired: float, measured: float) -> None:
         prefix = segment.name
