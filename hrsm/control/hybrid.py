@@ -233,8 +233,8 @@ class ForceLaw:
         error = float(desired) - float(measured)
         if not math.isfinite(error) or not math.isfinite(dt) or dt < 0.0:
             raise InvalidParameterError("force/dt", (desired, measured, dt), "finite, dt >= 0")
-        if not math.isfinite(magnitude_limit) or magnitude_limit <= 0.0:
-            raise InvalidParameterError("magnitude_limit", magnitude_limit, "a number > 0 [N]")
+        if not math.isfinite(magnitude_limit):
+            raise InvalidParameterError("magnitude_limit", magnitude_limit, "a finite force [N]")
         limit = self._limit
         candidate = min(max(self._integral + error * dt, -limit), limit)
         magnitude = float(desired) + self.gains.kp * error + self.gains.ki * candidate

@@ -84,10 +84,14 @@ class ForceTaskConfig:
             K_damp its terminal speed is 16 F_d / K_damp (16 m/s for the paper's gains).
             With ``approach_speed`` the pre-contact drive runs (whatever
             ``PaperControllerConfig.force_before_contact`` says) with that output bounded
-            by k_n v_a, k_n = n̂ᵀ K_damp,lin n̂, so the link arrives along n̂ at v_a at most
-            (the integral is held while bounded). This project's reading of eq. (33), for a
-            target that is not where the plan put it: the plan can stop short of the
-            target or run into it; the bounded drive finds the surface either way.
+            by f_d − (f_d / v_a − k_n) v_n (k_n = n̂ᵀ K_damp,lin n̂, v_n = n̂ · ν the link's
+            speed towards the target; the integral is held while bounded), so the normal
+            wrench is f_d − (f_d / v_a) v_n: the link arrives along n̂ at v_a and, stopped
+            on the surface, pushes with f_d, so its sensor crosses ``contact_threshold``.
+            (A bound of k_n v_a alone, the terminal-speed reading, would push with only
+            k_n v_a = 0.2 N at 2 cm/s on contact, below the threshold: the first contact is
+            never declared.) This project's reading of eq. (33), for a target that is not
+            where the plan put it: the plan can stop short of the target or run into it.
         approach_start: Time [s] from which the bounded approach drives the link (before
             it, and without ``approach_speed``, pure position control until the first
             contact). Default 0: eq. (33) from the start.

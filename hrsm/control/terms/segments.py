@@ -272,7 +272,7 @@ class SegmentsTerm(Term):
                     contact = None
                 elif approach:
                     contact = contact._replace(
-                        magnitude_limit=self._approach_limit(task, contact.direction)
+                        magnitude_limit=self._approach_limit(task, contact, desired)
                     )
                 if contact is not None and segment.skin:
                     contact = contact._replace(
@@ -341,11 +341,19 @@ class SegmentsTerm(Term):
         return contact, direction @ J_arm[:3]
 
     @staticmethod
-    def _approach_limit(task: ForceTaskConfig, direction: np.ndarray) -> float:
-        """k_n v_a [N]: the PI output that holds the link at v_a along n̂ against K_damp."""
+    def _approach_limit(task: ForceTaskConfig, contact: ContactTask, desired: float) -> float:
+        """The bound [N] on the PI output during the approach: f_d − (f_d / v_a − k_n) v_n.
+
+        With it the normal component of the commanded wrench is f_d − (f_d / v_a) v_n
+        (K_damp's k_n = n̂ᵀ K_damp,lin n̂ included): the link approaches at v_a and pushes
+        with f_d once stopped on the surface, so its sensor crosses the contact threshold.
+        """
+        direction = contact.direction
         damping = np.asarray(task.gains.damping[:3], dtype=float)
         k_normal = float(direction @ (damping * direction))
-        return k_normal * float(task.approach_speed or 0.0)
+        speed = float(direction @ contact.velocity[:3])
+        approach = float(task.approach_speed or 1.0)
+        return desired - (desired / approach - k_normal) * speed
 
     def _skin_torque(
         self,
