@@ -414,5 +414,65 @@ def tune(
     )
 
 
+study_app = typer.Typer(
+    help="Studies on the sweep engine (issue 19).", no_args_is_help=True, add_completion=False
+)
+app.add_typer(study_app, name="study")
+
+
+@study_app.command("impedance")
+def study_impedance(
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Study folder (default runs/study_impedance)")
+    ] = None,
+    quick: Annotated[
+        bool, typer.Option("--quick", help="2 offsets x 2 seeds x 0.5 s per arm (a CI smoke run)")
+    ] = False,
+    workers: Annotated[
+        int | None, typer.Option("--workers", help="LocalCluster processes (default: CPUs)")
+    ] = None,
+    scheduler: Annotated[
+        str | None, typer.Option("--scheduler", help="Dask scheduler address, tcp://HOST:PORT")
+    ] = None,
+    scheduler_file: Annotated[
+        Path | None, typer.Option("--scheduler-file", help="Dask scheduler file (JSON)")
+    ] = None,
+    serial: Annotated[
+        bool, typer.Option("--serial", help="A plain loop in this process (debugging)")
+    ] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar")] = False,
+) -> None:
+    """Scenario 1's three arms (position only, hybrid, hybrid + impedance) x truss offsets x seeds.
+
+    One sweep per arm in DIR/<arm>/ (resumes), then DIR/study.md and DIR/cells.csv: mean and
+    95 % interval per cell. Exit codes: 0 done; 2 bad options.
+    """
+    import functools
+
+    from hrsm.study import ImpedanceStudy, run_impedance_study
+    from hrsm.sweep import SpecError
+    from hrsm.sweep.executor import check_executor_options, open_executor
+
+    try:
+        try:
+            check_executor_options(serial, scheduler, scheduler_file, workers)
+        except SpecError as error:  # its messages name hrsm sweep
+            raise SpecError("hrsm study impedance", error.key, error.problem) from None
+        executor = functools.partial(
+            open_executor,
+            serial=serial,
+            scheduler=scheduler,
+            scheduler_file=scheduler_file,
+            workers=workers,
+        )
+        study = ImpedanceStudy.quick() if quick else ImpedanceStudy()
+        folder = out or Path("runs") / "study_impedance"
+        cells, path = run_impedance_study(folder, study, executor=executor, progress=not quiet)
+    except HrsmError as error:
+        _fail(error)
+    runs = sum(len(cell.statuses) for cell in cells)
+    typer.echo(f"{folder}: {len(cells)} cells, {runs} runs; wrote {path}")
+
+
 if __name__ == "__main__":
     main()

@@ -25,6 +25,7 @@ FLOORS = {
     "scenarios": 8,
     "sweep": 9,
     "tune": 10,
+    "study": 10,
     "cli": 11,
     "__main__": 12,
 }
