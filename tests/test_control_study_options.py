@@ -18,7 +18,7 @@ import pytest
 
 from hrsm.contact import ContactModel
 from hrsm.control import PaperController
-from hrsm.control.hybrid import contact_jacobian_world
+from hrsm.control.hybrid import ForceLaw, contact_jacobian_world, contact_wrench
 from hrsm.geometry import closest_points_of_segment_pair
 from hrsm.model import Robot
 from hrsm.model.world import World
@@ -171,3 +171,22 @@ def test_bounded_approach_finds_a_target_the_plan_missed(robot1: Robot) -> None:
     mean = float(force[last].mean())
     assert math.isclose(mean, 10.0, abs_tol=1.0), f"link 14 settles on {mean:.2f} N, not 10 N"
     assert force.max() < 30.0, f"the approach hit with {force.max():.1f} N"
+
+
+def test_bounded_force_law_holds_its_integral_while_saturated(rng: np.random.Generator) -> None:
+    J = rng.standard_normal((6, 5))
+    normal = np.array([0.0, 0.6, 0.8])
+    velocity = rng.standard_normal(6) * 0.1
+    bounded, free = ForceLaw(), ForceLaw()
+    for _ in range(3):
+        out = bounded.compute(J, normal, 10.0, 0.0, velocity, 1e-3, magnitude_limit=2.0)
+    expected = contact_wrench(normal, 2.0) - bounded.damping @ velocity
+    assert np.allclose(out.wrench, expected), "the PI output is not held at the bound"
+    assert bounded.integral == 0.0, "the integral wound up while the output was bounded"
+    loose = ForceLaw()
+    for _ in range(3):
+        a = loose.compute(J, normal, 10.0, 7.0, velocity, 1e-3, magnitude_limit=1e6)
+        b = free.compute(J, normal, 10.0, 7.0, velocity, 1e-3)
+    assert np.array_equal(a.torque, b.torque) and a.integral == b.integral, (
+        "an inactive bound changed eq. (30)"
+    )
