@@ -144,7 +144,7 @@ class SegmentConfig:
             as for the force link), τ_ext = Σ_k f_k n̂_kᵀ J_lin,k(p_c,k). Which one the
             paper means is open. For "segment": §4.5 defines F_ext over the whole segment
             ("Representing the contact force between the manipulator's first segment and
-            the target by F_ext"), §4.4 puts the impedance "into the joints that come into
+            the target by F_ext"), §4.1 puts the impedance "into the joints that come into
             contact with external objects", and Fig. 5 turns "the concentrated contact
             force in the workspace" into the joint-space active force. For "force_link":
             §6 has a single sensor ("We introduce noise to the link 14 normal force
