@@ -16,7 +16,9 @@ Target error: the truss centre moved by ``offset`` [m] along :data:`TRUSS_NORMAL
 vector from the truss centre to link 14's planned midpoint at the end of the wrap (joints
 7-14 at 37.22°, joint 6 at 0°, the tail lifted; computed with
 ``Robot.link_transforms_world``): a positive offset moves the truss away from link 14 (a
-gap the plan does not close), a negative one into it (the plan pushes into it).
+gap the plan does not close), a negative one into it (the plan pushes into it). At −3 cm
+the truss overlaps link 6's initial pose by 5.8 mm, so the run starts with a contact impulse
+(about 1200 N at t = 0, measured); the peak metrics of that cell include it.
 
 Each arm is one sweep (``<out>/<arm>/``, resumable, on any of the sweep's executors) over
 ``obstacles[0].center`` and the seeds; ``<out>/study.md`` is the table of every cell's mean
