@@ -359,8 +359,11 @@ def test_full_artifacts_keep_figures_and_the_replay(tmp_path: Path) -> None:
 def test_diverged_is_a_row_never_retried_and_exit_3(tmp_path: Path) -> None:
     spec = _write_spec(
         tmp_path / "s.toml",
-        'scenario = "scenario1"\nduration = 0.05\nseeds = [1]\n'
-        '[grid]\n"obstacles[0].center" = [[-0.3, 1.7, 0.0], [0.0, 1.7, 0.0]]\n',
+        # a sensor bias of 100 N latches the force law at once; K_fp = 1e307 then overflows
+        # the torques to NaN: a divergence (an overlapping obstacle is refused before the run)
+        'scenario = "scenario1"\nduration = 0.1\nseeds = [1]\n'
+        '[grid]\n"sensors[0].bias" = [100.0]\n'
+        '"controller.segments[0].force.kp" = [15.0, 1e307]\n',
     )
     result = RUNNER.invoke(app, ["sweep", str(spec), "--out", str(tmp_path / "o"), "--serial"])
     assert result.exit_code == 3, result.output
@@ -371,7 +374,7 @@ def test_diverged_is_a_row_never_retried_and_exit_3(tmp_path: Path) -> None:
     assert "diverged" in _metrics(tmp_path / "o", "0001")["failure"]
     with (tmp_path / "o" / "results.csv").open(newline="") as stream:
         table = list(csv.DictReader(stream))
-    assert table[1]["obstacles[0].center"] == "[0.0, 1.7, 0.0]"
+    assert float(table[1]["controller.segments[0].force.kp"]) == 1e307
     assert table[1]["status"] == "diverged"
     again = run_sweep(spec, tmp_path / "o", executor="serial", progress=False)
     assert again.ran == []  # deterministic: not rerun on resume either
