@@ -9,10 +9,11 @@ either run of a comparison) stopped early and saved what it had; 130 (SIGINT, Ct
 from __future__ import annotations
 
 import contextlib
+import functools
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -346,6 +347,49 @@ def main() -> None:
         sys.exit(143)
 
 
+# the executor options of sweep, tune and study (hrsm.sweep.executor.open_executor)
+_Workers = Annotated[
+    int | None, typer.Option("--workers", help="LocalCluster processes (default: CPUs)")
+]
+_Scheduler = Annotated[
+    str | None, typer.Option("--scheduler", help="Dask scheduler address, tcp://HOST:PORT")
+]
+_SchedulerFile = Annotated[
+    Path | None, typer.Option("--scheduler-file", help="Dask scheduler file (JSON)")
+]
+_Serial = Annotated[bool, typer.Option("--serial", help="A plain loop in this process (debugging)")]
+
+
+def _executor_factory(
+    command: str,
+    serial: bool,
+    scheduler: str | None,
+    scheduler_file: Path | None,
+    workers: int | None,
+    dashboard: bool = False,
+) -> Callable[[], Any]:
+    """Check the executor options and return what opens the executor when a run is left.
+
+    Raises:
+        SpecError: contradictory options, the message naming ``command``.
+    """
+    from hrsm.sweep import SpecError
+    from hrsm.sweep.executor import check_executor_options, open_executor
+
+    try:
+        check_executor_options(serial, scheduler, scheduler_file, workers)
+    except SpecError as error:  # its messages name hrsm sweep
+        raise SpecError(command, error.key, error.problem) from None
+    return functools.partial(
+        open_executor,
+        serial=serial,
+        scheduler=scheduler,
+        scheduler_file=scheduler_file,
+        workers=workers,
+        dashboard=dashboard,
+    )
+
+
 @app.command()
 def sweep(
     spec: Annotated[Path, typer.Argument(help="The sweep spec (TOML)")],
@@ -355,18 +399,10 @@ def sweep(
             "--out", help="Campaign folder (default runs/sweep_<spec>)", parser=_out_option
         ),
     ] = None,
-    workers: Annotated[
-        int | None, typer.Option("--workers", help="LocalCluster processes (default: CPUs)")
-    ] = None,
-    scheduler: Annotated[
-        str | None, typer.Option("--scheduler", help="Dask scheduler address, tcp://HOST:PORT")
-    ] = None,
-    scheduler_file: Annotated[
-        Path | None, typer.Option("--scheduler-file", help="Dask scheduler file (JSON)")
-    ] = None,
-    serial: Annotated[
-        bool, typer.Option("--serial", help="A plain loop in this process (debugging)")
-    ] = False,
+    workers: _Workers = None,
+    scheduler: _Scheduler = None,
+    scheduler_file: _SchedulerFile = None,
+    serial: _Serial = False,
     artifacts: Annotated[
         str, typer.Option("--artifacts", help="What a point keeps: metrics | log | full")
     ] = "metrics",
@@ -383,13 +419,12 @@ def sweep(
     Exit codes: 0 every point completed; 2 bad spec, key or value (nothing ran); 3 some
     point diverged or failed (the counts are printed).
     """
-    import functools
-
     from hrsm.sweep import plan_sweep, run_sweep
-    from hrsm.sweep.executor import check_executor_options, open_executor
 
     try:
-        check_executor_options(serial, scheduler, scheduler_file, workers)
+        executor = _executor_factory(
+            "hrsm sweep", serial, scheduler, scheduler_file, workers, dashboard
+        )
         if dry_run:
             plan = plan_sweep(spec)
             keys = plan.spec.swept_keys
@@ -398,14 +433,6 @@ def sweep(
                 values = ", ".join(f"{key} = {point.overrides[key]!r}" for key in keys)
                 typer.echo(f"  {point.id}  seed {point.seed}  {values}")
             return
-        executor = functools.partial(
-            open_executor,
-            serial=serial,
-            scheduler=scheduler,
-            scheduler_file=scheduler_file,
-            workers=workers,
-            dashboard=dashboard,
-        )
         result = run_sweep(spec, out, executor=executor, artifacts=artifacts, progress=not quiet)
     except HrsmError as error:
         _fail(error)
@@ -427,18 +454,10 @@ def tune(
         Path | None,
         typer.Option("--out", help="Study folder (default runs/tune_<spec>)", parser=_out_option),
     ] = None,
-    workers: Annotated[
-        int | None, typer.Option("--workers", help="LocalCluster processes (default: CPUs)")
-    ] = None,
-    scheduler: Annotated[
-        str | None, typer.Option("--scheduler", help="Dask scheduler address, tcp://HOST:PORT")
-    ] = None,
-    scheduler_file: Annotated[
-        Path | None, typer.Option("--scheduler-file", help="Dask scheduler file (JSON)")
-    ] = None,
-    serial: Annotated[
-        bool, typer.Option("--serial", help="A plain loop in this process (debugging)")
-    ] = False,
+    workers: _Workers = None,
+    scheduler: _Scheduler = None,
+    scheduler_file: _SchedulerFile = None,
+    serial: _Serial = False,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar")] = False,
 ) -> None:
     """Tune gains with Optuna; trials run as sweep points (resumes into the same --out).
@@ -447,25 +466,11 @@ def tune(
     summary.md. Exit codes: 0 a feasible trial was found; 2 bad spec, key or value, or an
     unusable baseline (no trial ran); 3 no trial is feasible (no best.toml).
     """
-    import functools
-
-    from hrsm.sweep import SpecError
-    from hrsm.sweep.executor import check_executor_options, open_executor
     from hrsm.tune import load_tune_spec, run_study
 
     try:
-        try:
-            check_executor_options(serial, scheduler, scheduler_file, workers)
-        except SpecError as error:  # its messages name hrsm sweep
-            raise SpecError("hrsm tune", error.key, error.problem) from None
+        executor = _executor_factory("hrsm tune", serial, scheduler, scheduler_file, workers)
         parsed = load_tune_spec(spec)
-        executor = functools.partial(
-            open_executor,
-            serial=serial,
-            scheduler=scheduler,
-            scheduler_file=scheduler_file,
-            workers=workers,
-        )
         result = run_study(parsed, out, executor=executor, progress=not quiet)
     except HrsmError as error:
         _fail(error)
@@ -493,23 +498,18 @@ app.add_typer(study_app, name="study")
 @study_app.command("impedance")
 def study_impedance(
     out: Annotated[
-        Path | None, typer.Option("--out", help="Study folder (default runs/study_impedance)")
+        Path | None,
+        typer.Option(
+            "--out", help="Study folder (default runs/study_impedance)", parser=_out_option
+        ),
     ] = None,
     quick: Annotated[
         bool, typer.Option("--quick", help="2 offsets x 2 seeds x 0.5 s per arm (a CI smoke run)")
     ] = False,
-    workers: Annotated[
-        int | None, typer.Option("--workers", help="LocalCluster processes (default: CPUs)")
-    ] = None,
-    scheduler: Annotated[
-        str | None, typer.Option("--scheduler", help="Dask scheduler address, tcp://HOST:PORT")
-    ] = None,
-    scheduler_file: Annotated[
-        Path | None, typer.Option("--scheduler-file", help="Dask scheduler file (JSON)")
-    ] = None,
-    serial: Annotated[
-        bool, typer.Option("--serial", help="A plain loop in this process (debugging)")
-    ] = False,
+    workers: _Workers = None,
+    scheduler: _Scheduler = None,
+    scheduler_file: _SchedulerFile = None,
+    serial: _Serial = False,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar")] = False,
 ) -> None:
     """Scenario 1's three arms (position only, hybrid, hybrid + impedance) x truss offsets x seeds.
@@ -517,23 +517,11 @@ def study_impedance(
     One sweep per arm in DIR/<arm>/ (resumes), then DIR/study.md and DIR/cells.csv: mean and
     95 % interval per cell. Exit codes: 0 done; 2 bad options.
     """
-    import functools
-
     from hrsm.study import ImpedanceStudy, run_impedance_study
-    from hrsm.sweep import SpecError
-    from hrsm.sweep.executor import check_executor_options, open_executor
 
     try:
-        try:
-            check_executor_options(serial, scheduler, scheduler_file, workers)
-        except SpecError as error:  # its messages name hrsm sweep
-            raise SpecError("hrsm study impedance", error.key, error.problem) from None
-        executor = functools.partial(
-            open_executor,
-            serial=serial,
-            scheduler=scheduler,
-            scheduler_file=scheduler_file,
-            workers=workers,
+        executor = _executor_factory(
+            "hrsm study impedance", serial, scheduler, scheduler_file, workers
         )
         study = ImpedanceStudy.quick() if quick else ImpedanceStudy()
         folder = out or Path("runs") / "study_impedance"
