@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import ClassVar
 
 __all__ = [
+    "FileKeyError",
     "GeometryError",
     "HrsmError",
     "HrsmWarning",
@@ -98,11 +99,11 @@ class SimulationDiverged(HrsmError):  # noqa: N818 - the name the issue tracker 
         super().__init__(f"simulation diverged at t = {time:.6f} s: {cause}")
 
 
-class ScenarioError(HrsmError):
-    """A scenario file is unreadable or invalid; the message names the file and the key.
+class FileKeyError(HrsmError):
+    """An input file is unreadable or invalid; the message names the file and the key.
 
     Args:
-        source: The file (or scenario name).
+        source: The file (or its name).
         key: Dotted path of the offending key, e.g. ``"controller.segments[0].kp"``.
         problem: What is wrong and what is allowed.
     """
@@ -113,6 +114,10 @@ class ScenarioError(HrsmError):
         self.problem = problem
         location = f" {key}:" if key else ""
         super().__init__(f"{source}:{location} {problem}")
+
+
+class ScenarioError(FileKeyError):
+    """A scenario file is unreadable or invalid (the file and the key are named)."""
 
 
 class RunFolderError(HrsmError):

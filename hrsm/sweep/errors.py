@@ -2,26 +2,17 @@
 
 from __future__ import annotations
 
-from hrsm.errors import HrsmError
+from hrsm.errors import FileKeyError, HrsmError
 
 __all__ = ["SpecError", "SweepFolderError"]
 
 
-class SpecError(HrsmError, ValueError):
-    """A sweep spec is unreadable or invalid; the message names the file and the key.
+class SpecError(FileKeyError, ValueError):
+    """A sweep (or tune) spec is unreadable or invalid; the file and the key are named.
 
-    Args:
-        source: The spec file (or ``"<spec>"``).
-        key: The offending key, e.g. ``"random.n"`` or ``"grid.object.mass"``.
-        problem: What is wrong and what is allowed.
+    The key is e.g. ``"random.n"`` or ``"grid.object.mass"``; the source ``"<spec>"`` for a
+    spec given as data.
     """
-
-    def __init__(self, source: str, key: str, problem: str) -> None:
-        self.source = source
-        self.key = key
-        self.problem = problem
-        location = f" {key}:" if key else ""
-        super().__init__(f"{source}:{location} {problem}")
 
 
 class SweepFolderError(HrsmError):
