@@ -7,10 +7,11 @@ Closest points of two segments A1A2 and B1B2 (paper eq. (8)):
 minimising ‖P_A − P_B‖², in closed form with the parameters clamped to [0, 1] (Ericson,
 *Real-Time Collision Detection*, §5.1.9). Parallel segments (sin² of their angle below
 :data:`PARALLEL_TOLERANCE`) return one of the minimising pairs; zero-length segments are
-points. Three forms compute the same arithmetic: :func:`closest_points_segments` (checked
+points. Four forms compute the same arithmetic: :func:`closest_points_segments` (checked
 input, with s, t and the distance: the reference), :func:`closest_points_of_segment_stack`
-(many pairs stacked as [A1, A2, B1, B2], no checks) and :func:`closest_points_of_segment_pair`
-(one pair, scalar arithmetic).
+(many pairs stacked as [A1, A2, B1, B2], no checks), :func:`closest_points_of_segment_stack_into`
+(the same stack, compiled with numba, into a preallocated output: the controller's per-tick
+form) and :func:`closest_points_of_segment_pair` (one pair, scalar arithmetic).
 
 Quaternions are Pinocchio's [x, y, z, w] everywhere in hrsm; R maps the body frame to the world.
 """
@@ -25,6 +26,7 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from hrsm.errors import GeometryError, InvalidParameterError, InvalidStateError
+from hrsm.jit import njit
 
 __all__ = [
     "PARALLEL_TOLERANCE",
@@ -35,6 +37,7 @@ __all__ = [
     "capsule_cylinder_side_distance",
     "closest_points_of_segment_pair",
     "closest_points_of_segment_stack",
+    "closest_points_of_segment_stack_into",
     "closest_points_on_segments",
     "closest_points_segments",
     "cross",
@@ -243,6 +246,51 @@ def closest_points_of_segment_stack(segments: npt.ArrayLike) -> np.ndarray:
     t = t.clip(0.0, 1.0)
     # a0 + s d1, b0 + t d2
     return Q[::2] + np.concatenate((s, t)).reshape(2, -1, 1) * D[:2]
+
+
+@njit(cache=True)
+def closest_points_of_segment_stack_into(segments: np.ndarray, out: np.ndarray) -> None:
+    """:func:`closest_points_of_segment_stack` compiled: the same steps, one pair at a time.
+
+    No checks and no allocation: the caller owns both arrays (shapes fixed at its
+    construction). Equal to the array form to rounding (a test holds 1e-12).
+
+    Args:
+        segments: [a0, a1, b0, b1], shape (4, m, 3) [m], float64.
+        out: Output [p_a, p_b], shape (2, m, 3) [m], float64.
+    """
+    tiny = 2.2250738585072014e-308  # np.finfo(float).tiny, as _TINY
+    for k in range(segments.shape[1]):
+        a0x, a0y, a0z = segments[0, k, 0], segments[0, k, 1], segments[0, k, 2]
+        b0x, b0y, b0z = segments[2, k, 0], segments[2, k, 1], segments[2, k, 2]
+        d1x = segments[1, k, 0] - a0x
+        d1y = segments[1, k, 1] - a0y
+        d1z = segments[1, k, 2] - a0z
+        d2x = segments[3, k, 0] - b0x
+        d2y = segments[3, k, 1] - b0y
+        d2z = segments[3, k, 2] - b0z
+        rx, ry, rz = a0x - b0x, a0y - b0y, a0z - b0z
+        a = d1x * d1x + d1y * d1y + d1z * d1z
+        e = d2x * d2x + d2y * d2y + d2z * d2z
+        f = d2x * rx + d2y * ry + d2z * rz
+        c = d1x * rx + d1y * ry + d1z * rz
+        b = d1x * d2x + d1y * d2y + d1z * d2z
+        denominator = a * e - b * b
+        s = 0.0
+        if denominator > PARALLEL_TOLERANCE * a * e:
+            s = min(max((b * f - c * e) / denominator, 0.0), 1.0)
+        t = (b * s + f) / max(e, tiny)
+        if t < 0.0:
+            s = min(max(-c / max(a, tiny), 0.0), 1.0)
+        elif t > 1.0:
+            s = min(max((b - c) / max(a, tiny), 0.0), 1.0)
+        t = min(max(t, 0.0), 1.0)
+        out[0, k, 0] = a0x + s * d1x
+        out[0, k, 1] = a0y + s * d1y
+        out[0, k, 2] = a0z + s * d1z
+        out[1, k, 0] = b0x + t * d2x
+        out[1, k, 1] = b0y + t * d2y
+        out[1, k, 2] = b0z + t * d2z
 
 
 def closest_points_on_segments(

@@ -12,6 +12,7 @@ import hrsm
 FLOORS = {
     "errors": 0,
     "validation": 1,
+    "jit": 1,
     "params": 2,
     "geometry": 3,
     "interface": 3,

@@ -1,4 +1,4 @@
-"""The geometry floor: closest points of segments (three forms), rotations, skew."""
+"""The geometry floor: closest points of segments (four forms), rotations, skew."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from hrsm.geometry import (
     axis_segment,
     closest_points_of_segment_pair,
     closest_points_of_segment_stack,
+    closest_points_of_segment_stack_into,
     closest_points_on_segments,
     closest_points_segments,
     cross,
@@ -66,6 +67,18 @@ def test_stacked_scalar_and_reference_closest_points_agree(
     assert np.allclose(single[1][0], p_b[0], atol=1e-14), "broadcasting one first segment"
     with pytest.raises(InvalidParameterError, match="segments"):
         closest_points_of_segment_stack(queries[:3])
+
+
+def test_compiled_stack_equals_the_array_form(rng: np.random.Generator) -> None:
+    # the degenerate cases, and seeded link-like segments (unit scale, 0.1-1 m apart)
+    links = rng.uniform(-1.0, 1.0, (4, 200, 3))
+    for queries in (_segment_cases(rng), links):
+        out = np.full((2, queries.shape[1], 3), np.nan)
+        closest_points_of_segment_stack_into(queries, out)
+        reference = closest_points_of_segment_stack(queries)
+        assert np.max(np.abs(out - reference)) <= 1e-12
+    empty = np.zeros((2, 0, 3))
+    closest_points_of_segment_stack_into(np.zeros((4, 0, 3)), empty)  # no pairs: nothing
 
 
 def test_skew_and_cross_are_the_cross_product(rng: np.random.Generator) -> None:

@@ -19,21 +19,17 @@ the caller repairs their normals with :func:`hrsm.contact.contact_normal` and ca
 of eq. (8) (segment-segment, capsule-capsule and capsule-cylinder side) in the same style,
 held equal to :mod:`hrsm.contact.segment_distance` by a test.
 
-The compiled code is cached on disk (``@njit(cache=True)``). numba writes the cache next to
-this file when its folder is writable, else in the user's cache folder; when neither is
-writable (a read-only install in a container without a home), :func:`numba_cache_dir` picks a
-writable folder and it is set before anything is compiled.
+The compiled code is cached on disk (``@njit(cache=True)``), in the folder
+:func:`hrsm.jit.numba_cache_dir` chooses (re-exported here).
 """
 
 from __future__ import annotations
 
 import math
-import os
-import tempfile
-from collections.abc import Callable, Mapping
-from pathlib import Path
 
 import numpy as np
+
+from hrsm.jit import njit, numba_cache_dir
 
 __all__ = [
     "JOINT_FREE_FLYER",
@@ -51,58 +47,6 @@ __all__ = [
     "placements_kernel",
 ]
 
-
-def _writable(folder: Path) -> bool:
-    """Whether files can be created in ``folder`` (created if missing)."""
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        tempfile.TemporaryFile(dir=folder).close()
-    except OSError:
-        return False
-    return True
-
-
-def numba_cache_dir(
-    package_dir: Path,
-    environ: Mapping[str, str],
-    writable: Callable[[Path], bool] = _writable,
-) -> Path | None:
-    """Where numba should cache the kernel, or None to let numba choose (the usual case).
-
-    None when ``NUMBA_CACHE_DIR`` is set (the user chose) or when the package's
-    ``__pycache__`` is writable (numba's in-tree cache). Otherwise the first writable of the
-    user cache folder (``$XDG_CACHE_HOME`` or ``~/.cache``, then ``hrsm/numba``) and a
-    per-user folder in the temporary directory.
-
-    Args:
-        package_dir: The folder of this module.
-        environ: The environment (``os.environ``).
-        writable: Predicate telling whether a folder can be written (for tests).
-
-    Returns:
-        The folder to set as numba's cache directory, or None.
-    """
-    if environ.get("NUMBA_CACHE_DIR"):
-        return None
-    if writable(package_dir / "__pycache__"):
-        return None
-    home = environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    user = Path(home) / "hrsm" / "numba"
-    if writable(user):
-        return user
-    uid = os.getuid() if hasattr(os, "getuid") else 0
-    return Path(tempfile.gettempdir()) / f"hrsm-numba-{uid}"
-
-
-_CACHE_DIR = numba_cache_dir(Path(__file__).resolve().parent, os.environ)
-if _CACHE_DIR is not None:
-    os.environ["NUMBA_CACHE_DIR"] = str(_CACHE_DIR)  # before numba reads its configuration
-
-import numba  # noqa: E402  (after the cache folder is chosen)
-from numba import njit  # noqa: E402
-
-if _CACHE_DIR is not None:
-    numba.config.CACHE_DIR = str(_CACHE_DIR)  # numba may have been imported already
 
 #: Columns of the per-pair law table: Hertz stiffness of a lateral and of an end-face contact
 #: [N/m^n], restitution Cr, exponent n, μd, μs, Stribeck velocity v_s [m/s], exponent δs.

@@ -183,6 +183,17 @@ class ContactEvaluation:
             )
         )
 
+    @property
+    def max_depth(self) -> float:
+        """The deepest penetration of any contact in [m], 0 with none.
+
+        Read from the kernel's rows without assembling :attr:`contacts` (the simulator's
+        every-step stop rule); equal to the largest ``contact.depth`` floored at 0.
+        """
+        if self._near is None or not len(self._contact_rows):
+            return 0.0
+        return max(float(self._rows[:, 0].max()), 0.0)
+
     @cached_property
     def nearby(self) -> tuple[PairDistance, ...]:
         """Every pair within the contact margin (touching or not), with its distance."""

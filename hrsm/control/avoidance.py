@@ -213,6 +213,13 @@ class ObstacleAvoidance:
         ends = _points("link_ends", link_ends)
         if ends.shape != starts.shape:
             raise InvalidParameterError("link_ends", ends.shape, f"shape {starts.shape}")
+        return self.queries_of(starts, ends)
+
+    def queries_of(self, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+        """:meth:`segment_queries` of link axes already checked: float (n_links, 3) each.
+
+        The per-tick form (the controller's link axes have shapes fixed at its construction).
+        """
         n_obs = len(self.obstacles)
         if n_obs == 0:
             return np.zeros((4, 0, 3))
@@ -254,10 +261,21 @@ class ObstacleAvoidance:
         n_links, n_obs = starts.shape[0], len(self.obstacles)
         if n_obs == 0:
             _points("link_ends", link_ends)
+        elif closest is None:
+            closest = closest_points_of_segment_stack(self.segment_queries(starts, link_ends))
+        return self.distances_of(n_links, closest)
+
+    def distances_of(
+        self, n_links: int, closest: ClosestPoints | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`distances` of ``n_links`` links from the closest points of their queries.
+
+        The per-tick form: no checks (``closest`` is ignored without obstacles).
+        """
+        n_obs = len(self.obstacles)
+        if n_obs == 0 or closest is None:
             empty = np.zeros((n_links, 0))
             return empty, np.zeros((n_links, 0, 3)), np.zeros((n_links, 0, 3))
-        if closest is None:
-            closest = closest_points_of_segment_stack(self.segment_queries(starts, link_ends))
         n_samples = self.sample_fractions.size
         shape = (n_links, n_samples, n_obs, 3)
         samples, on_axis = closest[0].reshape(shape), closest[1].reshape(shape)
@@ -315,8 +333,32 @@ class ObstacleAvoidance:
             link_ends: Link far ends [m], (n_links, 3).
             closest: The closest points of :meth:`segment_queries` if already computed.
         """
-        M = _matrix(M)
-        distances, points, directions = self.distances(link_starts, link_ends, closest)
+        distances = self.distances(link_starts, link_ends, closest)
+        return self._output(_matrix(M), wrench_torque, *distances)
+
+    def compute_from(
+        self,
+        M: MassSolver,
+        wrench_torque: WrenchTorque,
+        n_links: int,
+        closest: ClosestPoints,
+    ) -> ObstacleAvoidanceOutput:
+        """:meth:`compute_with` from the closest points of the tick's queries, unchecked.
+
+        The per-tick form of :class:`hrsm.control.terms.ObstacleAvoidanceTerm`: the shapes
+        were fixed at construction, so nothing is validated again.
+        """
+        return self._output(M.matrix, wrench_torque, *self.distances_of(n_links, closest))
+
+    def _output(
+        self,
+        M: np.ndarray,
+        wrench_torque: WrenchTorque,
+        distances: np.ndarray,
+        points: np.ndarray,
+        directions: np.ndarray,
+    ) -> ObstacleAvoidanceOutput:
+        """Eqs. (56)-(58) from the pairs' distances, points and directions."""
         magnitudes = obstacle_magnitude(distances, self.gains)
         links, obstacles = np.nonzero(magnitudes > 0.0)
         torque = np.zeros(M.shape[0])
@@ -403,6 +445,14 @@ class SelfCollisionAvoidance:
             raise InvalidParameterError(
                 "pairs", self.pairs.tolist(), f"link numbers in 1..{starts.shape[0]}"
             )
+        return self.queries_of(starts, ends)
+
+    def queries_of(self, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+        """:meth:`segment_queries` of link axes already checked: float (n_links, 3) each.
+
+        The per-tick form (the controller's link axes have shapes fixed at its construction).
+        """
+        n_links = starts.shape[0]
         # rows of [starts; ends]: start_i, end_i, start_j, end_j
         i, j = self._first, self._second
         if self._query_rows is None or self._query_rows[0] != n_links:

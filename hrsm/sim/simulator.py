@@ -180,6 +180,21 @@ class Simulator:
             self._summary = summarise_links(evaluation, self.world.n_links)
         return self._summary
 
+    def _max_penetration(self) -> float | None:
+        """Deepest penetration [m] at the current state, or None without a contact model.
+
+        From ``evaluation.max_depth`` (the kernel's rows); a contact model of one's own
+        without it goes through the per-link summary.
+        """
+        evaluation = self._state_evaluation()
+        if evaluation is None:
+            return None
+        depth = getattr(evaluation, "max_depth", None)
+        if depth is None:
+            summary = self._state_summary()
+            return None if summary is None else summary.max_penetration
+        return float(depth)
+
     def _acceleration(
         self, q: np.ndarray, v: np.ndarray, evaluation: Any, disturbance: np.ndarray | None
     ) -> np.ndarray:
@@ -365,11 +380,18 @@ class Simulator:
 
     # ------------------------------------------------------------------ checks and logs
     def _check(self, t: float, quaternion_error: float) -> None:
-        q, v = self._q, self._v
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+        """The every-step stop rules, kept cheap: two reductions and the contacts' max depth.
+
+        The largest |q| and |v| are NaN or inf exactly when the state is not finite; the
+        penetration comes from the contact kernel's rows (:meth:`_max_penetration`), so the
+        per-link summary is built only at the log and control rate.
+        """
+        largest_q = float(np.abs(self._q).max())
+        largest_v = float(np.abs(self._v).max())
+        if not (math.isfinite(largest_q) and math.isfinite(largest_v)):
             raise SimulationDiverged(t, "non-finite state (NaN or inf in q or v)")
         bound = self.config.state_bound
-        largest = max(float(np.max(np.abs(q))), float(np.max(np.abs(v))))
+        largest = max(largest_q, largest_v)
         if largest > bound:
             raise SimulationDiverged(t, f"state magnitude {largest:.3g} exceeds {bound:.3g}")
         if quaternion_error > self.config.quaternion_tolerance:
@@ -378,15 +400,13 @@ class Simulator:
                 f"quaternion norm off by {quaternion_error:.3g} "
                 f"(> {self.config.quaternion_tolerance:g}) within one step",
             )
-        summary = self._state_summary()
-        if summary is not None:
-            depth = summary.max_penetration
-            if depth > self.config.max_penetration:
-                raise SimulationDiverged(
-                    t,
-                    f"penetration {depth * 1e3:.2f} mm exceeds "
-                    f"{self.config.max_penetration * 1e3:.2f} mm",
-                )
+        depth = self._max_penetration()
+        if depth is not None and depth > self.config.max_penetration:
+            raise SimulationDiverged(
+                t,
+                f"penetration {depth * 1e3:.2f} mm exceeds "
+                f"{self.config.max_penetration * 1e3:.2f} mm",
+            )
 
     def _check_initial_contacts(self) -> None:
         """Refuse an initial state whose bodies already penetrate beyond the stop rule."""

@@ -3,8 +3,11 @@
 The laws are :class:`~hrsm.control.avoidance.ObstacleAvoidance` and
 :class:`~hrsm.control.avoidance.SelfCollisionAvoidance`; the terms give them the tick's link
 axes, closest points (one :class:`~hrsm.control.terms.base.ClosestPointBatch` call for all
-terms) and the state's point-force map. τ_self acts in the null space of the primary tasks'
-stacked Jacobian J_aug (eq. 61): the rows the force tasks and the object transport imposed.
+terms) and the state's point-force map, through the laws' per-tick forms ``queries_of`` and
+``compute_from``, which validate nothing: the link axes come from the state with shapes fixed
+at construction, where the link numbers were checked. τ_self acts in the null space of the
+primary tasks' stacked Jacobian J_aug (eq. 61): the rows the force tasks and the object
+transport imposed.
 """
 
 from __future__ import annotations
@@ -45,7 +48,8 @@ class ObstacleAvoidanceTerm(Term):
             config.mass_weighted,
         )
         self._batch = batch
-        self._slot = batch.add(lambda state: self._law.segment_queries(*state.link_axes()))
+        self._slot = batch.add(lambda state: self._law.queries_of(*state.link_axes()))
+        self._n_links = robot.n_links
         self._signals: dict[str, Any] = {"avoidance_min_distance": np.inf}
 
     def reset(self) -> None:
@@ -58,12 +62,10 @@ class ObstacleAvoidanceTerm(Term):
 
     def torque(self, state: ControlState, measurement: Measurement) -> np.ndarray:
         """τ_avoid [N m], shape (n_links,)."""
-        starts, ends = state.link_axes()
-        avoid = self._law.compute_with(
+        avoid = self._law.compute_from(
             state.mass,
             state.point_forces_torque,
-            starts,
-            ends,
+            self._n_links,
             self._batch.points(self._slot, state),
         )
         self._signals["avoidance_min_distance"] = (
@@ -107,7 +109,7 @@ class SelfCollisionTerm(Term):
         )
         self._primary = tuple(primary)
         self._batch = batch
-        self._slot = batch.add(lambda state: self._law.segment_queries(*state.link_axes()))
+        self._slot = batch.add(lambda state: self._law.queries_of(*state.link_axes()))
         self._signals: dict[str, Any] = {"self_min_distance": np.inf}
 
     def reset(self) -> None:

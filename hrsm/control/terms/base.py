@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from hrsm.control.state import ControlState
-from hrsm.geometry import closest_points_of_segment_stack
+from hrsm.geometry import closest_points_of_segment_stack_into
 from hrsm.interface import Measurement
 
 __all__ = ["ClosestPointBatch", "Term"]
@@ -54,34 +54,54 @@ class Term(ABC):
 
 
 class ClosestPointBatch:
-    """The closest points of all registered segment queries, in one vectorised call per tick.
+    """The closest points of all registered segment queries, in one compiled call per tick.
 
-    :func:`~hrsm.geometry.closest_points_of_segment_stack` costs per call, hardly per pair:
-    the terms register their query builders once, and the first :meth:`points` of a tick
-    answers all of them.
+    The terms register their query builders once; the first :meth:`points` of a tick copies
+    every builder's pairs into one preallocated stack and answers all of them with
+    :func:`~hrsm.geometry.closest_points_of_segment_stack_into` (numba, no allocation). The
+    stack and its output are reallocated only when the number of pairs changes; each slot's
+    points are a fixed view of the output, overwritten at the next tick (copy to keep them).
     """
 
     def __init__(self) -> None:
         self._builders: list[Callable[[ControlState], np.ndarray]] = []
         self._state: ControlState | None = None
         self._stamp = -1
+        self._sizes: tuple[int, ...] = ()
+        self._stack = np.zeros((4, 0, 3))
+        self._out = np.zeros((2, 0, 3))
+        self._slices: list[slice] = []
         self._points: list[np.ndarray] = []
 
     def add(self, queries: Callable[[ControlState], np.ndarray]) -> int:
         """Register a builder of segment pairs [a0, a1, b0, b1], (4, m, 3); returns its slot."""
         self._builders.append(queries)
+        self._sizes = ()  # the layout is rebuilt at the next tick
         return len(self._builders) - 1
+
+    def _layout(self, sizes: tuple[int, ...]) -> None:
+        """Allocate the stack and the output for queries of these sizes, and the slot views."""
+        total = sum(sizes)
+        self._stack = np.zeros((4, total, 3))
+        self._out = np.zeros((2, total, 3))
+        self._slices = []
+        begin = 0
+        for size in sizes:
+            self._slices.append(slice(begin, begin + size))
+            begin += size
+        self._points = [self._out[:, part] for part in self._slices]
+        self._sizes = sizes
 
     def points(self, slot: int, state: ControlState) -> np.ndarray:
         """[p_a, p_b], shape (2, m, 3), of the slot's queries at ``state``."""
         if self._state is not state or self._stamp != state.stamp:
             queries = [build(state) for build in self._builders]
-            points = closest_points_of_segment_stack(np.concatenate(queries, axis=1))
-            self._points = []
-            begin = 0
-            for query in queries:
-                end = begin + query.shape[1]
-                self._points.append(points[:, begin:end])
-                begin = end
+            sizes = tuple(query.shape[1] for query in queries)
+            if sizes != self._sizes:
+                self._layout(sizes)
+            stack = self._stack
+            for query, part in zip(queries, self._slices, strict=True):
+                stack[:, part] = query
+            closest_points_of_segment_stack_into(stack, self._out)
             self._state, self._stamp = state, state.stamp
         return self._points[slot]
