@@ -11,6 +11,7 @@ from hrsm.control import ZeroTorqueController
 from hrsm.model import Robot
 from hrsm.model.world import Cylinder, FreeObject, World
 from hrsm.sim import ForceSensorConfig, SimulationConfig, Simulator
+from hrsm.sim.contact_summary import summarise_links
 
 
 @pytest.fixture(scope="module")
@@ -80,3 +81,19 @@ def test_noise_free_sensor_reads_the_link_normal_force(impact_run) -> None:
         atol=1e-12,
     )
     assert result.log["sensor_forces"][:, 0].max() > 1.0
+
+
+def test_stop_rule_depth_equals_the_summary_max_penetration(impact_run) -> None:
+    # the every-step stop rule reads evaluation.max_depth (the kernel's rows); the logged
+    # max_penetration comes from the per-link summary: the same number at every state
+    world, result = impact_run
+    model = ContactModel(world)
+    touching = np.flatnonzero(result.log["max_penetration"] > 0.0)
+    assert touching.size > 10
+    for k in np.concatenate((touching[:: max(touching.size // 15, 1)], [0])):
+        evaluation = model.evaluate(result.log["q"][k], result.log["v"][k])
+        summary = summarise_links(evaluation, world.n_links)
+        assert evaluation.max_depth == summary.max_penetration
+        assert evaluation.max_depth == result.log["max_penetration"][k]
+        depths = [contact.depth for contact in evaluation.contacts]
+        assert evaluation.max_depth == max([*depths, 0.0])
