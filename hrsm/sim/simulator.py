@@ -54,7 +54,7 @@ from hrsm.errors import (
     RunInterrupted,
     SimulationDiverged,
 )
-from hrsm.interface import Command, Controller, Measurement
+from hrsm.interface import Controller, Measurement
 from hrsm.model.world import World
 from hrsm.params import BaseMotion
 from hrsm.sim.config import SimulationConfig
@@ -62,6 +62,7 @@ from hrsm.sim.contact_summary import LinkContactSummary, summarise_links
 from hrsm.sim.integrator import STAGE_WEIGHTS, ConfigurationRate, integrator_step
 from hrsm.sim.interrupts import interrupt_signal_name, sigterm_as_interrupt
 from hrsm.sim.log import LogBuffer, RunRecord, package_versions
+from hrsm.validation import all_finite
 
 __all__ = [
     "MAX_LOG_BYTES",
@@ -336,6 +337,15 @@ class Simulator:
             raise SimulationDiverged(t, f"the controller failed numerically: {error}") from None
         joint = np.asarray(command.joint_torques, dtype=float)
         base = np.asarray(command.base_torque, dtype=float)
+        finite = all_finite(joint) and all_finite(base)  # one reduction each per tick
+        if not finite:  # the exact element-wise checks (a sum of huge finite values overflows)
+            self._refuse_non_finite(t, joint, base)
+            finite = bool(np.all(np.isfinite(joint)) and np.all(np.isfinite(base)))
+        self._apply(joint, base, finite)
+
+    @staticmethod
+    def _refuse_non_finite(t: float, joint: np.ndarray, base: np.ndarray) -> None:
+        """Raise naming the non-finite joint torques and base torque, if there are any."""
         bad_joints = np.flatnonzero(~np.isfinite(joint)) + 1 if joint.ndim == 1 else []
         bad_base = base.ndim == 1 and not np.all(np.isfinite(base))
         if len(bad_joints) or bad_base:
@@ -346,17 +356,15 @@ class Simulator:
             raise SimulationDiverged(
                 t, f"the controller returned non-finite torques ({', '.join(where)})"
             )
-        self._apply(command)
 
-    def _apply(self, command: Command) -> None:
+    def _apply(self, joint: np.ndarray, base: np.ndarray, finite: bool) -> None:
+        """Saturate and hold the command's torques (``finite``: already checked finite)."""
         robot = self.world.robot
-        joint = np.asarray(command.joint_torques, dtype=float)
-        base = np.asarray(command.base_torque, dtype=float)
         if joint.shape != (robot.n_links,) or base.shape != (3,):
             raise InvalidParameterError(
                 "command", (joint.shape, base.shape), f"joint torques ({robot.n_links},), base (3,)"
             )
-        if not (np.all(np.isfinite(joint)) and np.all(np.isfinite(base))):
+        if not finite:
             raise InvalidStateError("command", joint.tolist(), "finite torques")
         self._commanded_joint[:] = joint
         self._commanded_base[:] = base
