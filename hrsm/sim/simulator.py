@@ -8,8 +8,12 @@ Loop structure (one physics step of ``dt_sim``):
        the contact forces at its own state and calls ``pinocchio.aba`` once. Contact memory
        (the impact speed of each touching pair) is committed only at accepted states.
     3. Check the new state (finite, bounded, quaternions unit, penetration bounded); a failed
-       check raises :class:`SimulationDiverged` after saving the log so far.
-    4. At a log tick (every ``log_dt``): record one sample.
+       check raises :class:`SimulationDiverged` after saving the log so far. Every step, but
+       cheaply: two reductions over q and v and the deepest penetration from the contact
+       kernel's rows.
+    4. At a log tick (every ``log_dt``): record one sample. The per-link contact summary
+       (:func:`hrsm.sim.contact_summary.summarise_links`) is built only for what reads it:
+       the sensors at control ticks, the log, an observer.
 
 The contact model is optional (free motion without one): a :class:`hrsm.contact.ContactModel`
 (``evaluate(q, v)`` → evaluation with ``generalized_force`` (nv,), ``contacts``,
