@@ -210,3 +210,26 @@ def test_compute_with_world_jacobians_equals_the_stacked_frame_jacobians(
     assert np.allclose(fast_own.unprojected, direct_own.unprojected, atol=1e-12 * scale)
     assert np.allclose(fast_own.torque, direct_own.torque, atol=1e-12 * scale)
     assert np.allclose(fast_own.distances, direct_own.distances, atol=1e-14)
+
+
+def test_compiled_self_collision_equals_the_array_form(rng: np.random.Generator) -> None:
+    """compute_from (numba: forces and Jᵀf in one call) = compute_with to 1e-12."""
+    robot = Robot.paper(2)
+    base = np.array([0.0, 0.1, 0.0, 0.995])
+    q = robot.configuration(rng.uniform(0.3, 0.5, 24), base / np.linalg.norm(base))
+    state = ControlState(robot)
+    state.update_state(q, np.zeros(robot.nv))
+    starts, ends = state.link_axes()
+    pairs = [(i, j) for i in range(15, 25) for j in range(1, 15) if abs(i - j) >= 2]
+    own = SelfCollisionAvoidance(pairs, SelfCollisionGains(k1=1.0, k2=5.0))
+    closest = closest_points_of_segment_stack(own.queries_of(starts, ends))
+    J_aug = np.vstack([state.world_jacobian[:3], rng.standard_normal((1, 24))])
+    for rows in (None, J_aug):
+        array = own.compute_with(state.mass, state.point_forces_torque, starts, ends, rows, closest)
+        compiled = own.compute_from(state.mass, state.support, state.world_jacobian, rows, closest)
+        scale = np.abs(array.unprojected).max()
+        assert scale > 1e-3, "test setup: the self-collision torque is negligible"
+        assert np.max(np.abs(compiled.unprojected - array.unprojected)) <= 1e-12 * scale
+        assert np.max(np.abs(compiled.torque - array.torque)) <= 1e-12 * scale
+        assert np.max(np.abs(compiled.distances - array.distances)) <= 1e-12
+        assert np.max(np.abs(compiled.magnitudes - array.magnitudes)) <= 1e-12

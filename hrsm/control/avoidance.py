@@ -37,6 +37,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from hrsm.control.avoidance_kernel import self_collision_kernel
 from hrsm.control.gains import AvoidanceGains, SelfCollisionGains
 from hrsm.control.projection import (
     DEFAULT_DAMPING_THRESHOLD,
@@ -542,14 +543,68 @@ class SelfCollisionAvoidance:
         unprojected = wrench_torque(
             self._links, np.concatenate((p_i, p_j)), np.concatenate((force, -force))
         )
-        torque = unprojected
-        if J_aug is not None and np.asarray(J_aug).size:
-            J = np.atleast_2d(np.asarray(J_aug, dtype=float))
-            if J.shape[1] != n:
-                raise InvalidParameterError("J_aug", J.shape, f"shape (m, {n})")
-            if self.null_space == "dynamic":
-                torque = apply_constraint_projector(M, J, unprojected, self.damping_threshold)
-            else:
-                pinv = dynamically_consistent_pinv(M, J, self.damping_threshold)
-                torque = unprojected - pinv @ (J @ unprojected)
+        torque = self._project(M, J_aug, unprojected, n)
         return SelfCollisionOutput(torque, unprojected, distance, magnitude)
+
+    def compute_from(
+        self,
+        M: MassSolver,
+        support: np.ndarray,
+        jacobian: np.ndarray,
+        J_aug: np.ndarray | None,
+        closest: ClosestPoints,
+    ) -> SelfCollisionOutput:
+        """:meth:`compute_with` in one compiled call before the projection, unchecked.
+
+        The per-tick form of :class:`hrsm.control.terms.SelfCollisionTerm`
+        (:func:`hrsm.control.avoidance_kernel.self_collision_kernel`): the forces map to
+        torques through the joints' world Jacobians as
+        :meth:`hrsm.control.state.ControlState.point_forces_torque` does.
+
+        Args:
+            M: The joints' mass solver (its matrix is (n, n)).
+            support: support[j, k] = 1 when joint j moves link k, (n, n_links).
+            jacobian: The joints' world Jacobians, (6, n).
+            J_aug: Stacked Jacobian of the primary tasks, (m, n), or None.
+            closest: The closest points (p_i, p_j) of :meth:`queries_of`, (n_pairs, 3) each.
+        """
+        p_i, p_j = closest
+        n_pairs = self._first.size
+        distance, magnitude = np.empty(n_pairs), np.empty(n_pairs)
+        unprojected = np.empty(M.size)
+        gains = self.gains
+        self_collision_kernel(
+            p_i,
+            p_j,
+            self._first,
+            self._second,
+            float(gains.k1),
+            float(gains.k2),
+            float(gains.threshold),
+            float(self.link_radius),
+            support,
+            jacobian,
+            distance,
+            magnitude,
+            unprojected,
+        )
+        torque = self._project(M, J_aug, unprojected, M.size)
+        return SelfCollisionOutput(torque, unprojected, distance, magnitude)
+
+    def _project(
+        self,
+        M: npt.ArrayLike | MassSolver,
+        J_aug: npt.ArrayLike | None,
+        unprojected: np.ndarray,
+        n: int,
+    ) -> np.ndarray:
+        """N τ of eq. (61) with the configured null space (τ itself without J_aug)."""
+        if J_aug is None or not np.asarray(J_aug).size:
+            return unprojected
+        J = np.atleast_2d(np.asarray(J_aug, dtype=float))
+        if J.shape[1] != n:
+            raise InvalidParameterError("J_aug", J.shape, f"shape (m, {n})")
+        if self.null_space == "dynamic":
+            return apply_constraint_projector(M, J, unprojected, self.damping_threshold)
+        pinv = dynamically_consistent_pinv(M, J, self.damping_threshold)
+        return unprojected - pinv @ (J @ unprojected)

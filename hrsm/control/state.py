@@ -110,6 +110,7 @@ class ControlState:
             for j, joint in enumerate(arm_joints):
                 if joint in moving:
                     self._support[j, k] = 1.0
+        self._support.flags.writeable = False
         self._fixed_axes: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._observed_axes: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._jacobians: dict[int, np.ndarray] = {}  # per update
@@ -369,6 +370,11 @@ class ControlState:
                 J = pin.getJointJacobian(self.model, self._data, joint, pin.ReferenceFrame.WORLD)
             self._jacobians[joint] = J
         return J
+
+    @property
+    def support(self) -> np.ndarray:
+        """support[j, k] = 1 when arm joint j moves link k (0-based), (n, n), read-only."""
+        return self._support
 
     @property
     def world_jacobian(self) -> np.ndarray:

@@ -122,13 +122,11 @@ class SelfCollisionTerm(Term):
 
     def torque(self, state: ControlState, measurement: Measurement) -> np.ndarray:
         """τ_self [N m], shape (n_links,), in the primary tasks' null space."""
-        starts, ends = state.link_axes()
         rows = [row for term in self._primary for row in term.primary_rows]
-        own = self._law.compute_with(
+        own = self._law.compute_from(
             state.mass,
-            state.point_forces_torque,
-            starts,
-            ends,
+            state.support,
+            state.world_jacobian,
             np.vstack(rows) if rows else None,
             self._batch.points(self._slot, state),
         )

@@ -1,0 +1,95 @@
+"""τ_self's forces and their joint torque (eqs. 59-60) in one compiled call per tick.
+
+:func:`self_collision_kernel` does what :meth:`hrsm.control.avoidance.SelfCollisionAvoidance.
+compute_with` does before the null-space projection (distances, the sigmoid h_self, the
+forces ±f on both links, Σ J_pᵀ f through the joints' world Jacobians as
+:meth:`hrsm.control.state.ControlState.point_forces_torque` does), on scalars in explicit
+loops; the array form stays the reference (a test holds them equal to 1e-12).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hrsm.jit import njit
+
+__all__ = ["self_collision_kernel"]
+
+
+@njit(cache=True)
+def self_collision_kernel(
+    p_i: np.ndarray,
+    p_j: np.ndarray,
+    first: np.ndarray,
+    second: np.ndarray,
+    k1: float,
+    k2: float,
+    threshold: float,
+    link_radius: float,
+    support: np.ndarray,
+    jacobian: np.ndarray,
+    distance: np.ndarray,
+    magnitude: np.ndarray,
+    torque: np.ndarray,
+) -> None:
+    """Distances, h_self and the unprojected τ = Σ (J_iᵀ f_i + J_jᵀ f_j), eqs. (59)-(60).
+
+    Args:
+        p_i: Closest point on link i's axis of each pair [m], (n_pairs, 3).
+        p_j: Closest point on link j's axis [m], (n_pairs, 3).
+        first: 0-based link i of each pair, (n_pairs,) int.
+        second: 0-based link j of each pair, (n_pairs,) int.
+        k1: Gain k1 [N].
+        k2: Gain k2 [1/m].
+        threshold: d_safety + d_0 [m].
+        link_radius: Capsule radius [m].
+        support: support[j, k] = 1 when joint j moves link k, (n, n_links).
+        jacobian: The joints' world Jacobians [v_o; ω], one column per joint, (6, n).
+        distance: Output, surface distance of each pair [m], (n_pairs,).
+        magnitude: Output, h_self of each pair [N], (n_pairs,).
+        torque: Output, the unprojected joint torque [N m], (n,).
+    """
+    n_links = support.shape[1]
+    wrench = np.zeros((n_links, 6))  # Σ [f; p × f] (about the world origin) on each link
+    for k in range(p_i.shape[0]):
+        ax, ay, az = p_i[k, 0], p_i[k, 1], p_i[k, 2]
+        bx, by, bz = p_j[k, 0], p_j[k, 1], p_j[k, 2]
+        sx, sy, sz = ax - bx, ay - by, az - bz
+        length = math.sqrt(sx * sx + sy * sy + sz * sz)
+        d = length - 2.0 * link_radius
+        h = k1 * 0.5 * (1.0 - math.tanh(0.5 * k2 * (d - threshold)))
+        distance[k] = d
+        magnitude[k] = h
+        fx = fy = fz = 0.0
+        if length > 1e-12:
+            fx, fy, fz = h * (sx / length), h * (sy / length), h * (sz / length)
+        w = wrench[first[k]]
+        w[0] += fx
+        w[1] += fy
+        w[2] += fz
+        w[3] += ay * fz - az * fy
+        w[4] += az * fx - ax * fz
+        w[5] += ax * fy - ay * fx
+        w = wrench[second[k]]  # −f at p_j
+        w[0] -= fx
+        w[1] -= fy
+        w[2] -= fz
+        w[3] -= by * fz - bz * fy
+        w[4] -= bz * fx - bx * fz
+        w[5] -= bx * fy - by * fx
+    for j in range(torque.shape[0]):
+        total = 0.0
+        for link in range(n_links):
+            if support[j, link] != 0.0:
+                w = wrench[link]
+                total += support[j, link] * (
+                    w[0] * jacobian[0, j]
+                    + w[1] * jacobian[1, j]
+                    + w[2] * jacobian[2, j]
+                    + w[3] * jacobian[3, j]
+                    + w[4] * jacobian[4, j]
+                    + w[5] * jacobian[5, j]
+                )
+        torque[j] = total
