@@ -233,3 +233,26 @@ def test_compiled_self_collision_equals_the_array_form(rng: np.random.Generator)
         assert np.max(np.abs(compiled.torque - array.torque)) <= 1e-12 * scale
         assert np.max(np.abs(compiled.distances - array.distances)) <= 1e-12
         assert np.max(np.abs(compiled.magnitudes - array.magnitudes)) <= 1e-12
+
+
+def test_compiled_obstacle_distances_equal_the_array_form(rng: np.random.Generator) -> None:
+    """compute_from (numba: each pair's closest sample) = compute_with to 1e-12."""
+    robot = Robot.paper(2)
+    q = robot.configuration(rng.uniform(0.3, 0.5, 24))
+    state = ControlState(robot)
+    state.update_state(q, np.zeros(robot.nv))
+    starts, ends = state.link_axes()
+    obstacles = (
+        Cylinder("post", 0.1, 1.5, center=tuple(starts[5] + [0.18, 0.0, 0.0])),
+        Cylinder("beam", 0.05, 2.0, center=tuple(ends[20] + [0.0, 0.0, 0.2]), axis=(1, 0, 0)),
+    )
+    avoid = ObstacleAvoidance(obstacles, AvoidanceGains(kp1=0.5), sample_fractions=(0.1, 0.5, 0.9))
+    closest = closest_points_of_segment_stack(avoid.queries_of(starts, ends))
+    array = avoid.compute_with(state.mass, state.point_forces_torque, starts, ends, closest)
+    compiled = avoid.compute_from(state.mass, state.point_forces_torque, 24, closest)
+    assert np.any(array.magnitudes > 0.0), "test setup: no active obstacle pair"
+    assert np.max(np.abs(compiled.distances - array.distances)) <= 1e-12
+    assert np.max(np.abs(compiled.points - array.points)) <= 1e-12
+    assert np.max(np.abs(compiled.directions - array.directions)) <= 1e-12
+    scale = np.abs(array.torque).max()
+    assert np.max(np.abs(compiled.torque - array.torque)) <= 1e-12 * scale

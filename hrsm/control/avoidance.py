@@ -37,7 +37,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from hrsm.control.avoidance_kernel import self_collision_kernel
+from hrsm.control.avoidance_kernel import obstacle_distance_kernel, self_collision_kernel
 from hrsm.control.gains import AvoidanceGains, SelfCollisionGains
 from hrsm.control.projection import (
     DEFAULT_DAMPING_THRESHOLD,
@@ -347,9 +347,26 @@ class ObstacleAvoidance:
         """:meth:`compute_with` from the closest points of the tick's queries, unchecked.
 
         The per-tick form of :class:`hrsm.control.terms.ObstacleAvoidanceTerm`: the shapes
-        were fixed at construction, so nothing is validated again.
+        were fixed at construction, so nothing is validated again; the pairs' distances come
+        from :func:`hrsm.control.avoidance_kernel.obstacle_distance_kernel` (compiled), the
+        array form :meth:`distances_of` being the reference.
         """
-        return self._output(M.matrix, wrench_torque, *self.distances_of(n_links, closest))
+        n_obs = len(self.obstacles)
+        distances = np.empty((n_links, n_obs))
+        points = np.empty((n_links, n_obs, 3))
+        directions = np.empty((n_links, n_obs, 3))
+        if n_obs:
+            obstacle_distance_kernel(
+                closest[0],
+                closest[1],
+                self.sample_fractions.size,
+                self._radii,
+                float(self.link_radius),
+                distances,
+                points,
+                directions,
+            )
+        return self._output(M.matrix, wrench_torque, distances, points, directions)
 
     def _output(
         self,

@@ -1,10 +1,12 @@
-"""τ_self's forces and their joint torque (eqs. 59-60) in one compiled call per tick.
+"""The avoidance terms' geometry and forces (eqs. 56, 59-60) in compiled calls, one per tick.
 
-:func:`self_collision_kernel` does what :meth:`hrsm.control.avoidance.SelfCollisionAvoidance.
+:func:`obstacle_distance_kernel` picks each (link, obstacle) pair's closest sample as
+:meth:`hrsm.control.avoidance.ObstacleAvoidance.distances` does. :func:`self_collision_kernel`
+does what :meth:`hrsm.control.avoidance.SelfCollisionAvoidance.
 compute_with` does before the null-space projection (distances, the sigmoid h_self, the
 forces ±f on both links, Σ J_pᵀ f through the joints' world Jacobians as
 :meth:`hrsm.control.state.ControlState.point_forces_torque` does), on scalars in explicit
-loops; the array form stays the reference (a test holds them equal to 1e-12).
+loops. The array forms stay the reference (a test holds them equal to 1e-12).
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import numpy as np
 
 from hrsm.jit import njit
 
-__all__ = ["self_collision_kernel"]
+__all__ = ["obstacle_distance_kernel", "self_collision_kernel"]
 
 
 @njit(cache=True)
@@ -93,3 +95,50 @@ def self_collision_kernel(
                     + w[5] * jacobian[5, j]
                 )
         torque[j] = total
+
+
+@njit(cache=True)
+def obstacle_distance_kernel(
+    p_sample: np.ndarray,
+    p_axis: np.ndarray,
+    n_samples: int,
+    radii: np.ndarray,
+    link_radius: float,
+    distances: np.ndarray,
+    points: np.ndarray,
+    directions: np.ndarray,
+) -> None:
+    """d_min, its sample point and the push-away direction of every (link, obstacle) pair.
+
+    Args:
+        p_sample: The sample points (the queries' zero-length segments) [m], one row per
+            (link, sample, obstacle) in that order, (n_links · n_samples · n_obs, 3).
+        p_axis: Their closest points on the obstacles' axes [m], same shape.
+        n_samples: Samples per link.
+        radii: Obstacle radii [m], (n_obs,).
+        link_radius: Capsule radius of the links [m].
+        distances: Output, d_min [m], (n_links, n_obs).
+        points: Output, the sample achieving it [m], (n_links, n_obs, 3).
+        directions: Output, unit vector from the obstacle's axis to it (0 on the axis),
+            (n_links, n_obs, 3).
+    """
+    n_links, n_obs = distances.shape[0], distances.shape[1]
+    for link in range(n_links):
+        for obstacle in range(n_obs):
+            best = -1
+            best_gap = 0.0
+            best_norm = 0.0
+            for sample in range(n_samples):
+                row = (link * n_samples + sample) * n_obs + obstacle
+                ox = p_sample[row, 0] - p_axis[row, 0]
+                oy = p_sample[row, 1] - p_axis[row, 1]
+                oz = p_sample[row, 2] - p_axis[row, 2]
+                norm = math.sqrt(ox * ox + oy * oy + oz * oz)
+                gap = norm - radii[obstacle] - link_radius
+                if best < 0 or gap < best_gap:  # the first smallest, as argmin
+                    best, best_gap, best_norm = row, gap, norm
+            distances[link, obstacle] = best_gap
+            for axis in range(3):
+                points[link, obstacle, axis] = p_sample[best, axis]
+                offset = p_sample[best, axis] - p_axis[best, axis]
+                directions[link, obstacle, axis] = offset / best_norm if best_norm > 1e-12 else 0.0
