@@ -5,7 +5,8 @@
 
 - physics: ``Simulator._rk4`` / ``_scheme_step`` (one physics step) plus the contact evaluation
   of each accepted state (``Simulator._state_evaluation`` outside a step: it is the next step's
-  first stage, first asked for by the checks);
+  first stage, first asked for by the checks); the initial state's evaluation, made before the
+  loop's clock starts (with numba's cache load), is not counted;
 - controller: ``PaperController.compute`` (or ``QPController.compute``);
 
 and prints them as JSON beside the loop's wall time (``run.json``'s ``wall_time_s``: everything
@@ -51,8 +52,8 @@ def _instrument() -> dict[str, Any]:
     evaluation = Simulator._state_evaluation
 
     def timed_evaluation(self: Simulator) -> Any:
-        if totals["inside"] or self._evaluation is not None:
-            return evaluation(self)
+        if totals["inside"] or not totals["steps"] or self._evaluation is not None:
+            return evaluation(self)  # within a step, cached, or before the loop (state 0)
         start = time.perf_counter()
         try:
             return evaluation(self)

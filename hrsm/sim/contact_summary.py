@@ -54,15 +54,21 @@ class LinkContactSummary:
 def summarise_links(evaluation: object, n_links: int) -> LinkContactSummary:
     """Aggregate a :class:`hrsm.contact.ContactEvaluation` per link.
 
-    A link-link contact counts on both links, with opposite forces.
+    A link-link contact counts on both links, with opposite forces. Without contacts the
+    summary's per-link arrays are shared read-only zeros (the usual case, built once per size).
     """
+    contacts = evaluation.contacts  # type: ignore[attr-defined]
+    if not contacts:
+        wrench = np.concatenate(
+            [evaluation.object_force_world, evaluation.object_moment_world]  # type: ignore[attr-defined]
+        )
+        return _free_summary(n_links, wrench)
     in_contact = np.zeros(n_links, dtype=bool)
     object_contact = np.zeros(n_links, dtype=bool)
     normal = np.zeros(n_links)
     depth = np.zeros(n_links)
     weighted_point = np.zeros((n_links, 3))
     force = np.zeros((n_links, 3))
-    contacts = evaluation.contacts  # type: ignore[attr-defined]
     normal_forces = evaluation.normal_forces  # type: ignore[attr-defined]
     forces_world = evaluation.forces_world  # type: ignore[attr-defined]
     for k, contact in enumerate(contacts):
@@ -91,5 +97,33 @@ def summarise_links(evaluation: object, n_links: int) -> LinkContactSummary:
         contact_point=point,
         contact_force=force,
         max_penetration=float(depth.max()) if n_links else 0.0,
+        object_wrench=wrench,
+    )
+
+
+_FREE: dict[int, tuple[np.ndarray, ...]] = {}
+
+
+def _free_summary(n_links: int, wrench: np.ndarray) -> LinkContactSummary:
+    """The summary of a state with no contact: read-only zeros, shared between calls."""
+    arrays = _FREE.get(n_links)
+    if arrays is None:
+        arrays = (
+            np.zeros(n_links, dtype=bool),
+            np.zeros(n_links),
+            np.zeros((n_links, 3)),
+        )
+        for array in arrays:
+            array.flags.writeable = False
+        _FREE[n_links] = arrays
+    flags, values, vectors = arrays
+    return LinkContactSummary(
+        in_contact=flags,
+        object_contact=flags,
+        normal_force=values,
+        penetration=values,
+        contact_point=vectors,
+        contact_force=vectors,
+        max_penetration=0.0,
         object_wrench=wrench,
     )

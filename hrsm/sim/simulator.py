@@ -373,11 +373,14 @@ class Simulator:
         self._commanded_joint[:] = joint
         self._commanded_base[:] = base
         limit = self._torque_limit
-        np.clip(joint, -limit, limit, out=self._applied_joint)
-        np.clip(
-            base,
-            -self.config.base_torque_limit,
-            self.config.base_torque_limit,
+        base_limit = self.config.base_torque_limit
+        # clip(x, −l, l) = min(max(x, −l), l) for finite x, without np.clip's dispatch cost
+        np.minimum(
+            np.maximum(joint, -limit, out=self._applied_joint), limit, out=self._applied_joint
+        )
+        np.minimum(
+            np.maximum(base, -base_limit, out=self._applied_base),
+            base_limit,
             out=self._applied_base,
         )
         self._saturated = bool(
