@@ -13,6 +13,7 @@ FLOORS = {
     "errors": 0,
     "validation": 1,
     "urdf_limits": 1,
+    "jit": 1,
     "params": 2,
     "geometry": 3,
     "interface": 3,

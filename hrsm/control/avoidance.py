@@ -37,6 +37,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from hrsm.control.avoidance_kernel import obstacle_distance_kernel, self_collision_kernel
 from hrsm.control.gains import AvoidanceGains, SelfCollisionGains
 from hrsm.control.projection import (
     DEFAULT_DAMPING_THRESHOLD,
@@ -213,6 +214,13 @@ class ObstacleAvoidance:
         ends = _points("link_ends", link_ends)
         if ends.shape != starts.shape:
             raise InvalidParameterError("link_ends", ends.shape, f"shape {starts.shape}")
+        return self.queries_of(starts, ends)
+
+    def queries_of(self, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+        """:meth:`segment_queries` of link axes already checked: float (n_links, 3) each.
+
+        The per-tick form (the controller's link axes have shapes fixed at its construction).
+        """
         n_obs = len(self.obstacles)
         if n_obs == 0:
             return np.zeros((4, 0, 3))
@@ -254,10 +262,21 @@ class ObstacleAvoidance:
         n_links, n_obs = starts.shape[0], len(self.obstacles)
         if n_obs == 0:
             _points("link_ends", link_ends)
+        elif closest is None:
+            closest = closest_points_of_segment_stack(self.segment_queries(starts, link_ends))
+        return self.distances_of(n_links, closest)
+
+    def distances_of(
+        self, n_links: int, closest: ClosestPoints | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`distances` of ``n_links`` links from the closest points of their queries.
+
+        The per-tick form: no checks (``closest`` is ignored without obstacles).
+        """
+        n_obs = len(self.obstacles)
+        if n_obs == 0 or closest is None:
             empty = np.zeros((n_links, 0))
             return empty, np.zeros((n_links, 0, 3)), np.zeros((n_links, 0, 3))
-        if closest is None:
-            closest = closest_points_of_segment_stack(self.segment_queries(starts, link_ends))
         n_samples = self.sample_fractions.size
         shape = (n_links, n_samples, n_obs, 3)
         samples, on_axis = closest[0].reshape(shape), closest[1].reshape(shape)
@@ -315,8 +334,49 @@ class ObstacleAvoidance:
             link_ends: Link far ends [m], (n_links, 3).
             closest: The closest points of :meth:`segment_queries` if already computed.
         """
-        M = _matrix(M)
-        distances, points, directions = self.distances(link_starts, link_ends, closest)
+        distances = self.distances(link_starts, link_ends, closest)
+        return self._output(_matrix(M), wrench_torque, *distances)
+
+    def compute_from(
+        self,
+        M: MassSolver,
+        wrench_torque: WrenchTorque,
+        n_links: int,
+        closest: ClosestPoints,
+    ) -> ObstacleAvoidanceOutput:
+        """:meth:`compute_with` from the closest points of the tick's queries, unchecked.
+
+        The per-tick form of :class:`hrsm.control.terms.ObstacleAvoidanceTerm`: the shapes
+        were fixed at construction, so nothing is validated again; the pairs' distances come
+        from :func:`hrsm.control.avoidance_kernel.obstacle_distance_kernel` (compiled), the
+        array form :meth:`distances_of` being the reference.
+        """
+        n_obs = len(self.obstacles)
+        distances = np.empty((n_links, n_obs))
+        points = np.empty((n_links, n_obs, 3))
+        directions = np.empty((n_links, n_obs, 3))
+        if n_obs:
+            obstacle_distance_kernel(
+                closest[0],
+                closest[1],
+                self.sample_fractions.size,
+                self._radii,
+                float(self.link_radius),
+                distances,
+                points,
+                directions,
+            )
+        return self._output(M.matrix, wrench_torque, distances, points, directions)
+
+    def _output(
+        self,
+        M: np.ndarray,
+        wrench_torque: WrenchTorque,
+        distances: np.ndarray,
+        points: np.ndarray,
+        directions: np.ndarray,
+    ) -> ObstacleAvoidanceOutput:
+        """Eqs. (56)-(58) from the pairs' distances, points and directions."""
         magnitudes = obstacle_magnitude(distances, self.gains)
         links, obstacles = np.nonzero(magnitudes > 0.0)
         torque = np.zeros(M.shape[0])
@@ -403,6 +463,14 @@ class SelfCollisionAvoidance:
             raise InvalidParameterError(
                 "pairs", self.pairs.tolist(), f"link numbers in 1..{starts.shape[0]}"
             )
+        return self.queries_of(starts, ends)
+
+    def queries_of(self, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+        """:meth:`segment_queries` of link axes already checked: float (n_links, 3) each.
+
+        The per-tick form (the controller's link axes have shapes fixed at its construction).
+        """
+        n_links = starts.shape[0]
         # rows of [starts; ends]: start_i, end_i, start_j, end_j
         i, j = self._first, self._second
         if self._query_rows is None or self._query_rows[0] != n_links:
@@ -492,14 +560,68 @@ class SelfCollisionAvoidance:
         unprojected = wrench_torque(
             self._links, np.concatenate((p_i, p_j)), np.concatenate((force, -force))
         )
-        torque = unprojected
-        if J_aug is not None and np.asarray(J_aug).size:
-            J = np.atleast_2d(np.asarray(J_aug, dtype=float))
-            if J.shape[1] != n:
-                raise InvalidParameterError("J_aug", J.shape, f"shape (m, {n})")
-            if self.null_space == "dynamic":
-                torque = apply_constraint_projector(M, J, unprojected, self.damping_threshold)
-            else:
-                pinv = dynamically_consistent_pinv(M, J, self.damping_threshold)
-                torque = unprojected - pinv @ (J @ unprojected)
+        torque = self._project(M, J_aug, unprojected, n)
         return SelfCollisionOutput(torque, unprojected, distance, magnitude)
+
+    def compute_from(
+        self,
+        M: MassSolver,
+        support: np.ndarray,
+        jacobian: np.ndarray,
+        J_aug: np.ndarray | None,
+        closest: ClosestPoints,
+    ) -> SelfCollisionOutput:
+        """:meth:`compute_with` in one compiled call before the projection, unchecked.
+
+        The per-tick form of :class:`hrsm.control.terms.SelfCollisionTerm`
+        (:func:`hrsm.control.avoidance_kernel.self_collision_kernel`): the forces map to
+        torques through the joints' world Jacobians as
+        :meth:`hrsm.control.state.ControlState.point_forces_torque` does.
+
+        Args:
+            M: The joints' mass solver (its matrix is (n, n)).
+            support: support[j, k] = 1 when joint j moves link k, (n, n_links).
+            jacobian: The joints' world Jacobians, (6, n).
+            J_aug: Stacked Jacobian of the primary tasks, (m, n), or None.
+            closest: The closest points (p_i, p_j) of :meth:`queries_of`, (n_pairs, 3) each.
+        """
+        p_i, p_j = closest
+        n_pairs = self._first.size
+        distance, magnitude = np.empty(n_pairs), np.empty(n_pairs)
+        unprojected = np.empty(M.size)
+        gains = self.gains
+        self_collision_kernel(
+            p_i,
+            p_j,
+            self._first,
+            self._second,
+            float(gains.k1),
+            float(gains.k2),
+            float(gains.threshold),
+            float(self.link_radius),
+            support,
+            jacobian,
+            distance,
+            magnitude,
+            unprojected,
+        )
+        torque = self._project(M, J_aug, unprojected, M.size)
+        return SelfCollisionOutput(torque, unprojected, distance, magnitude)
+
+    def _project(
+        self,
+        M: npt.ArrayLike | MassSolver,
+        J_aug: npt.ArrayLike | None,
+        unprojected: np.ndarray,
+        n: int,
+    ) -> np.ndarray:
+        """N τ of eq. (61) with the configured null space (τ itself without J_aug)."""
+        if J_aug is None or not np.asarray(J_aug).size:
+            return unprojected
+        J = np.atleast_2d(np.asarray(J_aug, dtype=float))
+        if J.shape[1] != n:
+            raise InvalidParameterError("J_aug", J.shape, f"shape (m, {n})")
+        if self.null_space == "dynamic":
+            return apply_constraint_projector(M, J, unprojected, self.damping_threshold)
+        pinv = dynamically_consistent_pinv(M, J, self.damping_threshold)
+        return unprojected - pinv @ (J @ unprojected)

@@ -8,8 +8,12 @@ Loop structure (one physics step of ``dt_sim``):
        the contact forces at its own state and calls ``pinocchio.aba`` once. Contact memory
        (the impact speed of each touching pair) is committed only at accepted states.
     3. Check the new state (finite, bounded, quaternions unit, penetration bounded); a failed
-       check raises :class:`SimulationDiverged` after saving the log so far.
-    4. At a log tick (every ``log_dt``): record one sample.
+       check raises :class:`SimulationDiverged` after saving the log so far. Every step, but
+       cheaply: two reductions over q and v and the deepest penetration from the contact
+       kernel's rows.
+    4. At a log tick (every ``log_dt``): record one sample. The per-link contact summary
+       (:func:`hrsm.sim.contact_summary.summarise_links`) is built only for what reads it:
+       the sensors at control ticks, the log, an observer.
 
 The contact model is optional (free motion without one): a :class:`hrsm.contact.ContactModel`
 (``evaluate(q, v)`` → evaluation with ``generalized_force`` (nv,), ``contacts``,
@@ -54,7 +58,7 @@ from hrsm.errors import (
     RunInterrupted,
     SimulationDiverged,
 )
-from hrsm.interface import Command, Controller, Measurement
+from hrsm.interface import Controller, Measurement
 from hrsm.model.world import World
 from hrsm.params import BaseMotion
 from hrsm.sim.config import SimulationConfig
@@ -62,6 +66,7 @@ from hrsm.sim.contact_summary import LinkContactSummary, summarise_links
 from hrsm.sim.integrator import STAGE_WEIGHTS, ConfigurationRate, integrator_step
 from hrsm.sim.interrupts import interrupt_signal_name, sigterm_as_interrupt
 from hrsm.sim.log import LogBuffer, RunRecord, package_versions
+from hrsm.validation import all_finite
 
 __all__ = [
     "MAX_LOG_BYTES",
@@ -179,6 +184,21 @@ class Simulator:
         if self._summary is None:
             self._summary = summarise_links(evaluation, self.world.n_links)
         return self._summary
+
+    def _max_penetration(self) -> float | None:
+        """Deepest penetration [m] at the current state, or None without a contact model.
+
+        From ``evaluation.max_depth`` (the kernel's rows); a contact model of one's own
+        without it goes through the per-link summary.
+        """
+        evaluation = self._state_evaluation()
+        if evaluation is None:
+            return None
+        depth = getattr(evaluation, "max_depth", None)
+        if depth is None:
+            summary = self._state_summary()
+            return None if summary is None else summary.max_penetration
+        return float(depth)
 
     def _acceleration(
         self, q: np.ndarray, v: np.ndarray, evaluation: Any, disturbance: np.ndarray | None
@@ -324,6 +344,15 @@ class Simulator:
             raise SimulationDiverged(t, f"the controller rejected the state: {error}") from None
         joint = np.asarray(command.joint_torques, dtype=float)
         base = np.asarray(command.base_torque, dtype=float)
+        finite = all_finite(joint) and all_finite(base)  # one reduction each per tick
+        if not finite:  # the exact element-wise checks (a sum of huge finite values overflows)
+            self._refuse_non_finite(t, joint, base)
+            finite = bool(np.all(np.isfinite(joint)) and np.all(np.isfinite(base)))
+        self._apply(joint, base, finite)
+
+    @staticmethod
+    def _refuse_non_finite(t: float, joint: np.ndarray, base: np.ndarray) -> None:
+        """Raise naming the non-finite joint torques and base torque, if there are any."""
         bad_joints = np.flatnonzero(~np.isfinite(joint)) + 1 if joint.ndim == 1 else []
         bad_base = base.ndim == 1 and not np.all(np.isfinite(base))
         if len(bad_joints) or bad_base:
@@ -334,26 +363,27 @@ class Simulator:
             raise SimulationDiverged(
                 t, f"the controller returned non-finite torques ({', '.join(where)})"
             )
-        self._apply(command)
 
-    def _apply(self, command: Command) -> None:
+    def _apply(self, joint: np.ndarray, base: np.ndarray, finite: bool) -> None:
+        """Saturate and hold the command's torques (``finite``: already checked finite)."""
         robot = self.world.robot
-        joint = np.asarray(command.joint_torques, dtype=float)
-        base = np.asarray(command.base_torque, dtype=float)
         if joint.shape != (robot.n_links,) or base.shape != (3,):
             raise InvalidParameterError(
                 "command", (joint.shape, base.shape), f"joint torques ({robot.n_links},), base (3,)"
             )
-        if not (np.all(np.isfinite(joint)) and np.all(np.isfinite(base))):
+        if not finite:
             raise InvalidStateError("command", joint.tolist(), "finite torques")
         self._commanded_joint[:] = joint
         self._commanded_base[:] = base
         limit = self._torque_limit
-        np.clip(joint, -limit, limit, out=self._applied_joint)
-        np.clip(
-            base,
-            -self.config.base_torque_limit,
-            self.config.base_torque_limit,
+        base_limit = self.config.base_torque_limit
+        # clip(x, −l, l) = min(max(x, −l), l) for finite x, without np.clip's dispatch cost
+        np.minimum(
+            np.maximum(joint, -limit, out=self._applied_joint), limit, out=self._applied_joint
+        )
+        np.minimum(
+            np.maximum(base, -base_limit, out=self._applied_base),
+            base_limit,
             out=self._applied_base,
         )
         self._saturated = bool(
@@ -368,11 +398,18 @@ class Simulator:
 
     # ------------------------------------------------------------------ checks and logs
     def _check(self, t: float, quaternion_error: float) -> None:
-        q, v = self._q, self._v
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+        """The every-step stop rules, kept cheap: two reductions and the contacts' max depth.
+
+        The largest |q| and |v| are NaN or inf exactly when the state is not finite; the
+        penetration comes from the contact kernel's rows (:meth:`_max_penetration`), so the
+        per-link summary is built only at the log and control rate.
+        """
+        largest_q = float(np.abs(self._q).max())
+        largest_v = float(np.abs(self._v).max())
+        if not (math.isfinite(largest_q) and math.isfinite(largest_v)):
             raise SimulationDiverged(t, "non-finite state (NaN or inf in q or v)")
         bound = self.config.state_bound
-        largest = max(float(np.max(np.abs(q))), float(np.max(np.abs(v))))
+        largest = max(largest_q, largest_v)
         if largest > bound:
             raise SimulationDiverged(t, f"state magnitude {largest:.3g} exceeds {bound:.3g}")
         if quaternion_error > self.config.quaternion_tolerance:
@@ -381,15 +418,13 @@ class Simulator:
                 f"quaternion norm off by {quaternion_error:.3g} "
                 f"(> {self.config.quaternion_tolerance:g}) within one step",
             )
-        summary = self._state_summary()
-        if summary is not None:
-            depth = summary.max_penetration
-            if depth > self.config.max_penetration:
-                raise SimulationDiverged(
-                    t,
-                    f"penetration {depth * 1e3:.2f} mm exceeds "
-                    f"{self.config.max_penetration * 1e3:.2f} mm",
-                )
+        depth = self._max_penetration()
+        if depth is not None and depth > self.config.max_penetration:
+            raise SimulationDiverged(
+                t,
+                f"penetration {depth * 1e3:.2f} mm exceeds "
+                f"{self.config.max_penetration * 1e3:.2f} mm",
+            )
 
     def _check_initial_contacts(self) -> None:
         """Refuse an initial state whose bodies already penetrate beyond the stop rule."""
