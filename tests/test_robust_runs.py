@@ -117,19 +117,25 @@ class _NanAfter:
         return Command(joint_torques=torques, base_torque=np.zeros(3))
 
 
-def test_simulator_stops_on_a_nan_command_with_time_and_joint(tmp_path: Path) -> None:
+def _divergence_of(controller_type: type, folder: Path) -> SimulationDiverged:
+    """Run scenario 1's arm 0.02 s with ``controller_type(n_links, 0.005)``; its divergence."""
     robot = Robot.paper(1)
     world = World(robot)
-    simulator = Simulator(world, _NanAfter(robot.n_links, 0.005), SimulationConfig())
+    simulator = Simulator(world, controller_type(robot.n_links, 0.005), SimulationConfig())
     with pytest.raises(SimulationDiverged) as caught:
         simulator.run(
             world.initial_configuration(robot.neutral()),
             duration=0.02,
-            out_dir=tmp_path,
+            out_dir=folder,
             progress=False,
         )
-    assert caught.value.time == pytest.approx(0.005)
-    assert "non-finite torques" in caught.value.cause and "3" in caught.value.cause
+    return caught.value
+
+
+def test_simulator_stops_on_a_nan_command_with_time_and_joint(tmp_path: Path) -> None:
+    diverged = _divergence_of(_NanAfter, tmp_path)
+    assert diverged.time == pytest.approx(0.005)
+    assert "non-finite torques" in diverged.cause and "3" in diverged.cause
     assert _json(tmp_path / "run.json")["status"] == "diverged"
     with np.load(tmp_path / "log.npz") as log:  # every sample before the failed tick
         assert log["time"][-1] == pytest.approx(0.004)
@@ -148,18 +154,9 @@ class _RejectsAfter:
 
 
 def test_a_controller_rejecting_the_state_is_a_divergence_that_saves(tmp_path: Path) -> None:
-    robot = Robot.paper(1)
-    world = World(robot)
-    simulator = Simulator(world, _RejectsAfter(robot.n_links, 0.005), SimulationConfig())
-    with pytest.raises(SimulationDiverged) as caught:
-        simulator.run(
-            world.initial_configuration(robot.neutral()),
-            duration=0.02,
-            out_dir=tmp_path,
-            progress=False,
-        )
-    assert caught.value.time == pytest.approx(0.005)
-    assert "rejected the state" in caught.value.cause and "arm_v" in caught.value.cause
+    diverged = _divergence_of(_RejectsAfter, tmp_path)
+    assert diverged.time == pytest.approx(0.005)
+    assert "rejected the state" in diverged.cause and "arm_v" in diverged.cause
     assert _json(tmp_path / "run.json")["status"] == "diverged"
 
 
