@@ -177,3 +177,24 @@ def table(result: dict[str, Any]) -> list[str]:
         f"{result['closed_loop_realtime_factor']:.2f}."
     )
     return rows
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    """``python -m benchmarks.bench_simulation [--quick] [--json]``: this suite alone.
+
+    Prints the markdown table (or the JSON result with ``--json``); writes nothing.
+    """
+    import argparse
+    import json
+
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_simulation")
+    parser.add_argument("--quick", action="store_true", help="fewer repeats, 1 s closed loop")
+    parser.add_argument("--json", action="store_true", help="print the result as JSON")
+    args = parser.parse_args(argv)
+    result = run(quick=args.quick)
+    print(json.dumps(result, indent=1) if args.json else "\n".join(table(result)))
+    return result
+
+
+if __name__ == "__main__":
+    main()

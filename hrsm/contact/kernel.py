@@ -39,12 +39,15 @@ __all__ = [
     "JOINT_SPHERICAL",
     "LAW_COLUMNS",
     "ROW_COLUMNS",
+    "STAGE_HAND_BACK",
     "capsule_distance_kernel",
     "closest_points_segments_scalar",
     "contact_kernel",
+    "jacobian_kernel",
     "narrow_phase_kernel",
     "numba_cache_dir",
     "placements_kernel",
+    "stage_contact_kernel",
 ]
 
 
@@ -577,3 +580,262 @@ def narrow_phase_kernel(
             normals[k, r] = out[7 + r]
         k += 1
     return k, h
+
+
+@njit(cache=True)
+def jacobian_kernel(
+    rotation: np.ndarray,
+    translation: np.ndarray,
+    kinds: np.ndarray,
+    idx_v: np.ndarray,
+    jacobian: np.ndarray,
+) -> None:
+    """World-frame Jacobian of every dof, as ``pin.computeJointJacobians`` fills ``data.J``.
+
+    Column of a dof = oMi · S (the joint's motion subspace moved to the world, linear part at
+    the world origin): [p × a; a] for a rotation about the world axis a through p (revolute,
+    and the angular dofs of spherical and free-flyer joints, a = a column of R), [R e_k; 0]
+    for a free-flyer's translations (body-frame velocity).
+
+    Args:
+        rotation: World rotation of each joint, (njoints, 3, 3) (:func:`placements_kernel`).
+        translation: World position of each joint in [m], (njoints, 3).
+        kinds: ``JOINT_*`` kind of each joint, (njoints,) int.
+        idx_v: First velocity index of each joint, (njoints,) int.
+        jacobian: Output, (6, nv).
+    """
+    for i in range(1, kinds.shape[0]):
+        kind = kinds[i]
+        iv = idx_v[i]
+        px, py, pz = translation[i, 0], translation[i, 1], translation[i, 2]
+        if kind <= JOINT_RZ:
+            first, count, column = kind, 1, iv
+        elif kind == JOINT_SPHERICAL:
+            first, count, column = 0, 3, iv
+        else:
+            for k in range(3):
+                jacobian[0, iv + k] = rotation[i, 0, k]
+                jacobian[1, iv + k] = rotation[i, 1, k]
+                jacobian[2, iv + k] = rotation[i, 2, k]
+                jacobian[3, iv + k] = 0.0
+                jacobian[4, iv + k] = 0.0
+                jacobian[5, iv + k] = 0.0
+            first, count, column = 0, 3, iv + 3
+        for k in range(count):
+            ax, ay, az = (
+                rotation[i, 0, first + k],
+                rotation[i, 1, first + k],
+                rotation[i, 2, first + k],
+            )
+            jacobian[0, column + k] = py * az - pz * ay
+            jacobian[1, column + k] = pz * ax - px * az
+            jacobian[2, column + k] = px * ay - py * ax
+            jacobian[3, column + k] = ax
+            jacobian[4, column + k] = ay
+            jacobian[5, column + k] = az
+
+
+#: Outcomes of :func:`stage_contact_kernel` other than a count of contacts (all < 0).
+STAGE_HAND_BACK = -1  # a pair needs coal, a normal may be degenerate, or q is not a valid pose
+
+
+@njit(cache=True)
+def stage_contact_kernel(
+    q: np.ndarray,
+    v: np.ndarray,
+    quaternions: np.ndarray,
+    parents: np.ndarray,
+    kinds: np.ndarray,
+    idx_q: np.ndarray,
+    idx_v: np.ndarray,
+    joint_rotation: np.ndarray,
+    joint_translation: np.ndarray,
+    rotation: np.ndarray,
+    translation: np.ndarray,
+    jacobian: np.ndarray,
+    geometry_joint: np.ndarray,
+    geometry_axis_local: np.ndarray,
+    geometry_centre_local: np.ndarray,
+    half_lengths: np.ndarray,
+    pair_geometries: np.ndarray,
+    pair_radii: np.ndarray,
+    pair_cylinder: np.ndarray,
+    pair_coal: np.ndarray,
+    margin: float,
+    indices: np.ndarray,
+    distances: np.ndarray,
+    points_link: np.ndarray,
+    points_other: np.ndarray,
+    normals: np.ndarray,
+    hand_back: np.ndarray,
+    fixed: np.ndarray,
+    relative_support: np.ndarray,
+    link_radius: np.ndarray,
+    laws: np.ndarray,
+    on_object: np.ndarray,
+    object_pairs: np.ndarray,
+    object_geometry: int,
+    face_axis: np.ndarray,
+    face_centre: np.ndarray,
+    face_threshold: np.ndarray,
+    stored_speed: np.ndarray,
+    impact_speed_floor: float,
+    regularisation_velocity: float,
+    object_centre: np.ndarray,
+    rows: np.ndarray,
+    contact_rows: np.ndarray,
+    needs_normal: np.ndarray,
+    tau: np.ndarray,
+    wrench: np.ndarray,
+    near_count: np.ndarray,
+) -> int:
+    """τ_c and the object's wrench at (q, v) in one call: the forces of an RK4 stage.
+
+    :func:`placements_kernel`, :func:`jacobian_kernel`, :func:`narrow_phase_kernel` and
+    :func:`contact_kernel` in sequence, with the free object's end-face frame and centre
+    taken from the same placements: what :meth:`hrsm.contact.ContactModel.evaluate` computes
+    for the closed-form narrow phase, without Pinocchio's data or a Python record.
+
+    Args:
+        q: World configuration, (nq,).
+        v: World velocity, (nv,).
+        quaternions: First index of every quaternion in q, (n,) int.
+        parents: As for :func:`placements_kernel`.
+        kinds: As for :func:`placements_kernel`.
+        idx_q: As for :func:`placements_kernel`.
+        idx_v: As for :func:`jacobian_kernel`.
+        joint_rotation: As for :func:`placements_kernel`.
+        joint_translation: As for :func:`placements_kernel`.
+        rotation: Work array, (njoints, 3, 3).
+        translation: Work array, (njoints, 3).
+        jacobian: Work array, (6, nv): the world-frame Jacobian at q.
+        geometry_joint: As for :func:`narrow_phase_kernel`.
+        geometry_axis_local: As for :func:`narrow_phase_kernel`.
+        geometry_centre_local: As for :func:`narrow_phase_kernel`.
+        half_lengths: As for :func:`narrow_phase_kernel`.
+        pair_geometries: As for :func:`narrow_phase_kernel`.
+        pair_radii: As for :func:`narrow_phase_kernel`.
+        pair_cylinder: As for :func:`narrow_phase_kernel`.
+        pair_coal: As for :func:`narrow_phase_kernel`.
+        margin: Contact margin in [m].
+        indices: Output, as for :func:`narrow_phase_kernel`.
+        distances: Output, as for :func:`narrow_phase_kernel`.
+        points_link: Output, as for :func:`narrow_phase_kernel`.
+        points_other: Output, as for :func:`narrow_phase_kernel`.
+        normals: Output, as for :func:`narrow_phase_kernel`.
+        hand_back: Work array of :func:`narrow_phase_kernel`, (n_pairs,) int.
+        fixed: Work array (n_pairs,) bool (no normal is repaired here).
+        relative_support: As for :func:`contact_kernel`.
+        link_radius: As for :func:`contact_kernel`.
+        laws: As for :func:`contact_kernel`.
+        on_object: As for :func:`contact_kernel`.
+        object_pairs: The pairs whose other body is the free object, (m,) int.
+        object_geometry: The object's geometry index, or −1 without a free object.
+        face_axis: As for :func:`contact_kernel`; the object's rows are written here from
+            its placement.
+        face_centre: Likewise.
+        face_threshold: As for :func:`contact_kernel`.
+        stored_speed: As for :func:`contact_kernel`.
+        impact_speed_floor: Floor on δ̇⁽⁻⁾ in [m/s].
+        regularisation_velocity: v_ε of the friction law in [m/s].
+        object_centre: Output, the object's centre in [m], (3,).
+        rows: Output, as for :func:`contact_kernel`, (n_pairs, 22).
+        contact_rows: Output, as for :func:`contact_kernel`, (n_pairs,) int.
+        needs_normal: Work array of :func:`contact_kernel`, (n_pairs,) bool.
+        tau: Output, τ_c, (nv,).
+        wrench: Output, the object's contact force and moment about its centre, (6,).
+        near_count: Output, (1,) int: the number k of pairs within the margin (the first k
+            rows of ``indices`` ... ``normals``; rows[:n] and contact_rows[:n] index them).
+
+    Returns:
+        The number of contacts n ≥ 0, or :data:`STAGE_HAND_BACK` when the caller must take
+        the full path (:meth:`ContactModel.evaluate`): q or v is not finite, a quaternion
+        is not unit to 1e-6, a pair needs coal, or a contact normal may be degenerate.
+    """
+    total = 0.0
+    for i in range(q.shape[0]):
+        total += q[i] * q[i]
+    for i in range(v.shape[0]):
+        total += v[i] * v[i]
+    if not math.isfinite(total):
+        return STAGE_HAND_BACK
+    for k in range(quaternions.shape[0]):
+        i = quaternions[k]
+        norm = q[i] * q[i] + q[i + 1] * q[i + 1] + q[i + 2] * q[i + 2] + q[i + 3] * q[i + 3]
+        if abs(norm - 1.0) > 1e-6:  # as pin.isNormalized(model, q, 1e-6) would refuse
+            return STAGE_HAND_BACK
+    placements_kernel(
+        q, parents, kinds, idx_q, joint_rotation, joint_translation, rotation, translation
+    )
+    k, h = narrow_phase_kernel(
+        rotation,
+        translation,
+        geometry_joint,
+        geometry_axis_local,
+        geometry_centre_local,
+        half_lengths,
+        pair_geometries,
+        pair_radii,
+        pair_cylinder,
+        pair_coal,
+        margin,
+        indices,
+        distances,
+        points_link,
+        points_other,
+        normals,
+        hand_back,
+    )
+    near_count[0] = k
+    if h > 0:
+        return STAGE_HAND_BACK
+    for j in range(tau.shape[0]):
+        tau[j] = 0.0
+    for j in range(6):
+        wrench[j] = 0.0
+    if k == 0:
+        return 0
+    jacobian_kernel(rotation, translation, kinds, idx_v, jacobian)
+    if object_geometry >= 0:
+        j = geometry_joint[object_geometry]
+        for r in range(3):
+            axis = 0.0
+            centre = translation[j, r]
+            for m in range(3):
+                axis += rotation[j, r, m] * geometry_axis_local[object_geometry, m]
+                centre += rotation[j, r, m] * geometry_centre_local[object_geometry, m]
+            for p in range(object_pairs.shape[0]):
+                face_axis[object_pairs[p], r] = axis
+                face_centre[object_pairs[p], r] = centre
+            object_centre[r] = translation[j, r]
+    for r in range(k):
+        fixed[r] = False
+    n = contact_kernel(
+        indices[:k],
+        distances[:k],
+        points_link[:k],
+        points_other[:k],
+        normals[:k],
+        fixed[:k],
+        jacobian,
+        v,
+        relative_support,
+        link_radius,
+        laws,
+        on_object,
+        face_axis,
+        face_centre,
+        face_threshold,
+        stored_speed,
+        impact_speed_floor,
+        regularisation_velocity,
+        object_centre,
+        rows,
+        contact_rows,
+        needs_normal,
+        tau,
+        wrench,
+    )
+    if n < 0:
+        return STAGE_HAND_BACK
+    return n

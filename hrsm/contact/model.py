@@ -48,7 +48,15 @@ from hrsm.contact.geometry import (
     PairDistance,
     contact_normal,
 )
-from hrsm.contact.kernel import LAW_COLUMNS, ROW_COLUMNS, contact_kernel
+from hrsm.contact.kernel import (
+    JOINT_FREE_FLYER,
+    JOINT_SPHERICAL,
+    LAW_COLUMNS,
+    ROW_COLUMNS,
+    STAGE_HAND_BACK,
+    contact_kernel,
+    stage_contact_kernel,
+)
 from hrsm.contact.normal_force import IMPACT_SPEED_FLOOR
 from hrsm.contact.stiffness import hertz_stiffness, self_contact_material
 from hrsm.errors import InvalidParameterError
@@ -336,6 +344,74 @@ class ContactModel:
                 np.zeros(0, dtype=np.int64),
             )
         )
+        self._tabulate_stage(world)
+
+    def _tabulate_stage(self, world: World) -> None:
+        """The arguments of :func:`hrsm.contact.kernel.stage_contact_kernel` (the lean path).
+
+        Tables shared with the geometry's compiled narrow phase, work arrays of this model's
+        own. None with coal's narrow phase (:meth:`stage_forces` then evaluates).
+        """
+        geometry = self.geometry
+        self._object_force = self._wrench[:3]
+        if geometry.narrow_phase == "coal":
+            self._stage_arguments: tuple | None = None
+            return
+        model = world.model
+        n_pairs = len(geometry.pairs)
+        quaternions = [
+            int(model.joints[i].idx_q) + (3 if kind == JOINT_FREE_FLYER else 0)
+            for i, kind in enumerate(geometry._kinds.tolist())
+            if i > 0 and kind in (JOINT_SPHERICAL, JOINT_FREE_FLYER)
+        ]
+        idx_v = [0] + [int(model.joints[i].idx_v) for i in range(1, model.njoints)]
+        self._stage_jacobian = np.zeros((6, model.nv))
+        # the pairs within the margin: indices, distances, witness points, normals
+        self._stage_near = (
+            np.empty(n_pairs, dtype=np.int64),
+            np.empty(n_pairs),
+            np.empty((n_pairs, 3)),
+            np.empty((n_pairs, 3)),
+            np.empty((n_pairs, 3)),
+        )
+        object_geometry = -1 if self._object_geometry is None else int(self._object_geometry)
+        self._stage_arguments = (
+            np.array(quaternions, dtype=np.int64),
+            geometry._parents,
+            geometry._kinds,
+            geometry._idx_q,
+            np.array(idx_v, dtype=np.int64),
+            geometry._joint_rotation,
+            geometry._joint_translation,
+            np.empty((model.njoints, 3, 3)),
+            np.empty((model.njoints, 3)),
+            self._stage_jacobian,
+            geometry._geometry_joint,
+            geometry._axis_local,
+            geometry._centre_local,
+            geometry._half_lengths,
+            geometry._pair_geometries,
+            geometry._pair_radii,
+            geometry._pair_cylinder,
+            geometry._pair_coal,
+            geometry.margin,
+            *self._stage_near,
+            np.empty(n_pairs, dtype=np.int64),
+            np.zeros(n_pairs, dtype=bool),
+            geometry.relative_support,
+            self._link_radius,
+            self._laws,
+            self._on_object,
+            self._object_pairs.astype(np.int64),
+            object_geometry,
+            self._face_axis,
+            self._face_centre,
+            self._face_threshold,
+        )
+        self._near_count = np.zeros(1, dtype=np.int64)
+        self._stage_rows = np.empty((n_pairs, len(ROW_COLUMNS)))
+        self._stage_contact_rows = np.empty(n_pairs, dtype=np.int64)
+        self._stage_needs_normal = np.empty(n_pairs, dtype=bool)
 
     # ---------------------------------------------------------------- memory
     @property
@@ -364,6 +440,95 @@ class ContactModel:
         return self._stored
 
     # ---------------------------------------------------------------- evaluation
+    def stage_forces(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """τ_c and the object's contact force at (q, v), read from the committed memory.
+
+        The forces :meth:`evaluate` would give (``generalized_force``,
+        ``object_force_world``), without its record or Pinocchio's data: one call of
+        :func:`hrsm.contact.kernel.stage_contact_kernel` for the simulator's intermediate
+        RK4 stages. The states the kernel hands back (a pair for coal, a possibly degenerate
+        normal, an invalid pose) go through :meth:`evaluate`, which also raises its errors.
+        Leaves the geometry's data as it was (the last :meth:`evaluate`'s state).
+
+        Args:
+            q: World configuration, shape (world.nq,), float.
+            v: World velocity, shape (world.nv,), float.
+
+        Returns:
+            (τ_c (nv,), object force [N] (3,)): this model's work arrays, valid until its
+            next call; do not modify them.
+
+        Raises:
+            GeometryError, InvalidStateError, InvalidParameterError: as :meth:`evaluate`.
+        """
+        n = self._stage(q, v)
+        if n >= 0:
+            tau = self._tau
+            if not n or math.isfinite(tau @ tau):
+                return tau, self._object_force
+        # handed back, or a non-finite force (which the full path names)
+        evaluation = self.evaluate(q, v)
+        return evaluation.generalized_force, evaluation.object_force_world
+
+    def _stage(self, q: np.ndarray, v: np.ndarray) -> int:
+        """One :func:`~hrsm.contact.kernel.stage_contact_kernel` call: n ≥ 0, < 0 handed back."""
+        arguments = self._stage_arguments
+        if (
+            arguments is None
+            or q.shape != self.geometry._q_shape
+            or v.shape != self.geometry._v_shape
+        ):
+            return STAGE_HAND_BACK
+        return stage_contact_kernel(
+            q,
+            v,
+            *arguments,
+            self._stored_speeds(self._memory),
+            self.impact_speed_floor,
+            self.friction_regularisation_velocity,
+            self._object_centre,
+            self._stage_rows,
+            self._stage_contact_rows,
+            self._stage_needs_normal,
+            self._tau,
+            self._wrench,
+            self._near_count,
+        )
+
+    def evaluate_lean(self, q: np.ndarray, v: np.ndarray) -> ContactEvaluation:
+        """:meth:`evaluate` at (q, v) from the committed memory, leaving the geometry as it was.
+
+        The same evaluation (to round-off: the kernel's own placements and Jacobian), from
+        one :func:`~hrsm.contact.kernel.stage_contact_kernel` call: the simulator's
+        evaluation of each accepted state. The geometry's Pinocchio data is not refreshed
+        (call :meth:`evaluate` to have ``geometry.data`` at q). States the kernel hands back
+        go through :meth:`evaluate`, which also raises its errors.
+
+        Args:
+            q: World configuration, shape (world.nq,), float.
+            v: World velocity, shape (world.nv,), float.
+        """
+        n = self._stage(q, v)
+        tau = self._tau
+        if n < 0 or (n and not math.isfinite(tau @ tau)):
+            return self.evaluate(q, v)
+        k = int(self._near_count[0])
+        if k == 0:
+            return self._empty(None)
+        indices, distances, links, others, normals = self._stage_near
+        near = NearPairs(
+            indices[:k].copy(),
+            distances[:k].copy(),
+            links[:k].copy(),
+            others[:k].copy(),
+            normals[:k].copy(),
+        )
+        if n == 0:
+            return self._empty(near)
+        return self._evaluation(
+            near, self._stage_rows[:n].copy(), self._stage_contact_rows[:n].copy()
+        )
+
     def evaluate(
         self, q: npt.ArrayLike, v: npt.ArrayLike, memory: ContactMemory | None = None
     ) -> ContactEvaluation:
@@ -449,13 +614,23 @@ class ContactModel:
                 fixed[r] = True
         if n == 0:
             return self._empty(near)
-        table = _frozen(rows[:n])
+        return self._evaluation(near, rows[:n], contact_rows[:n])
+
+    def _evaluation(
+        self, near: NearPairs, rows: np.ndarray, contact_rows: np.ndarray
+    ) -> ContactEvaluation:
+        """The record of n ≥ 1 contacts: the kernel's rows (n, 22), τ_c and wrench (copied).
+
+        Raises:
+            InvalidParameterError: A contact force is not finite.
+        """
+        table = _frozen(rows)
         forces = table[:, 16:19]
         tau = self._tau
         if not math.isfinite(tau @ tau):  # a non-finite force reaches τ_c through its link
             raise InvalidParameterError("forces_world", forces.tolist(), "finite forces [N]")
         touches_object = self._object_geometry is not None and bool(
-            self._on_object[near.indices[contact_rows[:n]]].any()
+            self._on_object[near.indices[contact_rows]].any()
         )
         return _new(
             ContactEvaluation,
@@ -467,10 +642,10 @@ class ContactModel:
             generalized_force=tau.copy(),
             object_force_world=self._wrench[:3].copy() if touches_object else np.zeros(3),
             object_moment_world=self._wrench[3:].copy() if touches_object else np.zeros(3),
-            _pairs=geometry.pairs,
+            _pairs=self.geometry.pairs,
             _near=near,
             _rows=table,
-            _contact_rows=contact_rows[:n],
+            _contact_rows=contact_rows,
         )
 
     def _empty(self, near: NearPairs | None) -> ContactEvaluation:

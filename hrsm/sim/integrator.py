@@ -98,6 +98,22 @@ class ConfigurationRate:
             _quaternion_rate(q[iq + 3 : iq + 7], v[iv + 3 : iv + 6], out[iq + 3 : iq + 7])
         return out
 
+    def kernel_tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The joint tables of :mod:`hrsm.sim.stage_kernel`: this map, compiled.
+
+        Returns:
+            (revolute, spherical, free_flyers, quaternions): (idx_q, idx_v) of each joint of
+            a kind, each (n, 2) int64, and the first index of every quaternion in q, (m,).
+        """
+        pairs = np.stack([self.revolute_q, self.revolute_v], axis=1) if len(self.revolute_q) else []
+        quaternions = [iq for iq, _ in self.spherical] + [iq + 3 for iq, _ in self.free_flyers]
+        return (
+            np.array(pairs, dtype=np.int64).reshape(-1, 2),
+            np.array(self.spherical, dtype=np.int64).reshape(-1, 2),
+            np.array(self.free_flyers, dtype=np.int64).reshape(-1, 2),
+            np.array(quaternions, dtype=np.int64),
+        )
+
     def quaternion_norm_error(self, q: np.ndarray) -> float:
         """Largest |‖quaternion‖ − 1| over the quaternions of q (0 when there are none)."""
         error = 0.0

@@ -66,6 +66,7 @@ from hrsm.sim.contact_summary import LinkContactSummary, summarise_links
 from hrsm.sim.integrator import STAGE_WEIGHTS, ConfigurationRate, integrator_step
 from hrsm.sim.interrupts import interrupt_signal_name, sigterm_as_interrupt
 from hrsm.sim.log import LogBuffer, RunRecord, package_versions
+from hrsm.sim.stage_kernel import configuration_rate_kernel, rk4_combine_kernel, stage_kernel
 from hrsm.validation import all_finite
 
 __all__ = [
@@ -140,6 +141,20 @@ class Simulator:
                     "sensor.link", sensor.link, f"a link in 1..{robot.n_links}"
                 )
         self._rate = ConfigurationRate(world.model)
+        self._rate_tables = self._rate.kernel_tables()
+        self._quaternions = self._rate_tables[-1]
+        # RK4's work arrays: the four stages' rates, a stage's state and its unit-quaternion q
+        self._stage_dq = np.zeros((4, world.nq))
+        self._stage_dv = np.zeros((4, world.nv))
+        self._stage_q = np.zeros(world.nq)
+        self._stage_v = np.zeros(world.nv)
+        self._stage_q_unit = np.zeros(world.nq)
+        # the contact model's lean per-stage forces, when it has them (a model of one's own
+        # may offer only evaluate)
+        self._stage_forces = getattr(contact_model, "stage_forces", None)
+        self._evaluate_state = getattr(contact_model, "evaluate_lean", None) or getattr(
+            contact_model, "evaluate", None
+        )
         # RK4 keeps its in-place stepper; the other schemes go through integrator.py
         self._advance = self._rk4 if self.config.integrator == "rk4" else self._scheme_step
         self._attitude = robot.base_motion is BaseMotion.ATTITUDE
@@ -171,9 +186,13 @@ class Simulator:
         return wrench if wrench.any() else None
 
     def _state_evaluation(self) -> Any:
-        """Contact evaluation at the current state (cached until the state changes)."""
+        """Contact evaluation at the current state (cached until the state changes).
+
+        By the contact model's ``evaluate_lean`` when it has one (the same evaluation
+        without refreshing its geometry's Pinocchio data), else ``evaluate``.
+        """
         if self._evaluation is None and self.contact_model is not None:
-            self._evaluation = self.contact_model.evaluate(self._q, self._v)
+            self._evaluation = self._evaluate_state(self._q, self._v)
         return self._evaluation
 
     def _state_summary(self) -> LinkContactSummary | None:
@@ -203,14 +222,23 @@ class Simulator:
     def _acceleration(
         self, q: np.ndarray, v: np.ndarray, evaluation: Any, disturbance: np.ndarray | None
     ) -> np.ndarray:
-        """v̇ = ABA(q, v, τ_held + τ_contact + τ_disturbance) for one RK4 stage."""
+        """v̇ = ABA(q, v, τ_held + τ_contact + τ_disturbance) for one RK4 stage.
+
+        Without an ``evaluation`` (the intermediate stages) the contact forces come from the
+        contact model's lean ``stage_forces`` (no record built) when it has one.
+        """
         tau = self._stage_tau
         np.copyto(tau, self._tau)
         if self.contact_model is not None:
-            if evaluation is None:
-                evaluation = self.contact_model.evaluate(q, v)
-            tau += evaluation.generalized_force
-            self._stage_object_force = evaluation.object_force_world
+            if evaluation is None and self._stage_forces is not None:
+                generalized_force, object_force = self._stage_forces(q, v)
+            else:
+                if evaluation is None:
+                    evaluation = self.contact_model.evaluate(q, v)
+                generalized_force = evaluation.generalized_force
+                object_force = evaluation.object_force_world
+            tau += generalized_force
+            self._stage_object_force = object_force
         if disturbance is not None:
             # the free-flyer's generalised force is the wrench in the object frame
             rotation = pin.Quaternion(q[self._object_quaternion]).matrix()
@@ -223,43 +251,48 @@ class Simulator:
         """Advance the state by one step; return the largest quaternion-norm error.
 
         Stage 1 reuses the contact evaluation at the current state (also what sensors and
-        checks saw) and commits its contact memory: the state is accepted.
+        checks saw) and commits its contact memory: the state is accepted. The stage
+        arithmetic (rates, stage states, the combination) is compiled
+        (:mod:`hrsm.sim.stage_kernel`, equal to :func:`hrsm.sim.integrator.rk4_step`) into
+        preallocated arrays; each stage then calls ``pinocchio.aba`` once.
         """
         q, v = self._q, self._v
-        rate = self._rate
+        revolute, spherical, free_flyers, quaternions = self._rate_tables
+        dq, dv = self._stage_dq, self._stage_dv
+        q_stage, v_stage, q_unit = self._stage_q, self._stage_v, self._stage_q_unit
         disturbance = self._object_disturbance(t)
         evaluation = self._state_evaluation()
         if evaluation is not None:
             self.contact_model.commit(evaluation.memory)
         impulse = self._object_impulse
-        dq1 = rate(q, v, self._dq[0])
-        dv1 = self._dv[0]
-        dv1[:] = self._acceleration(q, v, evaluation, disturbance)
+        configuration_rate_kernel(q, v, revolute, spherical, free_flyers, dq[0])
+        dv[0] = self._acceleration(q, v, evaluation, disturbance)
         impulse += (dt / 6.0) * self._stage_object_force
-        q2 = q + 0.5 * dt * dq1
-        v2 = v + 0.5 * dt * dv1
-        dq2 = rate(q2, v2, self._dq[1])
-        dv2 = self._dv[1]
-        dv2[:] = self._acceleration(rate.normalised(q2), v2, None, disturbance)
-        impulse += (dt / 3.0) * self._stage_object_force
-        q3 = q + 0.5 * dt * dq2
-        v3 = v + 0.5 * dt * dv2
-        dq3 = rate(q3, v3, self._dq[2])
-        dv3 = self._dv[2]
-        dv3[:] = self._acceleration(rate.normalised(q3), v3, None, disturbance)
-        impulse += (dt / 3.0) * self._stage_object_force
-        q4 = q + dt * dq3
-        v4 = v + dt * dv3
-        dq4 = rate(q4, v4, self._dq[3])
-        dv4 = self._acceleration(rate.normalised(q4), v4, None, disturbance)
-        impulse += (dt / 6.0) * self._stage_object_force
-        q += (dt / 6.0) * (dq1 + 2.0 * dq2 + 2.0 * dq3 + dq4)
-        v += (dt / 6.0) * (dv1 + 2.0 * dv2 + 2.0 * dv3 + dv4)
+        for stage, h, weight in (
+            (1, 0.5 * dt, dt / 3.0),
+            (2, 0.5 * dt, dt / 3.0),
+            (3, dt, dt / 6.0),
+        ):
+            stage_kernel(
+                q,
+                v,
+                dq[stage - 1],
+                dv[stage - 1],
+                h,
+                revolute,
+                spherical,
+                free_flyers,
+                quaternions,
+                q_stage,
+                v_stage,
+                dq[stage],
+                q_unit,
+            )
+            dv[stage] = self._acceleration(q_unit, v_stage, None, disturbance)
+            impulse += weight * self._stage_object_force
         self._evaluation = None
         self._summary = None
-        error = rate.quaternion_norm_error(q)
-        rate.normalise(q)
-        return error
+        return rk4_combine_kernel(q, v, dq, dv, dt, quaternions)
 
     def _scheme_step(self, t: float, dt: float) -> float:
         """:meth:`_rk4` for the integrator ``config.integrator`` of :mod:`hrsm.sim.integrator`."""

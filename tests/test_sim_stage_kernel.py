@@ -1,0 +1,204 @@
+"""The compiled RK4 stage equals its numpy references (1e-12, seeded states).
+
+:mod:`hrsm.sim.stage_kernel` against :class:`hrsm.sim.integrator.ConfigurationRate` and
+:func:`hrsm.sim.integrator.rk4_step`; :meth:`hrsm.contact.ContactModel.stage_forces` and
+:func:`hrsm.contact.kernel.jacobian_kernel` against :meth:`ContactModel.evaluate` and
+Pinocchio's ``data.J``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.testing as npt
+import pinocchio as pin
+import pytest
+
+from hrsm.contact import ContactModel
+from hrsm.contact.kernel import jacobian_kernel, placements_kernel
+from hrsm.model import Robot
+from hrsm.model.world import Cylinder, FreeObject, World
+from hrsm.sim.integrator import ConfigurationRate, rk4_step
+from hrsm.sim.stage_kernel import (
+    configuration_rate_kernel,
+    normalise_kernel,
+    rk4_combine_kernel,
+    stage_kernel,
+)
+from tests.test_contact_world import SCENES
+
+TOLERANCE = 1e-12
+
+
+def _world() -> World:
+    """Attitude base (spherical joint) and a free object (free-flyer): every joint kind."""
+    robot = Robot.paper(2, "attitude")
+    cylinder = Cylinder("object", 0.2, 0.8, center=(-0.27, 0.6 + 0.2 * 19.5, 0.0))
+    return World(robot, free_object=FreeObject(cylinder, mass=100.0))
+
+
+def _state(world: World, rng: np.random.Generator, unit: bool = True) -> tuple:
+    q = pin.randomConfiguration(world.model, -np.ones(world.nq), np.ones(world.nq))
+    if not unit:  # an RK4 stage state: quaternions off unit by O(dt)
+        q = q + rng.normal(scale=1e-3, size=world.nq)
+    return q, rng.normal(size=world.nv)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_compiled_rate_equals_the_reference(seed: int) -> None:
+    world = _world()
+    rate = ConfigurationRate(world.model)
+    tables = rate.kernel_tables()
+    assert [len(t) for t in tables[1:3]] == [1, 1], "one spherical and one free-flyer joint"
+    rng = np.random.default_rng(seed)
+    q, v = _state(world, rng, unit=False)
+    expected = rate(q, v, np.empty(world.nq))
+    actual = np.full(world.nq, np.nan)
+    configuration_rate_kernel(q, v, *tables[:3], actual)
+    npt.assert_allclose(actual, expected, rtol=0, atol=TOLERANCE, err_msg="q̇")
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_compiled_normalise_equals_the_reference(seed: int) -> None:
+    world = _world()
+    rate = ConfigurationRate(world.model)
+    q, _ = _state(world, np.random.default_rng(seed), unit=False)
+    expected = q.copy()
+    error = rate.quaternion_norm_error(expected)
+    rate.normalise(expected)
+    actual = q.copy()
+    assert abs(normalise_kernel(actual, rate.kernel_tables()[3]) - error) <= TOLERANCE
+    assert error > 1e-6, "the seeded state should be off unit"
+    npt.assert_allclose(actual, expected, rtol=0, atol=TOLERANCE)
+
+
+def _model_acceleration(world: World):
+    model, data = world.model, world.model.createData()
+    tau = np.linspace(-1.0, 1.0, world.nv)
+
+    def acceleration(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return pin.aba(model, data, q, v, tau)
+
+    return acceleration
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_compiled_rk4_step_equals_the_reference(seed: int) -> None:
+    """Stages and combination of the compiled kernels, one step: equal to rk4_step."""
+    world = _world()
+    rate = ConfigurationRate(world.model)
+    revolute, spherical, free_flyers, quaternions = rate.kernel_tables()
+    acceleration = _model_acceleration(world)
+    q, v = _state(world, np.random.default_rng(seed))
+    dt = 0.05  # long enough that RK4 moves the quaternions off unit measurably
+    q_expected, v_expected = rk4_step(rate, q, v, acceleration, dt, normalise=False)
+    error_expected = rate.quaternion_norm_error(q_expected)
+    rate.normalise(q_expected)
+
+    dq, dv = np.zeros((4, world.nq)), np.zeros((4, world.nv))
+    q_stage, v_stage, q_unit = np.zeros(world.nq), np.zeros(world.nv), np.zeros(world.nq)
+    configuration_rate_kernel(q, v, revolute, spherical, free_flyers, dq[0])
+    dv[0] = acceleration(q, v)
+    for stage, h in ((1, 0.5 * dt), (2, 0.5 * dt), (3, dt)):
+        stage_kernel(
+            q, v, dq[stage - 1], dv[stage - 1], h, revolute, spherical, free_flyers,
+            quaternions, q_stage, v_stage, dq[stage], q_unit,
+        )  # fmt: skip
+        npt.assert_allclose(q_unit, rate.normalised(q_stage), rtol=0, atol=TOLERANCE)
+        dv[stage] = acceleration(q_unit, v_stage)
+    q_actual, v_actual = q.copy(), v.copy()
+    error = rk4_combine_kernel(q_actual, v_actual, dq, dv, dt, quaternions)
+    assert error > 0.0, "RK4 leaves the quaternions slightly off unit before renormalising"
+    assert abs(error - error_expected) <= TOLERANCE
+    npt.assert_allclose(q_actual, q_expected, rtol=0, atol=TOLERANCE, err_msg="q")
+    npt.assert_allclose(v_actual, v_expected, rtol=0, atol=TOLERANCE, err_msg="v")
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_compiled_jacobian_equals_pinocchio(seed: int) -> None:
+    world = _world()
+    model, data = world.model, world.model.createData()
+    q, _ = _state(world, np.random.default_rng(seed))
+    pin.computeJointJacobians(model, data, q)
+    geometry = ContactModel(world).geometry
+    rotation = np.empty((model.njoints, 3, 3))
+    translation = np.empty((model.njoints, 3))
+    placements_kernel(
+        q, geometry._parents, geometry._kinds, geometry._idx_q, geometry._joint_rotation,
+        geometry._joint_translation, rotation, translation,
+    )  # fmt: skip
+    idx_v = np.array([0] + [model.joints[i].idx_v for i in range(1, model.njoints)])
+    jacobian = np.full((6, model.nv), np.nan)
+    jacobian_kernel(rotation, translation, geometry._kinds, idx_v, jacobian)
+    npt.assert_allclose(jacobian, data.J, rtol=0, atol=TOLERANCE)
+
+
+@pytest.mark.parametrize("scene", sorted(SCENES))
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_stage_forces_equal_the_evaluation(scene: str, seed: int) -> None:
+    """The lean per-stage forces are evaluate()'s, read from the same committed memory."""
+    world, q = SCENES[scene]()
+    model = ContactModel(world)
+    rng = np.random.default_rng(seed)
+    model.commit(model.evaluate(q, rng.normal(scale=0.1, size=world.nv)).memory)
+    v = rng.normal(scale=0.1, size=world.nv)
+    tau, object_force = (array.copy() for array in model.stage_forces(q, v))
+    evaluation = model.evaluate(q, v)
+    assert evaluation.contacts, f"{scene}: the scene should touch"
+    assert np.abs(tau).max() > 0.0
+    scale = max(1.0, float(np.abs(evaluation.generalized_force).max()))
+    npt.assert_allclose(
+        tau, evaluation.generalized_force, rtol=0, atol=TOLERANCE * scale, err_msg="τ_c"
+    )
+    npt.assert_allclose(object_force, evaluation.object_force_world, rtol=0, atol=TOLERANCE * scale)
+
+
+def test_stage_forces_hand_invalid_states_to_evaluate() -> None:
+    """A non-finite pose raises what evaluate raises (the simulator's divergence stop)."""
+    world, q = SCENES["wrap"]()
+    model = ContactModel(world)
+    q = q.copy()
+    q[3] = np.nan
+    with pytest.raises(Exception) as stage_error:
+        model.stage_forces(q, np.zeros(world.nv))
+    with pytest.raises(Exception) as evaluate_error:
+        model.evaluate(q, np.zeros(world.nv))
+    assert type(stage_error.value) is type(evaluate_error.value)
+    assert str(stage_error.value) == str(evaluate_error.value)
+
+
+@pytest.mark.parametrize("scene", sorted(SCENES))
+@pytest.mark.parametrize("seed", [0, 1])
+def test_lean_evaluation_equals_the_evaluation(scene: str, seed: int) -> None:
+    """evaluate_lean (one compiled call, the simulator's state evaluation) is evaluate's."""
+    world, q = SCENES[scene]()
+    model = ContactModel(world)
+    rng = np.random.default_rng(seed)
+    model.commit(model.evaluate(q, rng.normal(scale=0.1, size=world.nv)).memory)
+    v = rng.normal(scale=0.1, size=world.nv)
+    lean = model.evaluate_lean(q, v)
+    full = model.evaluate(q, v)
+    assert full.contacts, f"{scene}: the scene should touch"
+    assert [c.pair for c in lean.contacts] == [c.pair for c in full.contacts]
+    assert [d.pair for d in lean.nearby] == [d.pair for d in full.nearby]
+    assert lean.memory.pairs == full.memory.pairs
+    scale = max(1.0, float(np.abs(full.forces_world).max()))
+    for name in (
+        "stiffness",
+        "impact_speeds",
+        "normal_forces",
+        "friction_forces",
+        "forces_world",
+        "generalized_force",
+        "object_force_world",
+        "object_moment_world",
+    ):
+        npt.assert_allclose(
+            getattr(lean, name), getattr(full, name), rtol=0, atol=TOLERANCE * scale, err_msg=name
+        )
+    for mine, theirs in zip(lean.contacts, full.contacts, strict=True):
+        for name in ("point_world", "normal_world", "tangential_velocity_world"):
+            npt.assert_allclose(
+                getattr(mine, name), getattr(theirs, name), rtol=0, atol=TOLERANCE, err_msg=name
+            )
+        assert abs(mine.depth - theirs.depth) <= TOLERANCE
+    assert abs(lean.max_depth - full.max_depth) <= TOLERANCE
