@@ -4,7 +4,8 @@ The setting: scenario 1's arm (fixed base) with joints 7–10 bent so that links
 a 0.25 m truss with 1 mm penetration (5 touching pairs, 276 link-link and 24 link-truss pairs
 tested). Measured in the same run:
 
-    * hrsm's physics step (RK4: four contact evaluations and four ABA calls);
+    * hrsm's physics step (RK4: four contact evaluations and four ABA calls), in the steady
+      state of a run (see :func:`run`);
     * the C++ floor: four × (``pin.aba`` + ``pin.computeDistances`` over all pairs), the
       work an RK4 step cannot avoid, called straight from Python;
     * MuJoCo's ``mj_step`` on the same chain loaded from ``urdf/`` with the same truss
@@ -15,12 +16,14 @@ tested). Measured in the same run:
 
 from __future__ import annotations
 
+import statistics
+import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
-from benchmarks.timing import time_call
 from hrsm.contact import ContactModel
 from hrsm.control import JointPDController
 from hrsm.model import Robot, paper_urdf_path
@@ -76,9 +79,56 @@ def _mujoco_step(world: World, q: np.ndarray, integrator: str = "RK4") -> tuple[
     return step, contacts
 
 
+def interleaved(functions: dict[str, Callable[[], Any]], repeats: int) -> dict[str, list[float]]:
+    """Per-call times [µs] of each function over ``repeats`` rounds of one batch each.
+
+    The batches of every function alternate within each round, so a ratio taken round by
+    round compares calls made under the same load (the machine may be shared).
+    """
+    numbers = {}
+    for name, function in functions.items():
+        for _ in range(3):
+            function()
+        start, count = time.perf_counter(), 0
+        while time.perf_counter() - start < 0.01:
+            function()
+            count += 1
+        numbers[name] = max(count, 1)
+    per_call: dict[str, list[float]] = {name: [] for name in functions}
+    for _ in range(repeats):
+        for name, function in functions.items():
+            number = numbers[name]
+            start = time.perf_counter()
+            for _ in range(number):
+                function()
+            per_call[name].append((time.perf_counter() - start) / number * 1e6)
+    return per_call
+
+
+def _timing(samples: list[float]) -> dict[str, float]:
+    return {
+        "median_us": statistics.median(samples),
+        "min_us": min(samples),
+        "max_us": max(samples),
+        "repeats": len(samples),
+    }
+
+
+def _ratio(numerator: list[float], denominator: list[float]) -> float:
+    """Median over rounds of the round's ratio (interleaved batches)."""
+    return statistics.median(a / b for a, b in zip(numerator, denominator, strict=True))
+
+
 def run(quick: bool = False) -> dict[str, Any]:
-    """Time the step, the floor and MuJoCo; measure a closed-loop real-time factor."""
-    repeats = 5 if quick else 9
+    """Time the step, the floor and MuJoCo, interleaved; measure a closed-loop real-time factor.
+
+    The step is timed in the steady state of a run: each call is one :meth:`Simulator.step`
+    from the wrap at rest, after which the state is written back into the arrays ``step``
+    returns (so the next step evaluates the contacts at the same state anew, as MuJoCo's
+    case resets ``qpos``/``qvel``). A full ``reset`` per call would also time the sensors'
+    random generator and the first evaluation's cold caches, which a run does not pay.
+    """
+    repeats = 7 if quick else 21
     world, q = wrapped_world()
     contact = ContactModel(world)
     evaluation = contact.evaluate(q, np.zeros(world.nv))
@@ -88,10 +138,12 @@ def run(quick: bool = False) -> dict[str, Any]:
     inertia = np.diag(robot.mass_matrix(target))
     controller = JointPDController(target, kp=4.0 * inertia, kd=4.0 * inertia)
     simulator = Simulator(world, controller, SimulationConfig(), contact_model=contact)
+    simulator.reset(q)
 
     def physics_step() -> None:
-        simulator.reset(q)
-        simulator.step()
+        state_q, state_v = simulator.step()
+        state_q[:] = q
+        state_v[:] = 0.0
 
     model, data = world.model, world.data
     geometry_model, geometry_data = world.geometry_model, world.geometry_data
@@ -103,33 +155,31 @@ def run(quick: bool = False) -> dict[str, Any]:
             pin.computeDistances(model, data, geometry_model, geometry_data, q)
             pin.aba(model, data, q, v, tau)
 
-    def reset_only() -> None:
-        simulator.reset(q)
-
-    step = time_call(physics_step, repeats=repeats)
-    reset = time_call(reset_only, repeats=repeats)
-    step_us = step["median_us"] - reset["median_us"]
-    floor = time_call(cpp_floor, repeats=repeats)
+    functions: dict[str, Callable[[], Any]] = {"step": physics_step, "floor": cpp_floor}
+    contacts = None
+    for integrator, key in (("RK4", "mujoco_step"), ("IMPLICITFAST", "mujoco_implicitfast_step")):
+        mujoco_case = _mujoco_step(world, q, integrator)
+        if mujoco_case is not None:
+            functions[key], contacts = mujoco_case
+    samples = interleaved(functions, repeats)
+    step = _timing(samples["step"])
     result: dict[str, Any] = {
         "touching_pairs": touching,
         "pairs": len(geometry_model.collisionPairs),
         "physics_step": step,
-        "reset_overhead": reset,
-        "physics_step_us": step_us,
-        "cpp_floor": floor,
-        "physics_step_over_cpp_floor": step_us / floor["median_us"],
+        "physics_step_us": step["median_us"],
+        "cpp_floor": _timing(samples["floor"]),
+        "physics_step_over_cpp_floor": _ratio(samples["step"], samples["floor"]),
+        "interleaved_rounds": repeats,
     }
-    for integrator, key, ratio in (
-        ("RK4", "mujoco_step", "physics_step_over_mujoco"),
-        ("IMPLICITFAST", "mujoco_implicitfast_step", "physics_step_over_mujoco_implicitfast"),
+    for key, ratio in (
+        ("mujoco_step", "physics_step_over_mujoco"),
+        ("mujoco_implicitfast_step", "physics_step_over_mujoco_implicitfast"),
     ):
-        mujoco_case = _mujoco_step(world, q, integrator)
-        if mujoco_case is not None:
-            mujoco_step, contacts = mujoco_case
-            timing = time_call(mujoco_step, repeats=repeats)
-            result[key] = timing
+        if key in samples:
+            result[key] = _timing(samples[key])
             result["mujoco_contacts"] = contacts
-            result[ratio] = step_us / timing["median_us"]
+            result[ratio] = _ratio(samples["step"], samples[key])
     duration = 1.0 if quick else 10.0
     closed_loop = simulator.run(q, duration=duration, progress=False)
     result["closed_loop_duration_s"] = duration
@@ -148,7 +198,7 @@ def table(result: dict[str, Any]) -> list[str]:
     step = result["physics_step"]
     rows.append(
         f"| hrsm physics step (RK4, 4 contact evaluations) | {result['physics_step_us']:.1f} "
-        f"({step['min_us']:.1f}–{step['max_us']:.1f}, incl. reset) | 1 |"
+        f"({step['min_us']:.1f}–{step['max_us']:.1f}) | 1 |"
     )
     floor = result["cpp_floor"]
     rows.append(
@@ -170,6 +220,11 @@ def table(result: dict[str, Any]) -> list[str]:
             f"{mj['median_us']:.1f} ({mj['min_us']:.1f}–{mj['max_us']:.1f}) "
             f"| step / MuJoCo = {result['physics_step_over_mujoco_implicitfast']:.2f} |"
         )
+    rows.append("")
+    rows.append(
+        f"Ratios: median over {result['interleaved_rounds']} rounds of interleaved batches "
+        "(each round times every case under the same load)."
+    )
     rows.append("")
     rows.append(
         f"Closed loop (joint PD holding the wrap, contacts on, "

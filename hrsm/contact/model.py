@@ -432,11 +432,12 @@ class ContactModel:
     def _stored_speeds(self, memory: ContactMemory) -> np.ndarray:
         """δ̇⁽⁻⁾ of every pair by index (``_NO_SPEED`` where none), cached per memory."""
         if memory is not self._stored_for:
-            stored = np.full(len(self.geometry.pairs), _NO_SPEED)
+            stored = self._stored  # rewritten in place: the kernels read it within a call
+            stored.fill(_NO_SPEED)
             speeds = memory.impact_speeds
             if speeds:
                 stored[list(speeds)] = list(speeds.values())
-            self._stored, self._stored_for = stored, memory
+            self._stored_for = memory
         return self._stored
 
     # ---------------------------------------------------------------- evaluation

@@ -228,7 +228,6 @@ class Simulator:
         contact model's lean ``stage_forces`` (no record built) when it has one.
         """
         tau = self._stage_tau
-        np.copyto(tau, self._tau)
         if self.contact_model is not None:
             if evaluation is None and self._stage_forces is not None:
                 generalized_force, object_force = self._stage_forces(q, v)
@@ -237,8 +236,10 @@ class Simulator:
                     evaluation = self.contact_model.evaluate(q, v)
                 generalized_force = evaluation.generalized_force
                 object_force = evaluation.object_force_world
-            tau += generalized_force
+            np.add(self._tau, generalized_force, out=tau)
             self._stage_object_force = object_force
+        else:
+            np.copyto(tau, self._tau)
         if disturbance is not None:
             # the free-flyer's generalised force is the wrench in the object frame
             rotation = pin.Quaternion(q[self._object_quaternion]).matrix()
@@ -264,10 +265,12 @@ class Simulator:
         evaluation = self._state_evaluation()
         if evaluation is not None:
             self.contact_model.commit(evaluation.memory)
-        impulse = self._object_impulse
+        # the object's impulse Σ b_i h F_i (no object: its force is always zero)
+        impulse = self._object_impulse if self.world.free_object is not None else None
         configuration_rate_kernel(q, v, revolute, spherical, free_flyers, dq[0])
         dv[0] = self._acceleration(q, v, evaluation, disturbance)
-        impulse += (dt / 6.0) * self._stage_object_force
+        if impulse is not None:
+            impulse += (dt / 6.0) * self._stage_object_force
         for stage, h, weight in (
             (1, 0.5 * dt, dt / 3.0),
             (2, 0.5 * dt, dt / 3.0),
@@ -289,7 +292,8 @@ class Simulator:
                 q_unit,
             )
             dv[stage] = self._acceleration(q_unit, v_stage, None, disturbance)
-            impulse += weight * self._stage_object_force
+            if impulse is not None:
+                impulse += weight * self._stage_object_force
         self._evaluation = None
         self._summary = None
         return rk4_combine_kernel(q, v, dq, dv, dt, quaternions)
