@@ -750,7 +750,8 @@ def stage_contact_kernel(
     Returns:
         The number of contacts n ≥ 0, or :data:`STAGE_HAND_BACK` when the caller must take
         the full path (:meth:`ContactModel.evaluate`): q or v is not finite, a quaternion
-        is not unit to 1e-6, a pair needs coal, or a contact normal may be degenerate.
+        is not unit to 1e-6, a pair needs coal, a contact normal may be degenerate, or τ_c
+        is not finite.
     """
     total = 0.0
     for i in range(q.shape[0]):
@@ -837,5 +838,10 @@ def stage_contact_kernel(
         wrench,
     )
     if n < 0:
+        return STAGE_HAND_BACK
+    total = 0.0
+    for j in range(tau.shape[0]):
+        total += tau[j] * tau[j]
+    if not math.isfinite(total):  # a non-finite force: the full path names it
         return STAGE_HAND_BACK
     return n

@@ -354,6 +354,8 @@ class ContactModel:
         """
         geometry = self.geometry
         self._object_force = self._wrench[:3]
+        self._q_shape = (world.nq,)
+        self._v_shape = (world.nv,)
         if geometry.narrow_phase == "coal":
             self._stage_arguments: tuple | None = None
             return
@@ -462,23 +464,38 @@ class ContactModel:
         Raises:
             GeometryError, InvalidStateError, InvalidParameterError: as :meth:`evaluate`.
         """
-        n = self._stage(q, v)
-        if n >= 0:
-            tau = self._tau
-            if not n or math.isfinite(tau @ tau):
-                return tau, self._object_force
-        # handed back, or a non-finite force (which the full path names)
+        arguments = self._stage_arguments
+        memory = self._memory
+        if (
+            arguments is not None
+            and q.shape == self._q_shape
+            and v.shape == self._v_shape
+            and stage_contact_kernel(
+                q,
+                v,
+                *arguments,
+                self._stored if memory is self._stored_for else self._stored_speeds(memory),
+                self.impact_speed_floor,
+                self.friction_regularisation_velocity,
+                self._object_centre,
+                self._stage_rows,
+                self._stage_contact_rows,
+                self._stage_needs_normal,
+                self._tau,
+                self._wrench,
+                self._near_count,
+            )
+            >= 0
+        ):
+            return self._tau, self._object_force
+        # handed back: the full path (which also raises the errors)
         evaluation = self.evaluate(q, v)
         return evaluation.generalized_force, evaluation.object_force_world
 
     def _stage(self, q: np.ndarray, v: np.ndarray) -> int:
         """One :func:`~hrsm.contact.kernel.stage_contact_kernel` call: n ≥ 0, < 0 handed back."""
         arguments = self._stage_arguments
-        if (
-            arguments is None
-            or q.shape != self.geometry._q_shape
-            or v.shape != self.geometry._v_shape
-        ):
+        if arguments is None or q.shape != self._q_shape or v.shape != self._v_shape:
             return STAGE_HAND_BACK
         return stage_contact_kernel(
             q,
@@ -510,8 +527,7 @@ class ContactModel:
             v: World velocity, shape (world.nv,), float.
         """
         n = self._stage(q, v)
-        tau = self._tau
-        if n < 0 or (n and not math.isfinite(tau @ tau)):
+        if n < 0:
             return self.evaluate(q, v)
         k = int(self._near_count[0])
         if k == 0:
@@ -641,8 +657,8 @@ class ContactModel:
             friction_forces=table[:, 19:22],
             forces_world=forces,
             generalized_force=tau.copy(),
-            object_force_world=self._wrench[:3].copy() if touches_object else np.zeros(3),
-            object_moment_world=self._wrench[3:].copy() if touches_object else np.zeros(3),
+            object_force_world=self._wrench[:3].copy() if touches_object else self._zeros[3],
+            object_moment_world=self._wrench[3:].copy() if touches_object else self._zeros[3],
             _pairs=self.geometry.pairs,
             _near=near,
             _rows=table,
