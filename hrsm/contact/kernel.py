@@ -48,6 +48,7 @@ __all__ = [
     "numba_cache_dir",
     "placements_kernel",
     "stage_contact_kernel",
+    "stage_work_arrays",
 ]
 
 
@@ -845,3 +846,285 @@ def stage_contact_kernel(
     if not math.isfinite(total):  # a non-finite force: the full path names it
         return STAGE_HAND_BACK
     return n
+
+
+# Packed arguments of stage_contact_kernel: numba unboxes every array argument on each call
+# (~0.1 µs apiece, ~5 µs for its 47 arguments against ~7 µs of work), so the simulator's
+# four calls a step pass the constant tables and the work arrays as a few flat buffers.
+#: Header of the packed integer table: njoints, ngeoms, n_pairs, n_object_pairs,
+#: n_quaternions, the object's geometry index (−1 without one).
+_HEADER = 6
+
+
+def pack_stage_tables(
+    parents: np.ndarray,
+    kinds: np.ndarray,
+    idx_q: np.ndarray,
+    idx_v: np.ndarray,
+    geometry_joint: np.ndarray,
+    pair_geometries: np.ndarray,
+    object_pairs: np.ndarray,
+    quaternions: np.ndarray,
+    object_geometry: int,
+    pair_cylinder: np.ndarray,
+    pair_coal: np.ndarray,
+    on_object: np.ndarray,
+    joint_rotation: np.ndarray,
+    joint_translation: np.ndarray,
+    geometry_axis_local: np.ndarray,
+    geometry_centre_local: np.ndarray,
+    half_lengths: np.ndarray,
+    pair_radii: np.ndarray,
+    relative_support: np.ndarray,
+    link_radius: np.ndarray,
+    laws: np.ndarray,
+    face_threshold: np.ndarray,
+    margin: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The constant tables of :func:`stage_contact_kernel` as three flat arrays (copies).
+
+    Every argument is as for :func:`stage_contact_kernel` (``object_pairs`` and
+    ``object_geometry`` included), packed in this order.
+
+    Returns:
+        (ints, flags, floats) for :func:`packed_stage_contact_kernel`: int64, bool and
+        float64, one dimension each.
+    """
+    header = [
+        len(parents),
+        len(geometry_joint),
+        len(pair_cylinder),
+        len(object_pairs),
+        len(quaternions),
+        object_geometry,
+    ]
+    ints = np.concatenate(
+        [
+            np.asarray(part, dtype=np.int64).reshape(-1)
+            for part in (
+                header,
+                parents,
+                kinds,
+                idx_q,
+                idx_v,
+                geometry_joint,
+                pair_geometries,
+                object_pairs,
+                quaternions,
+            )
+        ]
+    )
+    flags = np.concatenate(
+        [np.asarray(part, dtype=bool).reshape(-1) for part in (pair_cylinder, pair_coal, on_object)]
+    )
+    floats = np.concatenate(
+        [
+            np.asarray(part, dtype=float).reshape(-1)
+            for part in (
+                joint_rotation,
+                joint_translation,
+                geometry_axis_local,
+                geometry_centre_local,
+                half_lengths,
+                pair_radii,
+                relative_support,
+                link_radius,
+                laws,
+                face_threshold,
+                [margin],
+            )
+        ]
+    )
+    return ints, flags, floats
+
+
+def stage_work_arrays(
+    njoints: int, n_pairs: int, nv: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    """The work buffers of :func:`packed_stage_contact_kernel` and named views into them.
+
+    Returns:
+        (work, int_work, bool_work, views): the float64, int64 and bool buffers, and the
+        views ``indices``, ``distances``, ``points_link``, ``points_other``, ``normals``
+        (the near pairs), ``rows``, ``contact_rows``, ``object_centre``, ``tau``,
+        ``wrench``, ``near_count`` (the outputs the caller reads).
+    """
+    sizes = [njoints * 9, njoints * 3, 6 * nv, n_pairs, 3 * n_pairs, 3 * n_pairs, 3 * n_pairs]
+    sizes += [n_pairs * len(ROW_COLUMNS), 3, nv, 6]
+    work = np.zeros(sum(sizes))
+    int_work = np.zeros(3 * n_pairs + 1, dtype=np.int64)
+    bool_work = np.zeros(2 * n_pairs, dtype=bool)
+    offsets = np.cumsum([0, *sizes])
+    names = ("rotation", "translation", "jacobian", "distances", "points_link")
+    names += ("points_other", "normals", "rows", "object_centre", "tau", "wrench")
+    shapes = {
+        "points_link": (n_pairs, 3),
+        "points_other": (n_pairs, 3),
+        "normals": (n_pairs, 3),
+        "rows": (n_pairs, len(ROW_COLUMNS)),
+    }
+    views = {
+        name: work[offsets[i] : offsets[i + 1]].reshape(shapes.get(name, (-1,)))
+        for i, name in enumerate(names)
+    }
+    views["indices"] = int_work[:n_pairs]
+    views["contact_rows"] = int_work[2 * n_pairs : 3 * n_pairs]
+    views["near_count"] = int_work[3 * n_pairs :]
+    return work, int_work, bool_work, views
+
+
+@njit(cache=True)
+def packed_stage_contact_kernel(
+    q: np.ndarray,
+    v: np.ndarray,
+    ints: np.ndarray,
+    flags: np.ndarray,
+    floats: np.ndarray,
+    work: np.ndarray,
+    int_work: np.ndarray,
+    bool_work: np.ndarray,
+    face_axis: np.ndarray,
+    face_centre: np.ndarray,
+    stored_speed: np.ndarray,
+    impact_speed_floor: float,
+    regularisation_velocity: float,
+) -> int:
+    """:func:`stage_contact_kernel` on the buffers of :func:`pack_stage_tables` and friends.
+
+    The views of :func:`pack_stage_tables`' and :func:`stage_work_arrays`' buffers are taken
+    here, in the order they were packed.
+
+    Args:
+        q: World configuration, (nq,).
+        v: World velocity, (nv,).
+        ints: Packed integer tables.
+        flags: Packed boolean tables.
+        floats: Packed float tables.
+        work: Float work buffer (outputs included).
+        int_work: Integer work buffer.
+        bool_work: Boolean work buffer.
+        face_axis: As for :func:`stage_contact_kernel`.
+        face_centre: As for :func:`stage_contact_kernel`.
+        stored_speed: As for :func:`stage_contact_kernel`.
+        impact_speed_floor: As for :func:`stage_contact_kernel`.
+        regularisation_velocity: As for :func:`stage_contact_kernel`.
+
+    Returns:
+        As :func:`stage_contact_kernel`.
+    """
+    nj, ng, npairs = ints[0], ints[1], ints[2]
+    m, nqq, object_geometry = ints[3], ints[4], ints[5]
+    nv = v.shape[0]
+    o = _HEADER
+    parents = ints[o : o + nj]
+    kinds = ints[o + nj : o + 2 * nj]
+    idx_q = ints[o + 2 * nj : o + 3 * nj]
+    idx_v = ints[o + 3 * nj : o + 4 * nj]
+    o += 4 * nj
+    geometry_joint = ints[o : o + ng]
+    o += ng
+    pair_geometries = ints[o : o + 2 * npairs].reshape((npairs, 2))
+    o += 2 * npairs
+    object_pairs = ints[o : o + m]
+    quaternions = ints[o + m : o + m + nqq]
+    pair_cylinder = flags[:npairs]
+    pair_coal = flags[npairs : 2 * npairs]
+    on_object = flags[2 * npairs : 3 * npairs]
+    o = 0
+    joint_rotation = floats[o : o + 9 * nj].reshape((nj, 3, 3))
+    o += 9 * nj
+    joint_translation = floats[o : o + 3 * nj].reshape((nj, 3))
+    o += 3 * nj
+    axis_local = floats[o : o + 3 * ng].reshape((ng, 3))
+    o += 3 * ng
+    centre_local = floats[o : o + 3 * ng].reshape((ng, 3))
+    o += 3 * ng
+    half_lengths = floats[o : o + ng]
+    o += ng
+    pair_radii = floats[o : o + 2 * npairs].reshape((npairs, 2))
+    o += 2 * npairs
+    relative_support = floats[o : o + npairs * nv].reshape((npairs, nv))
+    o += npairs * nv
+    link_radius = floats[o : o + npairs]
+    o += npairs
+    laws = floats[o : o + 8 * npairs].reshape((npairs, 8))
+    o += 8 * npairs
+    face_threshold = floats[o : o + npairs]
+    o += npairs
+    margin = floats[o]
+    o = 0
+    rotation = work[o : o + 9 * nj].reshape((nj, 3, 3))
+    o += 9 * nj
+    translation = work[o : o + 3 * nj].reshape((nj, 3))
+    o += 3 * nj
+    jacobian = work[o : o + 6 * nv].reshape((6, nv))
+    o += 6 * nv
+    distances = work[o : o + npairs]
+    o += npairs
+    points_link = work[o : o + 3 * npairs].reshape((npairs, 3))
+    o += 3 * npairs
+    points_other = work[o : o + 3 * npairs].reshape((npairs, 3))
+    o += 3 * npairs
+    normals = work[o : o + 3 * npairs].reshape((npairs, 3))
+    o += 3 * npairs
+    n_columns = 22
+    rows = work[o : o + n_columns * npairs].reshape((npairs, n_columns))
+    o += n_columns * npairs
+    object_centre = work[o : o + 3]
+    tau = work[o + 3 : o + 3 + nv]
+    wrench = work[o + 3 + nv : o + 9 + nv]
+    indices = int_work[:npairs]
+    hand_back = int_work[npairs : 2 * npairs]
+    contact_rows = int_work[2 * npairs : 3 * npairs]
+    near_count = int_work[3 * npairs : 3 * npairs + 1]
+    fixed = bool_work[:npairs]
+    needs_normal = bool_work[npairs : 2 * npairs]
+    return stage_contact_kernel(
+        q,
+        v,
+        quaternions,
+        parents,
+        kinds,
+        idx_q,
+        idx_v,
+        joint_rotation,
+        joint_translation,
+        rotation,
+        translation,
+        jacobian,
+        geometry_joint,
+        axis_local,
+        centre_local,
+        half_lengths,
+        pair_geometries,
+        pair_radii,
+        pair_cylinder,
+        pair_coal,
+        margin,
+        indices,
+        distances,
+        points_link,
+        points_other,
+        normals,
+        hand_back,
+        fixed,
+        relative_support,
+        link_radius,
+        laws,
+        on_object,
+        object_pairs,
+        object_geometry,
+        face_axis,
+        face_centre,
+        face_threshold,
+        stored_speed,
+        impact_speed_floor,
+        regularisation_velocity,
+        object_centre,
+        rows,
+        contact_rows,
+        needs_normal,
+        tau,
+        wrench,
+        near_count,
+    )

@@ -55,7 +55,9 @@ from hrsm.contact.kernel import (
     ROW_COLUMNS,
     STAGE_HAND_BACK,
     contact_kernel,
-    stage_contact_kernel,
+    pack_stage_tables,
+    packed_stage_contact_kernel,
+    stage_work_arrays,
 )
 from hrsm.contact.normal_force import IMPACT_SPEED_FLOOR
 from hrsm.contact.stiffness import hertz_stiffness, self_contact_material
@@ -367,53 +369,45 @@ class ContactModel:
             if i > 0 and kind in (JOINT_SPHERICAL, JOINT_FREE_FLYER)
         ]
         idx_v = [0] + [int(model.joints[i].idx_v) for i in range(1, model.njoints)]
-        self._stage_jacobian = np.zeros((6, model.nv))
-        # the pairs within the margin: indices, distances, witness points, normals
-        self._stage_near = (
-            np.empty(n_pairs, dtype=np.int64),
-            np.empty(n_pairs),
-            np.empty((n_pairs, 3)),
-            np.empty((n_pairs, 3)),
-            np.empty((n_pairs, 3)),
-        )
         object_geometry = -1 if self._object_geometry is None else int(self._object_geometry)
-        self._stage_arguments = (
-            np.array(quaternions, dtype=np.int64),
+        ints, flags, floats = pack_stage_tables(
             geometry._parents,
             geometry._kinds,
             geometry._idx_q,
-            np.array(idx_v, dtype=np.int64),
+            idx_v,
+            geometry._geometry_joint,
+            geometry._pair_geometries,
+            self._object_pairs,
+            quaternions,
+            object_geometry,
+            geometry._pair_cylinder,
+            geometry._pair_coal,
+            self._on_object,
             geometry._joint_rotation,
             geometry._joint_translation,
-            np.empty((model.njoints, 3, 3)),
-            np.empty((model.njoints, 3)),
-            self._stage_jacobian,
-            geometry._geometry_joint,
             geometry._axis_local,
             geometry._centre_local,
             geometry._half_lengths,
-            geometry._pair_geometries,
             geometry._pair_radii,
-            geometry._pair_cylinder,
-            geometry._pair_coal,
-            geometry.margin,
-            *self._stage_near,
-            np.empty(n_pairs, dtype=np.int64),
-            np.zeros(n_pairs, dtype=bool),
             geometry.relative_support,
             self._link_radius,
             self._laws,
-            self._on_object,
-            self._object_pairs.astype(np.int64),
-            object_geometry,
-            self._face_axis,
-            self._face_centre,
             self._face_threshold,
+            geometry.margin,
         )
-        self._near_count = np.zeros(1, dtype=np.int64)
-        self._stage_rows = np.empty((n_pairs, len(ROW_COLUMNS)))
-        self._stage_contact_rows = np.empty(n_pairs, dtype=np.int64)
-        self._stage_needs_normal = np.empty(n_pairs, dtype=bool)
+        work, int_work, bool_work, views = stage_work_arrays(model.njoints, n_pairs, model.nv)
+        self._stage_arguments = (ints, flags, floats, work, int_work, bool_work)
+        # τ_c, the object's wrench and centre live in the work buffer (evaluate writes them too)
+        self._tau, self._wrench = views["tau"], views["wrench"]
+        self._object_centre = views["object_centre"]
+        self._object_force = self._wrench[:3]
+        self._stage_near = tuple(
+            views[name]
+            for name in ("indices", "distances", "points_link", "points_other", "normals")
+        )
+        self._stage_rows = views["rows"]
+        self._stage_contact_rows = views["contact_rows"]
+        self._near_count = views["near_count"]
 
     # ---------------------------------------------------------------- memory
     @property
@@ -470,20 +464,15 @@ class ContactModel:
             arguments is not None
             and q.shape == self._q_shape
             and v.shape == self._v_shape
-            and stage_contact_kernel(
+            and packed_stage_contact_kernel(
                 q,
                 v,
                 *arguments,
+                self._face_axis,
+                self._face_centre,
                 self._stored if memory is self._stored_for else self._stored_speeds(memory),
                 self.impact_speed_floor,
                 self.friction_regularisation_velocity,
-                self._object_centre,
-                self._stage_rows,
-                self._stage_contact_rows,
-                self._stage_needs_normal,
-                self._tau,
-                self._wrench,
-                self._near_count,
             )
             >= 0
         ):
@@ -497,20 +486,15 @@ class ContactModel:
         arguments = self._stage_arguments
         if arguments is None or q.shape != self._q_shape or v.shape != self._v_shape:
             return STAGE_HAND_BACK
-        return stage_contact_kernel(
+        return packed_stage_contact_kernel(
             q,
             v,
             *arguments,
+            self._face_axis,
+            self._face_centre,
             self._stored_speeds(self._memory),
             self.impact_speed_floor,
             self.friction_regularisation_velocity,
-            self._object_centre,
-            self._stage_rows,
-            self._stage_contact_rows,
-            self._stage_needs_normal,
-            self._tau,
-            self._wrench,
-            self._near_count,
         )
 
     def evaluate_lean(self, q: np.ndarray, v: np.ndarray) -> ContactEvaluation:
