@@ -535,10 +535,12 @@ class ContactModel:
     ) -> ContactEvaluation:
         """All contacts, forces and the generalised force at the state (q, v).
 
-        The simulator's hot path (four calls per RK4 step): the C++ kinematics with the joint
-        Jacobians, the narrow phase (:meth:`ContactGeometry.near_pairs`), then one call of
-        the compiled :func:`hrsm.contact.kernel.contact_kernel` (detection, eqs. (9)-(10),
-        Stribeck friction, τ_c and the object's wrench).
+        The full path: the C++ kinematics with the joint Jacobians (``geometry.data`` is at
+        q afterwards), the narrow phase (:meth:`ContactGeometry.near_pairs`, coal for the
+        pairs it hands back), then the compiled :func:`hrsm.contact.kernel.contact_kernel`
+        (detection, eqs. (9)-(10), Stribeck friction, τ_c and the object's wrench). The
+        simulator uses :meth:`evaluate_lean` and :meth:`stage_forces`, which come here only
+        for the states their single compiled call does not cover.
 
         Args:
             q: World configuration, shape (world.nq,).

@@ -16,6 +16,9 @@ The three schemes, for (q̇, v̇) = (rate(q, v), a(q, v)) and a step h:
 stage-weighted sum Σ b_i h F_i of a force is the impulse the step applies).
 
 Supported joints: revolute (any axis), spherical, free-flyer; those are all hrsm builds.
+
+These are the references: the simulator's RK4 runs the same arithmetic compiled
+(:mod:`hrsm.sim.stage_kernel`, held equal to 1e-12 by ``tests/test_sim_stage_kernel.py``).
 """
 
 from __future__ import annotations
