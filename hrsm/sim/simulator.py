@@ -78,7 +78,7 @@ __all__ = [
 ]
 
 #: Most physics steps one run may take: 5e4 s at the default 0.5 ms step, about 10 hours of
-#: wall time at ~370 µs per step (the step alone is ~2× faster since). A longer run is refused before it starts (a
+#: wall time at the measured ~370 µs per step. A longer run is refused before it starts (a
 #: mistyped duration or dt_sim would otherwise run for years).
 MAX_PHYSICS_STEPS = 100_000_000
 #: Most memory the in-memory log may take [bytes]: 2 GiB, about 500 s of a scenario logged
