@@ -50,16 +50,26 @@ REFERENCE_DT = 3.125e-5
 
 
 def _metered(model: ContactModel) -> list[float]:
-    """Record Σ f_n of every evaluation of ``model`` in call order (a list it fills)."""
-    totals: list[float] = []
-    evaluate = model.evaluate
+    """Record Σ f_n of every evaluation of ``model`` in call order (a list it fills).
 
-    def metered(*args: Any, **kwargs: Any) -> Any:
-        evaluation = evaluate(*args, **kwargs)
+    The simulator's calls: ``evaluate_lean`` (each accepted state, stage 1) and
+    ``stage_forces`` (the other stages; their f_n from ``stage_normal_forces``).
+    """
+    totals: list[float] = []
+    evaluate_lean, stage_forces = model.evaluate_lean, model.stage_forces
+
+    def metered_lean(*args: Any, **kwargs: Any) -> Any:
+        evaluation = evaluate_lean(*args, **kwargs)
         totals.append(float(evaluation.normal_forces.sum()))
         return evaluation
 
-    model.evaluate = metered  # type: ignore[method-assign]
+    def metered_stage(*args: Any, **kwargs: Any) -> Any:
+        forces = stage_forces(*args, **kwargs)
+        totals.append(float(model.stage_normal_forces.sum()))
+        return forces
+
+    model.evaluate_lean = metered_lean  # type: ignore[method-assign]
+    model.stage_forces = metered_stage  # type: ignore[method-assign]
     return totals
 
 

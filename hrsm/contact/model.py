@@ -358,6 +358,9 @@ class ContactModel:
         self._object_force = self._wrench[:3]
         self._q_shape = (world.nq,)
         self._v_shape = (world.nv,)
+        self._stage_count = 0
+        self._stage_evaluation: ContactEvaluation | None = None
+        self._stage_rows = np.zeros((0, len(ROW_COLUMNS)))
         if geometry.narrow_phase == "coal":
             self._stage_arguments: tuple | None = None
             return
@@ -460,11 +463,9 @@ class ContactModel:
         """
         arguments = self._stage_arguments
         memory = self._memory
-        if (
-            arguments is not None
-            and q.shape == self._q_shape
-            and v.shape == self._v_shape
-            and packed_stage_contact_kernel(
+        n = STAGE_HAND_BACK
+        if arguments is not None and q.shape == self._q_shape and v.shape == self._v_shape:
+            n = packed_stage_contact_kernel(
                 q,
                 v,
                 *arguments,
@@ -474,12 +475,25 @@ class ContactModel:
                 self.impact_speed_floor,
                 self.friction_regularisation_velocity,
             )
-            >= 0
-        ):
+        self._stage_count = n
+        if n >= 0:
             return self._tau, self._object_force
         # handed back: the full path (which also raises the errors)
         evaluation = self.evaluate(q, v)
+        self._stage_evaluation = evaluation
         return evaluation.generalized_force, evaluation.object_force_world
+
+    @property
+    def stage_normal_forces(self) -> np.ndarray:
+        """f_n in [N] of every contact of the last :meth:`stage_forces` call, (n,).
+
+        A view of this model's work arrays (valid until its next call), for meters such
+        as ``benchmarks/bench_integrators.py``.
+        """
+        n = self._stage_count
+        if n >= 0:
+            return self._stage_rows[:n, 15]
+        return self._stage_evaluation.normal_forces
 
     def _stage(self, q: np.ndarray, v: np.ndarray) -> int:
         """One :func:`~hrsm.contact.kernel.stage_contact_kernel` call: n ≥ 0, < 0 handed back."""

@@ -149,11 +149,11 @@ class Simulator:
         self._stage_q = np.zeros(world.nq)
         self._stage_v = np.zeros(world.nv)
         self._stage_q_unit = np.zeros(world.nq)
-        # the contact model's lean per-stage forces, when it has them (a model of one's own
-        # may offer only evaluate)
-        self._stage_forces = getattr(contact_model, "stage_forces", None)
-        self._evaluate_state = getattr(contact_model, "evaluate_lean", None) or getattr(
-            contact_model, "evaluate", None
+        # the contact model's lean per-stage forces and state evaluation, when it has them (a
+        # model of one's own may offer only evaluate); looked up at each call, so that a
+        # meter wrapping them after construction sees every call
+        self._lean = callable(getattr(contact_model, "stage_forces", None)) and callable(
+            getattr(contact_model, "evaluate_lean", None)
         )
         # RK4 keeps its in-place stepper; the other schemes go through integrator.py
         self._advance = self._rk4 if self.config.integrator == "rk4" else self._scheme_step
@@ -192,7 +192,9 @@ class Simulator:
         without refreshing its geometry's Pinocchio data), else ``evaluate``.
         """
         if self._evaluation is None and self.contact_model is not None:
-            self._evaluation = self._evaluate_state(self._q, self._v)
+            model = self.contact_model
+            evaluate = model.evaluate_lean if self._lean else model.evaluate
+            self._evaluation = evaluate(self._q, self._v)
         return self._evaluation
 
     def _state_summary(self) -> LinkContactSummary | None:
@@ -229,8 +231,8 @@ class Simulator:
         """
         tau = self._stage_tau
         if self.contact_model is not None:
-            if evaluation is None and self._stage_forces is not None:
-                generalized_force, object_force = self._stage_forces(q, v)
+            if evaluation is None and self._lean:
+                generalized_force, object_force = self.contact_model.stage_forces(q, v)
             else:
                 if evaluation is None:
                     evaluation = self.contact_model.evaluate(q, v)
