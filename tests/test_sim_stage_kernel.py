@@ -142,6 +142,7 @@ def test_stage_forces_equal_the_evaluation(scene: str, seed: int) -> None:
     model.commit(model.evaluate(q, rng.normal(scale=0.1, size=world.nv)).memory)
     v = rng.normal(scale=0.1, size=world.nv)
     tau, object_force = (array.copy() for array in model.stage_forces(q, v))
+    normal_forces = model.stage_normal_forces.copy()
     evaluation = model.evaluate(q, v)
     assert evaluation.contacts, f"{scene}: the scene should touch"
     assert np.abs(tau).max() > 0.0
@@ -150,6 +151,9 @@ def test_stage_forces_equal_the_evaluation(scene: str, seed: int) -> None:
         tau, evaluation.generalized_force, rtol=0, atol=TOLERANCE * scale, err_msg="τ_c"
     )
     npt.assert_allclose(object_force, evaluation.object_force_world, rtol=0, atol=TOLERANCE * scale)
+    npt.assert_allclose(
+        normal_forces, evaluation.normal_forces, rtol=0, atol=TOLERANCE * scale, err_msg="f_n"
+    )
 
 
 def test_stage_forces_hand_invalid_states_to_evaluate() -> None:
