@@ -95,3 +95,100 @@ def table(result: dict[str, Any]) -> list[str]:
             f"{entry['realtime_factor']:.2f} |"
         )
     return rows
+
+
+_CASES = {
+    "scenario1": (8.0, {j: math.radians(37.2) for j in range(7, 15)} | {15: 1.57}),
+    "scenario2": (15.0, {j: math.radians(32.2) for j in range(16, 25)}),
+}
+
+
+def _worker(tree: str, pipe: Any) -> None:
+    """Serve 200-tick batches of both scenarios' ticks, timed in CPU time, from ``tree``."""
+    import sys
+    import time
+
+    sys.path.insert(0, tree)
+    for module in [m for m in sys.modules if m == "hrsm" or m.startswith(("hrsm.", "benchmarks"))]:
+        del sys.modules[module]
+    from benchmarks.bench_control import _measurement as measurement
+    from hrsm.scenarios import build_scenario as build
+    from hrsm.scenarios import load_scenario as load
+
+    batches = {}
+    for name, (t, bends) in _CASES.items():
+        setup = build(load(name), name)
+        controller = setup.controller
+        snapshots = [measurement(setup, t + 1e-3 * k, bends, 10.0) for k in range(200)]
+        for snapshot in snapshots:  # warm-up: JIT cache load, first latches
+            controller.compute(snapshot)
+        batches[name] = (controller, snapshots)
+    pipe.send("ready")
+    while (name := pipe.recv()) is not None:
+        controller, snapshots = batches[name]
+        start = time.process_time()
+        for snapshot in snapshots:
+            controller.compute(snapshot)
+        pipe.send((time.process_time() - start) / len(snapshots) * 1e6)
+
+
+def compare(before: str, after: str, pairs: int = 25) -> dict[str, Any]:
+    """Tick medians of two source trees, batch by batch in two processes (the same load).
+
+    Args:
+        before: Root of the first tree (e.g. ``git archive`` of the branch point).
+        after: Root of the second tree.
+        pairs: Alternating pairs of 200-tick batches per scenario.
+
+    Returns:
+        Per scenario and tree: min and median µs per tick; the median of the pairs' ratios.
+    """
+    import multiprocessing
+    import statistics
+
+    context = multiprocessing.get_context("spawn")
+    workers = []
+    for tree in (before, after):
+        mine, theirs = context.Pipe()
+        process = context.Process(target=_worker, args=(tree, theirs), daemon=True)
+        process.start()
+        workers.append((process, mine))
+    try:
+        for _, pipe in workers:
+            if pipe.recv() != "ready":
+                raise RuntimeError("a tick worker did not start")
+        result: dict[str, Any] = {}
+        for name in _CASES:
+            times: list[list[float]] = [[], []]
+            for _ in range(pairs):
+                for index, (_, pipe) in enumerate(workers):
+                    pipe.send(name)
+                    times[index].append(pipe.recv())
+            ratios = [b / a for b, a in zip(times[0], times[1], strict=True)]
+            result[name] = {
+                "before_min_us": min(times[0]),
+                "before_median_us": statistics.median(times[0]),
+                "after_min_us": min(times[1]),
+                "after_median_us": statistics.median(times[1]),
+                "ratio_of_mins": min(times[0]) / min(times[1]),
+                "median_ratio": statistics.median(ratios),
+            }
+        return result
+    finally:
+        for process, pipe in workers:
+            pipe.send(None)
+            process.join(timeout=10)
+            if process.is_alive():
+                process.kill()
+
+
+if __name__ == "__main__":
+    import argparse
+    import json
+
+    parser = argparse.ArgumentParser(description="Paper-controller ticks of two trees, interleaved")
+    parser.add_argument("before", help="root of the first source tree")
+    parser.add_argument("after", nargs="?", default=".", help="root of the second (default .)")
+    parser.add_argument("--pairs", type=int, default=25)
+    arguments = parser.parse_args()
+    print(json.dumps(compare(arguments.before, arguments.after, arguments.pairs), indent=1))

@@ -162,6 +162,14 @@ class ForceLaw:
         """∫F_e dt [N s] (clamped to ±integral_limit)."""
         return self._integral
 
+    @integral.setter
+    def integral(self, value: float) -> None:
+        """Set ∫F_e dt [N s] (a compiled step advanced it), clamped to ±integral_limit."""
+        value = float(value)
+        if not math.isfinite(value):
+            raise InvalidParameterError("integral", value, "a finite value [N s]")
+        self._integral = min(max(value, -self._limit), self._limit)
+
     def reset(self) -> None:
         """Zero the integral."""
         self._integral = 0.0

@@ -113,6 +113,22 @@ class _CorrectionState:
         """(Δq, Δq̇) on the active indices, copies, shape (k,) each."""
         return self._dq.copy(), self._dqd.copy()
 
+    def buffers(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(Δq, Δq̇, Δq̈) on the active indices, shape (k,) each: the arrays, not copies.
+
+        A compiled step (:mod:`hrsm.control.hybrid_kernel`) advances them in place.
+        """
+        return self._dq, self._dqd, self._dqdd
+
+    @property
+    def diagonal_inertia(self) -> np.ndarray | None:
+        """The diagonal of the inertia gain when it is diagonal (a copy), else None."""
+        inertia = getattr(self, "inertia", None)
+        if inertia is None:
+            return None
+        diagonal = np.diagonal(inertia).copy()
+        return diagonal if np.array_equal(inertia, np.diag(diagonal)) else None
+
     def correction(self) -> Correction:
         """The current correction scattered into vectors of size n (zeros off the indices)."""
         out = [np.zeros(self.n) for _ in range(3)]
@@ -226,6 +242,11 @@ class SegmentedImpedance(_CorrectionState):
         self.inertia.flags.writeable = False
         self.damping = gain_matrix("impedance.damping", damping, k)
         self._rhs = np.zeros(k)
+
+    @property
+    def rhs_buffer(self) -> np.ndarray:
+        """The last right-hand side itself (a compiled step writes it in place), (k,)."""
+        return self._rhs
 
     @property
     def force_error(self) -> np.ndarray:

@@ -24,6 +24,7 @@ leaves the PD through P = I alone (no force law, no impedance).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -31,6 +32,7 @@ import numpy as np
 
 from hrsm.control.gains import index_or_slice
 from hrsm.control.hybrid import ContactTask, SegmentHybridLaw
+from hrsm.control.hybrid_kernel import KERNEL_OK, segment_command_kernel, segment_hybrid_kernel
 from hrsm.control.impedance import SegmentedImpedance
 from hrsm.control.paper_config import ForceTaskConfig, PaperControllerConfig, SegmentConfig
 from hrsm.control.projection import MassSolver
@@ -64,6 +66,65 @@ class _Segment:
     skin: tuple[int, ...] = ()  # links read into τ_ext (impedance_sensing = "segment")
     # run-time state besides the law's: the last push direction n̂
     normal: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    # the compiled law's frozen inputs (None: the array law every tick, e.g. a full M_H,d)
+    kernel: _KernelInputs | None = None
+
+
+@dataclass
+class _KernelInputs:
+    """What :func:`~hrsm.control.hybrid_kernel.segment_hybrid_kernel` reads of a segment.
+
+    Built once at construction from the law (gains, indices) with preallocated scratch; the
+    law's run-time state (∫F_e, Δq, Δq̇, Δq̈) is read from the law at every tick.
+    """
+
+    at: np.ndarray  # (n,) int64
+    others: np.ndarray  # (o,) int64
+    force_gains: np.ndarray  # [K_fp, K_fi, integral bound]
+    force_damping: np.ndarray  # (6,)
+    impedance_at: np.ndarray  # (k,) int64
+    impedance_inertia: np.ndarray  # (k,) diagonal of M_H,d
+    impedance_damping: np.ndarray  # (k, k)
+    integral: np.ndarray = field(default_factory=lambda: np.zeros(1))
+    work: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    no_torque: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+
+_NO_INDEX = np.zeros(0, dtype=np.int64)
+_NO_VECTOR = np.zeros(0)
+_NO_MATRIX = np.zeros((0, 0))
+_NO_JACOBIAN = np.zeros((6, 0))
+
+
+def _kernel_inputs(segment: _Segment, n_links: int) -> _KernelInputs | None:
+    """The segment's compiled-law inputs, or None when its law needs the array form."""
+    law = segment.law
+    at = np.ascontiguousarray(segment.local, dtype=np.int64)
+    others = np.setdiff1d(np.arange(n_links), segment.local).astype(np.int64)
+    n = at.size
+    force = law.force_law
+    gains = force.gains if force is not None else None
+    impedance = law.impedance
+    impedance_at, inertia, damping = _NO_INDEX, _NO_VECTOR, _NO_MATRIX
+    if impedance is not None:
+        inertia = impedance.diagonal_inertia
+        if inertia is None:  # a full M_H,d: the array law solves with it
+            return None
+        impedance_at = np.ascontiguousarray(impedance.indices, dtype=np.int64)
+        damping = np.ascontiguousarray(impedance.damping, dtype=float)
+    return _KernelInputs(
+        at=at,
+        others=others,
+        force_gains=np.array(
+            [0.0, 0.0, 0.0] if gains is None else [gains.kp, gains.ki, gains.integral_limit]
+        ),
+        force_damping=np.zeros(6) if gains is None else np.array(gains.damping, dtype=float),
+        impedance_at=impedance_at,
+        impedance_inertia=inertia,
+        impedance_damping=damping,
+        work=np.zeros((n + 6, n)),
+        no_torque=np.zeros(n),
+    )
 
 
 def _sensor_reading(measurement: Measurement, link: int) -> float:
@@ -72,6 +133,16 @@ def _sensor_reading(measurement: Measurement, link: int) -> float:
     if link in links:
         return float(measurement.sensor_forces[links.index(link)])
     return measurement.sensor_force(link)  # raises, naming the link
+
+
+#: :meth:`SegmentsTerm._compiled` could not run the segment: the array law runs instead.
+_ARRAY_LAW = object()
+
+
+def _segment_reference(reference: Reference, segment: _Segment) -> Reference:
+    """The segment's part of the arm's reference."""
+    at = segment.at
+    return Reference(reference.position[at], reference.rate[at], reference.acceleration[at])
 
 
 def _block(rows: np.ndarray | slice, columns: np.ndarray | slice) -> tuple[Any, ...]:
@@ -110,6 +181,8 @@ class SegmentsTerm(Term):
             segment.block = _block(segment.at, segment.at)
             segment.coupling = _block(segment.at, segment.others)
             segment.whole_arm = isinstance(segment.at, slice) and segment.at == slice(0, n)
+            segment.kernel = _kernel_inputs(segment, n)
+        self._command = np.zeros(n)
         self._previous_time: float | None = None
         self._rows: tuple[np.ndarray, ...] = ()
         self._signals: dict[str, Any] = {}
@@ -222,34 +295,58 @@ class SegmentsTerm(Term):
         return self._rows
 
     def torque(self, state: ControlState, measurement: Measurement) -> np.ndarray:
-        """Σ over segments of the hybrid law's torque [N m], shape (n_links,)."""
+        """Σ over segments of the hybrid law's torque [N m], shape (n_links,).
+
+        Each segment's law runs compiled (:mod:`hrsm.control.hybrid_kernel`); the array law
+        (:meth:`~hrsm.control.hybrid.SegmentHybridLaw.compute`) runs instead for a full M_H,d,
+        a non-finite force input and when the kernel reports M̂ not SPD or A not finite (the
+        array law then takes its LU fallback or raises).
+        """
         t = state.time
         dt = 0.0 if self._previous_time is None else max(t - self._previous_time, 0.0)
         self._previous_time = t
         M, h, v = state.M_joints, state.h_joints, state.v
         reference = self.config.reference.evaluate(t)
-        self._signals["reference_q"] = np.asarray(reference.position, dtype=float)
-        self._signals["reference_v"] = np.asarray(reference.rate, dtype=float)
+        position = np.asarray(reference.position, dtype=float)
+        rate = np.asarray(reference.rate, dtype=float)
+        acceleration = np.asarray(reference.acceleration, dtype=float)
+        self._signals["reference_q"] = position
+        self._signals["reference_v"] = rate
         angles = np.asarray(measurement.joint_angles, dtype=float)
         rates = np.asarray(measurement.joint_rates, dtype=float)
-        segment_references = [
-            Reference(
-                reference.position[s.at],
-                reference.rate[s.at],
-                reference.acceleration[s.at],
+        command = self._command
+        for segment in self._segments:
+            law = segment.law
+            inputs = segment.kernel
+            if inputs is None:
+                command[segment.at] = law.acceleration_command(
+                    angles[segment.at], rates[segment.at], _segment_reference(reference, segment)
+                )
+                continue
+            impedance = law.impedance
+            dq, dq_rate, dq_acceleration = (
+                (_NO_VECTOR, _NO_VECTOR, _NO_VECTOR) if impedance is None else impedance.buffers()
             )
-            for s in self._segments
-        ]
-        command = np.zeros(self.n_links)
-        for segment, segment_reference in zip(self._segments, segment_references, strict=True):
-            command[segment.at] = segment.law.acceleration_command(
-                angles[segment.at], rates[segment.at], segment_reference
+            segment_command_kernel(
+                inputs.at,
+                position,
+                rate,
+                acceleration,
+                angles,
+                rates,
+                law.kp,
+                law.kd,
+                law.contact_active and impedance is not None,
+                law.corrected_position,
+                inputs.impedance_at,
+                dq,
+                dq_rate,
+                dq_acceleration,
+                command,
             )
         torque = np.zeros(self.n_links)
         rows = []
-        for segment, segment_reference in zip(self._segments, segment_references, strict=True):
-            at = segment.at
-            coupling = M[segment.coupling] @ command[segment.others] if segment.has_others else None
+        for segment in self._segments:
             contact = None
             task = segment.config.force
             desired = measured = 0.0
@@ -278,20 +375,144 @@ class SegmentsTerm(Term):
                     contact = contact._replace(
                         external_torque=self._skin_torque(state, segment, task, measurement)
                     )
-            if segment.whole_arm:
-                mass: np.ndarray | MassSolver = state.mass
-            elif contact is None:  # no projector: the block alone
-                mass = M[segment.block]
-            else:
-                mass = MassSolver(np.ascontiguousarray(M[segment.block]))
-            output = segment.law.compute(
-                mass, angles[at], rates[at], segment_reference, dt, h[at], contact, coupling
-            )
-            torque[at] += output.torque
+            force = self._compiled(segment, M, h, v, angles, rates, reference, dt, contact, torque)
+            if force is _ARRAY_LAW:
+                force = self._array_law(
+                    segment, state, M, h, angles, rates, reference, dt, contact, torque
+                )
             if task is not None:
-                self._record(segment, output.force, desired, measured)
+                self._record(segment, force, desired, measured)
         self._rows = tuple(rows)
         return torque
+
+    def _compiled(
+        self,
+        segment: _Segment,
+        M: np.ndarray,
+        h: np.ndarray,
+        v: np.ndarray,
+        angles: np.ndarray,
+        rates: np.ndarray,
+        reference: Reference,
+        dt: float,
+        contact: ContactTask | None,
+        torque: np.ndarray,
+    ) -> Any:
+        """The segment's law by the kernel, added into ``torque``; its force output or None.
+
+        Returns :data:`_ARRAY_LAW` (nothing changed) when the array law has to run instead.
+        """
+        inputs = segment.kernel
+        if inputs is None:
+            return _ARRAY_LAW
+        law = segment.law
+        impedance = law.impedance
+        force_law = law.force_law
+        active = contact is not None and force_law is not None
+        bounded = False
+        limit = 0.0
+        J, direction, velocity, external = _NO_JACOBIAN, _NO_VECTOR, _NO_VECTOR, inputs.no_torque
+        desired = measured = 0.0
+        if active:
+            desired, measured = float(contact.desired), float(contact.measured)
+            if not (math.isfinite(desired - measured) and math.isfinite(dt)):
+                return _ARRAY_LAW  # the force law raises, naming them
+            if contact.magnitude_limit is not None:
+                bounded, limit = True, float(contact.magnitude_limit)
+                if not math.isfinite(limit):
+                    return _ARRAY_LAW
+            J, direction, velocity = contact.jacobian, contact.direction, contact.velocity
+            if contact.external_torque is not None:
+                external = np.asarray(contact.external_torque, dtype=float)
+            inputs.integral[0] = force_law.integral
+        dq, dq_rate, dq_acceleration = (
+            (_NO_VECTOR, _NO_VECTOR, _NO_VECTOR) if impedance is None else impedance.buffers()
+        )
+        status = segment_hybrid_kernel(
+            M,
+            inputs.at,
+            inputs.others,
+            self._command,
+            np.asarray(reference.position, dtype=float),
+            np.asarray(reference.rate, dtype=float),
+            np.asarray(reference.acceleration, dtype=float),
+            angles,
+            rates,
+            h,
+            law.kp,
+            law.kd,
+            law.bias_compensation,
+            active,
+            J,
+            direction,
+            desired,
+            measured,
+            velocity,
+            dt,
+            bounded,
+            limit,
+            inputs.force_gains,
+            inputs.force_damping,
+            inputs.integral,
+            float(law.damping_threshold),
+            impedance is not None and active,
+            law.contact_active and impedance is not None,
+            law.corrected_position,
+            inputs.impedance_at,
+            inputs.impedance_inertia,
+            inputs.impedance_damping,
+            active and contact.external_torque is not None,
+            external,
+            dq,
+            dq_rate,
+            dq_acceleration,
+            _NO_VECTOR if impedance is None else impedance.rhs_buffer,
+            inputs.work,
+            torque,
+        )
+        if status != KERNEL_OK:
+            return _ARRAY_LAW
+        if not active:
+            return None
+        force_law.integral = float(inputs.integral[0])
+        return force_law
+
+    def _array_law(
+        self,
+        segment: _Segment,
+        state: ControlState,
+        M: np.ndarray,
+        h: np.ndarray,
+        angles: np.ndarray,
+        rates: np.ndarray,
+        reference: Reference,
+        dt: float,
+        contact: ContactTask | None,
+        torque: np.ndarray,
+    ) -> Any:
+        """The segment's law by :meth:`SegmentHybridLaw.compute`, added into ``torque``."""
+        at = segment.at
+        coupling = (
+            M[segment.coupling] @ self._command[segment.others] if segment.has_others else None
+        )
+        if segment.whole_arm:
+            mass: np.ndarray | MassSolver = state.mass
+        elif contact is None:  # no projector: the block alone
+            mass = M[segment.block]
+        else:
+            mass = MassSolver(np.ascontiguousarray(M[segment.block]))
+        output = segment.law.compute(
+            mass,
+            angles[at],
+            rates[at],
+            _segment_reference(reference, segment),
+            dt,
+            h[at],
+            contact,
+            coupling,
+        )
+        torque[at] += output.torque
+        return output.force
 
     # ------------------------------------------------------------------ pieces
     def _push_direction(
