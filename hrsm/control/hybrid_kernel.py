@@ -26,7 +26,7 @@ import numpy as np
 from hrsm.jit import njit
 
 __all__ = ["KERNEL_NON_FINITE", "KERNEL_NOT_SPD", "KERNEL_OK", "segment_command_kernel"]
-__all__ += ["segment_hybrid_kernel"]
+__all__ += ["contact_task_kernel", "segment_hybrid_kernel"]
 
 #: Status of :func:`segment_hybrid_kernel`: done, the states advanced.
 KERNEL_OK = 0
@@ -36,6 +36,7 @@ KERNEL_NOT_SPD = 1
 KERNEL_NON_FINITE = 2
 
 _TINY = float(np.finfo(float).tiny)
+_PARALLEL = 1e-12  # hrsm.geometry.PARALLEL_TOLERANCE
 
 
 @njit(cache=True)
@@ -310,3 +311,134 @@ def segment_hybrid_kernel(
             complement += ((1.0 if i == j else 0.0) - P[i, j]) * tau_force[j]
         out[at[i]] += total + complement
     return KERNEL_OK
+
+
+@njit(cache=True)
+def contact_task_kernel(
+    link_start: np.ndarray,
+    link_end: np.ndarray,
+    axis_start: np.ndarray,
+    axis_end: np.ndarray,
+    fallback: np.ndarray,
+    link_radius: float,
+    jacobian: np.ndarray,
+    dof_support: np.ndarray,
+    v: np.ndarray,
+    joint_v: np.ndarray,
+    at: np.ndarray,
+    direction: np.ndarray,
+    point: np.ndarray,
+    J: np.ndarray,
+    velocity: np.ndarray,
+    row: np.ndarray,
+) -> None:
+    """A force task's push direction, contact point, Jacobian, velocity and constraint row.
+
+    What :meth:`hrsm.control.terms.SegmentsTerm._contact_task` does with
+    :func:`~hrsm.geometry.closest_points_of_segment_pair` and
+    :func:`~hrsm.control.hybrid.contact_jacobian_world`: n̂ from the link's axis towards the
+    target's (``fallback`` when they meet, if it is a direction, else normal to the axis),
+    p_c = (link-axis point) + r n̂, and J_p = [J_lin + J_ang × p_c; J_ang] from the joints'
+    WORLD Jacobians (``data.J``) on the degrees of freedom that move the link.
+
+    Args:
+        link_start: Start (joint) of the sensor link's axis [m], (3,).
+        link_end: End of the link's axis [m], (3,).
+        axis_start: Start of the target's axis [m], (3,).
+        axis_end: End of the target's axis [m], (3,).
+        fallback: The last push direction (zeros: none), (3,).
+        link_radius: Capsule radius of the links [m].
+        jacobian: The joints' WORLD Jacobians ``data.J``, (6, nv).
+        dof_support: 1 where a degree of freedom moves the link, else 0, (nv,).
+        v: The velocity [rad/s, ...], (nv,).
+        joint_v: Index in v of each arm joint, (n_links,) int.
+        at: The segment's joints (0-based, in the arm), (n,) int.
+        direction: Output, n̂, (3,).
+        point: Output, p_c [m], (3,).
+        J: Output, J_p on the segment's joints, (6, n).
+        velocity: Output, ν = J_p v [m/s, rad/s], (6,).
+        row: Output, n̂ᵀ J_p,lin on the arm's joints (the constraint row A), (n_links,).
+    """
+    # closest points, as hrsm.geometry.closest_points_of_segment_pair
+    d1x = link_end[0] - link_start[0]
+    d1y = link_end[1] - link_start[1]
+    d1z = link_end[2] - link_start[2]
+    d2x = axis_end[0] - axis_start[0]
+    d2y = axis_end[1] - axis_start[1]
+    d2z = axis_end[2] - axis_start[2]
+    rx = link_start[0] - axis_start[0]
+    ry = link_start[1] - axis_start[1]
+    rz = link_start[2] - axis_start[2]
+    a = d1x * d1x + d1y * d1y + d1z * d1z
+    e = d2x * d2x + d2y * d2y + d2z * d2z
+    f = d2x * rx + d2y * ry + d2z * rz
+    c = d1x * rx + d1y * ry + d1z * rz
+    b = d1x * d2x + d1y * d2y + d1z * d2z
+    denominator = a * e - b * b
+    s = 0.0
+    if denominator > _PARALLEL * a * e:
+        s = min(max((b * f - c * e) / denominator, 0.0), 1.0)
+    t = (b * s + f) / max(e, _TINY)
+    if t < 0.0:
+        s = min(max(-c / max(a, _TINY), 0.0), 1.0)
+    elif t > 1.0:
+        s = min(max((b - c) / max(a, _TINY), 0.0), 1.0)
+    t = min(max(t, 0.0), 1.0)
+    px = link_start[0] + s * d1x
+    py = link_start[1] + s * d1y
+    pz = link_start[2] + s * d1z
+    ox = (axis_start[0] + t * d2x) - px
+    oy = (axis_start[1] + t * d2y) - py
+    oz = (axis_start[2] + t * d2z) - pz
+    distance = math.sqrt(ox * ox + oy * oy + oz * oz)
+    if distance > 1e-9:
+        nx, ny, nz = ox / distance, oy / distance, oz / distance
+    elif math.sqrt(fallback[0] ** 2 + fallback[1] ** 2 + fallback[2] ** 2) > 0.5:
+        nx, ny, nz = fallback[0], fallback[1], fallback[2]
+    else:  # on the axis, no history: any direction normal to the axis
+        nx, ny, nz = 0.0, d2z, -d2y  # axis × x̂
+        if math.sqrt(ny * ny + nz * nz) < 1e-9 * math.sqrt(e):
+            nx, ny, nz = -d2z, 0.0, d2x  # axis × ŷ
+        norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+        nx, ny, nz = nx / norm, ny / norm, nz / norm
+    direction[0], direction[1], direction[2] = nx, ny, nz
+    cx = px + link_radius * nx
+    cy = py + link_radius * ny
+    cz = pz + link_radius * nz
+    point[0], point[1], point[2] = cx, cy, cz
+    for k in range(6):
+        velocity[k] = 0.0
+    for column in range(jacobian.shape[1]):
+        if dof_support[column] == 0.0:
+            continue
+        wx, wy, wz = jacobian[3, column], jacobian[4, column], jacobian[5, column]
+        lx = jacobian[0, column] + (wy * cz - wz * cy)
+        ly = jacobian[1, column] + (wz * cx - wx * cz)
+        lz = jacobian[2, column] + (wx * cy - wy * cx)
+        rate = v[column]
+        velocity[0] += lx * rate
+        velocity[1] += ly * rate
+        velocity[2] += lz * rate
+        velocity[3] += wx * rate
+        velocity[4] += wy * rate
+        velocity[5] += wz * rate
+    for joint in range(joint_v.shape[0]):
+        column = joint_v[joint]
+        row[joint] = 0.0
+        if dof_support[column] != 0.0:
+            wx, wy, wz = jacobian[3, column], jacobian[4, column], jacobian[5, column]
+            lx = jacobian[0, column] + (wy * cz - wz * cy)
+            ly = jacobian[1, column] + (wz * cx - wx * cz)
+            lz = jacobian[2, column] + (wx * cy - wy * cx)
+            row[joint] = nx * lx + ny * ly + nz * lz
+    for i in range(at.shape[0]):
+        column = joint_v[at[i]]
+        if dof_support[column] != 0.0:
+            wx, wy, wz = jacobian[3, column], jacobian[4, column], jacobian[5, column]
+            J[0, i] = jacobian[0, column] + (wy * cz - wz * cy)
+            J[1, i] = jacobian[1, column] + (wz * cx - wx * cz)
+            J[2, i] = jacobian[2, column] + (wx * cy - wy * cx)
+            J[3, i], J[4, i], J[5, i] = wx, wy, wz
+        else:
+            for k in range(6):
+                J[k, i] = 0.0

@@ -111,6 +111,14 @@ class ControlState:
                 if joint in moving:
                     self._support[j, k] = 1.0
         self._support.flags.writeable = False
+        # dof_support[k, c] = 1 when degree of freedom c (of v) moves link k
+        self._dof_support = np.zeros((self.n_links, self.nv))
+        for k, joint_of_link in enumerate(self.link_joints):
+            for joint in model.supports[int(joint_of_link)]:
+                if joint > 0:
+                    start = int(model.idx_vs[joint])
+                    self._dof_support[k, start : start + int(model.nvs[joint])] = 1.0
+        self._dof_support.flags.writeable = False
         self._fixed_axes: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._observed_axes: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._jacobians: dict[int, np.ndarray] = {}  # per update
@@ -375,6 +383,16 @@ class ControlState:
     def support(self) -> np.ndarray:
         """support[j, k] = 1 when arm joint j moves link k (0-based), (n, n), read-only."""
         return self._support
+
+    @property
+    def dof_support(self) -> np.ndarray:
+        """dof_support[k, c] = 1 when entry c of v moves link k (0-based), (n_links, nv)."""
+        return self._dof_support
+
+    @property
+    def joint_jacobians(self) -> np.ndarray:
+        """Every degree of freedom's WORLD Jacobian column [v_o; ω] (``data.J``), (6, nv)."""
+        return self._data.J
 
     @property
     def world_jacobian(self) -> np.ndarray:

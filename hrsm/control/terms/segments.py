@@ -32,7 +32,12 @@ import numpy as np
 
 from hrsm.control.gains import index_or_slice
 from hrsm.control.hybrid import ContactTask, SegmentHybridLaw
-from hrsm.control.hybrid_kernel import KERNEL_OK, segment_command_kernel, segment_hybrid_kernel
+from hrsm.control.hybrid_kernel import (
+    KERNEL_OK,
+    contact_task_kernel,
+    segment_command_kernel,
+    segment_hybrid_kernel,
+)
 from hrsm.control.impedance import SegmentedImpedance
 from hrsm.control.paper_config import ForceTaskConfig, PaperControllerConfig, SegmentConfig
 from hrsm.control.projection import MassSolver
@@ -68,6 +73,18 @@ class _Segment:
     normal: np.ndarray = field(default_factory=lambda: np.zeros(3))
     # the compiled law's frozen inputs (None: the array law every tick, e.g. a full M_H,d)
     kernel: _KernelInputs | None = None
+    # the force task's per-tick outputs (p_c, J_p on the segment, ν), overwritten every tick
+    contact: _ContactBuffers | None = None
+
+
+@dataclass
+class _ContactBuffers:
+    """Preallocated outputs of :func:`~hrsm.control.hybrid_kernel.contact_task_kernel`."""
+
+    at: np.ndarray  # (n,) int64
+    point: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    jacobian: np.ndarray = field(default_factory=lambda: np.zeros((6, 0)))
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros(6))
 
 
 @dataclass
@@ -182,6 +199,9 @@ class SegmentsTerm(Term):
             segment.coupling = _block(segment.at, segment.others)
             segment.whole_arm = isinstance(segment.at, slice) and segment.at == slice(0, n)
             segment.kernel = _kernel_inputs(segment, n)
+            at = np.ascontiguousarray(segment.local, dtype=np.int64)
+            segment.contact = _ContactBuffers(at, jacobian=np.zeros((6, at.size)))
+        self._joint_v = np.ascontiguousarray(robot.joint_v_indices, dtype=np.int64)
         self._command = np.zeros(n)
         self._previous_time: float | None = None
         self._rows: tuple[np.ndarray, ...] = ()
@@ -548,6 +568,44 @@ class SegmentsTerm(Term):
         measured: float,
         v: np.ndarray,
     ) -> tuple[ContactTask, np.ndarray]:
+        """The force task (n̂, p_c, J_p, ν) and its constraint row, by one compiled call."""
+        axis_start, axis_end = state.target_axis(task.target, task.follow_object)
+        link_start, link_end = state.link_axis(task.sensor_link)
+        direction = np.empty(3)
+        row = np.empty(self.n_links)
+        buffers = segment.contact
+        contact_task_kernel(
+            link_start,
+            link_end,
+            axis_start,
+            axis_end,
+            segment.normal,
+            self._radius,
+            state.joint_jacobians,
+            state.dof_support[task.sensor_link - 1],
+            v,
+            self._joint_v,
+            buffers.at,
+            direction,
+            buffers.point,
+            buffers.jacobian,
+            buffers.velocity,
+            row,
+        )
+        segment.normal = direction
+        contact = ContactTask(buffers.jacobian, direction, desired, measured, buffers.velocity)
+        return contact, row
+
+    def _contact_task_reference(
+        self,
+        state: ControlState,
+        segment: _Segment,
+        task: ForceTaskConfig,
+        desired: float,
+        measured: float,
+        v: np.ndarray,
+    ) -> tuple[ContactTask, np.ndarray]:
+        """:meth:`_contact_task` by the array forms (the compiled call's test reference)."""
         axis_start, axis_end = state.target_axis(task.target, task.follow_object)
         link_start, link_end = state.link_axis(task.sensor_link)
         direction, point_on_axis = self._push_direction(
