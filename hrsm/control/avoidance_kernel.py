@@ -17,7 +17,13 @@ import numpy as np
 
 from hrsm.jit import njit
 
-__all__ = ["obstacle_distance_kernel", "self_collision_kernel"]
+__all__ = [
+    "axis_queries_into",
+    "obstacle_distance_kernel",
+    "pair_queries_into",
+    "sample_queries_into",
+    "self_collision_kernel",
+]
 
 
 @njit(cache=True)
@@ -142,3 +148,92 @@ def obstacle_distance_kernel(
                 points[link, obstacle, axis] = p_sample[best, axis]
                 offset = p_sample[best, axis] - p_axis[best, axis]
                 directions[link, obstacle, axis] = offset / best_norm if best_norm > 1e-12 else 0.0
+
+
+@njit(cache=True)
+def pair_queries_into(
+    starts: np.ndarray, ends: np.ndarray, first: np.ndarray, second: np.ndarray, out: np.ndarray
+) -> None:
+    """Link i's axis against link j's for every pair: [a0, a1, b0, b1] rows, in place.
+
+    :meth:`hrsm.control.avoidance.SelfCollisionAvoidance.queries_of` without allocation.
+
+    Args:
+        starts: Link axis starts [m], (n_links, 3).
+        ends: Link axis ends [m], (n_links, 3).
+        first: 0-based link i of each pair, (m,) int.
+        second: 0-based link j of each pair, (m,) int.
+        out: Output, (4, m, 3) (a view of the batch's stack).
+    """
+    for k in range(first.shape[0]):
+        i, j = first[k], second[k]
+        for axis in range(3):
+            out[0, k, axis] = starts[i, axis]
+            out[1, k, axis] = ends[i, axis]
+            out[2, k, axis] = starts[j, axis]
+            out[3, k, axis] = ends[j, axis]
+
+
+@njit(cache=True)
+def axis_queries_into(
+    starts: np.ndarray,
+    ends: np.ndarray,
+    links: np.ndarray,
+    axis_start: np.ndarray,
+    axis_end: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Some links' axes against one target axis: [a0, a1, b0, b1] rows, in place.
+
+    Args:
+        starts: Link axis starts [m], (n_links, 3).
+        ends: Link axis ends [m], (n_links, 3).
+        links: 0-based links, (m,) int.
+        axis_start: Start of the target's axis [m], (3,).
+        axis_end: End of the target's axis [m], (3,).
+        out: Output, (4, m, 3).
+    """
+    for k in range(links.shape[0]):
+        link = links[k]
+        for axis in range(3):
+            out[0, k, axis] = starts[link, axis]
+            out[1, k, axis] = ends[link, axis]
+            out[2, k, axis] = axis_start[axis]
+            out[3, k, axis] = axis_end[axis]
+
+
+@njit(cache=True)
+def sample_queries_into(
+    starts: np.ndarray,
+    ends: np.ndarray,
+    fractions: np.ndarray,
+    axis_start: np.ndarray,
+    axis_end: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Every link's sample points against every obstacle's axis, in place.
+
+    :meth:`hrsm.control.avoidance.ObstacleAvoidance.queries_of` without allocation: row
+    (link · n_samples + sample) · n_obs + obstacle is the zero-length segment at
+    start + f (end − start) and the obstacle's axis.
+
+    Args:
+        starts: Link axis starts [m], (n_links, 3).
+        ends: Link axis ends [m], (n_links, 3).
+        fractions: The sample fractions f along each link, (n_samples,).
+        axis_start: Obstacle axis starts [m], (n_obs, 3).
+        axis_end: Obstacle axis ends [m], (n_obs, 3).
+        out: Output, (4, n_links · n_samples · n_obs, 3).
+    """
+    n_samples, n_obs = fractions.shape[0], axis_start.shape[0]
+    for link in range(starts.shape[0]):
+        for sample in range(n_samples):
+            f = fractions[sample]
+            for obstacle in range(n_obs):
+                row = (link * n_samples + sample) * n_obs + obstacle
+                for axis in range(3):
+                    point = starts[link, axis] + f * (ends[link, axis] - starts[link, axis])
+                    out[0, row, axis] = point
+                    out[1, row, axis] = point
+                    out[2, row, axis] = axis_start[obstacle, axis]
+                    out[3, row, axis] = axis_end[obstacle, axis]

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from hrsm.control.avoidance import ObstacleAvoidance, SelfCollisionAvoidance
+from hrsm.control.avoidance_kernel import pair_queries_into, sample_queries_into
 from hrsm.control.paper_config import AvoidanceConfig, SelfCollisionConfig
 from hrsm.control.state import ControlState
 from hrsm.control.terms.base import ClosestPointBatch, Term
@@ -48,9 +49,23 @@ class ObstacleAvoidanceTerm(Term):
             config.mass_weighted,
         )
         self._batch = batch
-        self._slot = batch.add(lambda state: self._law.queries_of(*state.link_axes()))
+        law = self._law
+        self._fractions = np.ascontiguousarray(law.sample_fractions, dtype=float)
+        # the obstacles' axes as ObstacleAvoidance computes them (centre ± half the length)
+        centers = np.array([o.center for o in law.obstacles], dtype=float).reshape(-1, 3)
+        half = np.array([0.5 * o.length * np.asarray(o.axis) for o in law.obstacles])
+        half = half.reshape(-1, 3)
+        self._axis_starts = np.ascontiguousarray(centers - half)
+        self._axis_ends = np.ascontiguousarray(centers + half)
+        size = robot.n_links * self._fractions.size * len(law.obstacles)
+        self._slot = batch.add(self._queries_into, size)
         self._n_links = robot.n_links
         self._signals: dict[str, Any] = {"avoidance_min_distance": np.inf}
+
+    def _queries_into(self, state: ControlState, out: np.ndarray) -> None:
+        """:meth:`ObstacleAvoidance.queries_of` of the state's link axes, written into out."""
+        starts, ends = state.link_axes()
+        sample_queries_into(starts, ends, self._fractions, self._axis_starts, self._axis_ends, out)
 
     def reset(self) -> None:
         """Back to no distance measured."""
@@ -109,8 +124,15 @@ class SelfCollisionTerm(Term):
         )
         self._primary = tuple(primary)
         self._batch = batch
-        self._slot = batch.add(lambda state: self._law.queries_of(*state.link_axes()))
+        self._first = np.ascontiguousarray(self._law.pairs[:, 0] - 1, dtype=np.int64)
+        self._second = np.ascontiguousarray(self._law.pairs[:, 1] - 1, dtype=np.int64)
+        self._slot = batch.add(self._queries_into, self._first.size)
         self._signals: dict[str, Any] = {"self_min_distance": np.inf}
+
+    def _queries_into(self, state: ControlState, out: np.ndarray) -> None:
+        """:meth:`SelfCollisionAvoidance.queries_of` of the state's link axes, into out."""
+        starts, ends = state.link_axes()
+        pair_queries_into(starts, ends, self._first, self._second, out)
 
     def reset(self) -> None:
         """Back to no distance measured."""

@@ -56,26 +56,37 @@ class Term(ABC):
 class ClosestPointBatch:
     """The closest points of all registered segment queries, in one compiled call per tick.
 
-    The terms register their query builders once; the first :meth:`points` of a tick copies
-    every builder's pairs into one preallocated stack and answers all of them with
-    :func:`~hrsm.geometry.closest_points_of_segment_stack_into` (numba, no allocation). The
-    stack and its output are reallocated only when the number of pairs changes; each slot's
-    points are a fixed view of the output, overwritten at the next tick (copy to keep them).
+    The terms register their query builders once; the first :meth:`points` of a tick has
+    every builder write its pairs into its part of one preallocated stack and answers all of
+    them with :func:`~hrsm.geometry.closest_points_of_segment_stack_into` (numba, no
+    allocation). A builder registered with its ``size`` writes in place (``build(state,
+    out)``, out of shape (4, size, 3)); one without returns its (4, m, 3) queries, copied in
+    (the stack is reallocated when the sizes change). Each slot's points are a fixed view of
+    the output, overwritten at the next tick (copy to keep them).
     """
 
     def __init__(self) -> None:
-        self._builders: list[Callable[[ControlState], np.ndarray]] = []
+        self._builders: list[Callable[..., Any]] = []
+        self._fixed: list[int | None] = []
         self._state: ControlState | None = None
         self._stamp = -1
         self._sizes: tuple[int, ...] = ()
         self._stack = np.zeros((4, 0, 3))
         self._out = np.zeros((2, 0, 3))
         self._slices: list[slice] = []
+        self._parts: list[np.ndarray] = []
         self._points: list[np.ndarray] = []
 
-    def add(self, queries: Callable[[ControlState], np.ndarray]) -> int:
-        """Register a builder of segment pairs [a0, a1, b0, b1], (4, m, 3); returns its slot."""
+    def add(self, queries: Callable[..., Any], size: int | None = None) -> int:
+        """Register a builder of segment pairs [a0, a1, b0, b1]; returns its slot.
+
+        Args:
+            queries: ``queries(state) -> (4, m, 3)`` when ``size`` is None, else
+                ``queries(state, out)`` filling ``out`` of shape (4, size, 3) in place.
+            size: The fixed number of pairs of an in-place builder.
+        """
         self._builders.append(queries)
+        self._fixed.append(None if size is None else int(size))
         self._sizes = ()  # the layout is rebuilt at the next tick
         return len(self._builders) - 1
 
@@ -89,19 +100,28 @@ class ClosestPointBatch:
         for size in sizes:
             self._slices.append(slice(begin, begin + size))
             begin += size
+        self._parts = [self._stack[:, part] for part in self._slices]
         self._points = [self._out[:, part] for part in self._slices]
         self._sizes = sizes
 
     def points(self, slot: int, state: ControlState) -> np.ndarray:
         """[p_a, p_b], shape (2, m, 3), of the slot's queries at ``state``."""
         if self._state is not state or self._stamp != state.stamp:
-            queries = [build(state) for build in self._builders]
-            sizes = tuple(query.shape[1] for query in queries)
+            returned = [
+                build(state) if size is None else None
+                for build, size in zip(self._builders, self._fixed, strict=True)
+            ]
+            sizes = tuple(
+                size if size is not None else query.shape[1]
+                for size, query in zip(self._fixed, returned, strict=True)
+            )
             if sizes != self._sizes:
                 self._layout(sizes)
-            stack = self._stack
-            for query, part in zip(queries, self._slices, strict=True):
-                stack[:, part] = query
-            closest_points_of_segment_stack_into(stack, self._out)
+            for build, query, part in zip(self._builders, returned, self._parts, strict=True):
+                if query is None:
+                    build(state, part)
+                else:
+                    part[...] = query
+            closest_points_of_segment_stack_into(self._stack, self._out)
             self._state, self._stamp = state, state.stamp
         return self._points[slot]

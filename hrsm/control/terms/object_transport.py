@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from hrsm.control.avoidance_kernel import axis_queries_into
 from hrsm.control.gains import index_or_slice
 from hrsm.control.object_control import ObjectPositionControl, estimate_object_position
 from hrsm.control.paper_config import ObjectTransportConfig
@@ -77,7 +78,8 @@ class ObjectTransportTerm(Term):
         self._frames = list(robot.link_frame_ids)
         self._jv_at = index_or_slice(robot.joint_v_indices.copy())
         self._batch = batch
-        self._slot = batch.add(self._queries)
+        self._candidate_rows = np.ascontiguousarray(self._candidates, dtype=np.int64)
+        self._slot = batch.add(self._queries_into, self._candidates.size)
         self._transport: _Transport | None = None
         self._rows: tuple[np.ndarray, ...] = ()
         self._signals: dict[str, Any] = {}
@@ -101,6 +103,12 @@ class ObjectTransportTerm(Term):
         query[0], query[1] = starts[candidates], ends[candidates]
         query[2], query[3] = axis_start, axis_end
         return query
+
+    def _queries_into(self, state: ControlState, out: np.ndarray) -> None:
+        """:meth:`_queries`, written into ``out`` (4, m, 3) by one compiled call."""
+        starts, ends = state.link_axes()
+        axis_start, axis_end = state.target_axis(self.config.target, True)
+        axis_queries_into(starts, ends, self._candidate_rows, axis_start, axis_end, out)
 
     # ------------------------------------------------------------------ Term
     def reset(self) -> None:
