@@ -35,6 +35,11 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from hrsm.control.projection_kernel import (
+    axis_projection_kernel,
+    constraint_projection_kernel,
+    lower_inverse_kernel,
+)
 from hrsm.errors import InvalidParameterError
 from hrsm.validation import all_finite
 
@@ -97,14 +102,20 @@ class MassSolver:
         """n, the size of M."""
         return int(self.matrix.shape[0])
 
+    @property
+    def lower_inverse(self) -> np.ndarray | None:
+        """L⁻¹ of M = L Lᵀ (computed at the first call, compiled), or None if M is not SPD."""
+        if self._lower_inverse is None and self._spd:
+            L_inv = np.empty_like(self.matrix)
+            if lower_inverse_kernel(self.matrix, L_inv):
+                self._lower_inverse = L_inv
+            else:
+                self._spd = False
+        return self._lower_inverse
+
     def solve(self, B: npt.ArrayLike) -> np.ndarray:
         """M⁻¹ B, B of shape (n,) or (n, m)."""
-        if self._lower_inverse is None and self._spd:
-            try:
-                self._lower_inverse = np.linalg.inv(np.linalg.cholesky(self.matrix))
-            except np.linalg.LinAlgError:
-                self._spd = False
-        L_inv = self._lower_inverse
+        L_inv = self.lower_inverse
         if L_inv is None:
             return np.linalg.solve(self.matrix, B)
         return L_inv.T @ (L_inv @ np.asarray(B, dtype=float))
@@ -228,6 +239,16 @@ def apply_constraint_projector(
     Returns:
         P τ [N m], shape (n,).
     """
+    if isinstance(M, MassSolver) and M.lower_inverse is not None:  # compiled
+        rows = _rows("A", A, M.size)
+        torque = np.asarray(tau, dtype=float)
+        if torque.shape != (M.size,) or not damping_threshold > 0.0:
+            raise InvalidParameterError(
+                "tau/damping_threshold", (torque.shape, damping_threshold), f"({M.size},), > 0"
+            )
+        out = np.empty(M.size)
+        if constraint_projection_kernel(M.lower_inverse, rows, torque, damping_threshold, out):
+            return out
     _, A, Minv_At, S_inv = _constraint_terms(M, A, "A", damping_threshold)
     tau = np.asarray(tau, dtype=float)
     return tau - A.T @ (S_inv @ (Minv_At.T @ tau))
@@ -312,6 +333,18 @@ def apply_axis_projectors(
     Returns:
         The columns P_a τ_a [N m], shape (n, 3).
     """
+    if isinstance(M, MassSolver) and M.lower_inverse is not None:  # compiled
+        J = _rows("J_linear", J_linear, M.size)
+        torques = np.asarray(axis_torques, dtype=float)
+        if J.shape[0] != 3 or torques.shape != (M.size, 3) or not damping_threshold > 0.0:
+            raise InvalidParameterError(
+                "J_linear/axis_torques/damping_threshold",
+                (J.shape, torques.shape, damping_threshold),
+                f"(3, {M.size}), ({M.size}, 3), > 0",
+            )
+        out = np.empty((M.size, 3))
+        if axis_projection_kernel(M.lower_inverse, J, torques, damping_threshold, out):
+            return out
     solver, J_linear, Minv_Jt = _axis_terms(M, J_linear)
     torques = np.asarray(axis_torques, dtype=float)
     if torques.shape != (solver.size, 3):

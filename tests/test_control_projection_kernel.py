@@ -1,0 +1,85 @@
+"""The compiled projections equal the array forms (1e-12, seeded SPD matrices and rows)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hrsm.control.projection import (
+    MassSolver,
+    apply_axis_projectors,
+    apply_constraint_projector,
+)
+from hrsm.errors import InvalidParameterError
+
+TOLERANCE = 1e-12
+
+
+def _spd(rng: np.random.Generator, n: int) -> np.ndarray:
+    root = rng.standard_normal((n, n))
+    return root @ root.T + 0.5 * n * np.eye(n)
+
+
+def _close(actual: np.ndarray, expected: np.ndarray) -> bool:
+    scale = max(1.0, float(np.max(np.abs(expected))))
+    return float(np.max(np.abs(actual - expected))) <= TOLERANCE * scale
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_mass_factor_is_the_inverse_cholesky_factor(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    M = _spd(rng, 24)
+    solver = MassSolver(M)
+    assert _close(solver.lower_inverse, np.linalg.inv(np.linalg.cholesky(M)))
+    B = rng.standard_normal((24, 3))
+    assert _close(solver.solve(B), np.linalg.solve(M, B))
+
+
+def test_an_indefinite_matrix_falls_back_to_lu() -> None:
+    rng = np.random.default_rng(1)
+    M = _spd(rng, 6)
+    M[0, 0] = -M[0, 0]
+    solver = MassSolver(M)
+    assert solver.lower_inverse is None
+    B = rng.standard_normal(6)
+    assert _close(solver.solve(B), np.linalg.solve(M, B))
+
+
+@pytest.mark.parametrize("rows", [1, 2, 4, 6])
+@pytest.mark.parametrize("seed", range(4))
+def test_compiled_constraint_projection_equals_the_array_form(rows: int, seed: int) -> None:
+    rng = np.random.default_rng(100 * rows + seed)
+    n = 24
+    M = _spd(rng, n)
+    A = rng.standard_normal((rows, n))
+    if rows > 1 and seed % 2:  # nearly parallel rows: the variable damping acts
+        A[1] = A[0] * (1.0 + 1e-9)
+    tau = rng.standard_normal(n)
+    expected = apply_constraint_projector(M, A, tau)  # a plain matrix: the array form
+    actual = apply_constraint_projector(MassSolver(M), A, tau)
+    assert _close(actual, expected)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_compiled_axis_projections_equal_the_array_form(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    n = 24
+    M = _spd(rng, n)
+    J = rng.standard_normal((3, n))
+    if seed == 0:
+        J[2] = 0.0  # a zero row: S = 0, nothing removed along z
+    torques = rng.standard_normal((n, 3))
+    expected = apply_axis_projectors(M, J, torques)
+    actual = apply_axis_projectors(MassSolver(M), J, torques)
+    assert _close(actual, expected)
+
+
+def test_compiled_forms_reject_bad_input() -> None:
+    rng = np.random.default_rng(2)
+    solver = MassSolver(_spd(rng, 5))
+    with pytest.raises(InvalidParameterError):
+        apply_constraint_projector(solver, np.full((1, 5), np.nan), np.zeros(5))
+    with pytest.raises(InvalidParameterError):
+        apply_constraint_projector(solver, np.ones((1, 5)), np.zeros(4))
+    with pytest.raises(InvalidParameterError):
+        apply_axis_projectors(solver, np.ones((2, 5)), np.zeros((5, 3)))
