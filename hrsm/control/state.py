@@ -33,6 +33,7 @@ from hrsm.control.projection import MassSolver
 from hrsm.errors import InvalidParameterError, InvalidStateError
 from hrsm.geometry import axis_segment, cross, cross_rows, pose_axis_segment, skew
 from hrsm.interface import Measurement
+from hrsm.jit import njit
 from hrsm.model.robot import Robot
 from hrsm.model.world import Cylinder
 from hrsm.params import BaseMotion
@@ -47,6 +48,14 @@ BASE_TORQUE_UNIT = 1000.0
 ContactTorqueSource = Callable[["ControlState"], "np.ndarray | None"]
 
 _ONES6 = np.ones(6)
+
+
+@njit(cache=True)
+def _mirror_upper(M: np.ndarray) -> None:
+    """Copy the upper triangle of a square matrix onto its lower one, in place (exact)."""
+    for i in range(M.shape[0]):
+        for j in range(i):
+            M[i, j] = M[j, i]
 
 
 class ControlState:
@@ -96,7 +105,6 @@ class ControlState:
         self._whole = isinstance(self._joint_block, slice) and self._joint_block == slice(
             0, self.nv
         )
-        self._upper = np.triu(np.ones((self.nv, self.nv), dtype=bool))
         self._zero = np.zeros(self.nv)
         self._next_joint = np.asarray(robot.arm.link.next_joint_position, dtype=float)
         self._tip_frame = robot.tip_frame_id
@@ -176,9 +184,10 @@ class ControlState:
         model, data = self.model, self._data
         self._stamp += 1
         self._q, self._v, self._time, self._measurement = q, v, time, measurement
-        upper = pin.crba(model, data, q)  # the upper triangle is filled
-        self._M = np.where(self._upper, upper, upper.T)
-        self._h = np.array(pin.rnea(model, data, q, v, self._zero))
+        M = pin.crba(model, data, q)  # a new array, its upper triangle filled
+        _mirror_upper(M)
+        self._M = M
+        self._h = pin.rnea(model, data, q, v, self._zero)  # a new array
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
         self._M_joints: np.ndarray | None = None

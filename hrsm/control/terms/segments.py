@@ -75,6 +75,9 @@ class _Segment:
     kernel: _KernelInputs | None = None
     # the force task's per-tick outputs (p_c, J_p on the segment, ν), overwritten every tick
     contact: _ContactBuffers | None = None
+    # its signals' names: force_desired, _measured, _integral, contact_active, normal,
+    # impedance_dq, impedance_dq_rate
+    keys: tuple[str, ...] = ()
 
 
 @dataclass
@@ -102,6 +105,7 @@ class _KernelInputs:
     impedance_at: np.ndarray  # (k,) int64
     impedance_inertia: np.ndarray  # (k,) diagonal of M_H,d
     impedance_damping: np.ndarray  # (k, k)
+    damping_threshold: float = 0.0
     integral: np.ndarray = field(default_factory=lambda: np.zeros(1))
     work: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     no_torque: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -139,6 +143,7 @@ def _kernel_inputs(segment: _Segment, n_links: int) -> _KernelInputs | None:
         impedance_at=impedance_at,
         impedance_inertia=inertia,
         impedance_damping=damping,
+        damping_threshold=float(law.damping_threshold),
         work=np.zeros((n + 6, n)),
         no_torque=np.zeros(n),
     )
@@ -201,6 +206,18 @@ class SegmentsTerm(Term):
             segment.kernel = _kernel_inputs(segment, n)
             at = np.ascontiguousarray(segment.local, dtype=np.int64)
             segment.contact = _ContactBuffers(at, jacobian=np.zeros((6, at.size)))
+            segment.keys = tuple(
+                f"{segment.name}_{key}"
+                for key in (
+                    "force_desired",
+                    "force_measured",
+                    "force_integral",
+                    "contact_active",
+                    "normal",
+                    "impedance_dq",
+                    "impedance_dq_rate",
+                )
+            )
         self._joint_v = np.ascontiguousarray(robot.joint_v_indices, dtype=np.int64)
         self._command = np.zeros(n)
         self._previous_time: float | None = None
@@ -335,6 +352,7 @@ class SegmentsTerm(Term):
         angles = np.asarray(measurement.joint_angles, dtype=float)
         rates = np.asarray(measurement.joint_rates, dtype=float)
         command = self._command
+        arrays = (position, rate, acceleration, angles, rates)
         for segment in self._segments:
             law = segment.law
             inputs = segment.kernel
@@ -395,7 +413,7 @@ class SegmentsTerm(Term):
                     contact = contact._replace(
                         external_torque=self._skin_torque(state, segment, task, measurement)
                     )
-            force = self._compiled(segment, M, h, v, angles, rates, reference, dt, contact, torque)
+            force = self._compiled(segment, M, h, arrays, dt, contact, torque)
             if force is _ARRAY_LAW:
                 force = self._array_law(
                     segment, state, M, h, angles, rates, reference, dt, contact, torque
@@ -410,17 +428,15 @@ class SegmentsTerm(Term):
         segment: _Segment,
         M: np.ndarray,
         h: np.ndarray,
-        v: np.ndarray,
-        angles: np.ndarray,
-        rates: np.ndarray,
-        reference: Reference,
+        arrays: tuple[np.ndarray, ...],
         dt: float,
         contact: ContactTask | None,
         torque: np.ndarray,
     ) -> Any:
         """The segment's law by the kernel, added into ``torque``; its force output or None.
 
-        Returns :data:`_ARRAY_LAW` (nothing changed) when the array law has to run instead.
+        ``arrays``: (q_d, q̇_d, q̈_d, q, q̇) of the arm's joints. Returns :data:`_ARRAY_LAW`
+        (nothing changed) when the array law has to run instead.
         """
         inputs = segment.kernel
         if inputs is None:
@@ -448,14 +464,15 @@ class SegmentsTerm(Term):
         dq, dq_rate, dq_acceleration = (
             (_NO_VECTOR, _NO_VECTOR, _NO_VECTOR) if impedance is None else impedance.buffers()
         )
+        position, rate, acceleration, angles, rates = arrays
         status = segment_hybrid_kernel(
             M,
             inputs.at,
             inputs.others,
             self._command,
-            np.asarray(reference.position, dtype=float),
-            np.asarray(reference.rate, dtype=float),
-            np.asarray(reference.acceleration, dtype=float),
+            position,
+            rate,
+            acceleration,
             angles,
             rates,
             h,
@@ -474,7 +491,7 @@ class SegmentsTerm(Term):
             inputs.force_gains,
             inputs.force_damping,
             inputs.integral,
-            float(law.damping_threshold),
+            inputs.damping_threshold,
             impedance is not None and active,
             law.contact_active and impedance is not None,
             law.corrected_position,
@@ -664,15 +681,13 @@ class SegmentsTerm(Term):
         return torque
 
     def _record(self, segment: _Segment, force: Any, desired: float, measured: float) -> None:
-        prefix = segment.name
+        keys = segment.keys
         signals = self._signals
-        signals[f"{prefix}_force_desired"] = desired
-        signals[f"{prefix}_force_measured"] = measured
-        signals[f"{prefix}_force_integral"] = 0.0 if force is None else force.integral
-        signals[f"{prefix}_contact_active"] = segment.law.contact_active
-        signals[f"{prefix}_normal"] = segment.normal.copy()
+        signals[keys[0]] = desired
+        signals[keys[1]] = measured
+        signals[keys[2]] = 0.0 if force is None else force.integral
+        signals[keys[3]] = segment.law.contact_active
+        signals[keys[4]] = segment.normal  # a new array every tick (never written in place)
         impedance = segment.law.impedance
         if impedance is not None:
-            dq, dq_rate = impedance.state
-            signals[f"{prefix}_impedance_dq"] = dq
-            signals[f"{prefix}_impedance_dq_rate"] = dq_rate
+            signals[keys[5]], signals[keys[6]] = impedance.state  # copies
