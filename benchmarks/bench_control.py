@@ -105,10 +105,11 @@ _CASES = {
 
 def _worker(tree: str, pipe: Any) -> None:
     """Serve 200-tick batches of both scenarios' ticks, timed in CPU time, from ``tree``."""
+    import os
     import sys
     import time
 
-    sys.path.insert(0, tree)
+    sys.path.insert(0, os.path.abspath(tree))
     for module in [m for m in sys.modules if m == "hrsm" or m.startswith(("hrsm.", "benchmarks"))]:
         del sys.modules[module]
     from benchmarks.bench_control import _measurement as measurement
