@@ -17,7 +17,10 @@ Numerics: M is never inverted. M⁻¹Aᵀ comes from a Cholesky factorisation M 
 L⁻ᵀ (L⁻¹ Aᵀ) with the inverse of the triangular factor (an LU solve falls back when M is not
 numerically SPD). Every function taking M also takes a :class:`MassSolver`, which keeps L⁻¹: a
 controller factorises M once per control period and shares it among all its projectors and
-pseudo-inverses, each solve then being two small matrix products.
+pseudo-inverses, each solve then being two small matrix products. Given a MassSolver,
+:func:`apply_constraint_projector` and :func:`apply_axis_projectors` run compiled
+(:mod:`hrsm.control.projection_kernel`, L⁻¹ too); a plain matrix takes the array forms (the
+tests' reference).
 
 The small k×k matrix S = A M⁻¹ Aᵀ is inverted through its eigen-decomposition with
 **variable damping** (Nakamura & Hanafusa 1986): with λ_min, λ_max the extreme eigenvalues

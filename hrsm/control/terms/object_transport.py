@@ -5,7 +5,9 @@ object among those whose estimated surface gap is below ``contact_gap`` (the clo
 candidate if none is), its contact point p_offset in C_j's frame and the offset d to the
 object's centre (eq. 35). The contact point then follows p_b,d(t) = p_b,i + s(t) (p_b,f −
 p_b,i) (eq. 36), p_b,f − p_b,i = goal − p_O(t0), through
-:class:`~hrsm.control.object_control.ObjectPositionControl`.
+:class:`~hrsm.control.object_control.ObjectPositionControl`, by one compiled call per tick
+(:func:`~hrsm.control.object_kernel.object_transport_kernel`; the array forms are its test
+reference and run when it does not apply).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import numpy as np
 from hrsm.control.avoidance_kernel import axis_queries_into
 from hrsm.control.gains import index_or_slice
 from hrsm.control.object_control import ObjectPositionControl, estimate_object_position
+from hrsm.control.object_kernel import object_transport_kernel
 from hrsm.control.paper_config import ObjectTransportConfig
 from hrsm.control.state import ControlState
 from hrsm.control.terms.base import ClosestPointBatch, Term
@@ -79,6 +82,13 @@ class ObjectTransportTerm(Term):
         self._jv_at = index_or_slice(robot.joint_v_indices.copy())
         self._batch = batch
         self._candidate_rows = np.ascontiguousarray(self._candidates, dtype=np.int64)
+        gains = self._control.gains
+        self._gains = np.array([gains.kp1, gains.kp2, gains.ks, gains.cd], dtype=float)
+        self._motion = np.array([s == "motion" for s in self._control.axis_subspaces], np.int64)
+        self._joint_v = np.ascontiguousarray(robot.joint_v_indices, dtype=np.int64)
+        #: τ_Hybrid by :func:`~hrsm.control.object_kernel.object_transport_kernel` (False:
+        #: the array forms every tick, the kernel's test reference).
+        self.compiled = True
         self._slot = batch.add(self._queries_into, self._candidates.size)
         self._transport: _Transport | None = None
         self._rows: tuple[np.ndarray, ...] = ()
@@ -157,14 +167,39 @@ class ObjectTransportTerm(Term):
         latched = self._transport
         frame = self._frames[latched.closest_link - 1]
         placement = data.oMf[frame]
-        point = placement.act(latched.offset_link)
-        J_full = state.frame_point_jacobian(frame, point)
-        velocity = J_full[:3] @ state.v
-        J_linear = J_full[:3, self._jv_at]
+        point = np.asarray(placement.act(latched.offset_link), dtype=float)
         desired = latched.line.evaluate(t)
-        output = self._control.compute(
-            state.mass, J_linear, desired.position - point, desired.rate - velocity
-        )
+        solver = state.mass
+        control = self._control
+        J_linear = np.empty((3, self.n_links))
+        torque = np.empty(self.n_links)
+        if not (
+            self.compiled
+            and solver.lower_inverse is not None
+            and object_transport_kernel(
+                point,
+                state.joint_jacobians,
+                state.dof_support[latched.closest_link - 1],
+                state.v,
+                self._joint_v,
+                solver.matrix,
+                solver.lower_inverse,
+                np.asarray(desired.position, dtype=float),
+                np.asarray(desired.rate, dtype=float),
+                self._gains,
+                control.mass_weighted,
+                self._motion,
+                float(control.damping_threshold),
+                J_linear,
+                torque,
+            )
+        ):  # the array forms (M not SPD, non-finite values: they fall back or raise)
+            J_full = state.frame_point_jacobian(frame, point)
+            velocity = J_full[:3] @ state.v
+            J_linear = J_full[:3, self._jv_at]
+            torque = control.compute(
+                solver, J_linear, desired.position - point, desired.rate - velocity
+            ).torque
         self._rows = (J_linear,)
         self._signals["object_closest_link"] = latched.closest_link
         self._signals["object_reference"] = desired.position + latched.offset_world
@@ -172,7 +207,7 @@ class ObjectTransportTerm(Term):
         self._signals["object_estimate"] = estimate_object_position(
             placement, latched.offset_link, latched.offset_world
         )
-        return output.torque
+        return torque
 
     def _latch(
         self,

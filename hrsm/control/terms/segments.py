@@ -15,6 +15,12 @@ A = n̂ᵀ J_lin(p_c), F_d = [f_d n̂; 0], F_ext = [f_ext n̂; 0].
 First contact. A segment switches from eq. (33) to eq. (34) the first time its sensor reads
 more than ``ForceTaskConfig.contact_threshold`` [N] (latched).
 
+Compiled per tick (:mod:`hrsm.control.hybrid_kernel`): the force task's geometry and point
+Jacobian (one call per force segment) and each segment's law (one call for q̈_cmd, one for
+the projector, PD, force law and impedance step), on preallocated buffers; the array law of
+:class:`~hrsm.control.hybrid.SegmentHybridLaw` is the tests' reference and runs instead
+where the kernel does not apply (a full M_H,d, non-finite inputs, M̂ not SPD).
+
 Options (all off by default): ``ForceTaskConfig.approach_speed`` bounds eq. (33)'s
 pre-contact drive (the PI output limited to k_n v_a along n̂); ``SegmentConfig.
 impedance_sensing = "segment"`` reads τ_ext of eq. (23) from every impedance link's sensor,
