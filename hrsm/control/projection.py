@@ -107,13 +107,15 @@ class MassSolver:
 
     @property
     def lower_inverse(self) -> np.ndarray | None:
-        """L⁻¹ of M = L Lᵀ (computed at the first call, compiled), or None if M is not SPD."""
+        """L⁻¹ of M = L Lᵀ (at the first call; L⁻¹ compiled), or None if M is not SPD."""
         if self._lower_inverse is None and self._spd:
-            L_inv = np.empty_like(self.matrix)
-            if lower_inverse_kernel(self.matrix, L_inv):
-                self._lower_inverse = L_inv
-            else:
+            try:
+                L = np.linalg.cholesky(self.matrix)
+            except np.linalg.LinAlgError:
                 self._spd = False
+            else:
+                self._lower_inverse = np.empty_like(L)
+                lower_inverse_kernel(L, self._lower_inverse)
         return self._lower_inverse
 
     def solve(self, B: npt.ArrayLike) -> np.ndarray:

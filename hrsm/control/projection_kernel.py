@@ -1,7 +1,8 @@
 """The projections of :mod:`hrsm.control.projection` in compiled calls (eqs. 22, 32, 52-54).
 
-:func:`lower_inverse_kernel` is the factor a :class:`~hrsm.control.projection.MassSolver`
-keeps (L⁻¹ of M = L Lᵀ); :func:`constraint_projection_kernel` is
+:func:`lower_inverse_kernel` inverts the Cholesky factor a
+:class:`~hrsm.control.projection.MassSolver` keeps (L⁻¹ of M = L Lᵀ);
+:func:`constraint_projection_kernel` is
 :func:`~hrsm.control.projection.apply_constraint_projector` and
 :func:`axis_projection_kernel` is :func:`~hrsm.control.projection.apply_axis_projectors`,
 both from that factor, in explicit loops (the k×k eigen-decomposition by numba's LAPACK).
@@ -22,27 +23,19 @@ _TINY = float(np.finfo(float).tiny)
 
 
 @njit(cache=True)
-def lower_inverse_kernel(M: np.ndarray, out: np.ndarray) -> bool:
-    """L⁻¹ of the Cholesky factor M = L Lᵀ, into ``out`` (n, n); False if M is not SPD.
+def lower_inverse_kernel(L: np.ndarray, out: np.ndarray) -> None:
+    """L⁻¹ of a lower-triangular L with a positive diagonal, into ``out`` (n, n).
+
+    By forward substitution of each column of I. The factor itself comes from LAPACK
+    (``numpy.linalg.cholesky``): a Cholesky in explicit loops differs from it by ~1e-13 on
+    the arm's M (condition ~3e5), enough to move M⁻¹B by 1e-9 relative.
 
     Args:
-        M: Symmetric matrix, (n, n) (its lower triangle is read).
+        L: Lower-triangular matrix, (n, n) (its strict upper triangle is not read).
         out: Output, L⁻¹ (lower triangular), (n, n).
     """
-    n = M.shape[0]
-    L = np.zeros((n, n))
-    for i in range(n):
-        for j in range(i + 1):
-            total = M[i, j]
-            for k in range(j):
-                total -= L[i, k] * L[j, k]
-            if i == j:
-                if not total > 0.0 or not math.isfinite(total):
-                    return False
-                L[i, i] = math.sqrt(total)
-            else:
-                L[i, j] = total / L[j, j]
-    for j in range(n):  # column j of L⁻¹ by forward substitution of e_j
+    n = L.shape[0]
+    for j in range(n):  # column j of L⁻¹ solves L x = e_j
         for i in range(j):
             out[i, j] = 0.0
         out[j, j] = 1.0 / L[j, j]
@@ -51,7 +44,6 @@ def lower_inverse_kernel(M: np.ndarray, out: np.ndarray) -> bool:
             for k in range(j, i):
                 total -= L[i, k] * out[k, j]
             out[i, j] = total / L[i, i]
-    return True
 
 
 @njit(cache=True)
