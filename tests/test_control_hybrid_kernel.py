@@ -11,6 +11,7 @@ corrected position, force before contact, no impedance).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -31,6 +32,7 @@ from hrsm.sim import Measurement
 TOLERANCE = 1e-12
 
 
+@functools.cache
 def _setup(name: str):
     setup = build_scenario(load_scenario(name), name)
     return setup, setup.controller.config
