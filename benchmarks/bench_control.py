@@ -4,6 +4,10 @@ The tick is timed on measured snapshots of a scenario-1 wrap (two segments, forc
 link 14) and of a scenario-2 carry (one segment with force task, object transport, obstacle
 and self-collision avoidance, base attitude PD). The real-time factor of each scenario is
 measured on a run of its own file (``quick``: the first 1 s; full: the whole file).
+
+``python -m benchmarks.bench_control BEFORE [AFTER] [--pairs N]`` times the ticks of two
+source trees (e.g. ``git archive`` of a branch point and ``.``) in two worker processes,
+200-tick batches alternating, so both see the same load (:func:`compare`).
 """
 
 from __future__ import annotations
