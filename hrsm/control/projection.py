@@ -17,7 +17,10 @@ Numerics: M is never inverted. M⁻¹Aᵀ comes from a Cholesky factorisation M 
 L⁻ᵀ (L⁻¹ Aᵀ) with the inverse of the triangular factor (an LU solve falls back when M is not
 numerically SPD). Every function taking M also takes a :class:`MassSolver`, which keeps L⁻¹: a
 controller factorises M once per control period and shares it among all its projectors and
-pseudo-inverses, each solve then being two small matrix products.
+pseudo-inverses, each solve then being two small matrix products. Given a MassSolver,
+:func:`apply_constraint_projector` and :func:`apply_axis_projectors` run compiled
+(:mod:`hrsm.control.projection_kernel`, L⁻¹ too); a plain matrix takes the array forms (the
+tests' reference).
 
 The small k×k matrix S = A M⁻¹ Aᵀ is inverted through its eigen-decomposition with
 **variable damping** (Nakamura & Hanafusa 1986): with λ_min, λ_max the extreme eigenvalues
@@ -35,6 +38,11 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from hrsm.control.projection_kernel import (
+    axis_projection_kernel,
+    constraint_projection_kernel,
+    lower_inverse_kernel,
+)
 from hrsm.errors import InvalidParameterError
 from hrsm.validation import all_finite
 
@@ -97,14 +105,22 @@ class MassSolver:
         """n, the size of M."""
         return int(self.matrix.shape[0])
 
-    def solve(self, B: npt.ArrayLike) -> np.ndarray:
-        """M⁻¹ B, B of shape (n,) or (n, m)."""
+    @property
+    def lower_inverse(self) -> np.ndarray | None:
+        """L⁻¹ of M = L Lᵀ (at the first call; L⁻¹ compiled), or None if M is not SPD."""
         if self._lower_inverse is None and self._spd:
             try:
-                self._lower_inverse = np.linalg.inv(np.linalg.cholesky(self.matrix))
+                L = np.linalg.cholesky(self.matrix)
             except np.linalg.LinAlgError:
                 self._spd = False
-        L_inv = self._lower_inverse
+            else:
+                self._lower_inverse = np.empty_like(L)
+                lower_inverse_kernel(L, self._lower_inverse)
+        return self._lower_inverse
+
+    def solve(self, B: npt.ArrayLike) -> np.ndarray:
+        """M⁻¹ B, B of shape (n,) or (n, m)."""
+        L_inv = self.lower_inverse
         if L_inv is None:
             return np.linalg.solve(self.matrix, B)
         return L_inv.T @ (L_inv @ np.asarray(B, dtype=float))
@@ -228,6 +244,16 @@ def apply_constraint_projector(
     Returns:
         P τ [N m], shape (n,).
     """
+    if isinstance(M, MassSolver) and M.lower_inverse is not None:  # compiled
+        rows = _rows("A", A, M.size)
+        torque = np.asarray(tau, dtype=float)
+        if torque.shape != (M.size,) or not damping_threshold > 0.0:
+            raise InvalidParameterError(
+                "tau/damping_threshold", (torque.shape, damping_threshold), f"({M.size},), > 0"
+            )
+        out = np.empty(M.size)
+        if constraint_projection_kernel(M.lower_inverse, rows, torque, damping_threshold, out):
+            return out
     _, A, Minv_At, S_inv = _constraint_terms(M, A, "A", damping_threshold)
     tau = np.asarray(tau, dtype=float)
     return tau - A.T @ (S_inv @ (Minv_At.T @ tau))
@@ -312,6 +338,18 @@ def apply_axis_projectors(
     Returns:
         The columns P_a τ_a [N m], shape (n, 3).
     """
+    if isinstance(M, MassSolver) and M.lower_inverse is not None:  # compiled
+        J = _rows("J_linear", J_linear, M.size)
+        torques = np.asarray(axis_torques, dtype=float)
+        if J.shape[0] != 3 or torques.shape != (M.size, 3) or not damping_threshold > 0.0:
+            raise InvalidParameterError(
+                "J_linear/axis_torques/damping_threshold",
+                (J.shape, torques.shape, damping_threshold),
+                f"(3, {M.size}), ({M.size}, 3), > 0",
+            )
+        out = np.empty((M.size, 3))
+        if axis_projection_kernel(M.lower_inverse, J, torques, damping_threshold, out):
+            return out
     solver, J_linear, Minv_Jt = _axis_terms(M, J_linear)
     torques = np.asarray(axis_torques, dtype=float)
     if torques.shape != (solver.size, 3):
