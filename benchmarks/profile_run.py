@@ -14,6 +14,14 @@ the run does while simulating). Bookkeeping is the rest of the loop: the measure
 sensors, the stop rules, the per-link contact summaries, sampling, logging and the command
 checks. The wrappers cost ~1 µs a call (a few % of the loop). Unlike cProfile, they do not
 inflate the Python-heavy parts, so the shares are those of an ordinary run.
+
+``--pieces`` also wraps the bookkeeping's parts and reports each one's inclusive µs per
+physics step (``pieces_us_per_step``): ``measure`` (the :class:`Measurement`, with the sensors
+in it), ``sensors``, ``summary`` (building the per-link contact summary, inside whichever asks
+first), ``apply`` (the command's saturation and hold), ``check`` (the stop rules), ``sample``
+(with the summary when it asks first and the controller's ``signals()``), ``signals`` and
+``record`` (the log's write). Those wrappers cost another ~1 µs a call, so the shares of a
+``--pieces`` run are a little higher than those of a plain one.
 """
 
 from __future__ import annotations
@@ -28,6 +36,7 @@ from typing import Any
 from hrsm.cli import app
 from hrsm.control.paper_controller import PaperController
 from hrsm.control.qp import QPController
+from hrsm.sim.log import LogBuffer
 from hrsm.sim.simulator import Simulator
 
 
@@ -79,9 +88,59 @@ def _instrument() -> dict[str, Any]:
     return totals
 
 
-def breakdown(scenario: str, duration: float, out: Path) -> dict[str, Any]:
-    """Run the scenario through the CLI and return the shares of its loop's wall time."""
+#: The bookkeeping pieces ``--pieces`` times: name -> (class, method).
+PIECES: dict[str, tuple[type, str]] = {
+    "measure": (Simulator, "_measure"),
+    "sensors": (Simulator, "_sensor_readings"),
+    "apply": (Simulator, "_apply"),
+    "check": (Simulator, "_check"),
+    "sample": (Simulator, "_sample"),
+    "record": (LogBuffer, "record"),
+}
+
+
+def _instrument_pieces(totals: dict[str, Any]) -> None:
+    """Wrap the bookkeeping's pieces (:data:`PIECES`, the summary, ``signals``) in timers."""
+    pieces: dict[str, float] = {name: 0.0 for name in (*PIECES, "summary", "signals")}
+    totals["pieces"] = pieces
+
+    def timed(name: str, method: Any) -> Any:
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            start = time.perf_counter()
+            try:
+                return method(*args, **kwargs)
+            finally:
+                pieces[name] += time.perf_counter() - start
+
+        return wrapper
+
+    for name, (owner, attribute) in PIECES.items():
+        setattr(owner, attribute, timed(name, getattr(owner, attribute)))
+    summary = Simulator._state_summary
+
+    def timed_summary(self: Simulator) -> Any:
+        if self._summary is not None or not totals["steps"]:
+            return summary(self)
+        return timed("summary", summary)(self)
+
+    Simulator._state_summary = timed_summary  # type: ignore[method-assign]
+    for controller in (PaperController, QPController):
+        if hasattr(controller, "signals"):
+            controller.signals = timed("signals", controller.signals)  # type: ignore[method-assign]
+
+
+def breakdown(scenario: str, duration: float, out: Path, pieces: bool = False) -> dict[str, Any]:
+    """Run the scenario through the CLI and return the shares of its loop's wall time.
+
+    Args:
+        scenario: A scenario name of ``hrsm run``.
+        duration: Simulated time [s].
+        out: The run folder.
+        pieces: Also time the bookkeeping's pieces (``pieces_us_per_step``).
+    """
     totals = _instrument()
+    if pieces:
+        _instrument_pieces(totals)
     app(
         ["run", scenario, "--duration", str(duration), "--quiet", "--out", str(out)],
         standalone_mode=False,
@@ -106,6 +165,15 @@ def breakdown(scenario: str, duration: float, out: Path) -> dict[str, Any]:
         "step_us": physics / steps * 1e6,
         "tick_us": controller / ticks * 1e6,
         "bookkeeping_per_step_us": bookkeeping / steps * 1e6,
+        **(
+            {
+                "pieces_us_per_step": {
+                    name: round(value / steps * 1e6, 2) for name, value in totals["pieces"].items()
+                }
+            }
+            if pieces
+            else {}
+        ),
     }
 
 
@@ -115,12 +183,15 @@ def main() -> None:
     parser.add_argument("--scenario", default="scenario1")
     parser.add_argument("--duration", type=float, default=3.0)
     parser.add_argument("--out", type=Path, default=None, help="run folder (default: temporary)")
+    parser.add_argument("--pieces", action="store_true", help="also time the bookkeeping's parts")
     args = parser.parse_args()
     if args.out is not None:
-        print(json.dumps(breakdown(args.scenario, args.duration, args.out), indent=1))
+        result = breakdown(args.scenario, args.duration, args.out, args.pieces)
+        print(json.dumps(result, indent=1))
         return
     with tempfile.TemporaryDirectory() as folder:
-        print(json.dumps(breakdown(args.scenario, args.duration, Path(folder)), indent=1))
+        result = breakdown(args.scenario, args.duration, Path(folder), args.pieces)
+        print(json.dumps(result, indent=1))
 
 
 if __name__ == "__main__":

@@ -21,10 +21,29 @@ from hrsm.errors import InvalidParameterError
 __all__ = ["Command", "Controller", "Measurement"]
 
 
-def _frozen(array: npt.ArrayLike | None) -> np.ndarray | None:
+_FLOAT = np.dtype(float)
+_INT = np.dtype(int)
+
+
+def _is_read_only(array: object, dtype: np.dtype) -> bool:
+    """Whether ``array`` is a read-only ndarray of ``dtype`` that nothing can write through.
+
+    That is: not writeable, and either owning its memory or a view of a read-only owner (a
+    view of a writeable array can change under the reader, so it does not count).
+    """
+    if type(array) is not np.ndarray or array.dtype is not dtype or array.flags.writeable:
+        return False
+    base = array.base
+    return base is None or (type(base) is np.ndarray and not base.flags.writeable)
+
+
+def _frozen(array: npt.ArrayLike | None, dtype: np.dtype = _FLOAT) -> np.ndarray | None:
+    """A read-only array of ``dtype``: ``array`` itself when it already is one, else a copy."""
     if array is None:
         return None
-    array = np.array(array, dtype=float)
+    if _is_read_only(array, dtype):
+        return array  # type: ignore[return-value]
+    array = np.array(array, dtype=dtype)
     array.flags.writeable = False
     return array
 
@@ -33,7 +52,10 @@ def _frozen(array: npt.ArrayLike | None) -> np.ndarray | None:
 class Measurement:
     """A read-only snapshot of what the robot measures, at time ``time``.
 
-    Arrays are read-only copies: a controller cannot alter the simulator's state.
+    Arrays are read-only: a controller cannot alter the simulator's state. Each one is a
+    copy of what was given, except an array that is already read-only (a read-only float
+    array that owns its memory, or a view of one), which is kept as it is: the simulator
+    copies its state once per tick and hands out read-only views of that copy.
 
     Attributes:
         time: Simulated time [s].
@@ -77,9 +99,7 @@ class Measurement:
             "sensor_forces",
         ):
             object.__setattr__(self, name, _frozen(getattr(self, name)))
-        links = np.array(self.sensor_links, dtype=int)
-        links.flags.writeable = False
-        object.__setattr__(self, "sensor_links", links)
+        object.__setattr__(self, "sensor_links", _frozen(self.sensor_links, _INT))
 
     def sensor_force(self, link: int) -> float:
         """The reading of the sensor on ``link`` [N]."""

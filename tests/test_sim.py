@@ -153,6 +153,61 @@ def _object_world() -> World:
     return World(Robot.paper(2, "attitude"), free_object=FreeObject(cylinder, mass=100.0))
 
 
+def test_measurements_are_snapshots_nothing_can_write_into(attitude_world: World) -> None:
+    """Each tick's arrays are views of that tick's read-only copies: later ticks leave them."""
+    kept: list[tuple[Measurement, dict[str, np.ndarray]]] = []
+    fields = ("arm_q", "arm_v", "joint_angles", "joint_rates", "base_quaternion", "base_rate")
+
+    class Keeping:
+        def compute(self, measurement: Measurement) -> Command:
+            values = {name: getattr(measurement, name) for name in fields}
+            for name, array in values.items():
+                owner = array if array.base is None else array.base
+                assert not array.flags.writeable and not owner.flags.writeable, name
+            kept.append((measurement, {name: array.copy() for name, array in values.items()}))
+            return Command.of(np.ones(24), np.full(3, 0.1))
+
+    world = attitude_world
+    Simulator(world, Keeping()).run(
+        world.initial_configuration(world.robot.neutral()), duration=0.01, progress=False
+    )
+    assert len(kept) == 10
+    for measurement, copies in kept:
+        for name, copy in copies.items():
+            np.testing.assert_array_equal(getattr(measurement, name), copy, err_msg=name)
+    moved = kept[-1][0].joint_rates
+    assert not np.array_equal(kept[0][0].joint_rates, moved)  # the state moved on
+    np.testing.assert_array_equal(kept[-1][0].joint_angles, kept[-1][0].arm_q[4:])
+
+
+def test_measurement_copies_what_it_is_given() -> None:
+    angles = np.zeros(3)
+    view_of_writeable = angles[:]
+    view_of_writeable.flags.writeable = False
+    frozen = np.ones(3)
+    frozen.flags.writeable = False
+    measurement = Measurement(
+        time=0.0,
+        arm_q=[0.0, 0.0, 0.0],
+        arm_v=view_of_writeable,
+        joint_angles=angles,
+        joint_rates=frozen,
+        base_quaternion=None,
+        base_rate=None,
+        object_pose=None,
+        object_twist=None,
+        sensor_links=[2],
+        sensor_forces=np.array([1], dtype=int),
+    )
+    angles[:] = 5.0  # the caller's arrays change; the snapshot does not
+    np.testing.assert_array_equal(measurement.joint_angles, np.zeros(3))
+    np.testing.assert_array_equal(measurement.arm_v, np.zeros(3))
+    assert measurement.joint_rates is frozen  # already read-only and owning: kept
+    assert measurement.sensor_forces.dtype == float and measurement.sensor_links.dtype == int
+    for array in (measurement.arm_q, measurement.joint_angles, measurement.sensor_links):
+        assert not array.flags.writeable
+
+
 def test_disturbance_changes_object_momentum_by_its_impulse() -> None:
     world = _object_world()
     force = np.array([3.0, -2.0, 1.0])

@@ -36,6 +36,9 @@ __all__ = [
     "package_versions",
 ]
 
+#: Scalar types written into a scalar channel's row as they are.
+_SCALARS = frozenset({float, int, bool, np.float64, np.bool_, np.int64})
+
 LOG_FILE = "log.npz"
 RUN_FILE = "run.json"
 
@@ -60,6 +63,7 @@ class LogBuffer:
         self.capacity = int(capacity)
         self.count = 0
         self._channels: dict[str, np.ndarray] = {}
+        self._shapes: dict[str, tuple[int, ...]] = {}  # each channel's row shape
 
     @property
     def bytes_per_sample(self) -> int:
@@ -78,27 +82,50 @@ class LogBuffer:
             self._channels[name] = grown
 
     def record(self, values: Mapping[str, Any]) -> None:
-        """Append one sample: a mapping channel name -> scalar or fixed-shape array."""
-        if self.count >= self.capacity:
+        """Append one sample: a mapping channel name -> scalar or fixed-shape array.
+
+        An array of its channel's row shape, or a Python or numpy scalar for a scalar
+        channel, is written straight into the row; any other value (a list, a new channel, a
+        wrong shape) goes through :meth:`_write`, which converts it, creates its channel or
+        raises naming it.
+        """
+        row = self.count
+        if row >= self.capacity:
             return
-        if self._channels and self.count >= self._rows():
+        channels = self._channels
+        if channels and row >= len(next(iter(channels.values()))):
             self._grow()
+        shapes = self._shapes
         for name, value in values.items():
-            array = np.asarray(value)
-            channel = self._channels.get(name)
-            if channel is None:
-                dtype = bool if array.dtype == bool else float
-                rows = self._rows() or min(self.capacity, self.INITIAL_ROWS)
-                channel = np.zeros((rows, *array.shape), dtype=dtype)
-                self._channels[name] = channel
-            elif channel.shape[1:] != array.shape:
-                raise InvalidParameterError(
-                    f"log channel '{name}'",
-                    array.shape,
-                    f"the shape of its first sample {channel.shape[1:]}",
-                )
-            channel[self.count] = array
-        self.count += 1
+            kind = type(value)
+            shape = value.shape if kind is np.ndarray else () if kind in _SCALARS else None
+            if shape is not None and shape == shapes.get(name):
+                channels[name][row] = value
+            else:
+                self._write(name, value)
+        self.count = row + 1
+
+    def _write(self, name: str, value: Any) -> None:
+        """Write one value into row ``count`` of its channel, creating it at its first sample.
+
+        Raises:
+            InvalidParameterError: the value's shape differs from the channel's first sample.
+        """
+        array = np.asarray(value)
+        channel = self._channels.get(name)
+        if channel is None:
+            dtype = bool if array.dtype == bool else float
+            rows = self._rows() or min(self.capacity, self.INITIAL_ROWS)
+            channel = np.zeros((rows, *array.shape), dtype=dtype)
+            self._channels[name] = channel
+            self._shapes[name] = array.shape
+        elif channel.shape[1:] != array.shape:
+            raise InvalidParameterError(
+                f"log channel '{name}'",
+                array.shape,
+                f"the shape of its first sample {channel.shape[1:]}",
+            )
+        channel[self.count] = array
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The recorded samples of every channel (views trimmed to ``count``)."""

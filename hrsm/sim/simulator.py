@@ -143,17 +143,23 @@ class Simulator:
         # RK4 keeps its in-place stepper; the other schemes go through integrator.py
         self._advance = self._rk4 if self.config.integrator == "rk4" else self._scheme_step
         self._attitude = robot.base_motion is BaseMotion.ATTITUDE
-        self._joint_v = robot.joint_v_indices.copy()
-        self._joint_q = robot.joint_q_indices.copy()
+        # a contiguous range as a slice: the measurement's joint angles and rates are views
+        self._joint_v = _as_slice(robot.joint_v_indices)
+        self._joint_q = _as_slice(robot.joint_q_indices)
         self._torque_limit = (
             self.config.joint_torque_limit
             if self.config.joint_torque_limit is not None
             else robot.arm.joint_torque_limit
         )
+        self._negative_limit = -np.asarray(self._torque_limit, dtype=float)
         start = world.object_q_slice.start
         self._object_quaternion = slice(start + 3, start + 7)
         self._sensor_links = np.array([s.link for s in self.config.sensors], dtype=int)
+        self._sensor_links.flags.writeable = False  # handed to every Measurement as it is
         self._tau = np.zeros(world.nv)
+        # Σx² below this proves every |x| <= state_bound: 1e-9 covers the sum's rounding, and
+        # a bound above 1e150 is proved through 1e150 (its square would overflow)
+        self._bound_squared = (1.0 - 1e-9) * min(self.config.state_bound, 1e150) ** 2
         self._stage_tau = np.zeros(world.nv)
         self._evaluation: Any = None
         self._summary: LinkContactSummary | None = None
@@ -287,9 +293,17 @@ class Simulator:
 
     # ------------------------------------------------------------------ sensing and control
     def _measure(self, t: float) -> Measurement:
+        """The snapshot at time t [s]: one read-only copy of q, v and the readings, and views.
+
+        The :class:`Measurement` keeps read-only arrays as given, so its nine arrays are
+        views of three copies (the joint angles and rates too, their indices being one
+        contiguous range): the next tick's copies leave this snapshot as it was.
+        """
         robot = self.world.robot
-        q, v = self._q, self._v
-        readings = self._sensor_readings()
+        q = self._q.copy()
+        v = self._v.copy()
+        readings = self._sensor_readings().copy()
+        q.flags.writeable = v.flags.writeable = readings.flags.writeable = False
         object_pose = object_twist = None
         if self.world.free_object is not None and self.observe_object:
             object_pose = q[self.world.object_q_slice]
@@ -298,8 +312,8 @@ class Simulator:
             time=t,
             arm_q=q[: robot.nq],
             arm_v=v[: robot.nv],
-            joint_angles=q[self._joint_q],
-            joint_rates=v[self._joint_v],
+            joint_angles=_read_only(q[self._joint_q]),
+            joint_rates=_read_only(v[self._joint_v]),
             base_quaternion=q[:4] if self._attitude else None,
             base_rate=v[:3] if self._attitude else None,
             object_pose=object_pose,
@@ -375,43 +389,36 @@ class Simulator:
             raise InvalidStateError("command", joint.tolist(), "finite torques")
         self._commanded_joint[:] = joint
         self._commanded_base[:] = base
-        limit = self._torque_limit
-        base_limit = self.config.base_torque_limit
+        applied_joint, applied_base = self._applied_joint, self._applied_base
+        limit, base_limit = self._torque_limit, self.config.base_torque_limit
         # clip(x, −l, l) = min(max(x, −l), l) for finite x, without np.clip's dispatch cost
         np.minimum(
-            np.maximum(joint, -limit, out=self._applied_joint), limit, out=self._applied_joint
+            np.maximum(joint, self._negative_limit, out=applied_joint), limit, out=applied_joint
         )
-        np.minimum(
-            np.maximum(base, -base_limit, out=self._applied_base),
-            base_limit,
-            out=self._applied_base,
-        )
+        np.minimum(np.maximum(base, -base_limit, out=applied_base), base_limit, out=applied_base)
+        # for finite x, clip(x) != x exactly when |x| > l: one comparison instead of |x| > l
         self._saturated = bool(
-            np.any(np.abs(joint) > limit)
-            or (self._attitude and np.any(np.abs(base) > self.config.base_torque_limit))
+            (applied_joint != joint).any() or (self._attitude and (applied_base != base).any())
         )
-        self._saturation_count += int(self._saturated)
+        self._saturation_count += self._saturated
         self._tau[:] = 0.0
-        self._tau[self._joint_v] = self._applied_joint
+        self._tau[self._joint_v] = applied_joint
         if self._attitude:
-            self._tau[:3] = self._applied_base
+            self._tau[:3] = applied_base
 
     # ------------------------------------------------------------------ checks and logs
     def _check(self, t: float, quaternion_error: float) -> None:
-        """The every-step stop rules, kept cheap: two reductions and the contacts' max depth.
+        """The every-step stop rules, kept cheap: two dot products and the contacts' max depth.
 
-        The largest |q| and |v| are NaN or inf exactly when the state is not finite; the
+        ‖q‖² + ‖v‖² below the bound squared (with a 1e-9 margin for the sum's rounding)
+        proves every |x| within the bound and the state finite (NaN or inf fail the
+        comparison); otherwise :meth:`_check_state` decides exactly, with its messages. The
         penetration comes from the contact kernel's rows (:meth:`_max_penetration`), so the
         per-link summary is built only at the log and control rate.
         """
-        largest_q = float(np.abs(self._q).max())
-        largest_v = float(np.abs(self._v).max())
-        if not (math.isfinite(largest_q) and math.isfinite(largest_v)):
-            raise SimulationDiverged(t, "non-finite state (NaN or inf in q or v)")
-        bound = self.config.state_bound
-        largest = max(largest_q, largest_v)
-        if largest > bound:
-            raise SimulationDiverged(t, f"state magnitude {largest:.3g} exceeds {bound:.3g}")
+        q, v = self._q, self._v
+        if not (float(q @ q) + float(v @ v) <= self._bound_squared):
+            self._check_state(t)
         if quaternion_error > self.config.quaternion_tolerance:
             raise SimulationDiverged(
                 t,
@@ -425,6 +432,17 @@ class Simulator:
                 f"penetration {depth * 1e3:.2f} mm exceeds "
                 f"{self.config.max_penetration * 1e3:.2f} mm",
             )
+
+    def _check_state(self, t: float) -> None:
+        """Raise when q or v is not finite or some |x| exceeds ``config.state_bound``."""
+        largest_q = float(np.abs(self._q).max())
+        largest_v = float(np.abs(self._v).max())
+        if not (math.isfinite(largest_q) and math.isfinite(largest_v)):
+            raise SimulationDiverged(t, "non-finite state (NaN or inf in q or v)")
+        bound = self.config.state_bound
+        largest = max(largest_q, largest_v)
+        if largest > bound:
+            raise SimulationDiverged(t, f"state magnitude {largest:.3g} exceeds {bound:.3g}")
 
     def _check_initial_contacts(self) -> None:
         """Refuse an initial state whose bodies already penetrate beyond the stop rule."""
@@ -559,19 +577,21 @@ class Simulator:
             self._control(0.0)
             log.record(self._sample(0.0))
             _check_log_size(log, n_steps // config.steps_per_log + 1, duration, config.log_dt)
+            advance, check = self._advance, self._check
+            per_control, per_log = config.steps_per_control, config.steps_per_log  # properties
             for step in range(1, n_steps + 1):
                 try:
-                    quaternion_error = self._advance(t, dt)
+                    quaternion_error = advance(t, dt)
                 except (ArithmeticError, GeometryError, InvalidStateError) as error:
                     # an intermediate RK4 stage left the valid domain (overflow, NaN pose)
                     raise SimulationDiverged(
                         t + dt, f"numerical failure within the step from t = {t:.6f} s: {error}"
                     ) from None
                 t = step * dt
-                self._check(t, quaternion_error)
-                if step % config.steps_per_control == 0 and step < n_steps:
+                check(t, quaternion_error)
+                if step % per_control == 0 and step < n_steps:
                     self._control(t)
-                if step % config.steps_per_log == 0:
+                if step % per_log == 0:
                     log.record(self._sample(t))
                 if observer is not None:
                     observer(t, self._q, self._state_summary())
@@ -674,6 +694,20 @@ class Simulator:
             "description": self.description,
             "versions": package_versions(),
         }
+
+
+def _as_slice(indices: np.ndarray) -> slice | np.ndarray:
+    """``indices`` as the equivalent slice when they are one increasing range, else a copy."""
+    indices = np.asarray(indices, dtype=int)
+    if len(indices) and np.array_equal(indices, np.arange(indices[0], indices[0] + len(indices))):
+        return slice(int(indices[0]), int(indices[0]) + len(indices))
+    return indices.copy()
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    """``array`` made read-only (in place) and returned."""
+    array.flags.writeable = False
+    return array
 
 
 def _check_log_size(log: LogBuffer, samples: int, duration: float, log_dt: float) -> None:

@@ -1,0 +1,78 @@
+"""The run log's buffer: what each kind of value writes, and the shape check of every channel."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hrsm.errors import InvalidParameterError
+from hrsm.sim.log import LogBuffer
+
+
+def test_values_of_every_kind_land_in_their_rows() -> None:
+    log = LogBuffer(10)
+    for k in range(3):
+        log.record(
+            {
+                "time": 0.5 * k,  # Python float
+                "steps": k,  # Python int: a float channel
+                "saturated": k == 1,  # Python bool: a bool channel
+                "depth": np.float64(2.0 * k),  # numpy scalar
+                "flag": np.bool_(k != 1),
+                "q": np.full(4, float(k)),  # array of the row's shape
+                "list": [k, 2 * k],  # converted
+                "ints": np.array([k, k + 1]),  # int array: cast to the float channel
+            }
+        )
+    arrays = log.arrays()
+    np.testing.assert_array_equal(arrays["time"], [0.0, 0.5, 1.0])
+    assert arrays["steps"].dtype == float and arrays["steps"].tolist() == [0.0, 1.0, 2.0]
+    assert arrays["saturated"].dtype == bool and arrays["saturated"].tolist() == [0, 1, 0]
+    assert arrays["flag"].dtype == bool and arrays["flag"].tolist() == [1, 0, 1]
+    np.testing.assert_array_equal(arrays["depth"], [0.0, 2.0, 4.0])
+    np.testing.assert_array_equal(arrays["q"][2], np.full(4, 2.0))
+    np.testing.assert_array_equal(arrays["list"], [[0, 0], [1, 2], [2, 4]])
+    assert arrays["ints"].dtype == float
+    np.testing.assert_array_equal(arrays["ints"], [[0, 1], [1, 2], [2, 3]])
+
+
+@pytest.mark.parametrize(
+    ("name", "value", "shape"),
+    [
+        ("q", np.zeros(3), "(3,)"),  # a shorter array
+        ("q", np.zeros((4, 1)), "(4, 1)"),
+        ("q", 1.0, "()"),  # a scalar would broadcast into the row: refused
+        ("time", np.zeros(1), "(1,)"),  # a one-element array into a scalar channel
+        ("time", [1.0], "(1,)"),
+        ("q", [1.0, 2.0], "(2,)"),
+    ],
+)
+def test_a_value_of_another_shape_is_refused_naming_its_channel(
+    name: str, value: object, shape: str
+) -> None:
+    log = LogBuffer(10)
+    log.record({"time": 0.0, "q": np.zeros(4)})
+    sample: dict[str, object] = {"time": 1.0, "q": np.ones(4)}
+    sample[name] = value
+    with pytest.raises(InvalidParameterError, match=rf"log channel '{name}'.*{shape}"):
+        log.record(sample)
+
+
+def test_a_channel_that_appears_later_starts_with_zeros_and_growth_keeps_rows() -> None:
+    log = LogBuffer(5000)
+    log.record({"time": 0.0})
+    for k in range(1, 2500):  # past two doublings of the 1024 initial rows
+        log.record({"time": float(k), "late": np.full(2, float(k))})
+    arrays = log.arrays()
+    assert arrays["late"].shape == (2500, 2)
+    np.testing.assert_array_equal(arrays["late"][0], [0.0, 0.0])
+    np.testing.assert_array_equal(arrays["late"][2499], [2499.0, 2499.0])
+    np.testing.assert_array_equal(arrays["time"], np.arange(2500.0))
+
+
+def test_samples_beyond_the_capacity_are_dropped() -> None:
+    log = LogBuffer(2)
+    for k in range(4):
+        log.record({"time": float(k)})
+    assert log.count == 2
+    np.testing.assert_array_equal(log.arrays()["time"], [0.0, 1.0])
