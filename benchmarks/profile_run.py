@@ -15,13 +15,14 @@ sensors, the stop rules, the per-link contact summaries, sampling, logging and t
 checks. The wrappers cost ~1 µs a call (a few % of the loop). Unlike cProfile, they do not
 inflate the Python-heavy parts, so the shares are those of an ordinary run.
 
-``--pieces`` also wraps the bookkeeping's parts and reports each one's inclusive µs per
-physics step (``pieces_us_per_step``): ``measure`` (the :class:`Measurement`, with the sensors
-in it), ``sensors``, ``summary`` (building the per-link contact summary, inside whichever asks
-first), ``apply`` (the command's saturation and hold), ``check`` (the stop rules), ``sample``
-(with the summary when it asks first and the controller's ``signals()``), ``signals`` and
-``record`` (the log's write). Those wrappers cost another ~1 µs a call, so the shares of a
-``--pieces`` run are a little higher than those of a plain one.
+``--pieces`` also wraps the bookkeeping's parts and reports each one's exclusive µs per
+physics step (``pieces_us_per_step``; a piece's time without the pieces, evaluations and
+``compute`` it calls): ``control`` (the tick's own checks of the command), ``measure`` (the
+:class:`Measurement`), ``sensors``, ``summary`` (building the per-link contact summary, for
+whichever asks first), ``apply`` (the command's saturation and hold), ``check`` (the stop
+rules), ``sample`` (the log's sample), ``signals`` (the controller's), ``record`` (the log's
+write) and ``loop_and_wrappers``, the rest (the loop's own lines and the wrappers, ~1 µs a
+call). A ``--pieces`` run's bookkeeping share is higher than a plain run's by those wrappers.
 """
 
 from __future__ import annotations
@@ -90,6 +91,7 @@ def _instrument() -> dict[str, Any]:
 
 #: The bookkeeping pieces ``--pieces`` times: name -> (class, method).
 PIECES: dict[str, tuple[type, str]] = {
+    "control": (Simulator, "_control"),
     "measure": (Simulator, "_measure"),
     "sensors": (Simulator, "_sensor_readings"),
     "apply": (Simulator, "_apply"),
@@ -97,31 +99,51 @@ PIECES: dict[str, tuple[type, str]] = {
     "sample": (Simulator, "_sample"),
     "record": (LogBuffer, "record"),
 }
+#: Wrapped only so that the pieces around them exclude their time (already counted above).
+_NESTED: tuple[tuple[type, str], ...] = (
+    (Simulator, "_state_evaluation"),
+    (PaperController, "compute"),
+    (QPController, "compute"),
+)
 
 
 def _instrument_pieces(totals: dict[str, Any]) -> None:
-    """Wrap the bookkeeping's pieces (:data:`PIECES`, the summary, ``signals``) in timers."""
+    """Wrap the bookkeeping's pieces (:data:`PIECES`, the summary, ``signals``) in timers.
+
+    Each piece's time is exclusive: a stack of the open timed calls takes the time of a
+    nested piece, evaluation or ``compute`` off its caller's.
+    """
     pieces: dict[str, float] = {name: 0.0 for name in (*PIECES, "summary", "signals")}
     totals["pieces"] = pieces
+    stack: list[float] = []  # per open timed call: the time of the calls nested in it
 
-    def timed(name: str, method: Any) -> Any:
+    def timed(name: str | None, method: Any) -> Any:
         def wrapper(*args: Any, **kwargs: Any) -> Any:
+            stack.append(0.0)
             start = time.perf_counter()
             try:
                 return method(*args, **kwargs)
             finally:
-                pieces[name] += time.perf_counter() - start
+                elapsed = time.perf_counter() - start
+                nested = stack.pop()
+                if stack:
+                    stack[-1] += elapsed
+                if name is not None:
+                    pieces[name] += elapsed - nested
 
         return wrapper
 
+    for owner, attribute in _NESTED:
+        setattr(owner, attribute, timed(None, getattr(owner, attribute)))
     for name, (owner, attribute) in PIECES.items():
         setattr(owner, attribute, timed(name, getattr(owner, attribute)))
     summary = Simulator._state_summary
+    timed_summary_call = timed("summary", summary)
 
     def timed_summary(self: Simulator) -> Any:
         if self._summary is not None or not totals["steps"]:
             return summary(self)
-        return timed("summary", summary)(self)
+        return timed_summary_call(self)
 
     Simulator._state_summary = timed_summary  # type: ignore[method-assign]
     for controller in (PaperController, QPController):
@@ -151,7 +173,7 @@ def breakdown(scenario: str, duration: float, out: Path, pieces: bool = False) -
     controller = totals["controller"]
     bookkeeping = loop - physics - controller
     steps, ticks = max(totals["steps"], 1), max(totals["ticks"], 1)
-    return {
+    result: dict[str, Any] = {
         "scenario": scenario,
         "simulated_s": info["simulated_time_s"],
         "loop_wall_s": loop,
@@ -165,16 +187,12 @@ def breakdown(scenario: str, duration: float, out: Path, pieces: bool = False) -
         "step_us": physics / steps * 1e6,
         "tick_us": controller / ticks * 1e6,
         "bookkeeping_per_step_us": bookkeeping / steps * 1e6,
-        **(
-            {
-                "pieces_us_per_step": {
-                    name: round(value / steps * 1e6, 2) for name, value in totals["pieces"].items()
-                }
-            }
-            if pieces
-            else {}
-        ),
     }
+    if pieces:
+        parts = {name: value / steps * 1e6 for name, value in totals["pieces"].items()}
+        parts["loop_and_wrappers"] = result["bookkeeping_per_step_us"] - sum(parts.values())
+        result["pieces_us_per_step"] = {name: round(value, 2) for name, value in parts.items()}
+    return result
 
 
 def main() -> None:

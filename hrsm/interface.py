@@ -101,6 +101,18 @@ class Measurement:
             object.__setattr__(self, name, _frozen(getattr(self, name)))
         object.__setattr__(self, "sensor_links", _frozen(self.sensor_links, _INT))
 
+    @classmethod
+    def of_read_only(cls, **fields: Any) -> Measurement:
+        """Build from arrays already read-only, with no copy and no check (the per-tick path).
+
+        The simulator's constructor: every array must be a read-only float array (int for
+        ``sensor_links``) that nothing can write through, as :meth:`__post_init__` would
+        keep it; the fields are those of the class, all given by keyword.
+        """
+        measurement = object.__new__(cls)
+        measurement.__dict__.update(fields)
+        return measurement
+
     def sensor_force(self, link: int) -> float:
         """The reading of the sensor on ``link`` [N]."""
         matches = np.flatnonzero(self.sensor_links == link)

@@ -117,7 +117,10 @@ def _free_summary(n_links: int, wrench: np.ndarray) -> LinkContactSummary:
             array.flags.writeable = False
         _FREE[n_links] = arrays
     flags, values, vectors = arrays
-    return LinkContactSummary(
+    # the frozen dataclass's __init__ sets each field through object.__setattr__: filling
+    # the instance's dict at once costs a fraction (a summary per control and log tick)
+    summary = object.__new__(LinkContactSummary)
+    summary.__dict__.update(
         in_contact=flags,
         object_contact=flags,
         normal_force=values,
@@ -127,3 +130,4 @@ def _free_summary(n_links: int, wrench: np.ndarray) -> LinkContactSummary:
         max_penetration=0.0,
         object_wrench=wrench,
     )
+    return summary

@@ -151,11 +151,23 @@ class Simulator:
             if self.config.joint_torque_limit is not None
             else robot.arm.joint_torque_limit
         )
-        self._negative_limit = -np.asarray(self._torque_limit, dtype=float)
+        # the saturation limits of the held command [joint torques; base torque] [N m]
+        self._upper_limit = np.concatenate(
+            [
+                np.broadcast_to(np.asarray(self._torque_limit, dtype=float), (robot.n_links,)),
+                np.full(3, self.config.base_torque_limit),
+            ]
+        )
+        self._lower_limit = -self._upper_limit
         start = world.object_q_slice.start
         self._object_quaternion = slice(start + 3, start + 7)
         self._sensor_links = np.array([s.link for s in self.config.sensors], dtype=int)
         self._sensor_links.flags.writeable = False  # handed to every Measurement as it is
+        # (index, row of the link, bias, noise σ, dropout probability, saturation) per sensor
+        self._sensor_parameters = tuple(
+            (index, s.link - 1, s.bias, s.noise_std, s.dropout_probability, s.saturation)
+            for index, s in enumerate(self.config.sensors)
+        )
         self._tau = np.zeros(world.nv)
         # Σx² below this proves every |x| <= state_bound: 1e-9 covers the sum's rounding, and
         # a bound above 1e150 is proved through 1e150 (its square would overflow)
@@ -295,9 +307,9 @@ class Simulator:
     def _measure(self, t: float) -> Measurement:
         """The snapshot at time t [s]: one read-only copy of q, v and the readings, and views.
 
-        The :class:`Measurement` keeps read-only arrays as given, so its nine arrays are
-        views of three copies (the joint angles and rates too, their indices being one
-        contiguous range): the next tick's copies leave this snapshot as it was.
+        The nine arrays are views of three read-only copies (the joint angles and rates too,
+        their indices being one contiguous range), handed to :meth:`Measurement.of_read_only`
+        without further copies: the next tick's copies leave this snapshot as it was.
         """
         robot = self.world.robot
         q = self._q.copy()
@@ -308,7 +320,7 @@ class Simulator:
         if self.world.free_object is not None and self.observe_object:
             object_pose = q[self.world.object_q_slice]
             object_twist = v[self.world.object_v_slice]
-        return Measurement(
+        return Measurement.of_read_only(
             time=t,
             arm_q=q[: robot.nq],
             arm_v=v[: robot.nv],
@@ -330,16 +342,23 @@ class Simulator:
         return summary.normal_force
 
     def _sensor_readings(self) -> np.ndarray:
+        """Each sensor's reading [N], (k,): the link's Σ f_n + bias + noise, dropped, clipped.
+
+        Per sensor one normal draw then one uniform draw, in sensor order (the seeded stream).
+        """
+        if not self._sensor_parameters:
+            return self._readings
         true = self._true_link_forces()
-        readings = self._readings
-        for index, sensor in enumerate(self.config.sensors):
-            noise = self._rng.standard_normal()
-            lost = self._rng.random() < sensor.dropout_probability
-            if lost and self._has_reading[index]:
+        readings, has_reading = self._readings, self._has_reading
+        normal, uniform = self._rng.standard_normal, self._rng.random
+        for index, row, bias, noise_std, dropout, saturation in self._sensor_parameters:
+            noise = normal()
+            lost = uniform() < dropout
+            if lost and has_reading[index]:
                 continue
-            value = true[sensor.link - 1] + sensor.bias + sensor.noise_std * noise
-            readings[index] = min(max(value, 0.0), sensor.saturation)
-            self._has_reading[index] = True
+            value = true[row] + bias + noise_std * noise
+            readings[index] = min(max(value, 0.0), saturation)
+            has_reading[index] = True
         return readings
 
     def _control(self, t: float) -> None:
@@ -356,8 +375,11 @@ class Simulator:
             raise SimulationDiverged(t, f"the controller failed numerically: {error}") from None
         except InvalidStateError as error:  # e.g. the QP's check of a state gone non-finite
             raise SimulationDiverged(t, f"the controller rejected the state: {error}") from None
-        joint = np.asarray(command.joint_torques, dtype=float)
-        base = np.asarray(command.base_torque, dtype=float)
+        joint, base = command.joint_torques, command.base_torque
+        if type(joint) is not np.ndarray or joint.dtype is not _FLOAT:
+            joint = np.asarray(joint, dtype=float)
+        if type(base) is not np.ndarray or base.dtype is not _FLOAT:
+            base = np.asarray(base, dtype=float)
         finite = all_finite(joint) and all_finite(base)  # one reduction each per tick
         if not finite:  # the exact element-wise checks (a sum of huge finite values overflows)
             self._refuse_non_finite(t, joint, base)
@@ -387,24 +409,23 @@ class Simulator:
             )
         if not finite:
             raise InvalidStateError("command", joint.tolist(), "finite torques")
-        self._commanded_joint[:] = joint
-        self._commanded_base[:] = base
-        applied_joint, applied_base = self._applied_joint, self._applied_base
-        limit, base_limit = self._torque_limit, self.config.base_torque_limit
-        # clip(x, −l, l) = min(max(x, −l), l) for finite x, without np.clip's dispatch cost
+        n = robot.n_links
+        commanded, applied = self._commanded, self._applied
+        commanded[:n] = joint
+        commanded[n:] = base
+        # clip(x, −l, l) = min(max(x, −l), l) for finite x, without np.clip's dispatch cost,
+        # over the joint torques and the base torque at once (limits in one array)
         np.minimum(
-            np.maximum(joint, self._negative_limit, out=applied_joint), limit, out=applied_joint
+            np.maximum(commanded, self._lower_limit, out=applied), self._upper_limit, out=applied
         )
-        np.minimum(np.maximum(base, -base_limit, out=applied_base), base_limit, out=applied_base)
         # for finite x, clip(x) != x exactly when |x| > l: one comparison instead of |x| > l
-        self._saturated = bool(
-            (applied_joint != joint).any() or (self._attitude and (applied_base != base).any())
-        )
+        # (the base's entries count only for an attitude-controlled base)
+        self._saturated = bool((self._flagged_applied != self._flagged_commanded).any())
         self._saturation_count += self._saturated
         self._tau[:] = 0.0
-        self._tau[self._joint_v] = applied_joint
+        self._tau[self._joint_v] = self._applied_joint
         if self._attitude:
-            self._tau[:3] = applied_base
+            self._tau[:3] = self._applied_base
 
     # ------------------------------------------------------------------ checks and logs
     def _check(self, t: float, quaternion_error: float) -> None:
@@ -641,10 +662,18 @@ class Simulator:
         self._rng = np.random.default_rng(self.config.seed)
         self._readings = np.zeros(len(self.config.sensors))
         self._has_reading = np.zeros(len(self.config.sensors), dtype=bool)
-        self._commanded_joint = np.zeros(world.n_links)
-        self._commanded_base = np.zeros(3)
-        self._applied_joint = np.zeros(world.n_links)
-        self._applied_base = np.zeros(3)
+        # the held command: joint torques then base torque in one array, as commanded and
+        # as applied (saturated), and views of each part
+        n = world.n_links
+        self._commanded = np.zeros(n + 3)
+        self._applied = np.zeros(n + 3)
+        self._commanded_joint, self._commanded_base = self._commanded[:n], self._commanded[n:]
+        self._applied_joint, self._applied_base = self._applied[:n], self._applied[n:]
+        flagged = slice(None) if self._attitude else slice(0, n)
+        self._flagged_commanded, self._flagged_applied = (
+            self._commanded[flagged],
+            self._applied[flagged],
+        )
         self._tau[:] = 0.0
         self._saturated = False
         self._saturation_count = 0
@@ -694,6 +723,9 @@ class Simulator:
             "description": self.description,
             "versions": package_versions(),
         }
+
+
+_FLOAT = np.dtype(float)
 
 
 def _as_slice(indices: np.ndarray) -> slice | np.ndarray:
