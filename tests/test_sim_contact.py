@@ -97,3 +97,82 @@ def test_stop_rule_depth_equals_the_summary_max_penetration(impact_run) -> None:
         assert evaluation.max_depth == result.log["max_penetration"][k]
         depths = [contact.depth for contact in evaluation.contacts]
         assert evaluation.max_depth == max([*depths, 0.0])
+
+
+def _summary_by_loop(evaluation, n_links: int) -> dict[str, np.ndarray]:
+    """The obvious reference: one pass over the contacts, each added to its link(s)."""
+    normal = np.zeros(n_links)
+    depth = np.zeros(n_links)
+    weighted = np.zeros((n_links, 3))
+    force = np.zeros((n_links, 3))
+    in_contact = np.zeros(n_links, dtype=bool)
+    on_object = np.zeros(n_links, dtype=bool)
+    for k, contact in enumerate(evaluation.contacts):
+        if contact.pair.kind == "link_object":
+            on_object[contact.pair.link - 1] = True
+        sides = [(contact.pair.link - 1, 1.0)]
+        if contact.pair.other_link is not None:
+            sides.append((contact.pair.other_link - 1, -1.0))
+        for index, sign in sides:
+            in_contact[index] = True
+            normal[index] += evaluation.normal_forces[k]
+            depth[index] = max(depth[index], contact.depth)
+            weighted[index] += evaluation.normal_forces[k] * contact.point_world
+            force[index] += sign * evaluation.forces_world[k]
+    point = np.zeros((n_links, 3))
+    loaded = normal > 0.0
+    point[loaded] = weighted[loaded] / normal[loaded, np.newaxis]
+    return {
+        "in_contact": in_contact,
+        "object_contact": on_object,
+        "normal_force": normal,
+        "penetration": depth,
+        "contact_point": point,
+        "contact_force": force,
+    }
+
+
+class _Pair:
+    def __init__(self, kind: str, link: int, other_link: int | None) -> None:
+        self.kind, self.link, self.other_link = kind, link, other_link
+
+
+class _Contact:
+    def __init__(self, pair: _Pair, depth: float, point: np.ndarray) -> None:
+        self.pair, self.depth, self.point_world = pair, depth, point
+
+
+class _Evaluation:
+    """What summarise_links reads of a ContactEvaluation, with chosen contacts."""
+
+    def __init__(self, rng: np.random.Generator, n_links: int, n: int) -> None:
+        kinds = ["link_obstacle", "link_object", "link_link"]
+        self.contacts = []
+        for _ in range(n):
+            kind = kinds[rng.integers(3)]
+            link = int(rng.integers(1, n_links + 1))
+            other = int(rng.integers(1, n_links + 1)) if kind == "link_link" else None
+            pair = _Pair(kind, link, other)
+            self.contacts.append(_Contact(pair, float(rng.uniform(0, 1e-3)), rng.normal(size=3)))
+        self.normal_forces = rng.uniform(0.0, 50.0, n) * (rng.random(n) > 0.2)
+        self.forces_world = rng.normal(size=(n, 3)) * 20.0
+        self.object_force_world = rng.normal(size=3)
+        self.object_moment_world = rng.normal(size=3)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_summary_equals_the_loop_over_contacts_exactly(seed: int) -> None:
+    # few links and many contacts: links shared by several contacts and both pair sides
+    rng = np.random.default_rng(seed)
+    n_links = 6
+    evaluation = _Evaluation(rng, n_links, int(rng.integers(1, 14)))
+    summary = summarise_links(evaluation, n_links)
+    for name, expected in _summary_by_loop(evaluation, n_links).items():
+        actual = getattr(summary, name)
+        assert actual.dtype == expected.dtype and actual.shape == expected.shape, name
+        np.testing.assert_array_equal(actual, expected, err_msg=name)  # the same floats
+    assert summary.max_penetration == max(c.depth for c in evaluation.contacts)
+    np.testing.assert_array_equal(
+        summary.object_wrench,
+        np.concatenate([evaluation.object_force_world, evaluation.object_moment_world]),
+    )

@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hrsm.jit import njit
+
 __all__ = ["LinkContactSummary", "summarise_links"]
 
 
@@ -55,7 +57,9 @@ def summarise_links(evaluation: object, n_links: int) -> LinkContactSummary:
     """Aggregate a :class:`hrsm.contact.ContactEvaluation` per link.
 
     A link-link contact counts on both links, with opposite forces. Without contacts the
-    summary's per-link arrays are shared read-only zeros (the usual case, built once per size).
+    summary's per-link arrays are shared read-only zeros (the usual case, built once per size);
+    with contacts one compiled pass (:func:`_summary_kernel`) makes the sums, in the order of
+    a loop over the contacts (``tests/test_sim_contact.py`` holds it to that loop exactly).
     """
     contacts = evaluation.contacts  # type: ignore[attr-defined]
     if not contacts:
@@ -63,29 +67,17 @@ def summarise_links(evaluation: object, n_links: int) -> LinkContactSummary:
             [evaluation.object_force_world, evaluation.object_moment_world]  # type: ignore[attr-defined]
         )
         return _free_summary(n_links, wrench)
-    in_contact = np.zeros(n_links, dtype=bool)
-    object_contact = np.zeros(n_links, dtype=bool)
-    normal = np.zeros(n_links)
-    depth = np.zeros(n_links)
-    weighted_point = np.zeros((n_links, 3))
-    force = np.zeros((n_links, 3))
-    normal_forces = evaluation.normal_forces  # type: ignore[attr-defined]
-    forces_world = evaluation.forces_world  # type: ignore[attr-defined]
-    for k, contact in enumerate(contacts):
-        if contact.pair.kind == "link_object":
-            object_contact[contact.pair.link - 1] = True
-        sides = [(contact.pair.link - 1, 1.0)]
-        if contact.pair.other_link is not None:
-            sides.append((contact.pair.other_link - 1, -1.0))
-        for index, sign in sides:
-            in_contact[index] = True
-            normal[index] += normal_forces[k]
-            depth[index] = max(depth[index], contact.depth)
-            weighted_point[index] += normal_forces[k] * contact.point_world
-            force[index] += sign * forces_world[k]
-    point = np.zeros((n_links, 3))
-    loaded = normal > 0.0
-    point[loaded] = weighted_point[loaded] / normal[loaded, np.newaxis]
+    pairs = [contact.pair for contact in contacts]
+    in_contact, object_contact, normal, depth, point, force = _summary_kernel(
+        np.array([pair.link - 1 for pair in pairs]),
+        np.array([-1 if pair.other_link is None else pair.other_link - 1 for pair in pairs]),
+        np.array([pair.kind == "link_object" for pair in pairs]),
+        evaluation.normal_forces,  # type: ignore[attr-defined]
+        np.array([contact.depth for contact in contacts]),
+        np.array([contact.point_world for contact in contacts]),
+        evaluation.forces_world,  # type: ignore[attr-defined]
+        n_links,
+    )
     wrench = np.concatenate(
         [evaluation.object_force_world, evaluation.object_moment_world]  # type: ignore[attr-defined]
     )
@@ -99,6 +91,63 @@ def summarise_links(evaluation: object, n_links: int) -> LinkContactSummary:
         max_penetration=float(depth.max()) if n_links else 0.0,
         object_wrench=wrench,
     )
+
+
+@njit(cache=True)
+def _summary_kernel(
+    links: np.ndarray,
+    other_links: np.ndarray,
+    on_object: np.ndarray,
+    normal_forces: np.ndarray,
+    depths: np.ndarray,
+    points: np.ndarray,
+    forces: np.ndarray,
+    n_links: int,
+) -> tuple[np.ndarray, ...]:
+    """The per-link sums of :func:`summarise_links` in one pass over the contacts.
+
+    Args:
+        links: Each contact's link, 0-based, (k,) int.
+        other_links: The other link of a link-link contact, 0-based, else -1, (k,) int.
+        on_object: Whether the contact is with the free object, (k,) bool.
+        normal_forces: f_n [N], (k,).
+        depths: Penetration δ [m], (k,).
+        points: Contact points [m], world frame, (k, 3).
+        forces: Force on the link [N], world frame, (k, 3); the other link gets the opposite.
+        n_links: Number of links.
+
+    Returns:
+        in_contact, object_contact (n_links,) bool; Σ f_n (n_links,); the deepest δ
+        (n_links,); the f_n-weighted mean point (n_links, 3); Σ force (n_links, 3). Each sum
+        adds its terms in contact order, the second link of a pair right after the first.
+    """
+    in_contact = np.zeros(n_links, dtype=np.bool_)
+    object_contact = np.zeros(n_links, dtype=np.bool_)
+    normal = np.zeros(n_links)
+    depth = np.zeros(n_links)
+    weighted = np.zeros((n_links, 3))
+    force = np.zeros((n_links, 3))
+    for k in range(links.shape[0]):
+        if on_object[k]:
+            object_contact[links[k]] = True
+        for side in range(2):
+            index, sign = links[k], 1.0
+            if side == 1:
+                index, sign = other_links[k], -1.0
+                if index < 0:
+                    break
+            in_contact[index] = True
+            normal[index] += normal_forces[k]
+            depth[index] = max(depth[index], depths[k])
+            for axis in range(3):
+                weighted[index, axis] += normal_forces[k] * points[k, axis]
+                force[index, axis] += sign * forces[k, axis]
+    point = np.zeros((n_links, 3))
+    for index in range(n_links):
+        if normal[index] > 0.0:
+            for axis in range(3):
+                point[index, axis] = weighted[index, axis] / normal[index]
+    return in_contact, object_contact, normal, depth, point, force
 
 
 _FREE: dict[int, tuple[np.ndarray, ...]] = {}
