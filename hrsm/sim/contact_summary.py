@@ -68,14 +68,19 @@ def summarise_links(evaluation: object, n_links: int) -> LinkContactSummary:
         )
         return _free_summary(n_links, wrench)
     pairs = [contact.pair for contact in contacts]
+    # every argument a fresh C-ordered array of one dtype: one compiled signature (the
+    # evaluation's force arrays are read-only views of its table, a signature of their own)
     in_contact, object_contact, normal, depth, point, force = _summary_kernel(
-        np.array([pair.link - 1 for pair in pairs]),
-        np.array([-1 if pair.other_link is None else pair.other_link - 1 for pair in pairs]),
-        np.array([pair.kind == "link_object" for pair in pairs]),
-        evaluation.normal_forces,  # type: ignore[attr-defined]
-        np.array([contact.depth for contact in contacts]),
-        np.array([contact.point_world for contact in contacts]),
-        evaluation.forces_world,  # type: ignore[attr-defined]
+        np.array([pair.link - 1 for pair in pairs], dtype=np.int64),
+        np.array(
+            [-1 if pair.other_link is None else pair.other_link - 1 for pair in pairs],
+            dtype=np.int64,
+        ),
+        np.array([pair.kind == "link_object" for pair in pairs], dtype=np.bool_),
+        np.array(evaluation.normal_forces, dtype=float),  # type: ignore[attr-defined]
+        np.array([contact.depth for contact in contacts], dtype=float),
+        np.array([contact.point_world for contact in contacts], dtype=float),
+        np.array(evaluation.forces_world, dtype=float),  # type: ignore[attr-defined]
         n_links,
     )
     wrench = np.concatenate(
