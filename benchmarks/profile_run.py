@@ -19,7 +19,7 @@ inflate the Python-heavy parts, so the shares are those of an ordinary run.
 physics step (``pieces_us_per_step``; a piece's time without the pieces, evaluations and
 ``compute`` it calls): ``control`` (the tick's own checks of the command), ``measure`` (the
 :class:`Measurement`), ``sensors``, ``summary`` (building the per-link contact summary, for
-whichever asks first), ``apply`` (the command's saturation and hold), ``check`` (the stop
+whichever asks first), ``hold`` (the command's checks, saturation and hold), ``check`` (the stop
 rules), ``sample`` (the log's sample), ``signals`` (the controller's), ``record`` (the log's
 write) and ``loop_and_wrappers``, the rest (the loop's own lines and the wrappers, ~1 µs a
 call). A ``--pieces`` run's bookkeeping share is higher than a plain run's by those wrappers.
@@ -94,7 +94,7 @@ PIECES: dict[str, tuple[type, str]] = {
     "control": (Simulator, "_control"),
     "measure": (Simulator, "_measure"),
     "sensors": (Simulator, "_sensor_readings"),
-    "apply": (Simulator, "_apply"),
+    "hold": (Simulator, "_hold"),
     "check": (Simulator, "_check"),
     "sample": (Simulator, "_sample"),
     "record": (LogBuffer, "record"),

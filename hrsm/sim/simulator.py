@@ -61,6 +61,7 @@ from hrsm.errors import (
 from hrsm.interface import Controller, Measurement
 from hrsm.model.world import World
 from hrsm.params import BaseMotion
+from hrsm.sim.command_kernel import hold_command
 from hrsm.sim.config import SimulationConfig
 from hrsm.sim.contact_summary import LinkContactSummary, summarise_links
 from hrsm.sim.integrator import STAGE_WEIGHTS, ConfigurationRate, integrator_step
@@ -143,6 +144,8 @@ class Simulator:
         # RK4 keeps its in-place stepper; the other schemes go through integrator.py
         self._advance = self._rk4 if self.config.integrator == "rk4" else self._scheme_step
         self._attitude = robot.base_motion is BaseMotion.ATTITUDE
+        self._joint_v_indices = np.asarray(robot.joint_v_indices, dtype=np.int64)
+        self._joint_shape = (robot.n_links,)
         # a contiguous range as a slice: the measurement's joint angles and rates are views
         self._joint_v = _as_slice(robot.joint_v_indices)
         self._joint_q = _as_slice(robot.joint_q_indices)
@@ -380,7 +383,32 @@ class Simulator:
             joint = np.asarray(joint, dtype=float)
         if type(base) is not np.ndarray or base.dtype is not _FLOAT:
             base = np.asarray(base, dtype=float)
-        finite = all_finite(joint) and all_finite(base)  # one reduction each per tick
+        self._hold(t, joint, base)
+
+    def _hold(self, t: float, joint: np.ndarray, base: np.ndarray) -> None:
+        """Check, saturate and hold the torques: one compiled call when they are well formed.
+
+        :func:`hrsm.sim.command_kernel.hold_command` checks every torque finite, saturates,
+        flags and writes the held τ; a command of the wrong shape or with a non-finite torque
+        goes the numpy way, which raises naming what is wrong.
+        """
+        if joint.shape == self._joint_shape and base.shape == (3,):
+            status = hold_command(
+                joint,
+                base,
+                self._lower_limit,
+                self._upper_limit,
+                self._commanded,
+                self._applied,
+                self._tau,
+                self._joint_v_indices,
+                self._attitude,
+            )
+            if status >= 0:
+                self._saturated = status == 1
+                self._saturation_count += status
+                return
+        finite = all_finite(joint) and all_finite(base)  # one reduction each
         if not finite:  # the exact element-wise checks (a sum of huge finite values overflows)
             self._refuse_non_finite(t, joint, base)
             finite = bool(np.all(np.isfinite(joint)) and np.all(np.isfinite(base)))
