@@ -76,3 +76,17 @@ def test_samples_beyond_the_capacity_are_dropped() -> None:
         log.record({"time": float(k)})
     assert log.count == 2
     np.testing.assert_array_equal(log.arrays()["time"], [0.0, 1.0])
+
+
+def test_a_channel_a_sample_omits_keeps_zeros_in_that_row() -> None:
+    log = LogBuffer(3000)
+    for k in range(2100):  # past a doubling
+        sample = {"time": float(k)}
+        if k % 3 == 0:
+            sample["force"] = np.full(2, float(k + 1))
+        log.record(sample)
+    force = log.arrays()["force"]
+    assert force.shape == (2100, 2)
+    np.testing.assert_array_equal(force[2097], [2098.0, 2098.0])
+    np.testing.assert_array_equal(force[1::3], 0.0)
+    np.testing.assert_array_equal(force[2::3], 0.0)

@@ -8,7 +8,7 @@ import numpy as np
 
 from hrsm.jit import njit
 
-__all__ = ["LinkContactSummary", "summarise_links"]
+__all__ = ["LinkContactSummary", "is_contact_free", "summarise_links"]
 
 
 @dataclass(frozen=True)
@@ -156,6 +156,12 @@ def _summary_kernel(
 
 
 _FREE: dict[int, tuple[np.ndarray, ...]] = {}
+
+
+def is_contact_free(summary: LinkContactSummary) -> bool:
+    """Whether ``summary`` is a contact-free state's (its per-link arrays are all zeros)."""
+    arrays = _FREE.get(len(summary.in_contact))
+    return arrays is not None and summary.in_contact is arrays[0]
 
 
 def _free_summary(n_links: int, wrench: np.ndarray) -> LinkContactSummary:

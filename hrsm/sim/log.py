@@ -48,7 +48,10 @@ class LogBuffer:
 
     Memory grows with what was recorded, not with the capacity: each channel starts with
     :attr:`INITIAL_ROWS` rows and doubles when full (a run that diverges early, or a capacity
-    computed for a long duration, costs only the samples taken).
+    computed for a long duration, costs only the samples taken). Rows are zero-filled: a
+    channel that a sample omits keeps zeros in that row (the simulator omits the per-link
+    contact channels of a contact-free state), as does a channel created after the first
+    sample for the rows before it.
 
     Args:
         capacity: Maximum number of samples.

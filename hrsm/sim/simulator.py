@@ -63,7 +63,7 @@ from hrsm.model.world import World
 from hrsm.params import BaseMotion
 from hrsm.sim.command_kernel import hold_command
 from hrsm.sim.config import SimulationConfig
-from hrsm.sim.contact_summary import LinkContactSummary, summarise_links
+from hrsm.sim.contact_summary import LinkContactSummary, is_contact_free, summarise_links
 from hrsm.sim.integrator import STAGE_WEIGHTS, ConfigurationRate, integrator_step
 from hrsm.sim.interrupts import interrupt_signal_name, sigterm_as_interrupt
 from hrsm.sim.log import LogBuffer, RunRecord, package_versions
@@ -537,7 +537,9 @@ class Simulator:
             sample["object_pose"] = q[world.object_q_slice]
             sample["object_velocity"] = v[world.object_v_slice]
         summary = self._state_summary()
-        if summary is not None:
+        if summary is not None and not (self._zero_rows and is_contact_free(summary)):
+            # a contact-free state's per-link channels are zeros: once the log has them, its
+            # zero-filled rows already hold them (LogBuffer leaves a channel a sample omits)
             sample["link_in_contact"] = summary.in_contact
             sample["link_object_contact"] = summary.object_contact
             sample["link_normal_force"] = summary.normal_force
@@ -545,9 +547,9 @@ class Simulator:
             sample["link_contact_point"] = summary.contact_point
             sample["link_contact_force"] = summary.contact_force
             sample["max_penetration"] = summary.max_penetration
-            if world.free_object is not None:
-                sample["object_contact_wrench"] = summary.object_wrench
-                sample["object_contact_impulse"] = self._object_impulse
+        if summary is not None and world.free_object is not None:
+            sample["object_contact_wrench"] = summary.object_wrench
+            sample["object_contact_impulse"] = self._object_impulse
         signals = getattr(self.controller, "signals", None)
         if callable(signals):
             for name, value in signals().items():
@@ -625,6 +627,7 @@ class Simulator:
             signals.enter_context(sigterm_as_interrupt())
             self._control(0.0)
             log.record(self._sample(0.0))
+            self._zero_rows = True  # every channel exists: later samples may omit zeros
             _check_log_size(log, n_steps // config.steps_per_log + 1, duration, config.log_dt)
             advance, check = self._advance, self._check
             per_control, per_log = config.steps_per_control, config.steps_per_log  # properties
@@ -707,6 +710,7 @@ class Simulator:
         self._saturation_count = 0
         self._evaluation = None
         self._summary = None
+        self._zero_rows = False  # whether the log's channels exist (see _sample)
         self._dv = np.zeros((3, world.nv))
         self._object_impulse = np.zeros(3)
         self._stage_object_force = np.zeros(3)
