@@ -14,6 +14,15 @@ the run does while simulating). Bookkeeping is the rest of the loop: the measure
 sensors, the stop rules, the per-link contact summaries, sampling, logging and the command
 checks. The wrappers cost ~1 µs a call (a few % of the loop). Unlike cProfile, they do not
 inflate the Python-heavy parts, so the shares are those of an ordinary run.
+
+``--pieces`` also wraps the bookkeeping's parts and reports each one's exclusive µs per
+physics step (``pieces_us_per_step``; a piece's time without the pieces, evaluations and
+``compute`` it calls): ``control`` (the tick's own checks of the command), ``measure`` (the
+:class:`Measurement`), ``sensors``, ``summary`` (building the per-link contact summary, for
+whichever asks first), ``hold`` (the command's checks, saturation and hold), ``check`` (the stop
+rules), ``sample`` (the log's sample), ``signals`` (the controller's), ``record`` (the log's
+write) and ``loop_and_wrappers``, the rest (the loop's own lines and the wrappers, ~1 µs a
+call). A ``--pieces`` run's bookkeeping share is higher than a plain run's by those wrappers.
 """
 
 from __future__ import annotations
@@ -28,6 +37,7 @@ from typing import Any
 from hrsm.cli import app
 from hrsm.control.paper_controller import PaperController
 from hrsm.control.qp import QPController
+from hrsm.sim.log import LogBuffer
 from hrsm.sim.simulator import Simulator
 
 
@@ -79,9 +89,80 @@ def _instrument() -> dict[str, Any]:
     return totals
 
 
-def breakdown(scenario: str, duration: float, out: Path) -> dict[str, Any]:
-    """Run the scenario through the CLI and return the shares of its loop's wall time."""
+#: The bookkeeping pieces ``--pieces`` times: name -> (class, method).
+PIECES: dict[str, tuple[type, str]] = {
+    "control": (Simulator, "_control"),
+    "measure": (Simulator, "_measure"),
+    "sensors": (Simulator, "_sensor_readings"),
+    "hold": (Simulator, "_hold"),
+    "check": (Simulator, "_check"),
+    "sample": (Simulator, "_sample"),
+    "record": (LogBuffer, "record"),
+}
+#: Wrapped only so that the pieces around them exclude their time (already counted above).
+_NESTED: tuple[tuple[type, str], ...] = (
+    (Simulator, "_state_evaluation"),
+    (PaperController, "compute"),
+    (QPController, "compute"),
+)
+
+
+def _instrument_pieces(totals: dict[str, Any]) -> None:
+    """Wrap the bookkeeping's pieces (:data:`PIECES`, the summary, ``signals``) in timers.
+
+    Each piece's time is exclusive: a stack of the open timed calls takes the time of a
+    nested piece, evaluation or ``compute`` off its caller's.
+    """
+    pieces: dict[str, float] = {name: 0.0 for name in (*PIECES, "summary", "signals")}
+    totals["pieces"] = pieces
+    stack: list[float] = []  # per open timed call: the time of the calls nested in it
+
+    def timed(name: str | None, method: Any) -> Any:
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            stack.append(0.0)
+            start = time.perf_counter()
+            try:
+                return method(*args, **kwargs)
+            finally:
+                elapsed = time.perf_counter() - start
+                nested = stack.pop()
+                if stack:
+                    stack[-1] += elapsed
+                if name is not None:
+                    pieces[name] += elapsed - nested
+
+        return wrapper
+
+    for owner, attribute in _NESTED:
+        setattr(owner, attribute, timed(None, getattr(owner, attribute)))
+    for name, (owner, attribute) in PIECES.items():
+        setattr(owner, attribute, timed(name, getattr(owner, attribute)))
+    summary = Simulator._state_summary
+    timed_summary_call = timed("summary", summary)
+
+    def timed_summary(self: Simulator) -> Any:
+        if self._summary is not None or not totals["steps"]:
+            return summary(self)
+        return timed_summary_call(self)
+
+    Simulator._state_summary = timed_summary  # type: ignore[method-assign]
+    for controller in (PaperController, QPController):
+        if hasattr(controller, "signals"):
+            controller.signals = timed("signals", controller.signals)  # type: ignore[method-assign]
+
+
+def breakdown(scenario: str, duration: float, out: Path, pieces: bool = False) -> dict[str, Any]:
+    """Run the scenario through the CLI and return the shares of its loop's wall time.
+
+    Args:
+        scenario: A scenario name of ``hrsm run``.
+        duration: Simulated time [s].
+        out: The run folder.
+        pieces: Also time the bookkeeping's pieces (``pieces_us_per_step``).
+    """
     totals = _instrument()
+    if pieces:
+        _instrument_pieces(totals)
     app(
         ["run", scenario, "--duration", str(duration), "--quiet", "--out", str(out)],
         standalone_mode=False,
@@ -92,7 +173,7 @@ def breakdown(scenario: str, duration: float, out: Path) -> dict[str, Any]:
     controller = totals["controller"]
     bookkeeping = loop - physics - controller
     steps, ticks = max(totals["steps"], 1), max(totals["ticks"], 1)
-    return {
+    result: dict[str, Any] = {
         "scenario": scenario,
         "simulated_s": info["simulated_time_s"],
         "loop_wall_s": loop,
@@ -107,6 +188,11 @@ def breakdown(scenario: str, duration: float, out: Path) -> dict[str, Any]:
         "tick_us": controller / ticks * 1e6,
         "bookkeeping_per_step_us": bookkeeping / steps * 1e6,
     }
+    if pieces:
+        parts = {name: value / steps * 1e6 for name, value in totals["pieces"].items()}
+        parts["loop_and_wrappers"] = result["bookkeeping_per_step_us"] - sum(parts.values())
+        result["pieces_us_per_step"] = {name: round(value, 2) for name, value in parts.items()}
+    return result
 
 
 def main() -> None:
@@ -115,12 +201,15 @@ def main() -> None:
     parser.add_argument("--scenario", default="scenario1")
     parser.add_argument("--duration", type=float, default=3.0)
     parser.add_argument("--out", type=Path, default=None, help="run folder (default: temporary)")
+    parser.add_argument("--pieces", action="store_true", help="also time the bookkeeping's parts")
     args = parser.parse_args()
     if args.out is not None:
-        print(json.dumps(breakdown(args.scenario, args.duration, args.out), indent=1))
+        result = breakdown(args.scenario, args.duration, args.out, args.pieces)
+        print(json.dumps(result, indent=1))
         return
     with tempfile.TemporaryDirectory() as folder:
-        print(json.dumps(breakdown(args.scenario, args.duration, Path(folder)), indent=1))
+        result = breakdown(args.scenario, args.duration, Path(folder), args.pieces)
+        print(json.dumps(result, indent=1))
 
 
 if __name__ == "__main__":

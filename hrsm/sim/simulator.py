@@ -61,8 +61,9 @@ from hrsm.errors import (
 from hrsm.interface import Controller, Measurement
 from hrsm.model.world import World
 from hrsm.params import BaseMotion
+from hrsm.sim.command_kernel import hold_command
 from hrsm.sim.config import SimulationConfig
-from hrsm.sim.contact_summary import LinkContactSummary, summarise_links
+from hrsm.sim.contact_summary import LinkContactSummary, is_contact_free, summarise_links
 from hrsm.sim.integrator import STAGE_WEIGHTS, ConfigurationRate, integrator_step
 from hrsm.sim.interrupts import interrupt_signal_name, sigterm_as_interrupt
 from hrsm.sim.log import LogBuffer, RunRecord, package_versions
@@ -158,17 +159,37 @@ class Simulator:
         # RK4 keeps its in-place stepper; the other schemes go through integrator.py
         self._advance = self._rk4 if self.config.integrator == "rk4" else self._scheme_step
         self._attitude = robot.base_motion is BaseMotion.ATTITUDE
-        self._joint_v = robot.joint_v_indices.copy()
-        self._joint_q = robot.joint_q_indices.copy()
+        self._joint_v_indices = np.asarray(robot.joint_v_indices, dtype=np.int64)
+        self._joint_shape = (robot.n_links,)
+        # a contiguous range as a slice: the measurement's joint angles and rates are views
+        self._joint_v = _as_slice(robot.joint_v_indices)
+        self._joint_q = _as_slice(robot.joint_q_indices)
         self._torque_limit = (
             self.config.joint_torque_limit
             if self.config.joint_torque_limit is not None
             else robot.arm.joint_torque_limit
         )
+        # the saturation limits of the held command [joint torques; base torque] [N m]
+        self._upper_limit = np.concatenate(
+            [
+                np.broadcast_to(np.asarray(self._torque_limit, dtype=float), (robot.n_links,)),
+                np.full(3, self.config.base_torque_limit),
+            ]
+        )
+        self._lower_limit = -self._upper_limit
         start = world.object_q_slice.start
         self._object_quaternion = slice(start + 3, start + 7)
         self._sensor_links = np.array([s.link for s in self.config.sensors], dtype=int)
+        self._sensor_links.flags.writeable = False  # handed to every Measurement as it is
+        # (index, row of the link, bias, noise σ, dropout probability, saturation) per sensor
+        self._sensor_parameters = tuple(
+            (index, s.link - 1, s.bias, s.noise_std, s.dropout_probability, s.saturation)
+            for index, s in enumerate(self.config.sensors)
+        )
         self._tau = np.zeros(world.nv)
+        # Σx² below this proves every |x| <= state_bound: 1e-9 covers the sum's rounding, and
+        # a bound above 1e150 is proved through 1e150 (its square would overflow)
+        self._bound_squared = (1.0 - 1e-9) * min(self.config.state_bound, 1e150) ** 2
         self._stage_tau = np.zeros(world.nv)
         self._evaluation: Any = None
         self._summary: LinkContactSummary | None = None
@@ -326,19 +347,27 @@ class Simulator:
 
     # ------------------------------------------------------------------ sensing and control
     def _measure(self, t: float) -> Measurement:
+        """The snapshot at time t [s]: one read-only copy of q, v and the readings, and views.
+
+        The nine arrays are views of three read-only copies (the joint angles and rates too,
+        their indices being one contiguous range), handed to :meth:`Measurement.of_read_only`
+        without further copies: the next tick's copies leave this snapshot as it was.
+        """
         robot = self.world.robot
-        q, v = self._q, self._v
-        readings = self._sensor_readings()
+        q = self._q.copy()
+        v = self._v.copy()
+        readings = self._sensor_readings().copy()
+        q.flags.writeable = v.flags.writeable = readings.flags.writeable = False
         object_pose = object_twist = None
         if self.world.free_object is not None and self.observe_object:
             object_pose = q[self.world.object_q_slice]
             object_twist = v[self.world.object_v_slice]
-        return Measurement(
+        return Measurement.of_read_only(
             time=t,
             arm_q=q[: robot.nq],
             arm_v=v[: robot.nv],
-            joint_angles=q[self._joint_q],
-            joint_rates=v[self._joint_v],
+            joint_angles=_read_only(q[self._joint_q]),
+            joint_rates=_read_only(v[self._joint_v]),
             base_quaternion=q[:4] if self._attitude else None,
             base_rate=v[:3] if self._attitude else None,
             object_pose=object_pose,
@@ -355,16 +384,23 @@ class Simulator:
         return summary.normal_force
 
     def _sensor_readings(self) -> np.ndarray:
+        """Each sensor's reading [N], (k,): the link's Σ f_n + bias + noise, dropped, clipped.
+
+        Per sensor one normal draw then one uniform draw, in sensor order (the seeded stream).
+        """
+        if not self._sensor_parameters:
+            return self._readings
         true = self._true_link_forces()
-        readings = self._readings
-        for index, sensor in enumerate(self.config.sensors):
-            noise = self._rng.standard_normal()
-            lost = self._rng.random() < sensor.dropout_probability
-            if lost and self._has_reading[index]:
+        readings, has_reading = self._readings, self._has_reading
+        normal, uniform = self._rng.standard_normal, self._rng.random
+        for index, row, bias, noise_std, dropout, saturation in self._sensor_parameters:
+            noise = normal()
+            lost = uniform() < dropout
+            if lost and has_reading[index]:
                 continue
-            value = true[sensor.link - 1] + sensor.bias + sensor.noise_std * noise
-            readings[index] = min(max(value, 0.0), sensor.saturation)
-            self._has_reading[index] = True
+            value = true[row] + bias + noise_std * noise
+            readings[index] = min(max(value, 0.0), saturation)
+            has_reading[index] = True
         return readings
 
     def _control(self, t: float) -> None:
@@ -381,9 +417,37 @@ class Simulator:
             raise SimulationDiverged(t, f"the controller failed numerically: {error}") from None
         except InvalidStateError as error:  # e.g. the QP's check of a state gone non-finite
             raise SimulationDiverged(t, f"the controller rejected the state: {error}") from None
-        joint = np.asarray(command.joint_torques, dtype=float)
-        base = np.asarray(command.base_torque, dtype=float)
-        finite = all_finite(joint) and all_finite(base)  # one reduction each per tick
+        joint, base = command.joint_torques, command.base_torque
+        if type(joint) is not np.ndarray or joint.dtype is not _FLOAT:
+            joint = np.asarray(joint, dtype=float)
+        if type(base) is not np.ndarray or base.dtype is not _FLOAT:
+            base = np.asarray(base, dtype=float)
+        self._hold(t, joint, base)
+
+    def _hold(self, t: float, joint: np.ndarray, base: np.ndarray) -> None:
+        """Check, saturate and hold the torques: one compiled call when they are well formed.
+
+        :func:`hrsm.sim.command_kernel.hold_command` checks every torque finite, saturates,
+        flags and writes the held τ; a command of the wrong shape or with a non-finite torque
+        goes the numpy way, which raises naming what is wrong.
+        """
+        if joint.shape == self._joint_shape and base.shape == (3,):
+            status = hold_command(
+                joint,
+                base,
+                self._lower_limit,
+                self._upper_limit,
+                self._commanded,
+                self._applied,
+                self._tau,
+                self._joint_v_indices,
+                self._attitude,
+            )
+            if status >= 0:
+                self._saturated = status == 1
+                self._saturation_count += status
+                return
+        finite = all_finite(joint) and all_finite(base)  # one reduction each
         if not finite:  # the exact element-wise checks (a sum of huge finite values overflows)
             self._refuse_non_finite(t, joint, base)
             finite = bool(np.all(np.isfinite(joint)) and np.all(np.isfinite(base)))
@@ -412,24 +476,19 @@ class Simulator:
             )
         if not finite:
             raise InvalidStateError("command", joint.tolist(), "finite torques")
-        self._commanded_joint[:] = joint
-        self._commanded_base[:] = base
-        limit = self._torque_limit
-        base_limit = self.config.base_torque_limit
-        # clip(x, −l, l) = min(max(x, −l), l) for finite x, without np.clip's dispatch cost
+        n = robot.n_links
+        commanded, applied = self._commanded, self._applied
+        commanded[:n] = joint
+        commanded[n:] = base
+        # clip(x, −l, l) = min(max(x, −l), l) for finite x, without np.clip's dispatch cost,
+        # over the joint torques and the base torque at once (limits in one array)
         np.minimum(
-            np.maximum(joint, -limit, out=self._applied_joint), limit, out=self._applied_joint
+            np.maximum(commanded, self._lower_limit, out=applied), self._upper_limit, out=applied
         )
-        np.minimum(
-            np.maximum(base, -base_limit, out=self._applied_base),
-            base_limit,
-            out=self._applied_base,
-        )
-        self._saturated = bool(
-            np.any(np.abs(joint) > limit)
-            or (self._attitude and np.any(np.abs(base) > self.config.base_torque_limit))
-        )
-        self._saturation_count += int(self._saturated)
+        # for finite x, clip(x) != x exactly when |x| > l: one comparison instead of |x| > l
+        # (the base's entries count only for an attitude-controlled base)
+        self._saturated = bool((self._flagged_applied != self._flagged_commanded).any())
+        self._saturation_count += self._saturated
         self._tau[:] = 0.0
         self._tau[self._joint_v] = self._applied_joint
         if self._attitude:
@@ -437,20 +496,17 @@ class Simulator:
 
     # ------------------------------------------------------------------ checks and logs
     def _check(self, t: float, quaternion_error: float) -> None:
-        """The every-step stop rules, kept cheap: two reductions and the contacts' max depth.
+        """The every-step stop rules, kept cheap: two dot products and the contacts' max depth.
 
-        The largest |q| and |v| are NaN or inf exactly when the state is not finite; the
+        ‖q‖² + ‖v‖² below the bound squared (with a 1e-9 margin for the sum's rounding)
+        proves every |x| within the bound and the state finite (NaN or inf fail the
+        comparison); otherwise :meth:`_check_state` decides exactly, with its messages. The
         penetration comes from the contact kernel's rows (:meth:`_max_penetration`), so the
         per-link summary is built only at the log and control rate.
         """
-        largest_q = float(np.abs(self._q).max())
-        largest_v = float(np.abs(self._v).max())
-        if not (math.isfinite(largest_q) and math.isfinite(largest_v)):
-            raise SimulationDiverged(t, "non-finite state (NaN or inf in q or v)")
-        bound = self.config.state_bound
-        largest = max(largest_q, largest_v)
-        if largest > bound:
-            raise SimulationDiverged(t, f"state magnitude {largest:.3g} exceeds {bound:.3g}")
+        q, v = self._q, self._v
+        if not (float(q @ q) + float(v @ v) <= self._bound_squared):
+            self._check_state(t)
         if quaternion_error > self.config.quaternion_tolerance:
             raise SimulationDiverged(
                 t,
@@ -464,6 +520,17 @@ class Simulator:
                 f"penetration {depth * 1e3:.2f} mm exceeds "
                 f"{self.config.max_penetration * 1e3:.2f} mm",
             )
+
+    def _check_state(self, t: float) -> None:
+        """Raise when q or v is not finite or some |x| exceeds ``config.state_bound``."""
+        largest_q = float(np.abs(self._q).max())
+        largest_v = float(np.abs(self._v).max())
+        if not (math.isfinite(largest_q) and math.isfinite(largest_v)):
+            raise SimulationDiverged(t, "non-finite state (NaN or inf in q or v)")
+        bound = self.config.state_bound
+        largest = max(largest_q, largest_v)
+        if largest > bound:
+            raise SimulationDiverged(t, f"state magnitude {largest:.3g} exceeds {bound:.3g}")
 
     def _check_initial_contacts(self) -> None:
         """Refuse an initial state whose bodies already penetrate beyond the stop rule."""
@@ -509,7 +576,9 @@ class Simulator:
             sample["object_pose"] = q[world.object_q_slice]
             sample["object_velocity"] = v[world.object_v_slice]
         summary = self._state_summary()
-        if summary is not None:
+        if summary is not None and not (self._zero_rows and is_contact_free(summary)):
+            # a contact-free state's per-link channels are zeros: once the log has them, its
+            # zero-filled rows already hold them (LogBuffer leaves a channel a sample omits)
             sample["link_in_contact"] = summary.in_contact
             sample["link_object_contact"] = summary.object_contact
             sample["link_normal_force"] = summary.normal_force
@@ -517,9 +586,9 @@ class Simulator:
             sample["link_contact_point"] = summary.contact_point
             sample["link_contact_force"] = summary.contact_force
             sample["max_penetration"] = summary.max_penetration
-            if world.free_object is not None:
-                sample["object_contact_wrench"] = summary.object_wrench
-                sample["object_contact_impulse"] = self._object_impulse
+        if summary is not None and world.free_object is not None:
+            sample["object_contact_wrench"] = summary.object_wrench
+            sample["object_contact_impulse"] = self._object_impulse
         signals = getattr(self.controller, "signals", None)
         if callable(signals):
             for name, value in signals().items():
@@ -597,20 +666,23 @@ class Simulator:
             signals.enter_context(sigterm_as_interrupt())
             self._control(0.0)
             log.record(self._sample(0.0))
+            self._zero_rows = True  # every channel exists: later samples may omit zeros
             _check_log_size(log, n_steps // config.steps_per_log + 1, duration, config.log_dt)
+            advance, check = self._advance, self._check
+            per_control, per_log = config.steps_per_control, config.steps_per_log  # properties
             for step in range(1, n_steps + 1):
                 try:
-                    quaternion_error = self._advance(t, dt)
+                    quaternion_error = advance(t, dt)
                 except (ArithmeticError, GeometryError, InvalidStateError) as error:
                     # an intermediate RK4 stage left the valid domain (overflow, NaN pose)
                     raise SimulationDiverged(
                         t + dt, f"numerical failure within the step from t = {t:.6f} s: {error}"
                     ) from None
                 t = step * dt
-                self._check(t, quaternion_error)
-                if step % config.steps_per_control == 0 and step < n_steps:
+                check(t, quaternion_error)
+                if step % per_control == 0 and step < n_steps:
                     self._control(t)
-                if step % config.steps_per_log == 0:
+                if step % per_log == 0:
                     log.record(self._sample(t))
                 if observer is not None:
                     observer(t, self._q, self._state_summary())
@@ -660,15 +732,24 @@ class Simulator:
         self._rng = np.random.default_rng(self.config.seed)
         self._readings = np.zeros(len(self.config.sensors))
         self._has_reading = np.zeros(len(self.config.sensors), dtype=bool)
-        self._commanded_joint = np.zeros(world.n_links)
-        self._commanded_base = np.zeros(3)
-        self._applied_joint = np.zeros(world.n_links)
-        self._applied_base = np.zeros(3)
+        # the held command: joint torques then base torque in one array, as commanded and
+        # as applied (saturated), and views of each part
+        n = world.n_links
+        self._commanded = np.zeros(n + 3)
+        self._applied = np.zeros(n + 3)
+        self._commanded_joint, self._commanded_base = self._commanded[:n], self._commanded[n:]
+        self._applied_joint, self._applied_base = self._applied[:n], self._applied[n:]
+        flagged = slice(None) if self._attitude else slice(0, n)
+        self._flagged_commanded, self._flagged_applied = (
+            self._commanded[flagged],
+            self._applied[flagged],
+        )
         self._tau[:] = 0.0
         self._saturated = False
         self._saturation_count = 0
         self._evaluation = None
         self._summary = None
+        self._zero_rows = False  # whether the log's channels exist (see _sample)
         self._dv = np.zeros((3, world.nv))
         self._object_impulse = np.zeros(3)
         self._stage_object_force = np.zeros(3)
@@ -713,6 +794,23 @@ class Simulator:
             "description": self.description,
             "versions": package_versions(),
         }
+
+
+_FLOAT = np.dtype(float)
+
+
+def _as_slice(indices: np.ndarray) -> slice | np.ndarray:
+    """``indices`` as the equivalent slice when they are one increasing range, else a copy."""
+    indices = np.asarray(indices, dtype=int)
+    if len(indices) and np.array_equal(indices, np.arange(indices[0], indices[0] + len(indices))):
+        return slice(int(indices[0]), int(indices[0]) + len(indices))
+    return indices.copy()
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    """``array`` made read-only (in place) and returned."""
+    array.flags.writeable = False
+    return array
 
 
 def _check_log_size(log: LogBuffer, samples: int, duration: float, log_dt: float) -> None:
