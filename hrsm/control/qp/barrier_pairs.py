@@ -25,10 +25,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from hrsm.control.qp.barrier_kernel import capsule_distances_kernel, select_pairs_kernel
 from hrsm.control.qp.constraints import WitnessPair, WitnessRows
 from hrsm.control.state import ControlState
 from hrsm.errors import InvalidParameterError
-from hrsm.geometry import closest_points_of_segment_stack
 from hrsm.model.robot import Robot
 from hrsm.model.world import Cylinder
 from hrsm.validation import positive
@@ -116,7 +116,12 @@ class CapsulePairs:
             self._queries[2, : link_o.size] = self._obstacle_ends[:, 0]
             self._queries[3, : link_o.size] = self._obstacle_ends[:, 1]
         self._offsets = np.concatenate([self._offset_o, self._offset_s])
-        self.last_distances = np.full(self.n_pairs, np.inf)
+        self._first = np.concatenate([link_o, self._link_a]).astype(np.int64)
+        self._second = np.concatenate([np.zeros(link_o.size, int), self._link_b]).astype(np.int64)
+        self._points = np.zeros((2, self.n_pairs, 3))  # the kernels' outputs, reused
+        self._distances = np.full(self.n_pairs, np.inf)
+        self._selected = np.zeros(self.n_pairs, dtype=np.int64)
+        self.last_distances = self._distances
         self._joints: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # per link_joints
         # neighbours of each pair along the chain: (link ± 1, same obstacle) for link-obstacle
         # pairs, (i ± 1, j) and (i, j ± 1) for link-link pairs; -1 where there is none
@@ -139,35 +144,36 @@ class CapsulePairs:
         self.chain_minima = bool(chain_minima)
 
     def distances(self, state: ControlState) -> tuple[np.ndarray, np.ndarray]:
-        """(closest points [p_a, p_b] on the axes, shape (2, m, 3); surface distances (m,))."""
-        starts, ends = state.link_axes()
-        Q = self._queries
-        m = self._link_o.size
-        Q[0, :m], Q[1, :m] = starts[self._link_o], ends[self._link_o]
-        Q[0, m:], Q[1, m:] = starts[self._link_a], ends[self._link_a]
-        Q[2, m:], Q[3, m:] = starts[self._link_b], ends[self._link_b]
+        """(closest points [p_a, p_b] on the axes, shape (2, m, 3); surface distances (m,)).
+
+        One compiled call; both arrays are this object's, overwritten by the next call.
+        """
         if self.n_pairs == 0:
             return np.zeros((2, 0, 3)), np.zeros(0)
-        points = closest_points_of_segment_stack(Q)
-        gap = points[0] - points[1]
-        distance = np.sqrt(np.einsum("ij,ij->i", gap, gap)) - self._offsets
-        self.last_distances = distance
-        return points, distance
+        starts, ends = state.link_axes()
+        capsule_distances_kernel(
+            starts,
+            ends,
+            self._first,
+            self._second,
+            self._link_o.size,
+            self._offsets,
+            self._queries,
+            self._points,
+            self._distances,
+        )
+        return self._points, self._distances
 
     def rows(self, state: ControlState) -> WitnessRows:
         """The witness pairs with surface distance below ``influence``, stacked."""
         points, distance = self.distances(state)
-        keep = distance < self.influence
-        if self.chain_minima and keep.any():
-            padded = np.append(distance, np.inf)  # index -1: no neighbour
-            keep &= np.all(distance[:, None] <= padded[self._neighbours], axis=1)
-        close = np.flatnonzero(keep)
+        count = select_pairs_kernel(
+            points, distance, self._neighbours, self.influence, self.chain_minima, self._selected
+        )
+        close = self._selected[:count].copy()
         p_a, p_b = points[0, close], points[1, close]
         gap = p_a - p_b
         norm = np.sqrt(np.einsum("ij,ij->i", gap, gap))
-        direction = norm >= 1e-12  # axes crossing: no direction (deep overlap)
-        if not direction.all():
-            close, p_a, p_b, gap, norm = (a[direction] for a in (close, p_a, p_b, gap, norm))
         joints = state.link_joints
         if self._joints is None or self._joints[0] is not joints:
             joints_a = np.concatenate([joints[self._link_o], joints[self._link_a]])

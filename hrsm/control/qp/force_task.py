@@ -152,6 +152,7 @@ class ContactForceTask(Task):
         self.measured = 0.0
         self.last_inertia = float("nan") if inertia is None else float(inertia)
         self._cache: tuple[ControlState, int, tuple[int, np.ndarray, np.ndarray]] | None = None
+        self._kinematics_cache: tuple[ControlState, int, tuple] | None = None
         self._advanced: tuple[ControlState | None, int] = (None, -1)  # the last state advanced
 
     def reset(self) -> None:
@@ -162,6 +163,7 @@ class ContactForceTask(Task):
         self._last_time = None
         self._filtered = None
         self._reading_cache = None
+        self._kinematics_cache = None
         self._advanced = (None, -1)
 
     # ------------------------------------------------------------------ geometry
@@ -238,13 +240,30 @@ class ContactForceTask(Task):
             value = value - sum(quantity(j, p) for j, p in reference) / len(reference)
         return direction @ value
 
+    def _normal_kinematics(self, state: ControlState) -> tuple[np.ndarray, float, float]:
+        """(n̂ᵀ (J_p − J_c) (nv,), ẋ_n [m/s], n̂ᵀ (J̇_p v − J̇_c v) [m/s²]), once per state.
+
+        The row, the damping, the force law and the inverse dynamics all read these (five
+        reads a tick): :meth:`_relative_normal` of the three quantities, cached.
+        """
+        cached = self._kinematics_cache
+        if cached is not None and cached[0] is state and cached[1] == state.stamp:
+            return cached[2]
+        value = (
+            self._relative_normal(state, state.point_jacobian),
+            float(self._relative_normal(state, state.point_velocity)),
+            float(self._relative_normal(state, state.point_drift)),
+        )
+        self._kinematics_cache = (state, state.stamp, value)
+        return value
+
     def _normal_jacobian(self, state: ControlState) -> np.ndarray:
         """J_n = n̂ᵀ (J_p − J_c) on the task's joints, shape (nv,) (J_c: see relative_links)."""
-        return self._relative_normal(state, state.point_jacobian) * self._mask
+        return self._normal_kinematics(state)[0] * self._mask
 
     def _normal_rate(self, state: ControlState) -> float:
         """ẋ_n = n̂ᵀ (ṗ_c − ċ) [m/s]."""
-        return float(self._relative_normal(state, state.point_velocity))
+        return self._normal_kinematics(state)[1]
 
     def compute_error_rate(self, state: ControlState) -> np.ndarray:
         """−ẋ_n [m/s], shape (1,) (no rate reference: no stiffness)."""
@@ -252,7 +271,7 @@ class ContactForceTask(Task):
 
     def compute_drift(self, state: ControlState) -> np.ndarray:
         """n̂ᵀ (J̇_p v − J̇_c v) [m/s²], shape (1,)."""
-        return np.array([float(self._relative_normal(state, state.point_drift))])
+        return np.array([self._normal_kinematics(state)[2]])
 
     def normal_inertia(self, state: ControlState) -> float:
         """M_d [kg]: the given inertia, or Λ_n = (J_n M⁻¹ J_nᵀ)⁻¹ of the arm (natural)."""
@@ -331,7 +350,7 @@ class ContactForceTask(Task):
         self._advance(state)
         if not self.active:
             return None
-        J_full = self._relative_normal(state, state.point_jacobian)
+        J_full = self._normal_kinematics(state)[0]
         measured = self._reading(state)
         correction = self.commanded_force(state) - measured
         return -measured * J_full - correction * (J_full * self._mask)

@@ -1,0 +1,112 @@
+"""The compiled barrier pieces against their numpy forms, to 1e-12 on seeded states.
+
+:func:`~hrsm.control.qp.barrier_kernel.capsule_distances_kernel` and
+:func:`~hrsm.control.qp.barrier_kernel.select_pairs_kernel` (inside ``CapsulePairs``) against
+:func:`hrsm.geometry.closest_points_of_segment_stack` and the array selection below (the one
+``CapsulePairs.rows`` used before); :func:`~hrsm.control.qp.barrier_kernel.barrier_rows_kernel`
+(inside ``DistanceBarrier.compute``) against :func:`~hrsm.control.qp.distance_barrier`
+through ``ControlState.normal_rows`` (Pinocchio's ``getJointJacobian`` per point).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hrsm.control.qp import CapsulePairs, ControlState, DistanceBarrier, distance_barrier
+from hrsm.control.qp.barrier_kernel import joint_column_support
+from hrsm.geometry import closest_points_of_segment_stack
+from hrsm.model import Robot
+from hrsm.model.world import Cylinder
+
+TOLERANCE = 1e-12
+
+
+def _state(robot: Robot, seed: int) -> ControlState:
+    rng = np.random.default_rng(seed)
+    state = ControlState(robot)
+    q = robot.random_configuration(rng, angle_range=0.6)
+    state.update_state(q, rng.normal(scale=0.3, size=robot.nv), time=0.1 * seed)
+    return state
+
+
+def _pairs(robot: Robot, chain_minima: bool, influence: float) -> CapsulePairs:
+    post = Cylinder("post", 0.1, 6.0, (0.4, 2.5, 0.0), (0.0, 0.0, 1.0))
+    truss = Cylinder("truss", 0.25, 3.0, (-0.3, 1.7, 0.0), (0.0, 0.0, 1.0))
+    return CapsulePairs(
+        robot,
+        influence,
+        obstacle_links=range(1, 25),
+        obstacles=[post, truss],
+        group_a=range(1, 25),
+        group_b=range(1, 25),
+        chain_minima=chain_minima,
+    )
+
+
+def _reference_rows(pairs: CapsulePairs, state: ControlState) -> tuple:
+    """The array form: every query in one numpy call, the same selection rules."""
+    starts, ends = state.link_axes()
+    m = pairs._link_o.size
+    Q = np.empty((4, pairs.n_pairs, 3))
+    Q[0] = starts[pairs._first]
+    Q[1] = ends[pairs._first]
+    Q[2, :m], Q[3, :m] = pairs._obstacle_ends[:, 0], pairs._obstacle_ends[:, 1]
+    Q[2, m:], Q[3, m:] = starts[pairs._link_b], ends[pairs._link_b]
+    points = closest_points_of_segment_stack(Q)
+    gap = points[0] - points[1]
+    distance = np.sqrt(np.einsum("ij,ij->i", gap, gap)) - pairs._offsets
+    keep = distance < pairs.influence
+    if pairs.chain_minima and keep.any():
+        padded = np.append(distance, np.inf)
+        keep &= np.all(distance[:, None] <= padded[pairs._neighbours], axis=1)
+    close = np.flatnonzero(keep)
+    norm = np.linalg.norm(gap[close], axis=1)
+    return points, distance, close[norm >= 1e-12]
+
+
+@pytest.mark.parametrize("base", ["fixed", "attitude"])
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("chain_minima", [False, True])
+def test_capsule_pairs_kernel_matches_the_array_form(
+    base: str, seed: int, chain_minima: bool
+) -> None:
+    robot = Robot.paper(1, base)
+    pairs = _pairs(robot, chain_minima, influence=0.6)
+    state = _state(robot, seed)
+    points, distance, close = _reference_rows(pairs, state)
+    compiled_points, compiled_distance = pairs.distances(state)
+    np.testing.assert_allclose(compiled_points, points, rtol=0.0, atol=TOLERANCE)
+    np.testing.assert_allclose(compiled_distance, distance, rtol=0.0, atol=TOLERANCE)
+    rows = pairs.rows(state)
+    assert rows.offsets.size == close.size > 0
+    np.testing.assert_allclose(rows.points_a, points[0, close], rtol=0.0, atol=TOLERANCE)
+    np.testing.assert_allclose(rows.points_b, points[1, close], rtol=0.0, atol=TOLERANCE)
+    np.testing.assert_array_equal(rows.offsets, pairs._offsets[close])
+
+
+@pytest.mark.parametrize("base", ["fixed", "attitude"])
+@pytest.mark.parametrize("seed", range(3))
+def test_barrier_rows_kernel_matches_distance_barrier(base: str, seed: int) -> None:
+    robot = Robot.paper(1, base)
+    pairs = _pairs(robot, chain_minima=False, influence=3.0)
+    barrier = DistanceBarrier(400, k1=7.0, k2=30.0, d_safe=0.04, pairs=pairs)
+    state = _state(robot, seed)
+    witness = pairs.rows(state)
+    joints = set(witness.joints_b.tolist())
+    assert 0 in joints and len(joints) > 1  # obstacle (world) and link pairs both checked
+    reference = distance_barrier(state, witness, 7.0, 30.0, 0.04)
+    compiled = barrier.compute(state)
+    assert reference is not None and compiled is not None
+    assert compiled.G.shape == reference.G.shape == (witness.offsets.size, state.nx)
+    np.testing.assert_allclose(compiled.G, reference.G, rtol=0.0, atol=TOLERANCE)
+    np.testing.assert_allclose(compiled.h, reference.h, rtol=0.0, atol=TOLERANCE)
+
+
+def test_joint_column_support_gives_pinocchio_joint_jacobians() -> None:
+    robot = Robot.paper(2, "attitude")
+    state = _state(robot, 5)
+    support = joint_column_support(robot.model)
+    assert not support[0].any()
+    for joint in range(1, robot.model.njoints):
+        np.testing.assert_array_equal(state.data.J * support[joint], state.joint_jacobian(joint))
