@@ -13,7 +13,7 @@
 The array forms (:func:`hrsm.geometry.closest_points_of_segment_stack`,
 :func:`~hrsm.control.qp.constraints.distance_barrier` through
 :meth:`~hrsm.control.state.ControlState.normal_rows`) stay the reference:
-``tests/test_qp_barrier_kernel.py`` holds these equal to them to 1e-12 on seeded states.
+``tests/test_qp_kernels.py`` holds these equal to them to 1e-12 on seeded states.
 They replaced ~25 numpy calls per barrier and tick (about a third of the cascade's scenario-1
 tick, measured with benchmarks/bench_qp.py).
 
@@ -33,6 +33,7 @@ from hrsm.jit import njit
 __all__ = [
     "barrier_rows_kernel",
     "capsule_distances_kernel",
+    "gather_witness_kernel",
     "joint_column_support",
     "select_pairs_kernel",
 ]
@@ -150,6 +151,52 @@ def select_pairs_kernel(
         selected[count] = k
         count += 1
     return count
+
+
+@njit(cache=True)
+def gather_witness_kernel(
+    points: np.ndarray,
+    selected: np.ndarray,
+    joints_a: np.ndarray,
+    joints_b: np.ndarray,
+    offsets: np.ndarray,
+    out_joints_a: np.ndarray,
+    out_points_a: np.ndarray,
+    out_joints_b: np.ndarray,
+    out_points_b: np.ndarray,
+    out_normals: np.ndarray,
+    out_offsets: np.ndarray,
+) -> None:
+    """The kept pairs' witness rows: joints, points, unit normals (p_a − p_b) / ‖p_a − p_b‖.
+
+    Args:
+        points: [p_a, p_b] of every candidate pair [m], (2, n_pairs, 3).
+        selected: The kept pairs (:func:`select_pairs_kernel`), (m,) int.
+        joints_a: Joint id of every pair's a, (n_pairs,) int.
+        joints_b: Joint id of every pair's b (0: the world), (n_pairs,) int.
+        offsets: r_a + r_b of every pair [m], (n_pairs,).
+        out_joints_a: Output, (m,) int.
+        out_points_a: Output [m], (m, 3).
+        out_joints_b: Output, (m,) int.
+        out_points_b: Output [m], (m, 3).
+        out_normals: Output, (m, 3).
+        out_offsets: Output [m], (m,).
+    """
+    for row in range(selected.shape[0]):
+        k = selected[row]
+        gx = points[0, k, 0] - points[1, k, 0]
+        gy = points[0, k, 1] - points[1, k, 1]
+        gz = points[0, k, 2] - points[1, k, 2]
+        norm = math.sqrt(gx * gx + gy * gy + gz * gz)
+        out_normals[row, 0] = gx / norm
+        out_normals[row, 1] = gy / norm
+        out_normals[row, 2] = gz / norm
+        for axis in range(3):
+            out_points_a[row, axis] = points[0, k, axis]
+            out_points_b[row, axis] = points[1, k, axis]
+        out_joints_a[row] = joints_a[k]
+        out_joints_b[row] = joints_b[k]
+        out_offsets[row] = offsets[k]
 
 
 @njit(cache=True)

@@ -25,7 +25,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from hrsm.control.qp.barrier_kernel import capsule_distances_kernel, select_pairs_kernel
+from hrsm.control.qp.barrier_kernel import (
+    capsule_distances_kernel,
+    gather_witness_kernel,
+    select_pairs_kernel,
+)
 from hrsm.control.qp.constraints import WitnessPair, WitnessRows
 from hrsm.control.state import ControlState
 from hrsm.errors import InvalidParameterError
@@ -122,6 +126,16 @@ class CapsulePairs:
         self._distances = np.full(self.n_pairs, np.inf)
         self._selected = np.zeros(self.n_pairs, dtype=np.int64)
         self.last_distances = self._distances
+        self._no_rows = WitnessRows(
+            np.zeros(0, dtype=np.int64),
+            np.zeros((0, 3)),
+            np.zeros(0, dtype=np.int64),
+            np.zeros((0, 3)),
+            np.zeros((0, 3)),
+            np.zeros(0),
+        )
+        for array in self._no_rows:
+            array.flags.writeable = False
         self._joints: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # per link_joints
         # neighbours of each pair along the chain: (link ± 1, same obstacle) for link-obstacle
         # pairs, (i ± 1, j) and (i, j ± 1) for link-link pairs; -1 where there is none
@@ -170,19 +184,26 @@ class CapsulePairs:
         count = select_pairs_kernel(
             points, distance, self._neighbours, self.influence, self.chain_minima, self._selected
         )
-        close = self._selected[:count].copy()
-        p_a, p_b = points[0, close], points[1, close]
-        gap = p_a - p_b
-        norm = np.sqrt(np.einsum("ij,ij->i", gap, gap))
+        if count == 0:
+            return self._no_rows
         joints = state.link_joints
         if self._joints is None or self._joints[0] is not joints:
             joints_a = np.concatenate([joints[self._link_o], joints[self._link_a]])
             joints_b = np.concatenate([np.zeros(self._link_o.size, int), joints[self._link_b]])
-            self._joints = (joints, joints_a.astype(int), joints_b.astype(int))
+            self._joints = (joints, joints_a.astype(np.int64), joints_b.astype(np.int64))
         _, joints_a, joints_b = self._joints
-        return WitnessRows(
-            joints_a[close], p_a, joints_b[close], p_b, gap / norm[:, None], self._offsets[close]
+        rows = WitnessRows(
+            np.empty(count, dtype=np.int64),
+            np.empty((count, 3)),
+            np.empty(count, dtype=np.int64),
+            np.empty((count, 3)),
+            np.empty((count, 3)),
+            np.empty(count),
         )
+        gather_witness_kernel(
+            points, self._selected[:count], joints_a, joints_b, self._offsets, *rows
+        )
+        return rows
 
     def __call__(self, state: ControlState) -> list[WitnessPair]:
         """The witness pairs with surface distance below ``influence``."""

@@ -50,6 +50,7 @@ import proxsuite
 
 from hrsm.control.qp.constraints import Constraint, Equality, Interval
 from hrsm.control.qp.errors import QPDimensionError, QPError, QPInputError, QPSolveError
+from hrsm.control.qp.rows_kernel import unit_rows_kernel
 from hrsm.control.qp.solvers import (
     DAQP_STATUS_NAMES,
     DENSE_BACKENDS,
@@ -479,10 +480,14 @@ class LevelBuffer:
 
 
 def _unit_rows(M: np.ndarray, *vectors: np.ndarray) -> tuple[np.ndarray, ...]:
-    """M and the vectors divided by M's row norms (zero rows kept; ±inf bounds stay ±inf)."""
-    norms = np.sqrt(np.einsum("ij,ij->i", M, M))
-    scale = np.where(norms > 0.0, norms, 1.0)
-    return (M / scale[:, None], *(v / scale for v in vectors))
+    """M and the vectors divided by M's row norms (zero rows kept; ±inf bounds stay ±inf).
+
+    One compiled call for M (:func:`~hrsm.control.qp.rows_kernel.unit_rows_kernel`).
+    """
+    out = np.empty(M.shape)
+    scale = np.empty(M.shape[0])
+    unit_rows_kernel(M, out, scale)
+    return (out, *(v / scale for v in vectors))
 
 
 def build_level(

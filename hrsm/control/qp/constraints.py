@@ -449,7 +449,7 @@ class DistanceBarrier(Limit):
 
         One :func:`~hrsm.control.qp.barrier_kernel.barrier_rows_kernel` call on Pinocchio's
         ``data.J`` and the pairs' joint motions (equal to :func:`distance_barrier` to
-        rounding: ``tests/test_qp_barrier_kernel.py``). Fresh arrays.
+        rounding: ``tests/test_qp_kernels.py``). Fresh arrays.
         """
         m = witness.offsets.size
         if m == 0:

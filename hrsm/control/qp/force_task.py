@@ -311,13 +311,8 @@ class ContactForceTask(Task):
         gains = self.force_gains
         if gains is not None and self._last_time is not None and state.time > self._last_time:
             bound = gains.integral_force_limit / gains.ki
-            self.integral = float(
-                np.clip(
-                    self.integral + (self.desired - measured) * (state.time - self._last_time),
-                    -bound,
-                    bound,
-                )
-            )
+            integral = self.integral + (self.desired - measured) * (state.time - self._last_time)
+            self.integral = float(min(max(integral, -bound), bound))  # np.clip's value, no dispatch
         self._last_time = state.time
         _, _, self.normal = self.contact(state)
 

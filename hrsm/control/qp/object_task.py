@@ -25,7 +25,10 @@ from collections.abc import Sequence
 
 import numpy as np
 import numpy.typing as npt
+import pinocchio as pin
 
+from hrsm.control.qp.barrier_kernel import joint_column_support
+from hrsm.control.qp.point_kernel import mean_point_kinematics_kernel
 from hrsm.control.qp.tasks import Residual, Task
 from hrsm.control.state import ControlState
 from hrsm.control.trajectory import CartesianLine, Reference
@@ -106,6 +109,13 @@ class ObjectTrajectoryTask(Task):
         self._time = 0.0
         self._cache: tuple[ControlState, int, tuple] | None = None
         self._joint_list: list[int] = []  # the links' joint ids, as ints (set by _points)
+        self._model = robot.model
+        self._data = robot.model.createData()  # its own: the Jacobians' time variation
+        self._support = joint_column_support(robot.model)
+        self._mean_jacobian = np.zeros((3, robot.nv))
+        self._mean_drift = np.zeros(3)
+        self._kinematics: tuple[ControlState | None, int] = (None, -1)
+        self._object_cache: tuple[ControlState, int, tuple] | None = None
 
     def reset(self) -> None:
         """Forget the latched start."""
@@ -113,6 +123,15 @@ class ObjectTrajectoryTask(Task):
 
     # ------------------------------------------------------------------ measured object
     def _object(self, state: ControlState) -> tuple[np.ndarray, np.ndarray]:
+        """(object position [m], velocity [m/s]) as measured, once per state."""
+        cached = self._object_cache
+        if cached is not None and cached[0] is state and cached[1] == state.stamp:
+            return cached[2]
+        value = self._measured_object(state)
+        self._object_cache = (state, state.stamp, value)
+        return value
+
+    def _measured_object(self, state: ControlState) -> tuple[np.ndarray, np.ndarray]:
         measurement = state.measurement
         if measurement is None or measurement.object_pose is None:
             raise InvalidStateError(
@@ -153,12 +172,49 @@ class ObjectTrajectoryTask(Task):
 
     def compute_jacobian(self, state: ControlState) -> np.ndarray:
         """J_c, the mean of the midpoints' point Jacobians, shape (m, nx)."""
+        mean_jacobian, _ = self._mean_kinematics(state)
+        return state.to_x(mean_jacobian[self.axes])
+
+    def _mean_kinematics(self, state: ControlState) -> tuple[np.ndarray, np.ndarray]:
+        """(J_c (3, nv), J̇_c v (3,)) of the midpoints, one compiled call per state.
+
+        :func:`~hrsm.control.qp.point_kernel.mean_point_kinematics_kernel` on this task's own
+        ``computeJointJacobiansTimeVariation`` pass (one pass for every joint, where
+        ``ControlState.joint_motion`` converts each joint's motion in Python). The arrays are
+        the task's, refilled at the next state. :meth:`reference_kinematics` is the array form.
+        """
+        if self._kinematics[0] is not state or self._kinematics[1] != state.stamp:
+            joints, points = self._points(state)
+            data = self._data
+            pin.computeJointJacobiansTimeVariation(self._model, data, state.q, state.v)
+            mean_point_kinematics_kernel(
+                data.J,
+                data.dJ,
+                state.v,
+                self._support,
+                np.asarray(joints, dtype=np.int64),
+                points,
+                self._mean_jacobian,
+                self._mean_drift,
+            )
+            self._kinematics = (state, state.stamp)
+        return self._mean_jacobian, self._mean_drift
+
+    def reference_kinematics(self, state: ControlState) -> tuple[np.ndarray, np.ndarray]:
+        """(J_c (3, nv), J̇_c v (3,)) through the state's per-joint Jacobians and motions.
+
+        The array form of :meth:`_mean_kinematics` (slower; for tests).
+        """
         joints, points = self._points(state)
         J = np.array([state.joint_jacobian(j) for j in self._joint_list])  # (k, 6, nv)
         # J_p = J_lin − [p]× J_ang of each midpoint, averaged in one pass over the stack
         moment = np.einsum("kij,kjn->in", _skew_rows(points), J[:, 3:])
         mean = (J[:, :3].sum(axis=0) - moment) / len(joints)
-        return state.to_x(mean[self.axes])
+        motion = np.array([state.joint_motion(j) for j in self._joint_list])  # (k, 4, 3)
+        v_o, omega, a_o, alpha = (motion[:, i] for i in range(4))
+        velocity = v_o + cross_rows(omega, points)
+        drift = a_o + cross_rows(alpha, points) + cross_rows(omega, velocity)
+        return mean, drift.sum(axis=0) / len(joints)
 
     def compute_error_rate(self, state: ControlState) -> np.ndarray:
         """ṗ_d − ṗ_obj [m/s] on the controlled axes."""
@@ -171,12 +227,8 @@ class ObjectTrajectoryTask(Task):
 
     def compute_drift(self, state: ControlState) -> np.ndarray:
         """J̇_c v [m/s²] on the controlled axes."""
-        joints, points = self._points(state)
-        motion = np.array([state.joint_motion(j) for j in self._joint_list])  # (k, 4, 3)
-        v_o, omega, a_o, alpha = (motion[:, i] for i in range(4))
-        velocity = v_o + cross_rows(omega, points)
-        drift = a_o + cross_rows(alpha, points) + cross_rows(omega, velocity)
-        return (drift.sum(axis=0) / len(joints))[self.axes]
+        _, mean_drift = self._mean_kinematics(state)
+        return mean_drift[self.axes]
 
     def compute_residual(self, state: ControlState) -> Residual:
         """Zero rows before ``start_time``; the latched line from then on."""

@@ -1,4 +1,4 @@
-"""The compiled barrier pieces against their numpy forms, to 1e-12 on seeded states.
+"""The compiled QP pieces (barriers, object task) against their numpy forms, 1e-12, seeded.
 
 :func:`~hrsm.control.qp.barrier_kernel.capsule_distances_kernel` and
 :func:`~hrsm.control.qp.barrier_kernel.select_pairs_kernel` (inside ``CapsulePairs``) against
@@ -13,8 +13,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hrsm.control.qp import CapsulePairs, ControlState, DistanceBarrier, distance_barrier
+from hrsm.control.qp import (
+    CapsulePairs,
+    ControlState,
+    DistanceBarrier,
+    ObjectTrajectoryTask,
+    distance_barrier,
+)
 from hrsm.control.qp.barrier_kernel import joint_column_support
+from hrsm.control.qp.cascade import _unit_rows
 from hrsm.geometry import closest_points_of_segment_stack
 from hrsm.model import Robot
 from hrsm.model.world import Cylinder
@@ -110,3 +117,38 @@ def test_joint_column_support_gives_pinocchio_joint_jacobians() -> None:
     assert not support[0].any()
     for joint in range(1, robot.model.njoints):
         np.testing.assert_array_equal(state.data.J * support[joint], state.joint_jacobian(joint))
+
+
+@pytest.mark.parametrize("base", ["fixed", "attitude"])
+@pytest.mark.parametrize("seed", range(3))
+def test_object_task_kernel_matches_the_per_joint_array_form(base: str, seed: int) -> None:
+    """mean_point_kinematics_kernel (data.J, data.dJ) against joint_jacobian / joint_motion."""
+    robot = Robot.paper(2, base)
+    state = _state(robot, seed)
+    task = ObjectTrajectoryTask(robot, range(15, 25), [-0.7, 3.4, 0.0], 0.0, 1.0, axes=(0, 1, 2))
+    mean_jacobian, mean_drift = task._mean_kinematics(state)
+    reference_jacobian, reference_drift = task.reference_kinematics(state)
+    assert np.abs(reference_drift).max() > 1e-3  # a moving state: the drift is checked
+    np.testing.assert_allclose(mean_jacobian, reference_jacobian, rtol=0.0, atol=TOLERANCE)
+    np.testing.assert_allclose(mean_drift, reference_drift, rtol=0.0, atol=TOLERANCE)
+    np.testing.assert_allclose(
+        task.compute_jacobian(state)[:, : robot.nv], reference_jacobian, atol=TOLERANCE
+    )
+    np.testing.assert_allclose(task.compute_drift(state), reference_drift, atol=TOLERANCE)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_unit_rows_kernel_matches_the_array_form(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    M = rng.normal(scale=10.0 ** rng.uniform(-3, 3, size=(40, 1)), size=(40, 27))
+    M[5] = 0.0  # a padded row stays zero
+    lower, upper = rng.normal(size=40), rng.normal(size=40)
+    upper[3] = np.inf
+    C, low, up = _unit_rows(M, lower, upper)
+    norms = np.sqrt(np.einsum("ij,ij->i", M, M))
+    scale = np.where(norms > 0.0, norms, 1.0)
+    np.testing.assert_allclose(C, M / scale[:, None], rtol=0.0, atol=TOLERANCE)
+    np.testing.assert_allclose(low, lower / scale, rtol=TOLERANCE, atol=0.0)
+    np.testing.assert_allclose(up, upper / scale, rtol=TOLERANCE, atol=0.0)
+    assert not C[5].any() and up[3] == np.inf
+    np.testing.assert_allclose(np.linalg.norm(np.delete(C, 5, axis=0), axis=1), 1.0, atol=1e-14)
