@@ -1,4 +1,4 @@
-"""The compiled QP pieces (barriers, object task) against their numpy forms, 1e-12, seeded.
+"""The compiled QP pieces (barriers, tasks, unit rows) against their array forms, 1e-12, seeded.
 
 :func:`~hrsm.control.qp.barrier_kernel.capsule_distances_kernel` and
 :func:`~hrsm.control.qp.barrier_kernel.select_pairs_kernel` (inside ``CapsulePairs``) against
@@ -13,8 +13,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from hrsm.control.force_schedule import ForceSchedule
 from hrsm.control.qp import (
     CapsulePairs,
+    ContactForceTask,
     ControlState,
     DistanceBarrier,
     ObjectTrajectoryTask,
@@ -22,6 +24,7 @@ from hrsm.control.qp import (
 )
 from hrsm.control.qp.barrier_kernel import joint_column_support
 from hrsm.control.qp.cascade import _unit_rows
+from hrsm.control.qp.point_kernel import jacobian_rates, joint_motions_kernel
 from hrsm.geometry import closest_points_of_segment_stack
 from hrsm.model import Robot
 from hrsm.model.world import Cylinder
@@ -152,3 +155,41 @@ def test_unit_rows_kernel_matches_the_array_form(seed: int) -> None:
     np.testing.assert_allclose(up, upper / scale, rtol=TOLERANCE, atol=0.0)
     assert not C[5].any() and up[3] == np.inf
     np.testing.assert_allclose(np.linalg.norm(np.delete(C, 5, axis=0), axis=1), 1.0, atol=1e-14)
+
+
+@pytest.mark.parametrize("base", ["fixed", "attitude"])
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("relative_links", [None, range(15, 25)])
+def test_force_task_kernel_matches_the_per_joint_array_form(
+    base: str, seed: int, relative_links: range | None
+) -> None:
+    """projected_point_kinematics_kernel against point_jacobian / _velocity / _drift."""
+    robot = Robot.paper(2, base)
+    state = _state(robot, seed)
+    truss = Cylinder("truss", 0.25, 3.0, (-0.3, 1.7, 0.0), (0.0, 0.0, 1.0))
+    task = ContactForceTask(
+        robot, 24, truss, ForceSchedule(initial=10.0), 400.0, 5000.0, relative_links=relative_links
+    )
+    row, rate, drift = task._normal_kinematics(state)
+    reference_row, reference_rate, reference_drift = task.reference_kinematics(state)
+    assert abs(reference_drift) > 1e-4 and abs(reference_rate) > 1e-4  # a moving state
+    np.testing.assert_allclose(row, reference_row, rtol=0.0, atol=TOLERANCE)
+    assert rate == pytest.approx(reference_rate, rel=0.0, abs=TOLERANCE)
+    assert drift == pytest.approx(reference_drift, rel=0.0, abs=TOLERANCE)
+
+
+def test_joint_motions_kernel_matches_joint_motion() -> None:
+    robot = Robot.paper(2, "attitude")
+    state = _state(robot, 7)
+    J, dJ, support = jacobian_rates(state)
+    np.testing.assert_array_equal(J, state.data.J)
+    joints = np.arange(robot.model.njoints, dtype=np.int64)
+    motions = np.empty((joints.size, 4, 3))
+    joint_motions_kernel(J, dJ, state.v, support, joints, motions)
+    for joint in joints:
+        np.testing.assert_allclose(
+            motions[joint], state.joint_motion(int(joint)), rtol=0.0, atol=TOLERANCE
+        )
+    state.update_state(robot.neutral(), np.ones(robot.nv))  # refreshed at the next update
+    J_next, _, _ = jacobian_rates(state)
+    np.testing.assert_array_equal(J_next, state.data.J)

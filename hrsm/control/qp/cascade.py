@@ -434,14 +434,16 @@ class LevelBuffer:
             Hx += penalty_weight * (M.T @ M)
             gx -= penalty_weight * (M.T @ v)
         self._diagonal += epsilon
-        self._slack_diagonal[:] = soft_weight
+        if self.n_soft:
+            self._slack_diagonal[:] = soft_weight
         row = 0
         for M, v in equalities:
             A[row : row + M.shape[0], :n_x] = M
             b[row : row + M.shape[0]] = v
             row += M.shape[0]
-        A[row:].fill(0.0)
-        b[row:].fill(0.0)
+        if row < A.shape[0]:  # padded rows (a zero-size fill still costs a call)
+            A[row:].fill(0.0)
+            b[row:].fill(0.0)
         row = 0
         for M, low, up in inequalities:
             m = M.shape[0]
@@ -460,9 +462,10 @@ class LevelBuffer:
             lower[row : row + m] = -INFINITY
             np.minimum(v, INFINITY, out=upper[row : row + m])
             row += m
-        C[row:].fill(0.0)
-        lower[row:].fill(-INFINITY)
-        upper[row:].fill(INFINITY)
+        if row < C.shape[0]:
+            C[row:].fill(0.0)
+            lower[row:].fill(-INFINITY)
+            upper[row:].fill(INFINITY)
         # Unit rows: the same feasible set, far better conditioned (torque rows carry M, ~1e3;
         # unscaled, ProxSuite's penalties crawl: hundreds of iterations instead of tens).
         # Rows the caller normalised (the cascade: once per tick) are left as they are.
@@ -472,6 +475,8 @@ class LevelBuffer:
             else ((C[first_soft:row], (upper[first_soft:row],)),)
         )
         for M, vectors in blocks:
+            if not M.shape[0]:
+                continue
             norms = np.sqrt(np.einsum("ij,ij->i", M, M))
             scale = np.where(norms > 0.0, norms, 1.0)
             M /= scale[:, None]

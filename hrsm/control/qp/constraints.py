@@ -29,7 +29,8 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from hrsm.control.qp.barrier_kernel import barrier_rows_kernel, joint_column_support
+from hrsm.control.qp.barrier_kernel import barrier_rows_kernel
+from hrsm.control.qp.point_kernel import jacobian_rates, joint_motions_kernel
 from hrsm.control.state import BASE_TORQUE_UNIT, ControlState
 from hrsm.errors import InvalidParameterError
 from hrsm.model.robot import Robot
@@ -425,7 +426,6 @@ class DistanceBarrier(Limit):
         self.d_safe = finite("d_safe", d_safe)
         self.pairs = pairs
         self.pairs_now: Sequence[WitnessPair] = ()
-        self._support: tuple[object, np.ndarray] | None = None  # (model, its column support)
 
     def compute(self, state: ControlState) -> Constraint | None:
         """One row per pair (the closest ``max_pairs``), or None without pairs.
@@ -447,31 +447,30 @@ class DistanceBarrier(Limit):
     def rows_of(self, state: ControlState, witness: WitnessRows) -> Constraint | None:
         """:func:`distance_barrier` of ``witness`` with this barrier's gains, compiled.
 
-        One :func:`~hrsm.control.qp.barrier_kernel.barrier_rows_kernel` call on Pinocchio's
-        ``data.J`` and the pairs' joint motions (equal to :func:`distance_barrier` to
-        rounding: ``tests/test_qp_kernels.py``). Fresh arrays.
+        Two compiled calls on the state's shared Jacobian pass
+        (:func:`~hrsm.control.qp.point_kernel.jacobian_rates`): the pairs' joint motions
+        (:func:`~hrsm.control.qp.point_kernel.joint_motions_kernel`) and the rows
+        (:func:`~hrsm.control.qp.barrier_kernel.barrier_rows_kernel`); equal to
+        :func:`distance_barrier` to rounding (``tests/test_qp_kernels.py``). Fresh arrays.
         """
         m = witness.offsets.size
         if m == 0:
             return None
-        model = state.model
-        if self._support is None or self._support[0] is not model:
-            self._support = (model, joint_column_support(model))
-        motions = np.empty((2, m, 4, 3))
-        for k in range(m):
-            motions[0, k] = state.joint_motion(int(witness.joints_a[k]))
-            motions[1, k] = state.joint_motion(int(witness.joints_b[k]))
+        J, dJ, support = jacobian_rates(state)
+        joints = np.concatenate((witness.joints_a, witness.joints_b)).astype(np.int64)
+        motions = np.empty((2 * m, 4, 3))
+        joint_motions_kernel(J, dJ, state.v, support, joints, motions)
         G = np.zeros((m, state.nx))
         h = np.empty(m)
         barrier_rows_kernel(
-            state.data.J,
-            self._support[1],
-            np.asarray(witness.joints_a, dtype=np.int64),
+            J,
+            support,
+            joints[:m],
             np.ascontiguousarray(witness.points_a, dtype=float),
-            motions[0],
-            np.asarray(witness.joints_b, dtype=np.int64),
+            motions[:m],
+            joints[m:],
             np.ascontiguousarray(witness.points_b, dtype=float),
-            motions[1],
+            motions[m:],
             np.ascontiguousarray(witness.normals, dtype=float),
             np.ascontiguousarray(witness.offsets, dtype=float),
             self.k1,

@@ -35,6 +35,7 @@ import numpy.typing as npt
 
 from hrsm.control.force_schedule import ForceSchedule
 from hrsm.control.gains import ForceGains
+from hrsm.control.qp.point_kernel import jacobian_rates, projected_point_kinematics_kernel
 from hrsm.control.qp.tasks import Residual, Task
 from hrsm.control.state import ControlState
 from hrsm.errors import InvalidParameterError
@@ -244,18 +245,46 @@ class ContactForceTask(Task):
         """(n̂ᵀ (J_p − J_c) (nv,), ẋ_n [m/s], n̂ᵀ (J̇_p v − J̇_c v) [m/s²]), once per state.
 
         The row, the damping, the force law and the inverse dynamics all read these (five
-        reads a tick): :meth:`_relative_normal` of the three quantities, cached.
+        reads a tick): one compiled call
+        (:func:`~hrsm.control.qp.point_kernel.projected_point_kinematics_kernel`, the contact
+        point with weight 1 and the reference points with −1/K) on the state's shared
+        Jacobian pass. :meth:`reference_kinematics` is the array form.
         """
         cached = self._kinematics_cache
         if cached is not None and cached[0] is state and cached[1] == state.stamp:
             return cached[2]
-        value = (
+        joint, point, direction = self.contact(state)
+        reference = self._reference_points(state)
+        K = len(reference)
+        joints = np.array([joint] + [j for j, _ in reference], dtype=np.int64)
+        points = np.array([point] + [p for _, p in reference], dtype=float)
+        weights = np.array([1.0] + ([-1.0 / K] * K if K else []))
+        J, dJ, support = jacobian_rates(state)
+        rows, rates, drifts = np.empty((1, state.nv)), np.empty(1), np.empty(1)
+        projected_point_kinematics_kernel(
+            J,
+            dJ,
+            state.v,
+            support,
+            joints,
+            points,
+            weights,
+            direction[None, :],
+            rows,
+            rates,
+            drifts,
+        )
+        value = (rows[0], float(rates[0]), float(drifts[0]))
+        self._kinematics_cache = (state, state.stamp, value)
+        return value
+
+    def reference_kinematics(self, state: ControlState) -> tuple[np.ndarray, float, float]:
+        """:meth:`_normal_kinematics` through the state's per-joint Jacobians and motions."""
+        return (
             self._relative_normal(state, state.point_jacobian),
             float(self._relative_normal(state, state.point_velocity)),
             float(self._relative_normal(state, state.point_drift)),
         )
-        self._kinematics_cache = (state, state.stamp, value)
-        return value
 
     def _normal_jacobian(self, state: ControlState) -> np.ndarray:
         """J_n = n̂ᵀ (J_p − J_c) on the task's joints, shape (nv,) (J_c: see relative_links)."""

@@ -25,10 +25,8 @@ from collections.abc import Sequence
 
 import numpy as np
 import numpy.typing as npt
-import pinocchio as pin
 
-from hrsm.control.qp.barrier_kernel import joint_column_support
-from hrsm.control.qp.point_kernel import mean_point_kinematics_kernel
+from hrsm.control.qp.point_kernel import jacobian_rates, mean_point_kinematics_kernel
 from hrsm.control.qp.tasks import Residual, Task
 from hrsm.control.state import ControlState
 from hrsm.control.trajectory import CartesianLine, Reference
@@ -109,9 +107,6 @@ class ObjectTrajectoryTask(Task):
         self._time = 0.0
         self._cache: tuple[ControlState, int, tuple] | None = None
         self._joint_list: list[int] = []  # the links' joint ids, as ints (set by _points)
-        self._model = robot.model
-        self._data = robot.model.createData()  # its own: the Jacobians' time variation
-        self._support = joint_column_support(robot.model)
         self._mean_jacobian = np.zeros((3, robot.nv))
         self._mean_drift = np.zeros(3)
         self._kinematics: tuple[ControlState | None, int] = (None, -1)
@@ -178,20 +173,20 @@ class ObjectTrajectoryTask(Task):
     def _mean_kinematics(self, state: ControlState) -> tuple[np.ndarray, np.ndarray]:
         """(J_c (3, nv), J̇_c v (3,)) of the midpoints, one compiled call per state.
 
-        :func:`~hrsm.control.qp.point_kernel.mean_point_kinematics_kernel` on this task's own
-        ``computeJointJacobiansTimeVariation`` pass (one pass for every joint, where
+        :func:`~hrsm.control.qp.point_kernel.mean_point_kinematics_kernel` on the state's
+        shared ``computeJointJacobiansTimeVariation`` pass
+        (:func:`~hrsm.control.qp.point_kernel.jacobian_rates`, where
         ``ControlState.joint_motion`` converts each joint's motion in Python). The arrays are
         the task's, refilled at the next state. :meth:`reference_kinematics` is the array form.
         """
         if self._kinematics[0] is not state or self._kinematics[1] != state.stamp:
             joints, points = self._points(state)
-            data = self._data
-            pin.computeJointJacobiansTimeVariation(self._model, data, state.q, state.v)
+            J, dJ, support = jacobian_rates(state)
             mean_point_kinematics_kernel(
-                data.J,
-                data.dJ,
+                J,
+                dJ,
                 state.v,
-                self._support,
+                support,
                 np.asarray(joints, dtype=np.int64),
                 points,
                 self._mean_jacobian,

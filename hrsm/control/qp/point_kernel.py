@@ -16,11 +16,157 @@ equal to the array form through :meth:`~hrsm.control.state.ControlState.joint_ja
 
 from __future__ import annotations
 
-import numpy as np
+import weakref
 
+import numpy as np
+import pinocchio as pin
+
+from hrsm.control.qp.barrier_kernel import joint_column_support
+from hrsm.control.state import ControlState
 from hrsm.jit import njit
 
-__all__ = ["mean_point_kinematics_kernel"]
+__all__ = [
+    "jacobian_rates",
+    "joint_motions_kernel",
+    "mean_point_kinematics_kernel",
+    "projected_point_kinematics_kernel",
+]
+
+
+class _Rates:
+    """One state's second ``pin.Data`` and the stamp its J, J̇ were computed at."""
+
+    def __init__(self, model: pin.Model) -> None:
+        self.data = model.createData()
+        self.support = joint_column_support(model)
+        self.stamp = -1
+
+
+_RATES: weakref.WeakKeyDictionary[ControlState, _Rates] = weakref.WeakKeyDictionary()
+
+
+def jacobian_rates(state: ControlState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(J (6, nv), J̇ (6, nv), support (njoints, nv)) of every joint at the state, per update.
+
+    One ``computeJointJacobiansTimeVariation`` pass per update of ``state``, on a
+    ``pin.Data`` of its own (the state's data is never written), shared by every QP member
+    that reads point kinematics (the force task, the object task, the barriers): it stands
+    for ``ControlState.joint_motion``'s ``forwardKinematics`` pass and per-joint Python
+    conversions. J equals the state's ``data.J``. The arrays are refilled at the next
+    update (copy to keep them).
+    """
+    entry = _RATES.get(state)
+    if entry is None:
+        entry = _RATES[state] = _Rates(state.model)
+    if entry.stamp != state.stamp:
+        pin.computeJointJacobiansTimeVariation(state.model, entry.data, state.q, state.v)
+        entry.stamp = state.stamp
+    return entry.data.J, entry.data.dJ, entry.support
+
+
+@njit(cache=True)
+def joint_motions_kernel(
+    jacobian: np.ndarray,
+    jacobian_rate: np.ndarray,
+    v: np.ndarray,
+    support: np.ndarray,
+    joints: np.ndarray,
+    motions: np.ndarray,
+) -> None:
+    """[v_o, ω, a_o, α] = [J_j v; J̇_j v] of each joint's body (world, at the origin, v̇ = 0).
+
+    What :meth:`~hrsm.control.state.ControlState.joint_motion` gives (zeros for joint 0).
+
+    Args:
+        jacobian: ``data.J``, (6, nv).
+        jacobian_rate: ``data.dJ``, (6, nv).
+        v: Generalised velocity, (nv,).
+        support: :func:`~hrsm.control.qp.barrier_kernel.joint_column_support`, (njoints, nv).
+        joints: Joint ids, (m,) int.
+        motions: Output, (m, 4, 3).
+    """
+    for k in range(joints.shape[0]):
+        joint = joints[k]
+        motions[k, :, :] = 0.0
+        for c in range(jacobian.shape[1]):
+            if support[joint, c] != 0.0:
+                for i in range(3):
+                    motions[k, 0, i] += jacobian[i, c] * v[c]
+                    motions[k, 1, i] += jacobian[3 + i, c] * v[c]
+                    motions[k, 2, i] += jacobian_rate[i, c] * v[c]
+                    motions[k, 3, i] += jacobian_rate[3 + i, c] * v[c]
+
+
+@njit(cache=True)
+def projected_point_kinematics_kernel(
+    jacobian: np.ndarray,
+    jacobian_rate: np.ndarray,
+    v: np.ndarray,
+    support: np.ndarray,
+    joints: np.ndarray,
+    points: np.ndarray,
+    weights: np.ndarray,
+    directions: np.ndarray,
+    rows: np.ndarray,
+    rates: np.ndarray,
+    drifts: np.ndarray,
+) -> None:
+    """Σ_k w_k Dᵀ J_p,k, Σ_k w_k Dᵀ ṗ_k and Σ_k w_k Dᵀ J̇_p,k v of K body-fixed points.
+
+    E.g. the force task's n̂ᵀ (J_p − J_c): the contact point with weight 1 and the wrap's
+    midpoints with −1/K each (module docstring for J_p, ṗ, J̇_p v).
+
+    Args:
+        jacobian: ``data.J``, (6, nv).
+        jacobian_rate: ``data.dJ``, (6, nv).
+        v: Generalised velocity, (nv,).
+        support: :func:`~hrsm.control.qp.barrier_kernel.joint_column_support`, (njoints, nv).
+        joints: Joint id carrying each point (0: the world), (K,) int.
+        points: World points [m], (K, 3).
+        weights: w_k, (K,).
+        directions: The r directions D, one per row, (r, 3).
+        rows: Output, (r, nv).
+        rates: Output [m/s], (r,).
+        drifts: Output [m/s²], (r,).
+    """
+    nv = jacobian.shape[1]
+    r = directions.shape[0]
+    rows[:, :] = 0.0
+    rates[:] = 0.0
+    drifts[:] = 0.0
+    motion = np.zeros(12)
+    point_jacobian = np.zeros(3)
+    for k in range(joints.shape[0]):
+        joint = joints[k]
+        w = weights[k]
+        px, py, pz = points[k, 0], points[k, 1], points[k, 2]
+        motion[:] = 0.0
+        for c in range(nv):
+            if support[joint, c] != 0.0:
+                for i in range(6):
+                    motion[i] += jacobian[i, c] * v[c]
+                    motion[6 + i] += jacobian_rate[i, c] * v[c]
+                jx, jy, jz = jacobian[3, c], jacobian[4, c], jacobian[5, c]
+                point_jacobian[0] = jacobian[0, c] - (py * jz - pz * jy)
+                point_jacobian[1] = jacobian[1, c] - (pz * jx - px * jz)
+                point_jacobian[2] = jacobian[2, c] - (px * jy - py * jx)
+                for d in range(r):
+                    rows[d, c] += w * (
+                        directions[d, 0] * point_jacobian[0]
+                        + directions[d, 1] * point_jacobian[1]
+                        + directions[d, 2] * point_jacobian[2]
+                    )
+        wx, wy, wz = motion[3], motion[4], motion[5]
+        vx = motion[0] + (wy * pz - wz * py)
+        vy = motion[1] + (wz * px - wx * pz)
+        vz = motion[2] + (wx * py - wy * px)
+        ex, ey, ez = motion[9], motion[10], motion[11]
+        ax = motion[6] + (ey * pz - ez * py) + (wy * vz - wz * vy)
+        ay = motion[7] + (ez * px - ex * pz) + (wz * vx - wx * vz)
+        az = motion[8] + (ex * py - ey * px) + (wx * vy - wy * vx)
+        for d in range(r):
+            rates[d] += w * (directions[d, 0] * vx + directions[d, 1] * vy + directions[d, 2] * vz)
+            drifts[d] += w * (directions[d, 0] * ax + directions[d, 1] * ay + directions[d, 2] * az)
 
 
 @njit(cache=True)
