@@ -27,6 +27,7 @@ each scenario file configures in ``[controller.qp]`` (:func:`_qp_controller`).
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import math
 import statistics
@@ -699,3 +700,67 @@ def table(result: dict[str, Any]) -> list[str]:
                     f"| {_number(outcome['max_cost_minus_proxsuite'])} |"
                 )
     return rows
+
+
+# --------------------------------------------------------------------------------------------
+# interleaved ticks (by hand on a shared machine)
+# --------------------------------------------------------------------------------------------
+def _cpu_batch(
+    controller: Any, snapshots: list[Measurement], ticks: dict[str, int], key: str, batch: int
+) -> float:
+    """CPU time per tick [µs] of ``batch`` consecutive ticks of ``controller``."""
+    start = time.process_time()
+    for _ in range(batch):
+        controller.compute(snapshots[ticks[key] % len(snapshots)])
+        ticks[key] += 1
+    return (time.process_time() - start) / batch * 1e6
+
+
+def interleaved_ticks(rounds: int = 25, batch: int = 20) -> dict[str, Any]:
+    """CPU time per tick [µs] of the paper, cascade, DAQP-cascade and weighted controllers.
+
+    The four controllers are timed batch by batch in turn (``batch`` consecutive snapshots
+    each, ``rounds`` rounds after three untimed ones), with ``time.process_time``, so a
+    loaded machine slows them alike and the ratios of the medians hold where
+    :func:`run`'s wall-clock phases (one controller after the other) do not. Each
+    controller is its own instance (its own tasks and state).
+
+    Returns:
+        Per scenario: the median CPU time per tick of each controller, its ratio to the
+        paper's, and the cascades' failures over the run.
+    """
+    result: dict[str, Any] = {"rounds": rounds, "batch": batch}
+    for name in SNAPSHOTS:
+        paper = build_scenario(load_scenario(name), name)
+        snapshots = _snapshots(paper, name, 200)
+        controllers: dict[str, Any] = {"paper": paper.controller, "cascade": _qp_controller(name)}
+        with contextlib.suppress(Exception):  # DAQP not installed: left out
+            controllers["cascade_daqp"] = _with_solver(_qp_controller(name), "daqp")
+        controllers["weighted"] = _weighted(_qp_controller(name))
+        ticks = dict.fromkeys(controllers, 0)
+        samples: dict[str, list[float]] = {key: [] for key in controllers}
+        for round_ in range(3 + rounds):
+            for key, controller in controllers.items():
+                cpu = _cpu_batch(controller, snapshots, ticks, key, batch)
+                if round_ >= 3:  # three untimed rounds first
+                    samples[key].append(cpu)
+        medians = {key: statistics.median(values) for key, values in samples.items()}
+        result[name] = {
+            "cpu_us": medians,
+            "over_paper": {k: v / medians["paper"] for k, v in medians.items() if k != "paper"},
+            "failures": {k: c.cascade.failures for k, c in controllers.items() if k != "paper"},
+        }
+    return result
+
+
+if __name__ == "__main__":
+    import argparse
+    import json
+
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks.bench_qp",
+        description="Interleaved CPU-time ticks of the paper and QP controllers (by hand).",
+    )
+    parser.add_argument("--rounds", type=int, default=25, help="timed rounds (default 25)")
+    arguments = parser.parse_args()
+    print(json.dumps(interleaved_ticks(arguments.rounds), indent=2))
