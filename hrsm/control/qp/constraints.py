@@ -29,6 +29,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from hrsm.control.gains import index_or_slice
 from hrsm.control.qp.barrier_kernel import barrier_rows_kernel
 from hrsm.control.qp.point_kernel import jacobian_rates, joint_motions_kernel
 from hrsm.control.state import BASE_TORQUE_UNIT, ControlState
@@ -190,6 +191,7 @@ class TorqueLimit(Limit):
             else _limit_vector("base_torque_limit", base_limit, 3)
         )
         self._joint_v = robot.joint_v_indices.copy()
+        self._joint_rows = index_or_slice(self._joint_v)
         self._base_rows = 3 if self.base_limit is not None else 0
         self.max_rows = 2 * (n + self._base_rows)
         nx = robot.nv + (3 if self._attitude else 0)
@@ -213,8 +215,9 @@ class TorqueLimit(Limit):
         The arrays are the limit's own, refilled at each call (copy to keep them).
         """
         n = self._joint_v.size
-        bias = state.h[self._joint_v] - state.contact_torque[self._joint_v]
-        self._C[:n, : state.nv] = state.M[self._joint_v]
+        rows = self._joint_rows  # a slice (a view) for consecutive joint velocities
+        bias = state.h[rows] - state.contact_torque[rows]
+        self._C[:n, : state.nv] = state.M[rows]
         np.subtract(-self.joint_limit, bias, out=self._lower[:n])
         np.subtract(self.joint_limit, bias, out=self._upper[:n])
         return Interval(self._C, self._lower, self._upper)
