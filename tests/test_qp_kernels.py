@@ -23,7 +23,8 @@ from hrsm.control.qp import (
     distance_barrier,
 )
 from hrsm.control.qp.barrier_kernel import joint_column_support
-from hrsm.control.qp.cascade import _unit_rows
+from hrsm.control.qp.cascade import LevelBuffer, _level_rows, _unit_rows
+from hrsm.control.qp.errors import QPInputError
 from hrsm.control.qp.point_kernel import jacobian_rates, joint_motions_kernel
 from hrsm.geometry import closest_points_of_segment_stack
 from hrsm.model import Robot
@@ -155,6 +156,96 @@ def test_unit_rows_kernel_matches_the_array_form(seed: int) -> None:
     np.testing.assert_allclose(up, upper / scale, rtol=TOLERANCE, atol=0.0)
     assert not C[5].any() and up[3] == np.inf
     np.testing.assert_allclose(np.linalg.norm(np.delete(C, 5, axis=0), axis=1), 1.0, atol=1e-14)
+
+
+class _LevelInputs:
+    """The fields of the cascade's tick inputs that ``_level_rows`` reads."""
+
+    def __init__(self, equalities: list, inequalities: list) -> None:
+        self.equalities, self.inequalities = equalities, inequalities
+
+
+def _unit(rng: np.random.Generator, m: int, n: int) -> np.ndarray:
+    M = rng.normal(scale=10.0 ** rng.uniform(-2, 2, size=(m, 1)), size=(m, n))
+    return _unit_rows(M)[0]
+
+
+@pytest.mark.parametrize("through", [False, True])
+@pytest.mark.parametrize("seed", range(3))
+def test_level_fill_kernel_matches_the_array_fill(through: bool, seed: int) -> None:
+    """LevelBuffer.fill_level (one compiled call) against LevelBuffer.fill (numpy blocks)."""
+    rng = np.random.default_rng(seed)
+    n_x, m_soft = 27, 4
+    E = _unit(rng, 3, n_x)
+    e = rng.normal(size=3)
+    C = _unit(rng, 30, n_x)
+    lower, upper = rng.normal(size=30) - 1.0, rng.normal(size=30) + 1.0
+    lower[2], upper[4] = -np.inf, np.inf  # one-sided rows
+    locks = [_unit(rng, 6, n_x)] if through else []
+    soft_G = _unit(rng, 2, n_x)
+    locked_soft = [(soft_G, rng.normal(size=2))] if through else []
+    objective = (rng.normal(size=(6, n_x)), rng.normal(size=6))
+    soft = (rng.normal(size=(m_soft, n_x)), rng.normal(size=m_soft))
+    soft[1][1] = np.inf  # an inactive soft row
+    x = rng.normal(size=n_x) if through else np.zeros(n_x)
+    epsilon = 10.0 ** rng.uniform(-5, -3, size=n_x)
+    inputs = _LevelInputs([(E, e)], [(C, lower, upper)])
+    hard_eq, hard_in, lock_pairs, soft_locks = _level_rows(
+        inputs, x if through else None, locks, locked_soft
+    )
+    n_eq, n_in = 3 + 6 + 2, 30 + 2 + m_soft + 3  # a few padded rows of each kind
+    reference = LevelBuffer(n_x, n_eq, n_in, m_soft + 1, 1).fill(
+        objective,
+        [*hard_eq, *lock_pairs],
+        [*hard_in, *soft_locks],
+        soft,
+        (),
+        epsilon,
+        2.5,
+        1e4,
+        normalized=True,
+    )
+    buffer = LevelBuffer(n_x, n_eq, n_in, m_soft + 1, 1)
+    buffer.flat[:] = rng.normal(size=buffer.flat.size)  # stale values are overwritten
+    empty = np.zeros((0, n_x))
+    problem = buffer.fill_level(
+        objective,
+        (E, e),
+        (C, lower, upper),
+        locks[0] if through else empty,
+        locked_soft[0] if through else (empty, np.zeros(0)),
+        soft,
+        x,
+        through,
+        epsilon,
+        2.5,
+        lambda: [],
+    )
+    for name, ours, theirs in zip("HgAbClu", problem[:7], reference[:7], strict=True):
+        np.testing.assert_allclose(ours, theirs, rtol=TOLERANCE, atol=TOLERANCE, err_msg=name)
+
+
+def test_level_fill_kernel_keeps_a_nan_for_the_finiteness_check() -> None:
+    n_x = 5
+    buffer = LevelBuffer(n_x, 2, 3, 1, 0)
+    empty, none = np.zeros((0, n_x)), np.zeros(0)
+    rows = np.eye(n_x)[:3]
+    with pytest.raises(QPInputError, match="lower"):
+        buffer.fill_level(
+            (np.eye(n_x), np.zeros(n_x)),
+            (empty, none),
+            (rows, np.array([0.0, np.nan, -1.0]), np.ones(3)),
+            empty,
+            (empty, none),
+            (empty, none),
+            np.ones(n_x),
+            True,
+            np.full(n_x, 1e-4),
+            1.0,
+            lambda: [
+                ("inequalities[0]", (rows, np.array([0.0, np.nan, -1.0]), np.ones(3)), "rows")
+            ],
+        )
 
 
 @pytest.mark.parametrize("base", ["fixed", "attitude"])

@@ -50,6 +50,7 @@ import proxsuite
 
 from hrsm.control.qp.constraints import Constraint, Equality, Interval
 from hrsm.control.qp.errors import QPDimensionError, QPError, QPInputError, QPSolveError
+from hrsm.control.qp.level_kernel import level_fill_kernel
 from hrsm.control.qp.rows_kernel import unit_rows_kernel
 from hrsm.control.qp.solvers import (
     DAQP_STATUS_NAMES,
@@ -333,6 +334,7 @@ class LevelBuffer:
         self.problem = LevelProblem(
             self.H, self.g, self.A, self.b, self.C, self.lower, self.upper, n_x, level
         )
+        self._Hx, self._gx = self.H[:n_x, :n_x], self.g[:n_x]
         flat_H = views[0]  # strided views of the diagonals of H's x and slack blocks
         self._diagonal = flat_H[: n_x * (nz + 1) : nz + 1]
         self._slack_diagonal = flat_H[n_x * (nz + 1) :: nz + 1]
@@ -370,19 +372,10 @@ class LevelBuffer:
             QPDimensionError: More rows than reserved.
             QPInputError: A non-finite value (named through ``names``).
         """
-        level = self.level
         rows_eq = sum(M.shape[0] for M, _ in equalities)
         rows_soft = 0 if soft is None else soft[0].shape[0]
         rows_in = sum(rows[0].shape[0] for rows in inequalities) + rows_soft
-        for what, used, reserved in (
-            ("equality rows", rows_eq, self.n_eq),
-            ("inequality rows", rows_in, self.n_in),
-            ("soft rows", rows_soft, self.n_soft),
-        ):
-            if used > reserved:
-                raise QPDimensionError(
-                    f"level {level} {what}", used, f"at most {reserved} (reserved)"
-                )
+        self._check_reserved(rows_eq, rows_in, rows_soft)
         with np.errstate(invalid="ignore", over="ignore"):  # non-finite inputs: checked below
             self._fill(
                 objective,
@@ -395,6 +388,106 @@ class LevelBuffer:
                 penalty_weight,
                 normalized,
             )
+        self._check_filled(names)
+        return self.problem
+
+    def fill_level(
+        self,
+        objective: tuple[np.ndarray, np.ndarray],
+        hard_eq: tuple[np.ndarray, np.ndarray],
+        hard_in: _Rows,
+        locks: np.ndarray,
+        soft_locks: tuple[np.ndarray, np.ndarray],
+        soft: tuple[np.ndarray, np.ndarray],
+        x: np.ndarray,
+        through: bool,
+        epsilon: np.ndarray,
+        soft_weight: float,
+        names: Callable[[], list[tuple[str, tuple, str]]],
+    ) -> LevelProblem:
+        """The cascade's level in one compiled call (:mod:`~hrsm.control.qp.level_kernel`).
+
+        What :meth:`fill` assembles from ``[hard_eq, (L, L x)]`` and ``[hard_in, (G_s, −inf,
+        max(h_s, G_s x))]`` with ``normalized=True``, the hard rows taken through x when
+        ``through``; every block is one stacked array (zero rows: none).
+
+        Args:
+            objective: (A_k, b_k), (m, n_x), (m,).
+            hard_eq: (E, e), unit rows.
+            hard_in: (C, l, u), unit rows.
+            locks: L, the locks' unit rows (their value L x).
+            soft_locks: (G_s, h_s + w*), the locked soft rows, unit rows.
+            soft: This level's (G_k, h_k).
+            x: x*_{k−1} [rad/s²].
+            through: Whether the hard rows and locked soft bounds go through x.
+            epsilon: ε per entry of x, (n_x,).
+            soft_weight: ρ.
+            names: As in :meth:`fill`.
+
+        Raises:
+            QPDimensionError: More rows than reserved.
+            QPInputError: A non-finite value (named through ``names``).
+        """
+        rows_soft = soft[0].shape[0]
+        self._check_reserved(
+            hard_eq[0].shape[0] + locks.shape[0],
+            hard_in[0].shape[0] + soft_locks[0].shape[0] + rows_soft,
+            rows_soft,
+        )
+        none = np.zeros(0)
+        A_k, b_k = objective
+        np.matmul(A_k.T, A_k, out=self._Hx)  # numpy's products (level_kernel's docstring)
+        np.matmul(b_k, A_k, out=self._gx)
+        E, e = hard_eq
+        C, lower, upper = hard_in
+        G, bound = soft_locks
+        if through:  # numpy's products (level_kernel's docstring)
+            e = E @ x if E.shape[0] else e
+            c_x = C @ x if C.shape[0] else none
+        else:
+            c_x = none
+        level_fill_kernel(
+            self.H,
+            self.g,
+            self.A,
+            self.b,
+            self.C,
+            self.lower,
+            self.upper,
+            E,
+            e,
+            C,
+            lower,
+            upper,
+            c_x,
+            locks,
+            locks @ x if locks.shape[0] else none,
+            G,
+            bound,
+            G @ x if G.shape[0] else none,
+            *soft,
+            through,
+            epsilon,
+            soft_weight,
+        )
+        self._check_filled(names)
+        return self.problem
+
+    def _check_reserved(self, rows_eq: int, rows_in: int, rows_soft: int) -> None:
+        """QPDimensionError when more rows are posed than reserved."""
+        for what, used, reserved in (
+            ("equality rows", rows_eq, self.n_eq),
+            ("inequality rows", rows_in, self.n_in),
+            ("soft rows", rows_soft, self.n_soft),
+        ):
+            if used > reserved:
+                raise QPDimensionError(
+                    f"level {self.level} {what}", used, f"at most {reserved} (reserved)"
+                )
+
+    def _check_filled(self, names: Callable[[], list[tuple[str, tuple, str]]] | None) -> None:
+        """One finiteness check of the filled level; a failure names the input (QPInputError)."""
+        level = self.level
         if not np.isfinite(self.flat).all():  # one pass; then find it
             for name, arrays, kind in [] if names is None else names():
                 if kind == "rows":
@@ -404,7 +497,6 @@ class LevelBuffer:
             for name, array in zip("HgAbClu", self.problem[:7], strict=True):
                 if not np.isfinite(array).all():  # finite inputs can still overflow in AᵀA
                     raise QPInputError(level, name, allowed="finite values (overflow)")
-        return self.problem
 
     def _fill(
         self,
@@ -725,7 +817,21 @@ class TaskCascade:
         self.events: list[QPEvent] = []
         self.last_error: QPError | None = None
         self._x_held = np.zeros(self.n_x)
+        self._x_zero = np.zeros(self.n_x)  # x*_{k-1} at level 0 (not read)
+        self._no_rows, self._no_values = np.zeros((0, self.n_x)), np.zeros(0)
+        self._epsilon_key: object = None
+        self._epsilon_x = np.zeros(self.n_x)
         self._last_status, self._last_iterations, self._last_time = _NOT_RUN, 0, 0.0
+
+    def _epsilon_vector(self) -> np.ndarray:
+        """ε per entry of x, (n_x,) (a number spread once, kept while ``epsilon`` is it)."""
+        epsilon = self.epsilon
+        if np.ndim(epsilon):
+            return np.ascontiguousarray(epsilon, dtype=float)
+        if epsilon is not self._epsilon_key:
+            self._epsilon_x = np.full(self.n_x, float(epsilon))
+            self._epsilon_key = epsilon
+        return self._epsilon_x
 
     def _dimensions(self) -> list[tuple[int, int, int, int]]:
         """(nz, n_eq, n_in, n_soft) of each QP."""
@@ -865,16 +971,7 @@ class TaskCascade:
         soft = inputs.softs[k]
 
         def names() -> list[tuple[str, tuple, str]]:
-            named: list[tuple[str, tuple, str]] = [
-                (f"equalities[{i}]", pair, "pair") for i, pair in enumerate(equalities)
-            ]
-            named += [(f"inequalities[{i}]", rows, "rows") for i, rows in enumerate(inequalities)]
-            named += [(f"penalties[{i}]", pair, "pair") for i, pair in enumerate(penalties)]
-            if soft is not None:
-                named.append(("soft", soft, "upper"))
-            if objective is not None:
-                named.append(("objective", objective, "pair"))
-            return named
+            return _names(equalities, inequalities, penalties, soft, objective)
 
         return (self.buffers[k] if buffer is None else buffer).fill(
             objective,
@@ -901,25 +998,42 @@ class TaskCascade:
         x = None
         locked_A: list[np.ndarray] = []  # objective rows of the solved levels
         locked_soft: list[tuple[np.ndarray, np.ndarray]] = []  # (G_j, h_j + w*_j)
+        epsilon = self._epsilon_vector()
+        none = (self._no_rows, self._no_values)
+        hard_eq_rows = (inputs.E, inputs.e)
+        hard_in_rows = (inputs.C, inputs.lower, inputs.upper)
         for k in range(self.n_levels):
             start = _time.perf_counter()
-            if x is None:
-                hard_eq, hard_in = inputs.equalities, inputs.inequalities
-                locks: list[tuple[np.ndarray, np.ndarray]] = []
-                soft_locks: list[_Rows] = []
-            else:  # x*_{k-1} made exactly feasible: its tolerance-sized violations are kept
-                hard_eq = [(E, E @ x) for E, _ in inputs.equalities]
-                hard_in = []
-                for C, lower, upper in inputs.inequalities:
-                    Cx = C @ x
-                    hard_in.append((C, np.minimum(lower, Cx), np.maximum(upper, Cx)))
-                locks = [(M, M @ x) for M in locked_A]
-                soft_locks = [
-                    (G, np.full(bound.shape, -np.inf), np.maximum(bound, G @ x))
-                    for G, bound in locked_soft
-                ]
+            objective = inputs.objectives[k]
+            soft = inputs.softs[k]
+
+            def names(k: int = k, x: np.ndarray | None = x) -> list[tuple[str, tuple, str]]:
+                hard_eq, hard_in, locks, soft_locks = _level_rows(inputs, x, locked_A, locked_soft)
+                return _names(
+                    [*hard_eq, *locks],
+                    [*hard_in, *soft_locks],
+                    (),
+                    inputs.softs[k],
+                    inputs.objectives[k],
+                )
+
             try:
-                problem = self._fill(k, inputs, [*hard_eq, *locks], [*hard_in, *soft_locks])
+                problem = self.buffers[k].fill_level(
+                    none if objective is None else objective,
+                    hard_eq_rows,
+                    hard_in_rows,
+                    _stack(locked_A, self._no_rows),
+                    (
+                        _stack([G for G, _ in locked_soft], self._no_rows),
+                        _stack([h for _, h in locked_soft], self._no_values),
+                    ),
+                    none if soft is None else soft,
+                    self._x_zero if x is None else x,
+                    x is not None,
+                    epsilon,
+                    self.soft_weight,
+                    names,
+                )
             except QPError as error:
                 status[k] = STATUS_INPUT_ERROR
                 self.record(
@@ -945,6 +1059,7 @@ class TaskCascade:
                 self._cold_ticks[k] = self.settings.cold_after_stall
             if code != _SOLVED:
                 failed = copy_problem(problem)  # the buffer is refilled by the retry
+                hard_eq, hard_in, locks, soft_locks = _level_rows(inputs, x, locked_A, locked_soft)
                 self.record(
                     time, k, code, "retry", QPSolveError(k, status_name(code), failed, iters)
                 )
@@ -1045,6 +1160,59 @@ class TaskCascade:
         return residuals
 
 
+def _stack(blocks: list[np.ndarray], empty: np.ndarray) -> np.ndarray:
+    """The blocks stacked along their rows: ``empty`` for none, the block itself for one."""
+    if not blocks:
+        return empty
+    return blocks[0] if len(blocks) == 1 else np.concatenate(blocks)
+
+
+def _level_rows(
+    inputs: _Inputs,
+    x: np.ndarray | None,
+    locked_A: list[np.ndarray],
+    locked_soft: list[tuple[np.ndarray, np.ndarray]],
+) -> tuple[list, list, list, list]:
+    """A strict level's row blocks as lists (hard eq, hard in, locks, soft locks).
+
+    The array form of what :func:`~hrsm.control.qp.level_kernel.level_fill_kernel` writes:
+    at level 0 (x None) the hard rows as posed; below, x*_{k−1} made exactly feasible (its
+    tolerance-sized violations are kept). For the relaxed retry and to name a bad input.
+    """
+    if x is None:
+        return list(inputs.equalities), list(inputs.inequalities), [], []
+    hard_eq = [(E, E @ x) for E, _ in inputs.equalities]
+    hard_in = []
+    for C, lower, upper in inputs.inequalities:
+        Cx = C @ x
+        hard_in.append((C, np.minimum(lower, Cx), np.maximum(upper, Cx)))
+    locks = [(M, M @ x) for M in locked_A]
+    soft_locks = [
+        (G, np.full(bound.shape, -np.inf), np.maximum(bound, G @ x)) for G, bound in locked_soft
+    ]
+    return hard_eq, hard_in, locks, soft_locks
+
+
+def _names(
+    equalities: Sequence[tuple[np.ndarray, np.ndarray]],
+    inequalities: Sequence[_Rows],
+    penalties: Sequence[tuple[np.ndarray, np.ndarray]],
+    soft: tuple[np.ndarray, np.ndarray] | None,
+    objective: tuple[np.ndarray, np.ndarray] | None,
+) -> list[tuple[str, tuple, str]]:
+    """(name, arrays, kind) of every input of a level, to name a non-finite one."""
+    named: list[tuple[str, tuple, str]] = [
+        (f"equalities[{i}]", pair, "pair") for i, pair in enumerate(equalities)
+    ]
+    named += [(f"inequalities[{i}]", rows, "rows") for i, rows in enumerate(inequalities)]
+    named += [(f"penalties[{i}]", pair, "pair") for i, pair in enumerate(penalties)]
+    if soft is not None:
+        named.append(("soft", soft, "upper"))
+    if objective is not None:
+        named.append(("objective", objective, "pair"))
+    return named
+
+
 class _Inputs:
     """One tick's cascade inputs as checked float arrays (shapes checked once per tick).
 
@@ -1076,3 +1244,9 @@ class _Inputs:
             None if c is None else _shaped(f"soft[{k}]", c[0], c[1], n_x)
             for k, c in enumerate(softs)
         ]
+        # stacked for the level kernel (one block: itself, no copy)
+        self.E = _stack([E for E, _ in self.equalities], np.zeros((0, n_x)))
+        self.e = _stack([e for _, e in self.equalities], np.zeros(0))
+        self.C = _stack([C for C, _, _ in self.inequalities], np.zeros((0, n_x)))
+        self.lower = _stack([lower for _, lower, _ in self.inequalities], np.zeros(0))
+        self.upper = _stack([upper for _, _, upper in self.inequalities], np.zeros(0))
