@@ -254,7 +254,10 @@ def test_level_fill_kernel_keeps_a_nan_for_the_finiteness_check() -> None:
 def test_force_task_kernel_matches_the_per_joint_array_form(
     base: str, seed: int, relative_links: range | None
 ) -> None:
-    """projected_point_kinematics_kernel against point_jacobian / _velocity / _drift."""
+    """contact_kinematics_kernel against reference_contact and point_jacobian / _drift.
+
+    The contact geometry and the projected kinematics come from one compiled call.
+    """
     robot = Robot.paper(2, base)
     state = _state(robot, seed)
     truss = Cylinder("truss", 0.25, 3.0, (-0.3, 1.7, 0.0), (0.0, 0.0, 1.0))
@@ -262,8 +265,34 @@ def test_force_task_kernel_matches_the_per_joint_array_form(
         robot, 24, truss, ForceSchedule(initial=10.0), 400.0, 5000.0, relative_links=relative_links
     )
     row, rate, drift = task._normal_kinematics(state)
+    joint, point, direction = task.contact(state)
+    reference_joint, reference_point, reference_direction = task.reference_contact(state)
+    assert joint == reference_joint
+    np.testing.assert_allclose(point, reference_point, rtol=0.0, atol=TOLERANCE)
+    np.testing.assert_allclose(direction, reference_direction, rtol=0.0, atol=TOLERANCE)
     reference_row, reference_rate, reference_drift = task.reference_kinematics(state)
     assert abs(reference_drift) > 1e-4 and abs(reference_rate) > 1e-4  # a moving state
+    np.testing.assert_allclose(row, reference_row, rtol=0.0, atol=TOLERANCE)
+    assert rate == pytest.approx(reference_rate, rel=0.0, abs=TOLERANCE)
+    assert drift == pytest.approx(reference_drift, rel=0.0, abs=TOLERANCE)
+
+
+def test_force_task_on_the_target_axis_takes_the_array_fallback() -> None:
+    """No direction on the target's axis: the kernel leaves it to reference_contact."""
+    robot = Robot.paper(2, "fixed")
+    state = _state(robot, 4)
+    starts, ends = state.link_axes()
+    middle = 0.5 * (starts[23] + ends[23])  # a target whose axis crosses link 24's axis
+    crossing = Cylinder("crossing", 0.05, 1.0, tuple(middle), (0.0, 0.0, 1.0))
+    task = ContactForceTask(robot, 24, crossing, ForceSchedule(initial=10.0), 400.0, 5000.0)
+    joint, point, direction = task.contact(state)
+    reference_joint, reference_point, reference_direction = task.reference_contact(state)
+    assert joint == reference_joint
+    np.testing.assert_array_equal(direction, reference_direction)
+    np.testing.assert_array_equal(point, reference_point)
+    assert np.linalg.norm(direction) == pytest.approx(1.0)
+    row, rate, drift = task._normal_kinematics(state)
+    reference_row, reference_rate, reference_drift = task.reference_kinematics(state)
     np.testing.assert_allclose(row, reference_row, rtol=0.0, atol=TOLERANCE)
     assert rate == pytest.approx(reference_rate, rel=0.0, abs=TOLERANCE)
     assert drift == pytest.approx(reference_drift, rel=0.0, abs=TOLERANCE)

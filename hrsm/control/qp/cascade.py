@@ -436,16 +436,19 @@ class LevelBuffer:
         )
         none = np.zeros(0)
         A_k, b_k = objective
-        np.matmul(A_k.T, A_k, out=self._Hx)  # numpy's products (level_kernel's docstring)
-        np.matmul(b_k, A_k, out=self._gx)
         E, e = hard_eq
         C, lower, upper = hard_in
         G, bound = soft_locks
-        if through:  # numpy's products (level_kernel's docstring)
-            e = E @ x if E.shape[0] else e
-            c_x = C @ x if C.shape[0] else none
-        else:
-            c_x = none
+        with np.errstate(invalid="ignore", over="ignore"):  # non-finite: checked below
+            np.matmul(A_k.T, A_k, out=self._Hx)  # numpy's products (level_kernel's docstring)
+            np.matmul(b_k, A_k, out=self._gx)
+            if through:
+                e = E @ x if E.shape[0] else e
+                c_x = C @ x if C.shape[0] else none
+            else:
+                c_x = none
+            l_x = locks @ x if locks.shape[0] else none
+            g_x = G @ x if G.shape[0] else none
         level_fill_kernel(
             self.H,
             self.g,
@@ -461,10 +464,10 @@ class LevelBuffer:
             upper,
             c_x,
             locks,
-            locks @ x if locks.shape[0] else none,
+            l_x,
             G,
             bound,
-            G @ x if G.shape[0] else none,
+            g_x,
             *soft,
             through,
             epsilon,

@@ -35,16 +35,25 @@ import numpy.typing as npt
 
 from hrsm.control.force_schedule import ForceSchedule
 from hrsm.control.gains import ForceGains
-from hrsm.control.qp.point_kernel import jacobian_rates, projected_point_kinematics_kernel
+from hrsm.control.qp.point_kernel import (
+    contact_kinematics_kernel,
+    jacobian_rates,
+    projected_point_kinematics_kernel,
+)
 from hrsm.control.qp.tasks import Residual, Task
 from hrsm.control.state import ControlState
 from hrsm.errors import InvalidParameterError
-from hrsm.geometry import closest_points_of_segment_pair
+from hrsm.geometry import PARALLEL_TOLERANCE, closest_points_of_segment_pair
 from hrsm.model.robot import Robot
 from hrsm.model.world import Cylinder
 from hrsm.validation import finite, positive
 
 __all__ = ["ContactForceTask"]
+
+#: No reference links (the kernel's empty index set).
+_NO_LINKS = np.zeros(0, dtype=np.int64)
+#: The geometry's guard of a zero-length segment (closest_points_of_segment_pair's).
+_TINY = float(np.finfo(float).tiny)
 
 
 class ContactForceTask(Task):
@@ -169,10 +178,54 @@ class ContactForceTask(Task):
 
     # ------------------------------------------------------------------ geometry
     def contact(self, state: ControlState) -> tuple[int, np.ndarray, np.ndarray]:
-        """(joint id, contact point p_c [m], push direction n̂) at this state (cached)."""
+        """(joint id, contact point p_c [m], push direction n̂) at this state (cached).
+
+        One compiled call (:func:`~hrsm.control.qp.point_kernel.contact_kinematics_kernel`)
+        gives it and the normal kinematics (:meth:`_normal_kinematics`) together; on the
+        target's axis (no direction there) :meth:`reference_contact` takes the history or a
+        normal of the axis.
+        """
         cached = self._cache
         if cached is not None and cached[0] is state and cached[1] == state.stamp:
             return cached[2]
+        starts, ends = state.link_axes()
+        axis_start, axis_end = state.target_axis(self.target, self.follow_object)
+        J, dJ, support = jacobian_rates(state)
+        point, direction = np.empty(3), np.empty(3)
+        rows, rates, drifts = np.empty((1, state.nv)), np.empty(1), np.empty(1)
+        k = self.sensor_link - 1
+        distance = contact_kinematics_kernel(
+            starts,
+            ends,
+            k,
+            np.asarray(axis_start, dtype=float),
+            np.asarray(axis_end, dtype=float),
+            self._radius,
+            state.link_joints,
+            _NO_LINKS if self._relative is None else self._relative,
+            J,
+            dJ,
+            state.v,
+            support,
+            PARALLEL_TOLERANCE,
+            _TINY,
+            point,
+            direction,
+            rows,
+            rates,
+            drifts,
+        )
+        if distance > 1e-9:
+            value = (int(state.link_joints[k]), point, direction)
+            kinematics = (rows[0], float(rates[0]), float(drifts[0]))
+            self._kinematics_cache = (state, state.stamp, kinematics)
+        else:
+            value = self.reference_contact(state)
+        self._cache = (state, state.stamp, value)
+        return value
+
+    def reference_contact(self, state: ControlState) -> tuple[int, np.ndarray, np.ndarray]:
+        """:meth:`contact` in array form (and on the target's axis: the history, or any normal)."""
         starts, ends = state.link_axes()
         k = self.sensor_link - 1
         axis_start, axis_end = state.target_axis(self.target, self.follow_object)
@@ -190,9 +243,7 @@ class ContactForceTask(Task):
                 direction = np.cross(axis, [0.0, 1.0, 0.0])
             direction = direction / np.linalg.norm(direction)
         joint = int(state.link_joints[k])
-        value = (joint, p_link + self._radius * direction, direction)
-        self._cache = (state, state.stamp, value)
-        return value
+        return (joint, p_link + self._radius * direction, direction)
 
     def _reading(self, state: ControlState) -> float:
         """F_ext [N]: the sensor reading, low-passed when τ_f > 0 (once per state)."""
@@ -253,7 +304,10 @@ class ContactForceTask(Task):
         cached = self._kinematics_cache
         if cached is not None and cached[0] is state and cached[1] == state.stamp:
             return cached[2]
-        joint, point, direction = self.contact(state)
+        joint, point, direction = self.contact(state)  # usually with the kinematics
+        cached = self._kinematics_cache
+        if cached is not None and cached[0] is state and cached[1] == state.stamp:
+            return cached[2]
         reference = self._reference_points(state)
         K = len(reference)
         joints = np.array([joint] + [j for j, _ in reference], dtype=np.int64)

@@ -26,6 +26,7 @@ from hrsm.control.state import ControlState
 from hrsm.jit import njit
 
 __all__ = [
+    "contact_kinematics_kernel",
     "jacobian_rates",
     "joint_motions_kernel",
     "mean_point_kinematics_kernel",
@@ -224,3 +225,123 @@ def mean_point_kinematics_kernel(
             mean_jacobian[i, c] /= count
     for i in range(3):
         mean_drift[i] /= count
+
+
+@njit(cache=True)
+def contact_kinematics_kernel(
+    starts: np.ndarray,
+    ends: np.ndarray,
+    link: int,
+    axis_start: np.ndarray,
+    axis_end: np.ndarray,
+    radius: float,
+    link_joints: np.ndarray,
+    relative: np.ndarray,
+    jacobian: np.ndarray,
+    jacobian_rate: np.ndarray,
+    v: np.ndarray,
+    support: np.ndarray,
+    parallel_tolerance: float,
+    tiny: float,
+    point: np.ndarray,
+    direction: np.ndarray,
+    rows: np.ndarray,
+    rates: np.ndarray,
+    drifts: np.ndarray,
+) -> float:
+    """The force task's contact geometry and its normal kinematics in one call.
+
+    The closest points of the sensor link's axis and the target's axis (the steps of
+    :func:`hrsm.geometry.closest_points_of_segment_pair`), n̂ = their offset over its length,
+    p_c = p_link + r n̂, then :func:`projected_point_kinematics_kernel` of p_c (weight 1) and
+    the midpoints of the ``relative`` links (−1/K each) along n̂: what
+    :meth:`~hrsm.control.qp.ContactForceTask.contact` and its array kinematics compute.
+    When the returned distance is at most 1e-9 (on the target's axis) n̂ is not defined
+    here and the outputs are not written: the caller takes its history or fallback.
+
+    Args:
+        starts: World start of every link's axis [m], (N, 3).
+        ends: World end of every link's axis [m], (N, 3).
+        link: The sensor link's index (0-based).
+        axis_start: The target's axis start [m], (3,).
+        axis_end: The target's axis end [m], (3,).
+        radius: The link's capsule radius [m].
+        link_joints: Pinocchio joint id of every link, (N,) int.
+        relative: Indices of the reference links (0-based), (K,) int (K = 0: none).
+        jacobian: ``data.J``, (6, nv).
+        jacobian_rate: ``data.dJ``, (6, nv).
+        v: Generalised velocity, (nv,).
+        support: :func:`~hrsm.control.qp.barrier_kernel.joint_column_support`, (njoints, nv).
+        parallel_tolerance: :data:`hrsm.geometry.PARALLEL_TOLERANCE`.
+        tiny: The smallest normal float (the geometry's guard of a zero-length segment).
+        point: Output, p_c [m], (3,).
+        direction: Output, n̂, (3,).
+        rows: Output, n̂ᵀ (J_p − J_c), (1, nv).
+        rates: Output, ẋ_n [m/s], (1,).
+        drifts: Output, n̂ᵀ (J̇_p v − J̇_c v) [m/s²], (1,).
+
+    Returns:
+        The distance between the two axes [m].
+    """
+    a0x, a0y, a0z = starts[link, 0], starts[link, 1], starts[link, 2]
+    a1x, a1y, a1z = ends[link, 0], ends[link, 1], ends[link, 2]
+    b0x, b0y, b0z = axis_start[0], axis_start[1], axis_start[2]
+    b1x, b1y, b1z = axis_end[0], axis_end[1], axis_end[2]
+    d1x, d1y, d1z = a1x - a0x, a1y - a0y, a1z - a0z
+    d2x, d2y, d2z = b1x - b0x, b1y - b0y, b1z - b0z
+    rx, ry, rz = a0x - b0x, a0y - b0y, a0z - b0z
+    a = d1x * d1x + d1y * d1y + d1z * d1z
+    e = d2x * d2x + d2y * d2y + d2z * d2z
+    f = d2x * rx + d2y * ry + d2z * rz
+    c = d1x * rx + d1y * ry + d1z * rz
+    b = d1x * d2x + d1y * d2y + d1z * d2z
+    denominator = a * e - b * b
+    s = (
+        min(max((b * f - c * e) / denominator, 0.0), 1.0)
+        if denominator > parallel_tolerance * a * e
+        else 0.0
+    )
+    t = (b * s + f) / max(e, tiny)
+    if t < 0.0:
+        s = min(max(-c / max(a, tiny), 0.0), 1.0)
+    elif t > 1.0:
+        s = min(max((b - c) / max(a, tiny), 0.0), 1.0)
+    t = min(max(t, 0.0), 1.0)
+    plx, ply, plz = a0x + s * d1x, a0y + s * d1y, a0z + s * d1z
+    ox = (b0x + t * d2x) - plx
+    oy = (b0y + t * d2y) - ply
+    oz = (b0z + t * d2z) - plz
+    distance = np.sqrt(ox * ox + oy * oy + oz * oz)
+    if not distance > 1e-9:
+        return distance
+    direction[0], direction[1], direction[2] = ox / distance, oy / distance, oz / distance
+    point[0] = plx + radius * direction[0]
+    point[1] = ply + radius * direction[1]
+    point[2] = plz + radius * direction[2]
+    K = relative.shape[0]
+    joints = np.empty(K + 1, dtype=np.int64)
+    points = np.empty((K + 1, 3))
+    weights = np.empty(K + 1)
+    joints[0] = link_joints[link]
+    points[0, :] = point
+    weights[0] = 1.0
+    for i in range(K):
+        r = relative[i]
+        joints[1 + i] = link_joints[r]
+        for d in range(3):
+            points[1 + i, d] = 0.5 * (starts[r, d] + ends[r, d])
+        weights[1 + i] = -1.0 / K
+    projected_point_kinematics_kernel(
+        jacobian,
+        jacobian_rate,
+        v,
+        support,
+        joints,
+        points,
+        weights,
+        direction.reshape(1, 3),
+        rows,
+        rates,
+        drifts,
+    )
+    return distance
