@@ -21,6 +21,10 @@ integrated along the measured velocity, so a warm start sees what it sees in a r
    the problem (converged or not: its status is reported), the largest constraint violation
    (rows are unit-norm, so in the units of x: rad/s²) and the largest cost difference.
 
+By hand (``python -m benchmarks.bench_qp``): the four controllers' ticks interleaved in CPU
+time (:func:`interleaved_ticks`), or with ``--against REV`` this cascade and force task
+against those of a git revision in one process (:func:`against_revision`).
+
 A solver that is not installed or fails is reported as such. The QP controller is the one
 each scenario file configures in ``[controller.qp]`` (:func:`_qp_controller`).
 """
@@ -753,6 +757,67 @@ def interleaved_ticks(rounds: int = 25, batch: int = 20) -> dict[str, Any]:
     return result
 
 
+def _former_module(revision: str, path: str, name: str) -> Any:
+    """The module at ``path`` as of git ``revision``, loaded under ``name`` (beside today's)."""
+    import importlib.util
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    source = subprocess.run(
+        ["git", "show", f"{revision}:{path}"], check=True, capture_output=True, text=True
+    ).stdout
+    file = Path(tempfile.mkdtemp(prefix="bench_qp_")) / Path(path).name
+    file.write_text(source)
+    spec = importlib.util.spec_from_file_location(name, file)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def against_revision(revision: str, rounds: int = 20, batch: int = 20) -> dict[str, Any]:
+    """CPU time per tick [µs]: the paper's, this cascade's, and the cascade of ``revision``.
+
+    The former controller is today's with its cascade and force task swapped for the classes
+    of ``revision``'s ``cascade.py`` and ``force_task.py`` (loaded beside today's modules),
+    the three interleaved batch by batch as in :func:`interleaved_ticks`, so one process's
+    load slows them alike. For the A/B of a change to those two modules.
+    """
+    from hrsm.control.qp.force_task import ContactForceTask
+
+    cascade = _former_module(revision, "hrsm/control/qp/cascade.py", "bench_qp_cascade")
+    force = _former_module(revision, "hrsm/control/qp/force_task.py", "bench_qp_force")
+    result: dict[str, Any] = {"revision": revision, "rounds": rounds, "batch": batch}
+    for name in SNAPSHOTS:
+        paper = build_scenario(load_scenario(name), name)
+        snapshots = _snapshots(paper, name, 200)
+        controllers = {"paper": paper.controller, "new": _qp_controller(name)}
+        former = _qp_controller(name)
+        former.cascade.__class__ = cascade.TaskCascade
+        for block in former._blocks:
+            for task in block.tasks:
+                if isinstance(task, ContactForceTask):
+                    task.__class__ = force.ContactForceTask
+        controllers["former"] = former
+        ticks = dict.fromkeys(controllers, 0)
+        samples: dict[str, list[float]] = {key: [] for key in controllers}
+        for round_ in range(3 + rounds):
+            for key, controller in controllers.items():
+                cpu = _cpu_batch(controller, snapshots, ticks, key, batch)
+                if round_ >= 3:
+                    samples[key].append(cpu)
+        medians = {key: statistics.median(values) for key, values in samples.items()}
+        result[name] = {
+            "cpu_us": medians,
+            "new_over_former": medians["new"] / medians["former"],
+            "new_over_paper": medians["new"] / medians["paper"],
+            "former_over_paper": medians["former"] / medians["paper"],
+        }
+    return result
+
+
 if __name__ == "__main__":
     import argparse
     import json
@@ -762,5 +827,13 @@ if __name__ == "__main__":
         description="Interleaved CPU-time ticks of the paper and QP controllers (by hand).",
     )
     parser.add_argument("--rounds", type=int, default=25, help="timed rounds (default 25)")
+    parser.add_argument(
+        "--against",
+        metavar="REV",
+        help="A/B: this cascade and force task against those of git revision REV",
+    )
     arguments = parser.parse_args()
-    print(json.dumps(interleaved_ticks(arguments.rounds), indent=2))
+    if arguments.against:
+        print(json.dumps(against_revision(arguments.against, arguments.rounds), indent=2))
+    else:
+        print(json.dumps(interleaved_ticks(arguments.rounds), indent=2))
