@@ -29,6 +29,9 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from hrsm.control.gains import index_or_slice
+from hrsm.control.qp.barrier_kernel import barrier_rows_kernel
+from hrsm.control.qp.point_kernel import jacobian_rates, joint_motions_kernel
 from hrsm.control.state import BASE_TORQUE_UNIT, ControlState
 from hrsm.errors import InvalidParameterError
 from hrsm.model.robot import Robot
@@ -188,6 +191,7 @@ class TorqueLimit(Limit):
             else _limit_vector("base_torque_limit", base_limit, 3)
         )
         self._joint_v = robot.joint_v_indices.copy()
+        self._joint_rows = index_or_slice(self._joint_v)
         self._base_rows = 3 if self.base_limit is not None else 0
         self.max_rows = 2 * (n + self._base_rows)
         nx = robot.nv + (3 if self._attitude else 0)
@@ -211,8 +215,9 @@ class TorqueLimit(Limit):
         The arrays are the limit's own, refilled at each call (copy to keep them).
         """
         n = self._joint_v.size
-        bias = state.h[self._joint_v] - state.contact_torque[self._joint_v]
-        self._C[:n, : state.nv] = state.M[self._joint_v]
+        rows = self._joint_rows  # a slice (a view) for consecutive joint velocities
+        bias = state.h[rows] - state.contact_torque[rows]
+        self._C[:n, : state.nv] = state.M[rows]
         np.subtract(-self.joint_limit, bias, out=self._lower[:n])
         np.subtract(self.joint_limit, bias, out=self._upper[:n])
         return Interval(self._C, self._lower, self._upper)
@@ -440,7 +445,44 @@ class DistanceBarrier(Limit):
             )
         if witness.offsets.size > self.max_rows:
             witness = witness.take(np.argsort(witness.gaps(), kind="stable")[: self.max_rows])
-        return distance_barrier(state, witness, self.k1, self.k2, self.d_safe)
+        return self.rows_of(state, witness)
+
+    def rows_of(self, state: ControlState, witness: WitnessRows) -> Constraint | None:
+        """:func:`distance_barrier` of ``witness`` with this barrier's gains, compiled.
+
+        Two compiled calls on the state's shared Jacobian pass
+        (:func:`~hrsm.control.qp.point_kernel.jacobian_rates`): the pairs' joint motions
+        (:func:`~hrsm.control.qp.point_kernel.joint_motions_kernel`) and the rows
+        (:func:`~hrsm.control.qp.barrier_kernel.barrier_rows_kernel`); equal to
+        :func:`distance_barrier` to rounding (``tests/test_qp_kernels.py``). Fresh arrays.
+        """
+        m = witness.offsets.size
+        if m == 0:
+            return None
+        J, dJ, support = jacobian_rates(state)
+        joints = np.concatenate((witness.joints_a, witness.joints_b)).astype(np.int64)
+        motions = np.empty((2 * m, 4, 3))
+        joint_motions_kernel(J, dJ, state.v, support, joints, motions)
+        G = np.zeros((m, state.nx))
+        h = np.empty(m)
+        barrier_rows_kernel(
+            J,
+            support,
+            joints[:m],
+            np.ascontiguousarray(witness.points_a, dtype=float),
+            motions[:m],
+            joints[m:],
+            np.ascontiguousarray(witness.points_b, dtype=float),
+            motions[m:],
+            np.ascontiguousarray(witness.normals, dtype=float),
+            np.ascontiguousarray(witness.offsets, dtype=float),
+            self.k1,
+            self.k2,
+            self.d_safe,
+            G,
+            h,
+        )
+        return Constraint(G, h)
 
     def __repr__(self) -> str:
         return f"DistanceBarrier(max_pairs={self.max_rows})"

@@ -35,15 +35,25 @@ import numpy.typing as npt
 
 from hrsm.control.force_schedule import ForceSchedule
 from hrsm.control.gains import ForceGains
+from hrsm.control.qp.point_kernel import (
+    contact_kinematics_kernel,
+    jacobian_rates,
+    projected_point_kinematics_kernel,
+)
 from hrsm.control.qp.tasks import Residual, Task
 from hrsm.control.state import ControlState
 from hrsm.errors import InvalidParameterError
-from hrsm.geometry import closest_points_of_segment_pair
+from hrsm.geometry import PARALLEL_TOLERANCE, closest_points_of_segment_pair
 from hrsm.model.robot import Robot
 from hrsm.model.world import Cylinder
 from hrsm.validation import finite, positive
 
 __all__ = ["ContactForceTask"]
+
+#: No reference links (the kernel's empty index set).
+_NO_LINKS = np.zeros(0, dtype=np.int64)
+#: The geometry's guard of a zero-length segment (closest_points_of_segment_pair's).
+_TINY = float(np.finfo(float).tiny)
 
 
 class ContactForceTask(Task):
@@ -152,6 +162,7 @@ class ContactForceTask(Task):
         self.measured = 0.0
         self.last_inertia = float("nan") if inertia is None else float(inertia)
         self._cache: tuple[ControlState, int, tuple[int, np.ndarray, np.ndarray]] | None = None
+        self._kinematics_cache: tuple[ControlState, int, tuple] | None = None
         self._advanced: tuple[ControlState | None, int] = (None, -1)  # the last state advanced
 
     def reset(self) -> None:
@@ -162,14 +173,59 @@ class ContactForceTask(Task):
         self._last_time = None
         self._filtered = None
         self._reading_cache = None
+        self._kinematics_cache = None
         self._advanced = (None, -1)
 
     # ------------------------------------------------------------------ geometry
     def contact(self, state: ControlState) -> tuple[int, np.ndarray, np.ndarray]:
-        """(joint id, contact point p_c [m], push direction n̂) at this state (cached)."""
+        """(joint id, contact point p_c [m], push direction n̂) at this state (cached).
+
+        One compiled call (:func:`~hrsm.control.qp.point_kernel.contact_kinematics_kernel`)
+        gives it and the normal kinematics (:meth:`_normal_kinematics`) together; on the
+        target's axis (no direction there) :meth:`reference_contact` takes the history or a
+        normal of the axis.
+        """
         cached = self._cache
         if cached is not None and cached[0] is state and cached[1] == state.stamp:
             return cached[2]
+        starts, ends = state.link_axes()
+        axis_start, axis_end = state.target_axis(self.target, self.follow_object)
+        J, dJ, support = jacobian_rates(state)
+        point, direction = np.empty(3), np.empty(3)
+        rows, rates, drifts = np.empty((1, state.nv)), np.empty(1), np.empty(1)
+        k = self.sensor_link - 1
+        distance = contact_kinematics_kernel(
+            starts,
+            ends,
+            k,
+            np.asarray(axis_start, dtype=float),
+            np.asarray(axis_end, dtype=float),
+            self._radius,
+            state.link_joints,
+            _NO_LINKS if self._relative is None else self._relative,
+            J,
+            dJ,
+            state.v,
+            support,
+            PARALLEL_TOLERANCE,
+            _TINY,
+            point,
+            direction,
+            rows,
+            rates,
+            drifts,
+        )
+        if distance > 1e-9:
+            value = (int(state.link_joints[k]), point, direction)
+            kinematics = (rows[0], float(rates[0]), float(drifts[0]))
+            self._kinematics_cache = (state, state.stamp, kinematics)
+        else:
+            value = self.reference_contact(state)
+        self._cache = (state, state.stamp, value)
+        return value
+
+    def reference_contact(self, state: ControlState) -> tuple[int, np.ndarray, np.ndarray]:
+        """:meth:`contact` in array form (and on the target's axis: the history, or any normal)."""
         starts, ends = state.link_axes()
         k = self.sensor_link - 1
         axis_start, axis_end = state.target_axis(self.target, self.follow_object)
@@ -187,9 +243,7 @@ class ContactForceTask(Task):
                 direction = np.cross(axis, [0.0, 1.0, 0.0])
             direction = direction / np.linalg.norm(direction)
         joint = int(state.link_joints[k])
-        value = (joint, p_link + self._radius * direction, direction)
-        self._cache = (state, state.stamp, value)
-        return value
+        return (joint, p_link + self._radius * direction, direction)
 
     def _reading(self, state: ControlState) -> float:
         """F_ext [N]: the sensor reading, low-passed when τ_f > 0 (once per state)."""
@@ -238,13 +292,61 @@ class ContactForceTask(Task):
             value = value - sum(quantity(j, p) for j, p in reference) / len(reference)
         return direction @ value
 
+    def _normal_kinematics(self, state: ControlState) -> tuple[np.ndarray, float, float]:
+        """(n̂ᵀ (J_p − J_c) (nv,), ẋ_n [m/s], n̂ᵀ (J̇_p v − J̇_c v) [m/s²]), once per state.
+
+        The row, the damping, the force law and the inverse dynamics all read these (five
+        reads a tick): one compiled call
+        (:func:`~hrsm.control.qp.point_kernel.projected_point_kinematics_kernel`, the contact
+        point with weight 1 and the reference points with −1/K) on the state's shared
+        Jacobian pass. :meth:`reference_kinematics` is the array form.
+        """
+        cached = self._kinematics_cache
+        if cached is not None and cached[0] is state and cached[1] == state.stamp:
+            return cached[2]
+        joint, point, direction = self.contact(state)  # usually with the kinematics
+        cached = self._kinematics_cache
+        if cached is not None and cached[0] is state and cached[1] == state.stamp:
+            return cached[2]
+        reference = self._reference_points(state)
+        K = len(reference)
+        joints = np.array([joint] + [j for j, _ in reference], dtype=np.int64)
+        points = np.array([point] + [p for _, p in reference], dtype=float)
+        weights = np.array([1.0] + ([-1.0 / K] * K if K else []))
+        J, dJ, support = jacobian_rates(state)
+        rows, rates, drifts = np.empty((1, state.nv)), np.empty(1), np.empty(1)
+        projected_point_kinematics_kernel(
+            J,
+            dJ,
+            state.v,
+            support,
+            joints,
+            points,
+            weights,
+            direction[None, :],
+            rows,
+            rates,
+            drifts,
+        )
+        value = (rows[0], float(rates[0]), float(drifts[0]))
+        self._kinematics_cache = (state, state.stamp, value)
+        return value
+
+    def reference_kinematics(self, state: ControlState) -> tuple[np.ndarray, float, float]:
+        """:meth:`_normal_kinematics` through the state's per-joint Jacobians and motions."""
+        return (
+            self._relative_normal(state, state.point_jacobian),
+            float(self._relative_normal(state, state.point_velocity)),
+            float(self._relative_normal(state, state.point_drift)),
+        )
+
     def _normal_jacobian(self, state: ControlState) -> np.ndarray:
         """J_n = n̂ᵀ (J_p − J_c) on the task's joints, shape (nv,) (J_c: see relative_links)."""
-        return self._relative_normal(state, state.point_jacobian) * self._mask
+        return self._normal_kinematics(state)[0] * self._mask
 
     def _normal_rate(self, state: ControlState) -> float:
         """ẋ_n = n̂ᵀ (ṗ_c − ċ) [m/s]."""
-        return float(self._relative_normal(state, state.point_velocity))
+        return self._normal_kinematics(state)[1]
 
     def compute_error_rate(self, state: ControlState) -> np.ndarray:
         """−ẋ_n [m/s], shape (1,) (no rate reference: no stiffness)."""
@@ -252,7 +354,7 @@ class ContactForceTask(Task):
 
     def compute_drift(self, state: ControlState) -> np.ndarray:
         """n̂ᵀ (J̇_p v − J̇_c v) [m/s²], shape (1,)."""
-        return np.array([float(self._relative_normal(state, state.point_drift))])
+        return np.array([self._normal_kinematics(state)[2]])
 
     def normal_inertia(self, state: ControlState) -> float:
         """M_d [kg]: the given inertia, or Λ_n = (J_n M⁻¹ J_nᵀ)⁻¹ of the arm (natural)."""
@@ -292,13 +394,8 @@ class ContactForceTask(Task):
         gains = self.force_gains
         if gains is not None and self._last_time is not None and state.time > self._last_time:
             bound = gains.integral_force_limit / gains.ki
-            self.integral = float(
-                np.clip(
-                    self.integral + (self.desired - measured) * (state.time - self._last_time),
-                    -bound,
-                    bound,
-                )
-            )
+            integral = self.integral + (self.desired - measured) * (state.time - self._last_time)
+            self.integral = float(min(max(integral, -bound), bound))  # np.clip's value, no dispatch
         self._last_time = state.time
         _, _, self.normal = self.contact(state)
 
@@ -331,7 +428,7 @@ class ContactForceTask(Task):
         self._advance(state)
         if not self.active:
             return None
-        J_full = self._relative_normal(state, state.point_jacobian)
+        J_full = self._normal_kinematics(state)[0]
         measured = self._reading(state)
         correction = self.commanded_force(state) - measured
         return -measured * J_full - correction * (J_full * self._mask)

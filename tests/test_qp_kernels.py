@@ -1,0 +1,315 @@
+"""The compiled QP pieces (barriers, tasks, unit rows) against their array forms, 1e-12, seeded.
+
+:func:`~hrsm.control.qp.barrier_kernel.capsule_distances_kernel` and
+:func:`~hrsm.control.qp.barrier_kernel.select_pairs_kernel` (inside ``CapsulePairs``) against
+:func:`hrsm.geometry.closest_points_of_segment_stack` and the array selection below (the one
+``CapsulePairs.rows`` used before); :func:`~hrsm.control.qp.barrier_kernel.barrier_rows_kernel`
+(inside ``DistanceBarrier.compute``) against :func:`~hrsm.control.qp.distance_barrier`
+through ``ControlState.normal_rows`` (Pinocchio's ``getJointJacobian`` per point).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hrsm.control.force_schedule import ForceSchedule
+from hrsm.control.qp import (
+    CapsulePairs,
+    ContactForceTask,
+    ControlState,
+    DistanceBarrier,
+    ObjectTrajectoryTask,
+    distance_barrier,
+)
+from hrsm.control.qp.barrier_kernel import joint_column_support
+from hrsm.control.qp.cascade import LevelBuffer, _level_rows, _unit_rows
+from hrsm.control.qp.errors import QPInputError
+from hrsm.control.qp.point_kernel import jacobian_rates, joint_motions_kernel
+from hrsm.geometry import closest_points_of_segment_stack
+from hrsm.model import Robot
+from hrsm.model.world import Cylinder
+
+TOLERANCE = 1e-12
+
+
+def _state(robot: Robot, seed: int) -> ControlState:
+    rng = np.random.default_rng(seed)
+    state = ControlState(robot)
+    q = robot.random_configuration(rng, angle_range=0.6)
+    state.update_state(q, rng.normal(scale=0.3, size=robot.nv), time=0.1 * seed)
+    return state
+
+
+def _pairs(robot: Robot, chain_minima: bool, influence: float) -> CapsulePairs:
+    post = Cylinder("post", 0.1, 6.0, (0.4, 2.5, 0.0), (0.0, 0.0, 1.0))
+    truss = Cylinder("truss", 0.25, 3.0, (-0.3, 1.7, 0.0), (0.0, 0.0, 1.0))
+    return CapsulePairs(
+        robot,
+        influence,
+        obstacle_links=range(1, 25),
+        obstacles=[post, truss],
+        group_a=range(1, 25),
+        group_b=range(1, 25),
+        chain_minima=chain_minima,
+    )
+
+
+def _reference_rows(pairs: CapsulePairs, state: ControlState) -> tuple:
+    """The array form: every query in one numpy call, the same selection rules."""
+    starts, ends = state.link_axes()
+    m = pairs._link_o.size
+    Q = np.empty((4, pairs.n_pairs, 3))
+    Q[0] = starts[pairs._first]
+    Q[1] = ends[pairs._first]
+    Q[2, :m], Q[3, :m] = pairs._obstacle_ends[:, 0], pairs._obstacle_ends[:, 1]
+    Q[2, m:], Q[3, m:] = starts[pairs._link_b], ends[pairs._link_b]
+    points = closest_points_of_segment_stack(Q)
+    gap = points[0] - points[1]
+    distance = np.sqrt(np.einsum("ij,ij->i", gap, gap)) - pairs._offsets
+    keep = distance < pairs.influence
+    if pairs.chain_minima and keep.any():
+        padded = np.append(distance, np.inf)
+        keep &= np.all(distance[:, None] <= padded[pairs._neighbours], axis=1)
+    close = np.flatnonzero(keep)
+    norm = np.linalg.norm(gap[close], axis=1)
+    return points, distance, close[norm >= 1e-12]
+
+
+@pytest.mark.parametrize("base", ["fixed", "attitude"])
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("chain_minima", [False, True])
+def test_capsule_pairs_kernel_matches_the_array_form(
+    base: str, seed: int, chain_minima: bool
+) -> None:
+    robot = Robot.paper(1, base)
+    pairs = _pairs(robot, chain_minima, influence=0.6)
+    state = _state(robot, seed)
+    points, distance, close = _reference_rows(pairs, state)
+    compiled_points, compiled_distance = pairs.distances(state)
+    np.testing.assert_allclose(compiled_points, points, rtol=0.0, atol=TOLERANCE)
+    np.testing.assert_allclose(compiled_distance, distance, rtol=0.0, atol=TOLERANCE)
+    rows = pairs.rows(state)
+    assert rows.offsets.size == close.size > 0
+    np.testing.assert_allclose(rows.points_a, points[0, close], rtol=0.0, atol=TOLERANCE)
+    np.testing.assert_allclose(rows.points_b, points[1, close], rtol=0.0, atol=TOLERANCE)
+    np.testing.assert_array_equal(rows.offsets, pairs._offsets[close])
+
+
+@pytest.mark.parametrize("base", ["fixed", "attitude"])
+@pytest.mark.parametrize("seed", range(3))
+def test_barrier_rows_kernel_matches_distance_barrier(base: str, seed: int) -> None:
+    robot = Robot.paper(1, base)
+    pairs = _pairs(robot, chain_minima=False, influence=3.0)
+    barrier = DistanceBarrier(400, k1=7.0, k2=30.0, d_safe=0.04, pairs=pairs)
+    state = _state(robot, seed)
+    witness = pairs.rows(state)
+    joints = set(witness.joints_b.tolist())
+    assert 0 in joints and len(joints) > 1  # obstacle (world) and link pairs both checked
+    reference = distance_barrier(state, witness, 7.0, 30.0, 0.04)
+    compiled = barrier.compute(state)
+    assert reference is not None and compiled is not None
+    assert compiled.G.shape == reference.G.shape == (witness.offsets.size, state.nx)
+    np.testing.assert_allclose(compiled.G, reference.G, rtol=0.0, atol=TOLERANCE)
+    np.testing.assert_allclose(compiled.h, reference.h, rtol=0.0, atol=TOLERANCE)
+
+
+def test_joint_column_support_gives_pinocchio_joint_jacobians() -> None:
+    robot = Robot.paper(2, "attitude")
+    state = _state(robot, 5)
+    support = joint_column_support(robot.model)
+    assert not support[0].any()
+    for joint in range(1, robot.model.njoints):
+        np.testing.assert_array_equal(state.data.J * support[joint], state.joint_jacobian(joint))
+
+
+@pytest.mark.parametrize("base", ["fixed", "attitude"])
+@pytest.mark.parametrize("seed", range(3))
+def test_object_task_kernel_matches_the_per_joint_array_form(base: str, seed: int) -> None:
+    """mean_point_kinematics_kernel (data.J, data.dJ) against joint_jacobian / joint_motion."""
+    robot = Robot.paper(2, base)
+    state = _state(robot, seed)
+    task = ObjectTrajectoryTask(robot, range(15, 25), [-0.7, 3.4, 0.0], 0.0, 1.0, axes=(0, 1, 2))
+    mean_jacobian, mean_drift = task._mean_kinematics(state)
+    reference_jacobian, reference_drift = task.reference_kinematics(state)
+    assert np.abs(reference_drift).max() > 1e-3  # a moving state: the drift is checked
+    np.testing.assert_allclose(mean_jacobian, reference_jacobian, rtol=0.0, atol=TOLERANCE)
+    np.testing.assert_allclose(mean_drift, reference_drift, rtol=0.0, atol=TOLERANCE)
+    np.testing.assert_allclose(
+        task.compute_jacobian(state)[:, : robot.nv], reference_jacobian, atol=TOLERANCE
+    )
+    np.testing.assert_allclose(task.compute_drift(state), reference_drift, atol=TOLERANCE)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_unit_rows_kernel_matches_the_array_form(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    M = rng.normal(scale=10.0 ** rng.uniform(-3, 3, size=(40, 1)), size=(40, 27))
+    M[5] = 0.0  # a padded row stays zero
+    lower, upper = rng.normal(size=40), rng.normal(size=40)
+    upper[3] = np.inf
+    C, low, up = _unit_rows(M, lower, upper)
+    norms = np.sqrt(np.einsum("ij,ij->i", M, M))
+    scale = np.where(norms > 0.0, norms, 1.0)
+    np.testing.assert_allclose(C, M / scale[:, None], rtol=0.0, atol=TOLERANCE)
+    np.testing.assert_allclose(low, lower / scale, rtol=TOLERANCE, atol=0.0)
+    np.testing.assert_allclose(up, upper / scale, rtol=TOLERANCE, atol=0.0)
+    assert not C[5].any() and up[3] == np.inf
+    np.testing.assert_allclose(np.linalg.norm(np.delete(C, 5, axis=0), axis=1), 1.0, atol=1e-14)
+
+
+class _LevelInputs:
+    """The fields of the cascade's tick inputs that ``_level_rows`` reads."""
+
+    def __init__(self, equalities: list, inequalities: list) -> None:
+        self.equalities, self.inequalities = equalities, inequalities
+
+
+def _unit(rng: np.random.Generator, m: int, n: int) -> np.ndarray:
+    M = rng.normal(scale=10.0 ** rng.uniform(-2, 2, size=(m, 1)), size=(m, n))
+    return _unit_rows(M)[0]
+
+
+@pytest.mark.parametrize("through", [False, True])
+@pytest.mark.parametrize("seed", range(3))
+def test_level_fill_kernel_matches_the_array_fill(through: bool, seed: int) -> None:
+    """LevelBuffer.fill_level (one compiled call) against LevelBuffer.fill (numpy blocks)."""
+    rng = np.random.default_rng(seed)
+    n_x, m_soft = 27, 4
+    E = _unit(rng, 3, n_x)
+    e = rng.normal(size=3)
+    C = _unit(rng, 30, n_x)
+    lower, upper = rng.normal(size=30) - 1.0, rng.normal(size=30) + 1.0
+    lower[2], upper[4] = -np.inf, np.inf  # one-sided rows
+    locks = [_unit(rng, 6, n_x)] if through else []
+    soft_G = _unit(rng, 2, n_x)
+    locked_soft = [(soft_G, rng.normal(size=2))] if through else []
+    objective = (rng.normal(size=(6, n_x)), rng.normal(size=6))
+    soft = (rng.normal(size=(m_soft, n_x)), rng.normal(size=m_soft))
+    soft[1][1] = np.inf  # an inactive soft row
+    x = rng.normal(size=n_x) if through else np.zeros(n_x)
+    epsilon = 10.0 ** rng.uniform(-5, -3, size=n_x)
+    inputs = _LevelInputs([(E, e)], [(C, lower, upper)])
+    hard_eq, hard_in, lock_pairs, soft_locks = _level_rows(
+        inputs, x if through else None, locks, locked_soft
+    )
+    n_eq, n_in = 3 + 6 + 2, 30 + 2 + m_soft + 3  # a few padded rows of each kind
+    reference = LevelBuffer(n_x, n_eq, n_in, m_soft + 1, 1).fill(
+        objective,
+        [*hard_eq, *lock_pairs],
+        [*hard_in, *soft_locks],
+        soft,
+        (),
+        epsilon,
+        2.5,
+        1e4,
+        normalized=True,
+    )
+    buffer = LevelBuffer(n_x, n_eq, n_in, m_soft + 1, 1)
+    buffer.flat[:] = rng.normal(size=buffer.flat.size)  # stale values are overwritten
+    empty = np.zeros((0, n_x))
+    problem = buffer.fill_level(
+        objective,
+        (E, e),
+        (C, lower, upper),
+        locks[0] if through else empty,
+        locked_soft[0] if through else (empty, np.zeros(0)),
+        soft,
+        x,
+        through,
+        epsilon,
+        2.5,
+        lambda: [],
+    )
+    for name, ours, theirs in zip("HgAbClu", problem[:7], reference[:7], strict=True):
+        np.testing.assert_allclose(ours, theirs, rtol=TOLERANCE, atol=TOLERANCE, err_msg=name)
+
+
+def test_level_fill_kernel_keeps_a_nan_for_the_finiteness_check() -> None:
+    n_x = 5
+    buffer = LevelBuffer(n_x, 2, 3, 1, 0)
+    empty, none = np.zeros((0, n_x)), np.zeros(0)
+    rows = np.eye(n_x)[:3]
+    with pytest.raises(QPInputError, match="lower"):
+        buffer.fill_level(
+            (np.eye(n_x), np.zeros(n_x)),
+            (empty, none),
+            (rows, np.array([0.0, np.nan, -1.0]), np.ones(3)),
+            empty,
+            (empty, none),
+            (empty, none),
+            np.ones(n_x),
+            True,
+            np.full(n_x, 1e-4),
+            1.0,
+            lambda: [
+                ("inequalities[0]", (rows, np.array([0.0, np.nan, -1.0]), np.ones(3)), "rows")
+            ],
+        )
+
+
+@pytest.mark.parametrize("base", ["fixed", "attitude"])
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("relative_links", [None, range(15, 25)])
+def test_force_task_kernel_matches_the_per_joint_array_form(
+    base: str, seed: int, relative_links: range | None
+) -> None:
+    """contact_kinematics_kernel against reference_contact and point_jacobian / _drift.
+
+    The contact geometry and the projected kinematics come from one compiled call.
+    """
+    robot = Robot.paper(2, base)
+    state = _state(robot, seed)
+    truss = Cylinder("truss", 0.25, 3.0, (-0.3, 1.7, 0.0), (0.0, 0.0, 1.0))
+    task = ContactForceTask(
+        robot, 24, truss, ForceSchedule(initial=10.0), 400.0, 5000.0, relative_links=relative_links
+    )
+    row, rate, drift = task._normal_kinematics(state)
+    joint, point, direction = task.contact(state)
+    reference_joint, reference_point, reference_direction = task.reference_contact(state)
+    assert joint == reference_joint
+    np.testing.assert_allclose(point, reference_point, rtol=0.0, atol=TOLERANCE)
+    np.testing.assert_allclose(direction, reference_direction, rtol=0.0, atol=TOLERANCE)
+    reference_row, reference_rate, reference_drift = task.reference_kinematics(state)
+    assert abs(reference_drift) > 1e-4 and abs(reference_rate) > 1e-4  # a moving state
+    np.testing.assert_allclose(row, reference_row, rtol=0.0, atol=TOLERANCE)
+    assert rate == pytest.approx(reference_rate, rel=0.0, abs=TOLERANCE)
+    assert drift == pytest.approx(reference_drift, rel=0.0, abs=TOLERANCE)
+
+
+def test_force_task_on_the_target_axis_takes_the_array_fallback() -> None:
+    """No direction on the target's axis: the kernel leaves it to reference_contact."""
+    robot = Robot.paper(2, "fixed")
+    state = _state(robot, 4)
+    starts, ends = state.link_axes()
+    middle = 0.5 * (starts[23] + ends[23])  # a target whose axis crosses link 24's axis
+    crossing = Cylinder("crossing", 0.05, 1.0, tuple(middle), (0.0, 0.0, 1.0))
+    task = ContactForceTask(robot, 24, crossing, ForceSchedule(initial=10.0), 400.0, 5000.0)
+    joint, point, direction = task.contact(state)
+    reference_joint, reference_point, reference_direction = task.reference_contact(state)
+    assert joint == reference_joint
+    np.testing.assert_array_equal(direction, reference_direction)
+    np.testing.assert_array_equal(point, reference_point)
+    assert np.linalg.norm(direction) == pytest.approx(1.0)
+    row, rate, drift = task._normal_kinematics(state)
+    reference_row, reference_rate, reference_drift = task.reference_kinematics(state)
+    np.testing.assert_allclose(row, reference_row, rtol=0.0, atol=TOLERANCE)
+    assert rate == pytest.approx(reference_rate, rel=0.0, abs=TOLERANCE)
+    assert drift == pytest.approx(reference_drift, rel=0.0, abs=TOLERANCE)
+
+
+def test_joint_motions_kernel_matches_joint_motion() -> None:
+    robot = Robot.paper(2, "attitude")
+    state = _state(robot, 7)
+    J, dJ, support = jacobian_rates(state)
+    np.testing.assert_array_equal(J, state.data.J)
+    joints = np.arange(robot.model.njoints, dtype=np.int64)
+    motions = np.empty((joints.size, 4, 3))
+    joint_motions_kernel(J, dJ, state.v, support, joints, motions)
+    for joint in joints:
+        np.testing.assert_allclose(
+            motions[joint], state.joint_motion(int(joint)), rtol=0.0, atol=TOLERANCE
+        )
+    state.update_state(robot.neutral(), np.ones(robot.nv))  # refreshed at the next update
+    J_next, _, _ = jacobian_rates(state)
+    np.testing.assert_array_equal(J_next, state.data.J)
