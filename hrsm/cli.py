@@ -430,7 +430,8 @@ def sweep(
             keys = plan.spec.swept_keys
             typer.echo(f"{spec}: {len(plan.points)} points, every one valid")
             for point in plan.points:
-                values = ", ".join(f"{key} = {point.overrides[key]!r}" for key in keys)
+                columns = point.columns()
+                values = ", ".join(f"{key} = {columns[key]!r}" for key in keys)
                 typer.echo(f"  {point.id}  seed {point.seed}  {values}")
             return
         result = run_sweep(spec, out, executor=executor, artifacts=artifacts, progress=not quiet)

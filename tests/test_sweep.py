@@ -169,6 +169,70 @@ def test_random_draws_are_seeded_and_shared_by_every_grid_combination() -> None:
     )
 
 
+def test_cases_are_the_outermost_loop_and_set_their_keys() -> None:
+    cases = [
+        {"name": "nominal"},
+        {"name": "moved", "obstacles[0].center": [-0.29, 1.68, 0.0], "reference.bumps[2].t1": 5.0},
+    ]
+    spec = parse_spec(
+        _spec(seeds=[1, 2], grid={"controller.impedance": [True, False]}, cases=cases)
+    )
+    assert spec.swept_keys == ("case", "controller.impedance")
+    plan = expand(spec)
+    assert [(p.case, p.overrides.get("controller.impedance"), p.seed) for p in plan.points] == [
+        (case, flag, seed)
+        for case in ("nominal", "moved")
+        for flag in (True, False)
+        for seed in (1, 2)
+    ]
+    moved = tomllib.loads(plan.points[5].scenario_toml)
+    assert moved["obstacles"][0]["center"] == [-0.29, 1.68, 0.0]
+    assert moved["reference"]["bumps"][2]["t1"] == 5.0
+    nominal = tomllib.loads(plan.points[0].scenario_toml)
+    assert nominal["obstacles"][0]["center"] == SCENARIO1["obstacles"][0]["center"]
+    assert plan.points[5].record()["case"] == "moved"
+    assert plan.points[5].columns()["case"] == "moved"
+    assert "case" not in expand(parse_spec(_spec())).points[0].record()
+    derived = expand(parse_spec(_spec(cases=cases, grid={"controller.impedance": [True, False]})))
+    seeds = [p.seed for p in derived.points]
+    assert seeds[:2] == seeds[2:] == [derived_seed(1, 0), derived_seed(1, 1)]  # common numbers
+
+
+@pytest.mark.parametrize(
+    ("cases", "key"),
+    [
+        ({"name": "x"}, "cases"),
+        ([], "cases"),
+        ([{"obstacles[0].radius": 0.2}], "cases[0].name"),
+        ([{"name": "a"}, {"name": "a"}], "cases[1].name"),
+        ([{"name": "a", "controller.impedance": False}], "cases[0].controller.impedance"),
+        ([{"name": "a", "simulation.seed": 3}], "cases[0].simulation.seed"),
+        ([{"name": "a", "simulation.duration": 3.0}], "cases[0].simulation.duration"),
+    ],
+)
+def test_bad_cases_name_the_key(cases: object, key: str) -> None:
+    with pytest.raises(SpecError) as caught:
+        parse_spec(_spec(grid={"controller.impedance": [True]}, cases=cases))
+    assert caught.value.key == key
+
+
+def test_a_case_with_a_bad_value_names_its_key() -> None:
+    cases = [{"name": "thin", "obstacles[0].radius": -0.1}]
+    with pytest.raises(ScenarioError) as caught:
+        plan_sweep(_spec(cases=cases))
+    assert caught.value.key == "obstacles[0].radius"
+
+
+def test_cases_give_results_a_case_column(tmp_path: Path) -> None:
+    spec = _spec(duration=0.02, cases=[{"name": "a"}, {"name": "b", "obstacles[0].radius": 0.24}])
+    result = run_sweep(spec, tmp_path / "out", executor="serial", progress=False)
+    assert [row["case"] for row in result.rows] == ["a", "b"]
+    header = (tmp_path / "out" / "results.csv").read_text().splitlines()[0].split(",")
+    assert header[:2] == ["point", "case"]
+    point = json.loads((tmp_path / "out" / "points" / "0001" / "point.json").read_text())
+    assert point["case"] == "b"
+
+
 # validation before anything runs
 
 

@@ -526,3 +526,36 @@ def test_every_trial_runs_on_every_seed(folder: Path) -> None:
             for run in runs
         ]
         assert row["objective"] == pytest.approx(max(scores), rel=1e-12)
+
+
+def test_every_trial_runs_every_case_and_best_toml_names_the_first(folder: Path) -> None:
+    cases = [{"name": "nominal"}, {"name": "slow", "reference.bumps[0].t1": 4.0}]
+    spec = _write(folder, "cases.toml", _spec(trials=2, seeds=[3], cases=cases))
+    result = run_study(spec, folder / "cases", executor="serial", progress=False)
+    baseline = result.study.user_attrs["baseline"]
+    assert [(run["case"], run["seed"]) for run in baseline["runs"]] == [("nominal", 3), ("slow", 3)]
+    names = ("ee_position_rmse_m", "ee_velocity_rmse_mps")
+    scales = baseline["scales"]
+    for name in names:  # one normaliser per metric: the mean over every baseline run
+        values = [run["metrics"][name] for run in baseline["runs"]]
+        assert scales[name] == pytest.approx(abs(sum(values) / 2), rel=1e-12)
+    for trial, row in zip(result.study.trials, result.rows, strict=True):
+        runs = trial.user_attrs["runs"]
+        assert [run["case"] for run in runs] == ["nominal", "slow"]
+        assert runs[0]["metrics"] != runs[1]["metrics"]  # the cases ran different plans
+        scores = [
+            run["metrics"][names[0]] / scales[names[0]]
+            + 0.5 * run["metrics"][names[1]] / scales[names[1]]
+            for run in runs
+        ]
+        assert row["objective"] == pytest.approx(sum(scores) / 2, rel=1e-12)
+    best = (folder / "cases" / "best.toml").read_text(encoding="utf-8")
+    assert "case 'nominal' (the first)" in best
+    assert tomllib.loads(best)["reference"]["bumps"][0]["t1"] == 3.0  # the file's, not 'slow'
+
+
+def test_a_case_may_not_set_a_tuned_key(folder: Path) -> None:
+    cases = [{"name": "a", KP: 12.0}]
+    with pytest.raises(SpecError) as caught:
+        parse_tune_spec(_spec(cases=cases), "study.toml", folder)
+    assert caught.value.key.endswith(KP)

@@ -4,6 +4,8 @@ Key names and units are fixed (SI); a metric that does not apply to a run is ``N
 
     contact_transitions          make + break events on the impedance links over the run
     peak_normal_force_N          largest (unfiltered) normal force on the force link
+    peak_normal_force_any_link_N largest (unfiltered) normal force on any link
+    force_link_first_contact_s   first time the force link touches anything (None: never)
     force_phases                 per F_d phase: t0, t1, target_N, and mean_N, rmse_N of the
                                  force link's normal force over the phase's last 5 s
     ee_position_rmse_m           tip position error against its reference, tracking phase
@@ -46,6 +48,8 @@ __all__ = [
 METRIC_KEYS = (
     "contact_transitions",
     "peak_normal_force_N",
+    "peak_normal_force_any_link_N",
+    "force_link_first_contact_s",
     "force_phases",
     "ee_position_rmse_m",
     "ee_velocity_rmse_mps",
@@ -179,6 +183,10 @@ def compute_metrics(
         )
         force = log["link_normal_force"][:, spec.force_link - 1]
         metrics["peak_normal_force_N"] = float(force.max()) if force.size else 0.0
+        every = log["link_normal_force"]
+        metrics["peak_normal_force_any_link_N"] = float(every.max()) if every.size else 0.0
+        touching = np.flatnonzero(log["link_in_contact"][:, spec.force_link - 1])
+        metrics["force_link_first_contact_s"] = float(time[touching[0]]) if touching.size else None
         phases = []
         for phase in spec.force_phases:
             end = min(phase.t1, float(time[-1]))

@@ -243,7 +243,7 @@ def run_sweep(
         rows.append(
             make_row(
                 point.id,
-                point.overrides,
+                point.columns(),
                 parsed.swept_keys,
                 point.seed,
                 status,

@@ -123,6 +123,7 @@ def write_point(
     _write_bytes(folder / "scenario.toml", scenario_toml.encode("utf-8"))
     info = {
         "point": outcome.point,
+        **({"case": record["case"]} if "case" in record else {}),
         "overrides": record["overrides"],
         "seed": record["seed"],
         "status": outcome.status,

@@ -13,11 +13,22 @@ A spec names a scenario and the scenario keys to vary::
     n = 20
     seed = 3
     "object.mass" = { dist = "normal", mean = 100.0, std = 10.0 }
+    [[cases]]                         # optional: named sets of overrides (conditions)
+    name = "nominal"
+    [[cases]]
+    name = "truss_2cm_off"
+    "obstacles[0].center" = [-0.29, 1.68, 0.0]
 
 Choices the issue leaves open, made here:
 
 * **Grid and random combine as a product**: every grid combination is run with the same n
   draws (common random numbers), so two grid values are compared on the same draws.
+* **Cases** are conditions that no single key describes (a moved target *and* a shorter
+  plan): each ``[[cases]]`` table is a ``name`` and the scenario keys it sets. Cases are the
+  outermost loop of the product (case × grid × draws × seeds); a key may be set by cases or
+  swept by grid/random, not both; ``results.csv`` gains a ``case`` column (the name), and
+  ``points.jsonl`` records it beside the overrides. Derived seeds restart in every case
+  (point k of each case gets the same one), so cases are compared on the same noise.
 * **Draw order**: one ``numpy.random.default_rng(random.seed)`` draws the n values of each
   random key in the order the keys appear in the spec.
 * **Derived seeds**: without ``seeds``, point k (in grid x draw order) runs with seed
@@ -42,7 +53,7 @@ import itertools
 import math
 import os
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -75,7 +86,16 @@ DISTRIBUTIONS: dict[str, tuple[str, ...]] = {
     "choice": ("values",),
 }
 
-_TOP_KEYS = ("scenario", "duration", "controller", "seeds", "seed", "grid", "random")
+_TOP_KEYS = (
+    "scenario",
+    "duration",
+    "controller",
+    "seeds",
+    "seed",
+    "grid",
+    "random",
+    "cases",
+)
 #: Keys the spec sets through its own fields; sweeping them directly would be ambiguous.
 _RESERVED = {"simulation.seed": "seeds (or seed)"}
 
@@ -118,6 +138,7 @@ class SweepSpec:
         random_n: Number of random draws (0 without ``[random]``).
         random_seed: Seed of the draws.
         random: Random key -> its distribution, in spec order.
+        cases: (name, scenario key -> value) of each ``[[cases]]`` table, in spec order.
     """
 
     source: str
@@ -132,11 +153,12 @@ class SweepSpec:
     random_n: int = 0
     random_seed: int = 0
     random: Mapping[str, Distribution] = field(default_factory=dict)
+    cases: tuple[tuple[str, Mapping[str, Any]], ...] = ()
 
     @property
     def swept_keys(self) -> tuple[str, ...]:
-        """Grid keys then random keys: the columns of ``results.csv`` after ``point``."""
-        return (*self.grid, *self.random)
+        """``case`` (with cases), grid keys, random keys: results.csv's columns after ``point``."""
+        return ("case", *self.grid, *self.random) if self.cases else (*self.grid, *self.random)
 
 
 @dataclass(frozen=True)
@@ -150,6 +172,7 @@ class PointPlan:
         seed: The run's seed.
         scenario_toml: The point's whole scenario file (overrides, duration, controller and
             seed applied), already validated.
+        case: The ``[[cases]]`` name of the point, or None for a spec without cases.
     """
 
     index: int
@@ -157,16 +180,22 @@ class PointPlan:
     overrides: Mapping[str, Any]
     seed: int
     scenario_toml: str
+    case: str | None = None
 
     def record(self) -> dict[str, Any]:
         """The point's line of ``points.jsonl``."""
         digest = hashlib.sha256(self.scenario_toml.encode("utf-8")).hexdigest()
-        return {
-            "point": self.id,
-            "overrides": dict(self.overrides),
-            "seed": self.seed,
-            "scenario_sha256": digest,
-        }
+        record: dict[str, Any] = {"point": self.id}
+        if self.case is not None:
+            record["case"] = self.case
+        record.update(
+            {"overrides": dict(self.overrides), "seed": self.seed, "scenario_sha256": digest}
+        )
+        return record
+
+    def columns(self) -> dict[str, Any]:
+        """The swept values of ``results.csv``'s row: ``case`` (if any) and the overrides."""
+        return dict(self.overrides) if self.case is None else {"case": self.case, **self.overrides}
 
 
 @dataclass(frozen=True)
@@ -305,8 +334,13 @@ def parse_spec(
             random[key] = _distribution(source, key, value)
         if not random:
             raise SpecError(source, "random", "no key to draw (only n and seed)")
-    for key in (*grid, *random):
-        section = "grid" if key in grid else "random"
+    cases = _cases(source, data.get("cases"), (*grid, *random))
+    case_keys = [(f"cases[{i}]", key) for i, (_, keys) in enumerate(cases) for key in keys]
+    for section, key in [
+        *(("grid", k) for k in grid),
+        *(("random", k) for k in random),
+        *case_keys,
+    ]:
         if key == "simulation.duration" and duration is not None:
             raise SpecError(source, f"{section}.{key}", "swept and also set by duration")
         if key == "controller.kind" and controller is not None:
@@ -324,7 +358,33 @@ def parse_spec(
         random_n=n,
         random_seed=random_seed,
         random=random,
+        cases=cases,
     )
+
+
+def _cases(
+    source: str, data: object, swept: tuple[str, ...]
+) -> tuple[tuple[str, Mapping[str, Any]], ...]:
+    """The checked ``[[cases]]`` tables: (name, key -> value) each, in spec order."""
+    if data is None:
+        return ()
+    if not isinstance(data, list) or not data or not all(isinstance(c, dict) for c in data):
+        raise SpecError(source, "cases", "expected [[cases]] tables, each a name and its keys")
+    cases: list[tuple[str, Mapping[str, Any]]] = []
+    for index, table in enumerate(data):
+        where = f"cases[{index}]"
+        name = table.get("name")
+        if not isinstance(name, str) or not name.strip():
+            raise SpecError(source, f"{where}.name", f"{name!r}: expected a non-empty string")
+        if name in (other for other, _ in cases):
+            raise SpecError(source, f"{where}.name", f"{name!r}: a case of that name exists")
+        keys = {key: value for key, value in table.items() if key != "name"}
+        for key in keys:
+            _swept_key(source, where, key)
+            if key in swept:
+                raise SpecError(source, f"{where}.{key}", "is also swept; set it in one place")
+        cases.append((name, keys))
+    return tuple(cases)
 
 
 def load_spec(path: str | os.PathLike[str]) -> SweepSpec:
@@ -388,16 +448,18 @@ def expand(spec: SweepSpec) -> SweepPlan:
     rng = np.random.default_rng(spec.random_seed)
     columns = {key: dist.draw(rng, spec.random_n) for key, dist in spec.random.items()}
     draws = [{k: v[i] for k, v in columns.items()} for i in range(spec.random_n)] or [{}]
-    definitions: list[tuple[dict[str, Any], int]] = []
-    for combo_index, (combo, draw) in enumerate(itertools.product(combos, draws)):
-        overrides = {**dict(zip(spec.grid, combo, strict=True)), **draw}
-        if spec.seeds is None:
-            definitions.append((overrides, derived_seed(int(base_seed), combo_index)))
-        else:
-            definitions.extend((overrides, seed) for seed in spec.seeds)
+    cases: Sequence[tuple[str | None, Mapping[str, Any]]] = spec.cases or ((None, {}),)
+    definitions: list[tuple[str | None, dict[str, Any], int]] = []
+    for case, case_overrides in cases:  # derived seeds restart per case: common random numbers
+        for combo_index, (combo, draw) in enumerate(itertools.product(combos, draws)):
+            overrides = {**case_overrides, **dict(zip(spec.grid, combo, strict=True)), **draw}
+            if spec.seeds is None:
+                definitions.append((case, overrides, derived_seed(int(base_seed), combo_index)))
+            else:
+                definitions.extend((case, overrides, seed) for seed in spec.seeds)
     width = max(4, len(str(len(definitions) - 1)))
     points = []
-    for index, (overrides, seed) in enumerate(definitions):
+    for index, (case, overrides, seed) in enumerate(definitions):
         point_id = f"{index:0{width}d}"
         where = f"{spec.source} point {point_id}"
         data = apply_overrides(base, overrides, where)
@@ -407,5 +469,5 @@ def expand(spec: SweepSpec) -> SweepPlan:
             parse_scenario(text, where)
         except ScenarioError as error:
             raise _name_override(error, overrides) from None
-        points.append(PointPlan(index, point_id, overrides, seed, text))
+        points.append(PointPlan(index, point_id, overrides, seed, text, case))
     return SweepPlan(spec, tuple(points))

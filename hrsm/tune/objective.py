@@ -6,8 +6,11 @@ seeds) and a trial's metric ``m_i,s`` on seed ``s``, the trial's objective on th
     J_s = Σ_i w_i · m_i,s / |b_i|
 
 and the trial's objective is ``mean_s J_s`` (``aggregate = "mean"``) or ``max_s J_s``
-(``"worst"``); it is minimised. The baseline itself scores ``Σ_i w_i`` (sign aside), so an
-objective below that beats the baseline. Choices made here:
+(``"worst"``); it is minimised. With ``[[cases]]``, s runs over every (case, seed) run and
+``b_i`` is the baseline's mean over all of its runs (one normaliser per metric, so a case
+with larger forces weighs more: the objective is then the trial's total over the
+conditions relative to the baseline's total). The baseline itself scores ``Σ_i w_i`` (sign
+aside), so an objective below that beats the baseline. Choices made here:
 
 * The metric columns of ``trials.csv`` hold the mean over seeds (``mean``) or the worst
   seed's values (``worst``), so that the objective is the same formula of the columns.
@@ -49,6 +52,7 @@ class RunMetrics:
         metrics: The spec's metrics (None where the run has no number), or None if failed.
         error: The divergence or the error, or None.
         worker: Where it ran.
+        case: The spec's ``[[cases]]`` name of the run, or None without cases.
     """
 
     seed: int
@@ -56,11 +60,18 @@ class RunMetrics:
     metrics: Mapping[str, float | None] | None
     error: str | None = None
     worker: str = ""
+    case: str | None = None
+
+    @property
+    def label(self) -> str:
+        """``seed 3`` or ``case nominal, seed 3``, for messages."""
+        return f"seed {self.seed}" if self.case is None else f"case {self.case}, seed {self.seed}"
 
     def record(self) -> dict[str, Any]:
         """JSON-able form (stored with the trial in the journal)."""
         metrics = None if self.metrics is None else dict(self.metrics)
         return {
+            **({} if self.case is None else {"case": self.case}),
             "seed": self.seed,
             "status": self.status,
             "metrics": metrics,
@@ -127,7 +138,7 @@ def baseline_scales(
         if run.status != "completed":
             raise TuneError(
                 spec.source,
-                f"the baseline run (seed {run.seed}) {run.status}: {run.error}; the objective "
+                f"the baseline run ({run.label}) {run.status}: {run.error}; the objective "
                 "is normalised by it (change [baseline], duration or the scenario)",
             )
     scales = {}
@@ -165,14 +176,14 @@ def evaluate(spec: TuneSpec, scales: Mapping[str, float], runs: Sequence[RunMetr
     if status == "failed":
         return Evaluation(status, empty, None, {}, error, tuple(runs))
     missing = [
-        (run.seed, name)
+        (run.label, name)
         for run in runs
         for name in spec.metrics
         if run.metrics is None or run.metrics.get(name) is None
     ]
     if missing:
-        seed, name = missing[0]
-        problem = f"{name} has no finite value on seed {seed}" + (f" ({error})" if error else "")
+        where, name = missing[0]
+        problem = f"{name} has no finite value on {where}" + (f" ({error})" if error else "")
         return Evaluation(status, empty, None, {}, problem, tuple(runs))
     values = [{name: float(run.metrics[name]) for name in spec.metrics} for run in runs]  # type: ignore[index, arg-type]
     scores = [

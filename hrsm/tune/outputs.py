@@ -102,7 +102,7 @@ def best_scenario(spec: TuneSpec, best: Mapping[str, Any], journal: Path) -> str
         f"# Scenario {where}, sampler {spec.sampler} (seed {spec.seed}), seeds "
         f"{list(spec.seeds)} ({spec.aggregate}),",
         f"# tuned with duration {duration}; this file runs trial {best['number']} on seed "
-        f"{plan.seed}.",
+        f"{plan.seed}" + ("." if plan.case is None else f", case {plan.case!r} (the first)."),
         "# Tuned values:",
         *(f"#   {key} = {value!r}" for key, value in params.items()),
         "",

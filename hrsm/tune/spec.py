@@ -10,7 +10,7 @@ A spec names a scenario, the gains to tune and what to minimise::
     seed = 1                          # the sampler's seed
     sampler = "tpe"                   # tpe | gp | random
     seeds = [1, 2]                    # optional: noise seeds every trial (and the baseline) runs
-    aggregate = "mean"                # mean | worst over the seeds
+    aggregate = "mean"                # mean | worst over the runs (cases x seeds)
     [space]                           # dotted scenario keys, as in hrsm sweep
     "controller.segments[0].impedance.inertia" = { low = 0.1, high = 400.0, log = true }
     [objective]                       # metric = weight; minimised, see hrsm.tune.objective
@@ -20,6 +20,11 @@ A spec names a scenario, the gains to tune and what to minimise::
     status = "completed"
     [baseline]                        # optional: overrides of the run the metrics are divided by
     "controller.impedance" = false
+    [[cases]]                         # optional: conditions every trial runs (as in hrsm sweep)
+    name = "nominal"
+    [[cases]]
+    name = "truss_2cm_off"
+    "obstacles[0].center" = [-0.29, 1.68, 0.0]
 
 Choices the issue leaves open, made here:
 
@@ -29,6 +34,10 @@ Choices the issue leaves open, made here:
 * A ``[space]`` range may add ``int = true`` (integer values, ``suggest_int``) besides
   ``log``. ``low < high`` strictly; a ``log`` range needs ``low > 0``.
 * A negative objective weight maximises that metric (``grip_contact_fraction``, say).
+* ``[[cases]]`` (the sweep's, :mod:`hrsm.sweep.spec`): every trial and the baseline run
+  once per case and seed, and "the seeds" below read "the runs". Tuning on several
+  conditions is what keeps gains from fitting one plan; a case may not set a key that
+  ``[space]`` or ``[baseline]`` sets.
 
 Validation before anything runs, with the sweep's machinery (:mod:`hrsm.sweep.spec`): every
 space key is set to its ``low`` and then its ``high`` (the other keys at their ``low``) and
@@ -89,6 +98,7 @@ _TOP_KEYS = (
     "objective",
     "constraints",
     "baseline",
+    "cases",
 )
 _RANGE_KEYS = ("low", "high", "log", "int")
 
@@ -156,6 +166,7 @@ class TuneSpec:
         bounds: The metric constraints, in spec order.
         status: Run status every seed of a feasible trial must end with, or None.
         baseline: Overrides of the baseline run.
+        cases: (name, scenario key -> value) of each ``[[cases]]`` table, or empty.
     """
 
     source: str
@@ -176,6 +187,7 @@ class TuneSpec:
     bounds: tuple[Bound, ...] = ()
     status: str | None = None
     baseline: Mapping[str, Any] = field(default_factory=dict)
+    cases: tuple[tuple[str, Mapping[str, Any]], ...] = ()
 
     @property
     def metrics(self) -> tuple[str, ...]:
@@ -326,7 +338,7 @@ def _relabel(error: SpecError | ScenarioError, source: str, section: str) -> Exc
 
 
 def sweep_points(spec: TuneSpec, overrides: Mapping[str, Any], section: str) -> list[PointPlan]:
-    """The validated runs (one per seed) of ``overrides``, by :func:`hrsm.sweep.spec.expand`.
+    """The validated runs (case × seed) of ``overrides``, by :func:`hrsm.sweep.spec.expand`.
 
     Args:
         spec: The tuning spec.
@@ -344,6 +356,8 @@ def sweep_points(spec: TuneSpec, overrides: Mapping[str, Any], section: str) -> 
         data["controller"] = spec.controller
     if overrides:
         data["grid"] = {key: [value] for key, value in overrides.items()}
+    if spec.cases:
+        data["cases"] = [{"name": name, **keys} for name, keys in spec.cases]
     try:
         return list(expand(parse_spec(data, spec.source, spec.base_dir)).points)
     except (SpecError, ScenarioError) as error:
@@ -351,7 +365,7 @@ def sweep_points(spec: TuneSpec, overrides: Mapping[str, Any], section: str) -> 
 
 
 def trial_points(spec: TuneSpec, params: Mapping[str, Any]) -> list[PointPlan]:
-    """The runs of one trial: its parameters applied, one validated scenario per seed."""
+    """The runs of one trial: its parameters applied, one validated scenario per case × seed."""
     return sweep_points(spec, params, "space")
 
 
@@ -392,10 +406,11 @@ def parse_tune_spec(
             "[space] or [baseline])",
         )
     base_dir = base_dir or Path.cwd()
-    sweep_data = {k: data[k] for k in ("scenario", "duration", "controller", "seeds") if k in data}
+    sweep_keys = ("scenario", "duration", "controller", "seeds", "cases")
+    sweep_data = {k: data[k] for k in sweep_keys if k in data}
     if "scenario" not in data:
         raise SpecError(source, "scenario", "missing key")
-    sweep = parse_spec(sweep_data, source, base_dir)  # scenario, duration, controller, seeds
+    sweep = parse_spec(sweep_data, source, base_dir)  # scenario, duration, controller, seeds, cases
     seed = data.get("seed", 0)
     if not (_is_int(seed) and seed >= 0):
         raise SpecError(source, "seed", f"{seed!r}: expected an integer >= 0")
@@ -430,6 +445,7 @@ def parse_tune_spec(
         bounds=bounds,
         status=status,
         baseline=dict(baseline),
+        cases=sweep.cases,
     )
     sweep_points(spec, {}, "scenario")  # the scenario file itself, reported as for hrsm run
     if sweep.seeds is None:

@@ -159,13 +159,20 @@ def open_study(out: str | os.PathLike[str], spec: TuneSpec) -> Any:
     return study
 
 
-def _run_metrics(spec: TuneSpec, seed: int, outcome: PointOutcome | None) -> RunMetrics:
+def _job(prefix: str, plan: PointPlan) -> str:
+    """A run's job id: ``<prefix>-s<seed>``, or ``<prefix>-<case>-s<seed>`` with cases."""
+    return f"{prefix}-s{plan.seed}" if plan.case is None else f"{prefix}-{plan.case}-s{plan.seed}"
+
+
+def _run_metrics(spec: TuneSpec, plan: PointPlan, outcome: PointOutcome | None) -> RunMetrics:
     if outcome is None:
-        return RunMetrics(seed, "failed", None, "no outcome came back")
+        return RunMetrics(plan.seed, "failed", None, "no outcome came back", case=plan.case)
     metrics = None
     if outcome.metrics is not None:
         metrics = {name: metric_value(outcome.metrics, name) for name in spec.metrics}
-    return RunMetrics(seed, outcome.status, metrics, outcome.error, outcome.worker)
+    return RunMetrics(
+        plan.seed, outcome.status, metrics, outcome.error, outcome.worker, case=plan.case
+    )
 
 
 def _run_points(
@@ -189,9 +196,9 @@ def _baseline(study: Any, spec: TuneSpec, executor: Executor) -> dict[str, float
     if stored is not None:
         return dict(stored["scales"])
     plans = sweep_points(spec, spec.baseline, "baseline")
-    jobs = [(f"baseline-s{plan.seed}", plan) for plan in plans]
+    jobs = [(_job("baseline", plan), plan) for plan in plans]
     outcomes = _run_points(executor, jobs)
-    runs = [_run_metrics(spec, plan.seed, outcomes.get(point)) for point, plan in jobs]
+    runs = [_run_metrics(spec, plan, outcomes.get(point)) for point, plan in jobs]
     raw = [outcomes[point].metrics if point in outcomes else None for point, _ in jobs]
     scales = baseline_scales(spec, runs, raw)
     study.set_user_attr("baseline", {"scales": scales, "runs": [run.record() for run in runs]})
@@ -220,16 +227,16 @@ def _tell(study: Any, spec: TuneSpec, scales: Mapping[str, float], trial: Any, r
 def _run_batch(
     study: Any, spec: TuneSpec, scales: Mapping[str, float], executor: Executor, batch: list
 ) -> None:
-    """Run every trial of ``batch`` (trials × seeds at once), then tell them in order."""
-    jobs = []
-    for trial in batch:
-        for plan in trial_points(spec, trial.params):
-            jobs.append((f"t{trial.number:05d}-s{plan.seed}", plan))
+    """Run every trial of ``batch`` (trials × cases × seeds at once), then tell them in order."""
+    plans = {trial.number: trial_points(spec, trial.params) for trial in batch}
+    jobs = [
+        (_job(f"t{number:05d}", plan), plan) for number, points in plans.items() for plan in points
+    ]
     outcomes = _run_points(executor, jobs)
     for trial in sorted(batch, key=lambda t: t.number):
         runs = [
-            _run_metrics(spec, seed, outcomes.get(f"t{trial.number:05d}-s{seed}"))
-            for seed in spec.seeds
+            _run_metrics(spec, plan, outcomes.get(_job(f"t{trial.number:05d}", plan)))
+            for plan in plans[trial.number]
         ]
         _tell(study, spec, scales, trial, runs)
 
