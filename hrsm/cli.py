@@ -501,11 +501,23 @@ def study_impedance(
     out: Annotated[
         Path | None,
         typer.Option(
-            "--out", help="Study folder (default runs/study_impedance)", parser=_out_option
+            "--out",
+            help="Study folder (default runs/study_impedance_<scenario>_<preset>)",
+            parser=_out_option,
         ),
     ] = None,
+    scenario: Annotated[
+        str, typer.Option("--scenario", help="scenario1 | scenario2")
+    ] = "scenario1",
+    preset: Annotated[
+        str,
+        typer.Option(
+            "--preset",
+            help="full (the issue's grid) | reduced (what fits a few hours here) | quick",
+        ),
+    ] = "full",
     quick: Annotated[
-        bool, typer.Option("--quick", help="2 offsets x 2 seeds x 0.5 s per arm (a CI smoke run)")
+        bool, typer.Option("--quick", help="= --preset quick: a CI smoke run of every step")
     ] = False,
     workers: _Workers = None,
     scheduler: _Scheduler = None,
@@ -513,24 +525,37 @@ def study_impedance(
     serial: _Serial = False,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar")] = False,
 ) -> None:
-    """Scenario 1's three arms (position only, hybrid, hybrid + impedance) x truss offsets x seeds.
+    """What the impedance buys: 4 arms x conditions x seeds, the tuned arm tuned first.
 
-    One sweep per arm in DIR/<arm>/ (resumes), then DIR/study.md and DIR/cells.csv: mean and
-    95 % interval per cell. Exit codes: 0 done; 2 bad options.
+    Arms: (a) position only, (b) hybrid, (c) hybrid + impedance (paper gains), (d) the same
+    with gains tuned by hrsm tune on the training conditions. Sweeps in DIR/<arm>/ and the
+    tuning in DIR/tune/ resume; then DIR/study.md (verdict per paper claim, every cell's mean
+    and 95 % interval), cells.csv, verdicts.csv, figures/. Exit codes: 0 done; 2 bad options.
     """
+    from hrsm.errors import InvalidParameterError
     from hrsm.study import ImpedanceStudy, run_impedance_study
 
+    presets = {
+        "full": ImpedanceStudy.full,
+        "reduced": ImpedanceStudy.reduced,
+        "quick": ImpedanceStudy.quick,
+    }
+    chosen = "quick" if quick else preset
     try:
         executor = _executor_factory(
             "hrsm study impedance", serial, scheduler, scheduler_file, workers
         )
-        study = ImpedanceStudy.quick() if quick else ImpedanceStudy()
-        folder = out or Path("runs") / "study_impedance"
-        cells, path = run_impedance_study(folder, study, executor=executor, progress=not quiet)
+        if chosen not in presets:
+            raise InvalidParameterError("--preset", preset, f"one of {list(presets)}")
+        if scenario not in ("scenario1", "scenario2"):
+            raise InvalidParameterError("--scenario", scenario, "scenario1 or scenario2")
+        study = presets[chosen](scenario)
+        folder = out or Path("runs") / f"study_impedance_{scenario}_{chosen}"
+        result = run_impedance_study(folder, study, executor=executor, progress=not quiet)
     except HrsmError as error:
         _fail(error)
-    runs = sum(len(cell.statuses) for cell in cells)
-    typer.echo(f"{folder}: {len(cells)} cells, {runs} runs; wrote {path}")
+    runs = sum(len(cell.statuses) for cell in result.cells)
+    typer.echo(f"{folder}: {len(result.cells)} cells, {runs} runs; wrote {result.report}")
 
 
 if __name__ == "__main__":

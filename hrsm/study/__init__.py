@@ -1,17 +1,22 @@
-"""Studies built on the sweep engine (``hrsm study``): what the impedance buys (issue 19).
+"""Studies built on the sweep and tune engines (``hrsm study``): what the impedance buys.
 
-:mod:`hrsm.study.impedance` runs the three arms of the paper controller (position only,
-hybrid without impedance, hybrid with impedance) over target offsets and sensor-noise seeds
-through :func:`hrsm.sweep.run_sweep` and writes one markdown table of means and 95 %
-intervals per cell.
+:mod:`hrsm.study.conditions` defines the conditions (the target moved, a faster wrap, the
+object's mass), :mod:`hrsm.study.impedance` runs the arms (position only, hybrid, hybrid +
+impedance with the paper's and with tuned gains) over conditions and sensor-noise seeds
+through :func:`hrsm.sweep.run_sweep`, :mod:`hrsm.study.tuning` tunes the impedance with
+``hrsm tune`` on the training conditions, and :mod:`hrsm.study.report` writes the tables,
+figures and per-claim verdicts (issue 19).
 """
 
+from hrsm.study.conditions import Condition, planned_contact_normal, study_conditions
 from hrsm.study.impedance import (
     ARMS,
     STUDY_METRICS,
     ImpedanceStudy,
     StudyCell,
+    StudyResult,
     interval95,
+    mean_metrics,
     run_impedance_study,
     summarise,
 )
@@ -19,9 +24,14 @@ from hrsm.study.impedance import (
 __all__ = [
     "ARMS",
     "STUDY_METRICS",
+    "Condition",
     "ImpedanceStudy",
     "StudyCell",
+    "StudyResult",
     "interval95",
+    "mean_metrics",
+    "planned_contact_normal",
     "run_impedance_study",
+    "study_conditions",
     "summarise",
 ]

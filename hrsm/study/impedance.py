@@ -1,33 +1,33 @@
-"""The impedance study of issue 19: three arms × target offsets × seeds on scenario 1.
+"""The impedance study of issue 19: arms × conditions × sensor-noise seeds, and a tuned arm.
 
-Arms (scenario overrides of the paper controller):
+Arms (scenario overrides of the paper controller, :data:`ARMS`):
 
 * ``position_only`` (a): ``controller.force_control = false``, the segments' PD through
   P = I: no force law, no impedance.
 * ``hybrid`` (b): ``controller.impedance = false``, eq. (33) throughout (``--no-impedance``).
-* ``impedance`` (c): ``controller.impedance = true``, eq. (34) from the first contact.
+* ``impedance`` (c): ``controller.impedance = true``, eq. (34) from the first contact, with
+  the paper's gains.
+* ``tuned`` (d): as (c) with the gains :mod:`hrsm.study.tuning` found with ``hrsm tune`` on
+  the training conditions (:mod:`hrsm.study.conditions`), evaluated on all of them.
 
 Every arm runs with the bounded approach of ``force.approach_speed`` (:data:`APPROACH`):
-without it the force link never finds a truss moved away from the plan (0 N for the whole
-run at +2 cm), so (b) and (c) would compare nothing there; arm (a) has no force law, so it
-ignores it.
+without it the force link never finds a target moved away from the plan (0 N for the whole
+run at +2 cm), so (b)-(d) would compare nothing there; arm (a) has no force law and ignores
+it.
 
-Target error: the truss centre moved by ``offset`` [m] along :data:`TRUSS_NORMAL`, the unit
-vector from the truss centre to link 14's planned midpoint at the end of the wrap (joints
-7-14 at 37.22°, joint 6 at 0°, the tail lifted; computed with
-``Robot.link_transforms_world``): a positive offset moves the truss away from link 14 (a
-gap the plan does not close), a negative one into it (the plan pushes into it). At −3 cm
-the truss overlaps link 6's initial pose by 5.8 mm, so the run starts with a contact impulse
-(about 1200 N at t = 0, measured); the peak metrics of that cell include it.
-
-Each arm is one sweep (``<out>/<arm>/``, resumable, on any of the sweep's executors) over
-``obstacles[0].center`` and the seeds; ``<out>/study.md`` is the table of every cell's mean
-and 95 % interval (Student's t over the seeds) of :data:`STUDY_METRICS`, and
-``<out>/cells.csv`` the same numbers.
+Runs: per arm, one sweep over the conditions (``[[cases]]``) × :attr:`ImpedanceStudy.seeds`
+in ``<out>/<arm>/grid/`` and one over the nominal condition × the further
+:attr:`ImpedanceStudy.headline_seeds` in ``<out>/<arm>/headline/``; both resume. Arm (a)
+reads no sensor, so its runs do not depend on the seed: it runs the first two seeds only
+(the table shows they agree). Outputs: ``study.md`` (every cell's mean and 95 % interval,
+Student's t over the seeds, and the per-claim verdicts), ``cells.csv``, ``verdicts.csv``
+and ``figures/*.png`` (:mod:`hrsm.study.report`).
 """
 
 from __future__ import annotations
 
+import contextlib
+import json
 import math
 import os
 import tomllib
@@ -41,101 +41,235 @@ import tomli_w
 
 from hrsm.errors import InvalidParameterError
 from hrsm.scenarios.loader import packaged_scenario_path
+from hrsm.study.conditions import S1_APPROACH_SPEED, S1_WRAP_END, Condition, study_conditions
 from hrsm.sweep import apply_overrides, run_sweep
 
 __all__ = [
     "APPROACH",
     "ARMS",
+    "ARM_LABELS",
+    "SCENARIOS",
     "STUDY_METRICS",
-    "TRUSS_NORMAL",
     "ImpedanceStudy",
     "StudyCell",
+    "StudyResult",
     "interval95",
+    "mean_metrics",
     "run_impedance_study",
     "summarise",
 ]
 
-#: The arms and their scenario overrides (module docstring).
+#: The arms and their scenario overrides (module docstring); ``tuned`` adds the tuned gains.
 ARMS: dict[str, dict[str, Any]] = {
     "position_only": {"controller.force_control": False},
     "hybrid": {"controller.impedance": False},
     "impedance": {"controller.impedance": True},
+    "tuned": {"controller.impedance": True},
 }
 
-#: The bounded approach every arm runs with: 2 cm/s from 8 s (the end of the planned wrap),
-#: so a plan that runs into the truss makes contact as before and one that stops short is
-#: completed at 2 cm/s.
-APPROACH: dict[str, Any] = {
-    "controller.segments[0].force.approach_speed": 0.02,
-    "controller.segments[0].force.approach_start": 8.0,
+#: How the report names the arms.
+ARM_LABELS = {
+    "position_only": "(a) position only",
+    "hybrid": "(b) hybrid, no impedance",
+    "impedance": "(c) hybrid + impedance, paper gains",
+    "tuned": "(d) hybrid + impedance, tuned gains",
 }
 
-#: Truss centre → link 14's planned midpoint, unit, world (module docstring).
-TRUSS_NORMAL = (0.47323038, -0.88093871, 0.0)
+#: Arms whose runs do not depend on the noise seed (no sensor read): two seeds suffice.
+SEED_FREE_ARMS = ("position_only",)
 
-#: (column of results.csv, label, scale to the table's unit).
-STUDY_METRICS: tuple[tuple[str, str, float], ...] = (
-    ("contact_transitions", "transitions (links 6-15)", 1.0),
-    ("peak_normal_force_N", "peak link-14 force [N]", 1.0),
-    ("force_phases[0].mean_N", "link-14 mean force, last 5 s [N]", 1.0),
-    ("force_phases[0].rmse_N", "link-14 RMSE to F_d [N]", 1.0),
-    ("max_penetration_m", "max penetration [mm]", 1000.0),
-)
+#: The bounded approach of every arm, per scenario: scenario 1 2 cm/s from 8 s (the end of
+#: the planned wrap), so a plan that reaches the truss makes contact as before and one that
+#: stops short is completed at 2 cm/s; scenario 2 2 cm/s from 5 s (its wrap's end).
+APPROACH: dict[str, dict[str, Any]] = {
+    "scenario1": {
+        "controller.segments[0].force.approach_speed": S1_APPROACH_SPEED,
+        "controller.segments[0].force.approach_start": S1_WRAP_END,
+    },
+    "scenario2": {
+        "controller.segments[0].force.approach_speed": 0.02,
+        "controller.segments[0].force.approach_start": 5.0,
+    },
+}
+
+#: The scenarios a study can run.
+SCENARIOS = tuple(APPROACH)
+
+#: (metrics.json path, label, scale to the table's unit), per scenario (issue 19's metrics).
+STUDY_METRICS: dict[str, tuple[tuple[str, str, float], ...]] = {
+    "scenario1": (
+        ("contact_transitions", "transitions (links 6-15)", 1.0),
+        ("peak_normal_force_N", "peak link-14 force [N]", 1.0),
+        ("peak_normal_force_any_link_N", "peak force, any link [N]", 1.0),
+        ("force_phases[0].mean_N", "link-14 mean, last 5 s [N]", 1.0),
+        ("force_phases[0].rmse_N", "link-14 RMSE to F_d, last 5 s [N]", 1.0),
+        ("force_link_first_contact_s", "link-14 first contact [s]", 1.0),
+        ("ee_position_rmse_m", "tip position RMSE [mm]", 1000.0),
+        ("ee_velocity_rmse_mps", "tip velocity RMSE [mm/s]", 1000.0),
+        ("max_penetration_m", "max penetration [mm]", 1000.0),
+    ),
+    "scenario2": (
+        ("contact_transitions", "transitions (links 14-24)", 1.0),
+        ("peak_normal_force_N", "peak link-24 force [N]", 1.0),
+        ("peak_normal_force_any_link_N", "peak force, any link [N]", 1.0),
+        ("force_phases[1].mean_N", "link-24 mean, 5-10 s [N]", 1.0),
+        ("force_phases[1].rmse_N", "link-24 RMSE to F_d, 5-10 s [N]", 1.0),
+        ("force_link_first_contact_s", "link-24 first contact [s]", 1.0),
+        ("grip_contact_fraction", "grip fraction after 8 s", 1.0),
+        ("object_position_error_max_m", "object error, max [mm]", 1000.0),
+        ("max_penetration_m", "max penetration [mm]", 1000.0),
+    ),
+}
+
+
+def _scenario_data(scenario: str) -> dict[str, Any]:
+    return tomllib.loads(packaged_scenario_path(scenario).read_text(encoding="utf-8"))
 
 
 @dataclass(frozen=True)
 class ImpedanceStudy:
-    """What the study runs.
+    """What the study runs (the presets: :meth:`full`, :meth:`reduced`, :meth:`quick`).
 
     Attributes:
-        offsets: Truss-centre offsets along :data:`TRUSS_NORMAL` [m].
-        seeds: Sensor-noise seeds, every cell runs once per seed.
-        duration: Simulated time per run [s]; the contact happens within about 10 s.
+        scenario: ``"scenario1"`` or ``"scenario2"``.
+        conditions: Names of :func:`hrsm.study.conditions.study_conditions` to run (the
+            nominal first); None: all of them.
+        seeds: Sensor-noise seeds of every cell.
+        headline_seeds: Further seeds of the nominal condition (the headline cells).
+        duration: Simulated time per run [s]: scenario 1's contacts and the settling on
+            F_d happen within 12 s; scenario 2's grip is judged over 5-10 s.
         arms: Names of :data:`ARMS` to run.
+        trials: Tuning trials of the tuned arm (:mod:`hrsm.study.tuning`).
+        tuning_seeds: Seeds every tuning trial runs on each training condition.
+        tuning_objective: (metric, weight) of the tuning's objective (:mod:`hrsm.study.tuning`);
+            the paper's two impedance claims by default.
     """
 
-    offsets: tuple[float, ...] = (-0.03, -0.02, 0.0, 0.02, 0.03)
+    scenario: str = "scenario1"
+    conditions: tuple[str, ...] | None = None
     seeds: tuple[int, ...] = (1, 2, 3, 4, 5)
-    duration: float = 14.0
+    headline_seeds: tuple[int, ...] = tuple(range(6, 21))
+    duration: float = 12.0
     arms: tuple[str, ...] = tuple(ARMS)
+    trials: int = 24
+    tuning_seeds: tuple[int, ...] = (1,)
+    tuning_objective: tuple[tuple[str, float], ...] = (
+        ("peak_normal_force_N", 1.0),
+        ("contact_transitions", 1.0),
+    )
 
     def __post_init__(self) -> None:
+        if self.scenario not in SCENARIOS:
+            raise InvalidParameterError("study.scenario", self.scenario, f"one of {SCENARIOS}")
         unknown = [arm for arm in self.arms if arm not in ARMS]
         if unknown or not self.arms:
             raise InvalidParameterError("study.arms", list(self.arms), f"names of {list(ARMS)}")
-        if not self.offsets or not all(math.isfinite(float(o)) for o in self.offsets):
-            raise InvalidParameterError("study.offsets", list(self.offsets), "finite [m]")
-        if len(self.seeds) < 2:
-            raise InvalidParameterError("study.seeds", list(self.seeds), "two seeds or more")
-        if not self.duration > 0.0:
+        if len(self.seeds) < 2 or len(set(self.seeds)) != len(self.seeds):
+            raise InvalidParameterError("study.seeds", list(self.seeds), "two distinct or more")
+        if set(self.headline_seeds) & set(self.seeds):
+            raise InvalidParameterError(
+                "study.headline_seeds", list(self.headline_seeds), "seeds not in study.seeds"
+            )
+        if not (math.isfinite(self.duration) and self.duration > 0.0):
             raise InvalidParameterError("study.duration", self.duration, "a time > 0 [s]")
+        if self.trials < 1:
+            raise InvalidParameterError("study.trials", self.trials, "an integer >= 1")
+        known = {c.name for c in study_conditions(self.scenario)}
+        chosen = self.conditions
+        if chosen is not None and (not chosen or chosen[0] != "nominal" or set(chosen) - known):
+            raise InvalidParameterError(
+                "study.conditions", list(chosen), f"'nominal' first, then names of {sorted(known)}"
+            )
 
     @classmethod
-    def quick(cls) -> ImpedanceStudy:
-        """Small enough for CI: two offsets, two seeds, 0.5 s (no contact yet: a smoke run)."""
-        return cls(offsets=(0.0, 0.02), seeds=(1, 2), duration=0.5)
+    def full(cls, scenario: str = "scenario1") -> ImpedanceStudy:
+        """The issue's study: every condition, 5 seeds per cell, 20 on the nominal."""
+        return cls(scenario=scenario, duration=12.0 if scenario == "scenario1" else 10.0)
 
-    def center(self, offset: float) -> list[float]:
-        """The truss centre [m] moved by ``offset`` along :data:`TRUSS_NORMAL`."""
-        nominal = np.array(_scenario_data()["obstacles"][0]["center"], dtype=float)
-        return (nominal - float(offset) * np.asarray(TRUSS_NORMAL)).tolist()
+    @classmethod
+    def reduced(cls, scenario: str = "scenario1") -> ImpedanceStudy:
+        """What fits a few hours of this 2-core machine today (documented in the report)."""
+        conditions = {
+            "scenario1": ("nominal", "normal_-2cm", "normal_+2cm", "normal_+5cm", "wrap_2s"),
+            "scenario2": ("nominal", "object_+2cm", "mass_70pct"),
+        }[scenario]
+        return cls(
+            scenario=scenario,
+            conditions=conditions,
+            seeds=(1, 2),
+            headline_seeds=(3, 4, 5),
+            duration=12.0 if scenario == "scenario1" else 10.0,
+            trials=8,
+        )
+
+    @classmethod
+    def quick(cls, scenario: str = "scenario1") -> ImpedanceStudy:
+        """A smoke run of every step: two conditions, two seeds, 2 trials, before any contact.
+
+        Scenario 1 runs 0.3 s, scenario 2 1.6 s (its judged 5 N phase starts at 1.5 s).
+        Nothing touches yet, so the tuning minimises the force link's RMSE to F_d (the
+        contact metrics are 0 and cannot be normalised): a pipeline check, not a result.
+        """
+        first = {"scenario1": "normal_+2cm", "scenario2": "object_+2cm"}[scenario]
+        window = {"scenario1": "force_phases[0].rmse_N", "scenario2": "force_phases[1].rmse_N"}
+        return cls(
+            scenario=scenario,
+            conditions=("nominal", first),
+            seeds=(1, 2),
+            headline_seeds=(3,),
+            duration=0.3 if scenario == "scenario1" else 1.6,
+            trials=2,
+            tuning_objective=((window[scenario], 1.0),),
+        )
+
+    def chosen_conditions(self) -> tuple[Condition, ...]:
+        """The conditions run, in order (the nominal first)."""
+        every = study_conditions(self.scenario)
+        if self.conditions is None:
+            return every
+        by_name = {c.name: c for c in every}
+        return tuple(by_name[name] for name in self.conditions)
+
+    def arm_seeds(self, arm: str) -> tuple[tuple[int, ...], tuple[int, ...]]:
+        """(grid seeds, headline seeds) of ``arm``."""
+        if arm in SEED_FREE_ARMS:
+            return self.seeds[:2], ()
+        return self.seeds, self.headline_seeds
 
 
 @dataclass(frozen=True)
 class StudyCell:
-    """One arm at one offset over the seeds: per metric (mean, low, high, n)."""
+    """One arm in one condition over the seeds: per metric (mean, low, high, n).
+
+    Attributes:
+        arm: Name in :data:`ARMS`.
+        condition: The condition.
+        values: metrics path -> (mean, low, high, n) in SI (:func:`interval95`).
+        statuses: Every run's status.
+        metrics: The mean over the completed runs of every numeric metric, nested as
+            ``metrics.json`` (what the claims read, :func:`mean_metrics`).
+        runs: The completed runs' ``metrics.json``, in seed order.
+    """
 
     arm: str
-    offset: float
+    condition: Condition
     values: dict[str, tuple[float, float, float, int]] = field(default_factory=dict)
     statuses: tuple[str, ...] = ()
+    metrics: dict[str, Any] = field(default_factory=dict)
+    runs: tuple[dict[str, Any], ...] = ()
 
 
-def _scenario_data() -> dict[str, Any]:
-    return tomllib.loads(packaged_scenario_path("scenario1").read_text(encoding="utf-8"))
+@dataclass(frozen=True)
+class StudyResult:
+    """A finished study: its cells, the tuned gains and where the report is."""
+
+    study: ImpedanceStudy
+    cells: tuple[StudyCell, ...]
+    tuned: Mapping[str, Any]
+    report: Path
 
 
-def interval95(values: Sequence[float]) -> tuple[float, float, float, int]:
+def interval95(values: Sequence[float | None]) -> tuple[float, float, float, int]:
     """(mean, low, high, n) of a Student-t 95 % interval of the mean; NaN bounds for n < 2."""
     from scipy import stats
 
@@ -150,75 +284,142 @@ def interval95(values: Sequence[float]) -> tuple[float, float, float, int]:
     return (mean, mean - half, mean + half, n)
 
 
-def summarise(
-    rows_by_arm: Mapping[str, Sequence[Mapping[str, Any]]], study: ImpedanceStudy
-) -> list[StudyCell]:
-    """The cells (arm × offset) of the sweeps' rows, in the study's order."""
-    cells = []
-    for arm in study.arms:
-        rows = rows_by_arm[arm]
-        for offset in study.offsets:
-            center = study.center(offset)
-            chosen = [
-                row
-                for row in rows
-                if np.allclose(np.asarray(row["obstacles[0].center"], dtype=float), center)
+def mean_metrics(runs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """The leaf-wise mean of several ``metrics.json`` (numbers averaged, the rest from the first).
+
+    A leaf that is None in some run is averaged over the runs that have a number; None when
+    none has. Lists (``force_phases``) are averaged item by item over the runs that have
+    that item.
+    """
+    if not runs:
+        return {}
+
+    def mean(values: list[Any]) -> Any:
+        present = [v for v in values if v is not None]
+        if not present:
+            return None
+        first = present[0]
+        if isinstance(first, dict):
+            return {k: mean([v.get(k) for v in present if isinstance(v, dict)]) for k in first}
+        if isinstance(first, list):
+            size = max(len(v) for v in present if isinstance(v, list))
+            return [
+                mean([v[i] for v in present if isinstance(v, list) and i < len(v)])
+                for i in range(size)
             ]
-            values = {}
-            for key, _, scale in STUDY_METRICS:
-                samples = [
-                    scale * float(row[key])
-                    for row in chosen
-                    if row.get(key) is not None and row.get("status") == "completed"
-                ]
-                values[key] = interval95(samples)
-            statuses = tuple(str(row.get("status")) for row in chosen)
-            cells.append(StudyCell(arm, float(offset), values, statuses))
+        if isinstance(first, bool) or not isinstance(first, int | float):
+            return first
+        numbers = [float(v) for v in present if isinstance(v, int | float)]
+        return math.fsum(numbers) / len(numbers)
+
+    return mean(list(runs))
+
+
+def _read_metrics(folder: Path, point: str) -> dict[str, Any] | None:
+    path = folder / "points" / point / "metrics.json"
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+
+
+def summarise(
+    rows: Mapping[str, Sequence[tuple[Path, Mapping[str, Any]]]], study: ImpedanceStudy
+) -> list[StudyCell]:
+    """The cells (arm × condition) of the sweeps' rows, in the study's order.
+
+    Args:
+        rows: Per arm, (campaign folder, results.csv row) of every point it ran.
+        study: The study.
+    """
+    from hrsm.analysis.claims import metric_value
+
+    cells = []
+    metrics_of = STUDY_METRICS[study.scenario]
+    for arm in study.arms:
+        for condition in study.chosen_conditions():
+            chosen = [(f, r) for f, r in rows.get(arm, ()) if r.get("case") == condition.name]
+            chosen.sort(key=lambda item: int(item[1]["seed"]))
+            runs = []
+            for folder, row in chosen:
+                if row.get("status") != "completed":
+                    continue
+                metrics = _read_metrics(folder, str(row["point"]))
+                if metrics is not None:
+                    runs.append(metrics)
+            values = {
+                path: interval95([metric_value(run, path) for run in runs])
+                for path, _, _ in metrics_of
+            }
+            statuses = tuple(str(row.get("status")) for _, row in chosen)
+            cells.append(
+                StudyCell(arm, condition, values, statuses, mean_metrics(runs), tuple(runs))
+            )
     return cells
 
 
-def _format(value: tuple[float, float, float, int]) -> str:
-    mean, low, high, n = value
-    if n == 0:
-        return "–"
-    if n == 1 or not math.isfinite(low):
-        return f"{mean:.3g}"
-    return f"{mean:.3g} [{low:.3g}, {high:.3g}]"
+class _SharedExecutor:
+    """The study's executor, opened once by the first sweep with points left, closed at the end."""
+
+    def __init__(self, executor: Any, stack: contextlib.ExitStack) -> None:
+        self._executor = executor
+        self._stack = stack
+        self._opened: Any = None
+
+    def __call__(self) -> contextlib.AbstractContextManager[Any]:
+        if self._opened is None:
+            from hrsm.sweep.campaign import choose_executor
+
+            self._opened = self._stack.enter_context(choose_executor(self._executor, None))
+        return contextlib.nullcontext(self._opened)
 
 
-def write_table(out: Path, cells: Sequence[StudyCell], study: ImpedanceStudy) -> Path:
-    """``study.md`` and ``cells.csv`` in ``out``; returns the markdown's path."""
-    lines = [
-        "# Impedance study (scenario 1)",
-        "",
-        f"{len(study.seeds)} seeds ({', '.join(map(str, study.seeds))}) per cell, "
-        f"{study.duration:g} s simulated per run; truss centre moved along link 14's planned "
-        f"contact normal {list(TRUSS_NORMAL)} (+: away from link 14). Each cell: mean "
-        "[95 % interval of the mean, Student's t] over the completed runs.",
-        "",
-        "| arm | offset [cm] | runs | " + " | ".join(label for _, label, _ in STUDY_METRICS) + " |",
-        "| --- | ---: | --- | " + " | ".join("---:" for _ in STUDY_METRICS) + " |",
-    ]
-    csv = [
-        "arm,offset_m,runs_completed,runs,"
-        + ",".join(
-            f"{key}_{part}" for key, _, _ in STUDY_METRICS for part in ("mean", "low", "high")
-        )
-    ]
-    for cell in cells:
-        done = sum(status == "completed" for status in cell.statuses)
-        runs = f"{done}/{len(cell.statuses)}"
-        values = [_format(cell.values[key]) for key, _, _ in STUDY_METRICS]
-        lines.append(
-            f"| {cell.arm} | {100 * cell.offset:+.1f} | {runs} | " + " | ".join(values) + " |"
-        )
-        numbers = [f"{x:.6g}" for key, _, _ in STUDY_METRICS for x in cell.values[key][:3]]
-        csv.append(f"{cell.arm},{cell.offset},{done},{len(cell.statuses)}," + ",".join(numbers))
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "cells.csv").write_text("\n".join(csv) + "\n", encoding="utf-8")
-    path = out / "study.md"
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+def arm_scenario(study: ImpedanceStudy, arm: str, tuned: Mapping[str, Any]) -> dict[str, Any]:
+    """The scenario data every run of ``arm`` starts from (approach, the arm's overrides)."""
+    overrides = {**APPROACH[study.scenario], **ARMS[arm]}
+    if arm == "tuned":
+        overrides.update(tuned)
+    data = apply_overrides(_scenario_data(study.scenario), overrides, study.scenario)
+    data["name"] = f"{study.scenario}_{arm}"
+    return data
+
+
+def _write_if_changed(path: Path, text: str) -> Path:
+    if not path.exists() or path.read_text(encoding="utf-8") != text:
+        path.write_text(text, encoding="utf-8")
     return path
+
+
+def _arm_sweeps(
+    out: Path,
+    study: ImpedanceStudy,
+    arm: str,
+    tuned: Mapping[str, Any],
+    executor: Any,
+    progress: bool,
+) -> list[tuple[Path, Mapping[str, Any]]]:
+    scenarios = out / "scenarios"
+    scenarios.mkdir(parents=True, exist_ok=True)
+    path = _write_if_changed(
+        scenarios / f"{arm}.toml", tomli_w.dumps(arm_scenario(study, arm, tuned))
+    )
+    grid_seeds, headline_seeds = study.arm_seeds(arm)
+    conditions = study.chosen_conditions()
+    parts = [("grid", [c.case() for c in conditions], grid_seeds)]
+    if headline_seeds:
+        parts.append(("headline", [conditions[0].case()], headline_seeds))
+    rows: list[tuple[Path, Mapping[str, Any]]] = []
+    for part, cases, seeds in parts:
+        spec = {
+            "scenario": str(path.resolve()),
+            "duration": study.duration,
+            "seeds": list(seeds),
+            "cases": cases,
+        }
+        folder = out / arm / part
+        result = run_sweep(spec, folder, executor=executor, progress=progress)
+        rows.extend((folder, row) for row in result.rows)
+    return rows
 
 
 def run_impedance_study(
@@ -227,38 +428,36 @@ def run_impedance_study(
     *,
     executor: Any = None,
     progress: bool = True,
-) -> tuple[list[StudyCell], Path]:
-    """Run every arm's sweep into ``out/<arm>/`` (resuming) and write the table.
+) -> StudyResult:
+    """Run every arm's sweeps (tuning the tuned arm first) into ``out`` and write the report.
+
+    Resumes: finished points, and a finished tuning study, are not rerun.
 
     Args:
         out: The study folder.
-        study: What to run (default: the full study).
-        executor: As :func:`hrsm.sweep.run_sweep`'s ``executor``.
+        study: What to run (default: :meth:`ImpedanceStudy.full` of scenario 1).
+        executor: As :func:`hrsm.sweep.run_sweep`'s ``executor``; opened once for the study.
         progress: Progress bars.
 
     Returns:
-        The cells and the path of ``study.md``.
+        The cells, the tuned gains and the path of ``study.md``.
     """
-    study = ImpedanceStudy() if study is None else study
+    from hrsm.study.report import write_report
+    from hrsm.study.tuning import tune_impedance
+
+    study = ImpedanceStudy.full() if study is None else study
     out = Path(out)
-    scenarios = out / "scenarios"
-    scenarios.mkdir(parents=True, exist_ok=True)
-    base = _scenario_data()
-    rows_by_arm = {}
-    for arm in study.arms:
-        data = apply_overrides(base, {**APPROACH, **ARMS[arm]}, "scenario1")
-        data["name"] = f"scenario1_{arm}"
-        path = scenarios / f"{arm}.toml"
-        text = tomli_w.dumps(data)
-        if not path.exists() or path.read_text(encoding="utf-8") != text:
-            path.write_text(text, encoding="utf-8")
-        spec = {
-            "scenario": str(path.resolve()),
-            "duration": study.duration,
-            "seeds": list(study.seeds),
-            "grid": {"obstacles[0].center": [study.center(o) for o in study.offsets]},
-        }
-        result = run_sweep(spec, out / arm, executor=executor, progress=progress)
-        rows_by_arm[arm] = result.rows
-    cells = summarise(rows_by_arm, study)
-    return cells, write_table(out, cells, study)
+    out.mkdir(parents=True, exist_ok=True)
+    rows: dict[str, list[tuple[Path, Mapping[str, Any]]]] = {}
+    tuned: Mapping[str, Any] = {}
+    tuning = None
+    with contextlib.ExitStack() as stack:
+        shared = _SharedExecutor(executor, stack) if executor != "serial" else "serial"
+        for arm in study.arms:
+            if arm == "tuned":
+                tuning = tune_impedance(out / "tune", study, executor=shared, progress=progress)
+                tuned = tuning.params
+            rows[arm] = _arm_sweeps(out, study, arm, tuned, shared, progress)
+    cells = summarise(rows, study)
+    report = write_report(out, study, cells, tuning)
+    return StudyResult(study, tuple(cells), dict(tuned), report)

@@ -1,0 +1,124 @@
+"""The tuned arm of the impedance study: ``hrsm tune`` on the training conditions.
+
+The tuning spec (written to ``<out>/tune/spec.toml``, so ``hrsm tune`` reruns it alone):
+
+* scenario: the impedance arm's (the paper controller with eq. 34 and the bounded approach);
+  cases: the study's training conditions (:mod:`hrsm.study.conditions`) among those it runs.
+* space: the impedance gains of eq. (23), M_H,d and B_H,d (one diagonal value each for the
+  impedance joints), on log ranges around the paper's (:data:`SPACE`).
+* objective: the paper's two impedance claims, the force link's unfiltered peak and the
+  contact transitions on the impedance links, each normalised by the baseline, which is
+  the same scenario with the impedance off (arm b): an objective below 2 beats arm (b).
+* constraints: every run completes, penetration below 5 mm, and the force link still holds
+  F_d (its mean over the judged window within the paper's tolerance: 10 ± 1 N in scenario 1,
+  5 N ± 15 % in scenario 2), so the tuner cannot buy a low peak by not pushing.
+
+Choices the issue leaves open, made here: TPE (Optuna's default, seed 1) in batches of two
+(the machine's two cores); the sensing stays the paper's (the force link's sensor): with
+the skin reading (``impedance.sensing = "segment"``) and softer gains the runs diverge
+(1 kg m², 200 N m s: 19 mm penetration at 0.6 s, truss 2 cm closer), so it is not searched.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import tomli_w
+
+from hrsm.study.impedance import ImpedanceStudy, arm_scenario
+
+__all__ = ["FORCE_WINDOW", "SPACE", "Tuning", "tune_impedance", "tuning_spec"]
+
+#: The tuned keys and their ranges (the paper: M 100 / 400, B 2000 / 5000).
+SPACE: dict[str, dict[str, Any]] = {
+    "controller.segments[0].impedance.inertia": {"low": 1.0, "high": 2000.0, "log": True},
+    "controller.segments[0].impedance.damping": {"low": 10.0, "high": 50000.0, "log": True},
+}
+
+#: The judged force window and its tolerance, per scenario: (metric, low, high) [N].
+FORCE_WINDOW = {
+    "scenario1": ("force_phases[0].mean_N", 9.0, 11.0),
+    "scenario2": ("force_phases[1].mean_N", 4.25, 5.75),
+}
+
+
+@dataclass(frozen=True)
+class Tuning:
+    """The tuning's outcome.
+
+    Attributes:
+        params: The best feasible trial's gains (scenario key -> value); the paper's gains
+            when no trial is feasible.
+        result: The :class:`hrsm.tune.TuneResult`.
+        spec: The spec file.
+        feasible: Whether some trial met every constraint.
+    """
+
+    params: Mapping[str, Any]
+    result: Any
+    spec: Path
+    feasible: bool
+
+
+def tuning_spec(study: ImpedanceStudy, scenario_file: Path) -> dict[str, Any]:
+    """The ``hrsm tune`` spec of the study (module docstring)."""
+    training = [c.case() for c in study.chosen_conditions() if c.training]
+    metric, low, high = FORCE_WINDOW[study.scenario]
+    return {
+        "scenario": str(scenario_file.resolve()),
+        "duration": study.duration,
+        "trials": study.trials,
+        "batch": 2,
+        "seed": 1,
+        "sampler": "tpe",
+        "seeds": list(study.tuning_seeds),
+        "aggregate": "mean",
+        "space": SPACE,
+        "objective": dict(study.tuning_objective),
+        "constraints": {
+            "max_penetration_m": {"max": 0.005},
+            metric: {"min": low, "max": high},
+            "status": "completed",
+        },
+        "baseline": {"controller.impedance": False},
+        "cases": training,
+    }
+
+
+def tune_impedance(
+    out: Path, study: ImpedanceStudy, *, executor: Any = None, progress: bool = True
+) -> Tuning:
+    """Tune the impedance gains on the training conditions (resumes ``out``).
+
+    Args:
+        out: The tuning folder (``hrsm tune``'s: study.journal, trials.csv, best.toml).
+        study: The study (its scenario, training conditions, duration, trials, seeds).
+        executor: As :func:`hrsm.tune.run_study`'s.
+        progress: Progress bar.
+    """
+    from hrsm.tune import load_tune_spec, run_study
+
+    out.mkdir(parents=True, exist_ok=True)
+    base = out / "scenario.toml"
+    text = tomli_w.dumps(arm_scenario(study, "impedance", {}))
+    if not base.exists() or base.read_text(encoding="utf-8") != text:
+        base.write_text(text, encoding="utf-8")
+    spec_path = out / "spec.toml"
+    spec_text = tomli_w.dumps(tuning_spec(study, base))
+    if not spec_path.exists() or spec_path.read_text(encoding="utf-8") != spec_text:
+        spec_path.write_text(spec_text, encoding="utf-8")
+    spec = load_tune_spec(spec_path)
+    result = run_study(spec, out, executor=executor, progress=progress)
+    if result.best is None:
+        data = arm_scenario(study, "impedance", {})
+        paper = data["controller"]["segments"][0]["impedance"]
+        params = {
+            "controller.segments[0].impedance.inertia": paper["inertia"],
+            "controller.segments[0].impedance.damping": paper["damping"],
+        }
+        return Tuning(params, result, spec_path, feasible=False)
+    params = {key: result.best[key] for key in SPACE}
+    return Tuning(params, result, spec_path, feasible=True)
