@@ -195,3 +195,21 @@ def test_cli_refuses_contradictory_options(tmp_path: Path) -> None:
     assert result.exit_code == 2 and "--preset" in result.output
     result = runner.invoke(app, ["study", "impedance", "--scenario", "s3", "--quick"])
     assert result.exit_code == 2 and "--scenario" in result.output
+
+
+def test_the_tuned_scenario_differs_from_the_shipped_one_only_in_the_tuned_keys() -> None:
+    from hrsm.study.tuning import SPACE, tuned_scenario_text
+    from hrsm.sweep import apply_overrides
+
+    params = dict(zip(SPACE, (12.5, 345.0), strict=True))
+    text = tuned_scenario_text("scenario1", params, "Tuned by the study\nsecond line")
+    shipped = tomllib.loads(packaged_scenario_path("scenario1").read_text(encoding="utf-8"))
+    tuned = tomllib.loads(text)
+    assert tuned["name"] == "scenario1_tuned" and text.startswith("# Tuned by the study\n")
+    expected = apply_overrides(shipped, params)
+    for data in (tuned, expected):
+        data.pop("name"), data.pop("description")
+    assert tuned == expected
+    assert tuned["controller"]["segments"][1].get("impedance") is None  # sec2 untouched
+    with pytest.raises(InvalidParameterError, match="params"):
+        tuned_scenario_text("scenario1", {"controller.segments[0].kp": 3.0}, "x")

@@ -122,3 +122,62 @@ def tune_impedance(
         return Tuning(params, result, spec_path, feasible=False)
     params = {key: result.best[key] for key in SPACE}
     return Tuning(params, result, spec_path, feasible=True)
+
+
+def tuned_scenario_text(scenario: str, params: Mapping[str, Any], study_note: str) -> str:
+    """The shipped ``scenario`` file with the tuned values written in, comments kept.
+
+    Only the tuned keys change (each on its own line, its comment kept), plus ``name``,
+    ``description`` and a header comment naming the study; the result is checked to be
+    exactly the shipped data with ``params`` applied.
+
+    Args:
+        scenario: ``"scenario1"`` or ``"scenario2"``.
+        params: Tuned key -> value, keys of :data:`SPACE`.
+        study_note: The header comment's text (which study, which trial).
+
+    Raises:
+        InvalidParameterError: a key is not a tuned key, or the edit does not give the data.
+    """
+    import re
+    import tomllib
+
+    from hrsm.errors import InvalidParameterError
+    from hrsm.scenarios.loader import packaged_scenario_path
+    from hrsm.sweep import apply_overrides
+
+    unknown = [key for key in params if key not in SPACE]
+    if unknown:
+        raise InvalidParameterError("params", unknown, f"keys of {list(SPACE)}")
+    text = packaged_scenario_path(scenario).read_text(encoding="utf-8")
+    lines = text.splitlines()
+    header = lines.index("[controller.segments.impedance]")  # the first segment's
+    for key, value in params.items():
+        name = key.rsplit(".", 1)[-1]
+        for index in range(header + 1, len(lines)):
+            match = re.match(rf"^({name}\s*=\s*)(\S+)(.*)$", lines[index])
+            if match:
+                lines[index] = (
+                    f"{match[1]}{float(value)!r}  # tuned by the impedance study "
+                    f"(Paper: {match[2]})"
+                )
+                break
+            if lines[index].startswith("["):
+                raise InvalidParameterError("params", key, f"a key set in {scenario}.toml")
+    name = f"{scenario}_tuned"
+    lines = [f"# {line}" if line else "#" for line in study_note.splitlines()] + [""] + lines
+    body = "\n".join(lines) + "\n"
+    body = re.sub(r'(?m)^name = ".*"$', f'name = "{name}"', body, count=1)
+    body = re.sub(
+        r'(?m)^description = "(.*)"$',
+        lambda m: f'description = "{m[1]}; impedance gains tuned by the impedance study"',
+        body,
+        count=1,
+    )
+    expected = apply_overrides(tomllib.loads(text), params, scenario)
+    got = tomllib.loads(body)
+    for key in ("name", "description"):
+        expected.pop(key), got.pop(key)
+    if got != expected:
+        raise InvalidParameterError("params", dict(params), f"values {scenario}.toml can hold")
+    return body
