@@ -27,9 +27,9 @@ FLOORS = {
     "scenarios": 8,
     "sweep": 9,
     "tune": 10,
-    "study": 10,
-    "cli": 11,
-    "__main__": 12,
+    "study": 11,
+    "cli": 12,
+    "__main__": 13,
 }
 
 
