@@ -197,9 +197,9 @@ class ImpedanceStudy:
             scenario=scenario,
             conditions=conditions,
             seeds=(1, 2),
-            headline_seeds=(3, 4, 5),
+            headline_seeds=(3,),
             duration=12.0 if scenario == "scenario1" else 10.0,
-            trials=8,
+            trials=6,
         )
 
     @classmethod
