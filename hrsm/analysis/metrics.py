@@ -6,6 +6,8 @@ Key names and units are fixed (SI); a metric that does not apply to a run is ``N
     peak_normal_force_N          largest (unfiltered) normal force on the force link
     peak_normal_force_any_link_N largest (unfiltered) normal force on any link
     force_link_first_contact_s   first time the force link touches anything (None: never)
+    force_link_final_mean_N      the force link's mean normal force over the run's last 2 s
+                                 (has it settled, wherever the contact began)
     force_phases                 per F_d phase: t0, t1, target_N, and mean_N, rmse_N of the
                                  force link's normal force over the phase's last 5 s
     ee_position_rmse_m           tip position error against its reference, tracking phase
@@ -50,6 +52,7 @@ METRIC_KEYS = (
     "peak_normal_force_N",
     "peak_normal_force_any_link_N",
     "force_link_first_contact_s",
+    "force_link_final_mean_N",
     "force_phases",
     "ee_position_rmse_m",
     "ee_velocity_rmse_mps",
@@ -187,6 +190,8 @@ def compute_metrics(
         metrics["peak_normal_force_any_link_N"] = float(every.max()) if every.size else 0.0
         touching = np.flatnonzero(log["link_in_contact"][:, spec.force_link - 1])
         metrics["force_link_first_contact_s"] = float(time[touching[0]]) if touching.size else None
+        last = _window(time, float(time[-1]) - 2.0, float(time[-1]))
+        metrics["force_link_final_mean_N"] = float(force[last].mean()) if last.any() else None
         phases = []
         for phase in spec.force_phases:
             end = min(phase.t1, float(time[-1]))

@@ -10,8 +10,9 @@ The tuning spec (written to ``<out>/tune/spec.toml``, so ``hrsm tune`` reruns it
   contact transitions on the impedance links, each normalised by the baseline, which is
   the same scenario with the impedance off (arm b): an objective below 2 beats arm (b).
 * constraints: every run completes, penetration below 5 mm, and the force link still holds
-  F_d (its mean over the judged window within the paper's tolerance: 10 ± 1 N in scenario 1,
-  5 N ± 15 % in scenario 2), so the tuner cannot buy a low peak by not pushing.
+  F_d at the end (its mean over the run's last 2 s within the paper's tolerance: 10 ± 1 N in
+  scenario 1, 5 N ± 15 % in scenario 2, whose 10 s study runs end in the 5 N phase), so the
+  tuner cannot buy a low peak by not pushing.
 
 Choices the issue leaves open, made here: TPE (Optuna's default, seed 1) in batches of two
 (the machine's two cores); the sensing stays the paper's (the force link's sensor): with
@@ -38,10 +39,12 @@ SPACE: dict[str, dict[str, Any]] = {
     "controller.segments[0].impedance.damping": {"low": 10.0, "high": 50000.0, "log": True},
 }
 
-#: The judged force window and its tolerance, per scenario: (metric, low, high) [N].
+#: The settled force and its tolerance, per scenario: (metric, low, high) [N]. The force
+#: link's mean over the run's last 2 s (not the paper's last-5-s window: with the target 2 cm
+#: away the link first touches at 8.25 s, so a 7-12 s window reads 7.5 N for every gain).
 FORCE_WINDOW = {
-    "scenario1": ("force_phases[0].mean_N", 9.0, 11.0),
-    "scenario2": ("force_phases[1].mean_N", 4.25, 5.75),
+    "scenario1": ("force_link_final_mean_N", 9.0, 11.0),
+    "scenario2": ("force_link_final_mean_N", 4.25, 5.75),
 }
 
 
