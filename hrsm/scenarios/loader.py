@@ -16,7 +16,7 @@ from hrsm.scenarios.schema import ScenarioFile
 __all__ = ["PACKAGED_SCENARIOS", "load_scenario", "packaged_scenario_path", "parse_scenario"]
 
 #: Names of the scenario files shipped with hrsm (``hrsm/scenarios/<name>.toml``).
-PACKAGED_SCENARIOS = ("scenario1", "scenario2")
+PACKAGED_SCENARIOS = ("scenario1", "scenario2", "scenario1_tuned")
 
 
 def packaged_scenario_path(name: str) -> Path:

@@ -56,10 +56,10 @@ __all__ = [
 #: Condition groups, in the order the report shows them: (group, x-axis label of its figure).
 GROUPS: dict[str, str] = {
     "nominal": "nominal",
-    "normal": "target offset along the planned contact normal [cm] (+: away from the link)",
+    "normal": "target offset along the contact normal [cm] (+: away)",
     "tangent": "target offset along the arm [cm]",
     "wrap": "wrap duration [s] (planned: 7 s)",
-    "object_offset": "object offset along link 24's planned normal [cm] (+: away)",
+    "object_offset": "object offset along the contact normal [cm] (+: away)",
     "object_mass": "object mass [% of 100 kg]",
 }
 
