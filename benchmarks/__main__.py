@@ -40,6 +40,20 @@ def results_folder(quick: bool, out: Path | None) -> Path:
     return RESULTS
 
 
+def _loop_over_mujoco(simulation: dict[str, Any], control: dict[str, Any]) -> float | None:
+    """Wall time of scenario 1's closed loop per simulated second over MuJoCo's RK4 stepping.
+
+    MuJoCo's: ``mj_step`` (RK4, the wrap's 5 contacts, dt = 0.5 ms) times the 2000 steps of a
+    simulated second; ours: 1 / the real-time factor of ``hrsm run scenario1`` (20 s, paper
+    controller, logging and checks). None without MuJoCo.
+    """
+    step = simulation.get("mujoco_step", {}).get("median_us")
+    factor = control["scenario_realtime"]["scenario1"]["realtime_factor"]
+    if step is None or not factor:
+        return None
+    return (1.0 / factor) / (step * 1e-6 * 2000.0)
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     """Run every suite; return the summary."""
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
@@ -80,10 +94,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "dynamics_scaling_exponent": dynamics["scaling_exponent"]["aba"],
         "pinocchio_over_kane_speedup": dynamics["n24"]["aba"]["speedup"],
         "paper_tick_us": control["paper_tick"]["scenario2"]["median_us"],
+        "paper_tick_us_s1": control["paper_tick"]["scenario1"]["median_us"],
+        "paper_tick_us_s2": control["paper_tick"]["scenario2"]["median_us"],
         "qp_cascade_tick_us": qp["qp_tick"]["scenario2"]["cascade"]["median_us"],
         "qp_over_paper_tick": qp["qp_tick"]["scenario2"]["cascade_over_paper"],
         "scenario1_realtime_factor": control["scenario_realtime"]["scenario1"]["realtime_factor"],
         "scenario2_realtime_factor": control["scenario_realtime"]["scenario2"]["realtime_factor"],
+        "scenario1_loop_over_mujoco_rk4": _loop_over_mujoco(simulation, control),
     }
     _write_atomic(
         args.out / "summary.json",
@@ -115,6 +132,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "## QP",
         "",
         *bench_qp.table(qp),
+        "",
+        "Profiles and before/after comparisons measured by hand: "
+        "[measured-by-hand.md](measured-by-hand.md).",
         "",
     ]
     _write_atomic(args.out / "README.md", "\n".join(lines))
