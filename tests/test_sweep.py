@@ -477,8 +477,9 @@ def test_the_readme_spec_is_valid(tmp_path: Path) -> None:
     section = readme.split("## Sweeps and campaigns", 1)[1]
     text = section.split("```toml\n", 1)[1].split("```", 1)[0]
     plan = plan_sweep(_write_spec(tmp_path / "study.toml", text))
-    assert len(plan.points) == 2 * 2 * 20 * 3  # grid x draws x seeds
-    assert plan.spec.swept_keys[0] == "controller.impedance"
+    assert len(plan.points) == 2 * 2 * 2 * 20 * 3  # cases x grid x draws x seeds
+    assert plan.spec.swept_keys[:2] == ("case", "controller.impedance")
+    assert {p.case for p in plan.points} == {"nominal", "fast_wrap"}
 
 
 @pytest.mark.parametrize(

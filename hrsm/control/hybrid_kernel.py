@@ -25,8 +25,14 @@ import numpy as np
 
 from hrsm.jit import njit
 
-__all__ = ["KERNEL_NON_FINITE", "KERNEL_NOT_SPD", "KERNEL_OK", "segment_command_kernel"]
-__all__ += ["contact_task_kernel", "segment_hybrid_kernel"]
+__all__ = [
+    "KERNEL_NON_FINITE",
+    "KERNEL_NOT_SPD",
+    "KERNEL_OK",
+    "contact_task_kernel",
+    "segment_command_kernel",
+    "segment_hybrid_kernel",
+]
 
 #: Status of :func:`segment_hybrid_kernel`: done, the states advanced.
 KERNEL_OK = 0
