@@ -45,10 +45,10 @@ def _loop_over_mujoco(simulation: dict[str, Any], control: dict[str, Any]) -> fl
 
     MuJoCo's: ``mj_step`` (RK4, the wrap's 5 contacts, dt = 0.5 ms) times the 2000 steps of a
     simulated second; ours: 1 / the real-time factor of ``hrsm run scenario1`` (20 s, paper
-    controller, logging and checks). None without MuJoCo.
+    controller, logging and checks). None without MuJoCo or that run (``--quick``).
     """
     step = simulation.get("mujoco_step", {}).get("median_us")
-    factor = control["scenario_realtime"]["scenario1"]["realtime_factor"]
+    factor = control["scenario_realtime"].get("scenario1", {}).get("realtime_factor")
     if step is None or not factor:
         return None
     return (1.0 / factor) / (step * 1e-6 * 2000.0)
@@ -94,8 +94,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "dynamics_scaling_exponent": dynamics["scaling_exponent"]["aba"],
         "pinocchio_over_kane_speedup": dynamics["n24"]["aba"]["speedup"],
         "paper_tick_us": control["paper_tick"]["scenario2"]["median_us"],
-        "paper_tick_us_s1": control["paper_tick"]["scenario1"]["median_us"],
-        "paper_tick_us_s2": control["paper_tick"]["scenario2"]["median_us"],
+        "paper_tick_us_s1": control["paper_tick"].get("scenario1", {}).get("median_us"),
+        "paper_tick_us_s2": control["paper_tick"].get("scenario2", {}).get("median_us"),
         "qp_cascade_tick_us": qp["qp_tick"]["scenario2"]["cascade"]["median_us"],
         "qp_over_paper_tick": qp["qp_tick"]["scenario2"]["cascade_over_paper"],
         "scenario1_realtime_factor": control["scenario_realtime"]["scenario1"]["realtime_factor"],
