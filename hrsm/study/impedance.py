@@ -57,6 +57,7 @@ __all__ = [
     "mean_metrics",
     "run_impedance_study",
     "summarise",
+    "write_if_changed",
 ]
 
 #: The arms and their scenario overrides (module docstring); ``tuned`` adds the tuned gains.
@@ -384,7 +385,11 @@ def arm_scenario(study: ImpedanceStudy, arm: str, tuned: Mapping[str, Any]) -> d
     return data
 
 
-def _write_if_changed(path: Path, text: str) -> Path:
+def write_if_changed(path: Path, text: str) -> Path:
+    """Write ``text`` to ``path`` unless it holds it already; returns ``path``.
+
+    A resumed study keeps its files' times, so a rerun with the same plan rewrites nothing.
+    """
     if not path.exists() or path.read_text(encoding="utf-8") != text:
         path.write_text(text, encoding="utf-8")
     return path
@@ -400,7 +405,7 @@ def _arm_sweeps(
 ) -> list[tuple[Path, Mapping[str, Any]]]:
     scenarios = out / "scenarios"
     scenarios.mkdir(parents=True, exist_ok=True)
-    path = _write_if_changed(
+    path = write_if_changed(
         scenarios / f"{arm}.toml", tomli_w.dumps(arm_scenario(study, arm, tuned))
     )
     grid_seeds, headline_seeds = study.arm_seeds(arm)

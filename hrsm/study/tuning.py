@@ -29,7 +29,7 @@ from typing import Any
 
 import tomli_w
 
-from hrsm.study.impedance import ImpedanceStudy, arm_scenario
+from hrsm.study.impedance import ImpedanceStudy, arm_scenario, write_if_changed
 
 __all__ = ["FORCE_WINDOW", "SPACE", "Tuning", "tune_impedance", "tuning_spec"]
 
@@ -106,13 +106,8 @@ def tune_impedance(
 
     out.mkdir(parents=True, exist_ok=True)
     base = out / "scenario.toml"
-    text = tomli_w.dumps(arm_scenario(study, "impedance", {}))
-    if not base.exists() or base.read_text(encoding="utf-8") != text:
-        base.write_text(text, encoding="utf-8")
-    spec_path = out / "spec.toml"
-    spec_text = tomli_w.dumps(tuning_spec(study, base))
-    if not spec_path.exists() or spec_path.read_text(encoding="utf-8") != spec_text:
-        spec_path.write_text(spec_text, encoding="utf-8")
+    write_if_changed(base, tomli_w.dumps(arm_scenario(study, "impedance", {})))
+    spec_path = write_if_changed(out / "spec.toml", tomli_w.dumps(tuning_spec(study, base)))
     spec = load_tune_spec(spec_path)
     result = run_study(spec, out, executor=executor, progress=progress)
     if result.best is None:
