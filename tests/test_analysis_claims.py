@@ -44,7 +44,7 @@ def _old_paper_claims(
         (
             "At most half the contact transitions with impedance",
             None if transitions is None else transitions <= 0.5,
-            f"{with_.get('contact_transitions')} vs {without.get('contact_transitions')} "
+            f"{with_.get('contact_transitions'):.3g} vs {without.get('contact_transitions'):.3g} "
             f"(ratio {transitions:.2f})"
             if transitions is not None
             else "n/a",
@@ -72,12 +72,17 @@ def _old_paper_claims(
                     f"{mean:.2f} N",
                 )
             )
-        for key, label in (
-            ("ee_position_rmse_m", "Lower end-effector position RMSE with impedance"),
-            ("ee_velocity_rmse_mps", "Lower end-effector velocity RMSE with impedance"),
+        for key, label, unit in (
+            ("ee_position_rmse_m", "Lower end-effector position RMSE with impedance", "m"),
+            ("ee_velocity_rmse_mps", "Lower end-effector velocity RMSE with impedance", "m/s"),
         ):
             a, b = without.get(key), with_.get(key)
-            claims.append((label, None if a is None or b is None else b < a, f"{b} vs {a}"))
+            evidence = (
+                "n/a"
+                if a is None or b is None
+                else f"{b:.5g} {unit} vs {a:.5g} {unit} (difference {b - a:.2g} {unit})"
+            )
+            claims.append((label, None if a is None or b is None else b < a, evidence))
     if scenario == "scenario2":
         phases = with_.get("force_phases") or []
         for phase in phases:
