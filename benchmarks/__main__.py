@@ -14,7 +14,14 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from benchmarks import bench_contact, bench_control, bench_dynamics, bench_qp, bench_simulation
+from benchmarks import (
+    bench_accuracy,
+    bench_contact,
+    bench_control,
+    bench_dynamics,
+    bench_qp,
+    bench_simulation,
+)
 from benchmarks.timing import machine_info
 from hrsm.sim.log import atomic_write
 
@@ -72,17 +79,20 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     simulation = bench_simulation.run(quick=args.quick)
     control = bench_control.run(quick=args.quick)
     qp = bench_qp.run(quick=args.quick)
+    accuracy = bench_accuracy.run(quick=args.quick)
     for name, result in (
         ("dynamics", dynamics),
         ("contact", contact),
         ("simulation", simulation),
         ("control", control),
         ("qp", qp),
+        ("accuracy", accuracy),
     ):
         _write_atomic(
             args.out / f"{name}.json",
             json.dumps({"machine": machine, "quick": args.quick, **result}, indent=2),
         )
+    bench_accuracy.plot(accuracy, args.out / "accuracy.png")
     summary = {
         "physics_step_us": simulation["physics_step_us"],
         "physics_step_over_cpp_floor": simulation["physics_step_over_cpp_floor"],
@@ -101,6 +111,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "scenario1_realtime_factor": control["scenario_realtime"]["scenario1"]["realtime_factor"],
         "scenario2_realtime_factor": control["scenario_realtime"]["scenario2"]["realtime_factor"],
         "scenario1_loop_over_mujoco_rk4": _loop_over_mujoco(simulation, control),
+        "realtime_factor_at_equal_accuracy": accuracy["realtime_factor_at_equal_accuracy"],
     }
     _write_atomic(
         args.out / "summary.json",
@@ -132,6 +143,12 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "## QP",
         "",
         *bench_qp.table(qp),
+        "",
+        "## Real-time factor at equal contact accuracy",
+        "",
+        *bench_accuracy.table(accuracy),
+        "",
+        "![error vs wall time](accuracy.png)",
         "",
         "Profiles and before/after comparisons measured by hand: "
         "[measured-by-hand.md](measured-by-hand.md).",

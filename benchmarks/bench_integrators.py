@@ -28,6 +28,7 @@ import json
 import math
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -116,7 +117,32 @@ def _measure(
     }
 
 
-def impact_case(duration: float = 1.0) -> Callable[[str, float], Any]:
+@dataclass(frozen=True)
+class ImpactSetup:
+    """The impact-and-rest case's world, initial state and joint PD (see :func:`impact_setup`).
+
+    Attributes:
+        world: The two-link arm (fixed base, both joints about z) and the truss.
+        q0: Initial configuration (world q), shape (world.nq,).
+        v0: Initial velocity, shape (world.nv,): joint 1 at ``sweep_rate``.
+        target: The PD's joint targets [rad], shape (2,).
+        kp: PD stiffness [N m/rad], shape (2,).
+        kd: PD damping [N m s/rad], shape (2,).
+        sweep_rate: Joint 1's initial rate [rad/s].
+        reach: Distance from joint 1 to link 2's middle [m] (impact speed ≈ rate × reach).
+    """
+
+    world: World
+    q0: np.ndarray
+    v0: np.ndarray
+    target: np.ndarray
+    kp: np.ndarray
+    kd: np.ndarray
+    sweep_rate: float
+    reach: float
+
+
+def impact_setup() -> ImpactSetup:
     """A two-link arm swings its distal capsule onto a truss, hits it and rests pressed on it.
 
     Both joints turn about z; the truss (radius 0.25 m, axis z) stands 2 cm beside link 2's
@@ -137,15 +163,22 @@ def impact_case(duration: float = 1.0) -> Callable[[str, float], Any]:
     target = np.array([gap / reach + 0.05, 0.0])
     q0 = world.initial_configuration(q_arm)
     v0 = np.zeros(world.nv)
-    v0[0] = 0.5  # [rad/s] joint 1
+    sweep_rate = 0.5  # [rad/s] joint 1
+    v0[0] = sweep_rate
     inertia = np.diag(robot.mass_matrix(robot.configuration(target)))
+    return ImpactSetup(world, q0, v0, target, 25.0 * inertia, 10.0 * inertia, sweep_rate, reach)
+
+
+def impact_case(duration: float = 1.0) -> Callable[[str, float], Any]:
+    """The :func:`impact_setup` case, as a build for :func:`study` (1 kHz PD, default logging)."""
+    setup = impact_setup()
 
     def build(integrator: str, dt: float) -> tuple[Simulator, tuple, float, ContactModel]:
-        controller = JointPDController(target, kp=25.0 * inertia, kd=10.0 * inertia)
-        contact = ContactModel(world)
+        controller = JointPDController(setup.target, kp=setup.kp, kd=setup.kd)
+        contact = ContactModel(setup.world)
         config = SimulationConfig(dt_sim=dt, integrator=integrator)
-        simulator = Simulator(world, controller, config, contact_model=contact)
-        return simulator, (q0, v0), duration, contact
+        simulator = Simulator(setup.world, controller, config, contact_model=contact)
+        return simulator, (setup.q0, setup.v0), duration, contact
 
     return build
 
