@@ -45,7 +45,8 @@ lucky cancellation).
 
 The real-time factor at that step: simulated time / wall time of the run, timed apart from
 the error runs (no force bookkeeping), in one process, the configurations interleaved round
-by round, median over :data:`TIMING_ROUNDS` rounds. hrsm's wall time is ``Simulator.run``'s
+by round (each sample: back-to-back runs lasting >= :data:`TIMING_BATCH_S`), median over
+:data:`TIMING_ROUNDS` rounds. hrsm's wall time is ``Simulator.run``'s
 (its sensors, logging at max(dt, 1 ms) and checks included: what a user pays); MuJoCo's is
 the Python loop setting ``qfrc_applied`` and calling ``mj_step``.
 
@@ -89,6 +90,8 @@ MUJOCO_INTEGRATORS = ("RK4", "IMPLICITFAST", "EULER")
 """MuJoCo's integrators compared (``mjtIntegrator.mjINT_<name>``)."""
 TIMING_ROUNDS = 5
 """Interleaved rounds of the real-time factor runs (median taken)."""
+TIMING_BATCH_S = 0.25
+"""Wall time each configuration's sample in a round lasts at least [s] (back-to-back runs)."""
 
 
 # ------------------------------------------------------------------------------------- hrsm
@@ -300,6 +303,22 @@ def needed_step(runs: list[dict[str, Any]], tolerance: dict[str, float]) -> floa
     return chosen
 
 
+def _timed_factor(
+    runner: Any, setup: ImpactSetup, integrator: str, dt: float, duration: float
+) -> float:
+    """Real-time factor of back-to-back runs lasting >= :data:`TIMING_BATCH_S` of wall time.
+
+    A MuJoCo run at 2 ms lasts ~5 ms of wall time, too short to time alone on a shared
+    machine; the batch makes every configuration's sample about as long.
+    """
+    simulated = wall = 0.0
+    while wall < TIMING_BATCH_S:
+        run = runner(setup, integrator, dt, duration, measure=False)
+        simulated += duration
+        wall += run["wall_s"]
+    return simulated / wall
+
+
 def study(
     dts: tuple[float, ...] = DTS,
     reference_dt: float = REFERENCE_DT,
@@ -351,8 +370,9 @@ def study(
     for _ in range(rounds):  # interleaved rounds, no force bookkeeping
         for key, dt in timed:
             simulator, integrator = key.split("/")
-            run = RUNNERS[simulator](setup, integrator, dt, duration, measure=False)
-            timed[key, dt].append(run["realtime_factor"])
+            timed[key, dt].append(
+                _timed_factor(RUNNERS[simulator], setup, integrator, dt, duration)
+            )
     at_equal_accuracy: dict[str, dict[str, Any]] = {}
     for level, steps in needed.items():
         at_equal_accuracy[level] = {}
@@ -437,9 +457,10 @@ def table(result: dict[str, Any]) -> list[str]:
         f"Step: the largest dt of {[d * 1e3 for d in result['dts']]} ms meeting the tolerance "
         "with every finer dt meeting it too ('coarsest tested': the tolerance does not bind in "
         "this range, the factor is a lower bound). Real-time factor: simulated / wall time of "
-        f"a run at that step, median of {result['timing_rounds']} interleaved rounds (no force "
-        "bookkeeping). The contact models differ (hrsm: Flores + Stribeck; MuJoCo: default soft "
-        "constraints), so each converges to its own limit; errors per dt in accuracy.json, "
+        f"runs at that step, median of {result['timing_rounds']} interleaved rounds (each "
+        f"sample >= {TIMING_BATCH_S:g} s of runs, no force bookkeeping). The contact models "
+        "differ (hrsm: Flores + Stribeck; MuJoCo: default soft constraints), so each "
+        "converges to its own limit; errors per dt in accuracy.json, "
         "error vs wall time in accuracy.png."
     )
     return rows
@@ -489,10 +510,13 @@ def plot(result: dict[str, Any], path: Path) -> None:
     plt.close(figure)
 
 
-def write(result: dict[str, Any], out: Path) -> None:
-    """``accuracy.json`` and ``accuracy.png`` into ``out``."""
+def write(result: dict[str, Any], out: Path, quick: bool) -> None:
+    """``accuracy.json`` (with the machine, as the suite writes it) and ``accuracy.png``."""
+    from benchmarks.timing import machine_info
+
     out.mkdir(parents=True, exist_ok=True)
-    (out / "accuracy.json").write_text(json.dumps(result, indent=2))
+    text = json.dumps({"machine": machine_info(), "quick": quick, **result}, indent=2)
+    (out / "accuracy.json").write_text(text)
     plot(result, out / "accuracy.png")
 
 
@@ -503,7 +527,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--out", type=Path, default=RESULTS, help="results folder")
     args = parser.parse_args(argv)
     result = run(quick=args.quick)
-    write(result, args.out)
+    write(result, args.out, args.quick)
     print("\n".join(table(result)))
     return result
 
