@@ -22,7 +22,7 @@ integrated along the measured velocity, so a warm start sees what it sees in a r
    (rows are unit-norm, so in the units of x: rad/s²) and the largest cost difference.
 
 By hand (``python -m benchmarks.bench_qp``): the four controllers' ticks interleaved in CPU
-time (:func:`interleaved_ticks`), or with ``--against REV`` this cascade and force task
+time (:func:`interleaved_ticks`), or with ``--against REV`` this controller, cascade and force task
 against those of a git revision in one process (:func:`against_revision`).
 
 A solver that is not installed or fails is reported as such. The QP controller is the one
@@ -780,15 +780,18 @@ def _former_module(revision: str, path: str, name: str) -> Any:
 def against_revision(revision: str, rounds: int = 20, batch: int = 20) -> dict[str, Any]:
     """CPU time per tick [µs]: the paper's, this cascade's, and the cascade of ``revision``.
 
-    The former controller is today's with its cascade and force task swapped for the classes
-    of ``revision``'s ``cascade.py`` and ``force_task.py`` (loaded beside today's modules),
-    the three interleaved batch by batch as in :func:`interleaved_ticks`, so one process's
-    load slows them alike. For the A/B of a change to those two modules.
+    The former controller is today's with its controller, cascade and force task swapped for
+    the classes of ``revision``'s ``controller.py``, ``cascade.py`` and ``force_task.py``
+    (loaded beside today's modules; the controller's level blocks rebuilt by the former
+    module's block classes), the three interleaved batch by batch as in
+    :func:`interleaved_ticks`, so one process's load slows them alike. For the A/B of a
+    change to those three modules.
     """
     from hrsm.control.qp.force_task import ContactForceTask
 
     cascade = _former_module(revision, "hrsm/control/qp/cascade.py", "bench_qp_cascade")
     force = _former_module(revision, "hrsm/control/qp/force_task.py", "bench_qp_force")
+    control = _former_module(revision, "hrsm/control/qp/controller.py", "bench_qp_controller")
     result: dict[str, Any] = {"revision": revision, "rounds": rounds, "batch": batch}
     for name in SNAPSHOTS:
         paper = build_scenario(load_scenario(name), name)
@@ -796,6 +799,10 @@ def against_revision(revision: str, rounds: int = 20, batch: int = 20) -> dict[s
         controllers = {"paper": paper.controller, "new": _qp_controller(name)}
         former = _qp_controller(name)
         former.cascade.__class__ = cascade.TaskCascade
+        former.__class__ = control.QPController
+        nx = former.state.nx
+        former._blocks = [control._LevelBlock(level, nx) for level in former.levels]
+        former._hard = control._HardBlock(nx, former.cascade.n_eq_hard, former.cascade.n_in_hard)
         for block in former._blocks:
             for task in block.tasks:
                 if isinstance(task, ContactForceTask):
@@ -830,7 +837,7 @@ if __name__ == "__main__":
     parser.add_argument(
         "--against",
         metavar="REV",
-        help="A/B: this cascade and force task against those of git revision REV",
+        help="A/B: this controller, cascade and force task against git revision REV's",
     )
     arguments = parser.parse_args()
     if arguments.against:

@@ -1,4 +1,4 @@
-"""The compiled QP pieces (barriers, tasks, unit rows) against their array forms, 1e-12, seeded.
+"""The compiled QP pieces (barriers, tasks, rows, block copies) against their array forms, seeded.
 
 :func:`~hrsm.control.qp.barrier_kernel.capsule_distances_kernel` and
 :func:`~hrsm.control.qp.barrier_kernel.select_pairs_kernel` (inside ``CapsulePairs``) against
@@ -23,6 +23,16 @@ from hrsm.control.qp import (
     distance_barrier,
 )
 from hrsm.control.qp.barrier_kernel import joint_column_support
+from hrsm.control.qp.block_kernel import (
+    copy_interval_kernel,
+    copy_interval_reference,
+    copy_pair_kernel,
+    copy_pair_reference,
+    copy_upper_kernel,
+    copy_upper_reference,
+    scaled_rows_kernel,
+    scaled_rows_reference,
+)
 from hrsm.control.qp.cascade import LevelBuffer, _level_rows, _unit_rows
 from hrsm.control.qp.errors import QPInputError
 from hrsm.control.qp.point_kernel import jacobian_rates, joint_motions_kernel
@@ -313,3 +323,76 @@ def test_joint_motions_kernel_matches_joint_motion() -> None:
     state.update_state(robot.neutral(), np.ones(robot.nv))  # refreshed at the next update
     J_next, _, _ = jacobian_rates(state)
     np.testing.assert_array_equal(J_next, state.data.J)
+
+
+def _rows_with_defects(
+    rng: np.random.Generator, m: int, n: int, defect: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Seeded rows M (m, n) and two vectors, one entry spoiled as ``defect`` says."""
+    M = rng.normal(scale=10.0 ** rng.uniform(-3, 3, size=(m, 1)), size=(m, n))
+    low, up = -np.abs(rng.normal(size=m)) - 1.0, np.abs(rng.normal(size=m)) + 1.0
+    i = int(rng.integers(m))
+    if defect == "nan_row":
+        M[i, int(rng.integers(n))] = np.nan
+    elif defect == "inf_row":
+        M[i, int(rng.integers(n))] = -np.inf
+    elif defect == "open_bounds":  # allowed for bounds: l = −inf, u = +inf
+        low[i], up[(i + 1) % m] = -np.inf, np.inf
+    elif defect == "nan_bound":
+        up[i] = np.nan
+    elif defect == "wrong_infinity":  # l = +inf or u = −inf
+        low[i] = np.inf
+    return M, low, up
+
+
+DEFECTS = ["none", "nan_row", "inf_row", "open_bounds", "nan_bound", "wrong_infinity"]
+
+
+@pytest.mark.parametrize("defect", DEFECTS)
+@pytest.mark.parametrize("seed", range(3))
+def test_block_kernels_match_their_array_forms(defect: str, seed: int) -> None:
+    """The controller's row copies (scaled task rows, equalities, soft rows, intervals)."""
+    rng = np.random.default_rng(seed)
+    m, n = 9, 27
+    M, low, up = _rows_with_defects(rng, m, n, defect)
+    scale = np.sqrt(rng.uniform(0.0, 4.0, size=m))
+    out_M, out_v = np.full((m, n), 7.0), np.full(m, 7.0)
+
+    valid = scaled_rows_kernel(M, up, scale, out_M, out_v)
+    ref_M, ref_v, ref_valid = scaled_rows_reference(M, up, scale)
+    np.testing.assert_allclose(out_M, ref_M, rtol=TOLERANCE, atol=0.0, equal_nan=True)
+    np.testing.assert_allclose(out_v, ref_v, rtol=TOLERANCE, atol=0.0, equal_nan=True)
+    assert valid == ref_valid
+
+    for kernel, reference, vector in (
+        (copy_pair_kernel, copy_pair_reference, low),
+        (copy_upper_kernel, copy_upper_reference, up),
+    ):
+        out_M, out_v = np.full((m, n), 7.0), np.full(m, 7.0)
+        valid = kernel(M, vector, out_M, out_v)
+        ref_M, ref_v, ref_valid = reference(M, vector)
+        np.testing.assert_array_equal(out_M, ref_M)
+        np.testing.assert_array_equal(out_v, ref_v)
+        assert valid == ref_valid, kernel.__name__
+
+    out_C, out_l, out_u = np.full((m, n), 7.0), np.full(m, 7.0), np.full(m, 7.0)
+    valid = copy_interval_kernel(M, low, up, out_C, out_l, out_u)
+    ref_C, ref_l, ref_u, ref_valid = copy_interval_reference(M, low, up)
+    for out, ref in ((out_C, ref_C), (out_l, ref_l), (out_u, ref_u)):
+        np.testing.assert_array_equal(out, ref)
+    assert valid == ref_valid
+    assert valid == (defect in ("none", "open_bounds"))
+
+
+def test_block_kernels_take_strided_and_read_only_rows() -> None:
+    """A member's rows may be a view (every other row) or read-only (AccelerationLimit's)."""
+    rng = np.random.default_rng(7)
+    M = rng.normal(size=(10, 27))[::2]
+    M_read_only = M.copy()
+    M_read_only.flags.writeable = False
+    v = rng.normal(size=5)
+    for rows in (M, M_read_only):
+        out_M, out_v = np.empty((5, 27)), np.empty(5)
+        assert copy_pair_kernel(rows, v, out_M, out_v)
+        np.testing.assert_array_equal(out_M, rows)
+        np.testing.assert_array_equal(out_v, v)

@@ -26,6 +26,7 @@ the cascade's counters and events; when no level could be solved the previous co
 
 from __future__ import annotations
 
+import itertools
 import time as _time
 from collections.abc import Sequence
 from typing import Any
@@ -33,6 +34,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from hrsm.control.qp.block_kernel import (
+    copy_interval_kernel,
+    copy_pair_kernel,
+    copy_upper_kernel,
+    scaled_rows_kernel,
+)
 from hrsm.control.qp.cascade import (
     DEFAULT_EPSILON,
     STATUS_INPUT_ERROR,
@@ -68,16 +75,37 @@ def _finite(level: int, name: str, array: np.ndarray, upper_bound: bool = False)
         raise QPInputError(level, name, rows)
 
 
-class _LevelBlock:
-    """One level's rows, preallocated.
+def _floats(array: object) -> np.ndarray:
+    """``array`` itself when it is a float64 ndarray (the usual case), else a converted copy."""
+    if type(array) is np.ndarray and array.dtype == np.float64:
+        return array
+    return np.asarray(array, dtype=float)
 
-    The task rows A (m, nx) and b (m,) are views of one flat array (one finiteness check);
-    the soft rows G, h have their reserved size.
+
+def _vector(values: object, m: int, limit: Limit) -> np.ndarray:
+    """A limit's right-hand side as (m,) floats (a scalar is spread, as a slice assignment did)."""
+    vector = _floats(values)
+    if vector.shape != (m,):
+        try:
+            vector = np.ascontiguousarray(np.broadcast_to(vector, (m,)))
+        except ValueError:
+            raise QPDimensionError(f"{limit!r} right-hand side", vector.shape, f"({m},)") from None
+    return vector
+
+
+class _LevelBlock:
+    """One level's rows, preallocated, and the views the cascade is given.
+
+    The task rows A (m, nx) and b (m,) are views of one flat array, ``task_views`` each
+    task's rows of them; ``scales`` holds each task's √weight (taken at construction, when
+    :class:`Task` checked it); the soft rows G, h have their reserved size and
+    ``soft_views[r]`` is the :class:`Constraint` of their first r rows.
     """
 
     def __init__(self, level: Sequence[LevelMember], nx: int) -> None:
         self.tasks = [m for m in level if isinstance(m, Task)]
         self.softs = [m for m in level if isinstance(m, SoftConstraint)]
+        self.scales = [np.ascontiguousarray(np.sqrt(m.weight), dtype=float) for m in self.tasks]
         rows = sum(m.n_rows for m in self.tasks)
         self.task_flat = np.zeros(rows * nx + rows)
         self.A = self.task_flat[: rows * nx].reshape(rows, nx)
@@ -85,10 +113,21 @@ class _LevelBlock:
         soft_rows = sum(m.max_rows for m in self.softs)
         self.G = np.zeros((soft_rows, nx))
         self.h = np.zeros(soft_rows)
+        starts = np.cumsum([0] + [m.n_rows for m in self.tasks])
+        self.task_views = [
+            (self.A[start:end], self.b[start:end])
+            for start, end in itertools.pairwise(starts.tolist())
+        ]
+        self.objective = Residual(self.A, self.b) if self.tasks else None
+        self.soft_views = [Constraint(self.G[:r], self.h[:r]) for r in range(soft_rows + 1)]
 
 
 class _HardBlock:
-    """The hard limits' rows, preallocated: equalities E x = e, intervals l ≤ C x ≤ u."""
+    """The hard limits' rows, preallocated: equalities E x = e, intervals l ≤ C x ≤ u.
+
+    ``equality_views[r]`` and ``interval_views[r]`` are the first r rows as the cascade's
+    :class:`Equality` and :class:`Interval` (built once).
+    """
 
     def __init__(self, nx: int, n_eq: int, n_in: int) -> None:
         self.E = np.zeros((n_eq, nx))
@@ -96,6 +135,10 @@ class _HardBlock:
         self.C = np.zeros((n_in, nx))
         self.lower = np.zeros(n_in)
         self.upper = np.zeros(n_in)
+        self.equality_views = [Equality(self.E[:r], self.e[:r]) for r in range(n_eq + 1)]
+        self.interval_views = [
+            Interval(self.C[:r], self.lower[:r], self.upper[:r]) for r in range(n_in + 1)
+        ]
 
 
 class QPController:
@@ -185,6 +228,8 @@ class QPController:
             self.cascade.n_eq_hard,
             self.cascade.n_in_hard,
         )
+        self._objectives = [block.objective for block in self._blocks]
+        self._softs: list[Constraint | None] = [None] * len(self._blocks)
         self._joint_v = robot.joint_v_indices.copy()
         self._attitude = self.state.n_base == 3
         self._task_signals = [
@@ -209,85 +254,85 @@ class QPController:
     ) -> tuple[list[Residual | None], list[Equality], list[Interval], list[Constraint | None]]:
         """Hard rows and level rows at ``state`` (raises QPInputError / QPDimensionError).
 
-        Every member writes its rows into the level's preallocated block (a view per
-        member); the finiteness of each assembled block is checked once, and only a failed
-        check looks for the member to name.
+        Every member's rows are written into the level's preallocated block and checked in
+        the same compiled pass (:mod:`~hrsm.control.qp.block_kernel`: scaled by the √weight
+        taken at construction, soft and hard rows copied); only a failed check goes back to
+        the array forms to name the member and its rows.
         """
         nx = state.nx
-        objectives: list[Residual | None] = []
-        softs: list[Constraint | None] = []
+        objectives = self._objectives
+        softs = self._softs
         for k, block in enumerate(self._blocks):
-            row = 0
-            for member in block.tasks:
+            bad = None
+            for member, scale, (out_A, out_b) in zip(
+                block.tasks, block.scales, block.task_views, strict=True
+            ):
                 A, b = member.compute_residual(state)
+                A, b = _floats(A), _floats(b)
                 m = member.n_rows
-                if np.shape(A) != (m, nx) or np.shape(b) != (m,):
+                if A.shape != (m, nx) or b.shape != (m,):
                     raise QPDimensionError(
-                        f"{member!r} residual", (np.shape(A), np.shape(b)), f"({m}, {nx})"
+                        f"{member!r} residual", (A.shape, b.shape), f"({m}, {nx})"
                     )
-                scale = np.sqrt(member.weight)
-                np.multiply(scale[:, None], A, out=block.A[row : row + m])
-                np.multiply(scale, b, out=block.b[row : row + m])
-                row += m
-            if not np.isfinite(block.task_flat).all():
-                row = 0
-                for member in block.tasks:
-                    m = member.n_rows
-                    _finite(k, f"{member!r}.A", block.A[row : row + m])
-                    _finite(k, f"{member!r}.b", block.b[row : row + m])
-                    row += m
-            objectives.append(Residual(block.A, block.b) if block.tasks else None)
+                if not scaled_rows_kernel(A, b, scale, out_A, out_b) and bad is None:
+                    bad = (member, out_A, out_b)  # named once the level's rows are written
+            if bad is not None:
+                member, out_A, out_b = bad
+                _finite(k, f"{member!r}.A", out_A)
+                _finite(k, f"{member!r}.b", out_b)
             row = 0
             for member in block.softs:
                 rows = member.compute(state)
                 if rows is None:
                     continue
-                G, h = rows
-                m = np.shape(G)[0] if np.ndim(G) == 2 else -1
-                if m < 0 or np.shape(G)[1] != nx or m > member.max_rows or np.shape(h) != (m,):
+                G, h = _floats(rows[0]), _floats(rows[1])
+                m = G.shape[0] if G.ndim == 2 else -1
+                if m < 0 or G.shape[1] != nx or m > member.max_rows or h.shape != (m,):
                     raise QPDimensionError(
-                        f"{member!r}.G", np.shape(G), f"(<= {member.max_rows}, {nx})"
+                        f"{member!r}.G", G.shape, f"(<= {member.max_rows}, {nx})"
                     )
-                block.G[row : row + m] = G
-                block.h[row : row + m] = h
-                _finite(k, f"{member!r}.G", block.G[row : row + m])
-                _finite(k, f"{member!r}.h", block.h[row : row + m], upper_bound=True)
-                row += m
-            softs.append(Constraint(block.G[:row], block.h[:row]) if row else None)
-        _finite(-1, "contact_torque", state.contact_torque[:, None])
+                end = row + m
+                if not copy_upper_kernel(G, h, block.G[row:end], block.h[row:end]):
+                    _finite(k, f"{member!r}.G", block.G[row:end])
+                    _finite(k, f"{member!r}.h", block.h[row:end], upper_bound=True)
+                row = end
+            softs[k] = block.soft_views[row] if row else None
+        if not np.isfinite(state.contact_torque).all():
+            _finite(-1, "contact_torque", state.contact_torque[:, None])
         hard = self._hard
         row_eq = row_in = 0
+        valid = True
         for limit in self.limits:
             rows = limit.two_sided(state)
             if rows is None:
                 continue
-            first = rows[0]
-            size = limit.max_rows if isinstance(rows, Equality) else limit.interval_rows
-            m = np.shape(first)[0] if np.ndim(first) == 2 else -1
-            if m < 0 or np.shape(first)[1] != nx or m > size:
-                raise QPDimensionError(f"{limit!r} rows", np.shape(first), f"(<= {size}, {nx})")
-            if isinstance(rows, Equality):
-                hard.E[row_eq : row_eq + m] = first
-                hard.e[row_eq : row_eq + m] = rows.b
-                row_eq += m
+            first = _floats(rows[0])
+            equality = isinstance(rows, Equality)
+            size = limit.max_rows if equality else limit.interval_rows
+            m = first.shape[0] if first.ndim == 2 else -1
+            if m < 0 or first.shape[1] != nx or m > size:
+                raise QPDimensionError(f"{limit!r} rows", first.shape, f"(<= {size}, {nx})")
+            if equality:
+                end = row_eq + m
+                valid &= copy_pair_kernel(
+                    first, _vector(rows.b, m, limit), hard.E[row_eq:end], hard.e[row_eq:end]
+                )
+                row_eq = end
             else:
-                hard.C[row_in : row_in + m] = first
-                hard.lower[row_in : row_in + m] = rows.lower
-                hard.upper[row_in : row_in + m] = rows.upper
-                row_in += m
-        C, lower, upper = hard.C[:row_in], hard.lower[:row_in], hard.upper[:row_in]
-        E, e = hard.E[:row_eq], hard.e[:row_eq]
-        valid = (
-            np.isfinite(E).all()
-            and np.isfinite(e).all()
-            and np.isfinite(C).all()
-            and (lower < np.inf).all()
-            and (upper > -np.inf).all()
-        )
+                end = row_in + m
+                valid &= copy_interval_kernel(
+                    first,
+                    _vector(rows.lower, m, limit),
+                    _vector(rows.upper, m, limit),
+                    hard.C[row_in:end],
+                    hard.lower[row_in:end],
+                    hard.upper[row_in:end],
+                )
+                row_in = end
         if not valid:  # find the limit to name
             self._name_bad_limit(state)
-        equalities = [Equality(E, e)] if row_eq else []
-        inequalities = [Interval(C, lower, upper)] if row_in else []
+        equalities = [hard.equality_views[row_eq]] if row_eq else []
+        inequalities = [hard.interval_views[row_in]] if row_in else []
         return objectives, equalities, inequalities, softs
 
     def _name_bad_limit(self, state: ControlState) -> None:
