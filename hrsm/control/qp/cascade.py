@@ -825,6 +825,10 @@ class TaskCascade:
         self._epsilon_key: object = None
         self._epsilon_x = np.zeros(self.n_x)
         self._last_status, self._last_iterations, self._last_time = _NOT_RUN, 0, 0.0
+        self._unit_buffers = (  # the hard rows' unit rows, written every tick
+            _UnitRows(self.n_eq_hard, self.n_x),
+            _UnitRows(self.n_in_hard, self.n_x),
+        )
 
     def _epsilon_vector(self) -> np.ndarray:
         """ε per entry of x, (n_x,) (a number spread once, kept while ``epsilon`` is it)."""
@@ -933,7 +937,9 @@ class TaskCascade:
         times = np.zeros(K)
         start = _time.perf_counter()
         try:  # shapes checked once per tick, not per level
-            inputs = _Inputs(self.n_x, objectives, equalities, inequalities, softs)
+            inputs = _Inputs(
+                self.n_x, objectives, equalities, inequalities, softs, self._unit_buffers
+            )
         except QPError as error:
             status[0] = STATUS_INPUT_ERROR
             self.record(time, 0, STATUS_INPUT_ERROR, "held", error)
@@ -1088,6 +1094,9 @@ class TaskCascade:
             status[k] = code
             z = np.array(self.solvers[k].z)
             x = z[: self.n_x]
+            times[k] = _time.perf_counter() - start
+            if k + 1 == self.n_levels:
+                break  # the locks are read by lower levels only
             objective = inputs.objectives[k]
             if objective is not None and objective[0].shape[0]:
                 locked_A.append(_unit_rows(objective[0])[0])
@@ -1216,10 +1225,44 @@ def _names(
     return named
 
 
+class _UnitRows:
+    """The hard rows' unit-row buffers of a cascade (reserved sizes), reused every tick.
+
+    ``M`` (rows, n_x), ``first`` and ``second`` (rows,) (e, or l and u) and ``scale`` (rows,):
+    :func:`_unit_rows` written in place (the same compiled call and division, no allocation).
+    """
+
+    def __init__(self, rows: int, n_x: int) -> None:
+        self.M = np.zeros((rows, n_x))
+        self.first = np.zeros(rows)
+        self.second = np.zeros(rows)
+        self.scale = np.ones(rows)
+
+    def write(
+        self, blocks: Sequence[tuple[np.ndarray, ...]]
+    ) -> list[tuple[np.ndarray, ...]] | None:
+        """The blocks as unit rows, one after the other in the buffers (views); None if too many."""
+        if sum(block[0].shape[0] for block in blocks) > self.M.shape[0]:
+            return None
+        out = []
+        row = 0
+        for M, *vectors in blocks:
+            end = row + M.shape[0]
+            scale = self.scale[row:end]
+            unit_rows_kernel(M, self.M[row:end], scale)
+            views = [self.M[row:end]]
+            for vector, buffer in zip(vectors, (self.first, self.second), strict=False):
+                views.append(np.divide(vector, scale, out=buffer[row:end]))
+            out.append(tuple(views))
+            row = end
+        return out
+
+
 class _Inputs:
     """One tick's cascade inputs as checked float arrays (shapes checked once per tick).
 
-    The hard rows are made unit rows here, once per tick (every level poses them).
+    The hard rows are made unit rows here, once per tick (every level poses them), into the
+    cascade's buffers when given (:class:`_UnitRows`), else into new arrays.
     """
 
     def __init__(
@@ -1229,20 +1272,23 @@ class _Inputs:
         equalities: Sequence[Equality],
         inequalities: Sequence[Constraint | Interval],
         softs: Sequence[Constraint | None],
+        buffers: tuple[_UnitRows, _UnitRows] | None = None,
     ) -> None:
         self.objectives = [
             None if o is None else _shaped(f"objectives[{k}]", o[0], o[1], n_x)
             for k, o in enumerate(objectives)
         ]
+        shaped_eq = [_shaped(f"equalities[{i}]", e[0], e[1], n_x) for i, e in enumerate(equalities)]
+        shaped_in = [_two_sided(f"inequalities[{i}]", c, n_x) for i, c in enumerate(inequalities)]
         with np.errstate(invalid="ignore", over="ignore"):  # non-finite: named when filled
-            self.equalities = [
-                _unit_rows(*_shaped(f"equalities[{i}]", e[0], e[1], n_x))
-                for i, e in enumerate(equalities)
-            ]
-            self.inequalities = [
-                _unit_rows(*_two_sided(f"inequalities[{i}]", c, n_x))
-                for i, c in enumerate(inequalities)
-            ]
+            unit_eq = None if buffers is None else buffers[0].write(shaped_eq)
+            unit_in = None if buffers is None else buffers[1].write(shaped_in)
+            self.equalities = (
+                [_unit_rows(*pair) for pair in shaped_eq] if unit_eq is None else unit_eq
+            )
+            self.inequalities = (
+                [_unit_rows(*rows) for rows in shaped_in] if unit_in is None else unit_in
+            )
         self.softs = [
             None if c is None else _shaped(f"soft[{k}]", c[0], c[1], n_x)
             for k, c in enumerate(softs)
