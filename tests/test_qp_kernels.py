@@ -396,3 +396,33 @@ def test_block_kernels_take_strided_and_read_only_rows() -> None:
         assert copy_pair_kernel(rows, v, out_M, out_v)
         np.testing.assert_array_equal(out_M, rows)
         np.testing.assert_array_equal(out_v, v)
+
+
+@pytest.mark.parametrize("relative_links", [None, range(14, 22)])
+@pytest.mark.parametrize("base", ["fixed", "attitude"])
+@pytest.mark.parametrize("seed", range(3))
+def test_force_task_residual_matches_the_task_assembly(
+    base: str, seed: int, relative_links: range | None
+) -> None:
+    """ContactForceTask.compute_residual (its own arrays) against the Task assembly."""
+    robot = Robot.paper(2, base)
+    state = _state(robot, seed)
+    truss = Cylinder("truss", 0.25, 3.0, (-0.3, 1.7, 0.0), (0.0, 0.0, 1.0))
+    task = ContactForceTask(
+        robot,
+        24,
+        truss,
+        ForceSchedule(initial=10.0),
+        400.0 if seed else None,  # None: the arm's inertia along the normal
+        5000.0,
+        joints=range(10, 25),
+        relative_links=relative_links,
+    )
+    A0, b0 = task.compute_residual(state)  # before the first contact: the zero row
+    assert A0.shape == (1, state.nx) and not A0.any() and not b0.any()
+    task.active = True
+    A, b = task.compute_residual(state)
+    reference_A, reference_b = task.reference_residual(state)
+    assert abs(reference_b[0]) > 1e-6 and np.abs(reference_A).max() > 1e-3
+    np.testing.assert_allclose(A, reference_A, rtol=0.0, atol=TOLERANCE)
+    np.testing.assert_allclose(b, reference_b, rtol=TOLERANCE, atol=0.0)

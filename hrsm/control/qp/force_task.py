@@ -131,6 +131,13 @@ class ContactForceTask(Task):
         self._radius = float(robot.arm.link.capsule_radius)
         self._frame = robot.link_frame_ids[self.sensor_link - 1]
         self._nx = robot.nv + (3 if robot.base_v_slice.stop > 0 else 0)
+        self._A = np.zeros((1, self._nx))  # the residual's arrays, refilled at each tick
+        self._row = self._A[0, : robot.nv]
+        self._b = np.zeros(1)
+        self._residual = Residual(self._A, self._b)
+        zero_A, zero_b = np.zeros((1, self._nx)), np.zeros(1)
+        zero_A.flags.writeable = zero_b.flags.writeable = False
+        self._zero_residual = Residual(zero_A, zero_b)  # before the first contact
         self._mask = np.ones(robot.nv)
         if joints is not None:
             chosen = [int(j) for j in joints]
@@ -400,7 +407,26 @@ class ContactForceTask(Task):
         _, _, self.normal = self.contact(state)
 
     def compute_residual(self, state: ControlState) -> Residual:
-        """The row once the contact is declared; a zero row before (no constraint)."""
+        """The row once the contact is declared; a zero row before (no constraint).
+
+        A = n̂ᵀ J (the task's joints, zero U_b columns), shape (1, nx), and b = ẍ_n,d − n̂ᵀ J̇ v
+        [m/s²], shape (1,), from the state's one kinematics evaluation, written into the
+        task's own arrays (refilled at each call: copy to keep them). The same operations in
+        the same order as :meth:`reference_residual` (the :class:`Task` assembly from e, J,
+        ė, J̇ v), which ``tests/test_qp_kernels.py`` holds it to.
+        """
+        self._advance(state)
+        if not self.active:
+            return self._zero_residual
+        row, rate, drift = self._normal_kinematics(state)
+        np.multiply(row, self._mask, out=self._row)
+        error = self.schedule(state.time) - self._reading(state)
+        self.last_inertia = self.normal_inertia(state)
+        self._b[0] = (error + self.damping * -rate) / self.last_inertia - drift
+        return self._residual
+
+    def reference_residual(self, state: ControlState) -> Residual:
+        """:meth:`compute_residual` in array form (fresh arrays, through the five methods)."""
         self._advance(state)
         if not self.active:
             return Residual(np.zeros((1, self._nx)), np.zeros(1))
