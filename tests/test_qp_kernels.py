@@ -36,6 +36,8 @@ from hrsm.control.qp.block_kernel import (
 from hrsm.control.qp.cascade import LevelBuffer, _level_rows, _unit_rows
 from hrsm.control.qp.errors import QPInputError
 from hrsm.control.qp.point_kernel import jacobian_rates, joint_motions_kernel
+from hrsm.control.qp.tasks import JointTrajectoryTask, Task
+from hrsm.control.trajectory import JointVelocityProfile, VelocityBump
 from hrsm.geometry import closest_points_of_segment_stack
 from hrsm.model import Robot
 from hrsm.model.world import Cylinder
@@ -426,3 +428,27 @@ def test_force_task_residual_matches_the_task_assembly(
     assert abs(reference_b[0]) > 1e-6 and np.abs(reference_A).max() > 1e-3
     np.testing.assert_allclose(A, reference_A, rtol=0.0, atol=TOLERANCE)
     np.testing.assert_allclose(b, reference_b, rtol=TOLERANCE, atol=0.0)
+
+
+@pytest.mark.parametrize("joints", [None, range(7, 16)])
+@pytest.mark.parametrize("seed", range(3))
+def test_joint_trajectory_residual_matches_the_task_assembly(
+    seed: int, joints: range | None
+) -> None:
+    """JointTrajectoryTask.compute_residual (its own b) against Task.compute_residual."""
+    robot = Robot.paper(2, "attitude")
+    state = _state(robot, seed)
+    rng = np.random.default_rng(seed)
+    start = rng.normal(scale=0.3, size=robot.n_links)
+    bumps = (
+        VelocityBump(0.0, 2.0, tuple(range(7, 16)), 0.4),
+        VelocityBump(0.05, 1.0, (20, 21), -0.2),
+    )
+    task = JointTrajectoryTask(
+        robot, JointVelocityProfile(start, bumps), joints, kp=rng.uniform(1, 100), kd=7.0
+    )
+    A, b = task.compute_residual(state)
+    reference_A, reference_b = Task.compute_residual(task, state)
+    np.testing.assert_array_equal(A, reference_A)
+    np.testing.assert_allclose(b, reference_b, rtol=TOLERANCE, atol=0.0)
+    assert np.abs(reference_b).max() > 1e-3

@@ -199,8 +199,12 @@ class JointTrajectoryTask(Task):
             )
         self.reference = reference
         self._S = _selection(robot.nv, robot.nv + (3 if _attitude(robot) else 0), self._v)
+        self._S.flags.writeable = False
         self._cache: tuple[float, Reference] | None = None
         self._full = np.zeros((2, size))
+        m = self.n_rows  # the residual's arrays, refilled at each call
+        self._b, self._error, self._rate = np.zeros(m), np.zeros(m), np.zeros(m)
+        self._residual = Residual(self._S, self._b)
 
     def evaluate_reference(self, t: float) -> Reference:
         """(θ_d, θ̇_d, θ̈_d) of the chosen joints at time t [s] (cached for one t)."""
@@ -230,6 +234,23 @@ class JointTrajectoryTask(Task):
     def compute_feedforward(self, state: ControlState) -> np.ndarray:
         """θ̈_d [rad/s²], shape (m,)."""
         return self.evaluate_reference(state.time).acceleration
+
+    def compute_residual(self, state: ControlState) -> Residual:
+        """(S, θ̈_d + K_p e + K_d ė) into the task's own b (refilled at each call).
+
+        :meth:`Task.compute_residual`'s operations in its order (no drift: − 0 changes
+        nothing), one reference evaluation, no new arrays; ``tests/test_qp_kernels.py``
+        holds it to that assembly.
+        """
+        reference = self.evaluate_reference(state.time)
+        b, error, rate = self._b, self._error, self._rate
+        np.subtract(reference.position, state.q[self._q], out=error)
+        np.subtract(reference.rate, state.v[self._v], out=rate)
+        np.multiply(self.kp, error, out=error)
+        np.add(reference.acceleration, error, out=b)
+        np.multiply(self.kd, rate, out=rate)
+        np.add(b, rate, out=b)
+        return self._residual
 
     def signals(self) -> dict[str, np.ndarray]:
         """The reference's (θ_d, θ̇_d) at the last evaluated time, over the reference's joints.
