@@ -452,3 +452,54 @@ def test_joint_trajectory_residual_matches_the_task_assembly(
     np.testing.assert_array_equal(A, reference_A)
     np.testing.assert_allclose(b, reference_b, rtol=TOLERANCE, atol=0.0)
     assert np.abs(reference_b).max() > 1e-3
+
+
+@pytest.mark.parametrize("spoil", ["none", "objective", "bound", "lock", "soft"])
+def test_level_fill_kernel_answers_the_buffers_finiteness(
+    spoil: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The kernel's returned check equals one np.isfinite pass over the filled buffer."""
+    import hrsm.control.qp.cascade as cascade_module
+
+    answers: list[bool] = []
+    kernel = cascade_module.level_fill_kernel
+
+    def recording(*arguments: object) -> bool:
+        answers.append(kernel(*arguments))
+        return answers[-1]
+
+    monkeypatch.setattr(cascade_module, "level_fill_kernel", recording)
+    rng = np.random.default_rng(3)
+    n_x = 6
+    buffer = LevelBuffer(n_x, 3, 5, 2, 1)
+    A_k, b_k = rng.normal(size=(2, n_x)), rng.normal(size=2)
+    rows, lower, upper = _unit(rng, 2, n_x), -np.ones(2), np.ones(2)
+    locks = _unit(rng, 1, n_x)
+    soft = (rng.normal(size=(2, n_x)), np.array([0.5, np.inf]))
+    if spoil == "objective":
+        A_k[1, 2] = np.nan
+    elif spoil == "bound":
+        lower[0] = np.nan
+    elif spoil == "lock":
+        locks[0, 1] = np.inf
+    elif spoil == "soft":
+        soft[0][0, 0] = np.nan
+    empty, none = np.zeros((0, n_x)), np.zeros(0)
+    try:
+        buffer.fill_level(
+            (A_k, b_k),
+            (empty, none),
+            (rows, lower, upper),
+            locks,
+            (empty, none),
+            soft,
+            rng.normal(size=n_x),
+            True,
+            np.full(n_x, 1e-4),
+            1.0,
+            lambda: [],
+        )
+    except QPInputError:
+        assert spoil != "none"
+    assert answers == [bool(np.isfinite(buffer.flat).all())]
+    assert answers[0] == (spoil == "none")

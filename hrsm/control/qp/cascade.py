@@ -449,7 +449,7 @@ class LevelBuffer:
                 c_x = none
             l_x = locks @ x if locks.shape[0] else none
             g_x = G @ x if G.shape[0] else none
-        level_fill_kernel(
+        finite = level_fill_kernel(
             self.H,
             self.g,
             self.A,
@@ -473,7 +473,7 @@ class LevelBuffer:
             epsilon,
             soft_weight,
         )
-        self._check_filled(names)
+        self._check_filled(names, finite)
         return self.problem
 
     def _check_reserved(self, rows_eq: int, rows_in: int, rows_soft: int) -> None:
@@ -488,10 +488,18 @@ class LevelBuffer:
                     f"level {self.level} {what}", used, f"at most {reserved} (reserved)"
                 )
 
-    def _check_filled(self, names: Callable[[], list[tuple[str, tuple, str]]] | None) -> None:
-        """One finiteness check of the filled level; a failure names the input (QPInputError)."""
+    def _check_filled(
+        self, names: Callable[[], list[tuple[str, tuple, str]]] | None, finite: bool | None = None
+    ) -> None:
+        """One finiteness check of the filled level; a failure names the input (QPInputError).
+
+        ``finite``: the level kernel's answer (its fill checked in the same call), or None
+        for one ``np.isfinite`` pass over the buffer.
+        """
         level = self.level
-        if not np.isfinite(self.flat).all():  # one pass; then find it
+        if finite is None:
+            finite = bool(np.isfinite(self.flat).all())
+        if not finite:  # then find it
             for name, arrays, kind in [] if names is None else names():
                 if kind == "rows":
                     _check_rows(level, name, arrays)

@@ -74,8 +74,8 @@ def level_fill_kernel(
     through: bool,
     epsilon: np.ndarray,
     soft_weight: float,
-) -> None:
-    """Fill one level's buffers in place (module docstring).
+) -> bool:
+    """Fill one level's buffers in place (module docstring); is every entry finite?
 
     Args:
         H: The level's Hessian, (nz, nz), nz = n_x + the slacks, its x block holding A_kᵀA_k
@@ -102,6 +102,10 @@ def level_fill_kernel(
         through: Take the hard inequalities through x*_{k−1} (``c_x``).
         epsilon: ε per entry of x, (n_x,).
         soft_weight: ρ, the slacks' weight.
+
+    Returns:
+        Whether H, g, A, b, C, l, u are finite after the fill (the level's one check, done
+        here instead of a pass of ``np.isfinite`` over the buffer; a NaN is kept, see above).
     """
     n_x = epsilon.shape[0]
     # objective: H's x block holds A_kᵀA_k and g's x part b_kᵀA_k (the caller's BLAS products)
@@ -180,3 +184,33 @@ def level_fill_kernel(
             C[r, j] = 0.0
         lower[r] = -_INFINITY
         upper[r] = _INFINITY
+    return (
+        _finite_matrix(H)
+        and _finite_vector(g)
+        and _finite_matrix(A)
+        and _finite_vector(b)
+        and _finite_matrix(C)
+        and _finite_vector(lower)
+        and _finite_vector(upper)
+    )
+
+
+@njit(cache=True)
+def _finite_matrix(M: np.ndarray) -> bool:
+    """Every entry of M (m, n) finite."""
+    for i in range(M.shape[0]):
+        for j in range(M.shape[1]):
+            if not math.isfinite(M[i, j]):
+                return False
+    return True
+
+
+@njit(cache=True)
+def _finite_vector(v: np.ndarray) -> bool:
+    """Every entry of v (m,) finite."""
+    finite = True
+    for i in range(v.shape[0]):
+        if not math.isfinite(v[i]):
+            finite = False
+            break
+    return finite
