@@ -10,6 +10,8 @@ through ``ControlState.normal_rows`` (Pinocchio's ``getJointJacobian`` per point
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -41,6 +43,7 @@ from hrsm.control.trajectory import JointVelocityProfile, VelocityBump
 from hrsm.geometry import closest_points_of_segment_stack
 from hrsm.model import Robot
 from hrsm.model.world import Cylinder
+from hrsm.sim import Measurement
 
 TOLERANCE = 1e-12
 
@@ -503,3 +506,42 @@ def test_level_fill_kernel_answers_the_buffers_finiteness(
         assert spoil != "none"
     assert answers == [bool(np.isfinite(buffer.flat).all())]
     assert answers[0] == (spoil == "none")
+
+
+@pytest.mark.parametrize("axes", [(0, 1, 2), (0, 2)])
+@pytest.mark.parametrize("base", ["fixed", "attitude"])
+@pytest.mark.parametrize("seed", range(3))
+def test_object_task_residual_matches_the_task_assembly(
+    base: str, seed: int, axes: tuple[int, ...]
+) -> None:
+    """ObjectTrajectoryTask.compute_residual (one line evaluation) against the Task assembly."""
+    robot = Robot.paper(2, base)
+    rng = np.random.default_rng(seed)
+    q = robot.random_configuration(rng, angle_range=0.6)
+    v = rng.normal(scale=0.3, size=robot.nv)
+    pose = np.concatenate([rng.normal(size=3), [0.0, 0.0, np.sin(0.3), np.cos(0.3)]])
+    measurement = Measurement(
+        time=0.4 + 0.1 * seed,
+        arm_q=q,
+        arm_v=v,
+        joint_angles=q[robot.joint_q_indices],
+        joint_rates=v[robot.joint_v_indices],
+        base_quaternion=q[:4] if robot.nq != robot.nv else None,
+        base_rate=v[:3] if robot.nq != robot.nv else None,
+        object_pose=pose,
+        object_twist=rng.normal(scale=0.1, size=6),
+        sensor_links=np.array([14]),
+        sensor_forces=np.array([0.0]),
+    )
+    state = ControlState(robot)
+    state.update(measurement)
+    task = ObjectTrajectoryTask(robot, range(15, 25), [-0.7, 3.4, 0.0], 0.2, 1.5, axes=axes)
+    A, b = task.compute_residual(state)
+    reference_A, reference_b = task.reference_residual(state)
+    assert np.abs(reference_b).max() > 1e-3
+    np.testing.assert_allclose(A, reference_A, rtol=0.0, atol=TOLERANCE)
+    np.testing.assert_allclose(b, reference_b, rtol=TOLERANCE, atol=0.0)
+    early = ControlState(robot)
+    early.update(replace(measurement, time=0.1))
+    A0, b0 = task.compute_residual(early)  # before start_time: zero rows
+    assert A0.shape == (len(axes), state.nx) and not A0.any() and not b0.any()

@@ -108,6 +108,10 @@ class ObjectTrajectoryTask(Task):
         self._cache: tuple[ControlState, int, tuple] | None = None
         self._joint_list: list[int] = []  # the links' joint ids, as ints (set by _points)
         self._mean_jacobian = np.zeros((3, robot.nv))
+        self._A = np.zeros((self.n_rows, self._nx))  # the residual's rows, refilled per call
+        zero_A, zero_b = np.zeros((self.n_rows, self._nx)), np.zeros(self.n_rows)
+        zero_A.flags.writeable = zero_b.flags.writeable = False
+        self._zero_residual = Residual(zero_A, zero_b)  # before start_time
         self._mean_drift = np.zeros(3)
         self._kinematics: tuple[ControlState | None, int] = (None, -1)
         self._object_cache: tuple[ControlState, int, tuple] | None = None
@@ -226,15 +230,41 @@ class ObjectTrajectoryTask(Task):
         return mean_drift[self.axes]
 
     def compute_residual(self, state: ControlState) -> Residual:
-        """Zero rows before ``start_time``; the latched line from then on."""
+        """Zero rows before ``start_time``; the latched line from then on.
+
+        A = J_c on the controlled axes (zero U_b columns) in the task's own array (refilled
+        at each call), b = p̈_d + K_p e + K_d ė − J̇_c v from one evaluation of the line:
+        :meth:`reference_residual`'s operations in its order (``tests/test_qp_kernels.py``).
+        """
+        if state.time < self.start_time:
+            return self._zero_residual
+        position, velocity = self._start(state)
+        reference = self.line.evaluate(state.time)
+        mean_jacobian, mean_drift = self._mean_kinematics(state)
+        axes = self.axes
+        self._A[:, : state.nv] = mean_jacobian[axes]
+        b = (
+            np.asarray(reference.acceleration)[axes]
+            + self.kp * (reference.position - position)[axes]
+            + self.kd * (reference.rate - velocity)[axes]
+        ) - mean_drift[axes]
+        return Residual(self._A, b)
+
+    def reference_residual(self, state: ControlState) -> Residual:
+        """:meth:`compute_residual` in array form (fresh arrays, the :class:`Task` assembly)."""
         if state.time < self.start_time:
             return Residual(np.zeros((self.n_rows, self._nx)), np.zeros(self.n_rows))
-        position, _ = self._object(state)
+        self._start(state)
+        return super().compute_residual(state)
+
+    def _start(self, state: ControlState) -> tuple[np.ndarray, np.ndarray]:
+        """The measured object (position [m], velocity [m/s]); latches the line at first."""
+        position, velocity = self._object(state)
         self.object_position = position.copy()
         self._time = state.time
         if self.line is None:
             self.line = CartesianLine(position.copy(), self.goal, self.t0, self.t1)
-        return super().compute_residual(state)
+        return position, velocity
 
     def signals(self) -> dict[str, np.ndarray]:
         """``object_reference``: p_d of the started line [m], zeros before (the metrics' key)."""
