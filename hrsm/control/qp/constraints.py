@@ -154,15 +154,21 @@ class BaseDynamics(Limit):
     def __init__(self, robot: Robot) -> None:
         self._attitude = robot.base_motion is BaseMotion.ATTITUDE
         self.max_rows = 3 if self._attitude else 0
+        nv = robot.nv
+        self._A = np.zeros((self.max_rows, nv + self.max_rows))  # M_b refilled per call
+        self._A[:, nv:] = -BASE_TORQUE_UNIT * np.eye(self.max_rows)
+        self._b = np.zeros(self.max_rows)
 
     def compute(self, state: ControlState) -> Equality | None:
-        """The three base rows, or None for a fixed base."""
+        """The three base rows, or None for a fixed base.
+
+        The arrays are the limit's own, refilled at each call (copy to keep them).
+        """
         if not self._attitude:
             return None
-        A = np.zeros((3, state.nx))
-        A[:, : state.nv] = state.M[:3]
-        A[:, state.nv :] = -BASE_TORQUE_UNIT * np.eye(3)
-        return Equality(A, state.contact_torque[:3] - state.h[:3])
+        self._A[:, : state.nv] = state.M[:3]
+        np.subtract(state.contact_torque[:3], state.h[:3], out=self._b)
+        return Equality(self._A, self._b)
 
 
 class TorqueLimit(Limit):
