@@ -22,8 +22,8 @@ integrated along the measured velocity, so a warm start sees what it sees in a r
    (rows are unit-norm, so in the units of x: rad/s²) and the largest cost difference.
 
 By hand (``python -m benchmarks.bench_qp``): the four controllers' ticks interleaved in CPU
-time (:func:`interleaved_ticks`), or with ``--against REV`` this controller, cascade and force task
-against those of a git revision in one process (:func:`against_revision`).
+time (:func:`interleaved_ticks`), or with ``--against REV`` this QP controller against that of a git
+revision in one process (:func:`against_revision`).
 
 A solver that is not installed or fails is reported as such. The QP controller is the one
 each scenario file configures in ``[controller.qp]`` (:func:`_qp_controller`).
@@ -777,36 +777,59 @@ def _former_module(revision: str, path: str, name: str) -> Any:
     return module
 
 
+#: The QP modules whose classes :func:`against_revision` takes from the former revision.
+FORMER_MODULES = ("cascade", "controller", "tasks", "force_task", "object_task", "constraints")
+
+
 def against_revision(revision: str, rounds: int = 20, batch: int = 20) -> dict[str, Any]:
-    """CPU time per tick [µs]: the paper's, this cascade's, and the cascade of ``revision``.
+    """CPU time per tick [µs]: the paper's, this QP controller's, and that of ``revision``.
 
-    The former controller is today's with its controller, cascade and force task swapped for
-    the classes of ``revision``'s ``controller.py``, ``cascade.py`` and ``force_task.py``
-    (loaded beside today's modules; the controller's level blocks rebuilt by the former
-    module's block classes), the three interleaved batch by batch as in
-    :func:`interleaved_ticks`, so one process's load slows them alike. For the A/B of a
-    change to those three modules.
+    The former controller is today's with the classes of ``revision``'s QP modules
+    (:data:`FORMER_MODULES` of ``hrsm/control/qp/``, loaded beside today's): its own class
+    (its level blocks rebuilt by the former module's block classes), its cascade's, and
+    those of its tasks and limits. The three controllers are interleaved batch by batch as
+    in :func:`interleaved_ticks`, so one process's load slows them alike. For the A/B of a
+    change to those modules (the kinematics kernels, the state and the solvers are today's
+    in both).
     """
-    from hrsm.control.qp.force_task import ContactForceTask
+    former_modules = {
+        f"hrsm.control.qp.{module}": _former_module(
+            revision, f"hrsm/control/qp/{module}.py", f"bench_qp_{module}"
+        )
+        for module in FORMER_MODULES
+    }
+    import hrsm.control.qp.constraints as constraints
+    import hrsm.control.qp.tasks as tasks
 
-    cascade = _former_module(revision, "hrsm/control/qp/cascade.py", "bench_qp_cascade")
-    force = _former_module(revision, "hrsm/control/qp/force_task.py", "bench_qp_force")
-    control = _former_module(revision, "hrsm/control/qp/controller.py", "bench_qp_controller")
+    for former_module in former_modules.values():  # the row types shared by every module
+        for shared in (constraints, tasks):
+            for type_name in ("Constraint", "Interval", "Equality", "WitnessRows", "Residual"):
+                if hasattr(former_module, type_name) and hasattr(shared, type_name):
+                    setattr(former_module, type_name, getattr(shared, type_name))
+
+    def swap(instance: object) -> None:
+        """``instance`` made an instance of the former module's class of the same name."""
+        former_module = former_modules.get(type(instance).__module__)
+        if former_module is not None:
+            instance.__class__ = getattr(former_module, type(instance).__name__)
+
+    control = former_modules["hrsm.control.qp.controller"]
     result: dict[str, Any] = {"revision": revision, "rounds": rounds, "batch": batch}
     for name in SNAPSHOTS:
         paper = build_scenario(load_scenario(name), name)
         snapshots = _snapshots(paper, name, 200)
         controllers = {"paper": paper.controller, "new": _qp_controller(name)}
         former = _qp_controller(name)
-        former.cascade.__class__ = cascade.TaskCascade
-        former.__class__ = control.QPController
         nx = former.state.nx
+        # the blocks first: the former controller sorts its members by today's Task class
         former._blocks = [control._LevelBlock(level, nx) for level in former.levels]
         former._hard = control._HardBlock(nx, former.cascade.n_eq_hard, former.cascade.n_in_hard)
-        for block in former._blocks:
-            for task in block.tasks:
-                if isinstance(task, ContactForceTask):
-                    task.__class__ = force.ContactForceTask
+        for instance in [former, former.cascade, *former.limits]:
+            swap(instance)
+        for level in former.levels:
+            for member in level:
+                swap(member)
+                swap(getattr(member, "limit", None))  # a SoftConstraint's limit
         controllers["former"] = former
         ticks = dict.fromkeys(controllers, 0)
         samples: dict[str, list[float]] = {key: [] for key in controllers}
@@ -821,6 +844,8 @@ def against_revision(revision: str, rounds: int = 20, batch: int = 20) -> dict[s
             "new_over_former": medians["new"] / medians["former"],
             "new_over_paper": medians["new"] / medians["paper"],
             "former_over_paper": medians["former"] / medians["paper"],
+            "failures": {k: controllers[k].cascade.failures for k in ("new", "former")},
+            "holds": {k: controllers[k].cascade.holds for k in ("new", "former")},
         }
     return result
 
@@ -837,7 +862,7 @@ if __name__ == "__main__":
     parser.add_argument(
         "--against",
         metavar="REV",
-        help="A/B: this controller, cascade and force task against git revision REV's",
+        help="A/B: this QP controller against git revision REV's (FORMER_MODULES)",
     )
     arguments = parser.parse_args()
     if arguments.against:
