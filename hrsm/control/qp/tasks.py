@@ -76,7 +76,8 @@ class Task(ABC):
 
     Attributes:
         n_rows: m.
-        kp, kd, weight: Shape (m,) each.
+        kp, kd, weight: Shape (m,) each (a :class:`~hrsm.control.qp.controller.QPController`
+            reads √weight once, when it is built).
         name: A label (set by whoever builds the task, e.g. the scenario's task name); a named
             task's ``signals()`` (when it has one) is logged by the controller.
     """
