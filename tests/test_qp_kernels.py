@@ -38,6 +38,7 @@ from hrsm.control.qp.block_kernel import (
 from hrsm.control.qp.cascade import LevelBuffer, _level_rows, _unit_rows
 from hrsm.control.qp.errors import QPInputError
 from hrsm.control.qp.point_kernel import jacobian_rates, joint_motions_kernel
+from hrsm.control.qp.rows_kernel import level_residual_kernel, level_residual_reference
 from hrsm.control.qp.tasks import JointTrajectoryTask, Task
 from hrsm.control.trajectory import JointVelocityProfile, VelocityBump
 from hrsm.geometry import closest_points_of_segment_stack
@@ -545,3 +546,24 @@ def test_object_task_residual_matches_the_task_assembly(
     early.update(replace(measurement, time=0.1))
     A0, b0 = task.compute_residual(early)  # before start_time: zero rows
     assert A0.shape == (len(axes), state.nx) and not A0.any() and not b0.any()
+
+
+@pytest.mark.parametrize("spoil", [False, True])
+@pytest.mark.parametrize("seed", range(3))
+def test_level_residual_kernel_matches_the_array_form(seed: int, spoil: bool) -> None:
+    """The cascade's per-level residual (task rows and soft violations) against numpy."""
+    rng = np.random.default_rng(seed)
+    A = rng.normal(scale=10.0 ** rng.uniform(-2, 2, size=(25, 1)), size=(25, 27))
+    b, x = rng.normal(size=25), rng.normal(size=27)
+    G = rng.normal(size=(6, 27))
+    h = G @ x + rng.normal(size=6)  # about half the soft rows violated
+    h[2] = np.inf  # an inactive row
+    if spoil:
+        A[3, 4] = np.nan
+    for rows in ((A, b, G, h), (A, b, G[:0], h[:0]), (A[:0], b[:0], G, h)):
+        value = level_residual_kernel(*rows, x)
+        reference = level_residual_reference(*rows, x)
+        if spoil and rows[0].shape[0]:
+            assert np.isnan(value) and np.isnan(reference)
+        else:
+            assert value == pytest.approx(reference, rel=TOLERANCE, abs=0.0)

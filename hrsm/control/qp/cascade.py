@@ -51,7 +51,7 @@ import proxsuite
 from hrsm.control.qp.constraints import Constraint, Equality, Interval
 from hrsm.control.qp.errors import QPDimensionError, QPError, QPInputError, QPSolveError
 from hrsm.control.qp.level_kernel import level_fill_kernel
-from hrsm.control.qp.rows_kernel import unit_rows_kernel
+from hrsm.control.qp.rows_kernel import level_residual_kernel, unit_rows_kernel
 from hrsm.control.qp.solvers import (
     DAQP_STATUS_NAMES,
     DENSE_BACKENDS,
@@ -1160,23 +1160,23 @@ class TaskCascade:
             return self._x_held, False
         return np.array(self.solvers[0].z)[: self.n_x], True
 
-    @staticmethod
-    @np.errstate(invalid="ignore", over="ignore")
     def _residuals(
+        self,
         x: np.ndarray,
         objectives: Sequence[tuple[np.ndarray, np.ndarray] | None],
         softs: Sequence[tuple[np.ndarray, np.ndarray] | None],
     ) -> np.ndarray:
+        """Each level's ‖A_k x − b_k‖ with its soft rows' violation, (K,).
+
+        One compiled call per level (:func:`~hrsm.control.qp.rows_kernel
+        .level_residual_kernel`, its numpy form beside it).
+        """
         residuals = np.zeros(len(objectives))
+        no_rows, no_values = self._no_rows, self._no_values
         for k, (objective, soft) in enumerate(zip(objectives, softs, strict=True)):
-            total = 0.0
-            if objective is not None:
-                r = objective[0] @ x - objective[1]
-                total += float(r @ r)
-            if soft is not None:
-                violation = np.maximum(soft[0] @ x - soft[1], 0.0)
-                total += float(violation @ violation)
-            residuals[k] = np.sqrt(total)
+            A, b = (no_rows, no_values) if objective is None else objective
+            G, h = (no_rows, no_values) if soft is None else soft
+            residuals[k] = level_residual_kernel(A, b, G, h, x)
         return residuals
 
 
