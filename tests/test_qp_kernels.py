@@ -1,4 +1,4 @@
-"""The compiled QP pieces (barriers, tasks, unit rows) against their array forms, 1e-12, seeded.
+"""The compiled QP pieces (barriers, tasks, rows, block copies) against their array forms, seeded.
 
 :func:`~hrsm.control.qp.barrier_kernel.capsule_distances_kernel` and
 :func:`~hrsm.control.qp.barrier_kernel.select_pairs_kernel` (inside ``CapsulePairs``) against
@@ -9,6 +9,8 @@ through ``ControlState.normal_rows`` (Pinocchio's ``getJointJacobian`` per point
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -23,12 +25,26 @@ from hrsm.control.qp import (
     distance_barrier,
 )
 from hrsm.control.qp.barrier_kernel import joint_column_support
+from hrsm.control.qp.block_kernel import (
+    copy_interval_kernel,
+    copy_interval_reference,
+    copy_pair_kernel,
+    copy_pair_reference,
+    copy_upper_kernel,
+    copy_upper_reference,
+    scaled_rows_kernel,
+    scaled_rows_reference,
+)
 from hrsm.control.qp.cascade import LevelBuffer, _level_rows, _unit_rows
 from hrsm.control.qp.errors import QPInputError
 from hrsm.control.qp.point_kernel import jacobian_rates, joint_motions_kernel
+from hrsm.control.qp.rows_kernel import level_residual_kernel, level_residual_reference
+from hrsm.control.qp.tasks import JointTrajectoryTask, Task
+from hrsm.control.trajectory import JointVelocityProfile, VelocityBump
 from hrsm.geometry import closest_points_of_segment_stack
 from hrsm.model import Robot
 from hrsm.model.world import Cylinder
+from hrsm.sim import Measurement
 
 TOLERANCE = 1e-12
 
@@ -313,3 +329,241 @@ def test_joint_motions_kernel_matches_joint_motion() -> None:
     state.update_state(robot.neutral(), np.ones(robot.nv))  # refreshed at the next update
     J_next, _, _ = jacobian_rates(state)
     np.testing.assert_array_equal(J_next, state.data.J)
+
+
+def _rows_with_defects(
+    rng: np.random.Generator, m: int, n: int, defect: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Seeded rows M (m, n) and two vectors, one entry spoiled as ``defect`` says."""
+    M = rng.normal(scale=10.0 ** rng.uniform(-3, 3, size=(m, 1)), size=(m, n))
+    low, up = -np.abs(rng.normal(size=m)) - 1.0, np.abs(rng.normal(size=m)) + 1.0
+    i = int(rng.integers(m))
+    if defect == "nan_row":
+        M[i, int(rng.integers(n))] = np.nan
+    elif defect == "inf_row":
+        M[i, int(rng.integers(n))] = -np.inf
+    elif defect == "open_bounds":  # allowed for bounds: l = −inf, u = +inf
+        low[i], up[(i + 1) % m] = -np.inf, np.inf
+    elif defect == "nan_bound":
+        up[i] = np.nan
+    elif defect == "wrong_infinity":  # l = +inf or u = −inf
+        low[i] = np.inf
+    return M, low, up
+
+
+DEFECTS = ["none", "nan_row", "inf_row", "open_bounds", "nan_bound", "wrong_infinity"]
+
+
+@pytest.mark.parametrize("defect", DEFECTS)
+@pytest.mark.parametrize("seed", range(3))
+def test_block_kernels_match_their_array_forms(defect: str, seed: int) -> None:
+    """The controller's row copies (scaled task rows, equalities, soft rows, intervals)."""
+    rng = np.random.default_rng(seed)
+    m, n = 9, 27
+    M, low, up = _rows_with_defects(rng, m, n, defect)
+    scale = np.sqrt(rng.uniform(0.0, 4.0, size=m))
+    out_M, out_v = np.full((m, n), 7.0), np.full(m, 7.0)
+
+    valid = scaled_rows_kernel(M, up, scale, out_M, out_v)
+    ref_M, ref_v, ref_valid = scaled_rows_reference(M, up, scale)
+    np.testing.assert_allclose(out_M, ref_M, rtol=TOLERANCE, atol=0.0, equal_nan=True)
+    np.testing.assert_allclose(out_v, ref_v, rtol=TOLERANCE, atol=0.0, equal_nan=True)
+    assert valid == ref_valid
+
+    for kernel, reference, vector in (
+        (copy_pair_kernel, copy_pair_reference, low),
+        (copy_upper_kernel, copy_upper_reference, up),
+    ):
+        out_M, out_v = np.full((m, n), 7.0), np.full(m, 7.0)
+        valid = kernel(M, vector, out_M, out_v)
+        ref_M, ref_v, ref_valid = reference(M, vector)
+        np.testing.assert_array_equal(out_M, ref_M)
+        np.testing.assert_array_equal(out_v, ref_v)
+        assert valid == ref_valid, kernel.__name__
+
+    out_C, out_l, out_u = np.full((m, n), 7.0), np.full(m, 7.0), np.full(m, 7.0)
+    valid = copy_interval_kernel(M, low, up, out_C, out_l, out_u)
+    ref_C, ref_l, ref_u, ref_valid = copy_interval_reference(M, low, up)
+    for out, ref in ((out_C, ref_C), (out_l, ref_l), (out_u, ref_u)):
+        np.testing.assert_array_equal(out, ref)
+    assert valid == ref_valid
+    assert valid == (defect in ("none", "open_bounds"))
+
+
+def test_block_kernels_take_strided_and_read_only_rows() -> None:
+    """A member's rows may be a view (every other row) or read-only (AccelerationLimit's)."""
+    rng = np.random.default_rng(7)
+    M = rng.normal(size=(10, 27))[::2]
+    M_read_only = M.copy()
+    M_read_only.flags.writeable = False
+    v = rng.normal(size=5)
+    for rows in (M, M_read_only):
+        out_M, out_v = np.empty((5, 27)), np.empty(5)
+        assert copy_pair_kernel(rows, v, out_M, out_v)
+        np.testing.assert_array_equal(out_M, rows)
+        np.testing.assert_array_equal(out_v, v)
+
+
+@pytest.mark.parametrize("relative_links", [None, range(14, 22)])
+@pytest.mark.parametrize("base", ["fixed", "attitude"])
+@pytest.mark.parametrize("seed", range(3))
+def test_force_task_residual_matches_the_task_assembly(
+    base: str, seed: int, relative_links: range | None
+) -> None:
+    """ContactForceTask.compute_residual (its own arrays) against the Task assembly."""
+    robot = Robot.paper(2, base)
+    state = _state(robot, seed)
+    truss = Cylinder("truss", 0.25, 3.0, (-0.3, 1.7, 0.0), (0.0, 0.0, 1.0))
+    task = ContactForceTask(
+        robot,
+        24,
+        truss,
+        ForceSchedule(initial=10.0),
+        400.0 if seed else None,  # None: the arm's inertia along the normal
+        5000.0,
+        joints=range(10, 25),
+        relative_links=relative_links,
+    )
+    A0, b0 = task.compute_residual(state)  # before the first contact: the zero row
+    assert A0.shape == (1, state.nx) and not A0.any() and not b0.any()
+    task.active = True
+    A, b = task.compute_residual(state)
+    reference_A, reference_b = task.reference_residual(state)
+    assert abs(reference_b[0]) > 1e-6 and np.abs(reference_A).max() > 1e-3
+    np.testing.assert_allclose(A, reference_A, rtol=0.0, atol=TOLERANCE)
+    np.testing.assert_allclose(b, reference_b, rtol=TOLERANCE, atol=0.0)
+
+
+@pytest.mark.parametrize("joints", [None, range(7, 16)])
+@pytest.mark.parametrize("seed", range(3))
+def test_joint_trajectory_residual_matches_the_task_assembly(
+    seed: int, joints: range | None
+) -> None:
+    """JointTrajectoryTask.compute_residual (its own b) against Task.compute_residual."""
+    robot = Robot.paper(2, "attitude")
+    state = _state(robot, seed)
+    rng = np.random.default_rng(seed)
+    start = rng.normal(scale=0.3, size=robot.n_links)
+    bumps = (
+        VelocityBump(0.0, 2.0, tuple(range(7, 16)), 0.4),
+        VelocityBump(0.05, 1.0, (20, 21), -0.2),
+    )
+    task = JointTrajectoryTask(
+        robot, JointVelocityProfile(start, bumps), joints, kp=rng.uniform(1, 100), kd=7.0
+    )
+    A, b = task.compute_residual(state)
+    reference_A, reference_b = Task.compute_residual(task, state)
+    np.testing.assert_array_equal(A, reference_A)
+    np.testing.assert_allclose(b, reference_b, rtol=TOLERANCE, atol=0.0)
+    assert np.abs(reference_b).max() > 1e-3
+
+
+@pytest.mark.parametrize("spoil", ["none", "objective", "bound", "lock", "soft"])
+def test_level_fill_kernel_answers_the_buffers_finiteness(
+    spoil: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The kernel's returned check equals one np.isfinite pass over the filled buffer."""
+    import hrsm.control.qp.cascade as cascade_module
+
+    answers: list[bool] = []
+    kernel = cascade_module.level_fill_kernel
+
+    def recording(*arguments: object) -> bool:
+        answers.append(kernel(*arguments))
+        return answers[-1]
+
+    monkeypatch.setattr(cascade_module, "level_fill_kernel", recording)
+    rng = np.random.default_rng(3)
+    n_x = 6
+    buffer = LevelBuffer(n_x, 3, 5, 2, 1)
+    A_k, b_k = rng.normal(size=(2, n_x)), rng.normal(size=2)
+    rows, lower, upper = _unit(rng, 2, n_x), -np.ones(2), np.ones(2)
+    locks = _unit(rng, 1, n_x)
+    soft = (rng.normal(size=(2, n_x)), np.array([0.5, np.inf]))
+    if spoil == "objective":
+        A_k[1, 2] = np.nan
+    elif spoil == "bound":
+        lower[0] = np.nan
+    elif spoil == "lock":
+        locks[0, 1] = np.inf
+    elif spoil == "soft":
+        soft[0][0, 0] = np.nan
+    empty, none = np.zeros((0, n_x)), np.zeros(0)
+    try:
+        buffer.fill_level(
+            (A_k, b_k),
+            (empty, none),
+            (rows, lower, upper),
+            locks,
+            (empty, none),
+            soft,
+            rng.normal(size=n_x),
+            True,
+            np.full(n_x, 1e-4),
+            1.0,
+            lambda: [],
+        )
+    except QPInputError:
+        assert spoil != "none"
+    assert answers == [bool(np.isfinite(buffer.flat).all())]
+    assert answers[0] == (spoil == "none")
+
+
+@pytest.mark.parametrize("axes", [(0, 1, 2), (0, 2)])
+@pytest.mark.parametrize("base", ["fixed", "attitude"])
+@pytest.mark.parametrize("seed", range(3))
+def test_object_task_residual_matches_the_task_assembly(
+    base: str, seed: int, axes: tuple[int, ...]
+) -> None:
+    """ObjectTrajectoryTask.compute_residual (one line evaluation) against the Task assembly."""
+    robot = Robot.paper(2, base)
+    rng = np.random.default_rng(seed)
+    q = robot.random_configuration(rng, angle_range=0.6)
+    v = rng.normal(scale=0.3, size=robot.nv)
+    pose = np.concatenate([rng.normal(size=3), [0.0, 0.0, np.sin(0.3), np.cos(0.3)]])
+    measurement = Measurement(
+        time=0.4 + 0.1 * seed,
+        arm_q=q,
+        arm_v=v,
+        joint_angles=q[robot.joint_q_indices],
+        joint_rates=v[robot.joint_v_indices],
+        base_quaternion=q[:4] if robot.nq != robot.nv else None,
+        base_rate=v[:3] if robot.nq != robot.nv else None,
+        object_pose=pose,
+        object_twist=rng.normal(scale=0.1, size=6),
+        sensor_links=np.array([14]),
+        sensor_forces=np.array([0.0]),
+    )
+    state = ControlState(robot)
+    state.update(measurement)
+    task = ObjectTrajectoryTask(robot, range(15, 25), [-0.7, 3.4, 0.0], 0.2, 1.5, axes=axes)
+    A, b = task.compute_residual(state)
+    reference_A, reference_b = task.reference_residual(state)
+    assert np.abs(reference_b).max() > 1e-3
+    np.testing.assert_allclose(A, reference_A, rtol=0.0, atol=TOLERANCE)
+    np.testing.assert_allclose(b, reference_b, rtol=TOLERANCE, atol=0.0)
+    early = ControlState(robot)
+    early.update(replace(measurement, time=0.1))
+    A0, b0 = task.compute_residual(early)  # before start_time: zero rows
+    assert A0.shape == (len(axes), state.nx) and not A0.any() and not b0.any()
+
+
+@pytest.mark.parametrize("spoil", [False, True])
+@pytest.mark.parametrize("seed", range(3))
+def test_level_residual_kernel_matches_the_array_form(seed: int, spoil: bool) -> None:
+    """The cascade's per-level residual (task rows and soft violations) against numpy."""
+    rng = np.random.default_rng(seed)
+    A = rng.normal(scale=10.0 ** rng.uniform(-2, 2, size=(25, 1)), size=(25, 27))
+    b, x = rng.normal(size=25), rng.normal(size=27)
+    G = rng.normal(size=(6, 27))
+    h = G @ x + rng.normal(size=6)  # about half the soft rows violated
+    h[2] = np.inf  # an inactive row
+    if spoil:
+        A[3, 4] = np.nan
+    for rows in ((A, b, G, h), (A, b, G[:0], h[:0]), (A[:0], b[:0], G, h)):
+        value = level_residual_kernel(*rows, x)
+        reference = level_residual_reference(*rows, x)
+        if spoil and rows[0].shape[0]:
+            assert np.isnan(value) and np.isnan(reference)
+        else:
+            assert value == pytest.approx(reference, rel=TOLERANCE, abs=0.0)
