@@ -147,8 +147,9 @@ def _instrument_pieces(totals: dict[str, Any]) -> None:
 
     Simulator._state_summary = timed_summary  # type: ignore[method-assign]
     for controller in (PaperController, QPController):
-        if hasattr(controller, "signals"):
-            controller.signals = timed("signals", controller.signals)  # type: ignore[method-assign]
+        for method in ("signals", "signals_view"):  # the log reads signals_view when there is one
+            if hasattr(controller, method):
+                setattr(controller, method, timed("signals", getattr(controller, method)))
 
 
 def breakdown(scenario: str, duration: float, out: Path, pieces: bool = False) -> dict[str, Any]:

@@ -90,3 +90,56 @@ def test_a_channel_a_sample_omits_keeps_zeros_in_that_row() -> None:
     np.testing.assert_array_equal(force[2097], [2098.0, 2098.0])
     np.testing.assert_array_equal(force[1::3], 0.0)
     np.testing.assert_array_equal(force[2::3], 0.0)
+
+
+def _sample(k: int) -> dict[str, object]:
+    """A sample of row-like channels (time, q, a part of q) and others (a flag, a matrix)."""
+    q = np.arange(4.0) + k
+    return {
+        "time": 0.5 * k,
+        "q": q,
+        "saturated": k % 2 == 1,
+        "head": q[:2],
+        "matrix": np.full((2, 3), float(k)),
+    }
+
+
+def test_packed_channels_equal_the_ones_written_one_by_one() -> None:
+    # the same samples, once channel by channel and once with time, q and its head packed
+    # into a row of 6 columns [t | q | unused], past a doubling of the 1024 initial rows
+    plain, packed = LogBuffer(3000), LogBuffer(3000)
+    plain.record(_sample(0))
+    packed.record(_sample(0))
+    names = packed.pack(6, {"time": slice(0, 1), "q": slice(1, 5), "head": slice(1, 3)})
+    assert names == {"time", "q", "head"}
+    row = np.zeros(6)
+    for k in range(1, 2100):
+        sample = _sample(k)
+        plain.record(sample)
+        row[0], row[1:5], row[5] = sample["time"], sample["q"], -1.0
+        packed.record({key: sample[key] for key in ("saturated", "matrix")}, row)
+    expected, actual = plain.arrays(), packed.arrays()
+    assert list(actual) == list(expected)  # the channels' order too
+    for name, array in expected.items():
+        assert actual[name].dtype == array.dtype and actual[name].shape == array.shape, name
+        np.testing.assert_array_equal(actual[name], array, err_msg=name)
+    assert packed.bytes_per_sample == plain.bytes_per_sample
+
+
+def test_pack_leaves_a_channel_that_does_not_fit_and_refuses_a_second_pack() -> None:
+    log = LogBuffer(10)
+    log.record(_sample(0))
+    # the flag is bool, the matrix 2-D, q's columns one too few, "missing" has no channel
+    names = log.pack(
+        8,
+        {
+            "saturated": slice(0, 1),
+            "matrix": slice(0, 6),
+            "q": slice(1, 4),
+            "missing": slice(0, 1),
+            "time": slice(7, 8),
+        },
+    )
+    assert names == {"time"}
+    with pytest.raises(InvalidParameterError, match="log pack"):
+        log.pack(8, {"time": slice(7, 8)})

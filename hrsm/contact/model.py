@@ -139,6 +139,10 @@ class ContactEvaluation:
         generalized_force: τ_c in the world model's joint space, (nv,).
         object_force_world: Total contact force on the free object in [N], (3,).
         object_moment_world: Moment on the object about its centre in [N m], (3,).
+        max_depth: The deepest penetration of any contact in [m], 0 with none: the largest
+            ``contact.depth`` floored at 0, taken from the kernel's rows when the evaluation
+            is built (the simulator's every-step stop rule reads it as a plain attribute,
+            without assembling :attr:`contacts`).
     """
 
     stiffness: np.ndarray
@@ -149,6 +153,7 @@ class ContactEvaluation:
     generalized_force: np.ndarray
     object_force_world: np.ndarray
     object_moment_world: np.ndarray
+    max_depth: float
     # what the lazy attributes are built from: the pairs of the world, the pairs within the
     # margin, the kernel's contact rows (ROW_COLUMNS) and the near row of each contact
     _pairs: tuple[ContactPair, ...] = field(repr=False)
@@ -192,17 +197,6 @@ class ContactEvaluation:
                 )
             )
         )
-
-    @property
-    def max_depth(self) -> float:
-        """The deepest penetration of any contact in [m], 0 with none.
-
-        Read from the kernel's rows without assembling :attr:`contacts` (the simulator's
-        every-step stop rule); equal to the largest ``contact.depth`` floored at 0.
-        """
-        if self._near is None or not len(self._contact_rows):
-            return 0.0
-        return max(float(self._rows[:, 0].max()), 0.0)
 
     @cached_property
     def nearby(self) -> tuple[PairDistance, ...]:
@@ -659,6 +653,7 @@ class ContactModel:
             generalized_force=tau.copy(),
             object_force_world=self._wrench[:3].copy() if touches_object else self._zeros[3],
             object_moment_world=self._wrench[3:].copy() if touches_object else self._zeros[3],
+            max_depth=max(float(table[:, 0].max()), 0.0),
             _pairs=self.geometry.pairs,
             _near=near,
             _rows=table,
@@ -678,6 +673,7 @@ class ContactModel:
             generalized_force=zeros[2],
             object_force_world=zeros[3],
             object_moment_world=zeros[3],
+            max_depth=0.0,
             _pairs=self.geometry.pairs,
             _near=near,
             _rows=zeros[4],

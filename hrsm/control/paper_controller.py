@@ -126,15 +126,23 @@ class PaperController:
         (Δq, Δq̇); the object reference, error and estimate; the smallest avoidance
         distances; the attitude error; the joint reference q_d and q̇_d.
         """
+        return {
+            key: value.copy() if isinstance(value, np.ndarray) else value
+            for key, value in self.signals_view().items()
+        }
+
+    def signals_view(self) -> dict[str, Any]:
+        """:meth:`signals` without the copies: the terms' own arrays.
+
+        Valid until the next :meth:`compute`: for a caller that copies them at once (the
+        simulator's log).
+        """
         values: dict[str, Any] = {}
         for term in self.terms:
             values.update(term.signals())
         if self.attitude is not None:
             values.update(self.attitude.signals())
-        return {
-            key: value.copy() if isinstance(value, np.ndarray) else value
-            for key, value in values.items()
-        }
+        return values
 
     def summary(self) -> dict[str, Any]:
         """Every term's counters and latches, for ``metrics.json`` (see each term's summary)."""

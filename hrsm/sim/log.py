@@ -53,6 +53,13 @@ class LogBuffer:
     contact channels of a contact-free state), as does a channel created after the first
     sample for the rows before it.
 
+    A writer with a fixed float row of its own (the simulator's time, state, torques and
+    readings in one array) may :meth:`pack` channels into it after the first sample: those
+    channels become column views of one preallocated block, and each later sample copies the
+    whole row into the block with one write (:meth:`record`'s ``row``) instead of one write
+    per channel. What :meth:`arrays` returns is unchanged: the same names, in the same
+    order, shapes, dtype (float) and values.
+
     Args:
         capacity: Maximum number of samples.
     """
@@ -67,6 +74,9 @@ class LogBuffer:
         self.count = 0
         self._channels: dict[str, np.ndarray] = {}
         self._shapes: dict[str, tuple[int, ...]] = {}  # each channel's row shape
+        # the packed channels (see pack): the block (rows, row width) and name -> columns
+        self._block: np.ndarray | None = None
+        self._packed: dict[str, tuple[slice, tuple[int, ...]]] = {}
 
     @property
     def bytes_per_sample(self) -> int:
@@ -79,34 +89,88 @@ class LogBuffer:
 
     def _grow(self) -> None:
         rows = min(self.capacity, 2 * self.count)
+        packed = self._packed
         for name, channel in self._channels.items():
+            if name in packed:
+                continue
             grown = np.zeros((rows, *channel.shape[1:]), dtype=channel.dtype)
             grown[: self.count] = channel[: self.count]
             self._channels[name] = grown
+        if self._block is not None:
+            block = np.zeros((rows, self._block.shape[1]))
+            block[: self.count] = self._block[: self.count]
+            self._set_block(block)
 
-    def record(self, values: Mapping[str, Any]) -> None:
+    def _set_block(self, block: np.ndarray) -> None:
+        """Make ``block`` the packed channels' storage: each one a column view of it."""
+        self._block = block
+        for name, (columns, shape) in self._packed.items():
+            view = block[:, columns]
+            self._channels[name] = view[:, 0] if shape == () else view
+
+    def pack(self, width: int, columns: Mapping[str, slice]) -> frozenset[str]:
+        """Store the float channels named in ``columns`` as columns of a row of ``width``.
+
+        Called after the first sample (the channels exist, in their order). Each float
+        channel ``name`` of scalars or of rows (n,) with as many values as ``columns[name]``
+        selects becomes the view ``block[:, columns[name]]`` (a scalar channel its one
+        column; the columns may overlap: a channel may be a part of another's); a name
+        without a channel, or whose shape or dtype does not fit, is left as it is. From then on
+        :meth:`record` with ``row`` (a float array of ``width``) writes the packed channels
+        by one copy of that row; a sample must then omit them.
+
+        Returns:
+            The names packed (the ones a sample must omit when it passes ``row``).
+
+        Raises:
+            InvalidParameterError: before the first sample, or when already packed.
+        """
+        if self.count != 1 or self._block is not None:
+            raise InvalidParameterError(
+                "log pack", f"after {self.count} samples", "a log of exactly its first sample"
+            )
+        packed: dict[str, tuple[slice, tuple[int, ...]]] = {}
+        for name, where in columns.items():
+            channel = self._channels.get(name)
+            if channel is None or channel.dtype != np.dtype(float) or channel.ndim > 2:
+                continue
+            start, stop, step = where.indices(width)
+            if step != 1 or stop - start != channel[0].size:
+                continue
+            packed[name] = (slice(start, stop), channel.shape[1:])
+        block = np.zeros((self._rows(), width))
+        for name, (where, _) in packed.items():
+            block[0, where] = self._channels[name][0].reshape(-1)
+        self._packed = packed
+        self._set_block(block)
+        return frozenset(packed)
+
+    def record(self, values: Mapping[str, Any], row: np.ndarray | None = None) -> None:
         """Append one sample: a mapping channel name -> scalar or fixed-shape array.
 
         An array of its channel's row shape, or a Python or numpy scalar for a scalar
         channel, is written straight into the row; any other value (a list, a new channel, a
         wrong shape) goes through :meth:`_write`, which converts it, creates its channel or
-        raises naming it.
+        raises naming it. ``row``: after :meth:`pack`, the float row whose columns hold the
+        packed channels' values (copied in one write; ``values`` omits those channels).
         """
-        row = self.count
-        if row >= self.capacity:
+        row_index = self.count
+        if row_index >= self.capacity:
             return
         channels = self._channels
-        if channels and row >= len(next(iter(channels.values()))):
+        if channels and row_index >= len(next(iter(channels.values()))):
             self._grow()
+        if row is not None and self._block is not None:
+            self._block[row_index] = row
         shapes = self._shapes
         for name, value in values.items():
             kind = type(value)
             shape = value.shape if kind is np.ndarray else () if kind in _SCALARS else None
             if shape is not None and shape == shapes.get(name):
-                channels[name][row] = value
+                channels[name][row_index] = value
             else:
                 self._write(name, value)
-        self.count = row + 1
+        self.count = row_index + 1
 
     def _write(self, name: str, value: Any) -> None:
         """Write one value into row ``count`` of its channel, creating it at its first sample.

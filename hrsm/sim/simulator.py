@@ -193,6 +193,7 @@ class Simulator:
         self._stage_tau = np.zeros(world.nv)
         self._evaluation: Any = None
         self._summary: LinkContactSummary | None = None
+        self._layout = self._row_layout()
 
     # ------------------------------------------------------------------ dynamics
     def _object_disturbance(self, t: float) -> np.ndarray | None:
@@ -347,17 +348,20 @@ class Simulator:
 
     # ------------------------------------------------------------------ sensing and control
     def _measure(self, t: float) -> Measurement:
-        """The snapshot at time t [s]: one read-only copy of q, v and the readings, and views.
+        """The snapshot at time t [s]: one read-only copy of the row, and views of it.
 
-        The nine arrays are views of three read-only copies (the joint angles and rates too,
-        their indices being one contiguous range), handed to :meth:`Measurement.of_read_only`
-        without further copies: the next tick's copies leave this snapshot as it was.
+        The nine arrays are views of one read-only copy of the simulator's row (q, v and the
+        readings; the joint angles and rates too, their indices being one contiguous range),
+        handed to :meth:`Measurement.of_read_only` without further copies: the next tick's
+        copy leaves this snapshot as it was.
         """
         robot = self.world.robot
-        q = self._q.copy()
-        v = self._v.copy()
-        readings = self._sensor_readings().copy()
-        q.flags.writeable = v.flags.writeable = readings.flags.writeable = False
+        self._sensor_readings()  # into the row's readings
+        snapshot = self._row.copy()
+        snapshot.flags.writeable = False
+        layout = self._layout
+        q, v = snapshot[layout["q"]], snapshot[layout["v"]]
+        readings = snapshot[layout["sensor_forces"]]
         object_pose = object_twist = None
         if self.world.free_object is not None and self.observe_object:
             object_pose = q[self.world.object_q_slice]
@@ -496,16 +500,17 @@ class Simulator:
 
     # ------------------------------------------------------------------ checks and logs
     def _check(self, t: float, quaternion_error: float) -> None:
-        """The every-step stop rules, kept cheap: two dot products and the contacts' max depth.
+        """The every-step stop rules, kept cheap: one dot product and the contacts' max depth.
 
-        ‖q‖² + ‖v‖² below the bound squared (with a 1e-9 margin for the sum's rounding)
-        proves every |x| within the bound and the state finite (NaN or inf fail the
-        comparison); otherwise :meth:`_check_state` decides exactly, with its messages. The
-        penetration comes from the contact kernel's rows (:meth:`_max_penetration`), so the
+        ‖q‖² + ‖v‖² (one dot product over the row's q and v, which are adjacent) below the
+        bound squared (with a 1e-9 margin for the sum's rounding) proves every |x| within
+        the bound and the state finite (NaN or inf fail the comparison); otherwise
+        :meth:`_check_state` decides exactly, with its messages. The penetration is the
+        evaluation's ``max_depth`` (from the contact kernel's rows, an attribute), so the
         per-link summary is built only at the log and control rate.
         """
-        q, v = self._q, self._v
-        if not (float(q @ q) + float(v @ v) <= self._bound_squared):
+        qv = self._qv
+        if not (float(qv @ qv) <= self._bound_squared):
             self._check_state(t)
         if quaternion_error > self.config.quaternion_tolerance:
             raise SimulationDiverged(
@@ -513,7 +518,14 @@ class Simulator:
                 f"quaternion norm off by {quaternion_error:.3g} "
                 f"(> {self.config.quaternion_tolerance:g}) within one step",
             )
-        depth = self._max_penetration()
+        evaluation = self._state_evaluation()
+        if evaluation is None:
+            return
+        # the evaluation's attribute (set from the kernel's rows when it was built); a
+        # contact model of one's own without it goes through the per-link summary
+        depth = getattr(evaluation, "max_depth", None)
+        if depth is None:
+            depth = self._max_penetration()
         if depth is not None and depth > self.config.max_penetration:
             raise SimulationDiverged(
                 t,
@@ -595,6 +607,56 @@ class Simulator:
                 sample[f"ctrl_{name}"] = value
         return sample
 
+    def _sample_unpacked(self, t: float) -> dict[str, Any]:
+        """:meth:`_sample` without the channels the log keeps as columns of the row.
+
+        Once the log has packed them (:meth:`LogBuffer.pack`), the row (time, q, v, the
+        torques, readings and impulse) is copied whole by ``record``; this writes the time
+        into it and returns the rest: the saturation flag, the base's roll-pitch-yaw, the
+        per-link contact channels (omitted for a contact-free state) and wrench, and the
+        controller's signals.
+        """
+        self._row[0] = t
+        sample: dict[str, Any] = {"torque_saturated": self._saturated}
+        if self._attitude:
+            quaternion = self._q[:4]
+            rotation = pin.Quaternion(quaternion[3], *quaternion[:3]).matrix()
+            sample["base_rpy"] = pin.rpy.matrixToRpy(rotation)
+        summary = self._state_summary()
+        if summary is not None:
+            if not is_contact_free(summary):
+                sample["link_in_contact"] = summary.in_contact
+                sample["link_object_contact"] = summary.object_contact
+                sample["link_normal_force"] = summary.normal_force
+                sample["link_penetration"] = summary.penetration
+                sample["link_contact_point"] = summary.contact_point
+                sample["link_contact_force"] = summary.contact_force
+                sample["max_penetration"] = summary.max_penetration
+            if self.world.free_object is not None:
+                sample["object_contact_wrench"] = summary.object_wrench
+        signals = self._log_signals
+        if signals is not None:
+            for name, value in signals().items():
+                sample[f"ctrl_{name}"] = value
+        return sample
+
+    def _pack_log(self, log: LogBuffer, first: dict[str, Any]) -> bool:
+        """Let the log keep the row's channels as columns of one block (after sample 0).
+
+        Returns whether it packed every one of them that the first sample wrote: then each
+        later sample is :meth:`_sample_unpacked` plus one copy of the row; otherwise (a
+        channel that did not fit, not expected) every sample stays the full :meth:`_sample`.
+        """
+        layout = self._layout
+        wanted = {name: layout[name] for name in _ROW_CHANNELS}
+        packed = log.pack(layout["width"].stop, wanted)
+        # the controller's signals without their copies when it offers them (the log copies)
+        signals = getattr(self.controller, "signals_view", None)
+        if not callable(signals):
+            signals = getattr(self.controller, "signals", None)
+        self._log_signals = signals if callable(signals) else None
+        return packed == {name for name in _ROW_CHANNELS if name in first}
+
     # ------------------------------------------------------------------ the run
     def run(
         self,
@@ -665,9 +727,14 @@ class Simulator:
         try:
             signals.enter_context(sigterm_as_interrupt())
             self._control(0.0)
-            log.record(self._sample(0.0))
+            first = self._sample(0.0)
+            log.record(first)
             self._zero_rows = True  # every channel exists: later samples may omit zeros
             _check_log_size(log, n_steps // config.steps_per_log + 1, duration, config.log_dt)
+            if self._pack_log(log, first):
+                sample, row = self._sample_unpacked, self._row
+            else:
+                sample, row = self._sample, None
             advance, check = self._advance, self._check
             per_control, per_log = config.steps_per_control, config.steps_per_log  # properties
             for step in range(1, n_steps + 1):
@@ -683,7 +750,7 @@ class Simulator:
                 if step % per_control == 0 and step < n_steps:
                     self._control(t)
                 if step % per_log == 0:
-                    log.record(self._sample(t))
+                    log.record(sample(t), row)
                 if observer is not None:
                     observer(t, self._q, self._state_summary())
                 if bar is not None and step % 200 == 0:
@@ -726,17 +793,24 @@ class Simulator:
         world = self.world
         v0 = np.zeros(world.nv) if v0 is None else v0
         q0, v0 = world.check_state(q0, v0)
-        self._q = q0.copy()
-        self._v = v0.copy()
+        # the state, the held command, the readings and the object's impulse are views of
+        # one float row (see _row_layout): a log sample copies it whole, a measurement once
+        layout = self._layout
+        self._row = np.zeros(layout["width"].stop)
+        self._q = self._row[layout["q"]]
+        self._v = self._row[layout["v"]]
+        self._qv = self._row[layout["q"].start : layout["v"].stop]  # q then v: the stop rule
+        self._q[:] = q0
+        self._v[:] = v0
         self._dq = np.zeros((4, world.nq))
         self._rng = np.random.default_rng(self.config.seed)
-        self._readings = np.zeros(len(self.config.sensors))
+        self._readings = self._row[layout["sensor_forces"]]
         self._has_reading = np.zeros(len(self.config.sensors), dtype=bool)
         # the held command: joint torques then base torque in one array, as commanded and
         # as applied (saturated), and views of each part
         n = world.n_links
-        self._commanded = np.zeros(n + 3)
-        self._applied = np.zeros(n + 3)
+        self._commanded = self._row[layout["commanded"]]
+        self._applied = self._row[layout["applied"]]
         self._commanded_joint, self._commanded_base = self._commanded[:n], self._commanded[n:]
         self._applied_joint, self._applied_base = self._applied[:n], self._applied[n:]
         flagged = slice(None) if self._attitude else slice(0, n)
@@ -750,12 +824,50 @@ class Simulator:
         self._evaluation = None
         self._summary = None
         self._zero_rows = False  # whether the log's channels exist (see _sample)
+        self._log_signals: Callable[[], dict[str, Any]] | None = None  # see _pack_log
         self._dv = np.zeros((3, world.nv))
-        self._object_impulse = np.zeros(3)
+        self._object_impulse = self._row[layout["object_contact_impulse"]]
         self._stage_object_force = np.zeros(3)
         self._time = 0.0
         if self.contact_model is not None and hasattr(self.contact_model, "reset"):
             self.contact_model.reset()
+
+    def _row_layout(self) -> dict[str, slice]:
+        """Where each part of the simulator's float row lies: name -> columns.
+
+        The row is [t | q (nq) | v (nv) | commanded (n_links + 3) | applied (n_links + 3) |
+        sensor readings (k) | the object's impulse (3)]; the log channels that are parts of it
+        (the base quaternion and the object's pose are columns of q, the object's velocity
+        of v, the joint and base torques of the commands) are named by their channel, so
+        that the log can keep them as column views of its block (:meth:`LogBuffer.pack`).
+        ``width`` is the row's length (as ``slice(0, width)``).
+        """
+        world = self.world
+        n, k = world.n_links, len(self.config.sensors)
+        q = slice(1, 1 + world.nq)
+        v = slice(q.stop, q.stop + world.nv)
+        commanded = slice(v.stop, v.stop + n + 3)
+        applied = slice(commanded.stop, commanded.stop + n + 3)
+        readings = slice(applied.stop, applied.stop + k)
+        impulse = slice(readings.stop, readings.stop + 3)
+        object_q, object_v = world.object_q_slice, world.object_v_slice
+        return {
+            "time": slice(0, 1),
+            "q": q,
+            "v": v,
+            "commanded": commanded,
+            "applied": applied,
+            "tau_commanded": slice(commanded.start, commanded.start + n),
+            "tau_applied": slice(applied.start, applied.start + n),
+            "sensor_forces": readings,
+            "base_quaternion": slice(q.start, q.start + 4),
+            "base_torque_commanded": slice(commanded.start + n, commanded.stop),
+            "base_torque_applied": slice(applied.start + n, applied.stop),
+            "object_pose": slice(q.start + object_q.start, q.start + object_q.stop),
+            "object_velocity": slice(v.start + object_v.start, v.start + object_v.stop),
+            "object_contact_impulse": impulse,
+            "width": slice(0, impulse.stop),
+        }
 
     def step(self, t: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """One physics step of dt_sim with the held torques (no control, log or checks).
@@ -797,6 +909,21 @@ class Simulator:
 
 
 _FLOAT = np.dtype(float)
+#: The log channels that are columns of the simulator's row (see ``Simulator._row_layout``).
+_ROW_CHANNELS = (
+    "time",
+    "q",
+    "v",
+    "tau_commanded",
+    "tau_applied",
+    "sensor_forces",
+    "base_quaternion",
+    "base_torque_commanded",
+    "base_torque_applied",
+    "object_pose",
+    "object_velocity",
+    "object_contact_impulse",
+)
 
 
 def _as_slice(indices: np.ndarray) -> slice | np.ndarray:
