@@ -20,9 +20,10 @@ physics step (``pieces_us_per_step``; a piece's time without the pieces, evaluat
 ``compute`` it calls): ``control`` (the tick's own checks of the command), ``measure`` (the
 :class:`Measurement`), ``sensors``, ``summary`` (building the per-link contact summary, for
 whichever asks first), ``hold`` (the command's checks, saturation and hold), ``check`` (the stop
-rules), ``sample`` (the log's sample), ``signals`` (the controller's), ``record`` (the log's
-write) and ``loop_and_wrappers``, the rest (the loop's own lines and the wrappers, ~1 µs a
-call). A ``--pieces`` run's bookkeeping share is higher than a plain run's by those wrappers.
+rules), ``sample`` (the log's sample, ``_sample`` or ``_sample_unpacked``), ``signals`` (the
+controller's), ``record`` (the log's write) and ``loop_and_wrappers``, the rest (the loop's
+own lines and the wrappers, ~1 µs a call). A ``--pieces`` run's bookkeeping share is higher
+than a plain run's by those wrappers.
 """
 
 from __future__ import annotations
@@ -137,6 +138,8 @@ def _instrument_pieces(totals: dict[str, Any]) -> None:
         setattr(owner, attribute, timed(None, getattr(owner, attribute)))
     for name, (owner, attribute) in PIECES.items():
         setattr(owner, attribute, timed(name, getattr(owner, attribute)))
+    if hasattr(Simulator, "_sample_unpacked"):  # the sample once the log has packed the row
+        Simulator._sample_unpacked = timed("sample", Simulator._sample_unpacked)  # type: ignore[method-assign]
     summary = Simulator._state_summary
     timed_summary_call = timed("summary", summary)
 

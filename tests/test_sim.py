@@ -180,6 +180,33 @@ def test_measurements_are_snapshots_nothing_can_write_into(attitude_world: World
     np.testing.assert_array_equal(kept[-1][0].joint_angles, kept[-1][0].arm_q[4:])
 
 
+@pytest.mark.parametrize("base", ["fixed", "attitude"])
+def test_measurement_views_of_the_row_equal_the_general_path(base: str) -> None:
+    """The per-tick plan (shared views of one row copy) gives the fields the general path does."""
+    cylinder = Cylinder("object", radius=0.3, length=0.6, center=(2.0, 3.0, 0.0))
+    world = World(Robot.paper(2, base), free_object=FreeObject(cylinder, mass=100.0))
+    config = SimulationConfig(sensors=(ForceSensorConfig(3), ForceSensorConfig(20)))
+    simulator = Simulator(world, ZeroTorqueController(24), config)
+    q0 = world.initial_configuration(world.robot.neutral())
+    rng = np.random.default_rng(3)
+    simulator.reset(q0, rng.normal(size=world.nv))
+    simulator._readings[:] = [1.5, 2.5]
+    simulator._sensor_parameters = ()  # keep these readings (no draws between the two)
+    assert simulator._plan is not None
+    planned = simulator._measure(0.25)
+    simulator._plan = None
+    general = simulator._measure(0.25)
+    for name in Measurement.__dataclass_fields__:
+        value, expected = getattr(planned, name), getattr(general, name)
+        if expected is None:
+            assert value is None, name
+            continue
+        if isinstance(expected, np.ndarray):
+            assert value.dtype == expected.dtype and not value.flags.writeable, name
+        np.testing.assert_array_equal(value, expected, err_msg=name)
+    np.testing.assert_array_equal(planned.sensor_forces, [1.5, 2.5])
+
+
 def test_measurement_copies_what_it_is_given() -> None:
     angles = np.zeros(3)
     view_of_writeable = angles[:]

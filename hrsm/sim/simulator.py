@@ -194,6 +194,7 @@ class Simulator:
         self._evaluation: Any = None
         self._summary: LinkContactSummary | None = None
         self._layout = self._row_layout()
+        self._plan = self._measurement_plan()
 
     # ------------------------------------------------------------------ dynamics
     def _object_disturbance(self, t: float) -> np.ndarray | None:
@@ -353,15 +354,21 @@ class Simulator:
         The nine arrays are views of one read-only copy of the simulator's row (q, v and the
         readings; the joint angles and rates too, their indices being one contiguous range),
         handed to :meth:`Measurement.of_read_only` without further copies: the next tick's
-        copy leaves this snapshot as it was.
+        copy leaves this snapshot as it was. Fields that are the same columns (the joint
+        angles and the arm's q of a fixed base) share one view (:meth:`_measurement_plan`).
         """
-        robot = self.world.robot
         self._sensor_readings()  # into the row's readings
         snapshot = self._row.copy()
         snapshot.flags.writeable = False
-        layout = self._layout
+        plan = self._plan
+        if plan is not None:
+            columns, fields = plan
+            views = [snapshot[where] for where in columns]
+            values = {name: None if k < 0 else views[k] for name, k in fields}
+            return Measurement.of_read_only(time=t, sensor_links=self._sensor_links, **values)
+        layout = self._layout  # joint indices that are not one range: copies of them
+        robot = self.world.robot
         q, v = snapshot[layout["q"]], snapshot[layout["v"]]
-        readings = snapshot[layout["sensor_forces"]]
         object_pose = object_twist = None
         if self.world.free_object is not None and self.observe_object:
             object_pose = q[self.world.object_q_slice]
@@ -377,8 +384,45 @@ class Simulator:
             object_pose=object_pose,
             object_twist=object_twist,
             sensor_links=self._sensor_links,
-            sensor_forces=readings,
+            sensor_forces=snapshot[layout["sensor_forces"]],
         )
+
+    def _measurement_plan(
+        self,
+    ) -> tuple[tuple[slice, ...], tuple[tuple[str, int], ...]] | None:
+        """The measurement's array fields as columns of the row: (distinct slices, fields).
+
+        Each field names the index of its slice among the distinct ones (-1: None), so that
+        fields over the same columns share one view. None when the joint indices are not
+        one contiguous range (:meth:`_measure` then takes copies of them).
+        """
+        if not (isinstance(self._joint_q, slice) and isinstance(self._joint_v, slice)):
+            return None
+        world, robot, layout = self.world, self.world.robot, self._layout
+        q0, v0 = layout["q"].start, layout["v"].start
+
+        def shifted(where: slice, offset: int) -> slice:
+            return slice(where.start + offset, where.stop + offset)
+
+        observed = world.free_object is not None and self.observe_object
+        wanted: dict[str, slice | None] = {
+            "arm_q": slice(q0, q0 + robot.nq),
+            "arm_v": slice(v0, v0 + robot.nv),
+            "joint_angles": shifted(self._joint_q, q0),
+            "joint_rates": shifted(self._joint_v, v0),
+            "base_quaternion": slice(q0, q0 + 4) if self._attitude else None,
+            "base_rate": slice(v0, v0 + 3) if self._attitude else None,
+            "object_pose": shifted(world.object_q_slice, q0) if observed else None,
+            "object_twist": shifted(world.object_v_slice, v0) if observed else None,
+            "sensor_forces": layout["sensor_forces"],
+        }
+        columns: list[slice] = []
+        fields: list[tuple[str, int]] = []
+        for name, where in wanted.items():
+            if where is not None and where not in columns:
+                columns.append(where)
+            fields.append((name, -1 if where is None else columns.index(where)))
+        return tuple(columns), tuple(fields)
 
     def _true_link_forces(self) -> np.ndarray:
         n = self.world.n_links
@@ -636,8 +680,12 @@ class Simulator:
                 sample["object_contact_wrench"] = summary.object_wrench
         signals = self._log_signals
         if signals is not None:
+            names = self._signal_names
             for name, value in signals().items():
-                sample[f"ctrl_{name}"] = value
+                channel = names.get(name)
+                if channel is None:
+                    channel = names[name] = f"ctrl_{name}"
+                sample[channel] = value
         return sample
 
     def _pack_log(self, log: LogBuffer, first: dict[str, Any]) -> bool:
@@ -825,6 +873,7 @@ class Simulator:
         self._summary = None
         self._zero_rows = False  # whether the log's channels exist (see _sample)
         self._log_signals: Callable[[], dict[str, Any]] | None = None  # see _pack_log
+        self._signal_names: dict[str, str] = {}  # a signal's name -> its channel's
         self._dv = np.zeros((3, world.nv))
         self._object_impulse = self._row[layout["object_contact_impulse"]]
         self._stage_object_force = np.zeros(3)
