@@ -11,7 +11,7 @@ from hrsm.control import ZeroTorqueController
 from hrsm.model import Robot
 from hrsm.model.world import Cylinder, FreeObject, World
 from hrsm.sim import ForceSensorConfig, SimulationConfig, Simulator
-from hrsm.sim.contact_summary import summarise_links
+from hrsm.sim.contact_summary import is_contact_free, summarise_links
 
 
 @pytest.fixture(scope="module")
@@ -176,3 +176,21 @@ def test_summary_equals_the_loop_over_contacts_exactly(seed: int) -> None:
         summary.object_wrench,
         np.concatenate([evaluation.object_force_world, evaluation.object_moment_world]),
     )
+
+
+def test_a_contact_free_summary_is_zeros_and_keeps_a_wrench_on_the_object() -> None:
+    evaluation = _Evaluation(np.random.default_rng(0), 6, 0)  # no contact
+    moving = summarise_links(evaluation, 6)  # a wrench on the object, say from a model's own
+    np.testing.assert_array_equal(
+        moving.object_wrench,
+        np.concatenate([evaluation.object_force_world, evaluation.object_moment_world]),
+    )
+    evaluation.object_force_world = np.zeros(3)
+    evaluation.object_moment_world = np.zeros(3)
+    at_rest = summarise_links(evaluation, 6)
+    assert summarise_links(evaluation, 6) is at_rest  # shared, read-only
+    for summary in (moving, at_rest):
+        assert is_contact_free(summary) and summary.max_penetration == 0.0
+        assert not summary.in_contact.any() and not summary.contact_force.any()
+    np.testing.assert_array_equal(at_rest.object_wrench, np.zeros(6))
+    assert not at_rest.object_wrench.flags.writeable

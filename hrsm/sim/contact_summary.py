@@ -61,12 +61,15 @@ def summarise_links(evaluation: object, n_links: int) -> LinkContactSummary:
     with contacts one compiled pass (:func:`_summary_kernel`) makes the sums, in the order of
     a loop over the contacts (``tests/test_sim_contact.py`` holds it to that loop exactly).
     """
+    force_world = evaluation.object_force_world  # type: ignore[attr-defined]
+    moment_world = evaluation.object_moment_world  # type: ignore[attr-defined]
+    if not len(evaluation.normal_forces):  # type: ignore[attr-defined]
+        # no contact (one normal force per contact): without assembling the contacts, and
+        # with no wrench on the object either (the usual case) one summary shared by all
+        if not (force_world.any() or moment_world.any()):
+            return _free_summary(n_links, None)
+        return _free_summary(n_links, np.concatenate([force_world, moment_world]))
     contacts = evaluation.contacts  # type: ignore[attr-defined]
-    if not contacts:
-        wrench = np.concatenate(
-            [evaluation.object_force_world, evaluation.object_moment_world]  # type: ignore[attr-defined]
-        )
-        return _free_summary(n_links, wrench)
     pairs = [contact.pair for contact in contacts]
     # every argument a fresh C-ordered array of one dtype: one compiled signature (the
     # evaluation's force arrays are read-only views of its table, a signature of their own)
@@ -83,9 +86,7 @@ def summarise_links(evaluation: object, n_links: int) -> LinkContactSummary:
         np.array(evaluation.forces_world, dtype=float),  # type: ignore[attr-defined]
         n_links,
     )
-    wrench = np.concatenate(
-        [evaluation.object_force_world, evaluation.object_moment_world]  # type: ignore[attr-defined]
-    )
+    wrench = np.concatenate([force_world, moment_world])
     return LinkContactSummary(
         in_contact=in_contact,
         object_contact=object_contact,
@@ -156,6 +157,8 @@ def _summary_kernel(
 
 
 _FREE: dict[int, tuple[np.ndarray, ...]] = {}
+#: The summary of a state with no contact and no wrench on the object, per number of links.
+_AT_REST: dict[int, LinkContactSummary] = {}
 
 
 def is_contact_free(summary: LinkContactSummary) -> bool:
@@ -164,8 +167,12 @@ def is_contact_free(summary: LinkContactSummary) -> bool:
     return arrays is not None and summary.in_contact is arrays[0]
 
 
-def _free_summary(n_links: int, wrench: np.ndarray) -> LinkContactSummary:
-    """The summary of a state with no contact: read-only zeros, shared between calls."""
+def _free_summary(n_links: int, wrench: np.ndarray | None) -> LinkContactSummary:
+    """The summary of a state with no contact: read-only zeros, shared between calls.
+
+    ``wrench`` None: no wrench on the object either, and the whole summary is shared (its
+    wrench read-only zeros too).
+    """
     arrays = _FREE.get(n_links)
     if arrays is None:
         arrays = (
@@ -176,6 +183,13 @@ def _free_summary(n_links: int, wrench: np.ndarray) -> LinkContactSummary:
         for array in arrays:
             array.flags.writeable = False
         _FREE[n_links] = arrays
+    if wrench is None:
+        at_rest = _AT_REST.get(n_links)
+        if at_rest is None:
+            zeros = np.zeros(6)
+            zeros.flags.writeable = False
+            at_rest = _AT_REST[n_links] = _free_summary(n_links, zeros)
+        return at_rest
     flags, values, vectors = arrays
     # the frozen dataclass's __init__ sets each field through object.__setattr__: filling
     # the instance's dict at once costs a fraction (a summary per control and log tick)
