@@ -43,6 +43,7 @@ __all__ = [
     "cross",
     "cross_rows",
     "pose_axis_segment",
+    "pose_axis_segment_reference",
     "quaternion_to_matrix",
     "skew",
     "unit_quaternion",
@@ -116,9 +117,49 @@ def axis_segment(
 
 
 def pose_axis_segment(pose: npt.ArrayLike, length: float) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`axis_segment` of a body's local z axis, pose [x, y, z, qx, qy, qz, qw] [m]."""
+    """:func:`axis_segment` of a body's local z axis, pose [x, y, z, qx, qy, qz, qw] [m].
+
+    By :func:`_pose_axis_kernel` (the same arithmetic, bit for bit) for a finite unit
+    quaternion; the array form otherwise (it raises, naming the quaternion).
+    """
+    pose = np.asarray(pose, dtype=float)
+    if pose.shape == (7,):
+        start, end = np.empty(3), np.empty(3)
+        if _pose_axis_kernel(pose, float(length), start, end):
+            return start, end
+    return pose_axis_segment_reference(pose, length)
+
+
+def pose_axis_segment_reference(
+    pose: npt.ArrayLike, length: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`pose_axis_segment` by the array forms (its test reference)."""
     pose = np.asarray(pose, dtype=float)
     return axis_segment(pose[:3], quaternion_to_matrix(pose[3:7])[:, 2], length)
+
+
+@njit(cache=True)
+def _pose_axis_kernel(pose: np.ndarray, length: float, start: np.ndarray, end: np.ndarray):
+    """The axis end points of :func:`pose_axis_segment` into start, end (3,); False: declined.
+
+    The quaternion renormalised as :func:`unit_quaternion` (declined when not finite or its
+    norm is off 1 by more than 1e-6), R's z column as Eigen's ``toRotationMatrix``.
+    """
+    x, y, z, w = pose[3], pose[4], pose[5], pose[6]
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z) and math.isfinite(w)):
+        return False
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    if abs(norm - 1.0) > 1e-6:
+        return False
+    x, y, z, w = x / norm, y / norm, z / norm, w / norm
+    tx, ty, tz = 2.0 * x, 2.0 * y, 2.0 * z
+    axis = (tz * x + ty * w, tz * y - tx * w, 1.0 - (tx * x + ty * y))
+    scale = 0.5 * length
+    for a in range(3):
+        half = scale * axis[a]
+        start[a] = pose[a] - half
+        end[a] = pose[a] + half
+    return True
 
 
 # --------------------------------------------------------------------------------------------

@@ -15,14 +15,17 @@ import math
 
 import numpy as np
 
+from hrsm.control.projection_kernel import constraint_projection_kernel
 from hrsm.jit import njit
 
 __all__ = [
     "axis_queries_into",
+    "obstacle_avoidance_kernel",
     "obstacle_distance_kernel",
     "pair_queries_into",
     "sample_queries_into",
     "self_collision_kernel",
+    "self_collision_projected_kernel",
 ]
 
 
@@ -148,6 +151,202 @@ def obstacle_distance_kernel(
                 points[link, obstacle, axis] = p_sample[best, axis]
                 offset = p_sample[best, axis] - p_axis[best, axis]
                 directions[link, obstacle, axis] = offset / best_norm if best_norm > 1e-12 else 0.0
+
+
+@njit(cache=True)
+def _wrench_torque(wrench: np.ndarray, support: np.ndarray, jacobian: np.ndarray, torque):
+    """τ_j = Σ_k support[j, k] J_jᵀ w_k of link wrenches about the world origin, into torque."""
+    n_links = support.shape[1]
+    for j in range(torque.shape[0]):
+        total = 0.0
+        for link in range(n_links):
+            if support[j, link] != 0.0:
+                w = wrench[link]
+                total += support[j, link] * (
+                    w[0] * jacobian[0, j]
+                    + w[1] * jacobian[1, j]
+                    + w[2] * jacobian[2, j]
+                    + w[3] * jacobian[3, j]
+                    + w[4] * jacobian[4, j]
+                    + w[5] * jacobian[5, j]
+                )
+        torque[j] = total
+
+
+@njit(cache=True)
+def obstacle_avoidance_kernel(
+    p_sample: np.ndarray,
+    p_axis: np.ndarray,
+    n_samples: int,
+    radii: np.ndarray,
+    link_radius: float,
+    kp1: float,
+    kp2: float,
+    activation: float,
+    support: np.ndarray,
+    jacobian: np.ndarray,
+    M: np.ndarray,
+    mass_weighted: bool,
+    distances: np.ndarray,
+    points: np.ndarray,
+    directions: np.ndarray,
+    magnitudes: np.ndarray,
+    wrench: np.ndarray,
+    scratch: np.ndarray,
+    torque: np.ndarray,
+) -> float:
+    """τ_avoid of eqs. (56)-(58) from the closest points of the tick's queries; d_min.
+
+    :meth:`hrsm.control.avoidance.ObstacleAvoidance.compute_from` in one call: the pairs'
+    distances (:func:`obstacle_distance_kernel`), h = k_p1 (e^{k_p2 (d_act − d)} − 1) below
+    the activation distance d_act = d_safety + d_0 (else 0), f = h n̂ at the closest sample,
+    Σ J_pᵀ f through the joints' world Jacobians and, ``mass_weighted``, M times it.
+
+    Args:
+        p_sample: The sample points, one row per (link, sample, obstacle) [m], (m, 3).
+        p_axis: Their closest points on the obstacles' axes [m], (m, 3).
+        n_samples: Samples per link.
+        radii: Obstacle radii [m], (n_obs,).
+        link_radius: Capsule radius of the links [m].
+        kp1: Gain k_p1 [N].
+        kp2: Gain k_p2 [1/m].
+        activation: d_safety + d_0 [m].
+        support: support[j, k] = 1 when joint j moves link k, (n, n_links).
+        jacobian: The joints' world Jacobians [v_o; ω], one column per joint, (6, n).
+        M: The joints' mass matrix [kg m²], (n, n).
+        mass_weighted: τ = M Jᵀ f (else Jᵀ f).
+        distances: Output, d_min per (link, obstacle) [m], (n_links, n_obs).
+        points: Output, the sample achieving it [m], (n_links, n_obs, 3).
+        directions: Output, unit push-away direction (0 on the axis), (n_links, n_obs, 3).
+        magnitudes: Output, h per (link, obstacle) [N], (n_links, n_obs).
+        wrench: Scratch, (n_links, 6).
+        scratch: Scratch, (n,).
+        torque: Output, τ_avoid [N m], (n,) (zeros when no pair is active).
+
+    Returns:
+        The smallest distance [m] (inf without obstacles).
+    """
+    obstacle_distance_kernel(
+        p_sample, p_axis, n_samples, radii, link_radius, distances, points, directions
+    )
+    n_links, n_obs = distances.shape[0], distances.shape[1]
+    smallest = np.inf
+    active = False
+    for link in range(n_links):
+        for axis in range(6):
+            wrench[link, axis] = 0.0
+        for obstacle in range(n_obs):
+            d = distances[link, obstacle]
+            if d < smallest or d != d:  # a NaN stays the minimum, as ndarray.min
+                smallest = d if smallest == smallest else smallest
+            h = kp1 * math.expm1(kp2 * (activation - d)) if d < activation else 0.0
+            magnitudes[link, obstacle] = h
+            if h > 0.0:
+                active = True
+                px = points[link, obstacle, 0]
+                py = points[link, obstacle, 1]
+                pz = points[link, obstacle, 2]
+                fx = h * directions[link, obstacle, 0]
+                fy = h * directions[link, obstacle, 1]
+                fz = h * directions[link, obstacle, 2]
+                w = wrench[link]
+                w[0] += fx
+                w[1] += fy
+                w[2] += fz
+                w[3] += py * fz - pz * fy
+                w[4] += pz * fx - px * fz
+                w[5] += px * fy - py * fx
+    n = torque.shape[0]
+    if not active:
+        for i in range(n):
+            torque[i] = 0.0
+        return smallest
+    if not mass_weighted:
+        _wrench_torque(wrench, support, jacobian, torque)
+        return smallest
+    _wrench_torque(wrench, support, jacobian, scratch)
+    for i in range(n):
+        total = 0.0
+        for k in range(n):
+            total += M[i, k] * scratch[k]
+        torque[i] = total
+    return smallest
+
+
+@njit(cache=True)
+def self_collision_projected_kernel(
+    p_i: np.ndarray,
+    p_j: np.ndarray,
+    first: np.ndarray,
+    second: np.ndarray,
+    k1: float,
+    k2: float,
+    threshold: float,
+    link_radius: float,
+    support: np.ndarray,
+    jacobian: np.ndarray,
+    L_inv: np.ndarray,
+    J_aug: np.ndarray,
+    damping_threshold: float,
+    distance: np.ndarray,
+    magnitude: np.ndarray,
+    unprojected: np.ndarray,
+    torque: np.ndarray,
+) -> float:
+    """τ_self of eqs. (59)-(61) with the dynamic null space, in one call; d_min or NaN.
+
+    :func:`self_collision_kernel`, then N τ = τ − J_augᵀ (J_aug M⁻¹ J_augᵀ)⁺ (M⁻¹J_augᵀ)ᵀ τ
+    by :func:`~hrsm.control.projection_kernel.constraint_projection_kernel` (τ itself for
+    J_aug with no rows).
+
+    Args:
+        p_i: Closest point on link i's axis of each pair [m], (n_pairs, 3).
+        p_j: Closest point on link j's axis [m], (n_pairs, 3).
+        first: 0-based link i of each pair, (n_pairs,) int.
+        second: 0-based link j of each pair, (n_pairs,) int.
+        k1: Gain k1 [N].
+        k2: Gain k2 [1/m].
+        threshold: d_safety + d_0 [m].
+        link_radius: Capsule radius [m].
+        support: support[j, k] = 1 when joint j moves link k, (n, n_links).
+        jacobian: The joints' world Jacobians [v_o; ω], one column per joint, (6, n).
+        L_inv: L⁻¹ of M = L Lᵀ, (n, n).
+        J_aug: The primary tasks' stacked rows, (m, n), m >= 0.
+        damping_threshold: Of the k×k damped inverse.
+        distance: Output, surface distance of each pair [m], (n_pairs,).
+        magnitude: Output, h_self of each pair [N], (n_pairs,).
+        unprojected: Output, J_iᵀ f_i + J_jᵀ f_j before the projection [N m], (n,).
+        torque: Output, τ_self [N m], (n,).
+
+    Returns:
+        The smallest pair distance [m], or NaN when the projection met non-finite values
+        (``torque`` then not written: the array form runs and raises).
+    """
+    self_collision_kernel(
+        p_i,
+        p_j,
+        first,
+        second,
+        k1,
+        k2,
+        threshold,
+        link_radius,
+        support,
+        jacobian,
+        distance,
+        magnitude,
+        unprojected,
+    )
+    if J_aug.shape[0] == 0:
+        for i in range(torque.shape[0]):
+            torque[i] = unprojected[i]
+    elif not constraint_projection_kernel(L_inv, J_aug, unprojected, damping_threshold, torque):
+        return np.nan
+    smallest = distance[0]
+    for k in range(1, distance.shape[0]):
+        if distance[k] < smallest:
+            smallest = distance[k]
+    return smallest
 
 
 @njit(cache=True)

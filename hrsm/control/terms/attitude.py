@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 
 from hrsm.control.attitude import AttitudePD
+from hrsm.control.attitude_kernel import attitude_pd_kernel
 from hrsm.control.paper_config import AttitudeConfig
 from hrsm.control.state import ControlState
 from hrsm.errors import InvalidStateError
@@ -29,6 +30,14 @@ class BaseAttitudeTerm:
         self.config = config
         self._pd = AttitudePD(config.gains, config.target, config.error)
         self._active = bool(attitude_base)
+        pd = self._pd
+        self._kp = np.ascontiguousarray(np.broadcast_to(np.asarray(pd.kp, dtype=float), (3,)))
+        self._kd = np.ascontiguousarray(np.broadcast_to(np.asarray(pd.kd, dtype=float), (3,)))
+        self._target_matrix = np.ascontiguousarray(pd._target_matrix, dtype=float)
+        #: U_b by :func:`~hrsm.control.attitude_kernel.attitude_pd_kernel` (False, or the
+        #: quaternion error: :meth:`~hrsm.control.attitude.AttitudePD.torque_and_error`, its
+        #: test reference; it also runs where the kernel declines).
+        self.compiled = pd.error == "rotation_vector"
         self._signals: dict[str, Any] = {"attitude_error": np.zeros(3)}
 
     def reset(self) -> None:
@@ -49,6 +58,13 @@ class BaseAttitudeTerm:
             raise InvalidStateError(
                 "measurement.base_quaternion", None, "a base attitude for the attitude PD"
             )
+        if self.compiled and quaternion.shape == (4,) and rate.shape == (3,):
+            error, base_torque = np.empty(3), np.empty(3)
+            if attitude_pd_kernel(
+                quaternion, self._target_matrix, self._kp, self._kd, rate, error, base_torque
+            ):
+                self._signals["attitude_error"] = error
+                return base_torque
         base_torque, error = self._pd.torque_and_error(quaternion, rate)
         self._signals["attitude_error"] = error
         return base_torque

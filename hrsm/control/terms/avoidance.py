@@ -18,7 +18,12 @@ from typing import Any
 import numpy as np
 
 from hrsm.control.avoidance import ObstacleAvoidance, SelfCollisionAvoidance
-from hrsm.control.avoidance_kernel import pair_queries_into, sample_queries_into
+from hrsm.control.avoidance_kernel import (
+    obstacle_avoidance_kernel,
+    pair_queries_into,
+    sample_queries_into,
+    self_collision_projected_kernel,
+)
 from hrsm.control.paper_config import AvoidanceConfig, SelfCollisionConfig
 from hrsm.control.state import ControlState
 from hrsm.control.terms.base import ClosestPointBatch, Term
@@ -27,6 +32,8 @@ from hrsm.interface import Measurement
 from hrsm.model.robot import Robot
 
 __all__ = ["ObstacleAvoidanceTerm", "SelfCollisionTerm"]
+
+_NO_MATRIX = np.zeros((0, 0))
 
 
 class ObstacleAvoidanceTerm(Term):
@@ -59,7 +66,21 @@ class ObstacleAvoidanceTerm(Term):
         self._axis_ends = np.ascontiguousarray(centers + half)
         size = robot.n_links * self._fractions.size * len(law.obstacles)
         self._slot = batch.add(self._queries_into, size)
-        self._n_links = robot.n_links
+        self._n_links = n = robot.n_links
+        n_obs = len(law.obstacles)
+        gains = law.gains
+        self._gains = (float(gains.kp1), float(gains.kp2), float(gains.activation_distance))
+        self._radii = np.ascontiguousarray(law._radii, dtype=float)
+        self._distances = np.zeros((n, n_obs))
+        self._points = np.zeros((n, n_obs, 3))
+        self._directions = np.zeros((n, n_obs, 3))
+        self._magnitudes = np.zeros((n, n_obs))
+        self._wrench = np.zeros((n, 6))
+        self._scratch = np.zeros(n)
+        #: τ_avoid by :func:`~hrsm.control.avoidance_kernel.obstacle_avoidance_kernel` (False:
+        #: the law's :meth:`~hrsm.control.avoidance.ObstacleAvoidance.compute_from`, its
+        #: test reference).
+        self.compiled = True
         self._signals: dict[str, Any] = {"avoidance_min_distance": np.inf}
 
     def _queries_into(self, state: ControlState, out: np.ndarray) -> None:
@@ -76,7 +97,38 @@ class ObstacleAvoidanceTerm(Term):
         return self._signals
 
     def torque(self, state: ControlState, measurement: Measurement) -> np.ndarray:
-        """τ_avoid [N m], shape (n_links,)."""
+        """τ_avoid [N m], shape (n_links,), by one compiled call (``compiled``)."""
+        if self.compiled:
+            closest = self._batch.points(self._slot, state)
+            torque = np.empty(self._n_links)
+            kp1, kp2, activation = self._gains
+            smallest = obstacle_avoidance_kernel(
+                closest[0],
+                closest[1],
+                self._fractions.size,
+                self._radii,
+                float(self._law.link_radius),
+                kp1,
+                kp2,
+                activation,
+                state.support,
+                state.world_jacobian,
+                state.M_joints,
+                self._law.mass_weighted,
+                self._distances,
+                self._points,
+                self._directions,
+                self._magnitudes,
+                self._wrench,
+                self._scratch,
+                torque,
+            )
+            self._signals["avoidance_min_distance"] = float(smallest)
+            return torque
+        return self.reference_torque(state)
+
+    def reference_torque(self, state: ControlState) -> np.ndarray:
+        """τ_avoid by the law's array form (the compiled call's test reference)."""
         avoid = self._law.compute_from(
             state.mass,
             state.point_forces_torque,
@@ -127,6 +179,18 @@ class SelfCollisionTerm(Term):
         self._first = np.ascontiguousarray(self._law.pairs[:, 0] - 1, dtype=np.int64)
         self._second = np.ascontiguousarray(self._law.pairs[:, 1] - 1, dtype=np.int64)
         self._slot = batch.add(self._queries_into, self._first.size)
+        n_pairs, n = self._first.size, robot.n_links
+        gains = self._law.gains
+        self._gains = (float(gains.k1), float(gains.k2), float(gains.threshold))
+        self._distance = np.zeros(n_pairs)
+        self._magnitude = np.zeros(n_pairs)
+        self._unprojected = np.zeros(n)
+        self._rows = np.zeros((4, n))  # J_aug, grown when the primary terms give more rows
+        #: τ_self by :func:`~hrsm.control.avoidance_kernel.self_collision_projected_kernel`
+        #: with the dynamic null space (False, or ``null_space="paper"``: the law's
+        #: :meth:`~hrsm.control.avoidance.SelfCollisionAvoidance.compute_from`, its test
+        #: reference).
+        self.compiled = config.null_space == "dynamic"
         self._signals: dict[str, Any] = {"self_min_distance": np.inf}
 
     def _queries_into(self, state: ControlState, out: np.ndarray) -> None:
@@ -142,8 +206,59 @@ class SelfCollisionTerm(Term):
         """``self_min_distance``: the smallest link–link distance of the last tick."""
         return self._signals
 
+    def _stacked_rows(self) -> int:
+        """The primary terms' rows written into the J_aug buffer; their number."""
+        count = 0
+        for term in self._primary:
+            for row in term.primary_rows:
+                size = 1 if row.ndim == 1 else row.shape[0]
+                if count + size > self._rows.shape[0]:
+                    grown = np.zeros((2 * (count + size), self._rows.shape[1]))
+                    grown[:count] = self._rows[:count]
+                    self._rows = grown
+                self._rows[count : count + size] = row
+                count += size
+        return count
+
     def torque(self, state: ControlState, measurement: Measurement) -> np.ndarray:
-        """τ_self [N m], shape (n_links,), in the primary tasks' null space."""
+        """τ_self [N m], shape (n_links,), in the primary tasks' null space.
+
+        One compiled call (``compiled``); the law's array form when the projection meets
+        non-finite values or M is not SPD.
+        """
+        if self.compiled:
+            count = self._stacked_rows()
+            L_inv = _NO_MATRIX if count == 0 else state.mass.lower_inverse
+            if L_inv is not None:
+                p_i, p_j = self._batch.points(self._slot, state)
+                k1, k2, threshold = self._gains
+                torque = np.empty(self._unprojected.size)
+                smallest = self_collision_projected_kernel(
+                    p_i,
+                    p_j,
+                    self._first,
+                    self._second,
+                    k1,
+                    k2,
+                    threshold,
+                    float(self._law.link_radius),
+                    state.support,
+                    state.world_jacobian,
+                    L_inv,
+                    self._rows[:count],
+                    float(self._law.damping_threshold),
+                    self._distance,
+                    self._magnitude,
+                    self._unprojected,
+                    torque,
+                )
+                if smallest == smallest:  # not NaN
+                    self._signals["self_min_distance"] = float(smallest)
+                    return torque
+        return self.reference_torque(state)
+
+    def reference_torque(self, state: ControlState) -> np.ndarray:
+        """τ_self by the law's array form (the compiled call's test reference)."""
         rows = [row for term in self._primary for row in term.primary_rows]
         own = self._law.compute_from(
             state.mass,

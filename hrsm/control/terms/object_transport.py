@@ -20,7 +20,11 @@ import numpy as np
 from hrsm.control.avoidance_kernel import axis_queries_into
 from hrsm.control.gains import index_or_slice
 from hrsm.control.object_control import ObjectPositionControl, estimate_object_position
-from hrsm.control.object_kernel import object_transport_kernel
+from hrsm.control.object_kernel import (
+    contact_gap_kernel,
+    object_tick_kernel,
+    object_transport_kernel,
+)
 from hrsm.control.paper_config import ObjectTransportConfig
 from hrsm.control.state import ControlState
 from hrsm.control.terms.base import ClosestPointBatch, Term
@@ -42,6 +46,7 @@ class _Transport:
     offset_link: np.ndarray
     offset_world: np.ndarray
     line: CartesianLine
+    line_delta: np.ndarray  # p_f − p_i of the line [m], (3,), as CartesianLine.evaluate takes it
 
 
 class ObjectTransportTerm(Term):
@@ -90,6 +95,12 @@ class ObjectTransportTerm(Term):
         #: the array forms every tick, the kernel's test reference).
         self.compiled = True
         self._slot = batch.add(self._queries_into, self._candidates.size)
+        size = self._candidates.size
+        self._gaps = np.zeros(size)
+        self._in_contact = np.zeros(size, dtype=bool)
+        self._target_radius = float(config.target.radius)
+        self._contact_gap = float(config.contact_gap)
+        self._damping = float(self._control.damping_threshold)
         self._transport: _Transport | None = None
         self._rows: tuple[np.ndarray, ...] = ()
         self._signals: dict[str, Any] = {}
@@ -148,7 +159,83 @@ class ObjectTransportTerm(Term):
         return self._rows
 
     def torque(self, state: ControlState, measurement: Measurement) -> np.ndarray:
-        """τ_Hybrid [N m], shape (n_links,); zero before t0."""
+        """τ_Hybrid [N m], shape (n_links,); zero before t0.
+
+        By two compiled calls (the gaps and the virtual end-effector; p, p_d, the estimate
+        and τ_Hybrid), ``compiled``; :meth:`reference_torque` otherwise and where the
+        kernel does not apply (M not SPD, non-finite values).
+        """
+        if not self.compiled:
+            return self.reference_torque(state)
+        self._rows = ()
+        p_link, p_axis = self._batch.points(self._slot, state)
+        mask = np.zeros(self.n_links, dtype=bool)
+        contact_gap_kernel(
+            p_link,
+            p_axis,
+            self._candidate_rows,
+            self._target_radius,
+            self._radius,
+            self._contact_gap,
+            self._gaps,
+            self._in_contact,
+            mask,
+        )
+        self._signals["virtual_end_effector"] = mask
+        t = state.time
+        if t < self.config.t0:
+            return np.zeros(self.n_links)
+        if self._transport is None:
+            self._transport = self._latch(state, self._gaps, self._in_contact, p_link, p_axis)
+        latched = self._transport
+        L_inv = state.mass.lower_inverse
+        if L_inv is None:
+            return self.reference_torque(state)
+        placement = state.data.oMf[self._frames[latched.closest_link - 1]]
+        s, ds, _ = latched.line._scaling.evaluate(t)  # type: ignore[attr-defined]
+        point, position, rate, estimate = (np.empty(3) for _ in range(4))
+        J_linear = np.empty((3, self.n_links))
+        torque = np.empty(self.n_links)
+        if not object_tick_kernel(
+            placement.rotation,
+            placement.translation,
+            latched.offset_link,
+            latched.offset_world,
+            latched.line.start,
+            latched.line_delta,
+            s,
+            ds,
+            state.joint_jacobians,
+            state.dof_support[latched.closest_link - 1],
+            state.v,
+            self._joint_v,
+            state.mass.matrix,
+            L_inv,
+            self._gains,
+            self._control.mass_weighted,
+            self._motion,
+            self._damping,
+            point,
+            position,
+            rate,
+            estimate,
+            J_linear,
+            torque,
+        ):
+            return self.reference_torque(state)
+        self._rows = (J_linear,)
+        self._signals["object_closest_link"] = latched.closest_link
+        self._signals["object_reference"] = position + latched.offset_world
+        self._signals["object_error"] = position - point
+        self._signals["object_estimate"] = estimate
+        return torque
+
+    def reference_torque(self, state: ControlState) -> np.ndarray:
+        """τ_Hybrid around :func:`~hrsm.control.object_kernel.object_transport_kernel`.
+
+        The tick before the fused calls, and with ``compiled`` False entirely the array
+        forms (the tests' reference).
+        """
         transport = self.config
         t = state.time
         self._rows = ()
@@ -233,9 +320,6 @@ class ObjectTransportTerm(Term):
         goal_point = point + (np.asarray(transport.goal) - center)
         start_time = max(transport.t0, t)
         end_time = max(transport.t1, start_time + 1e-3)
-        return _Transport(
-            link,
-            np.asarray(offset_link),
-            offset_world,
-            CartesianLine(point, goal_point, start_time, end_time),
-        )
+        line = CartesianLine(point, goal_point, start_time, end_time)
+        delta = np.asarray(line.goal) - np.asarray(line.start)
+        return _Transport(link, np.asarray(offset_link), offset_world, line, delta)
