@@ -130,3 +130,26 @@ def test_velocity_profile_is_the_sum_of_its_bumps(rng: np.random.Generator) -> N
             assert np.allclose(value, reference, rtol=1e-14, atol=1e-14), f"{name}_d({t})"
     still = JointVelocityProfile(start).evaluate(3.0)
     assert np.array_equal(still.position, start) and not np.any(still.rate)
+
+
+def test_compiled_velocity_profile_equals_evaluate() -> None:
+    """:meth:`JointVelocityProfile.evaluate_compiled` holds :meth:`evaluate` to 1e-12."""
+    from hrsm.control.trajectory import JointVelocityProfile, VelocityBump
+
+    rng = np.random.default_rng(31)
+    start = rng.uniform(-1.0, 1.0, 24)
+    bumps = (
+        VelocityBump.displacement(0.5, 5.0, [15], 0.17),
+        VelocityBump.displacement(0.5, 5.0, range(16, 25), 0.56),
+        VelocityBump.displacement(3.0, 9.0, [2, 3, 15], (0.1, -0.2, 0.3)),
+        VelocityBump.displacement(12.0, 28.0, [2], 0.14),
+    )
+    profile = JointVelocityProfile(start, bumps)
+    times = [0.0, 0.5, 0.5 + 1e-12, 1.0, 3.0, 4.99, 5.0, 7.7, 9.0, 15.0, 28.0, 40.0]
+    for t in times + rng.uniform(0.0, 30.0, 40).tolist():
+        got, expected = profile.evaluate_compiled(float(t)), profile.evaluate(t)
+        for a, b in zip(got, expected, strict=True):
+            assert a.shape == b.shape
+            assert np.max(np.abs(a - b)) <= 1e-12 * max(1.0, float(np.max(np.abs(b))))
+    empty = JointVelocityProfile(start)
+    np.testing.assert_array_equal(empty.evaluate_compiled(2.0).position, start)

@@ -13,6 +13,7 @@ acceleration, each a float array, without state.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple, Protocol, runtime_checkable
@@ -21,6 +22,7 @@ import numpy as np
 import numpy.typing as npt
 
 from hrsm.errors import InvalidParameterError
+from hrsm.jit import njit
 from hrsm.validation import finite
 
 __all__ = [
@@ -32,6 +34,7 @@ __all__ = [
     "QuinticTimeScaling",
     "Reference",
     "VelocityBump",
+    "velocity_profile_kernel",
 ]
 
 #: max over τ of ds/dτ for the quintic: 15/8, at τ = 1/2.
@@ -272,6 +275,8 @@ class JointVelocityProfile:
             scalings.append(scaling)
         object.__setattr__(self, "_scalings", tuple(scalings))
         object.__setattr__(self, "_travel", travel)
+        intervals = np.array([[b.t0, b.t1] for b in scalings], dtype=float).reshape(-1, 2)
+        object.__setattr__(self, "_intervals", intervals)
 
     @property
     def n_joints(self) -> int:
@@ -288,3 +293,68 @@ class JointVelocityProfile:
         scaling = np.array([bump.evaluate(t) for bump in scalings]).T
         q, dq, ddq = scaling @ self._travel  # type: ignore[attr-defined]
         return Reference(start + q, dq, ddq)
+
+    def evaluate_compiled(self, t: float) -> Reference:
+        """:meth:`evaluate` by one compiled call (:func:`velocity_profile_kernel`).
+
+        Equal to it to rounding (the sum over the bumps in a loop where :meth:`evaluate`
+        multiplies matrices; a test holds 1e-12). Fresh arrays, as :meth:`evaluate`.
+        """
+        start = np.asarray(self.start)
+        intervals, travel = self._intervals, self._travel  # type: ignore[attr-defined]
+        if not intervals.shape[0] or not isinstance(t, float) or t != t:
+            return self.evaluate(t)
+        n = start.size
+        q, dq, ddq = np.empty(n), np.empty(n), np.empty(n)
+        velocity_profile_kernel(t, intervals, travel, start, q, dq, ddq)
+        return Reference(q, dq, ddq)
+
+
+@njit(cache=True)
+def velocity_profile_kernel(
+    t: float,
+    intervals: np.ndarray,
+    travel: np.ndarray,
+    start: np.ndarray,
+    q: np.ndarray,
+    dq: np.ndarray,
+    ddq: np.ndarray,
+) -> None:
+    """q_d, q̇_d, q̈_d of :class:`JointVelocityProfile` at time t [s], into q, dq, ddq (n,).
+
+    Each bump's quintic (s, ṡ, s̈) as :meth:`QuinticTimeScaling.evaluate` computes it (the
+    powers by ``math.pow``, as Python's ``**``), times its travel row, summed over the bumps.
+
+    Args:
+        t: Time [s], finite.
+        intervals: [t0, t1] of each bump [s], (n_bumps, 2).
+        travel: How far each bump moves each joint [rad], (n_bumps, n).
+        start: q_d at t = −∞ [rad], (n,).
+        q: Output, q_d [rad], (n,).
+        dq: Output, q̇_d [rad/s], (n,).
+        ddq: Output, q̈_d [rad/s²], (n,).
+    """
+    n = start.shape[0]
+    for i in range(n):
+        q[i] = 0.0
+        dq[i] = 0.0
+        ddq[i] = 0.0
+    for b in range(intervals.shape[0]):
+        t0, t1 = intervals[b, 0], intervals[b, 1]
+        if t <= t0:
+            continue  # (0, 0, 0)
+        if t >= t1:
+            for i in range(n):
+                q[i] += travel[b, i]
+            continue
+        T = t1 - t0
+        tau = (t - t0) / T
+        s = math.pow(tau, 3.0) * (10.0 + tau * (-15.0 + 6.0 * tau))
+        ds = 30.0 * math.pow(tau, 2.0) * math.pow(1.0 - tau, 2.0) / T
+        dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / (T * T)
+        for i in range(n):
+            q[i] += s * travel[b, i]
+            dq[i] += ds * travel[b, i]
+            ddq[i] += dds * travel[b, i]
+    for i in range(n):
+        q[i] = start[i] + q[i]

@@ -225,6 +225,8 @@ class SegmentsTerm(Term):
                 )
             )
         self._joint_v = np.ascontiguousarray(robot.joint_v_indices, dtype=np.int64)
+        # the joint reference, compiled where it offers it (a JointVelocityProfile)
+        self._reference = getattr(config.reference, "evaluate_compiled", config.reference.evaluate)
         self._command = np.zeros(n)
         self._previous_time: float | None = None
         self._rows: tuple[np.ndarray, ...] = ()
@@ -349,7 +351,7 @@ class SegmentsTerm(Term):
         dt = 0.0 if self._previous_time is None else max(t - self._previous_time, 0.0)
         self._previous_time = t
         M, h, v = state.M_joints, state.h_joints, state.v
-        reference = self.config.reference.evaluate(t)
+        reference = self._reference(t)
         position = np.asarray(reference.position, dtype=float)
         rate = np.asarray(reference.rate, dtype=float)
         acceleration = np.asarray(reference.acceleration, dtype=float)
