@@ -193,7 +193,7 @@ class ObjectTransportTerm(Term):
             return self.reference_torque(state)
         placement = state.data.oMf[self._frames[latched.closest_link - 1]]
         s, ds, _ = latched.line._scaling.evaluate(t)  # type: ignore[attr-defined]
-        point, position, rate, estimate = (np.empty(3) for _ in range(4))
+        point, position, rate, estimate = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
         J_linear = np.empty((3, self.n_links))
         torque = np.empty(self.n_links)
         if not object_tick_kernel(
