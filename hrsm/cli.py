@@ -524,6 +524,13 @@ def study_impedance(
     scheduler_file: _SchedulerFile = None,
     serial: _Serial = False,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar")] = False,
+    report_only: Annotated[
+        bool,
+        typer.Option(
+            "--report-only",
+            help="Rewrite DIR's report from the runs it holds; run nothing (a finished study)",
+        ),
+    ] = False,
 ) -> None:
     """What the impedance buys: 4 arms x conditions x seeds, the tuned arm tuned first.
 
@@ -533,7 +540,7 @@ def study_impedance(
     and 95 % interval), cells.csv, verdicts.csv, figures/. Exit codes: 0 done; 2 bad options.
     """
     from hrsm.errors import InvalidParameterError
-    from hrsm.study import ImpedanceStudy, run_impedance_study
+    from hrsm.study import ImpedanceStudy, report_impedance_study, run_impedance_study
 
     presets = {
         "full": ImpedanceStudy.full,
@@ -551,7 +558,10 @@ def study_impedance(
             raise InvalidParameterError("--scenario", scenario, "scenario1 or scenario2")
         study = presets[chosen](scenario)
         folder = out or Path("runs") / f"study_impedance_{scenario}_{chosen}"
-        result = run_impedance_study(folder, study, executor=executor, progress=not quiet)
+        if report_only:
+            result = report_impedance_study(folder, study)
+        else:
+            result = run_impedance_study(folder, study, executor=executor, progress=not quiet)
     except HrsmError as error:
         _fail(error)
     runs = sum(len(cell.statuses) for cell in result.cells)

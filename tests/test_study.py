@@ -21,6 +21,7 @@ from hrsm.study import (
     interval95,
     mean_metrics,
     planned_contact_normal,
+    report_impedance_study,
     run_impedance_study,
     study_conditions,
 )
@@ -182,6 +183,26 @@ def test_the_quick_study_runs_every_step_and_resumes(tmp_path: Path) -> None:
     assert (tmp_path / "figures" / "scenario1_normal.png").stat().st_size > 1000
     again = run_impedance_study(tmp_path, study, executor="serial", progress=False)
     assert again.cells == result.cells, "a finished study must resume to the same cells"
+
+    # --report-only rewrites the report from the runs alone: the same cells and text
+    result.report.unlink()
+    rewritten = report_impedance_study(tmp_path, study)
+    assert rewritten.cells == result.cells and rewritten.tuned == result.tuned
+    assert rewritten.report.read_text(encoding="utf-8") == text
+
+    # a folder whose plan files no longer match this code is refused, and left as it was
+    hybrid = tmp_path / "scenarios" / "hybrid.toml"
+    edited = hybrid.read_text(encoding="utf-8") + "# made by other code\n"
+    hybrid.write_text(edited, encoding="utf-8")
+    with pytest.raises(InvalidParameterError, match="--report-only"):
+        run_impedance_study(tmp_path, study, executor="serial", progress=False)
+    assert hybrid.read_text(encoding="utf-8") == edited
+    assert report_impedance_study(tmp_path, study).cells == result.cells
+
+
+def test_report_only_refuses_a_folder_without_the_runs(tmp_path: Path) -> None:
+    with pytest.raises(InvalidParameterError, match=r"position_only/grid/results\.csv"):
+        report_impedance_study(tmp_path, ImpedanceStudy.quick())
 
 
 def test_cli_refuses_contradictory_options(tmp_path: Path) -> None:

@@ -17,6 +17,7 @@ from hrsm.study.impedance import (
     StudyResult,
     interval95,
     mean_metrics,
+    report_impedance_study,
     run_impedance_study,
     summarise,
 )
@@ -31,6 +32,7 @@ __all__ = [
     "interval95",
     "mean_metrics",
     "planned_contact_normal",
+    "report_impedance_study",
     "run_impedance_study",
     "study_conditions",
     "summarise",

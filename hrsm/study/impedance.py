@@ -55,9 +55,11 @@ __all__ = [
     "StudyResult",
     "interval95",
     "mean_metrics",
+    "report_impedance_study",
     "run_impedance_study",
     "summarise",
     "write_if_changed",
+    "write_plan_file",
 ]
 
 #: The arms and their scenario overrides (module docstring); ``tuned`` adds the tuned gains.
@@ -359,6 +361,56 @@ def summarise(
     return cells
 
 
+def _existing_rows(
+    out: Path, study: ImpedanceStudy
+) -> dict[str, list[tuple[Path, dict[str, Any]]]]:
+    """Per arm, (campaign folder, results.csv row) of every point the study folder holds."""
+    import csv
+
+    rows: dict[str, list[tuple[Path, dict[str, Any]]]] = {}
+    for arm in study.arms:
+        _, headline_seeds = study.arm_seeds(arm)
+        parts = ("grid", "headline") if headline_seeds else ("grid",)
+        rows[arm] = []
+        for part in parts:
+            results = out / arm / part / "results.csv"
+            if not results.is_file():
+                raise InvalidParameterError(
+                    "--out", str(out), f"a study folder holding {arm}/{part}/results.csv"
+                )
+            with results.open(encoding="utf-8", newline="") as stream:
+                rows[arm].extend((results.parent, dict(row)) for row in csv.DictReader(stream))
+    return rows
+
+
+def report_impedance_study(
+    out: str | os.PathLike[str], study: ImpedanceStudy | None = None
+) -> StudyResult:
+    """Rewrite a study folder's report from the runs it holds; run nothing, change no plan.
+
+    For a report whose code or claims changed after the runs (the claims are read from the
+    packaged scenario when the report is written): the sweeps' ``results.csv`` and the points'
+    ``metrics.json`` are read as they are, the tuning study is read from its journal.
+
+    Args:
+        out: A study folder :func:`run_impedance_study` finished.
+        study: The study it ran (default: :meth:`ImpedanceStudy.full` of scenario 1).
+
+    Raises:
+        InvalidParameterError: ``out`` lacks an arm's sweep, or its tuning is not finished.
+    """
+    from hrsm.study.report import write_report
+    from hrsm.study.tuning import read_tuning
+
+    study = ImpedanceStudy.full() if study is None else study
+    out = Path(out)
+    rows = _existing_rows(out, study)
+    tuning = read_tuning(out / "tune", study) if "tuned" in study.arms else None
+    cells = summarise(rows, study)
+    report = write_report(out, study, cells, tuning)
+    return StudyResult(study, tuple(cells), dict(tuning.params if tuning else {}), report)
+
+
 class _SharedExecutor:
     """The study's executor, opened once by the first sweep with points left, closed at the end."""
 
@@ -385,6 +437,26 @@ def arm_scenario(study: ImpedanceStudy, arm: str, tuned: Mapping[str, Any]) -> d
     return data
 
 
+def write_plan_file(path: Path, text: str, runs: Path) -> Path:
+    """Write a plan file (an arm's scenario, the tuning's spec) unless it holds ``text``.
+
+    A plan file that ``runs`` (the folder of the runs made from it) already used is never
+    rewritten with other text: the study refuses before anything changes, so a folder whose
+    code or claims moved on keeps the files its runs came from.
+
+    Raises:
+        InvalidParameterError: ``path`` holds other text and ``runs`` exists.
+    """
+    if path.exists() and runs.exists() and path.read_text(encoding="utf-8") != text:
+        raise InvalidParameterError(
+            "--out",
+            str(path.parent.parent if path.parent.name == "scenarios" else path.parent),
+            f"a study folder made by this code ({path.name} differs from what its runs used): "
+            "choose another --out, or --report-only to rewrite its report",
+        )
+    return write_if_changed(path, text)
+
+
 def write_if_changed(path: Path, text: str) -> Path:
     """Write ``text`` to ``path`` unless it holds it already; returns ``path``.
 
@@ -405,8 +477,8 @@ def _arm_sweeps(
 ) -> list[tuple[Path, Mapping[str, Any]]]:
     scenarios = out / "scenarios"
     scenarios.mkdir(parents=True, exist_ok=True)
-    path = write_if_changed(
-        scenarios / f"{arm}.toml", tomli_w.dumps(arm_scenario(study, arm, tuned))
+    path = write_plan_file(
+        scenarios / f"{arm}.toml", tomli_w.dumps(arm_scenario(study, arm, tuned)), out / arm
     )
     grid_seeds, headline_seeds = study.arm_seeds(arm)
     conditions = study.chosen_conditions()

@@ -22,16 +22,25 @@ the skin reading (``impedance.sensing = "segment"``) and softer gains the runs d
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import contextlib
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import tomli_w
 
-from hrsm.study.impedance import ImpedanceStudy, arm_scenario, write_if_changed
+from hrsm.errors import InvalidParameterError
+from hrsm.study.impedance import ImpedanceStudy, arm_scenario, write_plan_file
 
-__all__ = ["FORCE_WINDOW", "SPACE", "Tuning", "tune_impedance", "tuning_spec"]
+__all__ = [
+    "FORCE_WINDOW",
+    "SPACE",
+    "Tuning",
+    "read_tuning",
+    "tune_impedance",
+    "tuning_spec",
+]
 
 #: The tuned keys and their ranges (the paper: M 100 / 400, B 2000 / 5000).
 SPACE: dict[str, dict[str, Any]] = {
@@ -106,10 +115,16 @@ def tune_impedance(
 
     out.mkdir(parents=True, exist_ok=True)
     base = out / "scenario.toml"
-    write_if_changed(base, tomli_w.dumps(arm_scenario(study, "impedance", {})))
-    spec_path = write_if_changed(out / "spec.toml", tomli_w.dumps(tuning_spec(study, base)))
+    journal = out / "study.journal"
+    write_plan_file(base, tomli_w.dumps(arm_scenario(study, "impedance", {})), journal)
+    spec_path = write_plan_file(out / "spec.toml", tomli_w.dumps(tuning_spec(study, base)), journal)
     spec = load_tune_spec(spec_path)
     result = run_study(spec, out, executor=executor, progress=progress)
+    return _tuning(study, result, spec_path)
+
+
+def _tuning(study: ImpedanceStudy, result: Any, spec_path: Path) -> Tuning:
+    """The tuned gains of a tuning result: its best feasible trial's, else the paper's."""
     if result.best is None:
         data = arm_scenario(study, "impedance", {})
         paper = data["controller"]["segments"][0]["impedance"]
@@ -118,8 +133,30 @@ def tune_impedance(
             "controller.segments[0].impedance.damping": paper["damping"],
         }
         return Tuning(params, result, spec_path, feasible=False)
-    params = {key: result.best[key] for key in SPACE}
-    return Tuning(params, result, spec_path, feasible=True)
+    return Tuning({key: result.best[key] for key in SPACE}, result, spec_path, feasible=True)
+
+
+@contextlib.contextmanager
+def _no_runs() -> Iterator[Any]:
+    raise InvalidParameterError(
+        "--out", "the study's tune/ folder", "a finished tuning (rerun the study to finish it)"
+    )
+    yield  # pragma: no cover - never reached
+
+
+def read_tuning(out: Path, study: ImpedanceStudy) -> Tuning:
+    """The finished tuning of ``study`` in ``out`` (spec.toml, journal), running no trial.
+
+    Raises:
+        InvalidParameterError: ``out`` holds no spec.toml, or trials are left to run.
+    """
+    from hrsm.tune import load_tune_spec, run_study
+
+    spec_path = out / "spec.toml"
+    if not spec_path.is_file():
+        raise InvalidParameterError("--out", str(out), "a tuning folder holding spec.toml")
+    spec = load_tune_spec(spec_path)
+    return _tuning(study, run_study(spec, out, executor=_no_runs, progress=False), spec_path)
 
 
 def tuned_scenario_text(scenario: str, params: Mapping[str, Any], study_note: str) -> str:
@@ -140,7 +177,6 @@ def tuned_scenario_text(scenario: str, params: Mapping[str, Any], study_note: st
     import re
     import tomllib
 
-    from hrsm.errors import InvalidParameterError
     from hrsm.scenarios.loader import packaged_scenario_path
     from hrsm.sweep import apply_overrides
 
