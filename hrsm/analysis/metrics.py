@@ -195,8 +195,8 @@ def compute_metrics(
         phases = []
         for phase in spec.force_phases:
             end = min(phase.t1, float(time[-1]))
-            if phase.t0 > end:  # the run stopped before this phase began
-                continue
+            if phase.t0 >= end:  # the run stopped before this phase began (or as it began:
+                continue  # a phase's one sample at the run's last instant is not a phase)
             start = max(phase.t0, end - 5.0)
             window = _window(time, start, end)
             values = force[window]

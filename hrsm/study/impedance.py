@@ -319,11 +319,25 @@ def mean_metrics(runs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
 
 
 def _read_metrics(folder: Path, point: str) -> dict[str, Any] | None:
+    """A point's metrics.json, without force phases that have no simulated time.
+
+    Runs written before :func:`hrsm.analysis.metrics.compute_metrics` dropped them list a phase
+    that starts at the run's last instant (scenario 2's 10 N phase at 10 s) with that one
+    sample's mean; a claim on such a phase is not assessed, as in a run written now.
+    """
     path = folder / "points" / point / "metrics.json"
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
+        metrics = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
+    phases = metrics.get("force_phases")
+    if isinstance(phases, list):
+        metrics["force_phases"] = [
+            phase
+            for phase in phases
+            if not isinstance(phase, dict) or phase.get("t1", math.inf) > phase.get("t0", 0.0)
+        ]
+    return metrics
 
 
 def summarise(

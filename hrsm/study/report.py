@@ -97,6 +97,8 @@ def _mark(met: bool | None) -> str:
 def _verdict_text(row: Verdict | None) -> str:
     if row is None:
         return "–"
+    if row.met is None:
+        return "n/a (the runs do not reach it)"
     seeds = "" if row.seeds is None else f" ({row.seeds_met}/{row.seeds} seeds)"
     return f"{_mark(row.met)}: {row.evidence}{seeds}"
 
