@@ -90,20 +90,7 @@ def self_collision_kernel(
         w[3] -= by * fz - bz * fy
         w[4] -= bz * fx - bx * fz
         w[5] -= bx * fy - by * fx
-    for j in range(torque.shape[0]):
-        total = 0.0
-        for link in range(n_links):
-            if support[j, link] != 0.0:
-                w = wrench[link]
-                total += support[j, link] * (
-                    w[0] * jacobian[0, j]
-                    + w[1] * jacobian[1, j]
-                    + w[2] * jacobian[2, j]
-                    + w[3] * jacobian[3, j]
-                    + w[4] * jacobian[4, j]
-                    + w[5] * jacobian[5, j]
-                )
-        torque[j] = total
+    _wrench_torque(wrench, support, jacobian, torque)
 
 
 @njit(cache=True)

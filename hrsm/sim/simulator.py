@@ -635,13 +635,7 @@ class Simulator:
         if summary is not None and not (self._zero_rows and is_contact_free(summary)):
             # a contact-free state's per-link channels are zeros: once the log has them, its
             # zero-filled rows already hold them (LogBuffer leaves a channel a sample omits)
-            sample["link_in_contact"] = summary.in_contact
-            sample["link_object_contact"] = summary.object_contact
-            sample["link_normal_force"] = summary.normal_force
-            sample["link_penetration"] = summary.penetration
-            sample["link_contact_point"] = summary.contact_point
-            sample["link_contact_force"] = summary.contact_force
-            sample["max_penetration"] = summary.max_penetration
+            _put_contact_channels(sample, summary)
         if summary is not None and world.free_object is not None:
             sample["object_contact_wrench"] = summary.object_wrench
             sample["object_contact_impulse"] = self._object_impulse
@@ -669,13 +663,7 @@ class Simulator:
         summary = self._state_summary()
         if summary is not None:
             if not is_contact_free(summary):
-                sample["link_in_contact"] = summary.in_contact
-                sample["link_object_contact"] = summary.object_contact
-                sample["link_normal_force"] = summary.normal_force
-                sample["link_penetration"] = summary.penetration
-                sample["link_contact_point"] = summary.contact_point
-                sample["link_contact_force"] = summary.contact_force
-                sample["max_penetration"] = summary.max_penetration
+                _put_contact_channels(sample, summary)
             if self.world.free_object is not None:
                 sample["object_contact_wrench"] = summary.object_wrench
         signals = self._log_signals
@@ -973,6 +961,17 @@ _ROW_CHANNELS = (
     "object_velocity",
     "object_contact_impulse",
 )
+
+
+def _put_contact_channels(sample: dict[str, Any], summary: LinkContactSummary) -> None:
+    """Write a state's per-link contact channels (and its max penetration) into a log sample."""
+    sample["link_in_contact"] = summary.in_contact
+    sample["link_object_contact"] = summary.object_contact
+    sample["link_normal_force"] = summary.normal_force
+    sample["link_penetration"] = summary.penetration
+    sample["link_contact_point"] = summary.contact_point
+    sample["link_contact_force"] = summary.contact_force
+    sample["max_penetration"] = summary.max_penetration
 
 
 def _as_slice(indices: np.ndarray) -> slice | np.ndarray:
