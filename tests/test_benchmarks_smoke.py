@@ -5,8 +5,6 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import pytest
-
 from benchmarks.__main__ import main
 
 
@@ -58,7 +56,6 @@ def test_integrator_study_measures_errors_and_plots(tmp_path: Path) -> None:
 
 def test_accuracy_case_is_posed_identically_in_hrsm_and_mujoco() -> None:
     """Same arm, truss, state and PD: both simulators touch the truss at the same step."""
-    pytest.importorskip("mujoco")
     from benchmarks.bench_accuracy import hrsm_run, mujoco_run
     from benchmarks.bench_integrators import impact_setup
 

@@ -263,11 +263,27 @@ def test_the_log_grows_with_the_samples_taken_not_the_capacity() -> None:
 
 
 # ------------------------------------------------------------------ signals (item 7)
+RUN_SECONDS = 20.0
+"""Simulated time of the interrupted run: several wall seconds at any real-time factor seen
+here (5 s of scenario 1 now takes ~2.5 s, little more than the start-up the signal waits for)."""
+
+
+def default_sigint() -> None:
+    """Give the child a terminal's Ctrl-C.
+
+    A test runner started in the background of a non-interactive shell (``make test &``)
+    ignores SIGINT, and its children inherit that.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start_run(out: Path) -> subprocess.Popen[bytes]:
+    command = [sys.executable, "-m", "hrsm", "run", "scenario1"]
     return subprocess.Popen(
-        [sys.executable, "-m", "hrsm", "run", "scenario1", "--duration", "5", "--out", str(out)],
+        [*command, "--duration", f"{RUN_SECONDS:g}", "--out", str(out)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
+        preexec_fn=default_sigint,
     )
 
 
@@ -276,7 +292,7 @@ def _wait_for_progress(process: subprocess.Popen[bytes], timeout: float = 120.0)
     assert process.stderr is not None
     seen = b""
     deadline = time.monotonic() + timeout
-    while b"/5.00 s" not in seen:  # the bar, drawn when the loop starts
+    while f"/{RUN_SECONDS:.2f} s".encode() not in seen:  # the bar, drawn when the loop starts
         remaining = deadline - time.monotonic()
         if remaining <= 0 or process.poll() is not None:
             raise AssertionError(f"the run did not start: {seen.decode(errors='replace')}")
@@ -310,7 +326,7 @@ def test_a_signal_saves_the_partial_run_and_says_where(
     metrics = _json(out / "metrics.json")
     assert metrics["status"] == "interrupted" and metrics["interrupted_by"] == name
     with np.load(out / "log.npz") as log:
-        assert 0.0 < log["time"][-1] < 5.0
+        assert 0.0 < log["time"][-1] < RUN_SECONDS
 
 
 # ------------------------------------------------------------------ compare (item 8)

@@ -68,12 +68,22 @@ def is_loopback(address: ipaddress.IPv4Address | ipaddress.IPv6Address) -> bool:
     return address.is_loopback or (mapped is not None and mapped.is_loopback)
 
 
+def _default_sigint() -> None:
+    """Give the viewer a terminal's Ctrl-C.
+
+    A test runner started in the background of a non-interactive shell (``make test &``)
+    ignores SIGINT, and its children inherit that.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start_view(*args: str) -> subprocess.Popen[str]:
     return subprocess.Popen(
         [sys.executable, "-m", "hrsm.viz.server", *args],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_default_sigint,
     )
 
 
