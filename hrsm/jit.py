@@ -15,7 +15,7 @@ import tempfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
-__all__ = ["njit", "numba_cache_dir"]
+__all__ = ["KernelStruct", "as_struct", "njit", "numba_cache_dir"]
 
 
 def _writable(folder: Path) -> bool:
@@ -69,3 +69,92 @@ from numba import njit  # noqa: E402
 
 if _CACHE_DIR is not None:
     numba.config.CACHE_DIR = str(_CACHE_DIR)  # numba may have been imported already
+
+
+# --------------------------------------------------------------------------------------------
+# (Params, Work): a NamedTuple's fields behind one pointer
+# --------------------------------------------------------------------------------------------
+from numba import types  # noqa: E402
+from numba.core import cgutils  # noqa: E402
+from numba.core.extending import intrinsic  # noqa: E402
+from numba.experimental import structref  # noqa: E402
+from numba.experimental.jitclass.base import imp_dtor  # noqa: E402
+
+
+@structref.register
+class KernelStructType(types.StructRef):
+    """numba's type of a :class:`KernelStruct`: one field per field of the NamedTuple."""
+
+    def preprocess_fields(self, fields):
+        """Literal types widened (a struct's field holds any value of its type)."""
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+class KernelStruct(structref.StructRefProxy):
+    """A law's ``Params`` or ``Work`` as the compiled step receives it: one boxed pointer.
+
+    Made by :func:`as_struct` from a NamedTuple; its arrays are the NamedTuple's (no copy),
+    so Python reads and writes them through the NamedTuple, and the kernel through this.
+    Passing one struct costs numba one unboxing, where the same fields as separate arguments
+    cost one each (the reason kernels take ``(params, work, …)`` rather than long lists).
+    """
+
+
+structref.define_boxing(KernelStructType, KernelStruct)
+
+
+@intrinsic
+def _struct_of(typingctx, fields):
+    """A new struct holding the NamedTuple ``fields``' values (arrays shared, not copied)."""
+    if not isinstance(fields, types.BaseNamedTuple):
+        return None
+    struct_type = KernelStructType(list(zip(fields.fields, fields.types, strict=True)))
+
+    def codegen(context, builder, signature, args):
+        data_type = struct_type.get_data_type()
+        alloc_type = context.data_model_manager[data_type].get_value_type()
+        meminfo = context.nrt.meminfo_alloc_dtor(
+            builder,
+            context.get_constant(types.uintp, context.get_abi_sizeof(alloc_type)),
+            imp_dtor(context, builder.module, struct_type),
+        )
+        pointer = builder.bitcast(
+            context.nrt.meminfo_data(builder, meminfo), alloc_type.as_pointer()
+        )
+        builder.store(cgutils.get_null_value(alloc_type), pointer)
+        data = cgutils.create_struct_proxy(data_type)(context, builder, ref=pointer)
+        for index, (name, typ) in enumerate(zip(fields.fields, fields.types, strict=True)):
+            field_type = struct_type.field_dict[name]
+            value = context.cast(builder, builder.extract_value(args[0], index), typ, field_type)
+            context.nrt.incref(builder, field_type, value)
+            setattr(data, name, value)
+        struct = context.make_helper(builder, struct_type)
+        struct.meminfo = meminfo
+        return struct._getvalue()
+
+    return struct_type(fields), codegen
+
+
+@njit(cache=True)
+def _as_struct(fields):
+    return _struct_of(fields)
+
+
+def as_struct(fields: object) -> KernelStruct:
+    """The compiled form of a law's ``Params`` or ``Work`` NamedTuple (its fields by name).
+
+    Every field must have a numba type (arrays, numbers, bools). The struct shares the
+    NamedTuple's arrays: a kernel writing ``work.integral[0]`` is seen in
+    ``work_tuple.integral[0]``. Scalar fields are copied, so run-time scalar state lives in
+    arrays (shape (1,)). The kernels also accept the NamedTuple itself (slower per call), which
+    is how the numpy references in ``tests/reference`` are held to them.
+
+    Args:
+        fields: A NamedTuple instance (a law's ``Params`` or ``Work``).
+
+    Returns:
+        The :class:`KernelStruct`, compiled once per NamedTuple type (cached on disk).
+    """
+    if not (isinstance(fields, tuple) and hasattr(fields, "_fields")):
+        raise TypeError(f"as_struct takes a NamedTuple, not {type(fields).__name__}")
+    return _as_struct(fields)

@@ -15,6 +15,7 @@ FLOORS = {
     "urdf_limits": 1,
     "jit": 1,
     "params": 2,
+    "primitives": 2,
     "geometry": 3,
     "interface": 3,
     "model": 4,
