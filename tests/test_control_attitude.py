@@ -6,8 +6,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from hrsm.control import AttitudeGains, AttitudePD, attitude_error
+from hrsm.control import AttitudeGains, attitude_error
 from hrsm.errors import InvalidParameterError, InvalidStateError
+from tests.reference.attitude import AttitudePD
 
 
 def _xyzw(rotation: np.ndarray) -> np.ndarray:

@@ -6,21 +6,20 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from hrsm.control import (
-    AvoidanceGains,
-    ObstacleAvoidance,
-    SelfCollisionAvoidance,
-    SelfCollisionGains,
-    contact_jacobian_world,
-    link_wrench_torque,
-    obstacle_magnitude,
-    self_collision_magnitude,
-)
+from hrsm.control import AvoidanceGains, SelfCollisionGains, contact_jacobian_world
+from hrsm.control.avoidance import obstacle_params, self_collision_params
 from hrsm.control.state import ControlState
 from hrsm.errors import InvalidParameterError
 from hrsm.geometry import closest_points_of_segment_stack
 from hrsm.model import Robot
 from hrsm.model.world import Cylinder
+from tests.reference.avoidance import (
+    ObstacleAvoidance,
+    SelfCollisionAvoidance,
+    link_wrench_torque,
+    obstacle_magnitude,
+    self_collision_magnitude,
+)
 
 
 def _link_geometry(robot: Robot, data: pin.Data, q: np.ndarray):
@@ -127,15 +126,15 @@ def test_self_collision_torque_spares_the_primary_task(
 
 def test_avoidance_rejects_bad_input() -> None:
     with pytest.raises(InvalidParameterError, match="pairs"):
-        SelfCollisionAvoidance([(3, 4)])
+        self_collision_params([(3, 4)])
     with pytest.raises(InvalidParameterError, match="null_space"):
-        SelfCollisionAvoidance([(3, 9)], null_space="both")
+        self_collision_params([(3, 9)], null_space="both")
     with pytest.raises(InvalidParameterError, match=r"avoidance\.kp2"):
         AvoidanceGains(kp2=0.0)
     with pytest.raises(InvalidParameterError, match=r"obstacles\[0\]"):
-        ObstacleAvoidance(["post"])  # type: ignore[list-item]
+        obstacle_params(["post"])  # type: ignore[list-item]
     with pytest.raises(InvalidParameterError, match="sample_fractions"):
-        ObstacleAvoidance([], sample_fractions=(0.5, 1.5))
+        obstacle_params([], sample_fractions=(0.5, 1.5))
 
 
 def test_obstacle_distances_are_the_closed_form_point_to_axis(rng: np.random.Generator) -> None:
@@ -210,49 +209,3 @@ def test_compute_with_world_jacobians_equals_the_stacked_frame_jacobians(
     assert np.allclose(fast_own.unprojected, direct_own.unprojected, atol=1e-12 * scale)
     assert np.allclose(fast_own.torque, direct_own.torque, atol=1e-12 * scale)
     assert np.allclose(fast_own.distances, direct_own.distances, atol=1e-14)
-
-
-def test_compiled_self_collision_equals_the_array_form(rng: np.random.Generator) -> None:
-    """compute_from (numba: forces and Jᵀf in one call) = compute_with to 1e-12."""
-    robot = Robot.paper(2)
-    base = np.array([0.0, 0.1, 0.0, 0.995])
-    q = robot.configuration(rng.uniform(0.3, 0.5, 24), base / np.linalg.norm(base))
-    state = ControlState(robot)
-    state.update_state(q, np.zeros(robot.nv))
-    starts, ends = state.link_axes()
-    pairs = [(i, j) for i in range(15, 25) for j in range(1, 15) if abs(i - j) >= 2]
-    own = SelfCollisionAvoidance(pairs, SelfCollisionGains(k1=1.0, k2=5.0))
-    closest = closest_points_of_segment_stack(own.queries_of(starts, ends))
-    J_aug = np.vstack([state.world_jacobian[:3], rng.standard_normal((1, 24))])
-    for rows in (None, J_aug):
-        array = own.compute_with(state.mass, state.point_forces_torque, starts, ends, rows, closest)
-        compiled = own.compute_from(state.mass, state.support, state.world_jacobian, rows, closest)
-        scale = np.abs(array.unprojected).max()
-        assert scale > 1e-3, "test setup: the self-collision torque is negligible"
-        assert np.max(np.abs(compiled.unprojected - array.unprojected)) <= 1e-12 * scale
-        assert np.max(np.abs(compiled.torque - array.torque)) <= 1e-12 * scale
-        assert np.max(np.abs(compiled.distances - array.distances)) <= 1e-12
-        assert np.max(np.abs(compiled.magnitudes - array.magnitudes)) <= 1e-12
-
-
-def test_compiled_obstacle_distances_equal_the_array_form(rng: np.random.Generator) -> None:
-    """compute_from (numba: each pair's closest sample) = compute_with to 1e-12."""
-    robot = Robot.paper(2)
-    q = robot.configuration(rng.uniform(0.3, 0.5, 24))
-    state = ControlState(robot)
-    state.update_state(q, np.zeros(robot.nv))
-    starts, ends = state.link_axes()
-    obstacles = (
-        Cylinder("post", 0.1, 1.5, center=tuple(starts[5] + [0.18, 0.0, 0.0])),
-        Cylinder("beam", 0.05, 2.0, center=tuple(ends[20] + [0.0, 0.0, 0.2]), axis=(1, 0, 0)),
-    )
-    avoid = ObstacleAvoidance(obstacles, AvoidanceGains(kp1=0.5), sample_fractions=(0.1, 0.5, 0.9))
-    closest = closest_points_of_segment_stack(avoid.queries_of(starts, ends))
-    array = avoid.compute_with(state.mass, state.point_forces_torque, starts, ends, closest)
-    compiled = avoid.compute_from(state.mass, state.point_forces_torque, 24, closest)
-    assert np.any(array.magnitudes > 0.0), "test setup: no active obstacle pair"
-    assert np.max(np.abs(compiled.distances - array.distances)) <= 1e-12
-    assert np.max(np.abs(compiled.points - array.points)) <= 1e-12
-    assert np.max(np.abs(compiled.directions - array.directions)) <= 1e-12
-    scale = np.abs(array.torque).max()
-    assert np.max(np.abs(compiled.torque - array.torque)) <= 1e-12 * scale

@@ -6,16 +6,16 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from hrsm.control import (
+from hrsm.control import ObjectStabilisationGains, constraint_projector
+from hrsm.control.object_control import object_params
+from hrsm.errors import InvalidParameterError
+from tests.reference.object_transport import (
     ObjectPositionControl,
-    ObjectStabilisationGains,
-    constraint_projector,
     estimate_object_position,
     joint_rates_from_twist,
     stabilising_force,
     virtual_end_effector,
 )
-from hrsm.errors import InvalidParameterError
 
 
 def test_stabilising_force_points_along_the_error() -> None:
@@ -93,7 +93,7 @@ def test_eq55_literal_cancels_the_x_acceleration_of_cj(rng: np.random.Generator)
 
 def test_object_control_rejects_bad_input() -> None:
     with pytest.raises(InvalidParameterError, match="axis_subspaces"):
-        ObjectPositionControl(axis_subspaces=("motion", "motion"))
+        object_params(axis_subspaces=("motion", "motion"))
     with pytest.raises(InvalidParameterError, match=r"object\.kp2"):
         ObjectStabilisationGains(kp2=(1.0, -1.0, 1.0))
     with pytest.raises(InvalidParameterError, match="J_linear"):

@@ -8,7 +8,6 @@ import pytest
 
 from hrsm.control import (
     AttitudeConfig,
-    AttitudePD,
     AvoidanceConfig,
     AvoidanceGains,
     ForceGains,
@@ -18,13 +17,11 @@ from hrsm.control import (
     JointTrajectory,
     JointVelocityProfile,
     ObjectTransportConfig,
-    ObstacleAvoidance,
     PaperController,
     PaperControllerConfig,
     PositionGains,
     ScenarioGains,
     SegmentConfig,
-    SelfCollisionAvoidance,
     SelfCollisionConfig,
     SelfCollisionGains,
     VelocityBump,
@@ -35,6 +32,8 @@ from hrsm.errors import InvalidParameterError
 from hrsm.model import Robot
 from hrsm.model.world import Cylinder, FreeObject, World
 from hrsm.sim import ForceSensorConfig, Measurement, SimulationConfig, Simulator
+from tests.reference.attitude import AttitudePD
+from tests.reference.avoidance import ObstacleAvoidance, SelfCollisionAvoidance
 
 
 @pytest.fixture(scope="module")

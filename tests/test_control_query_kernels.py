@@ -10,6 +10,8 @@ import pytest
 from hrsm.control.state import ControlState
 from hrsm.scenarios import build_scenario, load_scenario
 from hrsm.sim import Measurement
+from tests.reference import avoidance as reference_avoidance
+from tests.reference import object_transport as reference_object
 
 
 @pytest.fixture(scope="module")
@@ -46,15 +48,25 @@ def test_every_builder_writes_what_its_array_form_returns(scenario2) -> None:
     state = ControlState(controller.robot)
     state.update(measurement)
     starts, ends = state.link_axes()
-    cases = [
-        (transport, transport._queries(state)),
-        (obstacles, obstacles._law.queries_of(starts, ends)),
-        (own, own._law.queries_of(starts, ends)),
+    axis = state.target_axis(transport.config.target, True)
+    sizes = [
+        transport.params.candidates.size,
+        24 * obstacles.params.fractions.size * obstacles.params.radii.size,
+        own.params.first.size,
     ]
-    for term, expected in cases:
+    builders = [
+        lambda out: reference_object.object_queries(transport.params, starts, ends, *axis, out),
+        lambda out: reference_avoidance.obstacle_queries(obstacles.params, starts, ends, out),
+        lambda out: reference_avoidance.self_collision_queries(own.params, starts, ends, out),
+    ]
+    cases = []
+    for term, size, build in zip((transport, obstacles, own), sizes, builders, strict=True):
+        expected = np.zeros((4, size, 3))
+        build(expected)
         out = np.full(expected.shape, np.nan)
         term._queries_into(state, out)
         np.testing.assert_array_equal(out, expected)
+        cases.append((term, expected))
     # and the batch answers each slot from its part of the one stack
     batch = transport._batch
     for term, expected in cases:

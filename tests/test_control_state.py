@@ -6,12 +6,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from hrsm.control import link_wrench_torque
 from hrsm.control.projection import MassSolver
 from hrsm.control.state import ControlState
 from hrsm.errors import InvalidParameterError, InvalidStateError
 from hrsm.model import Robot
 from hrsm.sim import Measurement
+from tests.reference.avoidance import link_wrench_torque
 
 
 def _state(robot: Robot, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

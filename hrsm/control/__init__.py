@@ -11,17 +11,8 @@ Both it and the QP controller (:mod:`~hrsm.control.qp`) read the robot once per 
 one :class:`~hrsm.control.state.ControlState`.
 """
 
-from hrsm.control.attitude import AttitudePD, attitude_error
-from hrsm.control.avoidance import (
-    LINK_SAMPLE_FRACTIONS,
-    ObstacleAvoidance,
-    ObstacleAvoidanceOutput,
-    SelfCollisionAvoidance,
-    SelfCollisionOutput,
-    link_wrench_torque,
-    obstacle_magnitude,
-    self_collision_magnitude,
-)
+from hrsm.control.attitude import attitude_error
+from hrsm.control.avoidance import LINK_SAMPLE_FRACTIONS
 from hrsm.control.basic import JointPDController, ZeroTorqueController
 from hrsm.control.force_schedule import ForceSchedule
 from hrsm.control.gains import (
@@ -49,16 +40,7 @@ from hrsm.control.hybrid import (
     position_torque,
 )
 from hrsm.control.impedance import Correction, JointAdmittance, SegmentedImpedance
-from hrsm.control.object_control import (
-    AXIS_SUBSPACES_PAPER,
-    ObjectControlOutput,
-    ObjectPositionControl,
-    VirtualEndEffector,
-    estimate_object_position,
-    joint_rates_from_twist,
-    stabilising_force,
-    virtual_end_effector,
-)
+from hrsm.control.object_control import AXIS_SUBSPACES_PAPER
 from hrsm.control.paper_controller import (
     AttitudeConfig,
     AvoidanceConfig,
@@ -99,7 +81,6 @@ __all__ = [
     "QUINTIC_PEAK_RATE",
     "AttitudeConfig",
     "AttitudeGains",
-    "AttitudePD",
     "AvoidanceConfig",
     "AvoidanceGains",
     "CartesianLine",
@@ -118,12 +99,8 @@ __all__ = [
     "JointReference",
     "JointTrajectory",
     "JointVelocityProfile",
-    "ObjectControlOutput",
-    "ObjectPositionControl",
     "ObjectStabilisationGains",
     "ObjectTransportConfig",
-    "ObstacleAvoidance",
-    "ObstacleAvoidanceOutput",
     "PaperController",
     "PaperControllerConfig",
     "PositionGains",
@@ -133,12 +110,9 @@ __all__ = [
     "SegmentConfig",
     "SegmentHybridLaw",
     "SegmentedImpedance",
-    "SelfCollisionAvoidance",
     "SelfCollisionConfig",
     "SelfCollisionGains",
-    "SelfCollisionOutput",
     "VelocityBump",
-    "VirtualEndEffector",
     "ZeroTorqueController",
     "attitude_error",
     "axis_projectors",
@@ -148,19 +122,12 @@ __all__ = [
     "contact_wrench",
     "damped_spd_inverse",
     "dynamically_consistent_pinv",
-    "estimate_object_position",
     "gain_matrix",
     "gain_vector",
     "index_array",
-    "joint_rates_from_twist",
-    "link_wrench_torque",
     "null_space_projector",
-    "obstacle_magnitude",
     "position_torque",
     "quaternion_to_matrix",
     "scenario2_gains",
     "scenario_segment",
-    "self_collision_magnitude",
-    "stabilising_force",
-    "virtual_end_effector",
 ]

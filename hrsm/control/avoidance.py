@@ -1,12 +1,12 @@
-"""Obstacle and self-collision avoidance, eqs. (56)-(61).
+"""Obstacle and self-collision avoidance, eqs. (56)-(61): Params, Work and compiled steps.
 
 **Obstacles** (eqs. 56-58). Each link is sampled on its axis at 1/4 and 3/4 of its length.
 The distance of a sample p to a cylinder obstacle (taken as the capsule around its axis:
 conservative near the caps) is d = ‖p − c(p)‖ − R_obstacle − r_link, c(p) the closest point of
-the obstacle's axis. For every (link, obstacle) pair with d_min < d_safety + d_0, at the sample
-achieving d_min,
+the obstacle's axis. For every (link, obstacle) pair with d_min < d_act = d_safety + d_0, at
+the sample achieving d_min,
 
-    h = k_p1 (e^{k_p2 (d_safety + d_0 − d_min)} − 1),   f = h (p − c)/‖p − c‖          (56)-(57)
+    h = k_p1 (e^{k_p2 (d_act − d_min)} − 1),   f = h (p − c)/‖p − c‖                (56)-(57)
     τ_avoid = M Jᵀ f   (or Jᵀ f with ``mass_weighted=False``)                        (58)
 
 pushing the link away from the obstacle (spec §5: the scrape's "p_closest − p_desired" is not
@@ -15,613 +15,482 @@ what the text describes).
 **Self-collision** (eqs. 59-61). For each pair of links (i, j), the closest points p_i, p_j of
 their axes give d = ‖p_i − p_j‖ − 2 r_link and
 
-    h = k1 / (1 + e^{k2 (d − (d_safety + d_0))})                                      (59)
+    h = k1 / (1 + e^{k2 (d − (d_safety + d_0))})   (as ½ k1 (1 − tanh): no overflow)  (59)
     f_i = h (p_i − p_j)/‖p_i − p_j‖ on link i at p_i, −f_i on link j at p_j           (60)
     τ_self = N (J_iᵀ f_i + J_jᵀ f_j)                                                 (61)
 
 with N the null-space projector of the primary tasks' Jacobian J_aug: ``null_space="dynamic"``
 (default) N = I − J_augᵀ (J_aug^#)ᵀ, so J_aug M⁻¹ τ_self = 0; ``"paper"`` the literal
-I − J_aug^# J_aug (J_aug τ_self = 0, not dynamically consistent).
+I − J_aug^# J_aug (J_aug τ_self = 0, not dynamically consistent; it is the transpose of the
+dynamic one, applied column by column).
 
-Forces at points map to torques by J_pᵀ f = J_k,linᵀ f + J_k,angᵀ ((p − o_k) × f) for link k
-with origin o_k; ``compute_with`` takes that map (e.g.
-:meth:`hrsm.control.state.ControlState.point_forces_torque`) and the closest points of
-``segment_queries`` computed elsewhere (batched). Units: [m], [N], [N m].
+Forces f at points p map to torques through the joints' WORLD Jacobians (``data.J``, read from
+Pinocchio): τ_j = Σ_k support[j, k] J_jᵀ [f; p × f] summed over the forces on link k.
+The closest points come from the controller's one batched call
+(:class:`~hrsm.control.terms.base.ClosestPointBatch`), fed by :func:`obstacle_queries` and
+:func:`self_collision_queries`. Units: [m], [N], [N m].
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import math
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
-import numpy.typing as npt
 
-from hrsm.control.avoidance_kernel import obstacle_distance_kernel, self_collision_kernel
 from hrsm.control.gains import AvoidanceGains, SelfCollisionGains
-from hrsm.control.projection import (
-    DEFAULT_DAMPING_THRESHOLD,
-    MassSolver,
-    apply_constraint_projector,
-    dynamically_consistent_pinv,
-)
+from hrsm.control.projection import DEFAULT_DAMPING_THRESHOLD
+from hrsm.control.projection_kernel import constraint_projection_kernel
 from hrsm.errors import InvalidParameterError
-from hrsm.geometry import closest_points_of_segment_stack
+from hrsm.jit import njit
 from hrsm.model.world import Cylinder
-from hrsm.validation import all_finite, positive
+from hrsm.validation import positive
 
 __all__ = [
     "LINK_SAMPLE_FRACTIONS",
-    "ClosestPoints",
-    "ObstacleAvoidance",
-    "ObstacleAvoidanceOutput",
-    "SelfCollisionAvoidance",
-    "SelfCollisionOutput",
-    "WrenchTorque",
-    "link_wrench_torque",
-    "obstacle_magnitude",
-    "self_collision_magnitude",
+    "ObstacleParams",
+    "ObstacleWork",
+    "SelfCollisionParams",
+    "SelfCollisionWork",
+    "obstacle_params",
+    "obstacle_queries",
+    "obstacle_step",
+    "obstacle_work",
+    "self_collision_params",
+    "self_collision_queries",
+    "self_collision_step",
+    "self_collision_work",
 ]
 
 #: Where each link is sampled along its axis (fractions of its length from its joint).
 LINK_SAMPLE_FRACTIONS = (0.25, 0.75)
 
-#: Σ J_pᵀ f of forces on links: (0-based links (m,), points (m, 3), forces (m, 3)) -> (n,).
-WrenchTorque = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
-#: Closest points (p_a, p_b) of a term's segment queries, each (m, 3), e.g. the (2, m, 3)
-#: result of :func:`closest_points_of_segment_stack`.
-ClosestPoints = np.ndarray | tuple[np.ndarray, np.ndarray]
-
-
-_ONES3 = np.ones(3)
-
-
-def _row_dot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Row-wise dot products of (m, 3) arrays (broadcastable), shape (m,)."""
-    return (x * y) @ _ONES3
-
-
-def _matrix(M: npt.ArrayLike | MassSolver) -> np.ndarray:
-    return M.matrix if isinstance(M, MassSolver) else np.asarray(M, dtype=float)
-
-
-def _points(name: str, value: npt.ArrayLike) -> np.ndarray:
-    array = np.asarray(value, dtype=float)
-    if array.ndim != 2 or array.shape[1] != 3 or not all_finite(array):
-        raise InvalidParameterError(name, array.shape, "finite points of shape (m, 3)")
-    return array
-
-
-def obstacle_magnitude(distance: npt.ArrayLike, gains: AvoidanceGains) -> np.ndarray:
-    """h_avoid of eq. (56), shape of ``distance``.
-
-    k_p1 (e^{k_p2 (d_safety + d_0 − d)} − 1) below the activation distance, 0 at and beyond
-    it: continuous there, strictly decreasing in d below it.
-    """
-    d = np.asarray(distance, dtype=float)
-    active = d < gains.activation_distance
-    return np.where(active, gains.kp1 * np.expm1(gains.kp2 * (gains.activation_distance - d)), 0.0)
-
-
-def self_collision_magnitude(distance: npt.ArrayLike, gains: SelfCollisionGains) -> np.ndarray:
-    """h_self of eq. (59): k1 / (1 + e^{k2 (d − (d_safety + d_0))}) (overflow-safe)."""
-    d = np.asarray(distance, dtype=float)
-    return gains.k1 * 0.5 * (1.0 - np.tanh(0.5 * gains.k2 * (d - gains.threshold)))
-
-
-def link_wrench_torque(
-    link_jacobians: npt.ArrayLike,
-    link_origins: npt.ArrayLike,
-    links: npt.ArrayLike,
-    points: npt.ArrayLike,
-    forces: npt.ArrayLike,
-) -> np.ndarray:
-    """Σ J_pᵀ f for forces f at points p on links, through the links' frame Jacobians.
-
-    Args:
-        link_jacobians: World-aligned Jacobians of the link frames, (n_links, 6, n).
-        link_origins: Link frame origins in the world [m], (n_links, 3).
-        links: 0-based link index of each force, shape (m,).
-        points: Application points [m], (m, 3).
-        forces: World forces [N], (m, 3).
-
-    Returns:
-        Joint torque [N m], shape (n,).
-    """
-    jacobians = np.asarray(link_jacobians, dtype=float)
-    origins = np.asarray(link_origins, dtype=float)
-    links = np.asarray(links, dtype=int)
-    points = np.asarray(points, dtype=float).reshape(-1, 3)
-    forces = np.asarray(forces, dtype=float).reshape(-1, 3)
-    n_links = jacobians.shape[0]
-    wrench = np.zeros((n_links, 6))
-    np.add.at(wrench[:, :3], links, forces)
-    np.add.at(wrench[:, 3:], links, np.cross(points - origins[links], forces))
-    return np.einsum("kij,ki->j", jacobians, wrench)
-
-
-class ObstacleAvoidanceOutput(NamedTuple):
-    """What :meth:`ObstacleAvoidance.compute` produced.
+class ObstacleParams(NamedTuple):
+    """Eqs. (56)-(58) for fixed cylinders, frozen.
 
     Attributes:
-        torque: τ_avoid [N m], shape (n,).
-        distances: d_min per (link, obstacle) [m], shape (n_links, n_obstacles).
-        magnitudes: h_avoid per (link, obstacle), same shape.
-        points: Sample point achieving d_min per pair [m], (n_links, n_obstacles, 3).
-        directions: Unit push-away direction per pair, (n_links, n_obstacles, 3).
+        fractions: Sample fractions along each link, (n_samples,).
+        axis_starts: Obstacle axis starts (centre − ½ length axis) [m], (n_obs, 3).
+        axis_ends: Obstacle axis ends [m], (n_obs, 3).
+        radii: Obstacle radii [m], (n_obs,).
+        link_radius: Capsule radius of the links [m].
+        kp1: k_p1 [N].
+        kp2: k_p2 [1/m].
+        activation: d_safety + d_0 [m].
+        mass_weighted: τ = M Jᵀ f (else Jᵀ f).
     """
 
-    torque: np.ndarray
+    fractions: np.ndarray
+    axis_starts: np.ndarray
+    axis_ends: np.ndarray
+    radii: np.ndarray
+    link_radius: float
+    kp1: float
+    kp2: float
+    activation: float
+    mass_weighted: bool
+
+
+class ObstacleWork(NamedTuple):
+    """:func:`obstacle_step`'s outputs and scratch.
+
+    Attributes:
+        distances: d_min per (link, obstacle) [m], (n_links, n_obs).
+        points: The sample achieving it [m], (n_links, n_obs, 3).
+        directions: Unit push-away direction (0 on the axis), (n_links, n_obs, 3).
+        magnitudes: h per (link, obstacle) [N], (n_links, n_obs).
+        wrench: Scratch, [f; p × f] per link, (n_links, 6).
+        scratch: Scratch, (n,).
+        torque: τ_avoid [N m], (n,).
+    """
+
     distances: np.ndarray
-    magnitudes: np.ndarray
     points: np.ndarray
     directions: np.ndarray
+    magnitudes: np.ndarray
+    wrench: np.ndarray
+    scratch: np.ndarray
+    torque: np.ndarray
 
 
-class ObstacleAvoidance:
-    """τ_avoid of eqs. (56)-(58) for fixed cylinder obstacles.
+def obstacle_params(
+    obstacles: Sequence[Cylinder],
+    gains: AvoidanceGains | None = None,
+    link_radius: float = 0.05,
+    mass_weighted: bool = True,
+    sample_fractions: Sequence[float] = LINK_SAMPLE_FRACTIONS,
+) -> ObstacleParams:
+    """The :class:`ObstacleParams` of the obstacles and gains (checked).
+
+    Raises:
+        InvalidParameterError: Naming ``obstacles[i]``, ``gains``, ``link_radius`` or
+            ``sample_fractions``.
+    """
+    obstacles = tuple(obstacles)
+    for index, obstacle in enumerate(obstacles):
+        if not isinstance(obstacle, Cylinder):
+            raise InvalidParameterError(f"obstacles[{index}]", obstacle, "a Cylinder")
+    gains = AvoidanceGains() if gains is None else gains
+    if not isinstance(gains, AvoidanceGains):
+        raise InvalidParameterError("gains", gains, "an AvoidanceGains")
+    fractions = np.asarray(sample_fractions, dtype=float).reshape(-1)
+    if fractions.size == 0 or not np.all((fractions >= 0.0) & (fractions <= 1.0)):
+        raise InvalidParameterError("sample_fractions", sample_fractions, "numbers in [0, 1]")
+    centers = np.array([o.center for o in obstacles], dtype=float).reshape(-1, 3)
+    half = np.array([0.5 * o.length * np.asarray(o.axis) for o in obstacles]).reshape(-1, 3)
+    return ObstacleParams(
+        np.ascontiguousarray(fractions),
+        np.ascontiguousarray(centers - half),
+        np.ascontiguousarray(centers + half),
+        np.array([o.radius for o in obstacles], dtype=float),
+        positive("link_radius", link_radius),
+        float(gains.kp1),
+        float(gains.kp2),
+        float(gains.activation_distance),
+        bool(mass_weighted),
+    )
+
+
+def obstacle_work(params: ObstacleParams, n_links: int) -> ObstacleWork:
+    """Zeroed :class:`ObstacleWork` for ``n_links`` links (one joint each)."""
+    n_obs = params.radii.size
+    return ObstacleWork(
+        np.zeros((n_links, n_obs)),
+        np.zeros((n_links, n_obs, 3)),
+        np.zeros((n_links, n_obs, 3)),
+        np.zeros((n_links, n_obs)),
+        np.zeros((n_links, 6)),
+        np.zeros(n_links),
+        np.zeros(n_links),
+    )
+
+
+@njit(cache=True)
+def obstacle_queries(params: ObstacleParams, starts, ends, out) -> None:
+    """Every link's sample points against every obstacle's axis: [a0, a1, b0, b1] rows.
+
+    Row (link · n_samples + sample) · n_obs + obstacle is the zero-length segment at
+    start + f (end − start) and the obstacle's axis.
 
     Args:
-        obstacles: The cylinders to avoid (not the object being carried).
-        gains: k_p1, k_p2, d_safety, d_0.
-        link_radius: Radius of the links' capsules [m] (hrsm.params: 0.05 m).
-        mass_weighted: τ = M Jᵀ f as the paper writes (True), or Jᵀ f.
-        sample_fractions: Where links are sampled along their axis, in [0, 1].
+        params: The obstacles.
+        starts: Link axis starts [m], (n_links, 3).
+        ends: Link axis ends [m], (n_links, 3).
+        out: Output, (4, n_links · n_samples · n_obs, 3).
     """
-
-    def __init__(
-        self,
-        obstacles: Sequence[Cylinder],
-        gains: AvoidanceGains | None = None,
-        link_radius: float = 0.05,
-        mass_weighted: bool = True,
-        sample_fractions: Sequence[float] = LINK_SAMPLE_FRACTIONS,
-    ) -> None:
-        self.obstacles = tuple(obstacles)
-        for index, obstacle in enumerate(self.obstacles):
-            if not isinstance(obstacle, Cylinder):
-                raise InvalidParameterError(f"obstacles[{index}]", obstacle, "a Cylinder")
-        self.gains = AvoidanceGains() if gains is None else gains
-        if not isinstance(self.gains, AvoidanceGains):
-            raise InvalidParameterError("gains", self.gains, "an AvoidanceGains")
-        self.link_radius = positive("link_radius", link_radius)
-        self.mass_weighted = bool(mass_weighted)
-        fractions = np.asarray(sample_fractions, dtype=float).reshape(-1)
-        if fractions.size == 0 or np.any(~np.isfinite(fractions)) or np.any(fractions < 0.0):
-            raise InvalidParameterError("sample_fractions", sample_fractions, "numbers in [0, 1]")
-        if np.any(fractions > 1.0):
-            raise InvalidParameterError("sample_fractions", sample_fractions, "numbers in [0, 1]")
-        self.sample_fractions = fractions
-        centers = np.array([o.center for o in self.obstacles]).reshape(-1, 3)
-        half = np.array([0.5 * o.length * np.asarray(o.axis) for o in self.obstacles])
-        half = half.reshape(-1, 3)
-        self._axis_start = centers - half
-        self._axis_end = centers + half
-        self._radii = np.array([o.radius for o in self.obstacles])
-        self._obstacle_rows = np.zeros(0, dtype=int)
-
-    def segment_queries(self, link_starts: npt.ArrayLike, link_ends: npt.ArrayLike) -> np.ndarray:
-        """The segment pairs whose closest points give the distances, [a0, a1, b0, b1].
-
-        One pair per (link, sample, obstacle), in that order: the sample point as a segment of
-        zero length (a0 = a1) and the obstacle's axis segment (b0, b1); shape
-        (4, n_links · n_samples · n_obstacles, 3). Give their closest points
-        (:func:`closest_points_of_segment_stack`, possibly batched with other queries) to
-        :meth:`distances` or :meth:`compute_with`.
-        """
-        starts = _points("link_starts", link_starts)
-        ends = _points("link_ends", link_ends)
-        if ends.shape != starts.shape:
-            raise InvalidParameterError("link_ends", ends.shape, f"shape {starts.shape}")
-        return self.queries_of(starts, ends)
-
-    def queries_of(self, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
-        """:meth:`segment_queries` of link axes already checked: float (n_links, 3) each.
-
-        The per-tick form (the controller's link axes have shapes fixed at its construction).
-        """
-        n_obs = len(self.obstacles)
-        if n_obs == 0:
-            return np.zeros((4, 0, 3))
-        samples = (
-            starts[:, None, :] + self.sample_fractions[None, :, None] * (ends - starts)[:, None, :]
-        ).reshape(-1, 3)  # (n_links · n_samples, 3)
-        obstacle = self._obstacle_index(samples.shape[0])
-        queries = np.empty((4, obstacle.size, 3))
-        queries[0] = samples if n_obs == 1 else np.repeat(samples, n_obs, axis=0)
-        queries[1] = queries[0]
-        queries[2] = self._axis_start[obstacle]
-        queries[3] = self._axis_end[obstacle]
-        return queries
-
-    def _obstacle_index(self, n_points: int) -> np.ndarray:
-        """The obstacle of each query row for n_points sample points (kept between calls)."""
-        n_obs = len(self.obstacles)
-        if self._obstacle_rows.size != n_points * n_obs:
-            self._obstacle_rows = np.tile(np.arange(n_obs), n_points)
-        return self._obstacle_rows
-
-    def distances(
-        self,
-        link_starts: npt.ArrayLike,
-        link_ends: npt.ArrayLike,
-        closest: ClosestPoints | None = None,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """d_min, the sample point achieving it and the push-away direction per pair.
-
-        Args:
-            link_starts: Each link's joint position (world) [m], (n_links, 3).
-            link_ends: Each link's far end (the next joint) [m], (n_links, 3).
-            closest: The closest points of :meth:`segment_queries` if already computed.
-
-        Returns:
-            (distances (n_links, n_obs), points (n_links, n_obs, 3), directions (same)).
-        """
-        starts = _points("link_starts", link_starts)
-        n_links, n_obs = starts.shape[0], len(self.obstacles)
-        if n_obs == 0:
-            _points("link_ends", link_ends)
-        elif closest is None:
-            closest = closest_points_of_segment_stack(self.segment_queries(starts, link_ends))
-        return self.distances_of(n_links, closest)
-
-    def distances_of(
-        self, n_links: int, closest: ClosestPoints | None
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """:meth:`distances` of ``n_links`` links from the closest points of their queries.
-
-        The per-tick form: no checks (``closest`` is ignored without obstacles).
-        """
-        n_obs = len(self.obstacles)
-        if n_obs == 0 or closest is None:
-            empty = np.zeros((n_links, 0))
-            return empty, np.zeros((n_links, 0, 3)), np.zeros((n_links, 0, 3))
-        n_samples = self.sample_fractions.size
-        shape = (n_links, n_samples, n_obs, 3)
-        samples, on_axis = closest[0].reshape(shape), closest[1].reshape(shape)
-        offset = samples - on_axis  # from the obstacle's axis to the link
-        norm = np.sqrt((offset * offset) @ _ONES3)
-        gap = norm - self._radii[None, None, :] - self.link_radius
-        best = np.argmin(gap, axis=1)  # (L, O)
-        li, oi = np.arange(n_links)[:, None], np.arange(n_obs)[None, :]
-        distances = gap[li, best, oi]
-        points = samples[li, best, oi]
-        vectors = offset[li, best, oi]
-        lengths = norm[li, best, oi]
-        directions = np.where(
-            lengths[..., None] > 1e-12, vectors / np.maximum(lengths, 1e-12)[..., None], 0.0
-        )
-        return distances, points, directions
-
-    def compute(
-        self,
-        M: npt.ArrayLike | MassSolver,
-        link_jacobians: npt.ArrayLike,
-        link_origins: npt.ArrayLike,
-        link_ends: npt.ArrayLike,
-    ) -> ObstacleAvoidanceOutput:
-        """τ_avoid, eq. (58).
-
-        Args:
-            M: Mass matrix of the joints [kg m²], shape (n, n) (or its MassSolver).
-            link_jacobians: World-aligned link-frame Jacobians, (n_links, 6, n).
-            link_origins: Link frame origins = link start points [m], (n_links, 3).
-            link_ends: Link far ends [m], (n_links, 3).
-        """
-
-        def wrench_torque(links: np.ndarray, points: np.ndarray, forces: np.ndarray) -> np.ndarray:
-            return link_wrench_torque(link_jacobians, link_origins, links, points, forces)
-
-        return self.compute_with(M, wrench_torque, link_origins, link_ends)
-
-    def compute_with(
-        self,
-        M: npt.ArrayLike | MassSolver,
-        wrench_torque: WrenchTorque,
-        link_starts: npt.ArrayLike,
-        link_ends: npt.ArrayLike,
-        closest: ClosestPoints | None = None,
-    ) -> ObstacleAvoidanceOutput:
-        """τ_avoid, eq. (58), mapping the forces to torques with ``wrench_torque``.
-
-        Args:
-            M: Mass matrix of the joints [kg m²], shape (n, n) (or its MassSolver).
-            wrench_torque: Σ J_pᵀ f of forces at points on links (e.g.
-                :meth:`hrsm.control.state.ControlState.point_forces_torque`); called
-                only when some pair is within the activation distance.
-            link_starts: Link start points (joints) [m], (n_links, 3).
-            link_ends: Link far ends [m], (n_links, 3).
-            closest: The closest points of :meth:`segment_queries` if already computed.
-        """
-        distances = self.distances(link_starts, link_ends, closest)
-        return self._output(_matrix(M), wrench_torque, *distances)
-
-    def compute_from(
-        self,
-        M: MassSolver,
-        wrench_torque: WrenchTorque,
-        n_links: int,
-        closest: ClosestPoints,
-    ) -> ObstacleAvoidanceOutput:
-        """:meth:`compute_with` from the closest points of the tick's queries, unchecked.
-
-        The per-tick form of :class:`hrsm.control.terms.ObstacleAvoidanceTerm`: the shapes
-        were fixed at construction, so nothing is validated again; the pairs' distances come
-        from :func:`hrsm.control.avoidance_kernel.obstacle_distance_kernel` (compiled), the
-        array form :meth:`distances_of` being the reference.
-        """
-        n_obs = len(self.obstacles)
-        distances = np.empty((n_links, n_obs))
-        points = np.empty((n_links, n_obs, 3))
-        directions = np.empty((n_links, n_obs, 3))
-        if n_obs:
-            obstacle_distance_kernel(
-                closest[0],
-                closest[1],
-                self.sample_fractions.size,
-                self._radii,
-                float(self.link_radius),
-                distances,
-                points,
-                directions,
-            )
-        return self._output(M.matrix, wrench_torque, distances, points, directions)
-
-    def _output(
-        self,
-        M: np.ndarray,
-        wrench_torque: WrenchTorque,
-        distances: np.ndarray,
-        points: np.ndarray,
-        directions: np.ndarray,
-    ) -> ObstacleAvoidanceOutput:
-        """Eqs. (56)-(58) from the pairs' distances, points and directions."""
-        magnitudes = obstacle_magnitude(distances, self.gains)
-        links, obstacles = np.nonzero(magnitudes > 0.0)
-        torque = np.zeros(M.shape[0])
-        if links.size:
-            forces = magnitudes[links, obstacles, None] * directions[links, obstacles]
-            torque = wrench_torque(links, points[links, obstacles], forces)
-            if self.mass_weighted:
-                torque = M @ torque
-        return ObstacleAvoidanceOutput(torque, distances, magnitudes, points, directions)
+    fractions, axis_start, axis_end = params.fractions, params.axis_starts, params.axis_ends
+    n_samples, n_obs = fractions.shape[0], axis_start.shape[0]
+    for link in range(starts.shape[0]):
+        for sample in range(n_samples):
+            f = fractions[sample]
+            for obstacle in range(n_obs):
+                row = (link * n_samples + sample) * n_obs + obstacle
+                for axis in range(3):
+                    point = starts[link, axis] + f * (ends[link, axis] - starts[link, axis])
+                    out[0, row, axis] = point
+                    out[1, row, axis] = point
+                    out[2, row, axis] = axis_start[obstacle, axis]
+                    out[3, row, axis] = axis_end[obstacle, axis]
 
 
-class SelfCollisionOutput(NamedTuple):
-    """What :meth:`SelfCollisionAvoidance.compute` produced.
+@njit(cache=True)
+def _add_wrench(w, px: float, py: float, pz: float, fx: float, fy: float, fz: float) -> None:
+    """Add to w the wrench [f; p × f] about the world origin of a force f at p."""
+    w[0] += fx
+    w[1] += fy
+    w[2] += fz
+    w[3] += py * fz - pz * fy
+    w[4] += pz * fx - px * fz
+    w[5] += px * fy - py * fx
+
+
+@njit(cache=True)
+def _wrench_torque(wrench, support, jacobian, torque) -> None:
+    """τ_j = Σ_k support[j, k] J_jᵀ w_k of link wrenches about the world origin, into torque."""
+    n_links = support.shape[1]
+    for j in range(torque.shape[0]):
+        total = 0.0
+        for link in range(n_links):
+            if support[j, link] != 0.0:
+                w = wrench[link]
+                total += support[j, link] * (
+                    w[0] * jacobian[0, j]
+                    + w[1] * jacobian[1, j]
+                    + w[2] * jacobian[2, j]
+                    + w[3] * jacobian[3, j]
+                    + w[4] * jacobian[4, j]
+                    + w[5] * jacobian[5, j]
+                )
+        torque[j] = total
+
+
+@njit(cache=True)
+def _obstacle_distances(params: ObstacleParams, work: ObstacleWork, closest) -> None:
+    """d_min, its sample point and the push-away direction of every (link, obstacle) pair."""
+    p_sample, p_axis = closest[0], closest[1]
+    n_samples, radii = params.fractions.shape[0], params.radii
+    distances, points, directions = work.distances, work.points, work.directions
+    n_links, n_obs = distances.shape[0], distances.shape[1]
+    for link in range(n_links):
+        for obstacle in range(n_obs):
+            best = -1
+            best_gap = 0.0
+            best_norm = 0.0
+            for sample in range(n_samples):
+                row = (link * n_samples + sample) * n_obs + obstacle
+                ox = p_sample[row, 0] - p_axis[row, 0]
+                oy = p_sample[row, 1] - p_axis[row, 1]
+                oz = p_sample[row, 2] - p_axis[row, 2]
+                norm = math.sqrt(ox * ox + oy * oy + oz * oz)
+                gap = norm - radii[obstacle] - params.link_radius
+                if best < 0 or gap < best_gap:  # the first smallest, as argmin
+                    best, best_gap, best_norm = row, gap, norm
+            distances[link, obstacle] = best_gap
+            for axis in range(3):
+                points[link, obstacle, axis] = p_sample[best, axis]
+                offset = p_sample[best, axis] - p_axis[best, axis]
+                directions[link, obstacle, axis] = offset / best_norm if best_norm > 1e-12 else 0.0
+
+
+@njit(cache=True)
+def obstacle_step(params: ObstacleParams, work: ObstacleWork, closest, support, jacobian, M):
+    """τ_avoid of eqs. (56)-(58) into ``work.torque``; returns the smallest d_min [m].
+
+    Args:
+        params: The obstacles and gains.
+        work: Outputs and scratch.
+        closest: The closest points of :func:`obstacle_queries`' rows [m], (2, m, 3).
+        support: support[j, k] = 1 when joint j moves link k, (n, n_links).
+        jacobian: The joints' WORLD Jacobians [v_o; ω], one column per joint, (6, n).
+        M: The joints' mass matrix [kg m²], (n, n).
+
+    Returns:
+        The smallest distance [m] (inf without obstacles, NaN if one is NaN).
+    """
+    _obstacle_distances(params, work, closest)
+    distances, magnitudes, wrench = work.distances, work.magnitudes, work.wrench
+    points, directions = work.points, work.directions
+    n_links, n_obs = distances.shape[0], distances.shape[1]
+    smallest = np.inf
+    active = False
+    for link in range(n_links):
+        for axis in range(6):
+            wrench[link, axis] = 0.0
+        for obstacle in range(n_obs):
+            d = distances[link, obstacle]
+            if d < smallest or d != d:  # a NaN stays the minimum, as ndarray.min
+                smallest = d if smallest == smallest else smallest
+            h = 0.0
+            if d < params.activation:
+                h = params.kp1 * math.expm1(params.kp2 * (params.activation - d))
+            magnitudes[link, obstacle] = h
+            if h > 0.0:
+                active = True
+                p, n_hat = points[link, obstacle], directions[link, obstacle]
+                _add_wrench(
+                    wrench[link], p[0], p[1], p[2], h * n_hat[0], h * n_hat[1], h * n_hat[2]
+                )
+    torque = work.torque
+    n = torque.shape[0]
+    if not active:
+        torque[:] = 0.0
+    elif not params.mass_weighted:
+        _wrench_torque(wrench, support, jacobian, torque)
+    else:
+        scratch = work.scratch
+        _wrench_torque(wrench, support, jacobian, scratch)
+        for i in range(n):
+            total = 0.0
+            for k in range(n):
+                total += M[i, k] * scratch[k]
+            torque[i] = total
+    return smallest
+
+
+class SelfCollisionParams(NamedTuple):
+    """Eqs. (59)-(61) for fixed link pairs, frozen.
 
     Attributes:
-        torque: τ_self after the null-space projection [N m], shape (n,).
-        unprojected: J_iᵀ f_i + J_jᵀ f_j before projection [N m], shape (n,).
-        distances: Surface distance per pair [m], shape (n_pairs,).
-        magnitudes: h_self per pair, shape (n_pairs,).
+        first: 0-based link i of each pair, (n_pairs,) int.
+        second: 0-based link j of each pair, (n_pairs,) int.
+        k1: k1 [N].
+        k2: k2 [1/m].
+        threshold: d_safety + d_0 [m].
+        link_radius: Capsule radius [m].
+        dynamic: N = I − J_augᵀ (J_aug^#)ᵀ (else the paper's I − J_aug^# J_aug).
+        damping_threshold: Of the damped inverse of J_aug M⁻¹ J_augᵀ.
     """
 
-    torque: np.ndarray
+    first: np.ndarray
+    second: np.ndarray
+    k1: float
+    k2: float
+    threshold: float
+    link_radius: float
+    dynamic: bool
+    damping_threshold: float
+
+
+class SelfCollisionWork(NamedTuple):
+    """:func:`self_collision_step`'s outputs and scratch.
+
+    Attributes:
+        distance: Surface distance of each pair [m], (n_pairs,).
+        magnitude: h_self of each pair [N], (n_pairs,).
+        wrench: Scratch, [f; p × f] per link, (n_links, 6).
+        unprojected: J_iᵀ f_i + J_jᵀ f_j before the projection [N m], (n,).
+        torque: τ_self [N m], (n,).
+        unit: Scratch, (n,).
+        column: Scratch, (n,).
+    """
+
+    distance: np.ndarray
+    magnitude: np.ndarray
+    wrench: np.ndarray
     unprojected: np.ndarray
-    distances: np.ndarray
-    magnitudes: np.ndarray
+    torque: np.ndarray
+    unit: np.ndarray
+    column: np.ndarray
 
 
-class SelfCollisionAvoidance:
-    """τ_self of eqs. (59)-(61) between pairs of links, in the primary tasks' null space.
+def self_collision_params(
+    pairs: Sequence[tuple[int, int]],
+    gains: SelfCollisionGains | None = None,
+    link_radius: float = 0.05,
+    null_space: str = "dynamic",
+    damping_threshold: float = DEFAULT_DAMPING_THRESHOLD,
+) -> SelfCollisionParams:
+    """The :class:`SelfCollisionParams` of link pairs (1-based, |i − j| >= 2) and gains.
+
+    Raises:
+        InvalidParameterError: Naming ``pairs``, ``gains``, ``link_radius`` or ``null_space``.
+    """
+    array = np.asarray(pairs, dtype=object)
+    if array.ndim != 2 or array.shape[1] != 2 or array.shape[0] == 0:
+        raise InvalidParameterError("pairs", pairs, "a non-empty list of (i, j) link pairs")
+    for i, j in array.tolist():
+        for link in (i, j):
+            if isinstance(link, bool) or not isinstance(link, int | np.integer) or link < 1:
+                raise InvalidParameterError("pairs", (i, j), "link numbers >= 1")
+        if abs(i - j) < 2:
+            raise InvalidParameterError("pairs", (i, j), "non-adjacent links (|i - j| >= 2)")
+    gains = SelfCollisionGains() if gains is None else gains
+    if not isinstance(gains, SelfCollisionGains):
+        raise InvalidParameterError("gains", gains, "a SelfCollisionGains")
+    if null_space not in ("dynamic", "paper"):
+        raise InvalidParameterError("null_space", null_space, "'dynamic' or 'paper'")
+    links = np.asarray(array.tolist(), dtype=np.int64) - 1
+    return SelfCollisionParams(
+        np.ascontiguousarray(links[:, 0]),
+        np.ascontiguousarray(links[:, 1]),
+        float(gains.k1),
+        float(gains.k2),
+        float(gains.threshold),
+        positive("link_radius", link_radius),
+        null_space == "dynamic",
+        float(damping_threshold),
+    )
+
+
+def self_collision_work(params: SelfCollisionParams, n_links: int) -> SelfCollisionWork:
+    """Zeroed :class:`SelfCollisionWork` for ``n_links`` links (one joint each)."""
+    n_pairs = params.first.size
+    return SelfCollisionWork(
+        np.zeros(n_pairs),
+        np.zeros(n_pairs),
+        np.zeros((n_links, 6)),
+        *(np.zeros(n_links) for _ in range(4)),
+    )
+
+
+@njit(cache=True)
+def self_collision_queries(params: SelfCollisionParams, starts, ends, out) -> None:
+    """Link i's axis against link j's for every pair: [a0, a1, b0, b1] rows, into out.
 
     Args:
-        pairs: Link pairs (1-based link numbers), e.g. the virtual end-effector's links
-            against the rest; adjacent links (|i − j| < 2) are rejected (they always touch).
-        gains: k1, k2, d_safety, d_0.
-        link_radius: Capsule radius [m].
-        null_space: ``"dynamic"`` (default, J_aug M⁻¹ τ_self = 0) or ``"paper"``
-            (I − J^# J, J_aug τ_self = 0); see the module docstring.
-        damping_threshold: Regularisation of the projector.
+        params: The pairs.
+        starts: Link axis starts [m], (n_links, 3).
+        ends: Link axis ends [m], (n_links, 3).
+        out: Output, (4, n_pairs, 3).
     """
+    for k in range(params.first.shape[0]):
+        i, j = params.first[k], params.second[k]
+        for axis in range(3):
+            out[0, k, axis] = starts[i, axis]
+            out[1, k, axis] = ends[i, axis]
+            out[2, k, axis] = starts[j, axis]
+            out[3, k, axis] = ends[j, axis]
 
-    def __init__(
-        self,
-        pairs: Sequence[tuple[int, int]],
-        gains: SelfCollisionGains | None = None,
-        link_radius: float = 0.05,
-        null_space: str = "dynamic",
-        damping_threshold: float = DEFAULT_DAMPING_THRESHOLD,
-    ) -> None:
-        array = np.asarray(pairs, dtype=object)
-        if array.ndim != 2 or array.shape[1] != 2 or array.shape[0] == 0:
-            raise InvalidParameterError("pairs", pairs, "a non-empty list of (i, j) link pairs")
-        for i, j in array.tolist():
-            for link in (i, j):
-                if isinstance(link, bool) or not isinstance(link, int | np.integer) or link < 1:
-                    raise InvalidParameterError("pairs", (i, j), "link numbers >= 1")
-            if abs(i - j) < 2:
-                raise InvalidParameterError("pairs", (i, j), "non-adjacent links (|i - j| >= 2)")
-        self.pairs = np.asarray(array.tolist(), dtype=int)
-        self._first = self.pairs[:, 0] - 1
-        self._second = self.pairs[:, 1] - 1
-        self._links = np.concatenate((self._first, self._second))
-        self._links.flags.writeable = False  # fixed: a mapping may cache what it derives
-        self._largest_link = int(self.pairs.max())
-        self._query_rows: tuple[int, np.ndarray] | None = None
-        self.gains = SelfCollisionGains() if gains is None else gains
-        if not isinstance(self.gains, SelfCollisionGains):
-            raise InvalidParameterError("gains", self.gains, "a SelfCollisionGains")
-        self.link_radius = positive("link_radius", link_radius)
-        if null_space not in ("dynamic", "paper"):
-            raise InvalidParameterError("null_space", null_space, "'dynamic' or 'paper'")
-        self.null_space = null_space
-        self.damping_threshold = damping_threshold
 
-    def segment_queries(self, link_starts: npt.ArrayLike, link_ends: npt.ArrayLike) -> np.ndarray:
-        """The segment pairs whose closest points give the distances, [a0, a1, b0, b1].
+@njit(cache=True)
+def _self_collision_forces(params: SelfCollisionParams, work: SelfCollisionWork, closest):
+    """Distances, h_self and Σ [f; p × f] per link of ±f_i at p_i, p_j (eqs. 59-60)."""
+    p_i, p_j = closest[0], closest[1]
+    wrench = work.wrench
+    wrench[:] = 0.0
+    for k in range(p_i.shape[0]):
+        ax, ay, az = p_i[k, 0], p_i[k, 1], p_i[k, 2]
+        bx, by, bz = p_j[k, 0], p_j[k, 1], p_j[k, 2]
+        sx, sy, sz = ax - bx, ay - by, az - bz
+        length = math.sqrt(sx * sx + sy * sy + sz * sz)
+        d = length - 2.0 * params.link_radius
+        h = params.k1 * 0.5 * (1.0 - math.tanh(0.5 * params.k2 * (d - params.threshold)))
+        work.distance[k] = d
+        work.magnitude[k] = h
+        fx = fy = fz = 0.0
+        if length > 1e-12:
+            fx, fy, fz = h * (sx / length), h * (sy / length), h * (sz / length)
+        _add_wrench(wrench[params.first[k]], ax, ay, az, fx, fy, fz)
+        _add_wrench(wrench[params.second[k]], bx, by, bz, -fx, -fy, -fz)
 
-        One pair per link pair (i, j): link i's axis (a0, a1) and link j's (b0, b1); shape
-        (4, n_pairs, 3). See :meth:`ObstacleAvoidance.segment_queries`.
-        """
-        starts = _points("link_starts", link_starts)
-        ends = _points("link_ends", link_ends)
-        n_links = starts.shape[0]
-        if self._largest_link > n_links or ends.shape != starts.shape:
-            raise InvalidParameterError(
-                "pairs", self.pairs.tolist(), f"link numbers in 1..{starts.shape[0]}"
-            )
-        return self.queries_of(starts, ends)
 
-    def queries_of(self, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
-        """:meth:`segment_queries` of link axes already checked: float (n_links, 3) each.
+@njit(cache=True)
+def self_collision_step(
+    params: SelfCollisionParams, work: SelfCollisionWork, closest, support, jacobian, L_inv, rows
+):
+    """τ_self of eqs. (59)-(61) into ``work.torque``; the smallest distance [m], or NaN.
 
-        The per-tick form (the controller's link axes have shapes fixed at its construction).
-        """
-        n_links = starts.shape[0]
-        # rows of [starts; ends]: start_i, end_i, start_j, end_j
-        i, j = self._first, self._second
-        if self._query_rows is None or self._query_rows[0] != n_links:
-            self._query_rows = (n_links, np.stack((i, i + n_links, j, j + n_links)))
-        return np.concatenate((starts, ends))[self._query_rows[1]]
+    Args:
+        params: The pairs and gains.
+        work: Outputs and scratch.
+        closest: The closest points (p_i, p_j) of :func:`self_collision_queries`' rows [m],
+            (2, n_pairs, 3).
+        support: support[j, k] = 1 when joint j moves link k, (n, n_links).
+        jacobian: The joints' WORLD Jacobians [v_o; ω], one column per joint, (6, n).
+        L_inv: L⁻¹ of M = L Lᵀ, (n, n) (not read without rows).
+        rows: J_aug, the primary tasks' stacked rows, (m, n), m >= 0 (m = 0: no projection).
 
-    def distances(
-        self,
-        link_starts: npt.ArrayLike,
-        link_ends: npt.ArrayLike,
-        closest: ClosestPoints | None = None,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(surface distance (n_pairs,), p_i (n_pairs, 3), p_j (n_pairs, 3)) of the pairs.
-
-        ``closest``: the closest points of :meth:`segment_queries` if already computed.
-        """
-        distance, p_i, p_j, _, _ = self._geometry(link_starts, link_ends, closest)
-        return distance, p_i, p_j
-
-    def _geometry(
-        self,
-        link_starts: npt.ArrayLike,
-        link_ends: npt.ArrayLike,
-        closest: ClosestPoints | None,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(distance, p_i, p_j, p_i − p_j, ‖p_i − p_j‖) of the pairs."""
-        if closest is None:
-            closest = closest_points_of_segment_stack(self.segment_queries(link_starts, link_ends))
-        p_i, p_j = closest
-        separation = p_i - p_j
-        length = np.sqrt(_row_dot(separation, separation))
-        return length - 2.0 * self.link_radius, p_i, p_j, separation, length
-
-    def compute(
-        self,
-        M: npt.ArrayLike | MassSolver,
-        link_jacobians: npt.ArrayLike,
-        link_origins: npt.ArrayLike,
-        link_ends: npt.ArrayLike,
-        J_aug: npt.ArrayLike | None = None,
-    ) -> SelfCollisionOutput:
-        """τ_self, eq. (61).
-
-        Args:
-            M: Mass matrix of the joints [kg m²], shape (n, n) (or its MassSolver).
-            link_jacobians: World-aligned link-frame Jacobians, (n_links, 6, n).
-            link_origins: Link frame origins [m], (n_links, 3).
-            link_ends: Link far ends [m], (n_links, 3).
-            J_aug: Stacked Jacobian of the primary tasks, shape (m, n); None or m = 0 for no
-                projection.
-        """
-
-        def wrench_torque(links: np.ndarray, points: np.ndarray, forces: np.ndarray) -> np.ndarray:
-            return link_wrench_torque(link_jacobians, link_origins, links, points, forces)
-
-        return self.compute_with(M, wrench_torque, link_origins, link_ends, J_aug)
-
-    def compute_with(
-        self,
-        M: npt.ArrayLike | MassSolver,
-        wrench_torque: WrenchTorque,
-        link_starts: npt.ArrayLike,
-        link_ends: npt.ArrayLike,
-        J_aug: npt.ArrayLike | None = None,
-        closest: ClosestPoints | None = None,
-    ) -> SelfCollisionOutput:
-        """τ_self, eq. (61), mapping the forces to torques with ``wrench_torque``.
-
-        Args:
-            M: Mass matrix of the joints [kg m²], shape (n, n), or its MassSolver (shared
-                with the primary tasks' projectors).
-            wrench_torque: Σ J_pᵀ f of forces at points on links (see
-                :meth:`ObstacleAvoidance.compute_with`).
-            link_starts: Link start points (joints) [m], (n_links, 3).
-            link_ends: Link far ends [m], (n_links, 3).
-            J_aug: Stacked Jacobian of the primary tasks, shape (m, n); None or m = 0 for no
-                projection.
-            closest: The closest points of :meth:`segment_queries` if already computed.
-        """
-        n = _matrix(M).shape[0]
-        distance, p_i, p_j, separation, length = self._geometry(link_starts, link_ends, closest)
-        magnitude = self_collision_magnitude(distance, self.gains)
-        direction = np.where(
-            length[:, None] > 1e-12, separation / np.maximum(length, 1e-12)[:, None], 0.0
-        )
-        force = magnitude[:, None] * direction
-        unprojected = wrench_torque(
-            self._links, np.concatenate((p_i, p_j)), np.concatenate((force, -force))
-        )
-        torque = self._project(M, J_aug, unprojected, n)
-        return SelfCollisionOutput(torque, unprojected, distance, magnitude)
-
-    def compute_from(
-        self,
-        M: MassSolver,
-        support: np.ndarray,
-        jacobian: np.ndarray,
-        J_aug: np.ndarray | None,
-        closest: ClosestPoints,
-    ) -> SelfCollisionOutput:
-        """:meth:`compute_with` in one compiled call before the projection, unchecked.
-
-        The per-tick form of :class:`hrsm.control.terms.SelfCollisionTerm`
-        (:func:`hrsm.control.avoidance_kernel.self_collision_kernel`): the forces map to
-        torques through the joints' world Jacobians as
-        :meth:`hrsm.control.state.ControlState.point_forces_torque` does.
-
-        Args:
-            M: The joints' mass solver (its matrix is (n, n)).
-            support: support[j, k] = 1 when joint j moves link k, (n, n_links).
-            jacobian: The joints' world Jacobians, (6, n).
-            J_aug: Stacked Jacobian of the primary tasks, (m, n), or None.
-            closest: The closest points (p_i, p_j) of :meth:`queries_of`, (n_pairs, 3) each.
-        """
-        p_i, p_j = closest
-        n_pairs = self._first.size
-        distance, magnitude = np.empty(n_pairs), np.empty(n_pairs)
-        unprojected = np.empty(M.size)
-        gains = self.gains
-        self_collision_kernel(
-            p_i,
-            p_j,
-            self._first,
-            self._second,
-            float(gains.k1),
-            float(gains.k2),
-            float(gains.threshold),
-            float(self.link_radius),
-            support,
-            jacobian,
-            distance,
-            magnitude,
-            unprojected,
-        )
-        torque = self._project(M, J_aug, unprojected, M.size)
-        return SelfCollisionOutput(torque, unprojected, distance, magnitude)
-
-    def _project(
-        self,
-        M: npt.ArrayLike | MassSolver,
-        J_aug: npt.ArrayLike | None,
-        unprojected: np.ndarray,
-        n: int,
-    ) -> np.ndarray:
-        """N τ of eq. (61) with the configured null space (τ itself without J_aug)."""
-        if J_aug is None or not np.asarray(J_aug).size:
-            return unprojected
-        J = np.atleast_2d(np.asarray(J_aug, dtype=float))
-        if J.shape[1] != n:
-            raise InvalidParameterError("J_aug", J.shape, f"shape (m, {n})")
-        if self.null_space == "dynamic":
-            return apply_constraint_projector(M, J, unprojected, self.damping_threshold)
-        pinv = dynamically_consistent_pinv(M, J, self.damping_threshold)
-        return unprojected - pinv @ (J @ unprojected)
+    Returns:
+        The smallest pair distance [m]; NaN when the projection met non-finite values
+        (``work.torque`` then not to be used).
+    """
+    _self_collision_forces(params, work, closest)
+    unprojected, torque = work.unprojected, work.torque
+    _wrench_torque(work.wrench, support, jacobian, unprojected)
+    if rows.shape[0] == 0:
+        torque[:] = unprojected
+    elif params.dynamic:
+        if not constraint_projection_kernel(
+            L_inv, rows, unprojected, params.damping_threshold, torque
+        ):
+            return np.nan
+    else:  # (I − J^# J) τ = Nᵀ τ, N the dynamic projector: (Nᵀ τ)_i = (N e_i) · τ
+        unit, column = work.unit, work.column
+        for i in range(torque.shape[0]):
+            unit[:] = 0.0
+            unit[i] = 1.0
+            if not constraint_projection_kernel(
+                L_inv, rows, unit, params.damping_threshold, column
+            ):
+                return np.nan
+            total = 0.0
+            for k in range(torque.shape[0]):
+                total += column[k] * unprojected[k]
+            torque[i] = total
+    smallest = work.distance[0]
+    for k in range(1, work.distance.shape[0]):
+        if work.distance[k] < smallest:
+            smallest = work.distance[k]
+    return smallest

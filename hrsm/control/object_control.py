@@ -1,13 +1,14 @@
-"""Object position control through the virtual end-effector, eqs. (35)-(55).
+"""Object position control through the virtual end-effector, eqs. (35)-(55): Params, Work, step.
 
-The **virtual end-effector** is the set of links in contact with the object; C_j is the one
-closest to it (§5). The object is carried by making a point of C_j follow a straight line
-(eq. 36) with a per-axis stabilising force:
+The **virtual end-effector** is the set of candidate links in contact with the object
+(surface gap ‖p_axis − p_link‖ − R_object − r_link below ``contact_gap``); C_j is the one
+closest to it (§5). The object is carried by making a point p of C_j follow a straight line
+p_d(t) = p_i + s(t) (p_f − p_i) (eq. 36) with a per-axis stabilising force:
 
     e_a = p_d,a − p_a,   ė_a = ṗ_d,a − ṗ_a                                 (a ∈ {x, y, z})
     h_a = k_p1a (e^{k_p2a d_a} − 1) + k_s d_a + c_d v_a,   d_a = |e_a|          (40)-(45)
     f_a = h_a · sign(e_a) e_a-axis                                              (46)-(48)
-    τ_a = M Jᵀ f_a      (J: linear Jacobian of the C_j point, joints 1..C_j)    (49)-(51)
+    τ_a = M J_aᵀ f_a      (J: linear Jacobian of p, joints 1..C_j)              (49)-(51)
     τ_Hybrid = P_x τ_x + P_y τ_y + (I − P_z) τ_z                                (55)
 
 Sign reading (the scrape's "h / d (p_b − p_b,i)" loses the operators): the force points along
@@ -27,175 +28,126 @@ eq. (55) cancels the x and y stabilisation at C_j itself (it survives only throu
 links) and keeps the z one. The default ``axis_subspaces=("motion", "motion", "constraint")``
 is eq. (55) as printed; ``("constraint",) * 3`` applies (I − P_a) on every axis, which
 delivers each force to C_j along its own axis only.
+
+The estimate of the object's centre is p_O = T_Cj p_offset + d (eq. 35). J of p is the WORLD
+Jacobian Pinocchio computed (``data.J``) shifted to p on the degrees of freedom that move C_j.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
-import numpy.typing as npt
-import pinocchio as pin
 
 from hrsm.control.gains import ObjectStabilisationGains
-from hrsm.control.projection import (
-    DEFAULT_DAMPING_THRESHOLD,
-    MassSolver,
-    apply_axis_projectors,
-    dynamically_consistent_pinv,
-)
+from hrsm.control.projection import DEFAULT_DAMPING_THRESHOLD
+from hrsm.control.projection_kernel import axis_projection_kernel
 from hrsm.errors import InvalidParameterError
+from hrsm.jit import njit
+from hrsm.primitives import shifted_point_column
 
 __all__ = [
     "AXIS_SUBSPACES_PAPER",
-    "ObjectControlOutput",
-    "ObjectPositionControl",
-    "VirtualEndEffector",
-    "estimate_object_position",
-    "joint_rates_from_twist",
-    "stabilising_force",
-    "virtual_end_effector",
+    "ObjectParams",
+    "ObjectWork",
+    "object_contacts",
+    "object_params",
+    "object_queries",
+    "object_step",
+    "object_work",
 ]
 
 #: Eq. (55) as printed: P_x, P_y on the x and y torques, I − P_z on the z torque.
 AXIS_SUBSPACES_PAPER = ("motion", "motion", "constraint")
 
 
-class VirtualEndEffector(NamedTuple):
-    """The links in contact with the object and the closest one.
+class ObjectParams(NamedTuple):
+    """Eqs. (35)-(55), frozen.
 
     Attributes:
-        links: Links in contact (1-based), ascending.
-        closest_link: C_j, the contact link nearest the object (1-based).
+        candidates: 0-based links that may form the virtual end-effector, (m,) int.
+        target_radius: R_object [m].
+        link_radius: r_link [m].
+        contact_gap: Surface gap [m] below which a candidate touches.
+        gains: Rows k_p1a, k_p2a [1/m], k_s, c_d [s] per axis, (4, 3).
+        mass_weighted: τ_a = M J_aᵀ f_a (else J_aᵀ f_a).
+        motion: 1 where axis a applies P_a, 0 where I − P_a, (3,) int.
+        damping_threshold: Of the damped 1×1 inverses.
+        joint_v: Index in v of each arm joint, (n,) int.
     """
 
-    links: tuple[int, ...]
-    closest_link: int
+    candidates: np.ndarray
+    target_radius: float
+    link_radius: float
+    contact_gap: float
+    gains: np.ndarray
+    mass_weighted: bool
+    motion: np.ndarray
+    damping_threshold: float
+    joint_v: np.ndarray
 
 
-def virtual_end_effector(
-    in_contact: npt.ArrayLike, distances: npt.ArrayLike
-) -> VirtualEndEffector | None:
-    """The virtual end-effector from a contact mask, and C_j the closest of its links.
-
-    Args:
-        in_contact: Whether link k touches the object, shape (n_links,) of bool (link k at
-            index k − 1).
-        distances: Distance of each link to the object [m] (signed gap or axis distance; only
-            the order matters), shape (n_links,).
-
-    Returns:
-        The contact links and C_j, or None when no link is in contact.
-    """
-    mask = np.asarray(in_contact, dtype=bool)
-    gaps = np.asarray(distances, dtype=float)
-    if mask.ndim != 1 or gaps.shape != mask.shape:
-        raise InvalidParameterError(
-            "in_contact, distances", (mask.shape, gaps.shape), "two arrays of shape (n_links,)"
-        )
-    links = np.flatnonzero(mask)
-    if links.size == 0:
-        return None
-    closest = int(links[np.argmin(gaps[links])])
-    return VirtualEndEffector(tuple(int(k) + 1 for k in links), closest + 1)
-
-
-def estimate_object_position(
-    transform_link_to_world: pin.SE3 | npt.ArrayLike,
-    offset_link: npt.ArrayLike,
-    offset_world: npt.ArrayLike,
-) -> np.ndarray:
-    """p_O = T_Cj p_offset + d, eq. (35).
-
-    Args:
-        transform_link_to_world: T_Cj, C_j's placement (pin.SE3 or a 4×4 homogeneous matrix).
-        offset_link: p_offset, the contact point in C_j's frame [m], shape (3,).
-        offset_world: d, the fixed offset from the contact point to the object's centre, in
-            world coordinates [m], shape (3,).
-
-    Returns:
-        The object's centre in the world [m], shape (3,).
-    """
-    if isinstance(transform_link_to_world, pin.SE3):
-        rotation = transform_link_to_world.rotation
-        translation = transform_link_to_world.translation
-    else:
-        T = np.asarray(transform_link_to_world, dtype=float)
-        if T.shape != (4, 4):
-            raise InvalidParameterError("transform_link_to_world", T.shape, "a pin.SE3 or 4x4")
-        rotation, translation = T[:3, :3], T[:3, 3]
-    p = np.asarray(offset_link, dtype=float)
-    d = np.asarray(offset_world, dtype=float)
-    if p.shape != (3,) or d.shape != (3,):
-        raise InvalidParameterError("offsets", (p.shape, d.shape), "two vectors of shape (3,)")
-    return rotation @ p + translation + d
-
-
-def joint_rates_from_twist(
-    M: npt.ArrayLike,
-    J: npt.ArrayLike,
-    twist: npt.ArrayLike,
-    damping_threshold: float = DEFAULT_DAMPING_THRESHOLD,
-) -> np.ndarray:
-    """q̇ = J^# [ṗ_d; ω_d], J^# = M⁻¹ Jᵀ (J M⁻¹ Jᵀ)⁻¹, eq. (37).
-
-    Args:
-        M: Mass matrix [kg m²], shape (n, n).
-        J: Jacobian of C_j (world-aligned), shape (m, n) with m = len(twist) (6 or 3).
-        twist: Desired twist [m/s, rad/s], shape (m,).
-        damping_threshold: See :mod:`hrsm.control.projection`.
-
-    Returns:
-        Joint rates [rad/s], shape (n,): the minimum-kinetic-energy rates realising the twist.
-    """
-    J = np.atleast_2d(np.asarray(J, dtype=float))
-    twist = np.asarray(twist, dtype=float)
-    if twist.shape != (J.shape[0],):
-        raise InvalidParameterError("twist", twist.shape, f"shape ({J.shape[0]},) to match J")
-    return dynamically_consistent_pinv(M, J, damping_threshold) @ twist
-
-
-def stabilising_force(
-    error: npt.ArrayLike, error_rate: npt.ArrayLike, gains: ObjectStabilisationGains
-) -> np.ndarray:
-    """Per-axis stabilising forces f_a along the world axes, eqs. (40)-(48).
-
-    Args:
-        error: e = p_d − p [m], shape (3,).
-        error_rate: ė = ṗ_d − ṗ [m/s], shape (3,).
-        gains: k_p1a, k_p2a, k_s, c_d per axis.
-
-    Returns:
-        (f_x, f_y, f_z), shape (3,): f_a acts along world axis a (module docstring).
-    """
-    e = np.asarray(error, dtype=float)
-    de = np.asarray(error_rate, dtype=float)
-    if e.shape != (3,) or de.shape != (3,):
-        raise InvalidParameterError("error, error_rate", (e.shape, de.shape), "shapes (3,)")
-    distance = np.abs(e)
-    kp1, kp2 = np.asarray(gains.kp1), np.asarray(gains.kp2)
-    ks, cd = np.asarray(gains.ks), np.asarray(gains.cd)
-    magnitude = kp1 * np.expm1(kp2 * distance) + ks * distance
-    return np.sign(e) * magnitude + cd * de
-
-
-class ObjectControlOutput(NamedTuple):
-    """What :meth:`ObjectPositionControl.compute` produced.
+class ObjectWork(NamedTuple):
+    """What the transport latched at t0, its outputs and scratch.
 
     Attributes:
-        torque: τ_Hybrid [N m], shape (n,) (eq. 55).
-        axis_torques: τ_x, τ_y, τ_z before projection, shape (3, n) (eqs. 49-51).
-        forces: (f_x, f_y, f_z), shape (3,).
+        gaps: The candidates' surface gaps [m], (m,).
+        in_contact: gap < contact_gap per candidate, (m,) bool.
+        mask: True on the links in contact, (n_links,) bool.
+        offset_link: p_offset, the contact point in C_j's frame [m], (3,) (latched).
+        offset_world: d, contact point to the object's centre (world) [m], (3,) (latched).
+        line_start: p_i [m], (3,) (latched).
+        line_delta: p_f − p_i [m], (3,) (latched).
+        dof_support: 1 where a degree of freedom moves C_j, (nv,) (latched).
+        point: p [m], (3,).
+        desired_position: p_d(t) [m], (3,).
+        desired_rate: ṗ_d(t) [m/s], (3,).
+        estimate: p_O [m], (3,).
+        rate: Scratch, ṗ [m/s], (3,).
+        forces: f_a [N], (3,).
+        J_linear: J_lin of p on the arm's joints, (3, n).
+        axis_torques: Scratch, τ_a as columns, (n, 3).
+        weighted: Scratch, M τ_a, (n, 3).
+        projected: Scratch, P_a τ_a, (n, 3).
+        torque: τ_Hybrid [N m], (n,).
     """
 
-    torque: np.ndarray
-    axis_torques: np.ndarray
+    gaps: np.ndarray
+    in_contact: np.ndarray
+    mask: np.ndarray
+    offset_link: np.ndarray
+    offset_world: np.ndarray
+    line_start: np.ndarray
+    line_delta: np.ndarray
+    dof_support: np.ndarray
+    point: np.ndarray
+    desired_position: np.ndarray
+    desired_rate: np.ndarray
+    estimate: np.ndarray
+    rate: np.ndarray
     forces: np.ndarray
+    J_linear: np.ndarray
+    axis_torques: np.ndarray
+    weighted: np.ndarray
+    projected: np.ndarray
+    torque: np.ndarray
 
 
-class ObjectPositionControl:
-    """τ_Hybrid of eq. (55) from the C_j tracking error.
+def object_params(
+    gains: ObjectStabilisationGains | None = None,
+    mass_weighted: bool = True,
+    axis_subspaces: Sequence[str] = AXIS_SUBSPACES_PAPER,
+    damping_threshold: float = DEFAULT_DAMPING_THRESHOLD,
+    *,
+    candidates: Sequence[int] = (),
+    joint_v: Sequence[int] = (),
+    target_radius: float = 0.0,
+    link_radius: float = 0.05,
+    contact_gap: float = 0.01,
+) -> ObjectParams:
+    """The :class:`ObjectParams` of the gains, the axes' subspaces and the geometry.
 
     Args:
         gains: Stabilisation gains (eqs. 40-45).
@@ -203,57 +155,173 @@ class ObjectPositionControl:
         axis_subspaces: For each axis x, y, z: ``"motion"`` (apply P_a) or ``"constraint"``
             (apply I − P_a). Default: eq. (55) as printed.
         damping_threshold: Regularisation of the projectors.
+        candidates: 0-based candidate links.
+        joint_v: Index in v of each arm joint.
+        target_radius: R_object [m].
+        link_radius: r_link [m].
+        contact_gap: Surface gap [m] below which a candidate touches.
+
+    Raises:
+        InvalidParameterError: Naming ``gains`` or ``axis_subspaces``.
     """
+    gains = ObjectStabilisationGains() if gains is None else gains
+    if not isinstance(gains, ObjectStabilisationGains):
+        raise InvalidParameterError("gains", gains, "an ObjectStabilisationGains")
+    subspaces = tuple(axis_subspaces)
+    if len(subspaces) != 3 or any(s not in ("motion", "constraint") for s in subspaces):
+        raise InvalidParameterError(
+            "axis_subspaces", subspaces, "three of 'motion' or 'constraint' (x, y, z)"
+        )
+    return ObjectParams(
+        np.array(candidates, dtype=np.int64),
+        float(target_radius),
+        float(link_radius),
+        float(contact_gap),
+        np.array([gains.kp1, gains.kp2, gains.ks, gains.cd], dtype=float),
+        bool(mass_weighted),
+        np.array([s == "motion" for s in subspaces], dtype=np.int64),
+        float(damping_threshold),
+        np.array(joint_v, dtype=np.int64),
+    )
 
-    def __init__(
-        self,
-        gains: ObjectStabilisationGains | None = None,
-        mass_weighted: bool = True,
-        axis_subspaces: Sequence[str] = AXIS_SUBSPACES_PAPER,
-        damping_threshold: float = DEFAULT_DAMPING_THRESHOLD,
-    ) -> None:
-        self.gains = ObjectStabilisationGains() if gains is None else gains
-        if not isinstance(self.gains, ObjectStabilisationGains):
-            raise InvalidParameterError("gains", self.gains, "an ObjectStabilisationGains")
-        subspaces = tuple(axis_subspaces)
-        if len(subspaces) != 3 or any(s not in ("motion", "constraint") for s in subspaces):
-            raise InvalidParameterError(
-                "axis_subspaces", subspaces, "three of 'motion' or 'constraint' (x, y, z)"
-            )
-        self.axis_subspaces = subspaces
-        self.mass_weighted = bool(mass_weighted)
-        self.damping_threshold = damping_threshold
 
-    def compute(
-        self,
-        M: npt.ArrayLike | MassSolver,
-        J_linear: npt.ArrayLike,
-        error: npt.ArrayLike,
-        error_rate: npt.ArrayLike,
-    ) -> ObjectControlOutput:
-        """τ_Hybrid = Σ_a (P_a or I − P_a) τ_a, eqs. (46)-(55).
+def object_work(params: ObjectParams, n_links: int, nv: int) -> ObjectWork:
+    """Zeroed :class:`ObjectWork` (n_links joints, nv degrees of freedom)."""
+    m, n = params.candidates.size, params.joint_v.size
+    return ObjectWork(
+        np.zeros(m),
+        np.zeros(m, dtype=bool),
+        np.zeros(n_links, dtype=bool),
+        *(np.zeros(3) for _ in range(4)),
+        np.zeros(nv),
+        *(np.zeros(3) for _ in range(6)),
+        np.zeros((3, n)),
+        *(np.zeros((n, 3)) for _ in range(3)),
+        np.zeros(n),
+    )
 
-        Args:
-            M: Mass matrix of the joints [kg m²], shape (n, n), or its
-                :class:`~hrsm.control.projection.MassSolver` (shared with other projectors).
-            J_linear: World linear Jacobian of the C_j point, shape (3, n).
-            error: p_d − p of the C_j point [m], shape (3,).
-            error_rate: ṗ_d − ṗ [m/s], shape (3,).
-        """
-        solver = M if isinstance(M, MassSolver) else MassSolver(M)
-        M = solver.matrix
-        J = np.asarray(J_linear, dtype=float)
-        n = M.shape[0]
-        if M.shape != (n, n) or J.shape != (3, n):
-            raise InvalidParameterError("M, J_linear", (M.shape, J.shape), "(n, n) and (3, n)")
-        forces = stabilising_force(error, error_rate, self.gains)
-        axis_torques = J.T * forces  # column a = J_aᵀ f_a
-        if self.mass_weighted:
-            axis_torques = M @ axis_torques
-        projected = apply_axis_projectors(solver, J, axis_torques, self.damping_threshold)
-        # "motion": P_a τ_a; "constraint": (I − P_a) τ_a = τ_a − P_a τ_a
-        torque = np.zeros(n)
-        for axis, subspace in enumerate(self.axis_subspaces):
-            tau = axis_torques[:, axis]
-            torque += projected[:, axis] if subspace == "motion" else tau - projected[:, axis]
-        return ObjectControlOutput(torque, axis_torques.T.copy(), forces)
+
+@njit(cache=True)
+def object_queries(params: ObjectParams, starts, ends, axis_start, axis_end, out) -> None:
+    """The candidate links' axes against the object's axis: [a0, a1, b0, b1] rows, into out.
+
+    Args:
+        params: The candidates.
+        starts: Link axis starts [m], (n_links, 3).
+        ends: Link axis ends [m], (n_links, 3).
+        axis_start: Start of the object's axis [m], (3,).
+        axis_end: End of the object's axis [m], (3,).
+        out: Output, (4, m, 3).
+    """
+    for k in range(params.candidates.shape[0]):
+        link = params.candidates[k]
+        for axis in range(3):
+            out[0, k, axis] = starts[link, axis]
+            out[1, k, axis] = ends[link, axis]
+            out[2, k, axis] = axis_start[axis]
+            out[3, k, axis] = axis_end[axis]
+
+
+@njit(cache=True)
+def object_contacts(params: ObjectParams, work: ObjectWork, closest) -> None:
+    """The candidates' gaps, which touch, and the virtual end-effector's mask (§5).
+
+    Args:
+        params: The candidates and radii.
+        work: Writes ``gaps``, ``in_contact`` and ``mask``.
+        closest: The closest points of :func:`object_queries`' rows [m], (2, m, 3): on the
+            candidate's axis, on the object's.
+    """
+    p_link, p_axis = closest[0], closest[1]
+    work.mask[:] = False
+    for k in range(params.candidates.shape[0]):
+        sx = p_axis[k, 0] - p_link[k, 0]
+        sy = p_axis[k, 1] - p_link[k, 1]
+        sz = p_axis[k, 2] - p_link[k, 2]
+        gap = math.sqrt(sx * sx + sy * sy + sz * sz) - params.target_radius - params.link_radius
+        work.gaps[k] = gap
+        touching = gap < params.contact_gap
+        work.in_contact[k] = touching
+        if touching:
+            work.mask[params.candidates[k]] = True
+
+
+@njit(cache=True)
+def object_step(
+    params: ObjectParams, work: ObjectWork, placement, scaling, jacobian, v, M, L_inv
+) -> bool:
+    """One transporting tick, eqs. (35)-(55), into ``work``; False if the projections met NaN.
+
+    p = T_Cj p_offset, p_d = p_i + s (p_f − p_i), ṗ_d = ṡ (p_f − p_i) (eq. 36), p_O = p + d
+    (eq. 35), J_p = J_lin + J_ang × p on the latched degrees of freedom, ṗ = J_p v, f_a
+    (eqs. 40-48), τ_a = M J_aᵀ f_a (or J_aᵀ f_a) and Σ_a P_a τ_a or (I − P_a) τ_a (52-55).
+
+    Args:
+        params: Gains, subspaces, damping.
+        work: The latched transport (``offset_*``, ``line_*``, ``dof_support``); outputs.
+        placement: T_Cj, C_j's world placement (homogeneous), (4, 4).
+        scaling: (s(t), ṡ(t) [1/s]) of the quintic.
+        jacobian: The degrees of freedom's WORLD Jacobians ``data.J``, (6, nv).
+        v: The velocity, (nv,).
+        M: The joints' mass matrix [kg m²], (n, n).
+        L_inv: L⁻¹ of M = L Lᵀ, (n, n).
+    """
+    s, ds = scaling
+    point, offset = work.point, work.offset_link
+    for a in range(3):
+        rotated = placement[a, 0] * offset[0] + placement[a, 1] * offset[1]
+        rotated += placement[a, 2] * offset[2]
+        point[a] = rotated + placement[a, 3]
+        work.estimate[a] = rotated + placement[a, 3] + work.offset_world[a]
+        work.desired_position[a] = work.line_start[a] + s * work.line_delta[a]
+        work.desired_rate[a] = ds * work.line_delta[a]
+    p = (point[0], point[1], point[2])
+    rate, J_linear = work.rate, work.J_linear
+    rate[:] = 0.0
+    for column in range(jacobian.shape[1]):
+        if work.dof_support[column] != 0.0:
+            vx, vy, vz, _, _, _ = shifted_point_column(jacobian, column, p)
+            rate[0] += vx * v[column]
+            rate[1] += vy * v[column]
+            rate[2] += vz * v[column]
+    n = params.joint_v.shape[0]
+    for joint in range(n):
+        column = params.joint_v[joint]
+        if work.dof_support[column] != 0.0:
+            vx, vy, vz, _, _, _ = shifted_point_column(jacobian, column, p)
+            J_linear[0, joint], J_linear[1, joint], J_linear[2, joint] = vx, vy, vz
+        else:
+            J_linear[0, joint] = J_linear[1, joint] = J_linear[2, joint] = 0.0
+    gains, forces = params.gains, work.forces
+    for a in range(3):  # eqs. (40)-(48)
+        e = work.desired_position[a] - point[a]
+        de = work.desired_rate[a] - rate[a]
+        distance = abs(e)
+        magnitude = gains[0, a] * math.expm1(gains[1, a] * distance) + gains[2, a] * distance
+        sign = 1.0 if e > 0.0 else (-1.0 if e < 0.0 else 0.0)
+        forces[a] = sign * magnitude + gains[3, a] * de
+    tau = work.axis_torques
+    for a in range(3):  # τ_a = J_aᵀ f_a, then M τ_a
+        for i in range(n):
+            tau[i, a] = J_linear[a, i] * forces[a]
+    if params.mass_weighted:
+        weighted = work.weighted
+        for i in range(n):
+            for a in range(3):
+                total = 0.0
+                for k in range(n):
+                    total += M[i, k] * tau[k, a]
+                weighted[i, a] = total
+        tau = weighted
+    projected = work.projected
+    if not axis_projection_kernel(L_inv, J_linear, tau, params.damping_threshold, projected):
+        return False
+    for i in range(n):
+        total = 0.0
+        for a in range(3):
+            if params.motion[a]:
+                total += projected[i, a]
+            else:
+                total += tau[i, a] - projected[i, a]
+        work.torque[i] = total
+    return True

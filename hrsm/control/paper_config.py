@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hrsm.control.attitude import AttitudePD
-from hrsm.control.avoidance import ObstacleAvoidance, SelfCollisionAvoidance
+from hrsm.control.attitude import attitude_params
+from hrsm.control.avoidance import obstacle_params, self_collision_params
 from hrsm.control.force_schedule import ForceSchedule
 from hrsm.control.gains import (
     AttitudeGains,
@@ -25,7 +25,7 @@ from hrsm.control.gains import (
     ScenarioGains,
     SelfCollisionGains,
 )
-from hrsm.control.object_control import AXIS_SUBSPACES_PAPER, ObjectPositionControl
+from hrsm.control.object_control import AXIS_SUBSPACES_PAPER, object_params
 from hrsm.control.projection import DEFAULT_DAMPING_THRESHOLD
 from hrsm.control.trajectory import JointReference
 from hrsm.errors import InvalidParameterError
@@ -235,7 +235,7 @@ class ObjectTransportConfig:
             self, "candidate_links", _link_numbers("object.candidate_links", self.candidate_links)
         )
         object.__setattr__(self, "contact_gap", positive("object.contact_gap", self.contact_gap))
-        ObjectPositionControl(self.gains, self.mass_weighted, self.axis_subspaces)
+        object_params(self.gains, self.mass_weighted, self.axis_subspaces)
 
 
 @dataclass(frozen=True)
@@ -254,7 +254,7 @@ class AvoidanceConfig:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "obstacles", tuple(self.obstacles))
-        ObstacleAvoidance(self.obstacles, self.gains, mass_weighted=self.mass_weighted)
+        obstacle_params(self.obstacles, self.gains, mass_weighted=self.mass_weighted)
 
 
 @dataclass(frozen=True)
@@ -280,7 +280,7 @@ class SelfCollisionConfig:
             raise InvalidParameterError(
                 "self.group_b", self.group_b, "links non-adjacent to at least one of group_a"
             )
-        SelfCollisionAvoidance(self.pairs, self.gains, null_space=self.null_space)
+        self_collision_params(self.pairs, self.gains, null_space=self.null_space)
 
     @property
     def pairs(self) -> tuple[tuple[int, int], ...]:
@@ -311,7 +311,7 @@ class AttitudeConfig:
     error: str = "rotation_vector"
 
     def __post_init__(self) -> None:
-        pd = AttitudePD(self.gains, self.target, self.error)
+        pd = attitude_params(self.gains, self.target, self.error)
         object.__setattr__(self, "target", tuple(float(x) for x in pd.target))
 
 

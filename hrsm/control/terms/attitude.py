@@ -6,12 +6,18 @@ from typing import Any
 
 import numpy as np
 
-from hrsm.control.attitude import AttitudePD
-from hrsm.control.attitude_kernel import attitude_pd_kernel
+from hrsm.control.attitude import (
+    BAD_QUATERNION,
+    AttitudeWork,
+    attitude_params,
+    attitude_step,
+)
 from hrsm.control.paper_config import AttitudeConfig
 from hrsm.control.state import ControlState
 from hrsm.errors import InvalidStateError
+from hrsm.geometry import unit_quaternion
 from hrsm.interface import Measurement
+from hrsm.jit import as_struct
 
 __all__ = ["BaseAttitudeTerm"]
 
@@ -19,7 +25,8 @@ __all__ = ["BaseAttitudeTerm"]
 class BaseAttitudeTerm:
     """U_b [N m] in the base frame, shape (3,); zero for a fixed base. Signal: ``attitude_error``.
 
-    Not a joint :class:`~hrsm.control.terms.base.Term`: its torque acts on the base.
+    Not a joint :class:`~hrsm.control.terms.base.Term`: its torque acts on the base. One call
+    of :func:`~hrsm.control.attitude.attitude_step` per tick.
 
     Args:
         config: Gains, target attitude [x, y, z, w], error kind.
@@ -28,16 +35,10 @@ class BaseAttitudeTerm:
 
     def __init__(self, config: AttitudeConfig, attitude_base: bool) -> None:
         self.config = config
-        self._pd = AttitudePD(config.gains, config.target, config.error)
+        self.params = attitude_params(config.gains, config.target, config.error)
+        self.work = AttitudeWork(np.zeros(3), np.zeros(3))
+        self._params, self._work = as_struct(self.params), as_struct(self.work)
         self._active = bool(attitude_base)
-        pd = self._pd
-        self._kp = np.ascontiguousarray(np.broadcast_to(np.asarray(pd.kp, dtype=float), (3,)))
-        self._kd = np.ascontiguousarray(np.broadcast_to(np.asarray(pd.kd, dtype=float), (3,)))
-        self._target_matrix = np.ascontiguousarray(pd._target_matrix, dtype=float)
-        #: U_b by :func:`~hrsm.control.attitude_kernel.attitude_pd_kernel` (False, or the
-        #: quaternion error: :meth:`~hrsm.control.attitude.AttitudePD.torque_and_error`, its
-        #: test reference; it also runs where the kernel declines).
-        self.compiled = pd.error == "rotation_vector"
         self._signals: dict[str, Any] = {"attitude_error": np.zeros(3)}
 
     def reset(self) -> None:
@@ -49,7 +50,12 @@ class BaseAttitudeTerm:
         return self._signals
 
     def torque(self, state: ControlState, measurement: Measurement) -> np.ndarray:
-        """U_b = K_p e_A + K_d (ω_d − ω_B), eq. (63), from the measured attitude."""
+        """U_b = K_p e_A + K_d (ω_d − ω_B), eq. (63), from the measured attitude.
+
+        Raises:
+            InvalidStateError: No measured attitude, a quaternion that is not a unit one, or
+                a rate that is not three finite numbers.
+        """
         if not self._active:
             return np.zeros(3)
         quaternion = measurement.base_quaternion
@@ -58,13 +64,16 @@ class BaseAttitudeTerm:
             raise InvalidStateError(
                 "measurement.base_quaternion", None, "a base attitude for the attitude PD"
             )
-        if self.compiled and quaternion.shape == (4,) and rate.shape == (3,):
-            error, base_torque = np.empty(3), np.empty(3)
-            if attitude_pd_kernel(
-                quaternion, self._target_matrix, self._kp, self._kd, rate, error, base_torque
-            ):
-                self._signals["attitude_error"] = error
-                return base_torque
-        base_torque, error = self._pd.torque_and_error(quaternion, rate)
-        self._signals["attitude_error"] = error
-        return base_torque
+        if quaternion.shape != (4,):
+            unit_quaternion("quaternion", quaternion)  # raises
+        status = (
+            2 if rate.shape != (3,) else attitude_step(self._params, self._work, quaternion, rate)
+        )
+        if status == BAD_QUATERNION:
+            unit_quaternion("quaternion", quaternion)  # raises, naming the quaternion
+        if status:
+            raise InvalidStateError(
+                "rate", np.asarray(rate).tolist(), "three finite numbers [rad/s]"
+            )
+        self._signals["attitude_error"] = self.work.error.copy()
+        return self.work.torque.copy()

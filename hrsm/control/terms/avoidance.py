@@ -1,13 +1,10 @@
 """τ_avoid and τ_self of eq. (64): obstacle and self-collision avoidance (eqs. 56-61).
 
-The laws are :class:`~hrsm.control.avoidance.ObstacleAvoidance` and
-:class:`~hrsm.control.avoidance.SelfCollisionAvoidance`; the terms give them the tick's link
-axes, closest points (one :class:`~hrsm.control.terms.base.ClosestPointBatch` call for all
-terms) and the state's point-force map, through the laws' per-tick forms ``queries_of`` and
-``compute_from``, which validate nothing: the link axes come from the state with shapes fixed
-at construction, where the link numbers were checked. τ_self acts in the null space of the
-primary tasks' stacked Jacobian J_aug (eq. 61): the rows the force tasks and the object
-transport imposed.
+Each term holds its law's Params and Work (:mod:`hrsm.control.avoidance`), registers its
+segment queries with the controller's :class:`~hrsm.control.terms.base.ClosestPointBatch`
+(one compiled call for all terms per tick) and calls its compiled step once per tick. τ_self
+acts in the null space of the primary tasks' stacked Jacobian J_aug (eq. 61): the rows the
+force tasks and the object transport imposed at this tick.
 """
 
 from __future__ import annotations
@@ -17,18 +14,22 @@ from typing import Any
 
 import numpy as np
 
-from hrsm.control.avoidance import ObstacleAvoidance, SelfCollisionAvoidance
-from hrsm.control.avoidance_kernel import (
-    obstacle_avoidance_kernel,
-    pair_queries_into,
-    sample_queries_into,
-    self_collision_projected_kernel,
+from hrsm.control.avoidance import (
+    obstacle_params,
+    obstacle_queries,
+    obstacle_step,
+    obstacle_work,
+    self_collision_params,
+    self_collision_queries,
+    self_collision_step,
+    self_collision_work,
 )
 from hrsm.control.paper_config import AvoidanceConfig, SelfCollisionConfig
 from hrsm.control.state import ControlState
 from hrsm.control.terms.base import ClosestPointBatch, Term
-from hrsm.errors import InvalidParameterError
+from hrsm.errors import InvalidParameterError, InvalidStateError
 from hrsm.interface import Measurement
+from hrsm.jit import as_struct
 from hrsm.model.robot import Robot
 
 __all__ = ["ObstacleAvoidanceTerm", "SelfCollisionTerm"]
@@ -49,44 +50,18 @@ class ObstacleAvoidanceTerm(Term):
 
     def __init__(self, robot: Robot, config: AvoidanceConfig, batch: ClosestPointBatch) -> None:
         self.config = config
-        self._law = ObstacleAvoidance(
-            config.obstacles,
-            config.gains,
-            float(robot.arm.link.capsule_radius),
-            config.mass_weighted,
-        )
+        radius = float(robot.arm.link.capsule_radius)
+        self.params = obstacle_params(config.obstacles, config.gains, radius, config.mass_weighted)
+        self.work = obstacle_work(self.params, robot.n_links)
+        self._params, self._work = as_struct(self.params), as_struct(self.work)
         self._batch = batch
-        law = self._law
-        self._fractions = np.ascontiguousarray(law.sample_fractions, dtype=float)
-        # the obstacles' axes as ObstacleAvoidance computes them (centre ± half the length)
-        centers = np.array([o.center for o in law.obstacles], dtype=float).reshape(-1, 3)
-        half = np.array([0.5 * o.length * np.asarray(o.axis) for o in law.obstacles])
-        half = half.reshape(-1, 3)
-        self._axis_starts = np.ascontiguousarray(centers - half)
-        self._axis_ends = np.ascontiguousarray(centers + half)
-        size = robot.n_links * self._fractions.size * len(law.obstacles)
+        size = robot.n_links * self.params.fractions.size * self.params.radii.size
         self._slot = batch.add(self._queries_into, size)
-        self._n_links = n = robot.n_links
-        n_obs = len(law.obstacles)
-        gains = law.gains
-        self._gains = (float(gains.kp1), float(gains.kp2), float(gains.activation_distance))
-        self._radii = np.ascontiguousarray(law._radii, dtype=float)
-        self._distances = np.zeros((n, n_obs))
-        self._points = np.zeros((n, n_obs, 3))
-        self._directions = np.zeros((n, n_obs, 3))
-        self._magnitudes = np.zeros((n, n_obs))
-        self._wrench = np.zeros((n, 6))
-        self._scratch = np.zeros(n)
-        #: τ_avoid by :func:`~hrsm.control.avoidance_kernel.obstacle_avoidance_kernel` (False:
-        #: the law's :meth:`~hrsm.control.avoidance.ObstacleAvoidance.compute_from`, its
-        #: test reference).
-        self.compiled = True
         self._signals: dict[str, Any] = {"avoidance_min_distance": np.inf}
 
     def _queries_into(self, state: ControlState, out: np.ndarray) -> None:
-        """:meth:`ObstacleAvoidance.queries_of` of the state's link axes, written into out."""
         starts, ends = state.link_axes()
-        sample_queries_into(starts, ends, self._fractions, self._axis_starts, self._axis_ends, out)
+        obstacle_queries(self._params, starts, ends, out)
 
     def reset(self) -> None:
         """Back to no distance measured."""
@@ -97,48 +72,13 @@ class ObstacleAvoidanceTerm(Term):
         return self._signals
 
     def torque(self, state: ControlState, measurement: Measurement) -> np.ndarray:
-        """τ_avoid [N m], shape (n_links,), by one compiled call (``compiled``)."""
-        if self.compiled:
-            closest = self._batch.points(self._slot, state)
-            torque = np.empty(self._n_links)
-            kp1, kp2, activation = self._gains
-            smallest = obstacle_avoidance_kernel(
-                closest[0],
-                closest[1],
-                self._fractions.size,
-                self._radii,
-                float(self._law.link_radius),
-                kp1,
-                kp2,
-                activation,
-                state.support,
-                state.world_jacobian,
-                state.M_joints,
-                self._law.mass_weighted,
-                self._distances,
-                self._points,
-                self._directions,
-                self._magnitudes,
-                self._wrench,
-                self._scratch,
-                torque,
-            )
-            self._signals["avoidance_min_distance"] = float(smallest)
-            return torque
-        return self.reference_torque(state)
-
-    def reference_torque(self, state: ControlState) -> np.ndarray:
-        """τ_avoid by the law's array form (the compiled call's test reference)."""
-        avoid = self._law.compute_from(
-            state.mass,
-            state.point_forces_torque,
-            self._n_links,
-            self._batch.points(self._slot, state),
+        """τ_avoid [N m], shape (n_links,), by one compiled call."""
+        closest = self._batch.points(self._slot, state)
+        smallest = obstacle_step(
+            self._params, self._work, closest, state.support, state.world_jacobian, state.M_joints
         )
-        self._signals["avoidance_min_distance"] = (
-            float(avoid.distances.min()) if avoid.distances.size else np.inf
-        )
-        return avoid.torque
+        self._signals["avoidance_min_distance"] = float(smallest)
+        return self.work.torque.copy()
 
 
 class SelfCollisionTerm(Term):
@@ -167,36 +107,24 @@ class SelfCollisionTerm(Term):
         if max(max(p) for p in pairs) > robot.n_links:
             raise InvalidParameterError("self.groups", pairs, f"links in 1..{robot.n_links}")
         self.config = config
-        self._law = SelfCollisionAvoidance(
+        self.params = self_collision_params(
             pairs,
             config.gains,
             float(robot.arm.link.capsule_radius),
             config.null_space,
             damping_threshold,
         )
+        self.work = self_collision_work(self.params, robot.n_links)
+        self._params, self._work = as_struct(self.params), as_struct(self.work)
         self._primary = tuple(primary)
         self._batch = batch
-        self._first = np.ascontiguousarray(self._law.pairs[:, 0] - 1, dtype=np.int64)
-        self._second = np.ascontiguousarray(self._law.pairs[:, 1] - 1, dtype=np.int64)
-        self._slot = batch.add(self._queries_into, self._first.size)
-        n_pairs, n = self._first.size, robot.n_links
-        gains = self._law.gains
-        self._gains = (float(gains.k1), float(gains.k2), float(gains.threshold))
-        self._distance = np.zeros(n_pairs)
-        self._magnitude = np.zeros(n_pairs)
-        self._unprojected = np.zeros(n)
-        self._rows = np.zeros((4, n))  # J_aug, grown when the primary terms give more rows
-        #: τ_self by :func:`~hrsm.control.avoidance_kernel.self_collision_projected_kernel`
-        #: with the dynamic null space (False, or ``null_space="paper"``: the law's
-        #: :meth:`~hrsm.control.avoidance.SelfCollisionAvoidance.compute_from`, its test
-        #: reference).
-        self.compiled = config.null_space == "dynamic"
+        self._slot = batch.add(self._queries_into, self.params.first.size)
+        self._rows = np.zeros((4, robot.n_links))  # J_aug, grown when the primary give more
         self._signals: dict[str, Any] = {"self_min_distance": np.inf}
 
     def _queries_into(self, state: ControlState, out: np.ndarray) -> None:
-        """:meth:`SelfCollisionAvoidance.queries_of` of the state's link axes, into out."""
         starts, ends = state.link_axes()
-        pair_queries_into(starts, ends, self._first, self._second, out)
+        self_collision_queries(self._params, starts, ends, out)
 
     def reset(self) -> None:
         """Back to no distance measured."""
@@ -223,49 +151,25 @@ class SelfCollisionTerm(Term):
     def torque(self, state: ControlState, measurement: Measurement) -> np.ndarray:
         """τ_self [N m], shape (n_links,), in the primary tasks' null space.
 
-        One compiled call (``compiled``); the law's array form when the projection meets
-        non-finite values or M is not SPD.
+        Raises:
+            InvalidStateError: M is not positive definite, or the projection met non-finite
+                values.
         """
-        if self.compiled:
-            count = self._stacked_rows()
-            L_inv = _NO_MATRIX if count == 0 else state.mass.lower_inverse
-            if L_inv is not None:
-                p_i, p_j = self._batch.points(self._slot, state)
-                k1, k2, threshold = self._gains
-                torque = np.empty(self._unprojected.size)
-                smallest = self_collision_projected_kernel(
-                    p_i,
-                    p_j,
-                    self._first,
-                    self._second,
-                    k1,
-                    k2,
-                    threshold,
-                    float(self._law.link_radius),
-                    state.support,
-                    state.world_jacobian,
-                    L_inv,
-                    self._rows[:count],
-                    float(self._law.damping_threshold),
-                    self._distance,
-                    self._magnitude,
-                    self._unprojected,
-                    torque,
-                )
-                if smallest == smallest:  # not NaN
-                    self._signals["self_min_distance"] = float(smallest)
-                    return torque
-        return self.reference_torque(state)
-
-    def reference_torque(self, state: ControlState) -> np.ndarray:
-        """τ_self by the law's array form (the compiled call's test reference)."""
-        rows = [row for term in self._primary for row in term.primary_rows]
-        own = self._law.compute_from(
-            state.mass,
+        count = self._stacked_rows()
+        L_inv = _NO_MATRIX if count == 0 else state.mass.lower_inverse
+        if L_inv is None:
+            raise InvalidStateError("M", "not positive definite", "an SPD joint mass matrix")
+        closest = self._batch.points(self._slot, state)
+        smallest = self_collision_step(
+            self._params,
+            self._work,
+            closest,
             state.support,
             state.world_jacobian,
-            np.vstack(rows) if rows else None,
-            self._batch.points(self._slot, state),
+            L_inv,
+            self._rows[:count],
         )
-        self._signals["self_min_distance"] = float(own.distances.min())
-        return own.torque
+        if smallest != smallest:
+            raise InvalidStateError("J_aug", "not finite", "finite primary rows and mass matrix")
+        self._signals["self_min_distance"] = float(smallest)
+        return self.work.torque.copy()
