@@ -162,10 +162,8 @@ def attitude_step(params: AttitudeParams, work: AttitudeWork, quaternion, rate) 
         rate: ω_B in the base frame [rad/s], (3,).
     """
     x, y, z, w = quaternion[0], quaternion[1], quaternion[2], quaternion[3]
-    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z) and math.isfinite(w)):
-        return BAD_QUATERNION
     norm = math.sqrt(x * x + y * y + z * z + w * w)
-    if abs(norm - 1.0) > 1e-6:
+    if not abs(norm - 1.0) <= 1e-6:  # also NaN and inf components
         return BAD_QUATERNION
     for a in range(3):
         if not math.isfinite(rate[a]):

@@ -37,7 +37,33 @@ __all__ = ["ObstacleAvoidanceTerm", "SelfCollisionTerm"]
 _NO_MATRIX = np.zeros((0, 0))
 
 
-class ObstacleAvoidanceTerm(Term):
+class _DistanceTerm(Term):
+    """An avoidance term: its queries in the batch, its smallest distance as its signal."""
+
+    needs_link_axes = True
+    _signal = ""
+    _queries: Any = None  # the compiled query builder, (params, starts, ends, out)
+
+    def _register(self, batch: ClosestPointBatch, size: int) -> None:
+        self._params, self._work = as_struct(self.params), as_struct(self.work)
+        self._batch = batch
+        self._slot = batch.add(self._queries_into, size)
+        self.reset()
+
+    def _queries_into(self, state: ControlState, out: np.ndarray) -> None:
+        starts, ends = state.link_axes()
+        type(self)._queries(self._params, starts, ends, out)
+
+    def reset(self) -> None:
+        """Back to no distance measured."""
+        self._signals: dict[str, Any] = {self._signal: np.inf}
+
+    def signals(self) -> dict[str, Any]:
+        """The smallest distance of the last tick [m] (class docstring)."""
+        return self._signals
+
+
+class ObstacleAvoidanceTerm(_DistanceTerm):
     """τ_avoid, eqs. (56)-(58). Signal: ``avoidance_min_distance`` [m].
 
     Args:
@@ -46,30 +72,15 @@ class ObstacleAvoidanceTerm(Term):
         batch: The closest-point batch shared with the other geometric terms.
     """
 
-    needs_link_axes = True
+    _signal = "avoidance_min_distance"
+    _queries = obstacle_queries
 
     def __init__(self, robot: Robot, config: AvoidanceConfig, batch: ClosestPointBatch) -> None:
         self.config = config
         radius = float(robot.arm.link.capsule_radius)
         self.params = obstacle_params(config.obstacles, config.gains, radius, config.mass_weighted)
         self.work = obstacle_work(self.params, robot.n_links)
-        self._params, self._work = as_struct(self.params), as_struct(self.work)
-        self._batch = batch
-        size = robot.n_links * self.params.fractions.size * self.params.radii.size
-        self._slot = batch.add(self._queries_into, size)
-        self._signals: dict[str, Any] = {"avoidance_min_distance": np.inf}
-
-    def _queries_into(self, state: ControlState, out: np.ndarray) -> None:
-        starts, ends = state.link_axes()
-        obstacle_queries(self._params, starts, ends, out)
-
-    def reset(self) -> None:
-        """Back to no distance measured."""
-        self._signals = {"avoidance_min_distance": np.inf}
-
-    def signals(self) -> dict[str, Any]:
-        """``avoidance_min_distance``: the smallest link–obstacle distance of the last tick."""
-        return self._signals
+        self._register(batch, robot.n_links * self.params.fractions.size * self.params.radii.size)
 
     def torque(self, state: ControlState, measurement: Measurement) -> np.ndarray:
         """τ_avoid [N m], shape (n_links,), by one compiled call."""
@@ -81,7 +92,7 @@ class ObstacleAvoidanceTerm(Term):
         return self.work.torque.copy()
 
 
-class SelfCollisionTerm(Term):
+class SelfCollisionTerm(_DistanceTerm):
     """τ_self, eqs. (59)-(61). Signal: ``self_min_distance`` [m].
 
     Args:
@@ -93,7 +104,8 @@ class SelfCollisionTerm(Term):
             J_aug (evaluated before this one in the same tick).
     """
 
-    needs_link_axes = True
+    _signal = "self_min_distance"
+    _queries = self_collision_queries
 
     def __init__(
         self,
@@ -115,24 +127,9 @@ class SelfCollisionTerm(Term):
             damping_threshold,
         )
         self.work = self_collision_work(self.params, robot.n_links)
-        self._params, self._work = as_struct(self.params), as_struct(self.work)
         self._primary = tuple(primary)
-        self._batch = batch
-        self._slot = batch.add(self._queries_into, self.params.first.size)
         self._rows = np.zeros((4, robot.n_links))  # J_aug, grown when the primary give more
-        self._signals: dict[str, Any] = {"self_min_distance": np.inf}
-
-    def _queries_into(self, state: ControlState, out: np.ndarray) -> None:
-        starts, ends = state.link_axes()
-        self_collision_queries(self._params, starts, ends, out)
-
-    def reset(self) -> None:
-        """Back to no distance measured."""
-        self._signals = {"self_min_distance": np.inf}
-
-    def signals(self) -> dict[str, Any]:
-        """``self_min_distance``: the smallest link–link distance of the last tick."""
-        return self._signals
+        self._register(batch, self.params.first.size)
 
     def _stacked_rows(self) -> int:
         """The primary terms' rows written into the J_aug buffer; their number."""
