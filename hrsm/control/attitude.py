@@ -14,7 +14,8 @@ Attitude error e_A (R maps base to world, quaternions [x, y, z, w]):
   feedback error; equal to the rotation vector to second order and bounded by 2.
 
 :func:`attitude_step` is the law (compiled); :func:`attitude_error` is the error alone in
-numpy with Pinocchio, for the QP's attitude task.
+numpy with Pinocchio, for the QP's attitude task. R_B comes from the *measured* quaternion
+(:attr:`hrsm.interface.Measurement.base_quaternion`), not from Pinocchio's placements.
 """
 
 from __future__ import annotations
@@ -32,7 +33,15 @@ from hrsm.geometry import unit_quaternion
 from hrsm.jit import njit
 from hrsm.primitives import rotation_of_quaternion
 
-__all__ = ["AttitudeParams", "AttitudeWork", "attitude_error", "attitude_params", "attitude_step"]
+__all__ = [
+    "BAD_QUATERNION",
+    "BAD_RATE",
+    "AttitudeParams",
+    "AttitudeWork",
+    "attitude_error",
+    "attitude_params",
+    "attitude_step",
+]
 
 #: cos θ below −1 + this: the rotation-vector error takes the branch at π (where Pinocchio's
 #: ``log3`` switches: ε^(1/3) of float64).

@@ -8,6 +8,7 @@ import numpy as np
 
 from hrsm.control.attitude import (
     BAD_QUATERNION,
+    BAD_RATE,
     AttitudeWork,
     attitude_params,
     attitude_step,
@@ -65,10 +66,11 @@ class BaseAttitudeTerm:
                 "measurement.base_quaternion", None, "a base attitude for the attitude PD"
             )
         if quaternion.shape != (4,):
-            unit_quaternion("quaternion", quaternion)  # raises
-        status = (
-            2 if rate.shape != (3,) else attitude_step(self._params, self._work, quaternion, rate)
-        )
+            status = BAD_QUATERNION
+        elif rate.shape != (3,):
+            status = BAD_RATE
+        else:
+            status = attitude_step(self._params, self._work, quaternion, rate)
         if status == BAD_QUATERNION:
             unit_quaternion("quaternion", quaternion)  # raises, naming the quaternion
         if status:

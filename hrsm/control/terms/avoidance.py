@@ -52,7 +52,7 @@ class _DistanceTerm(Term):
 
     def _queries_into(self, state: ControlState, out: np.ndarray) -> None:
         starts, ends = state.link_axes()
-        type(self)._queries(self._params, starts, ends, out)
+        type(self)._queries(self._params, starts, ends, out)  # (from an instance it binds)
 
     def reset(self) -> None:
         """Back to no distance measured."""
