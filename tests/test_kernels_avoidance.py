@@ -22,6 +22,7 @@ from hrsm.geometry import closest_points_of_segment_stack
 from hrsm.jit import as_struct
 from hrsm.model.world import Cylinder
 from hrsm.scenarios import build_scenario, load_scenario
+from hrsm.sim import Measurement
 from tests.reference import avoidance as reference
 
 TOLERANCE = 1e-12
@@ -134,3 +135,47 @@ def test_obstacle_term_without_obstacles_or_active_pairs(states) -> None:
         assert torque.shape == (state.n_links,) and np.all(torque == 0.0)
         distance = term.signals()["avoidance_min_distance"]
         assert distance == np.inf if not obstacles else distance > 40.0
+
+
+def test_the_controllers_self_collision_term_projects_on_the_primary_rows() -> None:
+    """Scenario 2's τ_self: J_aug from the force row, then with the transport's J_lin of C_j."""
+    setup = build_scenario(load_scenario("scenario2"), "scenario2")
+    controller = setup.controller
+    own = controller.terms[-1]
+    world, robot = setup.world, setup.world.robot
+    rng = np.random.default_rng(7)
+    links = [s.link for s in setup.config.sensors]
+    counts = set()
+    for t in (1.0, 6.0, 11.5, 12.5, 15.0, 20.0):
+        angles = np.zeros(robot.n_links)
+        angles[15:] = math.radians(32.0)
+        angles += 0.05 * rng.standard_normal(robot.n_links)
+        q = world.initial_configuration(robot.configuration(angles))
+        v = 0.05 * rng.standard_normal(world.nv)
+        measurement = Measurement(
+            time=t,
+            arm_q=q[: robot.nq],
+            arm_v=v[: robot.nv],
+            joint_angles=q[robot.joint_q_indices],
+            joint_rates=v[robot.joint_v_indices],
+            base_quaternion=q[:4],
+            base_rate=v[:3],
+            object_pose=q[world.object_q_slice],
+            object_twist=v[world.object_v_slice],
+            sensor_links=np.array(links, dtype=int),
+            sensor_forces=np.full(len(links), 5.0),
+        )
+        controller.compute(measurement)  # the primary rows of this tick
+        state = controller.state
+        torque = own.torque(state, measurement)
+        count = own._stacked_rows()
+        rows = np.vstack([row for term in own._primary for row in term.primary_rows])
+        assert rows.shape[0] == count
+        expected = _copy(own.work)
+        closest = own._batch.points(own._slot, state)
+        args = (state.support, state.world_jacobian, state.mass.lower_inverse, rows)
+        reference.self_collision_step(own.params, expected, closest, *args)
+        scale = max(1.0, float(np.max(np.abs(expected.torque))))
+        assert np.max(np.abs(torque - expected.torque)) <= TOLERANCE * scale
+        counts.add(count)
+    assert counts == {1, 4}, counts  # before t0 the force row, then with J_lin of C_j
