@@ -1,8 +1,8 @@
 """Controllers: the paper's control laws (§4–5) and simple baselines.
 
 One module per law: :mod:`~hrsm.control.trajectory` (references, eq. 36),
-:mod:`~hrsm.control.projection` (P, J^#, eqs. 22, 37, 52-54), :mod:`~hrsm.control.impedance`
-(eqs. 11-14, 21-25), :mod:`~hrsm.control.hybrid` (eqs. 26-34),
+:mod:`~hrsm.control.projection` (P, J^#, eqs. 22, 37, 52-54), :mod:`~hrsm.control.hybrid`
+(the segments' hybrid law with its impedance, eqs. 22-34),
 :mod:`~hrsm.control.object_control` (eqs. 35-55), :mod:`~hrsm.control.avoidance`
 (eqs. 56-61), :mod:`~hrsm.control.attitude` (eqs. 62-63), :mod:`~hrsm.control.gains` (§6),
 :mod:`~hrsm.control.force_schedule` (F_d(t)). :mod:`~hrsm.control.paper_controller` (eq. 64)
@@ -38,17 +38,6 @@ from hrsm.control.gains import (
     index_array,
     scenario2_gains,
 )
-from hrsm.control.hybrid import (
-    ContactTask,
-    ForceLaw,
-    ForceOutput,
-    HybridOutput,
-    SegmentHybridLaw,
-    contact_jacobian_world,
-    contact_wrench,
-    position_torque,
-)
-from hrsm.control.impedance import Correction, JointAdmittance, SegmentedImpedance
 from hrsm.control.object_control import (
     AXIS_SUBSPACES_PAPER,
     ObjectControlOutput,
@@ -72,11 +61,8 @@ from hrsm.control.paper_controller import (
 )
 from hrsm.control.projection import (
     DEFAULT_DAMPING_THRESHOLD,
-    axis_projectors,
-    constraint_projector,
     damped_spd_inverse,
     dynamically_consistent_pinv,
-    null_space_projector,
 )
 from hrsm.control.state import BASE_TORQUE_UNIT, ControlState
 from hrsm.control.trajectory import (
@@ -103,17 +89,11 @@ __all__ = [
     "AvoidanceConfig",
     "AvoidanceGains",
     "CartesianLine",
-    "ContactTask",
     "ControlState",
-    "Correction",
     "ForceGains",
-    "ForceLaw",
-    "ForceOutput",
     "ForceSchedule",
     "ForceTaskConfig",
-    "HybridOutput",
     "ImpedanceGains",
-    "JointAdmittance",
     "JointPDController",
     "JointReference",
     "JointTrajectory",
@@ -131,8 +111,6 @@ __all__ = [
     "Reference",
     "ScenarioGains",
     "SegmentConfig",
-    "SegmentHybridLaw",
-    "SegmentedImpedance",
     "SelfCollisionAvoidance",
     "SelfCollisionConfig",
     "SelfCollisionGains",
@@ -141,11 +119,7 @@ __all__ = [
     "VirtualEndEffector",
     "ZeroTorqueController",
     "attitude_error",
-    "axis_projectors",
     "closest_points_on_segments",
-    "constraint_projector",
-    "contact_jacobian_world",
-    "contact_wrench",
     "damped_spd_inverse",
     "dynamically_consistent_pinv",
     "estimate_object_position",
@@ -154,9 +128,7 @@ __all__ = [
     "index_array",
     "joint_rates_from_twist",
     "link_wrench_torque",
-    "null_space_projector",
     "obstacle_magnitude",
-    "position_torque",
     "quaternion_to_matrix",
     "scenario2_gains",
     "scenario_segment",

@@ -1,27 +1,31 @@
-"""Segmented hybrid motion/force control of one segment, eqs. (26)-(34).
+"""Segmented hybrid motion/force control of one segment, eqs. (22)-(34): the compiled law.
 
-For a segment of n joints with mass matrix M̂ (its block of the arm's M), a contact on one of
-its links with unit push direction n̂ (world frame, from the link towards the target), contact
-Jacobian J (6×n, world-aligned, at the contact point) and Pfaffian constraint A = n̂ᵀ J_lin:
+For a segment of n joints (indices ``at`` in the arm) with mass matrix M̂ = M[at, at], a
+contact on its sensor link with unit push direction n̂ (world, from the link towards the
+target's axis), contact Jacobian J (6×n, world-aligned, at the contact point p_c) and
+Pfaffian constraint A = n̂ᵀ J_lin:
 
-    τ_position = M̂ (q̈_ref + K_p1 (q_ref − q) + K_d1 (q̇_ref − q̇)) [+ h]             (31)
-    τ_force    = Jᵀ (F_d + K_fp F_e + K_fi ∫F_e dt − K_damp ν),   F_e = F_d − F_ext      (30)
-    Γ_sec      = P τ_position + (I − P) τ_force,   P = I − Aᵀ (A M̂⁻¹ Aᵀ)⁻¹ A M̂⁻¹         (33)
+    q̈_cmd      = q̈_ref + K_p1 (q_ref − q) + K_d1 (q̇_ref − q̇)                       (31)
+    x = M̂⁻¹ Aᵀ (M̂ = L Lᵀ),   s = (A x)⁺ (damped 1×1 inverse),   P = I − Aᵀ s xᵀ   (22), (32)
+    τ_force    = Jᵀ (F_d + K_fp F_e + K_fi ∫F_e dt − K_damp ν),   F_e = F_d − F_ext    (28)-(30)
+    M_H,d Δq̈ + B_H,d Δq̇ = (I − P) τ_d − τ_ext,   τ_d = f_d Aᵀ                       (23)
+    Γ_sec      = P (M̂ q̈_cmd [+ h] + M_so q̈_cmd,o) + (I − P) τ_force                  (33), (34)
 
-Before the segment's first contact the references are the planned (q_d, q̇_d, q̈_d) (eq. 33);
-from it on, the impedance-corrected (q̈_H, q̇_H) of eq. (25) replace them (eq. 34). Eq. (34)
-keeps the **uncorrected** q_d in the stiffness term, K_p1 (q_d − q); that is the default here,
-and ``corrected_position=True`` uses q_d + Δq instead (the reading of eq. 14).
+Forces are scalars along n̂ (F = [f n̂; 0]); the PI integral is a scalar along n̂, clamped to
+±``ForceGains.integral_limit``. Before the segment's first contact (``latched``) the
+reference is the planned (q_d, q̇_d, q̈_d) (eq. 33); from it on the impedance-corrected
+q̇_d + Δq̇, q̈_d + Δq̈ (eq. 34), and q_d + Δq in the stiffness term with ``corrected_position``
+(eq. 14). ``bias_compensation`` adds h = C(q, q̇) q̇ to the motion torque (eq. 32's P (M q̈ + η)).
+The M_so q̈_cmd,o coupling of the other segments' commands keeps the arm's M whole.
 
-Force convention (spec §4.3): forces are scalars along n̂, the direction in which the arm
-pushes; the wrenches are F = [f n̂; 0]. The PI integral is kept as a scalar along n̂ (the
-same as the 6-vector law of eq. (30) for a fixed normal, and it does not keep a stale
-direction when n̂ turns), clamped to ±``ForceGains.integral_limit`` (anti-windup).
+Contact geometry: the closest points of the sensor link's axis and the target's axis give n̂
+and p_c = (link-axis point) + r_link n̂; J_p = [J_lin + J_ang × p_c; J_ang] is read from the
+joints' WORLD Jacobians (Pinocchio's ``data.J``, one column shift per degree of freedom that
+moves the link: cheaper than a frame Jacobian per force task).
 
-Bias forces: eq. (31) has no velocity-product term; eq. (32) writes the constrained dynamics
-P τ = P (M q̈ + η). With ``bias_compensation=True`` (the default) h = C(q, q̇) q̇ is added to
-τ_position, so the motion subspace is feedback-linearised as eq. (32) implies; False gives
-eq. (31) literally.
+A law is a :class:`SegmentParams` (frozen, from :func:`segment_law`) and a
+:class:`SegmentWork` (buffers and run-time state); the compiled steps take their
+:func:`~hrsm.jit.as_struct` forms. Their numpy references are in ``tests/reference/hybrid.py``.
 """
 
 from __future__ import annotations
@@ -30,446 +34,583 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-import numpy.typing as npt
-import pinocchio as pin
 
-from hrsm.control.gains import ForceGains, PositionGains
-from hrsm.control.impedance import SegmentedImpedance
-from hrsm.control.projection import DEFAULT_DAMPING_THRESHOLD, MassSolver, constraint_projector
-from hrsm.control.trajectory import Reference
+from hrsm.control.gains import ForceGains, ImpedanceGains, PositionGains, gain_matrix
 from hrsm.errors import InvalidParameterError
+from hrsm.jit import njit
+from hrsm.primitives import (
+    cholesky_lower_of_block,
+    cholesky_solve_vector,
+    damped_inverse_scalar,
+    segment_closest_parameters,
+    shifted_point_column,
+)
 
 __all__ = [
-    "ContactTask",
-    "ForceLaw",
-    "ForceOutput",
-    "HybridOutput",
-    "SegmentHybridLaw",
-    "contact_jacobian_world",
-    "contact_wrench",
-    "position_torque",
+    "ACTIVE",
+    "BOUNDED",
+    "EXTERNAL",
+    "LATCHED",
+    "STEP_NON_FINITE",
+    "STEP_NON_FINITE_FORCE",
+    "STEP_NOT_SPD",
+    "STEP_OK",
+    "SegmentParams",
+    "SegmentWork",
+    "contact_geometry_step",
+    "segment_command_step",
+    "segment_law",
+    "segment_step",
+    "skin_torque_step",
 ]
 
+#: Status of :func:`segment_step`: done, the states advanced.
+STEP_OK = 0
+#: M̂ is not numerically SPD: nothing was changed.
+STEP_NOT_SPD = 1
+#: A M̂⁻¹ Aᵀ (so n̂ or J) is not finite: nothing was changed.
+STEP_NON_FINITE = 2
+#: f_d − f_ext, dt or the approach bound is not finite: nothing was changed.
+STEP_NON_FINITE_FORCE = 3
 
-def contact_jacobian_world(
-    model: pin.Model, data: pin.Data, frame_id: int, point_world: npt.ArrayLike
-) -> np.ndarray:
-    """Jacobian of the world-aligned frame at a point fixed on a body, shape (6, nv).
-
-    Rows: [linear velocity of the material point at ``point_world``; angular velocity], both
-    in world coordinates (Pinocchio's LOCAL_WORLD_ALIGNED shifted to the point):
-    J_point = J_origin,lin − [r]× J_ang with r = point − frame origin.
-
-    Kinematics must be fresh at the configuration of interest (``Robot.update(q)``: joint
-    Jacobians and frame placements).
-
-    Args:
-        model: Pinocchio model.
-        data: Its data, with fresh kinematics.
-        frame_id: Frame of the body carrying the point (e.g. ``Robot.link_frame_ids[k - 1]``).
-        point_world: The point in world coordinates [m], shape (3,).
-    """
-    point = np.asarray(point_world, dtype=float)
-    if point.shape != (3,) or not all(map(math.isfinite, point.tolist())):
-        raise InvalidParameterError("point_world", point.tolist(), "three finite numbers [m]")
-    J = np.array(pin.getFrameJacobian(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED))
-    rx, ry, rz = (point - data.oMf[frame_id].translation).tolist()
-    wx, wy, wz = J[3], J[4], J[5]
-    J[0] -= ry * wz - rz * wy  # J_lin −= r × J_ang, column by column
-    J[1] -= rz * wx - rx * wz
-    J[2] -= rx * wy - ry * wx
-    return J
+#: Positions in :attr:`SegmentWork.flags`: first contact declared (eq. 33 → 34, latched).
+LATCHED = 0
+#: A force task this tick (else P = I, no force law, no impedance step).
+ACTIVE = 1
+#: The PI output is bounded by ``force_input[3]`` (the approach before contact).
+BOUNDED = 2
+#: τ_ext of eq. (23) is ``external_torque`` (the skin links) rather than f_ext Aᵀ.
+EXTERNAL = 3
 
 
-def contact_wrench(direction: npt.ArrayLike, magnitude: float) -> np.ndarray:
-    """The 6-vector [f n̂; 0] of a force of ``magnitude`` [N] along unit ``direction``."""
-    wrench = np.zeros(6)
-    wrench[:3] = float(magnitude) * np.asarray(direction, dtype=float)
-    return wrench
-
-
-def position_torque(
-    M: npt.ArrayLike,
-    reference: Reference,
-    q: npt.ArrayLike,
-    v: npt.ArrayLike,
-    kp: npt.ArrayLike,
-    kd: npt.ArrayLike,
-    bias: npt.ArrayLike | None = None,
-) -> np.ndarray:
-    """τ_position = M̂ (q̈_ref + K_p1 (q_ref − q) + K_d1 (q̇_ref − q̇)) [+ h], eq. (31).
-
-    Args:
-        M: M̂ [kg m²], shape (n, n).
-        reference: (q_ref [rad], q̇_ref [rad/s], q̈_ref [rad/s²]), each shape (n,).
-        q: Joint angles [rad], shape (n,).
-        v: Joint rates [rad/s], shape (n,).
-        kp: K_p1 [1/s²], shape (n,) (diagonal).
-        kd: K_d1 [1/s], shape (n,).
-        bias: h(q, q̇) [N m] to add, shape (n,), or None.
-
-    Returns:
-        Torque [N m], shape (n,).
-    """
-    M = np.asarray(M, dtype=float)
-    n = M.shape[0]
-    acceleration = (
-        np.asarray(reference.acceleration, dtype=float)
-        + np.asarray(kp) * (np.asarray(reference.position, dtype=float) - np.asarray(q))
-        + np.asarray(kd) * (np.asarray(reference.rate, dtype=float) - np.asarray(v))
-    )
-    if acceleration.shape != (n,):
-        raise InvalidParameterError("reference", acceleration.shape, f"shape ({n},) to match M")
-    torque = M @ acceleration
-    if bias is not None:
-        torque = torque + np.asarray(bias, dtype=float)
-    return torque
-
-
-class ForceOutput(NamedTuple):
-    """What :meth:`ForceLaw.compute` produced.
+class SegmentParams(NamedTuple):
+    """One segment's frozen law: indices and gains (eqs. 23, 30, 31, 33).
 
     Attributes:
-        torque: τ_force [N m], shape (n,).
-        wrench: The commanded wrench F_d + K_fp F_e + K_fi ∫F_e − K_damp ν [N, N m], (6,).
-        error: F_e = F_d − F_ext along n̂ [N].
-        integral: ∫F_e dt after the step, clamped [N s].
+        at: The segment's joints (0-based, in the arm), (n,) int64.
+        others: The other arm joints, (o,) int64.
+        kp: K_p1 [1/s²], (n,).
+        kd: K_d1 [1/s], (n,).
+        bias_compensation: Add h to the motion torque.
+        corrected_position: q_d + Δq in the stiffness term after first contact (eq. 14).
+        damping_threshold: Relative threshold of the damped inverse of A M̂⁻¹ Aᵀ.
+        force_gains: [K_fp, K_fi [1/s], integral bound [N s]], (3,) (zeros: no force law).
+        force_damping: Diagonal of K_damp [N s/m, N m s/rad], (6,).
+        impedance: The segment has an impedance (eq. 23).
+        impedance_at: The impedance joints' positions in the segment, (k,) int64.
+        impedance_inertia: Diagonal of M_H,d [kg m²], (k,).
+        impedance_damping: B_H,d [N m s/rad], (k, k).
+        link_radius: Capsule radius of the links [m] (p_c = axis point + r n̂).
+        joint_v: Index in v of each arm joint, (n_links,) int64.
+        dof_support: 1 where a degree of freedom moves the sensor link, else 0, (nv,).
+        skin_links: Links (0-based) whose readings make τ_ext (``impedance_sensing =
+            "segment"``), (m,) int64.
+        skin_support: ``dof_support`` of each skin link, (m, nv).
     """
 
-    torque: np.ndarray
-    wrench: np.ndarray
-    error: float
-    integral: float
+    at: np.ndarray
+    others: np.ndarray
+    kp: np.ndarray
+    kd: np.ndarray
+    bias_compensation: bool
+    corrected_position: bool
+    damping_threshold: float
+    force_gains: np.ndarray
+    force_damping: np.ndarray
+    impedance: bool
+    impedance_at: np.ndarray
+    impedance_inertia: np.ndarray
+    impedance_damping: np.ndarray
+    link_radius: float
+    joint_v: np.ndarray
+    dof_support: np.ndarray
+    skin_links: np.ndarray
+    skin_support: np.ndarray
 
 
-class ForceLaw:
-    """PI force law with velocity damping, eqs. (28)-(30).
-
-    Args:
-        gains: K_fp, K_fi, K_damp and the anti-windup bound. Paper §6 by default.
-    """
-
-    def __init__(self, gains: ForceGains | None = None) -> None:
-        self.gains = ForceGains() if gains is None else gains
-        if not isinstance(self.gains, ForceGains):
-            raise InvalidParameterError("gains", self.gains, "a ForceGains")
-        self.damping = np.diag(self.gains.damping)
-        self._limit = self.gains.integral_limit
-        self._integral = 0.0
-
-    @property
-    def integral(self) -> float:
-        """∫F_e dt [N s] (clamped to ±integral_limit)."""
-        return self._integral
-
-    @integral.setter
-    def integral(self, value: float) -> None:
-        """Set ∫F_e dt [N s] (a compiled step advanced it), clamped to ±integral_limit."""
-        value = float(value)
-        if not math.isfinite(value):
-            raise InvalidParameterError("integral", value, "a finite value [N s]")
-        self._integral = min(max(value, -self._limit), self._limit)
-
-    def reset(self) -> None:
-        """Zero the integral."""
-        self._integral = 0.0
-
-    def compute(
-        self,
-        J: npt.ArrayLike,
-        direction: npt.ArrayLike,
-        desired: float,
-        measured: float,
-        velocity: npt.ArrayLike,
-        dt: float,
-        magnitude_limit: float | None = None,
-    ) -> ForceOutput:
-        """Integrate F_e over dt, then return τ_force, eq. (30).
-
-        Args:
-            J: Contact Jacobian (world-aligned, at the contact point), shape (6, n).
-            direction: n̂, unit push direction in the world, shape (3,).
-            desired: f_d [N] along n̂.
-            measured: f_ext [N] along n̂ (the sensor reading).
-            velocity: ν, the contact frame's [linear; angular] velocity [m/s, rad/s], (6,).
-            dt: Control period [s], >= 0 (forward Euler on the integral).
-            magnitude_limit: Upper bound [N] on the PI output F_d + K_fp F_e + K_fi ∫F_e
-                along n̂ (the bounded approach before contact, see
-                :attr:`~hrsm.control.paper_config.ForceTaskConfig.approach_speed`); while the
-                output is at the bound the integral is held (conditional-integration
-                anti-windup). None: no bound, eq. (30) as printed.
-
-        Returns:
-            The torque, wrench, error and integral.
-        """
-        if magnitude_limit is not None:
-            return self._compute_bounded(
-                J, direction, desired, measured, velocity, dt, float(magnitude_limit)
-            )
-        J = np.asarray(J, dtype=float)
-        if J.ndim != 2 or J.shape[0] != 6:
-            raise InvalidParameterError("J", J.shape, "shape (6, n)")
-        nu = np.asarray(velocity, dtype=float)
-        if nu.shape != (6,):
-            raise InvalidParameterError("velocity", nu.shape, "shape (6,)")
-        error = float(desired) - float(measured)
-        if not math.isfinite(error) or not math.isfinite(dt) or dt < 0.0:
-            raise InvalidParameterError("force/dt", (desired, measured, dt), "finite, dt >= 0")
-        limit = self._limit
-        self._integral = min(max(self._integral + error * dt, -limit), limit)
-        magnitude = float(desired) + self.gains.kp * error + self.gains.ki * self._integral
-        wrench = contact_wrench(direction, magnitude) - self.damping @ nu
-        return ForceOutput(J.T @ wrench, wrench, error, self._integral)
-
-    def _compute_bounded(
-        self,
-        J: npt.ArrayLike,
-        direction: npt.ArrayLike,
-        desired: float,
-        measured: float,
-        velocity: npt.ArrayLike,
-        dt: float,
-        magnitude_limit: float,
-    ) -> ForceOutput:
-        """:meth:`compute` with the PI output bounded by ``magnitude_limit`` [N]."""
-        J = np.asarray(J, dtype=float)
-        if J.ndim != 2 or J.shape[0] != 6:
-            raise InvalidParameterError("J", J.shape, "shape (6, n)")
-        nu = np.asarray(velocity, dtype=float)
-        if nu.shape != (6,):
-            raise InvalidParameterError("velocity", nu.shape, "shape (6,)")
-        error = float(desired) - float(measured)
-        if not math.isfinite(error) or not math.isfinite(dt) or dt < 0.0:
-            raise InvalidParameterError("force/dt", (desired, measured, dt), "finite, dt >= 0")
-        if not math.isfinite(magnitude_limit):
-            raise InvalidParameterError("magnitude_limit", magnitude_limit, "a finite force [N]")
-        limit = self._limit
-        candidate = min(max(self._integral + error * dt, -limit), limit)
-        magnitude = float(desired) + self.gains.kp * error + self.gains.ki * candidate
-        if magnitude >= magnitude_limit:
-            magnitude = magnitude_limit  # saturated: hold the integral
-        else:
-            self._integral = candidate
-        wrench = contact_wrench(direction, magnitude) - self.damping @ nu
-        return ForceOutput(J.T @ wrench, wrench, error, self._integral)
-
-
-class ContactTask(NamedTuple):
-    """The force task of a segment at one control period.
+class SegmentWork(NamedTuple):
+    """One segment's run-time state and buffers (n joints, k impedance joints).
 
     Attributes:
-        jacobian: J at the contact point (world-aligned), restricted to the segment, (6, n).
-        direction: n̂, unit push direction (world), shape (3,).
-        desired: f_d [N].
-        measured: f_ext [N] (sensor).
-        velocity: ν [m/s, rad/s], shape (6,) (from the whole arm's velocity).
-        magnitude_limit: Bound [N] on the PI output along n̂ (the bounded approach before
-            contact), or None (eq. 30 as printed).
-        external_torque: τ_ext of eq. (23) on the segment's joints [N m], shape (n,), when
-            it is read from more than the force link (``impedance.sensing = "segment"``);
-            None: f_ext Aᵀ from the force link's reading.
+        flags: [latched, active, bounded, external] (:data:`LATCHED`, ...), (4,) bool.
+        force_input: [f_d [N], f_ext [N], dt [s], PI bound [N]] of the tick, (4,).
+        integral: ∫F_e dt [N s], (1,).
+        dq: Δq [rad], (k,).
+        dq_rate: Δq̇ [rad/s], (k,).
+        dq_acceleration: Δq̈ [rad/s²], (k,).
+        rhs: (I − P) τ_d − τ_ext on the impedance joints [N m], (k,).
+        external_torque: τ_ext from the skin links [N m], (n,).
+        normal: n̂, the last push direction (zeros: none yet), (3,).
+        point: p_c [m], (3,).
+        jacobian: J_p on the segment's joints, (6, n).
+        velocity: ν = J_p v [m/s, rad/s], (6,).
+        row: A = n̂ᵀ J_p,lin on the arm's joints (the primary row), (n_links,).
+        scratch: The Cholesky factor, then P, and vectors, (n + 6, n).
     """
 
+    flags: np.ndarray
+    force_input: np.ndarray
+    integral: np.ndarray
+    dq: np.ndarray
+    dq_rate: np.ndarray
+    dq_acceleration: np.ndarray
+    rhs: np.ndarray
+    external_torque: np.ndarray
+    normal: np.ndarray
+    point: np.ndarray
     jacobian: np.ndarray
-    direction: np.ndarray
-    desired: float
-    measured: float
     velocity: np.ndarray
-    magnitude_limit: float | None = None
-    external_torque: np.ndarray | None = None
+    row: np.ndarray
+    scratch: np.ndarray
 
 
-class HybridOutput(NamedTuple):
-    """What :meth:`SegmentHybridLaw.compute` produced (torques [N m], shape (n,)).
-
-    Attributes:
-        torque: Γ_sec = P τ_position + (I − P) τ_force (eq. 33 / 34).
-        tau_position: τ_position of eq. (31) (before projection).
-        tau_force: τ_force of eq. (30) (before projection); zeros without a contact task.
-        projector: P, shape (n, n) (a read-only identity without a contact task).
-        reference: The reference used: planned (eq. 33) or impedance-corrected (eq. 34).
-        force: The force law's output, or None.
-    """
-
-    torque: np.ndarray
-    tau_position: np.ndarray
-    tau_force: np.ndarray
-    projector: np.ndarray
-    reference: Reference
-    force: ForceOutput | None
+def _indices(values: object) -> np.ndarray:
+    return np.ascontiguousarray(np.asarray(values, dtype=np.int64).reshape(-1))
 
 
-class SegmentHybridLaw:
-    """Γ_sec of eqs. (33)/(34) for one segment: hybrid motion/force with optional impedance.
+def segment_law(
+    joints: np.ndarray,
+    position: PositionGains,
+    support: tuple[np.ndarray, np.ndarray],
+    *,
+    force: ForceGains | None = None,
+    impedance: ImpedanceGains | None = None,
+    sensor_link: int = 0,
+    skin: tuple[int, ...] = (),
+    bias_compensation: bool = True,
+    corrected_position: bool = False,
+    damping_threshold: float = 1e-6,
+    link_radius: float = 0.0,
+) -> tuple[SegmentParams, SegmentWork]:
+    """A segment's (params, work) from its configuration.
 
     Args:
-        n: Number of joints of the segment.
+        joints: The segment's joints (0-based, in the arm), (n,).
         position: K_p1, K_d1 (scalars or one per segment joint).
-        force: PI force gains; None for a pure-position segment (P = I).
-        impedance: The segment's impedance (its indices inside the segment), or None for no
-            corrections (the paper's comparison case). Needs ``force``.
-        corrected_position: Use q_d + Δq in the stiffness term (eq. 14) instead of eq. (34)'s
-            q_d.
-        bias_compensation: Add h to τ_position (module docstring).
-        damping_threshold: Regularisation of the projector, see :mod:`hrsm.control.projection`.
+        support: (joint_v (n_links,) index in v of each arm joint, dof_support
+            (n_links, nv) 1 where a degree of freedom moves link k) of the arm.
+        force: PI force gains; None: no force law (P = I).
+        impedance: M_H,d, B_H,d on some of the segment's joints (1-based, in the arm); needs
+            ``force``.
+        sensor_link: The force task's link (1-based); 0: none.
+        skin: Links (1-based) whose readings make τ_ext; needs ``impedance``.
+        bias_compensation: Add h to the motion torque.
+        corrected_position: q_d + Δq in the stiffness term (eq. 14).
+        damping_threshold: Relative threshold of the damped inverse, > 0.
+        link_radius: Capsule radius of the links [m].
+
+    Raises:
+        InvalidParameterError: An impedance without a force law, impedance joints outside
+            the segment, a threshold not > 0.
     """
+    at = _indices(joints)
+    joint_v, dof_support = support
+    n_links, n = joint_v.shape[0], at.size
+    kp, kd = position.vectors(n)
+    if not damping_threshold > 0.0:
+        raise InvalidParameterError("damping_threshold", damping_threshold, "a number > 0")
+    impedance_at = np.zeros(0, dtype=np.int64)
+    inertia, damping = np.zeros(0), np.zeros((0, 0))
+    if impedance is not None:
+        if force is None:
+            raise InvalidParameterError(
+                "impedance", impedance, "no impedance on a segment without a force task"
+            )
+        local = (at + 1).tolist()
+        if not set(impedance.joints) <= set(local):
+            raise InvalidParameterError(
+                "impedance.joints", impedance.joints, f"joints of the segment {local}"
+            )
+        impedance_at = _indices([local.index(j) for j in impedance.joints])
+        k = impedance_at.size
+        inertia = np.diagonal(gain_matrix("impedance.inertia", impedance.inertia, k)).copy()
+        damping = np.ascontiguousarray(gain_matrix("impedance.damping", impedance.damping, k))
+    k = impedance_at.size
+    skin_links = _indices([link - 1 for link in skin])
+    params = SegmentParams(
+        at=at,
+        others=_indices(np.setdiff1d(np.arange(n_links), at)),
+        kp=np.ascontiguousarray(kp, dtype=float),
+        kd=np.ascontiguousarray(kd, dtype=float),
+        bias_compensation=bool(bias_compensation),
+        corrected_position=bool(corrected_position),
+        damping_threshold=float(damping_threshold),
+        force_gains=np.zeros(3)
+        if force is None
+        else np.array([force.kp, force.ki, force.integral_limit], dtype=float),
+        force_damping=np.zeros(6) if force is None else np.array(force.damping, dtype=float),
+        impedance=impedance is not None,
+        impedance_at=impedance_at,
+        impedance_inertia=inertia,
+        impedance_damping=damping,
+        link_radius=float(link_radius),
+        joint_v=_indices(joint_v),
+        dof_support=np.ascontiguousarray(
+            dof_support[sensor_link - 1] if sensor_link else np.zeros(dof_support.shape[1]),
+            dtype=float,
+        ),
+        skin_links=skin_links,
+        skin_support=np.ascontiguousarray(dof_support[skin_links], dtype=float),
+    )
+    work = SegmentWork(
+        flags=np.zeros(4, dtype=np.bool_),
+        force_input=np.zeros(4),
+        integral=np.zeros(1),
+        dq=np.zeros(k),
+        dq_rate=np.zeros(k),
+        dq_acceleration=np.zeros(k),
+        rhs=np.zeros(k),
+        external_torque=np.zeros(n),
+        normal=np.zeros(3),
+        point=np.zeros(3),
+        jacobian=np.zeros((6, n)),
+        velocity=np.zeros(6),
+        row=np.zeros(n_links),
+        scratch=np.zeros((n + 6, n)),
+    )
+    return params, work
 
-    def __init__(
-        self,
-        n: int,
-        position: PositionGains | None = None,
-        force: ForceGains | None = None,
-        impedance: SegmentedImpedance | None = None,
-        corrected_position: bool = False,
-        bias_compensation: bool = True,
-        damping_threshold: float = DEFAULT_DAMPING_THRESHOLD,
-    ) -> None:
-        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
-            raise InvalidParameterError("n", n, "an integer >= 1 (joints of the segment)")
-        self.n = int(n)
-        gains = PositionGains() if position is None else position
-        self.kp, self.kd = gains.vectors(self.n)
-        self.force_law = None if force is None else ForceLaw(force)
-        if impedance is not None:
-            if force is None:
-                raise InvalidParameterError(
-                    "impedance", "given", "no impedance on a segment without a force task"
-                )
-            if impedance.n != self.n:
-                raise InvalidParameterError(
-                    "impedance.n", impedance.n, f"the segment's joint count ({self.n})"
-                )
-        self.impedance = impedance
-        self.corrected_position = bool(corrected_position)
-        self.bias_compensation = bool(bias_compensation)
-        self.damping_threshold = damping_threshold
-        self._identity = np.eye(self.n)
-        self._identity.flags.writeable = False
-        self._contact_active = False
 
-    @property
-    def contact_active(self) -> bool:
-        """Whether the first contact has happened (eq. 34 in force)."""
-        return self._contact_active
+@njit(cache=True)
+def segment_command_step(params, work, joints: np.ndarray, command: np.ndarray) -> None:
+    """q̈_cmd of eq. (31) on the segment's joints, into ``command`` at ``at``.
 
-    def activate(self) -> None:
-        """Declare the segment's first contact: switch eq. (33) → (34) (idempotent)."""
-        self._contact_active = True
-        if self.impedance is not None:
-            self.impedance.activate()
+    With the impedance-corrected reference once ``latched`` (eq. 34, Δq of the last tick).
 
-    def reset(self) -> None:
-        """Back to before contact: integral and impedance state cleared."""
-        self._contact_active = False
-        if self.force_law is not None:
-            self.force_law.reset()
-        if self.impedance is not None:
-            self.impedance.reset()
-
-    def used_reference(self, reference: Reference) -> Reference:
-        """The reference the PD tracks: planned before contact, impedance-corrected after (34)."""
-        if self._contact_active and self.impedance is not None:
-            corrected = self.impedance.corrected(reference)
-            position = corrected.position if self.corrected_position else reference.position
-            return Reference(np.asarray(position), corrected.rate, corrected.acceleration)
-        return reference
-
-    def acceleration_command(
-        self, q: npt.ArrayLike, v: npt.ArrayLike, reference: Reference
-    ) -> np.ndarray:
-        """q̈_cmd = q̈_ref + K_p1 (q_ref − q) + K_d1 (q̇_ref − q̇) [rad/s²], shape (n,).
-
-        With the impedance state as it is now (before this period's :meth:`compute` advances
-        it). Other segments use it for their inertial coupling.
-        """
-        return self._command(self.used_reference(reference), q, v)
-
-    def _command(self, used: Reference, q: npt.ArrayLike, v: npt.ArrayLike) -> np.ndarray:
-        """q̈_ref + K_p1 (q_ref − q) + K_d1 (q̇_ref − q̇) of the reference used."""
-        return (
-            np.asarray(used.acceleration, dtype=float)
-            + self.kp * (np.asarray(used.position, dtype=float) - np.asarray(q, dtype=float))
-            + self.kd * (np.asarray(used.rate, dtype=float) - np.asarray(v, dtype=float))
+    Args:
+        params: The segment's :class:`SegmentParams` (struct).
+        work: Its :class:`SegmentWork` (struct).
+        joints: Rows q_d [rad], q̇_d [rad/s], q̈_d [rad/s²], q [rad], q̇ [rad/s] of the arm,
+            (5, n_links).
+        command: q̈_cmd of every arm joint [rad/s²], (n_links,), written at ``at``.
+    """
+    at, impedance_at = params.at, params.impedance_at
+    corrected = work.flags[LATCHED] and params.impedance
+    for i in range(at.shape[0]):
+        joint = at[i]
+        p, r, a = joints[0, joint], joints[1, joint], joints[2, joint]
+        if corrected:
+            for m in range(impedance_at.shape[0]):
+                if impedance_at[m] == i:
+                    r = r + work.dq_rate[m]
+                    a = a + work.dq_acceleration[m]
+                    if params.corrected_position:
+                        p = p + work.dq[m]
+        command[joint] = (a + params.kp[i] * (p - joints[3, joint])) + params.kd[i] * (
+            r - joints[4, joint]
         )
 
-    def compute(
-        self,
-        M: npt.ArrayLike | MassSolver,
-        q: npt.ArrayLike,
-        v: npt.ArrayLike,
-        reference: Reference,
-        dt: float,
-        bias: npt.ArrayLike | None = None,
-        contact: ContactTask | None = None,
-        coupling: npt.ArrayLike | None = None,
-    ) -> HybridOutput:
-        """Γ_sec for this period (and advance the force integral and the impedance by dt).
 
-        Args:
-            M: M̂, the segment's block of the mass matrix [kg m²], shape (n, n), or its
-                :class:`~hrsm.control.projection.MassSolver` (its factorisation is reused).
-            q: Segment joint angles [rad], shape (n,).
-            v: Segment joint rates [rad/s], shape (n,).
-            reference: Planned (q_d, q̇_d, q̈_d) of the segment, each shape (n,).
-            dt: Control period [s].
-            bias: h on the segment's joints [N m], shape (n,) (used if bias_compensation).
-            contact: The force task, or None for pure position control.
-            coupling: M_{s,o} q̈_cmd,o [N m], shape (n,): the inertial coupling of the other
-                segments' commanded accelerations, added to τ_position before projection, so
-                that the segments together apply the whole arm's computed torque M q̈_cmd
-                (see :meth:`acceleration_command`); None for a segment controlled alone.
-        """
-        solver = M if isinstance(M, MassSolver) else None
-        M = solver.matrix if solver is not None else np.asarray(M, dtype=float)
-        if M.shape != (self.n, self.n):
-            raise InvalidParameterError("M", M.shape, f"shape ({self.n}, {self.n})")
-        q = np.asarray(q, dtype=float)
-        v = np.asarray(v, dtype=float)
-        if q.shape != (self.n,) or v.shape != (self.n,):
-            raise InvalidParameterError("q, v", (q.shape, v.shape), f"shapes ({self.n},)")
-        identity = self._identity
-        P = identity
-        force_output = None
-        tau_force = np.zeros(self.n)
-        if contact is not None and self.force_law is not None:
-            J = np.asarray(contact.jacobian, dtype=float)
-            if J.shape != (6, self.n):
-                raise InvalidParameterError("contact.jacobian", J.shape, f"shape (6, {self.n})")
-            direction = np.asarray(contact.direction, dtype=float)
-            A = direction @ J[:3]
-            P = constraint_projector(M if solver is None else solver, A, self.damping_threshold)
-            force_output = self.force_law.compute(
-                J,
-                direction,
-                contact.desired,
-                contact.measured,
-                contact.velocity,
-                dt,
-                contact.magnitude_limit,
+@njit(cache=True)
+def _push_direction(link_start, link_end, axis_start, axis_end, fallback):
+    """(n̂, point on the link's axis) towards a target's axis, as two 3-tuples.
+
+    ``fallback`` (if a direction) when the axes meet, else a direction normal to the axis.
+    """
+    d1 = (link_end[0] - link_start[0], link_end[1] - link_start[1], link_end[2] - link_start[2])
+    d2 = (axis_end[0] - axis_start[0], axis_end[1] - axis_start[1], axis_end[2] - axis_start[2])
+    r = (
+        link_start[0] - axis_start[0],
+        link_start[1] - axis_start[1],
+        link_start[2] - axis_start[2],
+    )
+    s, t = segment_closest_parameters(d1, d2, r)
+    px = link_start[0] + s * d1[0]
+    py = link_start[1] + s * d1[1]
+    pz = link_start[2] + s * d1[2]
+    ox = (axis_start[0] + t * d2[0]) - px
+    oy = (axis_start[1] + t * d2[1]) - py
+    oz = (axis_start[2] + t * d2[2]) - pz
+    distance = math.sqrt(ox * ox + oy * oy + oz * oz)
+    if distance > 1e-9:
+        nx, ny, nz = ox / distance, oy / distance, oz / distance
+    elif math.sqrt(fallback[0] ** 2 + fallback[1] ** 2 + fallback[2] ** 2) > 0.5:
+        nx, ny, nz = fallback[0], fallback[1], fallback[2]
+    else:  # on the axis, no history: any direction normal to the axis
+        e = d2[0] * d2[0] + d2[1] * d2[1] + d2[2] * d2[2]
+        nx, ny, nz = 0.0, d2[2], -d2[1]  # axis × x̂
+        if math.sqrt(ny * ny + nz * nz) < 1e-9 * math.sqrt(e):
+            nx, ny, nz = -d2[2], 0.0, d2[0]  # axis × ŷ
+        norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+        nx, ny, nz = nx / norm, ny / norm, nz / norm
+    return (nx, ny, nz), (px, py, pz)
+
+
+@njit(cache=True)
+def contact_geometry_step(
+    params,
+    work,
+    link_start: np.ndarray,
+    link_end: np.ndarray,
+    axis_start: np.ndarray,
+    axis_end: np.ndarray,
+    jacobian: np.ndarray,
+    v: np.ndarray,
+) -> None:
+    """The force task's n̂, p_c, J_p, ν and constraint row A, into ``work``.
+
+    Args:
+        params: The segment's :class:`SegmentParams` (struct).
+        work: Its :class:`SegmentWork` (struct): ``normal`` (also the fallback), ``point``,
+            ``jacobian``, ``velocity``, ``row`` written.
+        link_start: Start (joint) of the sensor link's axis [m], (3,).
+        link_end: End of the link's axis [m], (3,).
+        axis_start: Start of the target's axis [m], (3,).
+        axis_end: End of the target's axis [m], (3,).
+        jacobian: The joints' WORLD Jacobians ``data.J``, (6, nv).
+        v: The velocity [rad/s, ...], (nv,).
+    """
+    (nx, ny, nz), (px, py, pz) = _push_direction(
+        link_start, link_end, axis_start, axis_end, work.normal
+    )
+    work.normal[0], work.normal[1], work.normal[2] = nx, ny, nz
+    radius = params.link_radius
+    point = (px + radius * nx, py + radius * ny, pz + radius * nz)
+    work.point[0], work.point[1], work.point[2] = point
+    support, velocity, row = params.dof_support, work.velocity, work.row
+    for k in range(6):
+        velocity[k] = 0.0
+    for column in range(jacobian.shape[1]):
+        if support[column] == 0.0:
+            continue
+        lx, ly, lz, wx, wy, wz = shifted_point_column(jacobian, column, point)
+        rate = v[column]
+        velocity[0] += lx * rate
+        velocity[1] += ly * rate
+        velocity[2] += lz * rate
+        velocity[3] += wx * rate
+        velocity[4] += wy * rate
+        velocity[5] += wz * rate
+    joint_v = params.joint_v
+    for joint in range(joint_v.shape[0]):
+        column = joint_v[joint]
+        row[joint] = 0.0
+        if support[column] != 0.0:
+            lx, ly, lz, _, _, _ = shifted_point_column(jacobian, column, point)
+            row[joint] = nx * lx + ny * ly + nz * lz
+    J, at = work.jacobian, params.at
+    for i in range(at.shape[0]):
+        column = joint_v[at[i]]
+        if support[column] != 0.0:
+            J[0, i], J[1, i], J[2, i], J[3, i], J[4, i], J[5, i] = shifted_point_column(
+                jacobian, column, point
             )
-            tau_force = force_output.torque
-            if self.impedance is not None:
-                # Jᵀ [f n̂; 0] = f Aᵀ
-                tau_d = float(contact.desired) * A
-                tau_ext = (
-                    float(contact.measured) * A
-                    if contact.external_torque is None
-                    else contact.external_torque
-                )
-                self.impedance.advance(P, tau_d, tau_ext, dt)
-        used = self.used_reference(reference)
-        acceleration = self._command(used, q, v)  # position_torque(), eq. (31)
-        if acceleration.shape != (self.n,):
-            raise InvalidParameterError(
-                "reference", acceleration.shape, f"shape ({self.n},) to match M"
-            )
-        tau_position = M @ acceleration
-        if self.bias_compensation and bias is not None:
-            tau_position = tau_position + np.asarray(bias, dtype=float)
-        if coupling is not None:
-            tau_position = tau_position + np.asarray(coupling, dtype=float)
-        if force_output is None:  # P = I: Γ_sec = τ_position
-            torque = tau_position.copy()
         else:
-            torque = P @ tau_position + (identity - P) @ tau_force
-        return HybridOutput(torque, tau_position, tau_force, P, used, force_output)
+            for k in range(6):
+                J[k, i] = 0.0
+
+
+@njit(cache=True)
+def skin_torque_step(
+    params,
+    work,
+    starts: np.ndarray,
+    ends: np.ndarray,
+    axis_start: np.ndarray,
+    axis_end: np.ndarray,
+    jacobian: np.ndarray,
+    readings: np.ndarray,
+) -> None:
+    """τ_ext = Σ_k f_k n̂_kᵀ J_lin,k(p_c,k) over the skin links, into ``work.external_torque``.
+
+    Each link's n̂_k and p_c,k are estimated as the force link's (no fallback direction); a
+    link reading exactly 0 N adds nothing.
+
+    Args:
+        params: The segment's :class:`SegmentParams` (struct).
+        work: Its :class:`SegmentWork` (struct).
+        starts: Start of every link's axis [m], (n_links, 3).
+        ends: End of every link's axis [m], (n_links, 3).
+        axis_start: Start of the target's axis [m], (3,).
+        axis_end: End of the target's axis [m], (3,).
+        jacobian: The joints' WORLD Jacobians ``data.J``, (6, nv).
+        readings: f_k [N] of each skin link, (m,).
+    """
+    torque, at, joint_v = work.external_torque, params.at, params.joint_v
+    no_history = (0.0, 0.0, 0.0)
+    for i in range(at.shape[0]):
+        torque[i] = 0.0
+    for m in range(params.skin_links.shape[0]):
+        reading = readings[m]
+        if reading == 0.0:
+            continue
+        link = params.skin_links[m]
+        (nx, ny, nz), (px, py, pz) = _push_direction(
+            starts[link], ends[link], axis_start, axis_end, no_history
+        )
+        radius = params.link_radius
+        point = (px + radius * nx, py + radius * ny, pz + radius * nz)
+        for i in range(at.shape[0]):
+            column = joint_v[at[i]]
+            if params.skin_support[m, column] != 0.0:
+                lx, ly, lz, _, _, _ = shifted_point_column(jacobian, column, point)
+                torque[i] += reading * (nx * lx + ny * ly + nz * lz)
+
+
+@njit(cache=True)
+def _projector(params, work, M: np.ndarray, A: np.ndarray) -> int:
+    """P = I − Aᵀ s xᵀ into ``scratch[:n]`` (eqs. 22, 32), x = M̂⁻¹ Aᵀ; a status."""
+    at, scratch = params.at, work.scratch
+    n = at.shape[0]
+    L = scratch[:n]
+    x = scratch[n]
+    if not cholesky_lower_of_block(M, at, L):
+        return STEP_NOT_SPD
+    cholesky_solve_vector(L, A, scratch[n + 4], x)
+    S = 0.0
+    for i in range(n):
+        S += A[i] * x[i]
+    if not math.isfinite(S):
+        return STEP_NON_FINITE
+    s = damped_inverse_scalar(S, params.damping_threshold)
+    for i in range(n):
+        weight = A[i] * s
+        for j in range(n):
+            L[i, j] = (1.0 if i == j else 0.0) - weight * x[j]
+    return STEP_OK
+
+
+@njit(cache=True)
+def _force_and_impedance(params, work, P: np.ndarray, A: np.ndarray, tau_force: np.ndarray):
+    """τ_force of eq. (30) and the impedance step of eq. (23); ∫F_e, Δq, Δq̇, Δq̈ advanced."""
+    desired, measured, dt, bound = (
+        work.force_input[0],
+        work.force_input[1],
+        work.force_input[2],
+        work.force_input[3],
+    )
+    gains, damping, direction, J = (
+        params.force_gains,
+        params.force_damping,
+        work.normal,
+        work.jacobian,
+    )
+    n = params.at.shape[0]
+    error = desired - measured
+    limit = gains[2]
+    integral = work.integral
+    candidate = min(max(integral[0] + error * dt, -limit), limit)
+    magnitude = desired + gains[0] * error + gains[1] * candidate
+    if work.flags[BOUNDED] and magnitude >= bound:
+        magnitude = bound  # saturated: hold the integral
+    else:
+        integral[0] = candidate
+    for i in range(n):
+        total = 0.0
+        for k in range(6):
+            wrench = -damping[k] * work.velocity[k]
+            if k < 3:
+                wrench = magnitude * direction[k] - damping[k] * work.velocity[k]
+            total += J[k, i] * wrench
+        tau_force[i] = total
+    if not params.impedance:
+        return
+    impedance_at, rhs = params.impedance_at, work.rhs
+    dq, dq_rate, dq_acceleration = work.dq, work.dq_rate, work.dq_acceleration
+    k = impedance_at.shape[0]
+    for m in range(k):  # rhs = τ_d − P τ_d − τ_ext, τ_d = f_d Aᵀ
+        i = impedance_at[m]
+        projected = 0.0
+        for j in range(n):
+            projected += P[i, j] * (desired * A[j])
+        tau_ext = work.external_torque[i] if work.flags[EXTERNAL] else measured * A[i]
+        rhs[m] = desired * A[i] - projected - tau_ext
+    if work.flags[LATCHED]:
+        for m in range(k):
+            total = 0.0
+            for j in range(k):
+                total += params.impedance_damping[m, j] * dq_rate[j]
+            dq_acceleration[m] = (rhs[m] - total) / params.impedance_inertia[m]
+        for m in range(k):
+            dq_rate[m] = dq_rate[m] + dt * dq_acceleration[m]
+            dq[m] = dq[m] + dt * dq_rate[m]
+
+
+@njit(cache=True)
+def segment_step(
+    params, work, M: np.ndarray, h: np.ndarray, joints: np.ndarray, command: np.ndarray, out
+) -> int:
+    """Γ_sec of eqs. (33)/(34) for one segment, added into ``out`` at its joints.
+
+    The force task (``work.normal``, ``jacobian``, ``velocity`` of
+    :func:`contact_geometry_step`; ``force_input``; ``flags``) projects and drives it when
+    ``flags[ACTIVE]``; else P = I.
+
+    Args:
+        params: The segment's :class:`SegmentParams` (struct).
+        work: Its :class:`SegmentWork` (struct).
+        M: The arm's joint mass matrix M_θθ [kg m²], (n_links, n_links).
+        h: Bias forces on the joints [N m], (n_links,).
+        joints: Rows q_d, q̇_d, q̈_d, q, q̇ of the arm, (5, n_links).
+        command: q̈_cmd of every joint before this tick's impedance step [rad/s²],
+            (n_links,) (:func:`segment_command_step`): the coupling M_so q̈_cmd,o.
+        out: Γ_sec is added at ``at`` [N m], (n_links,).
+
+    Returns:
+        :data:`STEP_OK`, or :data:`STEP_NOT_SPD` / :data:`STEP_NON_FINITE` /
+        :data:`STEP_NON_FINITE_FORCE` with nothing changed.
+    """
+    at, others, impedance_at, scratch = params.at, params.others, params.impedance_at, work.scratch
+    n = at.shape[0]
+    P = scratch[:n]
+    A = scratch[n + 1]
+    tau_force = scratch[n + 2]
+    tau_position = scratch[n + 3]
+    motion = scratch[n + 4]
+    active = work.flags[ACTIVE]
+    if active:
+        force = work.force_input
+        if not (
+            math.isfinite(force[0] - force[1])
+            and math.isfinite(force[2])
+            and (not work.flags[BOUNDED] or math.isfinite(force[3]))
+        ):
+            return STEP_NON_FINITE_FORCE
+        J, direction = work.jacobian, work.normal
+        for i in range(n):
+            total = 0.0
+            for k in range(3):
+                total += direction[k] * J[k, i]
+            A[i] = total
+        status = _projector(params, work, M, A)
+        if status != STEP_OK:
+            return status
+        _force_and_impedance(params, work, P, A, tau_force)
+    corrected = work.flags[LATCHED] and params.impedance
+    for i in range(n):  # τ_position of eq. (31), the reference corrected after the step
+        joint = at[i]
+        p, r, a = joints[0, joint], joints[1, joint], joints[2, joint]
+        if corrected:
+            for m in range(impedance_at.shape[0]):
+                if impedance_at[m] == i:
+                    r = r + work.dq_rate[m]
+                    a = a + work.dq_acceleration[m]
+                    if params.corrected_position:
+                        p = p + work.dq[m]
+        motion[i] = (a + params.kp[i] * (p - joints[3, joint])) + params.kd[i] * (
+            r - joints[4, joint]
+        )
+    for i in range(n):
+        total = 0.0
+        for j in range(n):
+            total += M[at[i], at[j]] * motion[j]
+        if params.bias_compensation:
+            total = total + h[at[i]]
+        if others.shape[0]:
+            coupling = 0.0
+            for j in range(others.shape[0]):
+                coupling += M[at[i], others[j]] * command[others[j]]
+            total = total + coupling
+        tau_position[i] = total
+    if not active:
+        for i in range(n):
+            out[at[i]] += tau_position[i]
+        return STEP_OK
+    for i in range(n):
+        total = 0.0
+        complement = 0.0
+        for j in range(n):
+            total += P[i, j] * tau_position[j]
+            complement += ((1.0 if i == j else 0.0) - P[i, j]) * tau_force[j]
+        out[at[i]] += total + complement
+    return STEP_OK

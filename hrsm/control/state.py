@@ -21,6 +21,7 @@ J_pᵀ f = Σ_{joints j moving the body} J_jᵀ [f; p × f].
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -28,8 +29,7 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from hrsm.control.gains import index_or_slice
-from hrsm.control.hybrid import contact_jacobian_world
-from hrsm.control.projection import MassSolver
+from hrsm.control.mass import MassSolver
 from hrsm.errors import InvalidParameterError, InvalidStateError
 from hrsm.geometry import axis_segment, cross, cross_rows, pose_axis_segment, skew
 from hrsm.interface import Measurement
@@ -38,7 +38,7 @@ from hrsm.model.robot import Robot
 from hrsm.model.world import Cylinder
 from hrsm.params import BaseMotion
 
-__all__ = ["BASE_TORQUE_UNIT", "ContactTorqueSource", "ControlState"]
+__all__ = ["BASE_TORQUE_UNIT", "ContactTorqueSource", "ControlState", "link_dof_support"]
 
 #: [N m] per unit of the U_b entries of the QP variable x (module docstring).
 BASE_TORQUE_UNIT = 1000.0
@@ -56,6 +56,23 @@ def _mirror_upper(M: np.ndarray) -> None:
     for i in range(M.shape[0]):
         for j in range(i):
             M[i, j] = M[j, i]
+
+
+def link_dof_support(robot: Robot) -> np.ndarray:
+    """support[k, c] = 1.0 when degree of freedom c (of v) moves link k (0-based), else 0.
+
+    Returns:
+        Shape (n_links, nv), read-only.
+    """
+    model = robot.model
+    support = np.zeros((robot.n_links, robot.nv))
+    for k, frame in enumerate(robot.link_frame_ids):
+        for joint in model.supports[int(model.frames[frame].parentJoint)]:
+            if joint > 0:
+                start = int(model.idx_vs[joint])
+                support[k, start : start + int(model.nvs[joint])] = 1.0
+    support.flags.writeable = False
+    return support
 
 
 class ControlState:
@@ -119,14 +136,7 @@ class ControlState:
                 if joint in moving:
                     self._support[j, k] = 1.0
         self._support.flags.writeable = False
-        # dof_support[k, c] = 1 when degree of freedom c (of v) moves link k
-        self._dof_support = np.zeros((self.n_links, self.nv))
-        for k, joint_of_link in enumerate(self.link_joints):
-            for joint in model.supports[int(joint_of_link)]:
-                if joint > 0:
-                    start = int(model.idx_vs[joint])
-                    self._dof_support[k, start : start + int(model.nvs[joint])] = 1.0
-        self._dof_support.flags.writeable = False
+        self._dof_support = link_dof_support(robot)
         self._fixed_axes: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._observed_axes: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._jacobians: dict[int, np.ndarray] = {}  # per update
@@ -374,8 +384,20 @@ class ControlState:
 
         The frame's LOCAL_WORLD_ALIGNED Jacobian shifted to the point: J_lin − [r]× J_ang with
         r = point − frame origin.
+
+        Raises:
+            InvalidParameterError: ``point_world`` is not three finite numbers.
         """
-        return contact_jacobian_world(self.model, self._data, frame, point_world)
+        point = np.asarray(point_world, dtype=float)
+        if point.shape != (3,) or not all(map(math.isfinite, point.tolist())):
+            raise InvalidParameterError("point_world", point.tolist(), "three finite numbers [m]")
+        J = np.array(pin.getFrameJacobian(self.model, self._data, frame, pin.LOCAL_WORLD_ALIGNED))
+        rx, ry, rz = (point - self._data.oMf[frame].translation).tolist()
+        wx, wy, wz = J[3], J[4], J[5]
+        J[0] -= ry * wz - rz * wy  # J_lin −= r × J_ang, column by column
+        J[1] -= rz * wx - rx * wz
+        J[2] -= rx * wy - ry * wx
+        return J
 
     def joint_jacobian(self, joint: int) -> np.ndarray:
         """The joint's WORLD Jacobian [v_o; ω], shape (6, nv) (once per update; 0: zeros)."""

@@ -284,29 +284,15 @@ class JointVelocityProfile:
         return int(np.asarray(self.start).size)
 
     def evaluate(self, t: float) -> Reference:
-        """(q_d [rad], q̇_d [rad/s], q̈_d [rad/s²]) at time t [s], each of shape (n_joints,)."""
-        start = np.asarray(self.start, dtype=float)
-        scalings = self._scalings  # type: ignore[attr-defined]
-        if not scalings:
-            return Reference(start.copy(), np.zeros_like(start), np.zeros_like(start))
-        # (s, ṡ, s̈) of every bump as columns, times each bump's travel, summed over the bumps
-        scaling = np.array([bump.evaluate(t) for bump in scalings]).T
-        q, dq, ddq = scaling @ self._travel  # type: ignore[attr-defined]
-        return Reference(start + q, dq, ddq)
+        """(q_d [rad], q̇_d [rad/s], q̈_d [rad/s²]) at time t [s], each of shape (n_joints,).
 
-    def evaluate_compiled(self, t: float) -> Reference:
-        """:meth:`evaluate` by one compiled call (:func:`velocity_profile_kernel`).
-
-        Equal to it to rounding (the sum over the bumps in a loop where :meth:`evaluate`
-        multiplies matrices; a test holds 1e-12). Fresh arrays, as :meth:`evaluate`.
+        One compiled call (:func:`velocity_profile_kernel`); fresh arrays. Its numpy form
+        (each bump's (s, ṡ, s̈) times its travel, as matrices) is ``tests/reference``'s.
         """
         start = np.asarray(self.start)
-        intervals, travel = self._intervals, self._travel  # type: ignore[attr-defined]
-        if not intervals.shape[0] or not isinstance(t, float) or t != t:
-            return self.evaluate(t)
         n = start.size
         q, dq, ddq = np.empty(n), np.empty(n), np.empty(n)
-        velocity_profile_kernel(t, intervals, travel, start, q, dq, ddq)
+        velocity_profile_kernel(float(t), self._intervals, self._travel, start, q, dq, ddq)  # type: ignore[attr-defined]
         return Reference(q, dq, ddq)
 
 
