@@ -11,7 +11,6 @@ from hrsm.control import (
     ObstacleAvoidance,
     SelfCollisionAvoidance,
     SelfCollisionGains,
-    contact_jacobian_world,
     link_wrench_torque,
     obstacle_magnitude,
     self_collision_magnitude,
@@ -21,6 +20,7 @@ from hrsm.errors import InvalidParameterError
 from hrsm.geometry import closest_points_of_segment_stack
 from hrsm.model import Robot
 from hrsm.model.world import Cylinder
+from tests.reference.hybrid import contact_jacobian_world
 
 
 def _link_geometry(robot: Robot, data: pin.Data, q: np.ndarray):

@@ -5,17 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hrsm.control import (
-    ContactTask,
-    ForceGains,
-    ForceLaw,
-    PositionGains,
-    Reference,
-    SegmentedImpedance,
-    SegmentHybridLaw,
-    constraint_projector,
-)
+from hrsm.control import ForceGains, PositionGains, Reference
 from hrsm.errors import InvalidParameterError
+from tests.reference.hybrid import ContactTask, ForceLaw, SegmentHybridLaw
+from tests.reference.impedance import SegmentedImpedance
+from tests.reference.projection import constraint_projector
 
 
 def _spring_run(gains: ForceGains, desired: float, duration: float) -> tuple[np.ndarray, float]:

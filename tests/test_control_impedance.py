@@ -5,14 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hrsm.control import (
-    JointAdmittance,
-    Reference,
-    SegmentedImpedance,
-    constraint_projector,
-    contact_wrench,
-)
+from hrsm.control import Reference
 from hrsm.errors import InvalidParameterError
+from tests.reference.hybrid import contact_wrench
+from tests.reference.impedance import JointAdmittance, SegmentedImpedance
+from tests.reference.projection import constraint_projector
 
 
 def _spd(rng: np.random.Generator, n: int, scale: float = 1.0) -> np.ndarray:

@@ -10,8 +10,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from hrsm.control import contact_jacobian_world
 from hrsm.model import Robot
+from tests.reference.hybrid import contact_jacobian_world
 
 EPSILON = 1e-6
 

@@ -9,13 +9,13 @@ import pytest
 from hrsm.control import (
     ObjectPositionControl,
     ObjectStabilisationGains,
-    constraint_projector,
     estimate_object_position,
     joint_rates_from_twist,
     stabilising_force,
     virtual_end_effector,
 )
 from hrsm.errors import InvalidParameterError
+from tests.reference.projection import constraint_projector
 
 
 def test_stabilising_force_points_along_the_error() -> None:

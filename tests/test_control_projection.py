@@ -9,20 +9,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hrsm.control import (
-    axis_projectors,
-    constraint_projector,
-    damped_spd_inverse,
-    dynamically_consistent_pinv,
-    null_space_projector,
-)
+from hrsm.control.mass import MassSolver
 from hrsm.control.projection import (
-    MassSolver,
     apply_axis_projectors,
     apply_constraint_projector,
+    damped_spd_inverse,
+    dynamically_consistent_pinv,
 )
 from hrsm.errors import InvalidParameterError
 from hrsm.model import Robot
+from tests.reference.projection import axis_projectors, constraint_projector, null_space_projector
 
 
 def _spd(rng: np.random.Generator, n: int) -> np.ndarray:

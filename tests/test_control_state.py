@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 from hrsm.control import link_wrench_torque
-from hrsm.control.projection import MassSolver
+from hrsm.control.mass import MassSolver
 from hrsm.control.state import ControlState
 from hrsm.errors import InvalidParameterError, InvalidStateError
 from hrsm.model import Robot

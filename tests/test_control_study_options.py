@@ -18,7 +18,6 @@ import pytest
 
 from hrsm.contact import ContactModel
 from hrsm.control import PaperController
-from hrsm.control.hybrid import ForceLaw, contact_jacobian_world, contact_wrench
 from hrsm.geometry import closest_points_of_segment_pair
 from hrsm.model import Robot
 from hrsm.model.world import World
@@ -27,6 +26,7 @@ from hrsm.scenarios.loader import packaged_scenario_path
 from hrsm.scenarios.schema import ScenarioFile
 from hrsm.sim import ForceSensorConfig, SimulationConfig, SimulationDiverged, Simulator
 from hrsm.sweep import apply_overrides
+from tests.reference.hybrid import ForceLaw, contact_jacobian_world, contact_wrench
 from tests.test_control_paper_controller import _measurement, _scenario1_config
 
 

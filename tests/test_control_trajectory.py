@@ -133,8 +133,9 @@ def test_velocity_profile_is_the_sum_of_its_bumps(rng: np.random.Generator) -> N
 
 
 def test_compiled_velocity_profile_equals_evaluate() -> None:
-    """:meth:`JointVelocityProfile.evaluate_compiled` holds :meth:`evaluate` to 1e-12."""
+    """:meth:`JointVelocityProfile.evaluate` (compiled) holds its numpy form to 1e-12."""
     from hrsm.control.trajectory import JointVelocityProfile, VelocityBump
+    from tests.reference.trajectory import velocity_profile
 
     rng = np.random.default_rng(31)
     start = rng.uniform(-1.0, 1.0, 24)
@@ -147,9 +148,9 @@ def test_compiled_velocity_profile_equals_evaluate() -> None:
     profile = JointVelocityProfile(start, bumps)
     times = [0.0, 0.5, 0.5 + 1e-12, 1.0, 3.0, 4.99, 5.0, 7.7, 9.0, 15.0, 28.0, 40.0]
     for t in times + rng.uniform(0.0, 30.0, 40).tolist():
-        got, expected = profile.evaluate_compiled(float(t)), profile.evaluate(t)
+        got, expected = profile.evaluate(float(t)), velocity_profile(profile, t)
         for a, b in zip(got, expected, strict=True):
             assert a.shape == b.shape
             assert np.max(np.abs(a - b)) <= 1e-12 * max(1.0, float(np.max(np.abs(b))))
     empty = JointVelocityProfile(start)
-    np.testing.assert_array_equal(empty.evaluate_compiled(2.0).position, start)
+    np.testing.assert_array_equal(empty.evaluate(2.0).position, start)

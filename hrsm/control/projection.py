@@ -14,13 +14,12 @@ The dynamically consistent pseudo-inverse (eq. 37) is J^# = M⁻¹ Jᵀ (J M⁻�
 torque null-space projector I − Jᵀ (J^#)ᵀ is P with A = J.
 
 Numerics: M is never inverted. M⁻¹Aᵀ comes from a Cholesky factorisation M = L Lᵀ, as
-L⁻ᵀ (L⁻¹ Aᵀ) with the inverse of the triangular factor (an LU solve falls back when M is not
-numerically SPD). Every function taking M also takes a :class:`MassSolver`, which keeps L⁻¹: a
-controller factorises M once per control period and shares it among all its projectors and
-pseudo-inverses, each solve then being two small matrix products. Given a MassSolver,
-:func:`apply_constraint_projector` and :func:`apply_axis_projectors` run compiled
-(:mod:`hrsm.control.projection_kernel`, L⁻¹ too); a plain matrix takes the array forms (the
-tests' reference).
+L⁻ᵀ (L⁻¹ Aᵀ) with the inverse of the triangular factor. Every function taking M also takes a
+:class:`~hrsm.control.mass.MassSolver`, which keeps L⁻¹: a controller factorises M once per
+control period and shares it among all its projectors and pseudo-inverses.
+:func:`apply_constraint_projector` and :func:`apply_axis_projectors` are the compiled calls of
+:mod:`hrsm.control.projection_kernel` (their numpy forms, with P formed, are in
+``tests/reference/projection.py``).
 
 The small k×k matrix S = A M⁻¹ Aᵀ is inverted through its eigen-decomposition with
 **variable damping** (Nakamura & Hanafusa 1986): with λ_min, λ_max the extreme eigenvalues
@@ -38,12 +37,10 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from hrsm.control.projection_kernel import (
-    axis_projection_kernel,
-    constraint_projection_kernel,
-    lower_inverse_kernel,
-)
-from hrsm.errors import InvalidParameterError
+from hrsm.control.mass import MassSolver
+from hrsm.control.projection_kernel import axis_projection_kernel, constraint_projection_kernel
+from hrsm.errors import InvalidParameterError, InvalidStateError
+from hrsm.primitives import TINY, damped_inverse_scalar
 from hrsm.validation import all_finite
 
 __all__ = [
@@ -51,26 +48,12 @@ __all__ = [
     "MassSolver",
     "apply_axis_projectors",
     "apply_constraint_projector",
-    "axis_projectors",
-    "constraint_projector",
     "damped_spd_inverse",
     "dynamically_consistent_pinv",
-    "null_space_projector",
 ]
 
 #: Relative eigenvalue of A M⁻¹ Aᵀ below which damping starts (see the module docstring).
 DEFAULT_DAMPING_THRESHOLD = 1e-6
-
-_TINY = float(np.finfo(float).tiny)
-
-
-def _mass_matrix(M: npt.ArrayLike) -> np.ndarray:
-    M = np.asarray(M, dtype=float)
-    if M.ndim != 2 or M.shape[0] != M.shape[1] or M.shape[0] == 0:
-        raise InvalidParameterError("M", M.shape, "a square (n, n) mass matrix")
-    if not all_finite(M):
-        raise InvalidParameterError("M", "non-finite entries", "a finite SPD matrix")
-    return M
 
 
 def _rows(name: str, A: npt.ArrayLike, n: int) -> np.ndarray:
@@ -84,63 +67,15 @@ def _rows(name: str, A: npt.ArrayLike, n: int) -> np.ndarray:
     return A
 
 
-class MassSolver:
-    """M⁻¹ B for one mass matrix, factorised once (Cholesky; LU if not numerically SPD).
-
-    The factorisation M = L Lᵀ and L⁻¹ are computed at the first :meth:`solve`; every solve is
-    then M⁻¹ B = L⁻ᵀ (L⁻¹ B). The projectors and pseudo-inverses of one control period share
-    it: pass the solver wherever a function of this module takes ``M``.
-
-    Args:
-        M: Mass matrix, SPD, shape (n, n) [kg m²] (validated: square and finite).
-    """
-
-    def __init__(self, M: npt.ArrayLike) -> None:
-        self.matrix = _mass_matrix(M)
-        self._lower_inverse: np.ndarray | None = None  # L⁻¹
-        self._spd = True
-
-    @property
-    def size(self) -> int:
-        """n, the size of M."""
-        return int(self.matrix.shape[0])
-
-    @property
-    def lower_inverse(self) -> np.ndarray | None:
-        """L⁻¹ of M = L Lᵀ (at the first call; L⁻¹ compiled), or None if M is not SPD."""
-        if self._lower_inverse is None and self._spd:
-            try:
-                L = np.linalg.cholesky(self.matrix)
-            except np.linalg.LinAlgError:
-                self._spd = False
-            else:
-                self._lower_inverse = np.empty_like(L)
-                lower_inverse_kernel(L, self._lower_inverse)
-        return self._lower_inverse
-
-    def solve(self, B: npt.ArrayLike) -> np.ndarray:
-        """M⁻¹ B, B of shape (n,) or (n, m)."""
-        L_inv = self.lower_inverse
-        if L_inv is None:
-            return np.linalg.solve(self.matrix, B)
-        return L_inv.T @ (L_inv @ np.asarray(B, dtype=float))
-
-
 def _solver(M: npt.ArrayLike | MassSolver) -> MassSolver:
     return M if isinstance(M, MassSolver) else MassSolver(M)
 
 
-def _damped_inverse_scalar(value: float, damping_threshold: float) -> float:
-    """:func:`damped_spd_inverse` of the 1×1 matrix [value] (its eigenvalue is value)."""
-    eigenvalue = max(0.5 * (value + value), 0.0)
-    if eigenvalue <= _TINY:
-        return 0.0
-    epsilon = damping_threshold * eigenvalue
-    if eigenvalue < epsilon:
-        rho2 = epsilon**2 * (1.0 - (eigenvalue / epsilon) ** 2)
-        if rho2 != 0.0:
-            return eigenvalue / (eigenvalue**2 + rho2)
-    return 1.0 / eigenvalue
+def _lower_inverse(solver: MassSolver) -> np.ndarray:
+    L_inv = solver.lower_inverse
+    if L_inv is None:
+        raise InvalidStateError("M", "not numerically positive definite", "an SPD mass matrix")
+    return L_inv
 
 
 def damped_spd_inverse(
@@ -161,11 +96,11 @@ def damped_spd_inverse(
     if not damping_threshold > 0.0:
         raise InvalidParameterError("damping_threshold", damping_threshold, "a number > 0")
     if S.shape == (1, 1):  # one constraint: the same arithmetic on the single eigenvalue
-        return np.array([[_damped_inverse_scalar(float(S[0, 0]), damping_threshold)]])
+        return np.array([[damped_inverse_scalar(float(S[0, 0]), damping_threshold)]])
     eigenvalues, U = np.linalg.eigh(0.5 * (S + S.T))
     eigenvalues = eigenvalues.clip(0.0, None)
     largest = float(eigenvalues[-1]) if eigenvalues.size else 0.0
-    if largest <= _TINY:
+    if largest <= TINY:
         return np.zeros_like(S)
     epsilon = damping_threshold * largest
     smallest = float(eigenvalues[0])
@@ -175,16 +110,6 @@ def damped_spd_inverse(
     else:
         inverse_eigenvalues = eigenvalues / (eigenvalues**2 + rho2)
     return (U * inverse_eigenvalues) @ U.T
-
-
-def _constraint_terms(
-    M: npt.ArrayLike | MassSolver, A: npt.ArrayLike, name: str, damping_threshold: float
-) -> tuple[MassSolver, np.ndarray, np.ndarray, np.ndarray]:
-    """(solver, A (k, n), M⁻¹Aᵀ (n, k), (A M⁻¹ Aᵀ)⁺ (k, k)) of a constraint or task matrix."""
-    solver = _solver(M)
-    A = _rows(name, A, solver.size)
-    Minv_At = solver.solve(A.T)
-    return solver, A, Minv_At, damped_spd_inverse(A @ Minv_At, damping_threshold)
 
 
 def dynamically_consistent_pinv(
@@ -202,29 +127,10 @@ def dynamically_consistent_pinv(
     Returns:
         J^#, shape (n, m). J J^# = I for a full-row-rank J.
     """
-    _, _, Minv_Jt, S_inv = _constraint_terms(M, J, "J", damping_threshold)
-    return Minv_Jt @ S_inv
-
-
-def constraint_projector(
-    M: npt.ArrayLike | MassSolver,
-    A: npt.ArrayLike,
-    damping_threshold: float = DEFAULT_DAMPING_THRESHOLD,
-) -> np.ndarray:
-    """P = I − Aᵀ (A M⁻¹ Aᵀ)⁻¹ A M⁻¹, eqs. (22) and (32).
-
-    Args:
-        M: Mass matrix, SPD, shape (n, n) [kg m²], or its :class:`MassSolver`.
-        A: Pfaffian constraint matrix, shape (k, n) (or (n,) for one constraint). For a point
-            contact with normal n̂ on link k: A = n̂ᵀ J_k.
-        damping_threshold: See :func:`damped_spd_inverse`.
-
-    Returns:
-        P, shape (n, n): the projector onto the motion subspace (rank n − k); I − P onto the
-        constraint-force subspace.
-    """
-    solver, A, Minv_At, S_inv = _constraint_terms(M, A, "A", damping_threshold)
-    return np.eye(solver.size) - A.T @ S_inv @ Minv_At.T
+    solver = _solver(M)
+    J = _rows("J", J, solver.size)
+    Minv_Jt = solver.solve(J.T)
+    return Minv_Jt @ damped_spd_inverse(J @ Minv_Jt, damping_threshold)
 
 
 def apply_constraint_projector(
@@ -233,7 +139,10 @@ def apply_constraint_projector(
     tau: npt.ArrayLike,
     damping_threshold: float = DEFAULT_DAMPING_THRESHOLD,
 ) -> np.ndarray:
-    """P τ = τ − Aᵀ (A M⁻¹ Aᵀ)⁻¹ (M⁻¹Aᵀ)ᵀ τ without forming P (:func:`constraint_projector`).
+    """P τ = τ − Aᵀ (A M⁻¹ Aᵀ)⁺ (M⁻¹Aᵀ)ᵀ τ, P = I − Aᵀ (A M⁻¹ Aᵀ)⁻¹ A M⁻¹ (eqs. 22, 32).
+
+    With A = J_aug this is the dynamically consistent torque null-space projector
+    N = I − Jᵀ (J^#)ᵀ applied to τ (eq. 61): J M⁻¹ N τ = 0 (Khatib 1987).
 
     Args:
         M: Mass matrix, SPD, shape (n, n), or its :class:`MassSolver`.
@@ -243,82 +152,23 @@ def apply_constraint_projector(
 
     Returns:
         P τ [N m], shape (n,).
+
+    Raises:
+        InvalidStateError: M not numerically SPD, or A M⁻¹ Aᵀ not finite.
     """
-    if isinstance(M, MassSolver) and M.lower_inverse is not None:  # compiled
-        rows = _rows("A", A, M.size)
-        torque = np.asarray(tau, dtype=float)
-        if torque.shape != (M.size,) or not damping_threshold > 0.0:
-            raise InvalidParameterError(
-                "tau/damping_threshold", (torque.shape, damping_threshold), f"({M.size},), > 0"
-            )
-        out = np.empty(M.size)
-        if constraint_projection_kernel(M.lower_inverse, rows, torque, damping_threshold, out):
-            return out
-    _, A, Minv_At, S_inv = _constraint_terms(M, A, "A", damping_threshold)
-    tau = np.asarray(tau, dtype=float)
-    return tau - A.T @ (S_inv @ (Minv_At.T @ tau))
-
-
-def null_space_projector(
-    M: npt.ArrayLike | MassSolver,
-    J: npt.ArrayLike,
-    damping_threshold: float = DEFAULT_DAMPING_THRESHOLD,
-) -> np.ndarray:
-    """The dynamically consistent torque null-space projector N = I − Jᵀ (J^#)ᵀ.
-
-    A torque ``N τ`` produces no task acceleration: J M⁻¹ N τ = 0 (Khatib 1987). It equals
-    :func:`constraint_projector` with A = J, and is the transpose of the velocity projector
-    I − J^# J that eq. (61) writes (:func:`apply_constraint_projector` applies it to one
-    torque without forming it).
-
-    Args:
-        M: Mass matrix, SPD, shape (n, n), or its :class:`MassSolver`.
-        J: Stacked primary-task Jacobian J_aug, shape (m, n).
-        damping_threshold: See :func:`damped_spd_inverse`.
-
-    Returns:
-        N, shape (n, n).
-    """
-    return constraint_projector(M, J, damping_threshold)
-
-
-def _axis_terms(
-    M: npt.ArrayLike | MassSolver, J_linear: npt.ArrayLike
-) -> tuple[MassSolver, np.ndarray, np.ndarray]:
     solver = _solver(M)
-    J_linear = _rows("J_linear", J_linear, solver.size)
-    if J_linear.shape[0] != 3:
-        raise InvalidParameterError("J_linear", J_linear.shape, f"shape (3, {solver.size})")
-    return solver, J_linear, solver.solve(J_linear.T)
-
-
-def axis_projectors(
-    M: npt.ArrayLike | MassSolver,
-    J_linear: npt.ArrayLike,
-    damping_threshold: float = DEFAULT_DAMPING_THRESHOLD,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per-axis projections P_x, P_y, P_z of eqs. (52)-(54).
-
-    The Pfaffian constraint of axis a is the a-th row of the linear Jacobian of C_j,
-    A_a = e_aᵀ J (1×n): P_a removes from a torque the part that accelerates C_j along a.
-
-    Args:
-        M: Mass matrix, SPD, shape (n, n), or its :class:`MassSolver`.
-        J_linear: World-frame linear Jacobian of the point C_j, shape (3, n).
-        damping_threshold: See :func:`damped_spd_inverse`.
-
-    Returns:
-        (P_x, P_y, P_z), each of shape (n, n).
-    """
-    solver, J_linear, Minv_Jt = _axis_terms(M, J_linear)
-    identity = np.eye(solver.size)
-    projectors = []
-    for axis in range(3):
-        row = J_linear[axis : axis + 1]
-        column = Minv_Jt[:, axis : axis + 1]
-        S = row @ column
-        projectors.append(identity - row.T @ damped_spd_inverse(S, damping_threshold) @ column.T)
-    return projectors[0], projectors[1], projectors[2]
+    rows = _rows("A", A, solver.size)
+    torque = np.asarray(tau, dtype=float)
+    if torque.shape != (solver.size,) or not damping_threshold > 0.0:
+        raise InvalidParameterError(
+            "tau/damping_threshold", (torque.shape, damping_threshold), f"({solver.size},), > 0"
+        )
+    out = np.empty(solver.size)
+    if not constraint_projection_kernel(
+        _lower_inverse(solver), rows, torque, damping_threshold, out
+    ):
+        raise InvalidStateError("A M⁻¹ Aᵀ", "non-finite entries", "finite values")
+    return out
 
 
 def apply_axis_projectors(
@@ -327,7 +177,10 @@ def apply_axis_projectors(
     axis_torques: npt.ArrayLike,
     damping_threshold: float = DEFAULT_DAMPING_THRESHOLD,
 ) -> np.ndarray:
-    """P_a τ_a for a = x, y, z (:func:`axis_projectors`) without forming the P_a.
+    """P_a τ_a for a = x, y, z, the per-axis projections of eqs. (52)-(54).
+
+    The Pfaffian constraint of axis a is the a-th row of the linear Jacobian of C_j,
+    A_a = e_aᵀ J (1×n): P_a removes from a torque the part that accelerates C_j along a.
 
     Args:
         M: Mass matrix, SPD, shape (n, n), or its :class:`MassSolver`.
@@ -337,26 +190,20 @@ def apply_axis_projectors(
 
     Returns:
         The columns P_a τ_a [N m], shape (n, 3).
+
+    Raises:
+        InvalidStateError: M not numerically SPD, or A_a M⁻¹ A_aᵀ not finite.
     """
-    if isinstance(M, MassSolver) and M.lower_inverse is not None:  # compiled
-        J = _rows("J_linear", J_linear, M.size)
-        torques = np.asarray(axis_torques, dtype=float)
-        if J.shape[0] != 3 or torques.shape != (M.size, 3) or not damping_threshold > 0.0:
-            raise InvalidParameterError(
-                "J_linear/axis_torques/damping_threshold",
-                (J.shape, torques.shape, damping_threshold),
-                f"(3, {M.size}), ({M.size}, 3), > 0",
-            )
-        out = np.empty((M.size, 3))
-        if axis_projection_kernel(M.lower_inverse, J, torques, damping_threshold, out):
-            return out
-    solver, J_linear, Minv_Jt = _axis_terms(M, J_linear)
+    solver = _solver(M)
+    J = _rows("J_linear", J_linear, solver.size)
     torques = np.asarray(axis_torques, dtype=float)
-    if torques.shape != (solver.size, 3):
-        raise InvalidParameterError("axis_torques", torques.shape, f"shape ({solver.size}, 3)")
-    if not damping_threshold > 0.0:
-        raise InvalidParameterError("damping_threshold", damping_threshold, "a number > 0")
-    S = np.diagonal(J_linear @ Minv_Jt).tolist()  # A_a M⁻¹ A_aᵀ per axis
-    S_inv = np.array([_damped_inverse_scalar(x, damping_threshold) for x in S])
-    along = S_inv * np.diagonal(Minv_Jt.T @ torques)  # (A M⁻¹Aᵀ)⁻¹ (M⁻¹A_aᵀ)ᵀ τ_a
-    return torques - J_linear.T * along
+    if J.shape[0] != 3 or torques.shape != (solver.size, 3) or not damping_threshold > 0.0:
+        raise InvalidParameterError(
+            "J_linear/axis_torques/damping_threshold",
+            (J.shape, torques.shape, damping_threshold),
+            f"(3, {solver.size}), ({solver.size}, 3), > 0",
+        )
+    out = np.empty((solver.size, 3))
+    if not axis_projection_kernel(_lower_inverse(solver), J, torques, damping_threshold, out):
+        raise InvalidStateError("A_a M⁻¹ A_aᵀ", "non-finite entries", "finite values")
+    return out

@@ -1,12 +1,9 @@
-"""The projections of :mod:`hrsm.control.projection` in compiled calls (eqs. 22, 32, 52-54).
+"""The projections of :mod:`hrsm.control.projection` as compiled calls (eqs. 22, 32, 52-54).
 
-:func:`lower_inverse_kernel` inverts the Cholesky factor a
-:class:`~hrsm.control.projection.MassSolver` keeps (L⁻¹ of M = L Lᵀ);
-:func:`constraint_projection_kernel` is
-:func:`~hrsm.control.projection.apply_constraint_projector` and
-:func:`axis_projection_kernel` is :func:`~hrsm.control.projection.apply_axis_projectors`,
-both from that factor, in explicit loops (the k×k eigen-decomposition by numba's LAPACK).
-The array forms stay the reference (a test holds them equal to 1e-12).
+:func:`constraint_projection_kernel` (P τ, eqs. 22, 32, 61) and :func:`axis_projection_kernel`
+(P_a τ_a, eqs. 52-54) from L⁻¹ of M = L Lᵀ (:class:`~hrsm.control.mass.MassSolver`), in
+explicit loops (the k×k eigen-decomposition by numba's LAPACK). Their numpy forms are in
+``tests/reference/projection.py`` (a test holds them equal to 1e-12).
 """
 
 from __future__ import annotations
@@ -16,48 +13,9 @@ import math
 import numpy as np
 
 from hrsm.jit import njit
+from hrsm.primitives import TINY, damped_inverse_scalar
 
-__all__ = ["axis_projection_kernel", "constraint_projection_kernel", "lower_inverse_kernel"]
-
-_TINY = float(np.finfo(float).tiny)
-
-
-@njit(cache=True)
-def lower_inverse_kernel(L: np.ndarray, out: np.ndarray) -> None:
-    """L⁻¹ of a lower-triangular L with a positive diagonal, into ``out`` (n, n).
-
-    By forward substitution of each column of I. The factor itself comes from LAPACK
-    (``numpy.linalg.cholesky``): a Cholesky in explicit loops differs from it by ~1e-13 on
-    the arm's M (condition ~3e5), enough to move M⁻¹B by 1e-9 relative.
-
-    Args:
-        L: Lower-triangular matrix, (n, n) (its strict upper triangle is not read).
-        out: Output, L⁻¹ (lower triangular), (n, n).
-    """
-    n = L.shape[0]
-    for j in range(n):  # column j of L⁻¹ solves L x = e_j
-        for i in range(j):
-            out[i, j] = 0.0
-        out[j, j] = 1.0 / L[j, j]
-        for i in range(j + 1, n):
-            total = 0.0
-            for k in range(j, i):
-                total -= L[i, k] * out[k, j]
-            out[i, j] = total / L[i, i]
-
-
-@njit(cache=True)
-def _damped_scalar(value: float, damping_threshold: float) -> float:
-    """projection._damped_inverse_scalar."""
-    eigenvalue = max(0.5 * (value + value), 0.0)
-    if eigenvalue <= _TINY:
-        return 0.0
-    epsilon = damping_threshold * eigenvalue
-    if eigenvalue < epsilon:
-        rho2 = epsilon**2 * (1.0 - (eigenvalue / epsilon) ** 2)
-        if rho2 != 0.0:
-            return eigenvalue / (eigenvalue**2 + rho2)
-    return 1.0 / eigenvalue
+__all__ = ["axis_projection_kernel", "constraint_projection_kernel"]
 
 
 @njit(cache=True)
@@ -109,14 +67,14 @@ def constraint_projection_kernel(
                 return False
     S_inv = np.zeros((m, m))
     if m == 1:
-        S_inv[0, 0] = _damped_scalar(S[0, 0], damping_threshold)
+        S_inv[0, 0] = damped_inverse_scalar(S[0, 0], damping_threshold)
     elif m > 1:
         symmetric = 0.5 * (S + S.T)
         eigenvalues, U = np.linalg.eigh(symmetric)
         for r in range(m):
             eigenvalues[r] = max(eigenvalues[r], 0.0)
         largest = eigenvalues[m - 1]
-        if largest > _TINY:
+        if largest > TINY:
             epsilon = damping_threshold * largest
             smallest = eigenvalues[0]
             rho2 = epsilon**2 * (1.0 - (smallest / epsilon) ** 2) if smallest < epsilon else 0.0
@@ -179,7 +137,7 @@ def axis_projection_kernel(
             along += X[i, a] * torques[i, a]
         if not math.isfinite(S):
             return False
-        along = _damped_scalar(S, damping_threshold) * along
+        along = damped_inverse_scalar(S, damping_threshold) * along
         for i in range(n):
             out[i, a] = torques[i, a] - J_linear[a, i] * along
     return True

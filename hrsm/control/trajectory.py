@@ -273,7 +273,6 @@ class JointVelocityProfile:
             scaling = QuinticTimeScaling(bump.t0, bump.t1)
             travel[row, indices] = rates * scaling.duration / QUINTIC_PEAK_RATE
             scalings.append(scaling)
-        object.__setattr__(self, "_scalings", tuple(scalings))
         object.__setattr__(self, "_travel", travel)
         intervals = np.array([[b.t0, b.t1] for b in scalings], dtype=float).reshape(-1, 2)
         object.__setattr__(self, "_intervals", intervals)
@@ -292,7 +291,8 @@ class JointVelocityProfile:
         start = np.asarray(self.start)
         n = start.size
         q, dq, ddq = np.empty(n), np.empty(n), np.empty(n)
-        velocity_profile_kernel(float(t), self._intervals, self._travel, start, q, dq, ddq)  # type: ignore[attr-defined]
+        intervals, travel = self._intervals, self._travel  # type: ignore[attr-defined]
+        velocity_profile_kernel(float(t), intervals, travel, start, q, dq, ddq)
         return Reference(q, dq, ddq)
 
 

@@ -1,4 +1,11 @@
-"""Segmented hybrid motion/force control of one segment, eqs. (26)-(34).
+"""The numpy forms of the segments' hybrid law, eqs. (22)-(34): the kernels' reference.
+
+:func:`segment_command_step`, :func:`contact_geometry_step`, :func:`skin_torque_step` and
+:func:`segment_step` take the arguments of :mod:`hrsm.control.hybrid`'s kernels (the law's
+``SegmentParams`` and ``SegmentWork`` NamedTuples) and compute the same by matrices, P formed.
+:class:`SegmentHybridLaw` (with :class:`ForceLaw` and
+:class:`~tests.reference.impedance.SegmentedImpedance`) is the law as objects, as the
+tests of its behaviour use it.
 
 For a segment of n joints with mass matrix M̂ (its block of the arm's M), a contact on one of
 its links with unit push direction n̂ (world frame, from the link towards the target), contact
@@ -33,11 +40,14 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+from hrsm.control import hybrid as kernels
 from hrsm.control.gains import ForceGains, PositionGains
-from hrsm.control.impedance import SegmentedImpedance
-from hrsm.control.projection import DEFAULT_DAMPING_THRESHOLD, MassSolver, constraint_projector
+from hrsm.control.projection import DEFAULT_DAMPING_THRESHOLD
 from hrsm.control.trajectory import Reference
 from hrsm.errors import InvalidParameterError
+from hrsm.geometry import closest_points_of_segment_pair
+from tests.reference.impedance import SegmentedImpedance
+from tests.reference.projection import MassSolver, constraint_projector
 
 __all__ = [
     "ContactTask",
@@ -45,9 +55,13 @@ __all__ = [
     "ForceOutput",
     "HybridOutput",
     "SegmentHybridLaw",
+    "contact_geometry_step",
     "contact_jacobian_world",
     "contact_wrench",
     "position_torque",
+    "segment_command_step",
+    "segment_step",
+    "skin_torque_step",
 ]
 
 
@@ -473,3 +487,134 @@ class SegmentHybridLaw:
         else:
             torque = P @ tau_position + (identity - P) @ tau_force
         return HybridOutput(torque, tau_position, tau_force, P, used, force_output)
+
+
+# --------------------------------------------------------------------------------------------
+# the kernels' references: same arguments (the law's NamedTuples), numpy arithmetic
+# --------------------------------------------------------------------------------------------
+def _used_reference(params, work, joints: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(q_ref, q̇_ref, q̈_ref) of the segment: planned, or corrected once latched (eq. 34)."""
+    at = params.at
+    position, rate, acceleration = (joints[row, at].copy() for row in range(3))
+    if work.flags[kernels.LATCHED] and params.impedance:
+        where = params.impedance_at
+        rate[where] += work.dq_rate
+        acceleration[where] += work.dq_acceleration
+        if params.corrected_position:
+            position[where] += work.dq
+    return position, rate, acceleration
+
+
+def _acceleration(params, work, joints: np.ndarray) -> np.ndarray:
+    position, rate, acceleration = _used_reference(params, work, joints)
+    at = params.at
+    return (
+        acceleration + params.kp * (position - joints[3, at]) + params.kd * (rate - joints[4, at])
+    )
+
+
+def segment_command_step(params, work, joints: np.ndarray, command: np.ndarray) -> None:
+    """:func:`hrsm.control.hybrid.segment_command_step`: q̈_cmd of eq. (31) at ``at``."""
+    command[params.at] = _acceleration(params, work, joints)
+
+
+def push_direction(link_start, link_end, axis_start, axis_end, fallback):
+    """(n̂, point on the link's axis) towards a target's axis (numpy, 3-vectors)."""
+    p_link, p_axis = closest_points_of_segment_pair(link_start, link_end, axis_start, axis_end)
+    offset = p_axis - p_link
+    distance = float(np.sqrt(offset @ offset))
+    if distance > 1e-9:
+        return offset / distance, p_link
+    if np.sqrt(fallback @ fallback) > 0.5:
+        return np.array(fallback, dtype=float), p_link
+    axis = np.asarray(axis_end) - np.asarray(axis_start)
+    direction = np.cross(axis, [1.0, 0.0, 0.0])
+    if np.linalg.norm(direction) < 1e-9 * np.linalg.norm(axis):
+        direction = np.cross(axis, [0.0, 1.0, 0.0])
+    return direction / np.linalg.norm(direction), p_link
+
+
+def point_jacobian(jacobian: np.ndarray, support: np.ndarray, point: np.ndarray) -> np.ndarray:
+    """J_p = [J_lin − [p]× J_ang; J_ang] on the degrees of freedom in ``support``, (6, nv)."""
+    J = np.where(support != 0.0, jacobian, 0.0)
+    linear = J[:3] - np.cross(point, J[3:].T).T  # v_o + ω × p = v_o − p × ω
+    return np.vstack((linear, J[3:]))
+
+
+def contact_geometry_step(params, work, link_start, link_end, axis_start, axis_end, jacobian, v):
+    """:func:`hrsm.control.hybrid.contact_geometry_step` by the frame-point Jacobian."""
+    direction, p_link = push_direction(link_start, link_end, axis_start, axis_end, work.normal)
+    point = p_link + params.link_radius * direction
+    J = point_jacobian(jacobian, params.dof_support, point)
+    work.normal[:] = direction
+    work.point[:] = point
+    work.velocity[:] = J @ v
+    work.row[:] = direction @ J[:3, params.joint_v]
+    work.jacobian[:] = J[:, params.joint_v[params.at]]
+
+
+def skin_torque_step(params, work, starts, ends, axis_start, axis_end, jacobian, readings):
+    """:func:`hrsm.control.hybrid.skin_torque_step`: Σ_k f_k n̂_kᵀ J_lin,k(p_c,k)."""
+    columns = params.joint_v[params.at]
+    work.external_torque[:] = 0.0
+    for m, link in enumerate(params.skin_links):
+        if readings[m] == 0.0:
+            continue
+        direction, p_link = push_direction(
+            starts[link], ends[link], axis_start, axis_end, np.zeros(3)
+        )
+        point = p_link + params.link_radius * direction
+        J = point_jacobian(jacobian, params.skin_support[m], point)
+        work.external_torque[:] += readings[m] * (direction @ J[:3, columns])
+
+
+def segment_step(params, work, M, h, joints, command, out) -> int:
+    """:func:`hrsm.control.hybrid.segment_step` by :func:`constraint_projector` and matrices."""
+    at, others = params.at, params.others
+    n = at.size
+    M_block = M[np.ix_(at, at)]
+    flags, (desired, measured, dt, bound) = work.flags, work.force_input.tolist()
+    identity = np.eye(n)
+    P = identity
+    tau_force = np.zeros(n)
+    if flags[kernels.ACTIVE]:
+        if not (math.isfinite(desired - measured) and math.isfinite(dt)):
+            return kernels.STEP_NON_FINITE_FORCE
+        if flags[kernels.BOUNDED] and not math.isfinite(bound):
+            return kernels.STEP_NON_FINITE_FORCE
+        try:
+            np.linalg.cholesky(M_block)
+        except np.linalg.LinAlgError:
+            return kernels.STEP_NOT_SPD
+        J, direction = work.jacobian, work.normal
+        A = direction @ J[:3]
+        if not np.all(np.isfinite(A)):
+            return kernels.STEP_NON_FINITE
+        P = constraint_projector(M_block, A, params.damping_threshold)
+        kp, ki, limit = params.force_gains
+        error = desired - measured
+        candidate = min(max(work.integral[0] + error * dt, -limit), limit)
+        magnitude = desired + kp * error + ki * candidate
+        if flags[kernels.BOUNDED] and magnitude >= bound:
+            magnitude = bound
+        else:
+            work.integral[0] = candidate
+        wrench = contact_wrench(direction, magnitude) - params.force_damping * work.velocity
+        tau_force = J.T @ wrench
+        if params.impedance:
+            tau_d = desired * A
+            tau_ext = work.external_torque if flags[kernels.EXTERNAL] else measured * A
+            rhs = (tau_d - P @ tau_d - tau_ext)[params.impedance_at]
+            work.rhs[:] = rhs
+            if flags[kernels.LATCHED]:
+                force = rhs - params.impedance_damping @ work.dq_rate
+                work.dq_acceleration[:] = force / params.impedance_inertia
+                work.dq_rate[:] = work.dq_rate + dt * work.dq_acceleration
+                work.dq[:] = work.dq + dt * work.dq_rate
+    tau_position = M_block @ _acceleration(params, work, joints)
+    if params.bias_compensation:
+        tau_position = tau_position + h[at]
+    if others.size:
+        tau_position = tau_position + M[np.ix_(at, others)] @ command[others]
+    out[at] += P @ tau_position + (identity - P) @ tau_force
+    return kernels.STEP_OK

@@ -1,4 +1,8 @@
-"""Constraint projections and the dynamically consistent pseudo-inverse (eqs. 22, 32, 37, 52-54).
+"""The numpy forms of the projections (eqs. 22, 32, 37, 52-54): the kernels' reference.
+
+P formed explicitly; :func:`apply_constraint_projector` and :func:`apply_axis_projectors` are
+the references of :mod:`hrsm.control.projection_kernel` (same arguments as
+:mod:`hrsm.control.projection`'s). The rest of this docstring is the math.
 
 For a Pfaffian constraint A q̇ = 0 (A of shape (k, n)) and a mass matrix M (n, n, SPD):
 
@@ -13,14 +17,8 @@ exact identities, for any SPD M and any A of full row rank, are
 The dynamically consistent pseudo-inverse (eq. 37) is J^# = M⁻¹ Jᵀ (J M⁻¹ Jᵀ)⁻¹, and its
 torque null-space projector I − Jᵀ (J^#)ᵀ is P with A = J.
 
-Numerics: M is never inverted. M⁻¹Aᵀ comes from a Cholesky factorisation M = L Lᵀ, as
-L⁻ᵀ (L⁻¹ Aᵀ) with the inverse of the triangular factor (an LU solve falls back when M is not
-numerically SPD). Every function taking M also takes a :class:`MassSolver`, which keeps L⁻¹: a
-controller factorises M once per control period and shares it among all its projectors and
-pseudo-inverses, each solve then being two small matrix products. Given a MassSolver,
-:func:`apply_constraint_projector` and :func:`apply_axis_projectors` run compiled
-(:mod:`hrsm.control.projection_kernel`, L⁻¹ too); a plain matrix takes the array forms (the
-tests' reference).
+Numerics: M is never inverted: M⁻¹Aᵀ by :meth:`MassSolver.solve` (L⁻ᵀ (L⁻¹ Aᵀ), LU if M
+is not numerically SPD).
 
 The small k×k matrix S = A M⁻¹ Aᵀ is inverted through its eigen-decomposition with
 **variable damping** (Nakamura & Hanafusa 1986): with λ_min, λ_max the extreme eigenvalues
@@ -38,13 +36,9 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from hrsm.control.projection_kernel import (
-    axis_projection_kernel,
-    constraint_projection_kernel,
-    lower_inverse_kernel,
-)
+from hrsm.control.mass import MassSolver
+from hrsm.control.projection import DEFAULT_DAMPING_THRESHOLD
 from hrsm.errors import InvalidParameterError
-from hrsm.validation import all_finite
 
 __all__ = [
     "DEFAULT_DAMPING_THRESHOLD",
@@ -58,19 +52,7 @@ __all__ = [
     "null_space_projector",
 ]
 
-#: Relative eigenvalue of A M⁻¹ Aᵀ below which damping starts (see the module docstring).
-DEFAULT_DAMPING_THRESHOLD = 1e-6
-
 _TINY = float(np.finfo(float).tiny)
-
-
-def _mass_matrix(M: npt.ArrayLike) -> np.ndarray:
-    M = np.asarray(M, dtype=float)
-    if M.ndim != 2 or M.shape[0] != M.shape[1] or M.shape[0] == 0:
-        raise InvalidParameterError("M", M.shape, "a square (n, n) mass matrix")
-    if not all_finite(M):
-        raise InvalidParameterError("M", "non-finite entries", "a finite SPD matrix")
-    return M
 
 
 def _rows(name: str, A: npt.ArrayLike, n: int) -> np.ndarray:
@@ -79,51 +61,9 @@ def _rows(name: str, A: npt.ArrayLike, n: int) -> np.ndarray:
         A = A[np.newaxis, :]
     if A.ndim != 2 or A.shape[1] != n:
         raise InvalidParameterError(name, A.shape, f"shape (k, {n}) to match M ({n}x{n})")
-    if not all_finite(A):
+    if not np.all(np.isfinite(A)):
         raise InvalidParameterError(name, "non-finite entries", "finite values")
     return A
-
-
-class MassSolver:
-    """M⁻¹ B for one mass matrix, factorised once (Cholesky; LU if not numerically SPD).
-
-    The factorisation M = L Lᵀ and L⁻¹ are computed at the first :meth:`solve`; every solve is
-    then M⁻¹ B = L⁻ᵀ (L⁻¹ B). The projectors and pseudo-inverses of one control period share
-    it: pass the solver wherever a function of this module takes ``M``.
-
-    Args:
-        M: Mass matrix, SPD, shape (n, n) [kg m²] (validated: square and finite).
-    """
-
-    def __init__(self, M: npt.ArrayLike) -> None:
-        self.matrix = _mass_matrix(M)
-        self._lower_inverse: np.ndarray | None = None  # L⁻¹
-        self._spd = True
-
-    @property
-    def size(self) -> int:
-        """n, the size of M."""
-        return int(self.matrix.shape[0])
-
-    @property
-    def lower_inverse(self) -> np.ndarray | None:
-        """L⁻¹ of M = L Lᵀ (at the first call; L⁻¹ compiled), or None if M is not SPD."""
-        if self._lower_inverse is None and self._spd:
-            try:
-                L = np.linalg.cholesky(self.matrix)
-            except np.linalg.LinAlgError:
-                self._spd = False
-            else:
-                self._lower_inverse = np.empty_like(L)
-                lower_inverse_kernel(L, self._lower_inverse)
-        return self._lower_inverse
-
-    def solve(self, B: npt.ArrayLike) -> np.ndarray:
-        """M⁻¹ B, B of shape (n,) or (n, m)."""
-        L_inv = self.lower_inverse
-        if L_inv is None:
-            return np.linalg.solve(self.matrix, B)
-        return L_inv.T @ (L_inv @ np.asarray(B, dtype=float))
 
 
 def _solver(M: npt.ArrayLike | MassSolver) -> MassSolver:
@@ -244,16 +184,6 @@ def apply_constraint_projector(
     Returns:
         P τ [N m], shape (n,).
     """
-    if isinstance(M, MassSolver) and M.lower_inverse is not None:  # compiled
-        rows = _rows("A", A, M.size)
-        torque = np.asarray(tau, dtype=float)
-        if torque.shape != (M.size,) or not damping_threshold > 0.0:
-            raise InvalidParameterError(
-                "tau/damping_threshold", (torque.shape, damping_threshold), f"({M.size},), > 0"
-            )
-        out = np.empty(M.size)
-        if constraint_projection_kernel(M.lower_inverse, rows, torque, damping_threshold, out):
-            return out
     _, A, Minv_At, S_inv = _constraint_terms(M, A, "A", damping_threshold)
     tau = np.asarray(tau, dtype=float)
     return tau - A.T @ (S_inv @ (Minv_At.T @ tau))
@@ -338,18 +268,6 @@ def apply_axis_projectors(
     Returns:
         The columns P_a τ_a [N m], shape (n, 3).
     """
-    if isinstance(M, MassSolver) and M.lower_inverse is not None:  # compiled
-        J = _rows("J_linear", J_linear, M.size)
-        torques = np.asarray(axis_torques, dtype=float)
-        if J.shape[0] != 3 or torques.shape != (M.size, 3) or not damping_threshold > 0.0:
-            raise InvalidParameterError(
-                "J_linear/axis_torques/damping_threshold",
-                (J.shape, torques.shape, damping_threshold),
-                f"(3, {M.size}), ({M.size}, 3), > 0",
-            )
-        out = np.empty((M.size, 3))
-        if axis_projection_kernel(M.lower_inverse, J, torques, damping_threshold, out):
-            return out
     solver, J_linear, Minv_Jt = _axis_terms(M, J_linear)
     torques = np.asarray(axis_torques, dtype=float)
     if torques.shape != (solver.size, 3):

@@ -1,16 +1,15 @@
-"""The compiled projections equal the array forms (1e-12, seeded SPD matrices and rows)."""
+"""The compiled projections equal their numpy references (1e-12, seeded SPD matrices and rows)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from hrsm.control.projection import (
-    MassSolver,
-    apply_axis_projectors,
-    apply_constraint_projector,
-)
-from hrsm.errors import InvalidParameterError
+from hrsm.control import projection
+from hrsm.control.mass import MassSolver
+from hrsm.control.projection import apply_axis_projectors, apply_constraint_projector
+from hrsm.errors import InvalidParameterError, InvalidStateError
+from tests.reference import projection as reference
 
 TOLERANCE = 1e-12
 
@@ -55,8 +54,9 @@ def test_compiled_constraint_projection_equals_the_array_form(rows: int, seed: i
     if rows > 1 and seed % 2:  # nearly parallel rows: the variable damping acts
         A[1] = A[0] * (1.0 + 1e-9)
     tau = rng.standard_normal(n)
-    expected = apply_constraint_projector(M, A, tau)  # a plain matrix: the array form
+    expected = reference.apply_constraint_projector(M, A, tau)
     actual = apply_constraint_projector(MassSolver(M), A, tau)
+    assert _close(apply_constraint_projector(M, A, tau), expected)
     assert _close(actual, expected)
 
 
@@ -69,7 +69,7 @@ def test_compiled_axis_projections_equal_the_array_form(seed: int) -> None:
     if seed == 0:
         J[2] = 0.0  # a zero row: S = 0, nothing removed along z
     torques = rng.standard_normal((n, 3))
-    expected = apply_axis_projectors(M, J, torques)
+    expected = reference.apply_axis_projectors(M, J, torques)
     actual = apply_axis_projectors(MassSolver(M), J, torques)
     assert _close(actual, expected)
 
@@ -83,3 +83,7 @@ def test_compiled_forms_reject_bad_input() -> None:
         apply_constraint_projector(solver, np.ones((1, 5)), np.zeros(4))
     with pytest.raises(InvalidParameterError):
         apply_axis_projectors(solver, np.ones((2, 5)), np.zeros((5, 3)))
+    indefinite = _spd(rng, 5)
+    indefinite[0, 0] = -indefinite[0, 0]
+    with pytest.raises(InvalidStateError, match="M"):
+        projection.apply_constraint_projector(indefinite, np.ones((1, 5)), np.zeros(5))
