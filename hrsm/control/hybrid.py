@@ -272,6 +272,21 @@ def segment_law(
 
 
 @njit(cache=True)
+def _commanded(params, work, joints: np.ndarray, i: int, corrected: bool) -> float:
+    """q̈_cmd of the segment's joint i (eq. 31), the reference corrected when ``corrected``."""
+    joint, impedance_at = params.at[i], params.impedance_at
+    p, r, a = joints[0, joint], joints[1, joint], joints[2, joint]
+    if corrected:
+        for m in range(impedance_at.shape[0]):
+            if impedance_at[m] == i:
+                r = r + work.dq_rate[m]
+                a = a + work.dq_acceleration[m]
+                if params.corrected_position:
+                    p = p + work.dq[m]
+    return (a + params.kp[i] * (p - joints[3, joint])) + params.kd[i] * (r - joints[4, joint])
+
+
+@njit(cache=True)
 def segment_command_step(params, work, joints: np.ndarray, command: np.ndarray) -> None:
     """q̈_cmd of eq. (31) on the segment's joints, into ``command`` at ``at``.
 
@@ -284,21 +299,9 @@ def segment_command_step(params, work, joints: np.ndarray, command: np.ndarray) 
             (5, n_links).
         command: q̈_cmd of every arm joint [rad/s²], (n_links,), written at ``at``.
     """
-    at, impedance_at = params.at, params.impedance_at
     corrected = work.flags[LATCHED] and params.impedance
-    for i in range(at.shape[0]):
-        joint = at[i]
-        p, r, a = joints[0, joint], joints[1, joint], joints[2, joint]
-        if corrected:
-            for m in range(impedance_at.shape[0]):
-                if impedance_at[m] == i:
-                    r = r + work.dq_rate[m]
-                    a = a + work.dq_acceleration[m]
-                    if params.corrected_position:
-                        p = p + work.dq[m]
-        command[joint] = (a + params.kp[i] * (p - joints[3, joint])) + params.kd[i] * (
-            r - joints[4, joint]
-        )
+    for i in range(params.at.shape[0]):
+        command[params.at[i]] = _commanded(params, work, joints, i, corrected)
 
 
 @njit(cache=True)
@@ -550,7 +553,7 @@ def segment_step(
         :data:`STEP_OK`, or :data:`STEP_NOT_SPD` / :data:`STEP_NON_FINITE` /
         :data:`STEP_NON_FINITE_FORCE` with nothing changed.
     """
-    at, others, impedance_at, scratch = params.at, params.others, params.impedance_at, work.scratch
+    at, others, scratch = params.at, params.others, work.scratch
     n = at.shape[0]
     P = scratch[:n]
     A = scratch[n + 1]
@@ -578,18 +581,7 @@ def segment_step(
         _force_and_impedance(params, work, P, A, tau_force)
     corrected = work.flags[LATCHED] and params.impedance
     for i in range(n):  # τ_position of eq. (31), the reference corrected after the step
-        joint = at[i]
-        p, r, a = joints[0, joint], joints[1, joint], joints[2, joint]
-        if corrected:
-            for m in range(impedance_at.shape[0]):
-                if impedance_at[m] == i:
-                    r = r + work.dq_rate[m]
-                    a = a + work.dq_acceleration[m]
-                    if params.corrected_position:
-                        p = p + work.dq[m]
-        motion[i] = (a + params.kp[i] * (p - joints[3, joint])) + params.kd[i] * (
-            r - joints[4, joint]
-        )
+        motion[i] = _commanded(params, work, joints, i, corrected)
     for i in range(n):
         total = 0.0
         for j in range(n):

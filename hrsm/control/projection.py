@@ -71,11 +71,31 @@ def _solver(M: npt.ArrayLike | MassSolver) -> MassSolver:
     return M if isinstance(M, MassSolver) else MassSolver(M)
 
 
-def _lower_inverse(solver: MassSolver) -> np.ndarray:
+def _apply(kernel, M, rows: tuple[str, npt.ArrayLike], torques, damping_threshold: float):
+    """``kernel(L⁻¹, rows, torques, threshold, out)`` on checked inputs; ``out``.
+
+    ``rows`` and ``torques`` are (name, value) pairs; torques of shape (n,) take any number of
+    rows, torques of shape (n, 3) (one column per axis) take three.
+    """
+    solver = _solver(M)
+    (row_name, A), (name, tau) = rows, torques
+    A = _rows(row_name, A, solver.size)
+    tau = np.asarray(tau, dtype=float)
+    n = solver.size
+    shape = (n,) if tau.ndim < 2 else (n, 3)
+    if tau.shape != shape or (tau.ndim == 2 and A.shape[0] != 3) or not damping_threshold > 0.0:
+        raise InvalidParameterError(
+            f"{row_name}/{name}/damping_threshold",
+            (A.shape, tau.shape, damping_threshold),
+            f"({'3' if tau.ndim == 2 else 'k'}, {n}), {shape}, > 0",
+        )
     L_inv = solver.lower_inverse
     if L_inv is None:
         raise InvalidStateError("M", "not numerically positive definite", "an SPD mass matrix")
-    return L_inv
+    out = np.empty(shape)
+    if not kernel(L_inv, A, tau, damping_threshold, out):
+        raise InvalidStateError(f"{row_name} M⁻¹ {row_name}ᵀ", "non-finite entries", "finite")
+    return out
 
 
 def damped_spd_inverse(
@@ -156,19 +176,7 @@ def apply_constraint_projector(
     Raises:
         InvalidStateError: M not numerically SPD, or A M⁻¹ Aᵀ not finite.
     """
-    solver = _solver(M)
-    rows = _rows("A", A, solver.size)
-    torque = np.asarray(tau, dtype=float)
-    if torque.shape != (solver.size,) or not damping_threshold > 0.0:
-        raise InvalidParameterError(
-            "tau/damping_threshold", (torque.shape, damping_threshold), f"({solver.size},), > 0"
-        )
-    out = np.empty(solver.size)
-    if not constraint_projection_kernel(
-        _lower_inverse(solver), rows, torque, damping_threshold, out
-    ):
-        raise InvalidStateError("A M⁻¹ Aᵀ", "non-finite entries", "finite values")
-    return out
+    return _apply(constraint_projection_kernel, M, ("A", A), ("tau", tau), damping_threshold)
 
 
 def apply_axis_projectors(
@@ -194,16 +202,10 @@ def apply_axis_projectors(
     Raises:
         InvalidStateError: M not numerically SPD, or A_a M⁻¹ A_aᵀ not finite.
     """
-    solver = _solver(M)
-    J = _rows("J_linear", J_linear, solver.size)
-    torques = np.asarray(axis_torques, dtype=float)
-    if J.shape[0] != 3 or torques.shape != (solver.size, 3) or not damping_threshold > 0.0:
-        raise InvalidParameterError(
-            "J_linear/axis_torques/damping_threshold",
-            (J.shape, torques.shape, damping_threshold),
-            f"(3, {solver.size}), ({solver.size}, 3), > 0",
-        )
-    out = np.empty((solver.size, 3))
-    if not axis_projection_kernel(_lower_inverse(solver), J, torques, damping_threshold, out):
-        raise InvalidStateError("A_a M⁻¹ A_aᵀ", "non-finite entries", "finite values")
-    return out
+    return _apply(
+        axis_projection_kernel,
+        M,
+        ("J_linear", J_linear),
+        ("axis_torques", axis_torques),
+        damping_threshold,
+    )

@@ -19,6 +19,17 @@ __all__ = ["axis_projection_kernel", "constraint_projection_kernel"]
 
 
 @njit(cache=True)
+def _times(matrix: np.ndarray, vector: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """The product matrix @ vector into ``out`` (each entry summed in column order)."""
+    for r in range(matrix.shape[0]):
+        total = 0.0
+        for c in range(matrix.shape[1]):
+            total += matrix[r, c] * vector[c]
+        out[r] = total
+    return out
+
+
+@njit(cache=True)
 def _solve_rows(L_inv: np.ndarray, A: np.ndarray) -> np.ndarray:
     """M⁻¹ Aᵀ = L⁻ᵀ (L⁻¹ Aᵀ), (n, m)."""
     n, m = L_inv.shape[0], A.shape[0]
@@ -90,23 +101,11 @@ def constraint_projection_kernel(
                     for k in range(m):
                         total += (U[r, k] * inverse[k]) * U[c, k]
                     S_inv[r, c] = total
-    z = np.zeros(m)
-    for r in range(m):
-        total = 0.0
-        for i in range(n):
-            total += X[i, r] * tau[i]
-        z[r] = total
-    y = np.zeros(m)
-    for r in range(m):
-        total = 0.0
-        for c in range(m):
-            total += S_inv[r, c] * z[c]
-        y[r] = total
+    z = _times(X.T, tau, np.zeros(m))  # (M⁻¹Aᵀ)ᵀ τ
+    y = _times(S_inv, z, np.zeros(m))
+    correction = _times(A.T, y, np.zeros(n))
     for i in range(n):
-        total = 0.0
-        for r in range(m):
-            total += A[r, i] * y[r]
-        out[i] = tau[i] - total
+        out[i] = tau[i] - correction[i]
     return True
 
 
