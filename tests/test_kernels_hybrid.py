@@ -138,8 +138,9 @@ def test_compiled_segments_equal_the_reference(
     config = _variant(config, option)
     robot = setup.world.robot
     compiled, reference = SegmentsTerm(robot, config), SegmentsTerm(robot, config)
-    for segment in reference._segments:  # the references read the NamedTuples
-        segment.kernel_params, segment.kernel_work = segment.params, segment.work
+    reference._segments = [  # the references read the NamedTuples
+        segment._replace(structs=(segment.params, segment.work)) for segment in reference._segments
+    ]
     states = ControlState(robot), ControlState(robot)
     for measurement in _measurements(setup, name, 12, seed=7):
         torques = []
@@ -163,17 +164,23 @@ def test_compiled_segments_equal_the_reference(
 
 def _random_law(rng: np.random.Generator, n_links: int, latched: bool):
     """A segment of 5 joints with an impedance on 3, random state, its M, h and joints."""
-    joints = np.sort(rng.choice(n_links, 5, replace=False))
-    support = (np.arange(n_links, dtype=np.int64), np.ones((n_links, n_links)))
-    params, work = hybrid.segment_law(
-        joints,
-        PositionGains(kp=tuple(rng.uniform(5, 15, 5)), kd=tuple(rng.uniform(10, 20, 5))),
-        support,
-        force=ForceGains(),
-        impedance=ImpedanceGains(tuple(int(j) + 1 for j in joints[:3]), 100.0, 2000.0),
-        sensor_link=int(joints[-1]) + 1,
+    joints = tuple(int(j) + 1 for j in np.sort(rng.choice(n_links, 5, replace=False)))
+    segment = types.SimpleNamespace(
+        joints=joints,
+        position=PositionGains(kp=tuple(rng.uniform(5, 15, 5)), kd=tuple(rng.uniform(10, 20, 5))),
+        force=types.SimpleNamespace(sensor_link=joints[-1], gains=ForceGains()),
+        impedance=ImpedanceGains(joints[:3], 100.0, 2000.0),
+        impedance_sensing="force_link",
+    )
+    options = types.SimpleNamespace(
+        force_control=True,
+        impedance=True,
+        bias_compensation=True,
+        corrected_position=bool(rng.integers(2)),
         damping_threshold=1e-6,
     )
+    support = (np.arange(n_links, dtype=np.int64), np.ones((n_links, n_links)))
+    params, work = hybrid.segment_law(segment, options, support, 0.05)
     work.flags[:] = (latched, True, False, False)
     work.force_input[:] = (10.0, 8.0 + rng.standard_normal(), 1e-3, 0.0)
     work.integral[0] = 0.1 * rng.standard_normal()

@@ -19,9 +19,8 @@ q̇_d + Δq̇, q̈_d + Δq̈ (eq. 34), and q_d + Δq in the stiffness term with 
 The M_so q̈_cmd,o coupling of the other segments' commands keeps the arm's M whole.
 
 Contact geometry: the closest points of the sensor link's axis and the target's axis give n̂
-and p_c = (link-axis point) + r_link n̂; J_p = [J_lin + J_ang × p_c; J_ang] is read from the
-joints' WORLD Jacobians (Pinocchio's ``data.J``, one column shift per degree of freedom that
-moves the link: cheaper than a frame Jacobian per force task).
+and p_c = (link-axis point) + r_link n̂; J_p = [J_lin + J_ang × p_c; J_ang] from the columns
+of Pinocchio's joint Jacobians ``data.J`` (WORLD) that move the link, shifted to p_c.
 
 A law is a :class:`SegmentParams` (frozen, from :func:`segment_law`) and a
 :class:`SegmentWork` (buffers and run-time state); the compiled steps take their
@@ -31,12 +30,11 @@ A law is a :class:`SegmentParams` (frozen, from :func:`segment_law`) and a
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from hrsm.control.gains import ForceGains, ImpedanceGains, PositionGains, gain_matrix
-from hrsm.errors import InvalidParameterError
+from hrsm.control.gains import gain_matrix
 from hrsm.jit import njit
 from hrsm.primitives import (
     cholesky_lower_of_block,
@@ -45,6 +43,9 @@ from hrsm.primitives import (
     segment_closest_parameters,
     shifted_point_column,
 )
+
+if TYPE_CHECKING:
+    from hrsm.control.paper_config import PaperControllerConfig, SegmentConfig
 
 __all__ = [
     "ACTIVE",
@@ -169,104 +170,82 @@ def _indices(values: object) -> np.ndarray:
 
 
 def segment_law(
-    joints: np.ndarray,
-    position: PositionGains,
+    segment: SegmentConfig,
+    config: PaperControllerConfig,
     support: tuple[np.ndarray, np.ndarray],
-    *,
-    force: ForceGains | None = None,
-    impedance: ImpedanceGains | None = None,
-    sensor_link: int = 0,
-    skin: tuple[int, ...] = (),
-    bias_compensation: bool = True,
-    corrected_position: bool = False,
-    damping_threshold: float = 1e-6,
-    link_radius: float = 0.0,
+    link_radius: float,
 ) -> tuple[SegmentParams, SegmentWork]:
-    """A segment's (params, work) from its configuration.
+    """A segment's (params, work) from its configuration and the controller's options.
+
+    The force law runs with ``config.force_control`` and a force task; the impedance with
+    ``config.impedance`` and the force law; the skin links with ``impedance_sensing =
+    "segment"`` (link k is moved by joint k).
 
     Args:
-        joints: The segment's joints (0-based, in the arm), (n,).
-        position: K_p1, K_d1 (scalars or one per segment joint).
-        support: (joint_v (n_links,) index in v of each arm joint, dof_support
-            (n_links, nv) 1 where a degree of freedom moves link k) of the arm.
-        force: PI force gains; None: no force law (P = I).
-        impedance: M_H,d, B_H,d on some of the segment's joints (1-based, in the arm); needs
-            ``force``.
-        sensor_link: The force task's link (1-based); 0: none.
-        skin: Links (1-based) whose readings make τ_ext; needs ``impedance``.
-        bias_compensation: Add h to the motion torque.
-        corrected_position: q_d + Δq in the stiffness term (eq. 14).
-        damping_threshold: Relative threshold of the damped inverse, > 0.
+        segment: The segment (joints, gains, force task, impedance).
+        config: The controller's options (bias compensation, corrected position, damping).
+        support: (index in v of each arm joint (n_links,), 1.0 where a degree of freedom
+            moves link k (n_links, nv)) of the arm.
         link_radius: Capsule radius of the links [m].
-
-    Raises:
-        InvalidParameterError: An impedance without a force law, impedance joints outside
-            the segment, a threshold not > 0.
     """
-    at = _indices(joints)
+    at = _indices(np.asarray(segment.joints) - 1)
     joint_v, dof_support = support
     n_links, n = joint_v.shape[0], at.size
-    kp, kd = position.vectors(n)
-    if not damping_threshold > 0.0:
-        raise InvalidParameterError("damping_threshold", damping_threshold, "a number > 0")
-    impedance_at = np.zeros(0, dtype=np.int64)
-    inertia, damping = np.zeros(0), np.zeros((0, 0))
+    kp, kd = segment.position.vectors(n)
+    task = segment.force if config.force_control else None
+    impedance = segment.impedance if (config.impedance and task is not None) else None
+    impedance_at, inertia, damping = _indices(()), np.zeros(0), np.zeros((0, 0))
+    skin: tuple[int, ...] = ()
     if impedance is not None:
-        if force is None:
-            raise InvalidParameterError(
-                "impedance", impedance, "no impedance on a segment without a force task"
-            )
-        local = (at + 1).tolist()
-        if not set(impedance.joints) <= set(local):
-            raise InvalidParameterError(
-                "impedance.joints", impedance.joints, f"joints of the segment {local}"
-            )
-        impedance_at = _indices([local.index(j) for j in impedance.joints])
+        impedance_at = _indices([segment.joints.index(j) for j in impedance.joints])
         k = impedance_at.size
         inertia = np.diagonal(gain_matrix("impedance.inertia", impedance.inertia, k)).copy()
         damping = np.ascontiguousarray(gain_matrix("impedance.damping", impedance.damping, k))
+        skin = impedance.joints if segment.impedance_sensing == "segment" else ()
     k = impedance_at.size
     skin_links = _indices([link - 1 for link in skin])
+    sensor = segment.force.sensor_link - 1 if segment.force is not None else -1
+    gains = task.gains if task is not None else None
     params = SegmentParams(
         at=at,
         others=_indices(np.setdiff1d(np.arange(n_links), at)),
         kp=np.ascontiguousarray(kp, dtype=float),
         kd=np.ascontiguousarray(kd, dtype=float),
-        bias_compensation=bool(bias_compensation),
-        corrected_position=bool(corrected_position),
-        damping_threshold=float(damping_threshold),
+        bias_compensation=bool(config.bias_compensation),
+        corrected_position=bool(config.corrected_position),
+        damping_threshold=float(config.damping_threshold),
         force_gains=np.zeros(3)
-        if force is None
-        else np.array([force.kp, force.ki, force.integral_limit], dtype=float),
-        force_damping=np.zeros(6) if force is None else np.array(force.damping, dtype=float),
+        if gains is None
+        else np.array([gains.kp, gains.ki, gains.integral_limit], dtype=float),
+        force_damping=np.zeros(6) if gains is None else np.array(gains.damping, dtype=float),
         impedance=impedance is not None,
         impedance_at=impedance_at,
         impedance_inertia=inertia,
         impedance_damping=damping,
         link_radius=float(link_radius),
         joint_v=_indices(joint_v),
-        dof_support=np.ascontiguousarray(
-            dof_support[sensor_link - 1] if sensor_link else np.zeros(dof_support.shape[1]),
-            dtype=float,
-        ),
+        dof_support=np.array(dof_support[sensor])
+        if sensor >= 0
+        else np.zeros(dof_support.shape[1]),
         skin_links=skin_links,
         skin_support=np.ascontiguousarray(dof_support[skin_links], dtype=float),
     )
+    zeros = np.zeros
     work = SegmentWork(
-        flags=np.zeros(4, dtype=np.bool_),
-        force_input=np.zeros(4),
-        integral=np.zeros(1),
-        dq=np.zeros(k),
-        dq_rate=np.zeros(k),
-        dq_acceleration=np.zeros(k),
-        rhs=np.zeros(k),
-        external_torque=np.zeros(n),
-        normal=np.zeros(3),
-        point=np.zeros(3),
-        jacobian=np.zeros((6, n)),
-        velocity=np.zeros(6),
-        row=np.zeros(n_links),
-        scratch=np.zeros((n + 6, n)),
+        flags=zeros(4, dtype=np.bool_),
+        force_input=zeros(4),
+        integral=zeros(1),
+        dq=zeros(k),
+        dq_rate=zeros(k),
+        dq_acceleration=zeros(k),
+        rhs=zeros(k),
+        external_torque=zeros(n),
+        normal=zeros(3),
+        point=zeros(3),
+        jacobian=zeros((6, n)),
+        velocity=zeros(6),
+        row=zeros(n_links),
+        scratch=zeros((n + 6, n)),
     )
     return params, work
 

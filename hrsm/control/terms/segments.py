@@ -3,31 +3,24 @@
     Σ_segments [P (M (q̈_H + K_p1 (q_d − q) + K_d1 (q̇_H − q̇))) + (I − P) Jᵀ (F_d + K_fp F_e
                 + K_fi ∫F_e − K_damp ν)]                                         (33), (34)
 
-per segment, by the compiled law of :mod:`hrsm.control.hybrid` (its ``SegmentParams`` and
-``SegmentWork`` built here once per segment). The segments share one computed torque
-M q̈_cmd: each adds the inertial coupling M_so q̈_cmd,o of the others' commanded accelerations.
-
-Contact direction: the closest points of the sensor link's axis and the target cylinder's
-axis give n̂ (link → axis) and p_c = (link-axis point) + r_link n̂; A = n̂ᵀ J_lin(p_c),
-F_d = [f_d n̂; 0], F_ext = [f_ext n̂; 0]. A segment switches from eq. (33) to eq. (34) the
+per segment, by the compiled law of :mod:`hrsm.control.hybrid` (one ``SegmentParams`` and
+``SegmentWork`` per segment, built here). A segment switches from eq. (33) to eq. (34) the
 first time its sensor reads more than ``ForceTaskConfig.contact_threshold`` [N] (latched).
 
 Options (all off by default): ``ForceTaskConfig.approach_speed`` bounds eq. (33)'s
-pre-contact drive (the PI output limited to f_d − (f_d / v_a − k_n) v_n);
+pre-contact drive (the PI output limited to f_d − (f_d / v_a − k_n) v_n, k_n = n̂ᵀ K_damp n̂);
 ``SegmentConfig.impedance_sensing = "segment"`` reads τ_ext of eq. (23) from every impedance
-link's sensor along its own push direction; ``PaperControllerConfig.force_control = False``
-leaves the PD through P = I alone (no force law, no impedance).
+link's sensor; ``PaperControllerConfig.force_control = False`` leaves the PD through P = I.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from hrsm.control import hybrid
-from hrsm.control.hybrid import ACTIVE, BOUNDED, EXTERNAL, LATCHED, STEP_OK, segment_law
+from hrsm.control.hybrid import ACTIVE, BOUNDED, EXTERNAL, LATCHED, STEP_OK
 from hrsm.control.paper_config import PaperControllerConfig, SegmentConfig
 from hrsm.control.state import ControlState, link_dof_support
 from hrsm.control.terms.base import Term
@@ -38,22 +31,27 @@ from hrsm.model.robot import Robot
 
 __all__ = ["SegmentsTerm"]
 
+#: What a failed :func:`~hrsm.control.hybrid.segment_step` met: (field, value, allowed).
 _FAILURES = {
     hybrid.STEP_NOT_SPD: ("M_joints", "a segment's block not SPD", "an SPD mass matrix"),
     hybrid.STEP_NON_FINITE: ("contact", "A M̂⁻¹ Aᵀ not finite", "a finite n̂ and J_p"),
+    hybrid.STEP_NON_FINITE_FORCE: ("force input", "(f_d, f_ext, dt, bound)", "finite values"),
 }
 
 
-@dataclass
-class _Segment:
-    """One segment: its configuration, its law as NamedTuples and as the kernels' structs."""
+_KEYS = ("force_desired", "force_measured", "force_integral", "contact_active", "normal")
+_KEYS += ("impedance_dq", "impedance_dq_rate")
+
+
+class _Segment(NamedTuple):
+    """A segment's configuration, its law's NamedTuples and their structs (the kernels')."""
 
     config: SegmentConfig
     name: str
     params: hybrid.SegmentParams
     work: hybrid.SegmentWork
-    kernel_params: Any = None
-    kernel_work: Any = None
+    structs: tuple[Any, Any]
+    keys: tuple[str, ...]
 
 
 def _sensor_reading(measurement: Measurement, link: int) -> float:
@@ -64,32 +62,28 @@ def _sensor_reading(measurement: Measurement, link: int) -> float:
     return measurement.sensor_force(link)  # raises, naming the link
 
 
-def _check_partition(config: PaperControllerConfig, n: int) -> None:
-    """Segments partition 1..n with distinct names; sensor links in 1..n."""
+def _check(config: PaperControllerConfig, n: int) -> list[str]:
+    """The segments' names; raise unless they partition 1..n, distinctly named."""
     owner: dict[int, int] = {}
     for index, segment in enumerate(config.segments):
+        sensor = segment.force.sensor_link if segment.force is not None else 1
         for joint in segment.joints:
-            if joint > n or joint in owner:
+            if joint > n or joint in owner or sensor > n:
                 raise InvalidParameterError(
-                    f"segments[{index}].joints",
-                    segment.joints,
-                    f"joints in 1..{n}, not already in segments[{owner.get(joint)}]",
+                    f"segments[{index}].joints/force.sensor_link",
+                    (segment.joints, sensor),
+                    f"joints and a link in 1..{n}, not already in segments[{owner.get(joint)}]",
                 )
             owner[joint] = index
-        if segment.force is not None and segment.force.sensor_link > n:
-            raise InvalidParameterError(
-                f"segments[{index}].force.sensor_link", segment.force.sensor_link, f"1..{n}"
-            )
     missing = sorted(set(range(1, n + 1)) - set(owner))
     if missing:
         raise InvalidParameterError(
-            "segments",
-            [s.joints for s in config.segments],
-            f"a partition of 1..{n} (joints {missing} are in no segment)",
+            "segments", [s.joints for s in config.segments], f"a partition of 1..{n} ({missing})"
         )
     names = [s.name or f"seg{i + 1}" for i, s in enumerate(config.segments)]
     if len(set(names)) != len(names):
         raise InvalidParameterError("segments.name", names, "distinct names")
+    return names
 
 
 class SegmentsTerm(Term):
@@ -107,56 +101,29 @@ class SegmentsTerm(Term):
     def __init__(self, robot: Robot, config: PaperControllerConfig) -> None:
         self.config = config
         self.n_links = n = robot.n_links
-        _check_partition(config, n)
         support = (robot.joint_v_indices, link_dof_support(robot))
-        forced = config.force_control
+        radius = float(robot.arm.link.capsule_radius)
         self._segments = []
-        for index, segment in enumerate(config.segments):
-            task = segment.force if forced else None
-            impedance = segment.impedance if (config.impedance and task is not None) else None
-            skin = (
-                segment.impedance.joints
-                if impedance and segment.impedance_sensing == "segment"
-                else ()
-            )
-            params, work = segment_law(
-                np.asarray(segment.joints) - 1,
-                segment.position,
-                support,
-                force=None if task is None else task.gains,
-                impedance=impedance,
-                sensor_link=0 if segment.force is None else segment.force.sensor_link,
-                skin=tuple(skin),
-                bias_compensation=config.bias_compensation,
-                corrected_position=config.corrected_position,
-                damping_threshold=config.damping_threshold,
-                link_radius=float(robot.arm.link.capsule_radius),
-            )
-            name = segment.name or f"seg{index + 1}"
-            self._segments.append(
-                _Segment(segment, name, params, work, as_struct(params), as_struct(work))
-            )
+        for segment, name in zip(config.segments, _check(config, n), strict=True):
+            params, work = hybrid.segment_law(segment, config, support, radius)
+            structs = (as_struct(params), as_struct(work))
+            keys = tuple(f"{name}_{key}" for key in _KEYS)
+            self._segments.append(_Segment(segment, name, params, work, structs, keys))
         self._joints = np.zeros((5, n))  # q_d, q̇_d, q̈_d, q, q̇
         self._command = np.zeros(n)
-        self._previous_time: float | None = None
-        self._rows: tuple[np.ndarray, ...] = ()
-        self._signals: dict[str, Any] = {}
         self.reset()
 
-    # ------------------------------------------------------------------ Term
     def reset(self) -> None:
         """No contact, zero force integrals and impedance states, no previous time."""
-        signals: dict[str, Any] = {}
+        self._signals: dict[str, Any] = {}
         for segment in self._segments:
             for array in segment.work:
                 array[...] = 0
-            if segment.config.force is not None:
-                signals.update(self._record(segment, 0.0, 0.0))
-        signals["reference_q"] = np.zeros(self.n_links)
-        signals["reference_v"] = np.zeros(self.n_links)
-        self._signals = signals
-        self._previous_time = None
-        self._rows = ()
+            self._record(segment, 0.0, 0.0)
+        self._signals["reference_q"] = np.zeros(self.n_links)
+        self._signals["reference_v"] = np.zeros(self.n_links)
+        self._previous_time: float | None = None
+        self._rows: tuple[np.ndarray, ...] = ()
 
     def signals(self) -> dict[str, Any]:
         """The force tasks' and the reference's values of the last tick (class docstring)."""
@@ -179,42 +146,36 @@ class SegmentsTerm(Term):
         """Σ over segments of the hybrid law's torque [N m], shape (n_links,).
 
         Raises:
-            InvalidStateError: A non-finite force input or time step, a mass-matrix block
-                that is not SPD, a non-finite contact Jacobian.
+            InvalidStateError: A non-finite force input or time step, a block of M that is
+                not SPD, a non-finite contact Jacobian.
         """
         t = state.time
         dt = 0.0 if self._previous_time is None else max(t - self._previous_time, 0.0)
         self._previous_time = t
-        reference = self.config.reference.evaluate(t)
         joints, command = self._joints, self._command
-        joints[0], joints[1], joints[2] = reference
+        joints[0], joints[1], joints[2] = self.config.reference.evaluate(t)
         joints[3], joints[4] = measurement.joint_angles, measurement.joint_rates
-        self._signals["reference_q"] = joints[0].copy()
-        self._signals["reference_v"] = joints[1].copy()
+        self._signals["reference_q"], self._signals["reference_v"] = (
+            joints[0].copy(),
+            joints[1].copy(),
+        )
         for segment in self._segments:
-            hybrid.segment_command_step(segment.kernel_params, segment.kernel_work, joints, command)
+            hybrid.segment_command_step(*segment.structs, joints, command)
         torque = np.zeros(self.n_links)
         rows = []
         for segment in self._segments:
-            desired = measured = 0.0
+            forces = (0.0, 0.0)
             if segment.config.force is not None:
-                desired, measured = self._force_task(state, measurement, segment, t)
+                forces = self._force_task(state, measurement, segment, t)
                 if self.config.force_control:
                     rows.append(segment.work.row.copy())
-            segment.work.force_input[:3] = desired, measured, dt
-            status = hybrid.segment_step(
-                segment.kernel_params,
-                segment.kernel_work,
-                state.M_joints,
-                state.h_joints,
-                joints,
-                command,
-                torque,
-            )
+            segment.work.force_input[:3] = (*forces, dt)
+            M, h = state.M_joints, state.h_joints
+            status = hybrid.segment_step(*segment.structs, M, h, joints, command, torque)
             if status != STEP_OK:
-                self._raise(segment, status)
-            if segment.config.force is not None:
-                self._signals.update(self._record(segment, desired, measured))
+                field, value, allowed = _FAILURES[status]
+                raise InvalidStateError(f"{segment.name} {field}", value, allowed)
+            self._record(segment, *forces)
         self._rows = tuple(rows)
         return torque
 
@@ -223,75 +184,40 @@ class SegmentsTerm(Term):
         task, work, config = segment.config.force, segment.work, self.config
         desired = task.schedule(t)
         measured = _sensor_reading(measurement, task.sensor_link)
-        axis_start, axis_end = state.target_axis(task.target, task.follow_object)
-        link_start, link_end = state.link_axis(task.sensor_link)
-        hybrid.contact_geometry_step(
-            segment.kernel_params,
-            segment.kernel_work,
-            link_start,
-            link_end,
-            axis_start,
-            axis_end,
-            state.joint_jacobians,
-            state.v,
-        )
+        axis = state.target_axis(task.target, task.follow_object)
+        link = state.link_axis(task.sensor_link)
+        hybrid.contact_geometry_step(*segment.structs, *link, *axis, state.joint_jacobians, state.v)
         flags = work.flags
-        if not flags[LATCHED] and measured > task.contact_threshold:
-            flags[LATCHED] = True
-        latched = bool(flags[LATCHED])
-        approach = task.approach_speed is not None and not latched and t >= task.approach_start
-        flags[ACTIVE] = config.force_control and (
-            config.force_before_contact or latched or approach
+        flags[LATCHED] = flags[LATCHED] or measured > task.contact_threshold
+        approach = (
+            task.approach_speed is not None and not flags[LATCHED] and t >= task.approach_start
         )
-        flags[BOUNDED] = flags[ACTIVE] and approach
-        flags[EXTERNAL] = flags[ACTIVE] and segment.params.skin_links.size > 0
-        if flags[BOUNDED]:  # f_d − (f_d / v_a − k_n) v_n, k_n = n̂ᵀ K_damp,lin n̂
-            direction = work.normal
-            damping = segment.params.force_damping[:3]
-            k_normal = float(direction @ (damping * direction))
-            speed = float(direction @ work.velocity[:3])
-            work.force_input[3] = (
-                desired - (desired / float(task.approach_speed) - k_normal) * speed
-            )
+        active = config.force_control and (
+            config.force_before_contact or flags[LATCHED] or approach
+        )
+        flags[ACTIVE], flags[BOUNDED] = active, active and approach
+        flags[EXTERNAL] = active and segment.params.skin_links.size > 0
+        if flags[BOUNDED]:  # f_d − (f_d / v_a − k_n) v_n
+            n = work.normal
+            k_normal = float(n @ (segment.params.force_damping[:3] * n))
+            speed = float(n @ work.velocity[:3])
+            work.force_input[3] = desired - (desired / task.approach_speed - k_normal) * speed
         if flags[EXTERNAL]:
-            links = segment.params.skin_links + 1
-            readings = np.array([_sensor_reading(measurement, int(k)) for k in links])
+            links = (segment.params.skin_links + 1).tolist()
+            readings = np.array([_sensor_reading(measurement, k) for k in links])
             starts, ends = state.link_axes()
-            hybrid.skin_torque_step(
-                segment.kernel_params,
-                segment.kernel_work,
-                starts,
-                ends,
-                axis_start,
-                axis_end,
-                state.joint_jacobians,
-                readings,
-            )
+            jacobian = state.joint_jacobians
+            hybrid.skin_torque_step(*segment.structs, starts, ends, *axis, jacobian, readings)
         return desired, measured
 
-    def _raise(self, segment: _Segment, status: int) -> None:
-        if status == hybrid.STEP_NON_FINITE_FORCE:
-            desired, measured, dt, bound = segment.work.force_input.tolist()
-            raise InvalidStateError(
-                f"{segment.name} force input (f_d, f_ext, dt, bound)",
-                (desired, measured, dt, bound),
-                "finite values",
-            )
-        field, value, allowed = _FAILURES[status]
-        raise InvalidStateError(f"{segment.name} {field}", value, allowed)
-
-    @staticmethod
-    def _record(segment: _Segment, desired: float, measured: float) -> dict[str, Any]:
-        work, name = segment.work, segment.name
-        active = bool(work.flags[ACTIVE])
-        signals = {
-            f"{name}_force_desired": desired,
-            f"{name}_force_measured": measured,
-            f"{name}_force_integral": float(work.integral[0]) if active else 0.0,
-            f"{name}_contact_active": bool(work.flags[LATCHED]),
-            f"{name}_normal": work.normal.copy(),
-        }
+    def _record(self, segment: _Segment, desired: float, measured: float) -> None:
+        """The force task's signals of the tick (none for a segment without one)."""
+        if segment.config.force is None:
+            return
+        work, keys, signals = segment.work, segment.keys, self._signals
+        signals[keys[0]], signals[keys[1]] = desired, measured
+        signals[keys[2]] = float(work.integral[0]) if work.flags[ACTIVE] else 0.0
+        signals[keys[3]] = bool(work.flags[LATCHED])
+        signals[keys[4]] = work.normal.copy()
         if segment.params.impedance:
-            signals[f"{name}_impedance_dq"] = work.dq.copy()
-            signals[f"{name}_impedance_dq_rate"] = work.dq_rate.copy()
-        return signals
+            signals[keys[5]], signals[keys[6]] = work.dq.copy(), work.dq_rate.copy()
