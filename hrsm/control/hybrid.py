@@ -85,84 +85,44 @@ EXTERNAL = 3
 
 
 class SegmentParams(NamedTuple):
-    """One segment's frozen law: indices and gains (eqs. 23, 30, 31, 33).
+    """One segment's frozen law (eqs. 23, 30, 31, 33): n joints, k impedance, m skin links."""
 
-    Attributes:
-        at: The segment's joints (0-based, in the arm), (n,) int64.
-        others: The other arm joints, (o,) int64.
-        kp: K_p1 [1/s²], (n,).
-        kd: K_d1 [1/s], (n,).
-        bias_compensation: Add h to the motion torque.
-        corrected_position: q_d + Δq in the stiffness term after first contact (eq. 14).
-        damping_threshold: Relative threshold of the damped inverse of A M̂⁻¹ Aᵀ.
-        force_gains: [K_fp, K_fi [1/s], integral bound [N s]], (3,) (zeros: no force law).
-        force_damping: Diagonal of K_damp [N s/m, N m s/rad], (6,).
-        impedance: The segment has an impedance (eq. 23).
-        impedance_at: The impedance joints' positions in the segment, (k,) int64.
-        impedance_inertia: Diagonal of M_H,d [kg m²], (k,).
-        impedance_damping: B_H,d [N m s/rad], (k, k).
-        link_radius: Capsule radius of the links [m] (p_c = axis point + r n̂).
-        joint_v: Index in v of each arm joint, (n_links,) int64.
-        dof_support: 1 where a degree of freedom moves the sensor link, else 0, (nv,).
-        skin_links: Links (0-based) whose readings make τ_ext (``impedance_sensing =
-            "segment"``), (m,) int64.
-        skin_support: ``dof_support`` of each skin link, (m, nv).
-    """
-
-    at: np.ndarray
-    others: np.ndarray
-    kp: np.ndarray
-    kd: np.ndarray
-    bias_compensation: bool
-    corrected_position: bool
-    damping_threshold: float
-    force_gains: np.ndarray
-    force_damping: np.ndarray
-    impedance: bool
-    impedance_at: np.ndarray
-    impedance_inertia: np.ndarray
-    impedance_damping: np.ndarray
-    link_radius: float
-    joint_v: np.ndarray
-    dof_support: np.ndarray
-    skin_links: np.ndarray
-    skin_support: np.ndarray
+    at: np.ndarray  #: The segment's joints (0-based, in the arm), (n,) int64.
+    others: np.ndarray  #: The other arm joints, (o,) int64.
+    kp: np.ndarray  #: K_p1 [1/s²], (n,).
+    kd: np.ndarray  #: K_d1 [1/s], (n,).
+    bias_compensation: bool  #: Add h to the motion torque.
+    corrected_position: bool  #: q_d + Δq in the stiffness term once latched (eq. 14).
+    damping_threshold: float  #: Relative threshold of the damped inverse of A M̂⁻¹ Aᵀ.
+    force_gains: np.ndarray  #: [K_fp, K_fi [1/s], ∫F_e bound [N s]], (3,).
+    force_damping: np.ndarray  #: Diagonal of K_damp [N s/m, N m s/rad], (6,).
+    impedance: bool  #: The segment has an impedance (eq. 23).
+    impedance_at: np.ndarray  #: The impedance joints' positions in the segment, (k,) int64.
+    impedance_inertia: np.ndarray  #: Diagonal of M_H,d [kg m²], (k,).
+    impedance_damping: np.ndarray  #: B_H,d [N m s/rad], (k, k).
+    link_radius: float  #: Capsule radius of the links [m] (p_c = axis point + r n̂).
+    joint_v: np.ndarray  #: Index in v of each arm joint, (n_links,) int64.
+    dof_support: np.ndarray  #: 1.0 where a v entry moves the sensor link, (nv,).
+    skin_links: np.ndarray  #: Links (0-based) whose readings make τ_ext, (m,) int64.
+    skin_support: np.ndarray  #: ``dof_support`` of each skin link, (m, nv).
 
 
 class SegmentWork(NamedTuple):
-    """One segment's run-time state and buffers (n joints, k impedance joints).
+    """One segment's run-time state and buffers (n joints, k impedance joints)."""
 
-    Attributes:
-        flags: [latched, active, bounded, external] (:data:`LATCHED`, ...), (4,) bool.
-        force_input: [f_d [N], f_ext [N], dt [s], PI bound [N]] of the tick, (4,).
-        integral: ∫F_e dt [N s], (1,).
-        dq: Δq [rad], (k,).
-        dq_rate: Δq̇ [rad/s], (k,).
-        dq_acceleration: Δq̈ [rad/s²], (k,).
-        rhs: (I − P) τ_d − τ_ext on the impedance joints [N m], (k,).
-        external_torque: τ_ext from the skin links [N m], (n,).
-        normal: n̂, the last push direction (zeros: none yet), (3,).
-        point: p_c [m], (3,).
-        jacobian: J_p on the segment's joints, (6, n).
-        velocity: ν = J_p v [m/s, rad/s], (6,).
-        row: A = n̂ᵀ J_p,lin on the arm's joints (the primary row), (n_links,).
-        scratch: The Cholesky factor, then P, and vectors, (n + 6, n).
-    """
-
-    flags: np.ndarray
-    force_input: np.ndarray
-    integral: np.ndarray
-    dq: np.ndarray
-    dq_rate: np.ndarray
-    dq_acceleration: np.ndarray
-    rhs: np.ndarray
-    external_torque: np.ndarray
-    normal: np.ndarray
-    point: np.ndarray
-    jacobian: np.ndarray
-    velocity: np.ndarray
-    row: np.ndarray
-    scratch: np.ndarray
+    flags: np.ndarray  #: [latched, active, bounded, external] (:data:`LATCHED`, ...), (4,).
+    force_input: np.ndarray  #: [f_d [N], f_ext [N], dt [s], PI bound [N]] of the tick, (4,).
+    integral: np.ndarray  #: ∫F_e dt [N s], (1,).
+    dq: np.ndarray  #: Δq [rad], (k,).
+    dq_rate: np.ndarray  #: Δq̇ [rad/s], (k,).
+    dq_acceleration: np.ndarray  #: Δq̈ [rad/s²], (k,).
+    rhs: np.ndarray  #: (I − P) τ_d − τ_ext on the impedance joints [N m], (k,).
+    external_torque: np.ndarray  #: τ_ext from the skin links [N m], (n,).
+    normal: np.ndarray  #: n̂, the last push direction (zeros: none yet), (3,).
+    jacobian: np.ndarray  #: J_p at p_c on the segment's joints, (6, n).
+    velocity: np.ndarray  #: ν = J_p v [m/s, rad/s], (6,).
+    row: np.ndarray  #: A = n̂ᵀ J_p,lin on the arm's joints (the primary row), (n_links,).
+    scratch: np.ndarray  #: The Cholesky factor, then P, and vectors, (n + 6, n).
 
 
 def _indices(values: object) -> np.ndarray:
@@ -241,7 +201,6 @@ def segment_law(
         rhs=zeros(k),
         external_torque=zeros(n),
         normal=zeros(3),
-        point=zeros(3),
         jacobian=zeros((6, n)),
         velocity=zeros(6),
         row=zeros(n_links),
@@ -333,7 +292,7 @@ def contact_geometry_step(
 
     Args:
         params: The segment's :class:`SegmentParams` (struct).
-        work: Its :class:`SegmentWork` (struct): ``normal`` (also the fallback), ``point``,
+        work: Its :class:`SegmentWork` (struct): ``normal`` (also the fallback),
             ``jacobian``, ``velocity``, ``row`` written.
         link_start: Start (joint) of the sensor link's axis [m], (3,).
         link_end: End of the link's axis [m], (3,).
@@ -348,7 +307,6 @@ def contact_geometry_step(
     work.normal[0], work.normal[1], work.normal[2] = nx, ny, nz
     radius = params.link_radius
     point = (px + radius * nx, py + radius * ny, pz + radius * nz)
-    work.point[0], work.point[1], work.point[2] = point
     support, velocity, row = params.dof_support, work.velocity, work.row
     for k in range(6):
         velocity[k] = 0.0

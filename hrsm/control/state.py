@@ -119,9 +119,6 @@ class ControlState:
             if not callable(source):
                 raise InvalidParameterError(f"contact_torque_sources[{index}]", source, "callables")
         self._joint_block = index_or_slice(self.joint_v)
-        self._whole = isinstance(self._joint_block, slice) and self._joint_block == slice(
-            0, self.nv
-        )
         self._zero = np.zeros(self.nv)
         self._next_joint = np.asarray(robot.arm.link.next_joint_position, dtype=float)
         self._tip_frame = robot.tip_frame_id

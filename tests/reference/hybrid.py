@@ -547,7 +547,6 @@ def contact_geometry_step(params, work, link_start, link_end, axis_start, axis_e
     point = p_link + params.link_radius * direction
     J = point_jacobian(jacobian, params.dof_support, point)
     work.normal[:] = direction
-    work.point[:] = point
     work.velocity[:] = J @ v
     work.row[:] = direction @ J[:3, params.joint_v]
     work.jacobian[:] = J[:, params.joint_v[params.at]]
