@@ -243,8 +243,8 @@ def segment_command_step(params, work, joints: np.ndarray, command: np.ndarray) 
 
 
 @njit(cache=True)
-def _push_direction(link_start, link_end, axis_start, axis_end, fallback):
-    """(n̂, point on the link's axis) towards a target's axis, as two 3-tuples.
+def _push_direction(link_start, link_end, axis_start, axis_end, fallback, radius):
+    """(n̂, p_c = point on the link's axis + radius n̂) towards a target's axis, 3-tuples.
 
     ``fallback`` (if a direction) when the axes meet, else a direction normal to the axis.
     """
@@ -274,7 +274,7 @@ def _push_direction(link_start, link_end, axis_start, axis_end, fallback):
             nx, ny, nz = -d2[2], 0.0, d2[0]  # axis × ŷ
         norm = math.sqrt(nx * nx + ny * ny + nz * nz)
         nx, ny, nz = nx / norm, ny / norm, nz / norm
-    return (nx, ny, nz), (px, py, pz)
+    return (nx, ny, nz), (px + radius * nx, py + radius * ny, pz + radius * nz)
 
 
 @njit(cache=True)
@@ -301,12 +301,10 @@ def contact_geometry_step(
         jacobian: The joints' WORLD Jacobians ``data.J``, (6, nv).
         v: The velocity [rad/s, ...], (nv,).
     """
-    (nx, ny, nz), (px, py, pz) = _push_direction(
-        link_start, link_end, axis_start, axis_end, work.normal
+    (nx, ny, nz), point = _push_direction(
+        link_start, link_end, axis_start, axis_end, work.normal, params.link_radius
     )
     work.normal[0], work.normal[1], work.normal[2] = nx, ny, nz
-    radius = params.link_radius
-    point = (px + radius * nx, py + radius * ny, pz + radius * nz)
     support, velocity, row = params.dof_support, work.velocity, work.row
     for k in range(6):
         velocity[k] = 0.0
@@ -375,11 +373,9 @@ def skin_torque_step(
         if reading == 0.0:
             continue
         link = params.skin_links[m]
-        (nx, ny, nz), (px, py, pz) = _push_direction(
-            starts[link], ends[link], axis_start, axis_end, no_history
+        (nx, ny, nz), point = _push_direction(
+            starts[link], ends[link], axis_start, axis_end, no_history, params.link_radius
         )
-        radius = params.link_radius
-        point = (px + radius * nx, py + radius * ny, pz + radius * nz)
         for i in range(at.shape[0]):
             column = joint_v[at[i]]
             if params.skin_support[m, column] != 0.0:
@@ -413,18 +409,9 @@ def _projector(params, work, M: np.ndarray, A: np.ndarray) -> int:
 @njit(cache=True)
 def _force_and_impedance(params, work, P: np.ndarray, A: np.ndarray, tau_force: np.ndarray):
     """τ_force of eq. (30) and the impedance step of eq. (23); ∫F_e, Δq, Δq̇, Δq̈ advanced."""
-    desired, measured, dt, bound = (
-        work.force_input[0],
-        work.force_input[1],
-        work.force_input[2],
-        work.force_input[3],
-    )
-    gains, damping, direction, J = (
-        params.force_gains,
-        params.force_damping,
-        work.normal,
-        work.jacobian,
-    )
+    force, gains, damping = work.force_input, params.force_gains, params.force_damping
+    desired, measured, dt, bound = force[0], force[1], force[2], force[3]
+    direction, J = work.normal, work.jacobian
     n = params.at.shape[0]
     error = desired - measured
     limit = gains[2]
