@@ -87,3 +87,17 @@ def test_compiled_forms_reject_bad_input() -> None:
     indefinite[0, 0] = -indefinite[0, 0]
     with pytest.raises(InvalidStateError, match="M"):
         projection.apply_constraint_projector(indefinite, np.ones((1, 5)), np.zeros(5))
+
+
+@pytest.mark.parametrize("k", [1, 2, 3, 6])
+@pytest.mark.parametrize("seed", range(3))
+def test_damped_inverse_equals_the_reference(k: int, seed: int) -> None:
+    rng = np.random.default_rng(10 * k + seed)
+    root = rng.standard_normal((k, k))
+    S = root @ root.T
+    if k > 1 and seed == 1:  # rank-deficient: the damping acts
+        S[-1] = S[0]
+        S[:, -1] = S[:, 0]
+    expected = reference.damped_spd_inverse(S)
+    assert _close(projection.damped_spd_inverse(S), expected)
+    assert not projection.damped_spd_inverse(np.zeros((k, k))).any()

@@ -38,9 +38,12 @@ import numpy as np
 import numpy.typing as npt
 
 from hrsm.control.mass import MassSolver
-from hrsm.control.projection_kernel import axis_projection_kernel, constraint_projection_kernel
+from hrsm.control.projection_kernel import (
+    axis_projection_kernel,
+    constraint_projection_kernel,
+    damped_spd_inverse_kernel,
+)
 from hrsm.errors import InvalidParameterError, InvalidStateError
-from hrsm.primitives import TINY, damped_inverse_scalar
 from hrsm.validation import all_finite
 
 __all__ = [
@@ -109,27 +112,16 @@ def damped_spd_inverse(
 
     Returns:
         S⁻¹ when λ_min ≥ ε, else the damped inverse; zeros when S is zero. Shape (k, k).
+        By :func:`~hrsm.control.projection_kernel.damped_spd_inverse_kernel`.
     """
     S = np.asarray(S, dtype=float)
     if S.ndim != 2 or S.shape[0] != S.shape[1]:
         raise InvalidParameterError("S", S.shape, "a square matrix")
     if not damping_threshold > 0.0:
         raise InvalidParameterError("damping_threshold", damping_threshold, "a number > 0")
-    if S.shape == (1, 1):  # one constraint: the same arithmetic on the single eigenvalue
-        return np.array([[damped_inverse_scalar(float(S[0, 0]), damping_threshold)]])
-    eigenvalues, U = np.linalg.eigh(0.5 * (S + S.T))
-    eigenvalues = eigenvalues.clip(0.0, None)
-    largest = float(eigenvalues[-1]) if eigenvalues.size else 0.0
-    if largest <= TINY:
-        return np.zeros_like(S)
-    epsilon = damping_threshold * largest
-    smallest = float(eigenvalues[0])
-    rho2 = epsilon**2 * (1.0 - (smallest / epsilon) ** 2) if smallest < epsilon else 0.0
-    if rho2 == 0.0:
-        inverse_eigenvalues = 1.0 / eigenvalues
-    else:
-        inverse_eigenvalues = eigenvalues / (eigenvalues**2 + rho2)
-    return (U * inverse_eigenvalues) @ U.T
+    if not np.all(np.isfinite(S)):
+        raise InvalidParameterError("S", "non-finite entries", "finite values")
+    return damped_spd_inverse_kernel(S, float(damping_threshold), np.empty_like(S))
 
 
 def dynamically_consistent_pinv(

@@ -15,7 +15,7 @@ import numpy as np
 from hrsm.jit import njit
 from hrsm.primitives import TINY, damped_inverse_scalar
 
-__all__ = ["axis_projection_kernel", "constraint_projection_kernel"]
+__all__ = ["axis_projection_kernel", "constraint_projection_kernel", "damped_spd_inverse_kernel"]
 
 
 @njit(cache=True)
@@ -51,6 +51,48 @@ def _solve_rows(L_inv: np.ndarray, A: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
+def damped_spd_inverse_kernel(S: np.ndarray, damping_threshold: float, out: np.ndarray):
+    """S⁺ of a symmetric PSD k×k S with the variable damping (eqs. 32, 37), into ``out``.
+
+    Eigen-decomposition of (S + Sᵀ)/2 (eigenvalues clipped at 0); with ε = threshold · λ_max,
+    S⁺ = U diag(λ_i / (λ_i² + ρ²)) Uᵀ, ρ² = ε² (1 − (λ_min/ε)²) if λ_min < ε, else 0 (the
+    exact inverse). Zeros when λ_max ≤ TINY; k = 1 by :func:`~hrsm.primitives.
+    damped_inverse_scalar`. Returns ``out``.
+    """
+    m = S.shape[0]
+    for r in range(m):
+        for c in range(m):
+            out[r, c] = 0.0
+    if m == 1:
+        out[0, 0] = damped_inverse_scalar(S[0, 0], damping_threshold)
+        return out
+    if m == 0:
+        return out
+    eigenvalues, U = np.linalg.eigh(0.5 * (S + S.T))
+    for r in range(m):
+        eigenvalues[r] = max(eigenvalues[r], 0.0)
+    largest = eigenvalues[m - 1]
+    if largest <= TINY:
+        return out
+    epsilon = damping_threshold * largest
+    smallest = eigenvalues[0]
+    rho2 = epsilon**2 * (1.0 - (smallest / epsilon) ** 2) if smallest < epsilon else 0.0
+    inverse = np.zeros(m)
+    for r in range(m):
+        if rho2 == 0.0:
+            inverse[r] = 1.0 / eigenvalues[r]
+        else:
+            inverse[r] = eigenvalues[r] / (eigenvalues[r] ** 2 + rho2)
+    for r in range(m):
+        for c in range(m):
+            total = 0.0
+            for k in range(m):
+                total += (U[r, k] * inverse[k]) * U[c, k]
+            out[r, c] = total
+    return out
+
+
+@njit(cache=True)
 def constraint_projection_kernel(
     L_inv: np.ndarray, A: np.ndarray, tau: np.ndarray, damping_threshold: float, out: np.ndarray
 ) -> bool:
@@ -76,31 +118,7 @@ def constraint_projection_kernel(
         for c in range(m):
             if not math.isfinite(S[r, c]):
                 return False
-    S_inv = np.zeros((m, m))
-    if m == 1:
-        S_inv[0, 0] = damped_inverse_scalar(S[0, 0], damping_threshold)
-    elif m > 1:
-        symmetric = 0.5 * (S + S.T)
-        eigenvalues, U = np.linalg.eigh(symmetric)
-        for r in range(m):
-            eigenvalues[r] = max(eigenvalues[r], 0.0)
-        largest = eigenvalues[m - 1]
-        if largest > TINY:
-            epsilon = damping_threshold * largest
-            smallest = eigenvalues[0]
-            rho2 = epsilon**2 * (1.0 - (smallest / epsilon) ** 2) if smallest < epsilon else 0.0
-            inverse = np.zeros(m)
-            for r in range(m):
-                if rho2 == 0.0:
-                    inverse[r] = 1.0 / eigenvalues[r]
-                else:
-                    inverse[r] = eigenvalues[r] / (eigenvalues[r] ** 2 + rho2)
-            for r in range(m):
-                for c in range(m):
-                    total = 0.0
-                    for k in range(m):
-                        total += (U[r, k] * inverse[k]) * U[c, k]
-                    S_inv[r, c] = total
+    S_inv = damped_spd_inverse_kernel(S, damping_threshold, np.zeros((m, m)))
     z = _times(X.T, tau, np.zeros(m))  # (M⁻¹Aᵀ)ᵀ τ
     y = _times(S_inv, z, np.zeros(m))
     correction = _times(A.T, y, np.zeros(n))
