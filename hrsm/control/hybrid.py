@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from hrsm.control.gains import gain_matrix
+from hrsm.control.gains import gain_matrix, gain_vector
 from hrsm.jit import njit
 from hrsm.primitives import (
     cholesky_lower_of_block,
@@ -139,7 +139,8 @@ def segment_law(
 
     The force law runs with ``config.force_control`` and a force task; the impedance with
     ``config.impedance`` and the force law; the skin links with ``impedance_sensing =
-    "segment"`` (link k is moved by joint k).
+    "segment"`` (link k is moved by joint k). M_H,d is diagonal (``ImpedanceGains`` holds one
+    value per joint), B_H,d is kept as a (k, k) matrix.
 
     Args:
         segment: The segment (joints, gains, force task, impedance).
@@ -159,7 +160,7 @@ def segment_law(
     if impedance is not None:
         impedance_at = _indices([segment.joints.index(j) for j in impedance.joints])
         k = impedance_at.size
-        inertia = np.diagonal(gain_matrix("impedance.inertia", impedance.inertia, k)).copy()
+        inertia = gain_vector("impedance.inertia", impedance.inertia, k)  # M_H,d is diagonal
         damping = np.ascontiguousarray(gain_matrix("impedance.damping", impedance.damping, k))
         skin = impedance.joints if segment.impedance_sensing == "segment" else ()
     k = impedance_at.size

@@ -31,11 +31,11 @@ from hrsm.model.robot import Robot
 
 __all__ = ["SegmentsTerm"]
 
-#: What a failed :func:`~hrsm.control.hybrid.segment_step` met: (field, value, allowed).
+#: What a failed :func:`~hrsm.control.hybrid.segment_step` met: (field, allowed).
 _FAILURES = {
-    hybrid.STEP_NOT_SPD: ("M_joints", "a segment's block not SPD", "an SPD mass matrix"),
-    hybrid.STEP_NON_FINITE: ("contact", "A M̂⁻¹ Aᵀ not finite", "a finite n̂ and J_p"),
-    hybrid.STEP_NON_FINITE_FORCE: ("force input", "(f_d, f_ext, dt, bound)", "finite values"),
+    hybrid.STEP_NOT_SPD: ("M_joints block of joints", "an SPD block of M"),
+    hybrid.STEP_NON_FINITE: ("A M̂⁻¹ Aᵀ of joints", "a finite n̂ and J_p"),
+    hybrid.STEP_NON_FINITE_FORCE: ("force input (f_d, f_ext, dt, bound)", "finite values"),
 }
 
 
@@ -173,7 +173,10 @@ class SegmentsTerm(Term):
             M, h = state.M_joints, state.h_joints
             status = hybrid.segment_step(*segment.structs, M, h, joints, command, torque)
             if status != STEP_OK:
-                field, value, allowed = _FAILURES[status]
+                field, allowed = _FAILURES[status]
+                value = segment.config.joints
+                if status == hybrid.STEP_NON_FINITE_FORCE:
+                    value = tuple(segment.work.force_input.tolist())
                 raise InvalidStateError(f"{segment.name} {field}", value, allowed)
             self._record(segment, *forces)
         self._rows = tuple(rows)
