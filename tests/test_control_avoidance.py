@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from hrsm.control import AvoidanceGains, SelfCollisionGains, contact_jacobian_world
+from hrsm.control import AvoidanceGains, SelfCollisionGains
 from hrsm.control.avoidance import obstacle_params, self_collision_params
 from hrsm.control.state import ControlState
 from hrsm.errors import InvalidParameterError
@@ -20,6 +20,7 @@ from tests.reference.avoidance import (
     obstacle_magnitude,
     self_collision_magnitude,
 )
+from tests.reference.hybrid import contact_jacobian_world
 
 
 def _link_geometry(robot: Robot, data: pin.Data, q: np.ndarray):

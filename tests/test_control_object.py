@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from hrsm.control import ObjectStabilisationGains, constraint_projector
+from hrsm.control import ObjectStabilisationGains
 from hrsm.control.object_control import object_params
 from hrsm.errors import InvalidParameterError
 from tests.reference.object_transport import (
@@ -16,6 +16,7 @@ from tests.reference.object_transport import (
     stabilising_force,
     virtual_end_effector,
 )
+from tests.reference.projection import constraint_projector
 
 
 def test_stabilising_force_points_along_the_error() -> None:

@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from hrsm.control.projection import MassSolver
+from hrsm.control.mass import MassSolver
 from hrsm.control.state import ControlState
 from hrsm.errors import InvalidParameterError, InvalidStateError
 from hrsm.model import Robot

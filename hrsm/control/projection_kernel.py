@@ -1,12 +1,9 @@
-"""The projections of :mod:`hrsm.control.projection` in compiled calls (eqs. 22, 32, 52-54).
+"""The projections of :mod:`hrsm.control.projection` as compiled calls (eqs. 22, 32, 52-54).
 
-:func:`lower_inverse_kernel` inverts the Cholesky factor a
-:class:`~hrsm.control.projection.MassSolver` keeps (L⁻¹ of M = L Lᵀ);
-:func:`constraint_projection_kernel` is
-:func:`~hrsm.control.projection.apply_constraint_projector` and
-:func:`axis_projection_kernel` is :func:`~hrsm.control.projection.apply_axis_projectors`,
-both from that factor, in explicit loops (the k×k eigen-decomposition by numba's LAPACK).
-The array forms stay the reference (a test holds them equal to 1e-12).
+:func:`constraint_projection_kernel` (P τ, eqs. 22, 32, 61) and :func:`axis_projection_kernel`
+(P_a τ_a, eqs. 52-54) from L⁻¹ of M = L Lᵀ (:class:`~hrsm.control.mass.MassSolver`), in
+explicit loops (the k×k eigen-decomposition by numba's LAPACK). Their numpy forms are in
+``tests/reference/projection.py`` (a test holds them equal to 1e-12).
 """
 
 from __future__ import annotations
@@ -16,48 +13,20 @@ import math
 import numpy as np
 
 from hrsm.jit import njit
+from hrsm.primitives import TINY, damped_inverse_scalar
 
-__all__ = ["axis_projection_kernel", "constraint_projection_kernel", "lower_inverse_kernel"]
-
-_TINY = float(np.finfo(float).tiny)
-
-
-@njit(cache=True)
-def lower_inverse_kernel(L: np.ndarray, out: np.ndarray) -> None:
-    """L⁻¹ of a lower-triangular L with a positive diagonal, into ``out`` (n, n).
-
-    By forward substitution of each column of I. The factor itself comes from LAPACK
-    (``numpy.linalg.cholesky``): a Cholesky in explicit loops differs from it by ~1e-13 on
-    the arm's M (condition ~3e5), enough to move M⁻¹B by 1e-9 relative.
-
-    Args:
-        L: Lower-triangular matrix, (n, n) (its strict upper triangle is not read).
-        out: Output, L⁻¹ (lower triangular), (n, n).
-    """
-    n = L.shape[0]
-    for j in range(n):  # column j of L⁻¹ solves L x = e_j
-        for i in range(j):
-            out[i, j] = 0.0
-        out[j, j] = 1.0 / L[j, j]
-        for i in range(j + 1, n):
-            total = 0.0
-            for k in range(j, i):
-                total -= L[i, k] * out[k, j]
-            out[i, j] = total / L[i, i]
+__all__ = ["axis_projection_kernel", "constraint_projection_kernel", "damped_spd_inverse_kernel"]
 
 
 @njit(cache=True)
-def _damped_scalar(value: float, damping_threshold: float) -> float:
-    """projection._damped_inverse_scalar."""
-    eigenvalue = max(0.5 * (value + value), 0.0)
-    if eigenvalue <= _TINY:
-        return 0.0
-    epsilon = damping_threshold * eigenvalue
-    if eigenvalue < epsilon:
-        rho2 = epsilon**2 * (1.0 - (eigenvalue / epsilon) ** 2)
-        if rho2 != 0.0:
-            return eigenvalue / (eigenvalue**2 + rho2)
-    return 1.0 / eigenvalue
+def _times(matrix: np.ndarray, vector: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """The product matrix @ vector into ``out`` (each entry summed in column order)."""
+    for r in range(matrix.shape[0]):
+        total = 0.0
+        for c in range(matrix.shape[1]):
+            total += matrix[r, c] * vector[c]
+        out[r] = total
+    return out
 
 
 @njit(cache=True)
@@ -79,6 +48,48 @@ def _solve_rows(L_inv: np.ndarray, A: np.ndarray) -> np.ndarray:
                 total += L_inv[k, i] * Y[k, r]
             X[i, r] = total
     return X
+
+
+@njit(cache=True)
+def damped_spd_inverse_kernel(S: np.ndarray, damping_threshold: float, out: np.ndarray):
+    """S⁺ of a symmetric PSD k×k S with the variable damping (eqs. 32, 37), into ``out``.
+
+    Eigen-decomposition of (S + Sᵀ)/2 (eigenvalues clipped at 0); with ε = threshold · λ_max,
+    S⁺ = U diag(λ_i / (λ_i² + ρ²)) Uᵀ, ρ² = ε² (1 − (λ_min/ε)²) if λ_min < ε, else 0 (the
+    exact inverse). Zeros when λ_max ≤ TINY; k = 1 by :func:`~hrsm.primitives.
+    damped_inverse_scalar`. Returns ``out``.
+    """
+    m = S.shape[0]
+    for r in range(m):
+        for c in range(m):
+            out[r, c] = 0.0
+    if m == 1:
+        out[0, 0] = damped_inverse_scalar(S[0, 0], damping_threshold)
+        return out
+    if m == 0:
+        return out
+    eigenvalues, U = np.linalg.eigh(0.5 * (S + S.T))
+    for r in range(m):
+        eigenvalues[r] = max(eigenvalues[r], 0.0)
+    largest = eigenvalues[m - 1]
+    if largest <= TINY:
+        return out
+    epsilon = damping_threshold * largest
+    smallest = eigenvalues[0]
+    rho2 = epsilon**2 * (1.0 - (smallest / epsilon) ** 2) if smallest < epsilon else 0.0
+    inverse = np.zeros(m)
+    for r in range(m):
+        if rho2 == 0.0:
+            inverse[r] = 1.0 / eigenvalues[r]
+        else:
+            inverse[r] = eigenvalues[r] / (eigenvalues[r] ** 2 + rho2)
+    for r in range(m):
+        for c in range(m):
+            total = 0.0
+            for k in range(m):
+                total += (U[r, k] * inverse[k]) * U[c, k]
+            out[r, c] = total
+    return out
 
 
 @njit(cache=True)
@@ -107,48 +118,12 @@ def constraint_projection_kernel(
         for c in range(m):
             if not math.isfinite(S[r, c]):
                 return False
-    S_inv = np.zeros((m, m))
-    if m == 1:
-        S_inv[0, 0] = _damped_scalar(S[0, 0], damping_threshold)
-    elif m > 1:
-        symmetric = 0.5 * (S + S.T)
-        eigenvalues, U = np.linalg.eigh(symmetric)
-        for r in range(m):
-            eigenvalues[r] = max(eigenvalues[r], 0.0)
-        largest = eigenvalues[m - 1]
-        if largest > _TINY:
-            epsilon = damping_threshold * largest
-            smallest = eigenvalues[0]
-            rho2 = epsilon**2 * (1.0 - (smallest / epsilon) ** 2) if smallest < epsilon else 0.0
-            inverse = np.zeros(m)
-            for r in range(m):
-                if rho2 == 0.0:
-                    inverse[r] = 1.0 / eigenvalues[r]
-                else:
-                    inverse[r] = eigenvalues[r] / (eigenvalues[r] ** 2 + rho2)
-            for r in range(m):
-                for c in range(m):
-                    total = 0.0
-                    for k in range(m):
-                        total += (U[r, k] * inverse[k]) * U[c, k]
-                    S_inv[r, c] = total
-    z = np.zeros(m)
-    for r in range(m):
-        total = 0.0
-        for i in range(n):
-            total += X[i, r] * tau[i]
-        z[r] = total
-    y = np.zeros(m)
-    for r in range(m):
-        total = 0.0
-        for c in range(m):
-            total += S_inv[r, c] * z[c]
-        y[r] = total
+    S_inv = damped_spd_inverse_kernel(S, damping_threshold, np.zeros((m, m)))
+    z = _times(X.T, tau, np.zeros(m))  # (M⁻¹Aᵀ)ᵀ τ
+    y = _times(S_inv, z, np.zeros(m))
+    correction = _times(A.T, y, np.zeros(n))
     for i in range(n):
-        total = 0.0
-        for r in range(m):
-            total += A[r, i] * y[r]
-        out[i] = tau[i] - total
+        out[i] = tau[i] - correction[i]
     return True
 
 
@@ -179,7 +154,7 @@ def axis_projection_kernel(
             along += X[i, a] * torques[i, a]
         if not math.isfinite(S):
             return False
-        along = _damped_scalar(S, damping_threshold) * along
+        along = damped_inverse_scalar(S, damping_threshold) * along
         for i in range(n):
             out[i, a] = torques[i, a] - J_linear[a, i] * along
     return True
