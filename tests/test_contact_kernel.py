@@ -239,8 +239,14 @@ def test_compiled_placements_equal_pinocchio(scene: str) -> None:
         pin.forwardKinematics(world.model, data, q)
         for joint in range(world.model.njoints):
             npt.assert_allclose(
-                geometry._rotation[joint], data.oMi[joint].rotation, rtol=0, atol=TOLERANCE
+                geometry._near_work.rotation[joint],
+                data.oMi[joint].rotation,
+                rtol=0,
+                atol=TOLERANCE,
             )
             npt.assert_allclose(
-                geometry._translation[joint], data.oMi[joint].translation, rtol=0, atol=TOLERANCE
+                geometry._near_work.translation[joint],
+                data.oMi[joint].translation,
+                rtol=0,
+                atol=TOLERANCE,
             )

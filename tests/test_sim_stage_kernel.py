@@ -14,7 +14,7 @@ import pinocchio as pin
 import pytest
 
 from hrsm.contact import ContactModel
-from hrsm.contact.kernel import jacobian_kernel, placements_kernel
+from hrsm.contact.kernel import joint_jacobian, placements
 from hrsm.model import Robot
 from hrsm.model.world import Cylinder, FreeObject, World
 from hrsm.sim.integrator import ConfigurationRate, rk4_step
@@ -119,16 +119,11 @@ def test_compiled_jacobian_equals_pinocchio(seed: int) -> None:
     model, data = world.model, world.model.createData()
     q, _ = _state(world, np.random.default_rng(seed))
     pin.computeJointJacobians(model, data, q)
-    geometry = ContactModel(world).geometry
-    rotation = np.empty((model.njoints, 3, 3))
-    translation = np.empty((model.njoints, 3))
-    placements_kernel(
-        q, geometry._parents, geometry._kinds, geometry._idx_q, geometry._joint_rotation,
-        geometry._joint_translation, rotation, translation,
-    )  # fmt: skip
-    idx_v = np.array([0] + [model.joints[i].idx_v for i in range(1, model.njoints)])
-    jacobian = np.full((6, model.nv), np.nan)
-    jacobian_kernel(rotation, translation, geometry._kinds, idx_v, jacobian)
+    contact = ContactModel(world)
+    work = contact.work._replace(jacobian=np.full((6, model.nv), np.nan))
+    placements(contact.params, work, q)
+    joint_jacobian(contact.params, work)
+    jacobian = work.jacobian
     npt.assert_allclose(jacobian, data.J, rtol=0, atol=TOLERANCE)
 
 

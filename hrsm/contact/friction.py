@@ -64,7 +64,7 @@ def stribeck_friction_force(
 ) -> np.ndarray:
     """Regularised Coulomb-Stribeck friction f_t = −μ(|v_t|) f_n tanh(|v_t|/v_ε) v_t/|v_t|.
 
-    The reference of the compiled hot path (:func:`hrsm.contact.kernel.contact_kernel`),
+    The reference of the compiled hot path (:func:`hrsm.contact.kernel.contact_forces`),
     which runs the same operations on scalars.
 
     Args:

@@ -13,7 +13,7 @@ returned as a world wrench about its centre.
 
 :func:`generalized_contact_force` is a loop over the contacts with one
 ``pin.getJointJacobian`` per body: the readable reference. The hot path
-(:func:`hrsm.contact.kernel.contact_kernel`) reads the world-frame Jacobian ``data.J`` of
+(:func:`hrsm.contact.kernel.contact_forces`) reads the world-frame Jacobian ``data.J`` of
 every dof once: body j's Jacobian is J ∘ s_j (J with the columns of the dofs that do not move
 body j zeroed), so J_link − J_other = J ∘ m with m = s_link − s_other, and
 

@@ -18,7 +18,7 @@ One :class:`ContactGeometry` owns a Pinocchio data and geometry data for a
    relative spatial velocity of the two bodies of a contact (J the world-frame Jacobian of
    every dof, m the pair's relative support: +1 on the dofs moving the link only, −1 on
    those moving the other body only), so no per-contact Jacobian is formed. The simulator's
-   path does this in the compiled :func:`hrsm.contact.kernel.contact_kernel`;
+   path does this in the compiled :func:`hrsm.contact.kernel.contact_forces`;
    :func:`detect_contacts` is the Python reference.
 
 What coal 3 returns when the shapes overlap (with ``enable_signed_distance``): a negative
@@ -58,6 +58,7 @@ from hrsm.contact.friction import FRICTION_REGULARISATION_VELOCITY
 from hrsm.contact.segment_distance import closest_points_segments
 from hrsm.errors import GeometryError, InvalidParameterError, InvalidStateError
 from hrsm.geometry import cross
+from hrsm.jit import as_struct
 from hrsm.model.world import World
 from hrsm.validation import positive
 
@@ -387,11 +388,15 @@ class ContactGeometry:
         self._v_shape = (self.model.nv,)
         self._tabulate_pairs()
         self._q: np.ndarray | None = None
-        if narrow_phase != "coal":
-            self._tabulate_closed_form()
+        self._tabulate_closed_form()
 
     def _tabulate_closed_form(self) -> None:
-        """The tables of the compiled narrow phase (joint kinds, placements, pair shapes)."""
+        """The compiled narrow phase's :class:`~hrsm.contact.kernel.NarrowPhaseTables`.
+
+        Built for every narrow phase (the contact model's compiled step reads them too); a
+        joint the compiled kinematics do not cover is refused unless the narrow phase is
+        coal's (then its kind is ``JOINT_UNSUPPORTED`` and the compiled step is not used).
+        """
         model, objects = self.model, self.geometry_model.geometryObjects
         kinds = {
             "JointModelRX": kernel.JOINT_RX,
@@ -402,43 +407,43 @@ class ContactGeometry:
         }
         names = [model.joints[i].shortname() for i in range(1, model.njoints)]
         unknown = sorted(set(names) - set(kinds))
-        if unknown:
+        if unknown and self.narrow_phase != "coal":
             raise InvalidParameterError(
                 "narrow_phase", self.narrow_phase, f"'coal' for a model with joints {unknown}"
             )
-        self._kinds = np.array([0] + [kinds[name] for name in names], dtype=np.int64)
-        self._parents = np.array(model.parents, dtype=np.int64)
-        self._idx_q = np.array(
-            [0] + [model.joints[i].idx_q for i in range(1, model.njoints)], dtype=np.int64
-        )
-        self._joint_rotation = np.array([m.rotation for m in model.jointPlacements])
-        self._joint_translation = np.array([m.translation for m in model.jointPlacements])
-        self._rotation = np.empty((model.njoints, 3, 3))
-        self._translation = np.empty((model.njoints, 3))
-        self._geometry_joint = np.array([o.parentJoint for o in objects], dtype=np.int64)
-        self._axis_local = np.array([o.placement.rotation[:, 2] for o in objects])
-        self._centre_local = np.array([o.placement.translation for o in objects])
-        self._half_lengths = np.array([float(o.geometry.halfLength) for o in objects])
         pairs = self.pairs
-        self._pair_geometries = np.array(
-            [(p.link_geometry_id, p.other_geometry_id) for p in pairs], dtype=np.int64
-        ).reshape(-1, 2)
-        self._pair_radii = np.array([(p.link_radius, p.other_radius) for p in pairs]).reshape(-1, 2)
-        self._pair_cylinder = np.array([p.other_is_cylinder for p in pairs], dtype=bool)
-        self._pair_coal = (
-            self._pair_cylinder.copy()
-            if self.narrow_phase == "closed_form_capsules"
-            else np.zeros(len(pairs), dtype=bool)
+        pair_cylinder = np.array([p.other_is_cylinder for p in pairs], dtype=bool)
+        self.closed_form = kernel.NarrowPhaseTables(
+            parents=np.array(model.parents, dtype=np.int64),
+            kinds=np.array(
+                [0] + [kinds.get(name, kernel.JOINT_UNSUPPORTED) for name in names],
+                dtype=np.int64,
+            ),
+            idx_q=np.array(
+                [0] + [model.joints[i].idx_q for i in range(1, model.njoints)], dtype=np.int64
+            ),
+            joint_rotation=np.array([m.rotation for m in model.jointPlacements]),
+            joint_translation=np.array([m.translation for m in model.jointPlacements]),
+            geometry_joint=np.array([o.parentJoint for o in objects], dtype=np.int64),
+            axis_local=np.array([o.placement.rotation[:, 2] for o in objects]),
+            centre_local=np.array([o.placement.translation for o in objects]),
+            half_lengths=np.array([float(o.geometry.halfLength) for o in objects]),
+            pair_geometries=np.array(
+                [(p.link_geometry_id, p.other_geometry_id) for p in pairs], dtype=np.int64
+            ).reshape(-1, 2),
+            pair_radii=np.array([(p.link_radius, p.other_radius) for p in pairs]).reshape(-1, 2),
+            pair_cylinder=pair_cylinder,
+            pair_coal=(
+                pair_cylinder.copy()
+                if self.narrow_phase == "closed_form_capsules"
+                else np.zeros(len(pairs), dtype=bool)
+            ),
+            margin=float(self.margin),
         )
-        n = len(pairs)
-        self._out = (
-            np.empty(n, dtype=np.int64),
-            np.empty(n),
-            np.empty((n, 3)),
-            np.empty((n, 3)),
-            np.empty((n, 3)),
-            np.empty(n, dtype=np.int64),
-        )
+        self._near_work = kernel.narrow_phase_work(model.njoints, len(pairs))
+        if self.narrow_phase != "coal":
+            self._closed_form_struct = as_struct(self.closed_form)
+            self._near_work_struct = as_struct(self._near_work)
 
     def _tabulate_pairs(self) -> None:
         """Per-pair constants, looked up by pair index in the queries."""
@@ -677,36 +682,9 @@ class ContactGeometry:
         """:meth:`near_pairs` by the compiled closed form, coal for the pairs handed back."""
         if self._q is None:
             raise InvalidStateError("q", None, "a configuration: call update(q) first")
-        kernel.placements_kernel(
-            self._q,
-            self._parents,
-            self._kinds,
-            self._idx_q,
-            self._joint_rotation,
-            self._joint_translation,
-            self._rotation,
-            self._translation,
-        )
-        indices, distances, links, others, normals, hand_back = self._out
-        k, h = kernel.narrow_phase_kernel(
-            self._rotation,
-            self._translation,
-            self._geometry_joint,
-            self._axis_local,
-            self._centre_local,
-            self._half_lengths,
-            self._pair_geometries,
-            self._pair_radii,
-            self._pair_cylinder,
-            self._pair_coal,
-            self.margin,
-            indices,
-            distances,
-            links,
-            others,
-            normals,
-            hand_back,
-        )
+        kernel.placements(self._closed_form_struct, self._near_work_struct, self._q)
+        k, h = kernel.narrow_phase(self._closed_form_struct, self._near_work_struct)
+        indices, distances, links, others, normals, hand_back = self._near_work[2:]
         near = NearPairs(
             indices[:k].copy(),
             distances[:k].copy(),

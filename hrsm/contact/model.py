@@ -54,14 +54,15 @@ from hrsm.contact.kernel import (
     LAW_COLUMNS,
     ROW_COLUMNS,
     STAGE_HAND_BACK,
-    contact_kernel,
-    pack_stage_tables,
-    packed_stage_contact_kernel,
-    stage_work_arrays,
+    ContactParams,
+    contact_forces,
+    contact_step,
+    contact_work,
 )
 from hrsm.contact.normal_force import IMPACT_SPEED_FLOOR
 from hrsm.contact.stiffness import hertz_stiffness, self_contact_material
 from hrsm.errors import InvalidParameterError
+from hrsm.jit import as_struct
 from hrsm.model.world import World
 from hrsm.params import TABLE3_MATERIAL, ContactMaterial
 from hrsm.validation import positive
@@ -125,7 +126,7 @@ class ContactEvaluation:
     """All contact quantities of a world at one state. Immutable.
 
     The forces are computed when the evaluation is (by :func:`hrsm.contact.kernel.
-    contact_kernel`); :attr:`contacts`, :attr:`nearby` and :attr:`memory` are assembled on
+    contact_forces`); :attr:`contacts`, :attr:`nearby` and :attr:`memory` are assembled on
     first access from the arrays the evaluation owns (the simulator's intermediate RK4 stages
     read only the forces). The force arrays are read-only views of one table.
 
@@ -286,17 +287,22 @@ class ContactModel:
         self._tabulate(world)
 
     def _tabulate(self, world: World) -> None:
-        """The kernel's per-pair tables (laws, cylinder frames) and its work arrays."""
-        pairs = self.geometry.pairs
+        """The compiled evaluation's :class:`ContactParams` and :class:`ContactWork`.
+
+        Built once from the geometry's tables (:class:`NarrowPhaseTables`, the same arrays),
+        the materials (:data:`LAW_COLUMNS`) and the model's joint and quaternion indices.
+        """
+        geometry = self.geometry
+        pairs = geometry.pairs
         objects = world.geometry_model.geometryObjects
         object_joint = world.object_joint_id
+        model = world.model
         n_pairs = len(pairs)
         laws = np.zeros((n_pairs, len(LAW_COLUMNS)))
-        self._on_object = np.zeros(n_pairs, dtype=bool)
-        self._link_radius = np.array([pair.link_radius for pair in pairs])
-        self._face_axis = np.zeros((n_pairs, 3))
-        self._face_centre = np.zeros((n_pairs, 3))
-        self._face_threshold = np.full(n_pairs, math.inf)
+        on_object = np.zeros(n_pairs, dtype=bool)
+        face_axis = np.zeros((n_pairs, 3))
+        face_centre = np.zeros((n_pairs, 3))
+        face_threshold = np.full(n_pairs, math.inf)
         for pair in pairs:
             index = pair.index
             m = self.self_material if pair.kind is ContactKind.LINK_LINK else self.material
@@ -310,25 +316,51 @@ class ContactModel:
                 m.stribeck_velocity,
                 m.stribeck_exponent,
             )
-            self._on_object[index] = (
-                object_joint is not None and pair.other_joint_id == object_joint
-            )
+            on_object[index] = object_joint is not None and pair.other_joint_id == object_joint
             if pair.other_is_cylinder:
                 # a witness point this close to an end face's plane is on the face
-                self._face_threshold[index] = pair.other_half_length - 1e-6
+                face_threshold[index] = pair.other_half_length - 1e-6
                 placement = objects[pair.other_geometry_id].placement  # = its oMg if fixed
-                self._face_axis[index] = placement.rotation[:, 2]
-                self._face_centre[index] = placement.translation
-        self._laws = laws
-        self._object_pairs = np.flatnonzero(self._on_object)
+                face_axis[index] = placement.rotation[:, 2]
+                face_centre[index] = placement.translation
+        object_pairs = np.flatnonzero(on_object).astype(np.int64)
         self._object_geometry = (
-            pairs[int(self._object_pairs[0])].other_geometry_id if len(self._object_pairs) else None
+            pairs[int(object_pairs[0])].other_geometry_id if len(object_pairs) else None
         )
-        self._object_centre = np.zeros(3)
+        tables = geometry.closed_form
+        quaternions = [
+            int(model.joints[i].idx_q) + (3 if kind == JOINT_FREE_FLYER else 0)
+            for i, kind in enumerate(tables.kinds.tolist())
+            if i > 0 and kind in (JOINT_SPHERICAL, JOINT_FREE_FLYER)
+        ]
+        self.params = ContactParams(
+            *tables,
+            idx_v=np.array(
+                [0] + [int(model.joints[i].idx_v) for i in range(1, model.njoints)],
+                dtype=np.int64,
+            ),
+            quaternions=np.array(quaternions, dtype=np.int64),
+            relative_support=np.ascontiguousarray(geometry.relative_support),
+            link_radius=np.array([pair.link_radius for pair in pairs]).reshape(n_pairs),
+            laws=laws,
+            on_object=on_object,
+            object_pairs=object_pairs,
+            object_geometry=-1 if self._object_geometry is None else int(self._object_geometry),
+            face_threshold=face_threshold,
+            impact_speed_floor=float(self.impact_speed_floor),
+            regularisation_velocity=float(self.friction_regularisation_velocity),
+        )
+        self.work = contact_work(model.njoints, n_pairs, model.nv, face_axis, face_centre)
+        self._params_struct = as_struct(self.params)
+        self._work_struct = as_struct(self.work)
         self._stored_for: ContactMemory | None = None
-        self._stored = np.full(n_pairs, _NO_SPEED)
-        self._tau = np.zeros(self._nv)
-        self._wrench = np.zeros(6)
+        self._object_force = self.work.wrench[:3]
+        self._q_shape = (world.nq,)
+        self._v_shape = (world.nv,)
+        # the compiled step needs the closed-form narrow phase (coal's: evaluate)
+        self._compiled_step = geometry.narrow_phase != "coal"
+        self._stage_count = 0
+        self._stage_evaluation: ContactEvaluation | None = None
         self._zeros = tuple(
             _frozen(array)
             for array in (
@@ -340,71 +372,6 @@ class ContactModel:
                 np.zeros(0, dtype=np.int64),
             )
         )
-        self._tabulate_stage(world)
-
-    def _tabulate_stage(self, world: World) -> None:
-        """The arguments of :func:`hrsm.contact.kernel.stage_contact_kernel` (the lean path).
-
-        Tables shared with the geometry's compiled narrow phase, work arrays of this model's
-        own. None with coal's narrow phase (:meth:`stage_forces` then evaluates).
-        """
-        geometry = self.geometry
-        self._object_force = self._wrench[:3]
-        self._q_shape = (world.nq,)
-        self._v_shape = (world.nv,)
-        self._stage_count = 0
-        self._stage_evaluation: ContactEvaluation | None = None
-        self._stage_rows = np.zeros((0, len(ROW_COLUMNS)))
-        if geometry.narrow_phase == "coal":
-            self._stage_arguments: tuple | None = None
-            return
-        model = world.model
-        n_pairs = len(geometry.pairs)
-        quaternions = [
-            int(model.joints[i].idx_q) + (3 if kind == JOINT_FREE_FLYER else 0)
-            for i, kind in enumerate(geometry._kinds.tolist())
-            if i > 0 and kind in (JOINT_SPHERICAL, JOINT_FREE_FLYER)
-        ]
-        idx_v = [0] + [int(model.joints[i].idx_v) for i in range(1, model.njoints)]
-        object_geometry = -1 if self._object_geometry is None else int(self._object_geometry)
-        ints, flags, floats = pack_stage_tables(
-            geometry._parents,
-            geometry._kinds,
-            geometry._idx_q,
-            idx_v,
-            geometry._geometry_joint,
-            geometry._pair_geometries,
-            self._object_pairs,
-            quaternions,
-            object_geometry,
-            geometry._pair_cylinder,
-            geometry._pair_coal,
-            self._on_object,
-            geometry._joint_rotation,
-            geometry._joint_translation,
-            geometry._axis_local,
-            geometry._centre_local,
-            geometry._half_lengths,
-            geometry._pair_radii,
-            geometry.relative_support,
-            self._link_radius,
-            self._laws,
-            self._face_threshold,
-            geometry.margin,
-        )
-        work, int_work, bool_work, views = stage_work_arrays(model.njoints, n_pairs, model.nv)
-        self._stage_arguments = (ints, flags, floats, work, int_work, bool_work)
-        # τ_c, the object's wrench and centre live in the work buffer (evaluate writes them too)
-        self._tau, self._wrench = views["tau"], views["wrench"]
-        self._object_centre = views["object_centre"]
-        self._object_force = self._wrench[:3]
-        self._stage_near = tuple(
-            views[name]
-            for name in ("indices", "distances", "points_link", "points_other", "normals")
-        )
-        self._stage_rows = views["rows"]
-        self._stage_contact_rows = views["contact_rows"]
-        self._near_count = views["near_count"]
 
     # ---------------------------------------------------------------- memory
     @property
@@ -425,13 +392,13 @@ class ContactModel:
     def _stored_speeds(self, memory: ContactMemory) -> np.ndarray:
         """δ̇⁽⁻⁾ of every pair by index (``_NO_SPEED`` where none), cached per memory."""
         if memory is not self._stored_for:
-            stored = self._stored  # rewritten in place: the kernels read it within a call
+            stored = self.work.stored_speed  # rewritten in place: read within a call
             stored.fill(_NO_SPEED)
             speeds = memory.impact_speeds
             if speeds:
                 stored[list(speeds)] = list(speeds.values())
             self._stored_for = memory
-        return self._stored
+        return self.work.stored_speed
 
     # ---------------------------------------------------------------- evaluation
     def stage_forces(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -439,7 +406,7 @@ class ContactModel:
 
         The forces :meth:`evaluate` would give (``generalized_force``,
         ``object_force_world``), without its record or Pinocchio's data: one call of
-        :func:`hrsm.contact.kernel.stage_contact_kernel` for the simulator's intermediate
+        :func:`hrsm.contact.kernel.contact_step` for the simulator's intermediate
         RK4 stages. The states the kernel hands back (a pair for coal, a possibly degenerate
         normal, an invalid pose) go through :meth:`evaluate`, which also raises its errors.
         Leaves the geometry's data as it was (the last :meth:`evaluate`'s state).
@@ -455,23 +422,10 @@ class ContactModel:
         Raises:
             GeometryError, InvalidStateError, InvalidParameterError: as :meth:`evaluate`.
         """
-        arguments = self._stage_arguments
-        memory = self._memory
-        n = STAGE_HAND_BACK
-        if arguments is not None and q.shape == self._q_shape and v.shape == self._v_shape:
-            n = packed_stage_contact_kernel(
-                q,
-                v,
-                *arguments,
-                self._face_axis,
-                self._face_centre,
-                self._stored if memory is self._stored_for else self._stored_speeds(memory),
-                self.impact_speed_floor,
-                self.friction_regularisation_velocity,
-            )
+        n = self._stage(q, v)
         self._stage_count = n
         if n >= 0:
-            return self._tau, self._object_force
+            return self.work.tau, self._object_force
         # handed back: the full path (which also raises the errors)
         evaluation = self.evaluate(q, v)
         self._stage_evaluation = evaluation
@@ -486,30 +440,23 @@ class ContactModel:
         """
         n = self._stage_count
         if n >= 0:
-            return self._stage_rows[:n, 15]
+            return self.work.rows[:n, 15]
         return self._stage_evaluation.normal_forces
 
     def _stage(self, q: np.ndarray, v: np.ndarray) -> int:
-        """One :func:`~hrsm.contact.kernel.stage_contact_kernel` call: n ≥ 0, < 0 handed back."""
-        arguments = self._stage_arguments
-        if arguments is None or q.shape != self._q_shape or v.shape != self._v_shape:
+        """One :func:`~hrsm.contact.kernel.contact_step` call: n ≥ 0, < 0 handed back."""
+        if not self._compiled_step or q.shape != self._q_shape or v.shape != self._v_shape:
             return STAGE_HAND_BACK
-        return packed_stage_contact_kernel(
-            q,
-            v,
-            *arguments,
-            self._face_axis,
-            self._face_centre,
-            self._stored_speeds(self._memory),
-            self.impact_speed_floor,
-            self.friction_regularisation_velocity,
-        )
+        memory = self._memory
+        if memory is not self._stored_for:
+            self._stored_speeds(memory)
+        return contact_step(self._params_struct, self._work_struct, q, v)
 
     def evaluate_lean(self, q: np.ndarray, v: np.ndarray) -> ContactEvaluation:
         """:meth:`evaluate` at (q, v) from the committed memory, leaving the geometry as it was.
 
         The same evaluation (to round-off: the kernel's own placements and Jacobian), from
-        one :func:`~hrsm.contact.kernel.stage_contact_kernel` call: the simulator's
+        one :func:`~hrsm.contact.kernel.contact_step` call: the simulator's
         evaluation of each accepted state. The geometry's Pinocchio data is not refreshed
         (call :meth:`evaluate` to have ``geometry.data`` at q). States the kernel hands back
         go through :meth:`evaluate`, which also raises its errors.
@@ -521,22 +468,20 @@ class ContactModel:
         n = self._stage(q, v)
         if n < 0:
             return self.evaluate(q, v)
-        k = int(self._near_count[0])
+        work = self.work
+        k = int(work.near_count[0])
         if k == 0:
             return self._empty(None)
-        indices, distances, links, others, normals = self._stage_near
         near = NearPairs(
-            indices[:k].copy(),
-            distances[:k].copy(),
-            links[:k].copy(),
-            others[:k].copy(),
-            normals[:k].copy(),
+            work.indices[:k].copy(),
+            work.distances[:k].copy(),
+            work.points_link[:k].copy(),
+            work.points_other[:k].copy(),
+            work.normals[:k].copy(),
         )
         if n == 0:
             return self._empty(near)
-        return self._evaluation(
-            near, self._stage_rows[:n].copy(), self._stage_contact_rows[:n].copy()
-        )
+        return self._evaluation(near, work.rows[:n].copy(), work.contact_rows[:n].copy())
 
     def evaluate(
         self, q: npt.ArrayLike, v: npt.ArrayLike, memory: ContactMemory | None = None
@@ -545,7 +490,7 @@ class ContactModel:
 
         The full path: the C++ kinematics with the joint Jacobians (``geometry.data`` is at
         q afterwards), the narrow phase (:meth:`ContactGeometry.near_pairs`, coal for the
-        pairs it hands back), then the compiled :func:`hrsm.contact.kernel.contact_kernel`
+        pairs it hands back), then the compiled :func:`hrsm.contact.kernel.contact_forces`
         (detection, eqs. (9)-(10), Stribeck friction, τ_c and the object's wrench). The
         simulator uses :meth:`evaluate_lean` and :meth:`stage_forces`, which come here only
         for the states their single compiled call does not cover.
@@ -570,49 +515,32 @@ class ContactModel:
         if near is None:
             return self._empty(near)
         k = len(near.indices)
-        if self._object_geometry is not None and self._on_object[near.indices].any():
+        work = self.work
+        if self._object_geometry is not None and self.params.on_object[near.indices].any():
             placement = geometry.geometry_data.oMg[self._object_geometry]
-            self._face_axis[self._object_pairs] = placement.rotation[:, 2]
-            self._face_centre[self._object_pairs] = placement.translation
-            self._object_centre[:] = geometry.data.oMi[self.world.object_joint_id].translation
-        rows = np.empty((k, len(ROW_COLUMNS)))
-        contact_rows = np.empty(k, dtype=np.int64)
-        needs_normal = np.empty(k, dtype=bool)
-        fixed = np.zeros(k, dtype=bool)
-        normals = near.normals
-        stored = self._stored_speeds(memory)
+            object_pairs = self.params.object_pairs
+            work.face_axis[object_pairs] = placement.rotation[:, 2]
+            work.face_centre[object_pairs] = placement.translation
+            work.object_centre[:] = geometry.data.oMi[self.world.object_joint_id].translation
+        work.indices[:k] = near.indices
+        work.distances[:k] = near.distances
+        work.points_link[:k] = near.points_link
+        work.points_other[:k] = near.points_other
+        work.normals[:k] = near.normals
+        work.fixed[:k] = False
+        self._stored_speeds(memory)
         for _ in range(2):
-            n = contact_kernel(
-                near.indices,
-                near.distances,
-                near.points_link,
-                near.points_other,
-                normals,
-                fixed,
+            n = contact_forces(
+                self._params_struct,
+                self._work_struct,
+                k,
                 geometry.jacobian_world,
                 geometry.velocity,
-                geometry.relative_support,
-                self._link_radius,
-                self._laws,
-                self._on_object,
-                self._face_axis,
-                self._face_centre,
-                self._face_threshold,
-                stored,
-                self.impact_speed_floor,
-                self.friction_regularisation_velocity,
-                self._object_centre,
-                rows,
-                contact_rows,
-                needs_normal,
-                self._tau,
-                self._wrench,
             )
             if n >= 0:
                 break
             # a possibly degenerate normal: contact_normal decides, then the kernel again
-            normals = normals.copy()
-            for r in np.flatnonzero(needs_normal).tolist():
+            for r in np.flatnonzero(work.needs_normal[:k]).tolist():
                 index = int(near.indices[r])
                 found = PairDistance(
                     geometry.pairs[index],
@@ -621,11 +549,11 @@ class ContactModel:
                     near.points_other[r],
                     near.normals[r],
                 )
-                normals[r] = contact_normal(geometry, found, memory.normals.get(index))
-                fixed[r] = True
+                work.normals[r] = contact_normal(geometry, found, memory.normals.get(index))
+                work.fixed[r] = True
         if n == 0:
             return self._empty(near)
-        return self._evaluation(near, rows[:n], contact_rows[:n])
+        return self._evaluation(near, work.rows[:n].copy(), work.contact_rows[:n].copy())
 
     def _evaluation(
         self, near: NearPairs, rows: np.ndarray, contact_rows: np.ndarray
@@ -637,11 +565,11 @@ class ContactModel:
         """
         table = _frozen(rows)
         forces = table[:, 16:19]
-        tau = self._tau
+        tau = self.work.tau
         if not math.isfinite(tau @ tau):  # a non-finite force reaches τ_c through its link
             raise InvalidParameterError("forces_world", forces.tolist(), "finite forces [N]")
         touches_object = self._object_geometry is not None and bool(
-            self._on_object[near.indices[contact_rows]].any()
+            self.params.on_object[near.indices[contact_rows]].any()
         )
         return _new(
             ContactEvaluation,
@@ -651,8 +579,8 @@ class ContactModel:
             friction_forces=table[:, 19:22],
             forces_world=forces,
             generalized_force=tau.copy(),
-            object_force_world=self._wrench[:3].copy() if touches_object else self._zeros[3],
-            object_moment_world=self._wrench[3:].copy() if touches_object else self._zeros[3],
+            object_force_world=self.work.wrench[:3].copy() if touches_object else self._zeros[3],
+            object_moment_world=self.work.wrench[3:].copy() if touches_object else self._zeros[3],
             max_depth=max(float(table[:, 0].max()), 0.0),
             _pairs=self.geometry.pairs,
             _near=near,

@@ -84,7 +84,7 @@ def flores_normal_force(
     """Normal contact force f_n = K δⁿ (1 + 8 (1 − Cr) δ̇ / (5 Cr δ̇⁽⁻⁾)) ≥ 0. Eqs. (9)-(10).
 
     Vectorised over contact pairs; every array argument broadcasts against the others. The
-    reference of the compiled hot path (:func:`hrsm.contact.kernel.contact_kernel`), which
+    reference of the compiled hot path (:func:`hrsm.contact.kernel.contact_forces`), which
     runs the same operations on scalars.
 
     Args:
