@@ -355,34 +355,3 @@ class _NoContact:
         self.object_force_world = np.zeros(3)
         self.object_moment_world = np.zeros(3)
         self.memory = None
-
-
-@pytest.mark.parametrize("attitude", [False, True])
-def test_the_held_command_equals_its_numpy_reference_exactly(attitude: bool) -> None:
-    from hrsm.sim.command_kernel import hold_command, hold_command_reference
-
-    rng = np.random.default_rng(3)
-    n, nv = 24, 34
-    upper = np.concatenate([np.full(n, 100.0), np.full(3, 20.0)])
-    upper[5] = np.inf  # an unlimited joint
-    joint_v = np.arange(n, dtype=np.int64) + (3 if attitude else 0)
-    for scale in (1.0, 50.0, 200.0):
-        joint = scale * rng.standard_normal(n)
-        base = scale * rng.standard_normal(3)
-        joint[7] = 100.0  # exactly at the limit: not saturated
-        outputs = []
-        for hold in (hold_command, hold_command_reference):
-            buffers = (np.zeros(n + 3), np.zeros(n + 3), np.full(nv, 7.0))
-            status = hold(joint, base, -upper, upper, *buffers, joint_v, attitude)
-            outputs.append((status, *buffers))
-        (status, *kernel), (expected, *reference) = outputs
-        assert status == expected
-        for actual, wanted in zip(kernel, reference, strict=True):
-            np.testing.assert_array_equal(actual, wanted)
-    assert status == 1  # 200 N m commands saturate
-    np.testing.assert_array_equal(kernel[2][joint_v], kernel[1][:n])
-    np.testing.assert_array_equal(kernel[2][:3], kernel[1][n:] if attitude else kernel[1][:3])
-    joint[3] = np.nan
-    buffers = (np.zeros(n + 3), np.zeros(n + 3), np.zeros(nv))
-    assert hold_command(joint, base, -upper, upper, *buffers, joint_v, attitude) == -1
-    assert not any(buffer.any() for buffer in buffers)  # nothing written

@@ -1,8 +1,7 @@
-"""The compiled RK4 stage equals its numpy references (1e-12, seeded states).
+"""The compiled RK4 stage's contact forces equal the full evaluation (1e-12, seeded states).
 
-:mod:`hrsm.sim.stage_kernel` against :class:`hrsm.sim.integrator.ConfigurationRate` and
-:func:`hrsm.sim.integrator.rk4_step`; :meth:`hrsm.contact.ContactModel.stage_forces` and
-:func:`hrsm.contact.kernel.jacobian_kernel` against :meth:`ContactModel.evaluate` and
+:meth:`hrsm.contact.ContactModel.stage_forces`, :meth:`ContactModel.evaluate_lean` and
+:func:`hrsm.contact.kernel.joint_jacobian` against :meth:`ContactModel.evaluate` and
 Pinocchio's ``data.J``.
 """
 
@@ -17,13 +16,6 @@ from hrsm.contact import ContactModel
 from hrsm.contact.kernel import joint_jacobian, placements
 from hrsm.model import Robot
 from hrsm.model.world import Cylinder, FreeObject, World
-from hrsm.sim.integrator import ConfigurationRate, rk4_step
-from hrsm.sim.stage_kernel import (
-    configuration_rate_kernel,
-    normalise_kernel,
-    rk4_combine_kernel,
-    stage_kernel,
-)
 from tests.test_contact_world import SCENES
 
 TOLERANCE = 1e-12
@@ -41,76 +33,6 @@ def _state(world: World, rng: np.random.Generator, unit: bool = True) -> tuple:
     if not unit:  # an RK4 stage state: quaternions off unit by O(dt)
         q = q + rng.normal(scale=1e-3, size=world.nq)
     return q, rng.normal(size=world.nv)
-
-
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_compiled_rate_equals_the_reference(seed: int) -> None:
-    world = _world()
-    rate = ConfigurationRate(world.model)
-    tables = rate.kernel_tables()
-    assert [len(t) for t in tables[1:3]] == [1, 1], "one spherical and one free-flyer joint"
-    rng = np.random.default_rng(seed)
-    q, v = _state(world, rng, unit=False)
-    expected = rate(q, v, np.empty(world.nq))
-    actual = np.full(world.nq, np.nan)
-    configuration_rate_kernel(q, v, *tables[:3], actual)
-    npt.assert_allclose(actual, expected, rtol=0, atol=TOLERANCE, err_msg="q̇")
-
-
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_compiled_normalise_equals_the_reference(seed: int) -> None:
-    world = _world()
-    rate = ConfigurationRate(world.model)
-    q, _ = _state(world, np.random.default_rng(seed), unit=False)
-    expected = q.copy()
-    error = rate.quaternion_norm_error(expected)
-    rate.normalise(expected)
-    actual = q.copy()
-    assert abs(normalise_kernel(actual, rate.kernel_tables()[3]) - error) <= TOLERANCE
-    assert error > 1e-6, "the seeded state should be off unit"
-    npt.assert_allclose(actual, expected, rtol=0, atol=TOLERANCE)
-
-
-def _model_acceleration(world: World):
-    model, data = world.model, world.model.createData()
-    tau = np.linspace(-1.0, 1.0, world.nv)
-
-    def acceleration(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        return pin.aba(model, data, q, v, tau)
-
-    return acceleration
-
-
-@pytest.mark.parametrize("seed", [0, 1])
-def test_compiled_rk4_step_equals_the_reference(seed: int) -> None:
-    """Stages and combination of the compiled kernels, one step: equal to rk4_step."""
-    world = _world()
-    rate = ConfigurationRate(world.model)
-    revolute, spherical, free_flyers, quaternions = rate.kernel_tables()
-    acceleration = _model_acceleration(world)
-    q, v = _state(world, np.random.default_rng(seed))
-    dt = 0.05  # long enough that RK4 moves the quaternions off unit measurably
-    q_expected, v_expected = rk4_step(rate, q, v, acceleration, dt, normalise=False)
-    error_expected = rate.quaternion_norm_error(q_expected)
-    rate.normalise(q_expected)
-
-    dq, dv = np.zeros((4, world.nq)), np.zeros((4, world.nv))
-    q_stage, v_stage, q_unit = np.zeros(world.nq), np.zeros(world.nv), np.zeros(world.nq)
-    configuration_rate_kernel(q, v, revolute, spherical, free_flyers, dq[0])
-    dv[0] = acceleration(q, v)
-    for stage, h in ((1, 0.5 * dt), (2, 0.5 * dt), (3, dt)):
-        stage_kernel(
-            q, v, dq[stage - 1], dv[stage - 1], h, revolute, spherical, free_flyers,
-            quaternions, q_stage, v_stage, dq[stage], q_unit,
-        )  # fmt: skip
-        npt.assert_allclose(q_unit, rate.normalised(q_stage), rtol=0, atol=TOLERANCE)
-        dv[stage] = acceleration(q_unit, v_stage)
-    q_actual, v_actual = q.copy(), v.copy()
-    error = rk4_combine_kernel(q_actual, v_actual, dq, dv, dt, quaternions)
-    assert error > 0.0, "RK4 leaves the quaternions slightly off unit before renormalising"
-    assert abs(error - error_expected) <= TOLERANCE
-    npt.assert_allclose(q_actual, q_expected, rtol=0, atol=TOLERANCE, err_msg="q")
-    npt.assert_allclose(v_actual, v_expected, rtol=0, atol=TOLERANCE, err_msg="v")
 
 
 @pytest.mark.parametrize("seed", [0, 1])

@@ -17,8 +17,8 @@ stage-weighted sum Σ b_i h F_i of a force is the impulse the step applies).
 
 Supported joints: revolute (any axis), spherical, free-flyer; those are all hrsm builds.
 
-These are the references: the simulator's RK4 runs the same arithmetic compiled
-(:mod:`hrsm.sim.stage_kernel`, held equal to 1e-12 by ``tests/test_sim_stage_kernel.py``).
+The configuration rate, the renormalisation and RK4's stages and update are the compiled
+kernels of :mod:`hrsm.sim.stage_kernel` (the simulator's RK4 calls them directly).
 """
 
 from __future__ import annotations
@@ -29,6 +29,14 @@ import numpy as np
 import pinocchio as pin
 
 from hrsm.errors import InvalidParameterError
+from hrsm.sim.stage_kernel import (
+    RateParams,
+    configuration_rate,
+    normalise,
+    rk4_combine,
+    rk4_stage,
+    rk4_work,
+)
 
 __all__ = [
     "INTEGRATORS",
@@ -41,16 +49,6 @@ __all__ = [
 ]
 
 AccelerationFunction = Callable[[np.ndarray, np.ndarray], np.ndarray]
-
-
-def _quaternion_rate(quaternion_xyzw: np.ndarray, omega_body: np.ndarray, out: np.ndarray) -> None:
-    """d/dt of a unit quaternion [x, y, z, w] for a body-frame angular velocity ω [rad/s]."""
-    x, y, z, w = quaternion_xyzw
-    p, q, r = omega_body
-    out[0] = 0.5 * (w * p + y * r - z * q)
-    out[1] = 0.5 * (w * q + z * p - x * r)
-    out[2] = 0.5 * (w * r + x * q - y * p)
-    out[3] = -0.5 * (x * p + y * q + z * r)
 
 
 class ConfigurationRate:
@@ -89,57 +87,39 @@ class ConfigurationRate:
                 )
         self.revolute_q = np.asarray(revolute_q, dtype=int)
         self.revolute_v = np.asarray(revolute_v, dtype=int)
+        quaternions = [iq for iq, _ in self.spherical] + [iq + 3 for iq, _ in self.free_flyers]
+        self.params = RateParams(
+            revolute=np.stack([self.revolute_q, self.revolute_v], axis=1).astype(np.int64),
+            spherical=np.array(self.spherical, dtype=np.int64).reshape(-1, 2),
+            free_flyers=np.array(self.free_flyers, dtype=np.int64).reshape(-1, 2),
+            quaternions=np.array(quaternions, dtype=np.int64),
+        )
+        self._work = rk4_work(self.nq, self.nv)
 
     def __call__(self, q: np.ndarray, v: np.ndarray, out: np.ndarray) -> np.ndarray:
-        """Write q̇ into ``out`` (shape (nq,)) and return it."""
-        out[self.revolute_q] = v[self.revolute_v]
-        for iq, iv in self.spherical:
-            _quaternion_rate(q[iq : iq + 4], v[iv : iv + 3], out[iq : iq + 4])
-        for iq, iv in self.free_flyers:
-            rotation = pin.Quaternion(q[iq + 6], q[iq + 3], q[iq + 4], q[iq + 5]).matrix()
-            out[iq : iq + 3] = rotation @ v[iv : iv + 3]
-            _quaternion_rate(q[iq + 3 : iq + 7], v[iv + 3 : iv + 6], out[iq + 3 : iq + 7])
+        """Write q̇ into ``out`` (shape (nq,)) and return it (:func:`configuration_rate`)."""
+        configuration_rate(self.params, self._work, q, v, out)
         return out
 
-    def kernel_tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """The joint tables of :mod:`hrsm.sim.stage_kernel`: this map, compiled.
-
-        Returns:
-            (revolute, spherical, free_flyers, quaternions): (idx_q, idx_v) of each joint of
-            a kind, each (n, 2) int64, and the first index of every quaternion in q, (m,).
-        """
-        pairs = np.stack([self.revolute_q, self.revolute_v], axis=1) if len(self.revolute_q) else []
-        quaternions = [iq for iq, _ in self.spherical] + [iq + 3 for iq, _ in self.free_flyers]
-        return (
-            np.array(pairs, dtype=np.int64).reshape(-1, 2),
-            np.array(self.spherical, dtype=np.int64).reshape(-1, 2),
-            np.array(self.free_flyers, dtype=np.int64).reshape(-1, 2),
-            np.array(quaternions, dtype=np.int64),
-        )
+    def kernel_tables(self) -> RateParams:
+        """The joint tables of :mod:`hrsm.sim.stage_kernel` (:attr:`params`)."""
+        return self.params
 
     def quaternion_norm_error(self, q: np.ndarray) -> float:
         """Largest |‖quaternion‖ − 1| over the quaternions of q (0 when there are none)."""
-        error = 0.0
-        for iq, _ in self.spherical:
-            error = max(error, abs(float(np.linalg.norm(q[iq : iq + 4])) - 1.0))
-        for iq, _ in self.free_flyers:
-            error = max(error, abs(float(np.linalg.norm(q[iq + 3 : iq + 7])) - 1.0))
-        return error
+        return normalise(self.params, np.array(q, dtype=float))
 
     def normalised(self, q: np.ndarray) -> np.ndarray:
         """A copy of q with unit quaternions (the dynamics are evaluated there)."""
         if not (self.spherical or self.free_flyers):
             return q
-        copy = q.copy()
-        self.normalise(copy)
+        copy = np.array(q, dtype=float)
+        normalise(self.params, copy)
         return copy
 
     def normalise(self, q: np.ndarray) -> None:
         """Renormalise every quaternion of q in place."""
-        for iq, _ in self.spherical:
-            q[iq : iq + 4] /= np.linalg.norm(q[iq : iq + 4])
-        for iq, _ in self.free_flyers:
-            q[iq + 3 : iq + 7] /= np.linalg.norm(q[iq + 3 : iq + 7])
+        normalise(self.params, q)
 
 
 def rk4_step(
@@ -166,25 +146,18 @@ def rk4_step(
     Returns:
         (q_next, v_next), with quaternions renormalised when ``normalise``.
     """
-    dq1 = rate(q, v, np.empty(rate.nq))
-    dv1 = acceleration(q, v)
-    q2 = q + 0.5 * dt * dq1
-    v2 = v + 0.5 * dt * dv1
-    dq2 = rate(q2, v2, np.empty(rate.nq))
-    dv2 = acceleration(rate.normalised(q2), v2)
-    q3 = q + 0.5 * dt * dq2
-    v3 = v + 0.5 * dt * dv2
-    dq3 = rate(q3, v3, np.empty(rate.nq))
-    dv3 = acceleration(rate.normalised(q3), v3)
-    q4 = q + dt * dq3
-    v4 = v + dt * dv3
-    dq4 = rate(q4, v4, np.empty(rate.nq))
-    dv4 = acceleration(rate.normalised(q4), v4)
-    q_next = q + (dt / 6.0) * (dq1 + 2.0 * dq2 + 2.0 * dq3 + dq4)
-    v_next = v + (dt / 6.0) * (dv1 + 2.0 * dv2 + 2.0 * dv3 + dv4)
+    q = np.array(q, dtype=float)
+    v = np.array(v, dtype=float)
+    params, work = rate.params, rk4_work(rate.nq, rate.nv)
+    configuration_rate(params, work, q, v, work.dq[0])
+    work.dv[0] = acceleration(q, v)
+    for stage, h in ((1, 0.5 * dt), (2, 0.5 * dt), (3, dt)):
+        rk4_stage(params, work, q, v, stage, h)
+        work.dv[stage] = acceleration(work.q_unit.copy(), work.v_stage.copy())
+    rk4_combine(params, work, q, v, dt)
     if normalise:
-        rate.normalise(q_next)
-    return q_next, v_next
+        rate.normalise(q)
+    return q, v
 
 
 def heun_step(
@@ -198,18 +171,8 @@ def heun_step(
 ) -> tuple[np.ndarray, np.ndarray]:
     """One step of Heun's method (explicit trapezoid, RK2) of (q̇, v̇) = (rate, acceleration).
 
-    Args:
-        rate: The configuration-rate map of the model.
-        q: Configuration, shape (nq,).
-        v: Velocity, shape (nv,).
-        acceleration: Returns v̇ at a stage (q, v); called twice, with unit quaternions in q.
-            The returned array is copied before the next call.
-        dt: Step [s].
-        normalise: Renormalise the quaternions of q_next (False: the caller checks their
-            drift first, then renormalises).
-
-    Returns:
-        (q_next, v_next), with quaternions renormalised when ``normalise``.
+    Arguments and result as :func:`rk4_step`; ``acceleration`` is called twice (its result
+    is copied before the next call).
     """
     dq1 = rate(q, v, np.empty(rate.nq))
     dv1 = np.array(acceleration(q, v))
@@ -235,17 +198,7 @@ def semi_implicit_euler_step(
 ) -> tuple[np.ndarray, np.ndarray]:
     """One semi-implicit (symplectic) Euler step: v⁺ = v + h a(q, v), q⁺ = q + h rate(q, v⁺).
 
-    Args:
-        rate: The configuration-rate map of the model.
-        q: Configuration, shape (nq,).
-        v: Velocity, shape (nv,).
-        acceleration: Returns v̇ at (q, v); called once.
-        dt: Step [s].
-        normalise: Renormalise the quaternions of q_next (False: the caller checks their
-            drift first, then renormalises).
-
-    Returns:
-        (q_next, v_next), with quaternions renormalised when ``normalise``.
+    Arguments and result as :func:`rk4_step`; ``acceleration`` is called once.
     """
     v_next = v + dt * acceleration(q, v)
     q_next = q + dt * rate(q, v_next, np.empty(rate.nq))

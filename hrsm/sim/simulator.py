@@ -59,15 +59,22 @@ from hrsm.errors import (
     SimulationDiverged,
 )
 from hrsm.interface import Controller, Measurement
+from hrsm.jit import as_struct
 from hrsm.model.world import World
 from hrsm.params import BaseMotion
-from hrsm.sim.command_kernel import hold_command
+from hrsm.sim.command_kernel import HoldParams, HoldWork, hold_command
 from hrsm.sim.config import SimulationConfig
 from hrsm.sim.contact_summary import LinkContactSummary, is_contact_free, summarise_links
 from hrsm.sim.integrator import STAGE_WEIGHTS, ConfigurationRate, integrator_step
 from hrsm.sim.interrupts import interrupt_signal_name, sigterm_as_interrupt
 from hrsm.sim.log import LogBuffer, RunRecord, package_versions
-from hrsm.sim.stage_kernel import configuration_rate_kernel, rk4_combine_kernel, stage_kernel
+from hrsm.sim.stage_kernel import (
+    configuration_rate,
+    normalise,
+    rk4_combine,
+    rk4_stage,
+    rk4_work,
+)
 from hrsm.validation import all_finite
 
 __all__ = [
@@ -142,14 +149,10 @@ class Simulator:
                     "sensor.link", sensor.link, f"a link in 1..{robot.n_links}"
                 )
         self._rate = ConfigurationRate(world.model)
-        self._rate_tables = self._rate.kernel_tables()
-        self._quaternions = self._rate_tables[-1]
         # RK4's work arrays: the four stages' rates, a stage's state and its unit-quaternion q
-        self._stage_dq = np.zeros((4, world.nq))
-        self._stage_dv = np.zeros((4, world.nv))
-        self._stage_q = np.zeros(world.nq)
-        self._stage_v = np.zeros(world.nv)
-        self._stage_q_unit = np.zeros(world.nq)
+        self._rk4_work = rk4_work(world.nq, world.nv)
+        self._rk4_params_struct = as_struct(self._rate.params)
+        self._rk4_work_struct = as_struct(self._rk4_work)
         # the contact model's lean per-stage forces and state evaluation, when it has them (a
         # model of one's own may offer only evaluate); looked up at each call, so that a
         # meter wrapping them after construction sees every call
@@ -177,6 +180,9 @@ class Simulator:
             ]
         )
         self._lower_limit = -self._upper_limit
+        self._hold_params = as_struct(
+            HoldParams(self._lower_limit, self._upper_limit, self._joint_v_indices, self._attitude)
+        )
         start = world.object_q_slice.start
         self._object_quaternion = slice(start + 3, start + 7)
         self._sensor_links = np.array([s.link for s in self.config.sensors], dtype=int)
@@ -283,16 +289,15 @@ class Simulator:
         preallocated arrays; each stage then calls ``pinocchio.aba`` once.
         """
         q, v = self._q, self._v
-        revolute, spherical, free_flyers, quaternions = self._rate_tables
-        dq, dv = self._stage_dq, self._stage_dv
-        q_stage, v_stage, q_unit = self._stage_q, self._stage_v, self._stage_q_unit
+        params, work = self._rk4_params_struct, self._rk4_work_struct
+        dv, v_stage, q_unit = self._rk4_work.dv, self._rk4_work.v_stage, self._rk4_work.q_unit
         disturbance = self._object_disturbance(t)
         evaluation = self._state_evaluation()
         if evaluation is not None:
             self.contact_model.commit(evaluation.memory)
         # the object's impulse Σ b_i h F_i (no object: its force is always zero)
         impulse = self._object_impulse if self.world.free_object is not None else None
-        configuration_rate_kernel(q, v, revolute, spherical, free_flyers, dq[0])
+        configuration_rate(params, work, q, v, self._rk4_work.dq[0])
         dv[0] = self._acceleration(q, v, evaluation, disturbance)
         if impulse is not None:
             impulse += (dt / 6.0) * self._stage_object_force
@@ -301,27 +306,14 @@ class Simulator:
             (2, 0.5 * dt, dt / 3.0),
             (3, dt, dt / 6.0),
         ):
-            stage_kernel(
-                q,
-                v,
-                dq[stage - 1],
-                dv[stage - 1],
-                h,
-                revolute,
-                spherical,
-                free_flyers,
-                quaternions,
-                q_stage,
-                v_stage,
-                dq[stage],
-                q_unit,
-            )
+            rk4_stage(params, work, q, v, stage, h)
             dv[stage] = self._acceleration(q_unit, v_stage, None, disturbance)
             if impulse is not None:
                 impulse += weight * self._stage_object_force
         self._evaluation = None
         self._summary = None
-        return rk4_combine_kernel(q, v, dq, dv, dt, quaternions)
+        rk4_combine(params, work, q, v, dt)
+        return normalise(params, q)
 
     def _scheme_step(self, t: float, dt: float) -> float:
         """:meth:`_rk4` for the integrator ``config.integrator`` of :mod:`hrsm.sim.integrator`."""
@@ -480,17 +472,7 @@ class Simulator:
         goes the numpy way, which raises naming what is wrong.
         """
         if joint.shape == self._joint_shape and base.shape == (3,):
-            status = hold_command(
-                joint,
-                base,
-                self._lower_limit,
-                self._upper_limit,
-                self._commanded,
-                self._applied,
-                self._tau,
-                self._joint_v_indices,
-                self._attitude,
-            )
+            status = hold_command(self._hold_params, self._hold_work, joint, base)
             if status >= 0:
                 self._saturated = status == 1
                 self._saturation_count += status
@@ -849,6 +831,7 @@ class Simulator:
         self._applied = self._row[layout["applied"]]
         self._commanded_joint, self._commanded_base = self._commanded[:n], self._commanded[n:]
         self._applied_joint, self._applied_base = self._applied[:n], self._applied[n:]
+        self._hold_work = as_struct(HoldWork(self._commanded, self._applied, self._tau))
         flagged = slice(None) if self._attitude else slice(0, n)
         self._flagged_commanded, self._flagged_applied = (
             self._commanded[flagged],
