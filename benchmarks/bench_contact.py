@@ -10,8 +10,8 @@ evaluation (medians of repeated timings after a warm-up, ``time.perf_counter``):
       and on the simulation benchmark's 0.25 m truss (5 touching pairs,
       ``benchmarks.bench_simulation.wrapped_world``), there also with coal's narrow phase
       (broad phase and one coal distance per candidate, ``narrow_phase="coal"``);
-    * ``generalized_contact_force``, the per-contact Jacobian loop that evaluate's
-      vectorised τ_c replaces (the reference), on the 3 contacts;
+    * ``generalized_contact_force`` (``tests/reference/contact.py``), the per-contact
+      Jacobian loop that evaluate's τ_c replaces, on the 3 contacts;
     * ``ContactGeometry`` alone: kinematics, broad phase, exact distances of the candidates;
     * ``pin.computeDistances`` on all pairs (C++ only, no read-back);
     * the same plus reading every ``distanceResults`` entry back into Python;
@@ -37,15 +37,11 @@ import pinocchio as pin
 
 from benchmarks.bench_simulation import wrapped_world
 from benchmarks.timing import time_call
-from hrsm.contact import (
-    ContactGeometry,
-    ContactModel,
-    capsule_capsule_distance,
-    generalized_contact_force,
-)
+from hrsm.contact import ContactGeometry, ContactModel, capsule_capsule_distance
 from hrsm.model.robot import Robot
 from hrsm.model.world import Cylinder, World
 from hrsm.params import chain_arm
+from tests.reference.contact import generalized_contact_force
 
 LINK_RADIUS = 0.05
 

@@ -16,19 +16,16 @@ from hrsm.contact import (
     ContactModel,
     capsule_capsule_distance,
     capsule_cylinder_side_distance,
-    closest_points_segments,
+    hertz_stiffness,
+)
+from hrsm.contact.kernel import capsule_distance_kernel, numba_cache_dir
+from hrsm.errors import InvalidParameterError
+from tests.reference.contact import (
     detect_contacts,
     flores_normal_force,
     generalized_contact_force,
-    hertz_stiffness,
     stribeck_friction_force,
 )
-from hrsm.contact.kernel import (
-    capsule_distance_kernel,
-    closest_points_segments_scalar,
-    numba_cache_dir,
-)
-from hrsm.errors import InvalidParameterError
 from tests.test_contact_world import SCENES
 
 TOLERANCE = 1e-12
@@ -114,11 +111,9 @@ def test_kernel_equals_the_reference_path(scene: str, seed: int) -> None:
 
 
 def _segments(rng: np.random.Generator, n: int) -> np.ndarray:
-    """Random segment pairs (n, 4, 3) with parallel and point-like cases mixed in."""
+    """Random segment pairs (n, 4, 3) with parallel cases mixed in (axes: positive length)."""
     points = rng.normal(size=(n, 4, 3))
     points[::7, 3] = points[::7, 2] + 2.0 * (points[::7, 1] - points[::7, 0])  # parallel
-    points[1::11, 1] = points[1::11, 0]  # A is a point
-    points[2::13, 3] = points[2::13, 2]  # B is a point
     return points
 
 
@@ -126,18 +121,11 @@ def test_closed_form_kernel_equals_the_array_reference() -> None:
     rng = np.random.default_rng(21)
     points = _segments(rng, 500)
     a1, a2, b1, b2 = (points[:, k] for k in range(4))
-    expected = closest_points_segments(a1, a2, b1, b2)
     radius_a, radius_b = 0.05, 0.3
     capsules = capsule_capsule_distance(a1, a2, radius_a, b1, b2, radius_b)
     sides = capsule_cylinder_side_distance(a1, a2, radius_a, b1, b2, radius_b)
-    out = np.empty(9)
     surface = np.empty(10)
     for k in range(len(points)):
-        closest_points_segments_scalar(a1[k], a2[k], b1[k], b2[k], out)
-        npt.assert_allclose(out[0], expected.distance[k], rtol=0, atol=TOLERANCE)
-        npt.assert_allclose(out[1:4], expected.point_a[k], rtol=0, atol=TOLERANCE)
-        npt.assert_allclose(out[4:7], expected.point_b[k], rtol=0, atol=TOLERANCE)
-        npt.assert_allclose(out[7:9], (expected.s[k], expected.t[k]), rtol=0, atol=TOLERANCE)
         for cylinder, reference in ((False, capsules), (True, sides)):
             valid = capsule_distance_kernel(
                 a1[k], a2[k], radius_a, b1[k], b2[k], radius_b, cylinder, surface

@@ -10,17 +10,15 @@ import numpy.testing as npt
 import pytest
 
 import hrsm.contact
-from hrsm.contact import (
-    IMPACT_SPEED_FLOOR,
+from hrsm.contact import IMPACT_SPEED_FLOOR, hertz_stiffness, self_contact_material
+from hrsm.errors import InvalidParameterError
+from hrsm.params import PAPER_LINK, TABLE3_MATERIAL, ContactMaterial
+from tests.reference.contact import (
     flores_normal_force,
-    hertz_stiffness,
     hysteresis_damping,
-    self_contact_material,
     stribeck_friction_coefficient,
     stribeck_friction_force,
 )
-from hrsm.errors import InvalidParameterError
-from hrsm.params import PAPER_LINK, TABLE3_MATERIAL, ContactMaterial
 
 MATERIAL = TABLE3_MATERIAL
 
@@ -242,8 +240,14 @@ def test_friction_rejects_bad_inputs() -> None:
 # ------------------------------------------------------------------ the compiled hot path
 @pytest.mark.parametrize("restitution", [MATERIAL.restitution, 0.3, 1.0])
 def test_compiled_kernel_runs_the_array_laws(restitution: float) -> None:
-    """contact_kernel's Flores, Stribeck, kinematics and τ_c equal the numpy forms (1e-12)."""
-    from hrsm.contact.kernel import LAW_COLUMNS, ROW_COLUMNS, contact_kernel
+    """contact_forces' Flores, Stribeck, kinematics and τ_c equal the numpy forms (1e-12)."""
+    from hrsm.contact.kernel import (
+        LAW_COLUMNS,
+        ContactParams,
+        contact_forces,
+        contact_work,
+    )
+    from hrsm.jit import as_struct
 
     material = dataclasses.replace(MATERIAL, restitution=restitution)
     rng = np.random.default_rng(7)
@@ -271,14 +275,26 @@ def test_compiled_kernel_runs_the_array_laws(restitution: float) -> None:
         material.stribeck_exponent,
     )
     laws[:, 0] = laws[:, 1] = K
-    rows = np.empty((n, len(ROW_COLUMNS)))
-    tau, wrench = np.zeros(nv), np.zeros(6)
-    count = contact_kernel(
-        np.arange(n), -depth, points, points, normals, np.ones(n, dtype=bool), jacobian, v,
-        support, np.ones(n), laws, np.zeros(n, dtype=bool), np.zeros((n, 3)), np.zeros((n, 3)),
-        np.full(n, math.inf), stored, IMPACT_SPEED_FLOOR, 1e-2, np.zeros(3), rows,
-        np.empty(n, dtype=np.int64), np.empty(n, dtype=bool), tau, wrench,
+    none, no_pair = np.zeros(0, dtype=np.int64), np.zeros(n, dtype=bool)
+    params = ContactParams(
+        parents=none, kinds=none, idx_q=none, joint_rotation=np.zeros((0, 3, 3)),
+        joint_translation=np.zeros((0, 3)), geometry_joint=none, axis_local=np.zeros((0, 3)),
+        centre_local=np.zeros((0, 3)), half_lengths=np.zeros(0),
+        pair_geometries=np.zeros((n, 2), dtype=np.int64), pair_radii=np.zeros((n, 2)),
+        pair_cylinder=no_pair, pair_coal=no_pair, margin=5e-3, idx_v=none, quaternions=none,
+        relative_support=support, link_radius=np.ones(n), laws=laws, on_object=no_pair,
+        object_pairs=none, object_geometry=-1, face_threshold=np.full(n, math.inf),
+        impact_speed_floor=IMPACT_SPEED_FLOOR, regularisation_velocity=1e-2,
     )  # fmt: skip
+    work = contact_work(1, n, nv, np.zeros((n, 3)), np.zeros((n, 3)))
+    work.indices[:] = np.arange(n)
+    work.distances[:] = -depth
+    work.points_link[:] = work.points_other[:] = points
+    work.normals[:] = normals
+    work.fixed[:] = True
+    work.stored_speed[:] = stored
+    count = contact_forces(as_struct(params), as_struct(work), n, jacobian, v)
+    rows, tau = work.rows, work.tau
     assert count == n
     twist = support * v
     velocity = twist[:, :3] + np.cross(twist[:, 3:], points)

@@ -18,18 +18,20 @@ from hrsm.contact import (
     ContactModel,
     capsule_cylinder_side_distance,
     contact_normal,
-    detect_contacts,
-    flores_normal_force,
-    generalized_contact_force,
     hertz_stiffness,
     link_normal_force,
-    point_jacobian_world,
-    stribeck_friction_force,
 )
 from hrsm.errors import GeometryError, InvalidParameterError, InvalidStateError
 from hrsm.model.robot import Robot
 from hrsm.model.world import Cylinder, FreeObject, World
 from hrsm.params import chain_arm
+from tests.reference.contact import (
+    detect_contacts,
+    flores_normal_force,
+    generalized_contact_force,
+    point_jacobian_world,
+    stribeck_friction_force,
+)
 
 LINK_RADIUS = 0.05
 

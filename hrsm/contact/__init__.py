@@ -1,29 +1,21 @@
 """Multi-point contact (paper §3.2): detection, Flores normal force, Stribeck friction.
 
 Where things are:
-    * :mod:`~hrsm.contact.segment_distance`: closed-form eq. (8), the test reference;
-    * :mod:`~hrsm.contact.geometry`: coal distance queries, :class:`Contact` detection;
+    * :mod:`~hrsm.contact.segment_distance`: closed-form eq. (8) (names of hrsm.geometry);
+    * :mod:`~hrsm.contact.geometry`: the distance queries (compiled closed form, coal);
     * :mod:`~hrsm.contact.stiffness`: Hertz stiffness K (Table 3);
-    * :mod:`~hrsm.contact.normal_force`: Flores force, eqs. (9)-(10);
-    * :mod:`~hrsm.contact.friction`: Coulomb-Stribeck friction;
-    * :mod:`~hrsm.contact.generalized`: J_pᵀ f, the object's wrench, force-sensor readings;
-    * :mod:`~hrsm.contact.kernel`: the hot path compiled with numba (detection, the laws,
-      τ_c in one call), held equal to the array laws above by tests;
+    * :mod:`~hrsm.contact.normal_force`: the Flores force, eqs. (9)-(10) (its floor);
+    * :mod:`~hrsm.contact.friction`: Coulomb-Stribeck friction (its regularisation);
+    * :mod:`~hrsm.contact.generalized`: τ_c (eq. (4)), force-sensor readings;
+    * :mod:`~hrsm.contact.kernel`: the laws compiled with numba, in the (Params, Work)
+      shape (detection, the forces, τ_c in one call); their numpy forms are
+      ``tests/reference/contact.py``;
     * :mod:`~hrsm.contact.model`: :class:`ContactModel`, which ties them together and keeps
       the per-pair first-touch memory.
 """
 
-from hrsm.contact.friction import (
-    FRICTION_REGULARISATION_VELOCITY,
-    stribeck_friction_coefficient,
-    stribeck_friction_force,
-)
-from hrsm.contact.generalized import (
-    GeneralizedContactForce,
-    generalized_contact_force,
-    link_normal_force,
-    point_jacobian_world,
-)
+from hrsm.contact.friction import FRICTION_REGULARISATION_VELOCITY
+from hrsm.contact.generalized import GeneralizedContactForce, link_normal_force
 from hrsm.contact.geometry import (
     AXIS_DEGENERACY_TOLERANCE,
     CONTACT_MARGIN,
@@ -37,10 +29,9 @@ from hrsm.contact.geometry import (
     NearPairs,
     PairDistance,
     contact_normal,
-    detect_contacts,
 )
 from hrsm.contact.model import ContactEvaluation, ContactMemory, ContactModel
-from hrsm.contact.normal_force import IMPACT_SPEED_FLOOR, flores_normal_force, hysteresis_damping
+from hrsm.contact.normal_force import IMPACT_SPEED_FLOOR
 from hrsm.contact.segment_distance import (
     PARALLEL_TOLERANCE,
     SegmentClosestPoints,
@@ -76,15 +67,8 @@ __all__ = [
     "capsule_cylinder_side_distance",
     "closest_points_segments",
     "contact_normal",
-    "detect_contacts",
     "effective_radius",
-    "flores_normal_force",
-    "generalized_contact_force",
     "hertz_stiffness",
-    "hysteresis_damping",
     "link_normal_force",
-    "point_jacobian_world",
     "self_contact_material",
-    "stribeck_friction_coefficient",
-    "stribeck_friction_force",
 ]

@@ -18,8 +18,7 @@ One :class:`ContactGeometry` owns a Pinocchio data and geometry data for a
    relative spatial velocity of the two bodies of a contact (J the world-frame Jacobian of
    every dof, m the pair's relative support: +1 on the dofs moving the link only, −1 on
    those moving the other body only), so no per-contact Jacobian is formed. The simulator's
-   path does this in the compiled :func:`hrsm.contact.kernel.contact_forces`;
-   :func:`detect_contacts` is the Python reference.
+   path does this in the compiled :func:`hrsm.contact.kernel.contact_forces`.
 
 What coal 3 returns when the shapes overlap (with ``enable_signed_distance``): a negative
 distance equal to minus the penetration depth, witness points that are the deepest point of
@@ -43,7 +42,6 @@ Conventions:
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import NamedTuple
@@ -54,7 +52,6 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from hrsm.contact import kernel
-from hrsm.contact.friction import FRICTION_REGULARISATION_VELOCITY
 from hrsm.contact.segment_distance import closest_points_segments
 from hrsm.errors import GeometryError, InvalidParameterError, InvalidStateError
 from hrsm.geometry import cross
@@ -75,7 +72,6 @@ __all__ = [
     "NearPairs",
     "PairDistance",
     "contact_normal",
-    "detect_contacts",
 ]
 
 #: Pairs closer than this are read back from coal, in [m]. Chosen 5 mm: near-contacts are
@@ -301,30 +297,6 @@ class NearPairs(NamedTuple):
         )
 
 
-class _Touching(NamedTuple):
-    """The touching pairs, n ≥ 1 of them, in pair order, on Python floats (internal).
-
-    Attributes:
-        near: The pairs within the margin they were found among.
-        indices: Their pair indices, length n.
-        rows: One plain tuple per contact, ``(row, pair, depth, depth_rate, point, normal,
-            slip, slip_speed, sticking)``: its row in ``near``, the :class:`ContactPair`, δ in
-            [m], δ̇ in [m/s], the force point (x, y, z) in [m] and the unit normal from the
-            other body into the link (world frame), v_t (x, y, z) and |v_t| in [m/s], and
-            whether |v_t| is below the sticking threshold; what :class:`Contact` reports
-            (:func:`_contacts` builds the arrays).
-        relative_support: Row k is m_k = s_link − s_other with s_j the 0/1 support of joint
-            j's body over the dofs, (n, nv): J (m_k ∘ v) is the relative spatial velocity of
-            the two bodies and (J ∘ m_k)ᵀ the difference J_linkᵀ − J_otherᵀ of their world
-            Jacobians.
-    """
-
-    near: _Near
-    indices: list[int]
-    rows: list[tuple]
-    relative_support: np.ndarray
-
-
 class ContactGeometry:
     """Distance queries on one world: the compiled closed form of eq. (8), or coal's.
 
@@ -460,21 +432,6 @@ class ContactGeometry:
         link_joints = np.array([p.link_joint_id for p in pairs], dtype=int)
         other_joints = np.array([p.other_joint_id for p in pairs], dtype=int)
         self._relative_support = _frozen(support[link_joints] - support[other_joints])
-        # per pair: None for a capsule, else (axis, centre, |axial coordinate| beyond which
-        # a witness point is on an end face), axis and centre None for a moving cylinder
-        self._cylinder_frames: list[tuple | None] = []
-        objects = self.geometry_model.geometryObjects
-        for pair in pairs:
-            if not pair.other_is_cylinder:
-                self._cylinder_frames.append(None)
-                continue
-            threshold = pair.other_half_length - 1e-6
-            if pair.other_joint_id != 0:
-                self._cylinder_frames.append((None, None, threshold))
-                continue
-            placement = objects[pair.other_geometry_id].placement  # = its oMg (oMi[0] = I)
-            axis = placement.rotation[:, 2].tolist()
-            self._cylinder_frames.append((axis, placement.translation.tolist(), threshold))
 
     def _describe_pairs(self) -> list[ContactPair]:
         world = self.world
@@ -778,32 +735,6 @@ class ContactGeometry:
         local = self.geometry_data.oMg[pair.other_geometry_id].actInv(point_other_world)
         return bool(abs(local[2]) >= pair.other_half_length - 1e-6)
 
-    def _face_contact(
-        self, pair: ContactPair, point_other: list[float], moving: dict[int, tuple]
-    ) -> bool:
-        """:meth:`cylinder_face_contact` on floats, with the fixed cylinders' frames cached.
-
-        ``moving`` caches the frames of the moving cylinders (the object) read from
-        ``geometry_data.oMg`` during one evaluation; pass an empty dict for each update.
-        """
-        frame = self._cylinder_frames[pair.index]
-        if frame is None:
-            return False
-        axis, centre, threshold = frame
-        if axis is None:  # a moving cylinder (the object): its current placement
-            geometry_id = pair.other_geometry_id
-            if geometry_id not in moving:
-                placement = self.geometry_data.oMg[geometry_id]
-                moving[geometry_id] = (
-                    placement.rotation[:, 2].tolist(),
-                    placement.translation.tolist(),
-                )
-            axis, centre = moving[geometry_id]
-        x, y, z = point_other
-        # the witness point's coordinate along the cylinder's axis, from its centre
-        axial = axis[0] * (x - centre[0]) + axis[1] * (y - centre[1]) + axis[2] * (z - centre[2])
-        return abs(axial) >= threshold
-
 
 def contact_normal(
     geometry: ContactGeometry,
@@ -852,70 +783,6 @@ def contact_normal(
     raise GeometryError("link axis", link_axis.tolist(), "a unit vector")  # pragma: no cover
 
 
-def _touching(
-    geometry: ContactGeometry,
-    near: _Near | None,
-    previous_normals: Mapping[int, npt.ArrayLike],
-    sticking_velocity: float,
-) -> _Touching | None:
-    """The touching pairs among ``near`` with normals and relative velocities, or None.
-
-    The kernel of :func:`detect_contacts` and of :meth:`ContactModel.evaluate`: one matrix
-    product gives the relative spatial velocities of all the contacts, then a loop on Python
-    floats does the rest (for five contacts this halves the cost of ContactModel.evaluate
-    against numpy operations on (n, 3) arrays, whose cost is numpy's per-call overhead).
-    coal's normal is
-    used as is (normalised) unless it may be degenerate (not unit, or the pair penetrating
-    deeper than the link's radius): :func:`contact_normal` decides then.
-    """
-    if near is None or not near.touching:
-        return None
-    rows = near.touching
-    indices = near.indices if len(rows) == len(near.indices) else [near.indices[k] for k in rows]
-    relative_support = geometry._relative_support[indices]
-    # relative spatial velocities, world frame, linear part at the world origin: (n, 6)
-    twists = ((relative_support * geometry._require_velocity()) @ geometry._jacobian.T).tolist()
-    links, others, coal_normals = near.points_link, near.points_other, near.normals
-    all_pairs = geometry.pairs
-    threshold = sticking_velocity**2
-    contacts = []
-    for k, index, twist in zip(rows, indices, twists, strict=True):
-        pair = all_pairs[index]
-        depth = -near.distances[k]
-        nx, ny, nz = coal_normals[k]
-        norm = math.sqrt(nx * nx + ny * ny + nz * nz)
-        if abs(norm - 1.0) > 1e-6 or depth > pair.link_radius:
-            witness = _frozen(np.array([links[k], others[k], coal_normals[k]]))
-            found = PairDistance(pair, -depth, witness[0], witness[1], witness[2])
-            nx, ny, nz = contact_normal(geometry, found, previous_normals.get(index)).tolist()
-        else:
-            nx, ny, nz = nx / norm, ny / norm, nz / norm
-        (ax, ay, az), (bx, by, bz) = links[k], others[k]
-        px, py, pz = 0.5 * (ax + bx), 0.5 * (ay + by), 0.5 * (az + bz)
-        # velocity of the link relative to the other body at p: v_O + ω × p
-        lx, ly, lz, wx, wy, wz = twist
-        rx = lx + (wy * pz - wz * py)
-        ry = ly + (wz * px - wx * pz)
-        rz = lz + (wx * py - wy * px)
-        normal_velocity = rx * nx + ry * ny + rz * nz
-        tx, ty, tz = rx - normal_velocity * nx, ry - normal_velocity * ny, rz - normal_velocity * nz
-        slip_squared = tx * tx + ty * ty + tz * tz
-        contacts.append(
-            (
-                k,
-                pair,
-                depth,
-                -normal_velocity,
-                (px, py, pz),
-                (nx, ny, nz),
-                (tx, ty, tz),
-                math.sqrt(slip_squared),
-                slip_squared < threshold,
-            )
-        )
-    return _Touching(near, indices, contacts, relative_support)
-
-
 def _arrays(near: _Near | None) -> NearPairs | None:
     """:class:`_Near` lists as :class:`NearPairs` arrays."""
     if near is None:
@@ -950,71 +817,3 @@ def _pair_distances(pairs: tuple[ContactPair, ...], near: _Near | None) -> tuple
         )
         for k, (index, distance) in enumerate(zip(near.indices, near.distances, strict=True))
     )
-
-
-def _contacts(touching: _Touching | None) -> tuple[Contact, ...]:
-    """One :class:`Contact` per entry of ``touching`` (views of read-only arrays)."""
-    if touching is None:
-        return ()
-    rows, pairs, depths, rates, points, normals, slips, _, sticking = zip(
-        *touching.rows, strict=True
-    )
-    near = touching.near
-    links = [near.points_link[k] for k in rows]
-    others = [near.points_other[k] for k in rows]
-    links, others, points, normals, slips = _frozen(
-        np.array((links, others, points, normals, slips))
-    )
-    return tuple(
-        _record(
-            Contact,
-            pair=pair,
-            point_link_world=links[k],
-            point_other_world=others[k],
-            point_world=points[k],
-            normal_world=normals[k],
-            depth=depth,
-            depth_rate=rate,
-            tangential_velocity_world=slips[k],
-            sticking=stuck,
-        )
-        for k, (pair, depth, rate, stuck) in enumerate(
-            zip(pairs, depths, rates, sticking, strict=True)
-        )
-    )
-
-
-def detect_contacts(
-    geometry: ContactGeometry,
-    nearby: tuple[PairDistance, ...],
-    previous_normals: Mapping[int, npt.ArrayLike] | None = None,
-    sticking_velocity: float = FRICTION_REGULARISATION_VELOCITY,
-) -> tuple[Contact, ...]:
-    """Contacts (signed distance < 0) among ``nearby`` pairs, with relative velocities.
-
-    Args:
-        geometry: The geometry, updated at the current state with velocities.
-        nearby: The output of :meth:`ContactGeometry.nearby_pairs`.
-        previous_normals: Normal of each pair at the last committed state, by pair index,
-            for the degenerate-normal fallback of :func:`contact_normal`.
-        sticking_velocity: |v_t| below this, in [m/s], is reported as sticking.
-
-    Returns:
-        One :class:`Contact` per touching pair, in pair order.
-
-    Raises:
-        InvalidStateError: A pair touches and the last update had no velocity.
-    """
-    if not nearby:
-        return ()
-    distances = [float(found.distance) for found in nearby]
-    near = _Near(
-        [found.pair.index for found in nearby],
-        distances,
-        [np.asarray(found.point_link_world, dtype=float).tolist() for found in nearby],
-        [np.asarray(found.point_other_world, dtype=float).tolist() for found in nearby],
-        [tuple(np.asarray(found.normal_world, dtype=float).tolist()) for found in nearby],
-        [k for k, distance in enumerate(distances) if distance < 0.0],
-    )
-    previous_normals = {} if previous_normals is None else previous_normals
-    return _contacts(_touching(geometry, near, previous_normals, sticking_velocity))
