@@ -1,17 +1,18 @@
 """Geometry below contact and control: segments, capsules, closest points, rotations.
 
-Closest points of two segments A1A2 and B1B2 (paper eq. (8)):
+Closest points of two segments A1A2 and B1B2 (paper eq. (8)), by the one compiled
+:func:`hrsm.primitives.segment_closest_parameters`:
 
     P_A = A1 + s (A2 − A1),   P_B = B1 + t (B2 − B1),   s, t ∈ [0, 1]
 
 minimising ‖P_A − P_B‖², in closed form with the parameters clamped to [0, 1] (Ericson,
 *Real-Time Collision Detection*, §5.1.9). Parallel segments (sin² of their angle below
-:data:`PARALLEL_TOLERANCE`) return one of the minimising pairs; zero-length segments are
-points. Four forms compute the same arithmetic: :func:`closest_points_segments` (checked
-input, with s, t and the distance: the reference), :func:`closest_points_of_segment_stack`
-(many pairs stacked as [A1, A2, B1, B2], no checks), :func:`closest_points_of_segment_stack_into`
-(the same stack, compiled with numba, into a preallocated output: the controller's per-tick
-form) and :func:`closest_points_of_segment_pair` (one pair, scalar arithmetic).
+:data:`PARALLEL_TOLERANCE`) return one of the minimising pairs. Four forms call it:
+:func:`closest_points_segments` (checked input, with s, t and the distance; zero-length
+segments are points), :func:`closest_points_of_segment_stack` (many pairs stacked as
+[A1, A2, B1, B2], no checks), :func:`closest_points_of_segment_stack_into` (the same stack
+into a preallocated output: the controller's per-tick form) and
+:func:`closest_points_of_segment_pair` (one pair).
 
 Quaternions are Pinocchio's [x, y, z, w] everywhere in hrsm; R maps the body frame to the world.
 """
@@ -27,6 +28,12 @@ import pinocchio as pin
 
 from hrsm.errors import GeometryError, InvalidParameterError, InvalidStateError
 from hrsm.jit import njit
+from hrsm.primitives import (
+    PARALLEL_TOLERANCE,
+    TINY,
+    rotation_of_quaternion,
+    segment_closest_parameters,
+)
 
 __all__ = [
     "PARALLEL_TOLERANCE",
@@ -43,17 +50,11 @@ __all__ = [
     "cross",
     "cross_rows",
     "pose_axis_segment",
-    "pose_axis_segment_reference",
     "quaternion_to_matrix",
     "skew",
     "unit_quaternion",
 ]
 
-#: Relative tolerance on sin²(angle) below which two segments are treated as parallel.
-PARALLEL_TOLERANCE = 1e-12
-
-_TINY = np.finfo(float).tiny
-_ONES3 = np.ones(3)
 _NEXT = np.array([1, 2, 0])  # the cyclic successors of the axes x, y, z
 _AFTER_NEXT = np.array([2, 0, 1])
 
@@ -119,31 +120,27 @@ def axis_segment(
 def pose_axis_segment(pose: npt.ArrayLike, length: float) -> tuple[np.ndarray, np.ndarray]:
     """:func:`axis_segment` of a body's local z axis, pose [x, y, z, qx, qy, qz, qw] [m].
 
-    By :func:`_pose_axis_kernel` (the same arithmetic, bit for bit) for a finite unit
-    quaternion; the array form otherwise (it raises, naming the quaternion).
+    The quaternion renormalised as :func:`unit_quaternion`, R's z column by
+    :func:`hrsm.primitives.rotation_of_quaternion` (compiled, :func:`_pose_axis_kernel`).
+
+    Raises:
+        InvalidStateError: The pose is not 7 numbers, or its quaternion is not finite or its
+            norm is off 1 by more than 1e-6 (the message names the quaternion).
     """
     pose = np.asarray(pose, dtype=float)
-    if pose.shape == (7,):
-        start, end = np.empty(3), np.empty(3)
-        if _pose_axis_kernel(pose, float(length), start, end):
-            return start, end
-    return pose_axis_segment_reference(pose, length)
-
-
-def pose_axis_segment_reference(
-    pose: npt.ArrayLike, length: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`pose_axis_segment` by the array forms (its test reference)."""
-    pose = np.asarray(pose, dtype=float)
-    return axis_segment(pose[:3], quaternion_to_matrix(pose[3:7])[:, 2], length)
+    if pose.shape != (7,):
+        raise InvalidStateError("pose", pose.tolist(), "[x, y, z, qx, qy, qz, qw]")
+    start, end = np.empty(3), np.empty(3)
+    if not _pose_axis_kernel(pose, float(length), start, end):
+        unit_quaternion("quaternion", pose[3:7])  # raises, naming what is wrong
+    return start, end
 
 
 @njit(cache=True)
 def _pose_axis_kernel(pose: np.ndarray, length: float, start: np.ndarray, end: np.ndarray):
     """The axis end points of :func:`pose_axis_segment` into start, end (3,); False: declined.
 
-    The quaternion renormalised as :func:`unit_quaternion` (declined when not finite or its
-    norm is off 1 by more than 1e-6), R's z column as Eigen's ``toRotationMatrix``.
+    Declined when the quaternion is not finite or its norm is off 1 by more than 1e-6.
     """
     x, y, z, w = pose[3], pose[4], pose[5], pose[6]
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z) and math.isfinite(w)):
@@ -151,12 +148,11 @@ def _pose_axis_kernel(pose: np.ndarray, length: float, start: np.ndarray, end: n
     norm = math.sqrt(x * x + y * y + z * z + w * w)
     if abs(norm - 1.0) > 1e-6:
         return False
-    x, y, z, w = x / norm, y / norm, z / norm, w / norm
-    tx, ty, tz = 2.0 * x, 2.0 * y, 2.0 * z
-    axis = (tz * x + ty * w, tz * y - tx * w, 1.0 - (tx * x + ty * y))
+    rotation = np.empty((3, 3))
+    rotation_of_quaternion((x / norm, y / norm, z / norm, w / norm), rotation)
     scale = 0.5 * length
     for a in range(3):
-        half = scale * axis[a]
+        half = scale * rotation[a, 2]
         start[a] = pose[a] - half
         end[a] = pose[a] + half
     return True
@@ -213,56 +209,53 @@ def closest_points_segments(
     """
     a1, a2 = _points("a1", a1), _points("a2", a2)
     b1, b2 = _points("b1", b1), _points("b2", b2)
-    a1, a2, b1, b2 = np.broadcast_arrays(a1, a2, b1, b2)
-    d1 = a2 - a1
-    d2 = b2 - b1
-    r = a1 - b1
-    a = np.einsum("ij,ij->i", d1, d1)
-    e = np.einsum("ij,ij->i", d2, d2)
-    b = np.einsum("ij,ij->i", d1, d2)
-    c = np.einsum("ij,ij->i", d1, r)
-    f = np.einsum("ij,ij->i", d2, r)
-    a_point = a <= _TINY
-    e_point = e <= _TINY
-    a_safe = np.where(a_point, 1.0, a)
-    e_safe = np.where(e_point, 1.0, e)
-    denom = a * e - b * b
-    parallel = denom <= PARALLEL_TOLERANCE * a * e
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = np.where(parallel, 0.0, np.clip((b * f - c * e) / np.where(parallel, 1.0, denom), 0, 1))
-    t = (b * s + f) / e_safe
-    # clamp t to [0, 1] and recompute s for the clamped t
-    below = t < 0.0
-    above = t > 1.0
-    s = np.where(below, np.clip(-c / a_safe, 0.0, 1.0), s)
-    s = np.where(above, np.clip((b - c) / a_safe, 0.0, 1.0), s)
-    t = np.clip(t, 0.0, 1.0)
-    # degenerate segments (points)
-    both = a_point & e_point
-    only_a = a_point & ~e_point
-    only_b = e_point & ~a_point
-    s = np.where(a_point, 0.0, s)
-    t = np.where(both, 0.0, t)
-    t = np.where(only_a, np.clip(f / e_safe, 0.0, 1.0), t)
-    s = np.where(only_b, np.clip(-c / a_safe, 0.0, 1.0), s)
-    t = np.where(only_b, 0.0, t)
-    point_a = a1 + s[:, np.newaxis] * d1
-    point_b = b1 + t[:, np.newaxis] * d2
-    distance = np.linalg.norm(point_a - point_b, axis=1)
+    ends = np.ascontiguousarray(np.stack(np.broadcast_arrays(a1, a2, b1, b2)))
+    parameters = np.empty((ends.shape[1], 2))
+    _closest_parameters_into(ends, parameters)
+    s, t = parameters[:, 0], parameters[:, 1]
+    point_a = ends[0] + s[:, np.newaxis] * (ends[1] - ends[0])
+    point_b = ends[2] + t[:, np.newaxis] * (ends[3] - ends[2])
+    offset = point_a - point_b
+    distance = np.sqrt(np.einsum("ij,ij->i", offset, offset))
     return SegmentClosestPoints(distance, point_a, point_b, s, t)
 
 
-#: Rows of the stack [a0, a1, b0, b1] giving d1 = a1 − a0, d2 = b1 − b0, r = a0 − b0.
-_TO, _FROM = np.array([1, 3, 0]), np.array([0, 2, 2])
-#: Rows of [d1, d2, r] giving the dot products a = d1·d1, e = d2·d2, f = d2·r, c = d1·r, b = d1·d2.
-_LEFT, _RIGHT = np.array([0, 1, 1, 0, 0]), np.array([0, 1, 2, 2, 1])
+@njit(cache=True)
+def _closest_parameters_into(ends: np.ndarray, out: np.ndarray) -> None:
+    """(s, t) of every pair of ``ends`` [A1, A2, B1, B2] (4, n, 3) into ``out`` (n, 2).
+
+    :func:`hrsm.primitives.segment_closest_parameters`, with a point B (zero length) taking
+    the clamped projection of B on A (the primitive keeps s = 0 there).
+    """
+    for k in range(ends.shape[1]):
+        d1 = (
+            ends[1, k, 0] - ends[0, k, 0],
+            ends[1, k, 1] - ends[0, k, 1],
+            ends[1, k, 2] - ends[0, k, 2],
+        )
+        d2 = (
+            ends[3, k, 0] - ends[2, k, 0],
+            ends[3, k, 1] - ends[2, k, 1],
+            ends[3, k, 2] - ends[2, k, 2],
+        )
+        r = (
+            ends[0, k, 0] - ends[2, k, 0],
+            ends[0, k, 1] - ends[2, k, 1],
+            ends[0, k, 2] - ends[2, k, 2],
+        )
+        s, t = segment_closest_parameters(d1, d2, r)
+        a = d1[0] * d1[0] + d1[1] * d1[1] + d1[2] * d1[2]
+        e = d2[0] * d2[0] + d2[1] * d2[1] + d2[2] * d2[2]
+        if e <= TINY < a:  # B is a point: its projection on A
+            c = d1[0] * r[0] + d1[1] * r[1] + d1[2] * r[2]
+            s, t = min(max(-c / a, 0.0), 1.0), 0.0
+        out[k, 0], out[k, 1] = s, t
 
 
 def closest_points_of_segment_stack(segments: npt.ArrayLike) -> np.ndarray:
-    """Closest points of segment pairs stacked as [a0, a1, b0, b1] (no input checks).
+    """Closest points of segment pairs stacked as [a0, a1, b0, b1] (shape checked only).
 
-    The arithmetic of every pair in one set of array operations (the cost is per operation,
-    hardly per pair: batch the queries).
+    :func:`closest_points_of_segment_stack_into` into a new array.
 
     Args:
         segments: [a0, a1, b0, b1], shape (4, m, 3) [m].
@@ -270,37 +263,25 @@ def closest_points_of_segment_stack(segments: npt.ArrayLike) -> np.ndarray:
     Returns:
         [p_a, p_b], shape (2, m, 3).
     """
-    Q = np.asarray(segments, dtype=float)
+    Q = np.ascontiguousarray(segments, dtype=float)
     if Q.ndim != 3 or Q.shape[0] != 4 or Q.shape[2] != 3:
         raise InvalidParameterError("segments", Q.shape, "shape (4, m, 3): a0, a1, b0, b1")
-    D = Q[_TO] - Q[_FROM]  # d1, d2, r
-    a, e, f, c, b = (D[_LEFT] * D[_RIGHT]) @ _ONES3
-    denominator = a * e - b * b
-    general = denominator > PARALLEL_TOLERANCE * a * e
-    s = np.where(general, (b * f - c * e) / np.where(general, denominator, 1.0), 0.0).clip(0.0, 1.0)
-    t = (b * s + f) / np.maximum(e, _TINY)
-    low = t < 0.0
-    high = t > 1.0
-    # t < 0: s = clip(−c / a) (on b0); t > 1: s = clip((b − c) / a) (on b1)
-    edge = ((np.where(high, b, 0.0) - c) / np.maximum(a, _TINY)).clip(0.0, 1.0)
-    s = np.where(low | high, edge, s)
-    t = t.clip(0.0, 1.0)
-    # a0 + s d1, b0 + t d2
-    return Q[::2] + np.concatenate((s, t)).reshape(2, -1, 1) * D[:2]
+    out = np.empty((2, Q.shape[1], 3))
+    closest_points_of_segment_stack_into(Q, out)
+    return out
 
 
 @njit(cache=True)
 def closest_points_of_segment_stack_into(segments: np.ndarray, out: np.ndarray) -> None:
-    """:func:`closest_points_of_segment_stack` compiled: the same steps, one pair at a time.
+    """Closest points of the stacked segment pairs into ``out``: the primitive, pair by pair.
 
     No checks and no allocation: the caller owns both arrays (shapes fixed at its
-    construction). Equal to the array form to rounding (a test holds 1e-12).
+    construction).
 
     Args:
         segments: [a0, a1, b0, b1], shape (4, m, 3) [m], float64.
         out: Output [p_a, p_b], shape (2, m, 3) [m], float64.
     """
-    tiny = 2.2250738585072014e-308  # np.finfo(float).tiny, as _TINY
     for k in range(segments.shape[1]):
         a0x, a0y, a0z = segments[0, k, 0], segments[0, k, 1], segments[0, k, 2]
         b0x, b0y, b0z = segments[2, k, 0], segments[2, k, 1], segments[2, k, 2]
@@ -310,22 +291,9 @@ def closest_points_of_segment_stack_into(segments: np.ndarray, out: np.ndarray) 
         d2x = segments[3, k, 0] - b0x
         d2y = segments[3, k, 1] - b0y
         d2z = segments[3, k, 2] - b0z
-        rx, ry, rz = a0x - b0x, a0y - b0y, a0z - b0z
-        a = d1x * d1x + d1y * d1y + d1z * d1z
-        e = d2x * d2x + d2y * d2y + d2z * d2z
-        f = d2x * rx + d2y * ry + d2z * rz
-        c = d1x * rx + d1y * ry + d1z * rz
-        b = d1x * d2x + d1y * d2y + d1z * d2z
-        denominator = a * e - b * b
-        s = 0.0
-        if denominator > PARALLEL_TOLERANCE * a * e:
-            s = min(max((b * f - c * e) / denominator, 0.0), 1.0)
-        t = (b * s + f) / max(e, tiny)
-        if t < 0.0:
-            s = min(max(-c / max(a, tiny), 0.0), 1.0)
-        elif t > 1.0:
-            s = min(max((b - c) / max(a, tiny), 0.0), 1.0)
-        t = min(max(t, 0.0), 1.0)
+        s, t = segment_closest_parameters(
+            (d1x, d1y, d1z), (d2x, d2y, d2z), (a0x - b0x, a0y - b0y, a0z - b0z)
+        )
         out[0, k, 0] = a0x + s * d1x
         out[0, k, 1] = a0y + s * d1y
         out[0, k, 2] = a0z + s * d1z
@@ -358,9 +326,7 @@ def closest_points_on_segments(
 def closest_points_of_segment_pair(
     a0: npt.ArrayLike, a1: npt.ArrayLike, b0: npt.ArrayLike, b1: npt.ArrayLike
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Closest points of one pair of segments, in scalar arithmetic (no input checks).
-
-    The steps of :func:`closest_points_of_segment_stack` without its array overhead.
+    """Closest points of one pair of segments (no input checks): the primitive on floats.
 
     Args:
         a0: Start of the first segment [m], shape (3,).
@@ -377,24 +343,9 @@ def closest_points_of_segment_pair(
     b1x, b1y, b1z = np.asarray(b1, dtype=float).reshape(3).tolist()
     d1x, d1y, d1z = a1x - a0x, a1y - a0y, a1z - a0z
     d2x, d2y, d2z = b1x - b0x, b1y - b0y, b1z - b0z
-    rx, ry, rz = a0x - b0x, a0y - b0y, a0z - b0z
-    a = d1x * d1x + d1y * d1y + d1z * d1z
-    e = d2x * d2x + d2y * d2y + d2z * d2z
-    f = d2x * rx + d2y * ry + d2z * rz
-    c = d1x * rx + d1y * ry + d1z * rz
-    b = d1x * d2x + d1y * d2y + d1z * d2z
-    denominator = a * e - b * b
-    s = (
-        min(max((b * f - c * e) / denominator, 0.0), 1.0)
-        if denominator > PARALLEL_TOLERANCE * a * e
-        else 0.0
+    s, t = segment_closest_parameters(
+        (d1x, d1y, d1z), (d2x, d2y, d2z), (a0x - b0x, a0y - b0y, a0z - b0z)
     )
-    t = (b * s + f) / max(e, _TINY)
-    if t < 0.0:
-        s = min(max(-c / max(a, _TINY), 0.0), 1.0)
-    elif t > 1.0:
-        s = min(max((b - c) / max(a, _TINY), 0.0), 1.0)
-    t = min(max(t, 0.0), 1.0)
     return (
         np.array([a0x + s * d1x, a0y + s * d1y, a0z + s * d1z]),
         np.array([b0x + t * d2x, b0y + t * d2y, b0z + t * d2z]),

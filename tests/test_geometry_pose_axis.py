@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from hrsm.errors import InvalidStateError
-from hrsm.geometry import pose_axis_segment, pose_axis_segment_reference
+from hrsm.geometry import pose_axis_segment
+from tests.reference.geometry import pose_axis_segment as pose_axis_segment_reference
 
 
 def test_compiled_pose_axis_equals_the_array_form() -> None:
