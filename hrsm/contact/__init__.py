@@ -1,7 +1,6 @@
 """Multi-point contact (paper §3.2): detection, Flores normal force, Stribeck friction.
 
-Where things are:
-    * :mod:`~hrsm.contact.segment_distance`: closed-form eq. (8) (names of hrsm.geometry);
+Where things are (the closed form of eq. (8) is :mod:`hrsm.geometry`'s, re-exported here):
     * :mod:`~hrsm.contact.geometry`: the distance queries (compiled closed form, coal);
     * :mod:`~hrsm.contact.stiffness`: Hertz stiffness K (Table 3);
     * :mod:`~hrsm.contact.normal_force`: the Flores force, eqs. (9)-(10) (its floor);
@@ -32,7 +31,8 @@ from hrsm.contact.geometry import (
 )
 from hrsm.contact.model import ContactEvaluation, ContactMemory, ContactModel
 from hrsm.contact.normal_force import IMPACT_SPEED_FLOOR
-from hrsm.contact.segment_distance import (
+from hrsm.contact.stiffness import effective_radius, hertz_stiffness, self_contact_material
+from hrsm.geometry import (
     PARALLEL_TOLERANCE,
     SegmentClosestPoints,
     SurfaceDistance,
@@ -40,7 +40,6 @@ from hrsm.contact.segment_distance import (
     capsule_cylinder_side_distance,
     closest_points_segments,
 )
-from hrsm.contact.stiffness import effective_radius, hertz_stiffness, self_contact_material
 
 __all__ = [
     "AXIS_DEGENERACY_TOLERANCE",

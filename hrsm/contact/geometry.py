@@ -52,9 +52,8 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from hrsm.contact import kernel
-from hrsm.contact.segment_distance import closest_points_segments
 from hrsm.errors import GeometryError, InvalidParameterError, InvalidStateError
-from hrsm.geometry import cross
+from hrsm.geometry import closest_points_segments, cross
 from hrsm.jit import as_struct
 from hrsm.model.world import World
 from hrsm.validation import positive
@@ -802,18 +801,5 @@ def _merge(a: NearPairs, b: NearPairs) -> NearPairs:
 
 
 def _pair_distances(pairs: tuple[ContactPair, ...], near: _Near | None) -> tuple[PairDistance, ...]:
-    """One :class:`PairDistance` per row of ``near`` (views of one read-only array)."""
-    if near is None:
-        return ()
-    links, others, normals = _frozen(np.array((near.points_link, near.points_other, near.normals)))
-    return tuple(
-        _record(
-            PairDistance,
-            pair=pairs[index],
-            distance=distance,
-            point_link_world=links[k],
-            point_other_world=others[k],
-            normal_world=normals[k],
-        )
-        for k, (index, distance) in enumerate(zip(near.indices, near.distances, strict=True))
-    )
+    """One :class:`PairDistance` per row of ``near`` (:meth:`NearPairs.pair_distances`)."""
+    return () if near is None else _arrays(near).pair_distances(pairs)

@@ -168,7 +168,30 @@ class NarrowPhaseWork(NamedTuple):
     hand_back: np.ndarray
 
 
-class ContactParams(NamedTuple):
+def _extended(name: str, base: type, fields: dict[str, type], doc: str) -> type:
+    """A NamedTuple ``name`` with ``base``'s fields then ``fields`` (a kernel reads both)."""
+    extended = NamedTuple(name, [*base.__annotations__.items(), *fields.items()])
+    extended.__doc__ = doc
+    return extended
+
+
+_ARRAY = np.ndarray
+ContactParams = _extended(
+    "ContactParams",
+    NarrowPhaseTables,
+    dict(
+        idx_v=_ARRAY,
+        quaternions=_ARRAY,
+        relative_support=_ARRAY,
+        link_radius=_ARRAY,
+        laws=_ARRAY,
+        on_object=_ARRAY,
+        object_pairs=_ARRAY,
+        object_geometry=int,
+        face_threshold=_ARRAY,
+        impact_speed_floor=float,
+        regularisation_velocity=float,
+    ),
     """Everything constant of a world's contact evaluation. Frozen; built by the ContactModel.
 
     The fields of :class:`NarrowPhaseTables` (same names, same arrays), then:
@@ -187,36 +210,25 @@ class ContactParams(NamedTuple):
         impact_speed_floor: Floor on δ̇⁽⁻⁾ in [m/s].
         regularisation_velocity: v_ε of the friction law in [m/s] (also the sticking
             threshold).
-    """
-
-    parents: np.ndarray
-    kinds: np.ndarray
-    idx_q: np.ndarray
-    joint_rotation: np.ndarray
-    joint_translation: np.ndarray
-    geometry_joint: np.ndarray
-    axis_local: np.ndarray
-    centre_local: np.ndarray
-    half_lengths: np.ndarray
-    pair_geometries: np.ndarray
-    pair_radii: np.ndarray
-    pair_cylinder: np.ndarray
-    pair_coal: np.ndarray
-    margin: float
-    idx_v: np.ndarray
-    quaternions: np.ndarray
-    relative_support: np.ndarray
-    link_radius: np.ndarray
-    laws: np.ndarray
-    on_object: np.ndarray
-    object_pairs: np.ndarray
-    object_geometry: int
-    face_threshold: np.ndarray
-    impact_speed_floor: float
-    regularisation_velocity: float
-
-
-class ContactWork(NamedTuple):
+    """,
+)
+ContactWork = _extended(
+    "ContactWork",
+    NarrowPhaseWork,
+    dict(
+        jacobian=_ARRAY,
+        fixed=_ARRAY,
+        needs_normal=_ARRAY,
+        face_axis=_ARRAY,
+        face_centre=_ARRAY,
+        object_centre=_ARRAY,
+        stored_speed=_ARRAY,
+        rows=_ARRAY,
+        contact_rows=_ARRAY,
+        near_count=_ARRAY,
+        tau=_ARRAY,
+        wrench=_ARRAY,
+    ),
     """The buffers, run-time state and outputs of a contact evaluation.
 
     The fields of :class:`NarrowPhaseWork` (the near pairs: k rows, read by
@@ -239,28 +251,8 @@ class ContactWork(NamedTuple):
         tau: Output, τ_c in joint space, (nv,).
         wrench: Output, the object's contact force [N] and moment about its centre [N m],
             world frame, (6,).
-    """
-
-    rotation: np.ndarray
-    translation: np.ndarray
-    indices: np.ndarray
-    distances: np.ndarray
-    points_link: np.ndarray
-    points_other: np.ndarray
-    normals: np.ndarray
-    hand_back: np.ndarray
-    jacobian: np.ndarray
-    fixed: np.ndarray
-    needs_normal: np.ndarray
-    face_axis: np.ndarray
-    face_centre: np.ndarray
-    object_centre: np.ndarray
-    stored_speed: np.ndarray
-    rows: np.ndarray
-    contact_rows: np.ndarray
-    near_count: np.ndarray
-    tau: np.ndarray
-    wrench: np.ndarray
+    """,
+)
 
 
 def narrow_phase_work(njoints: int, n_pairs: int) -> NarrowPhaseWork:

@@ -62,19 +62,13 @@ from hrsm.interface import Controller, Measurement
 from hrsm.jit import as_struct
 from hrsm.model.world import World
 from hrsm.params import BaseMotion
+from hrsm.sim import stage_kernel
 from hrsm.sim.command_kernel import HoldParams, HoldWork, hold_command
 from hrsm.sim.config import SimulationConfig
 from hrsm.sim.contact_summary import LinkContactSummary, is_contact_free, summarise_links
 from hrsm.sim.integrator import STAGE_WEIGHTS, ConfigurationRate, integrator_step
 from hrsm.sim.interrupts import interrupt_signal_name, sigterm_as_interrupt
 from hrsm.sim.log import LogBuffer, RunRecord, package_versions
-from hrsm.sim.stage_kernel import (
-    configuration_rate,
-    normalise,
-    rk4_combine,
-    rk4_stage,
-    rk4_work,
-)
 from hrsm.validation import all_finite
 
 __all__ = [
@@ -150,7 +144,7 @@ class Simulator:
                 )
         self._rate = ConfigurationRate(world.model)
         # RK4's work arrays: the four stages' rates, a stage's state and its unit-quaternion q
-        self._rk4_work = rk4_work(world.nq, world.nv)
+        self._rk4_work = stage_kernel.rk4_work(world.nq, world.nv)
         self._rk4_params_struct = as_struct(self._rate.params)
         self._rk4_work_struct = as_struct(self._rk4_work)
         # the contact model's lean per-stage forces and state evaluation, when it has them (a
@@ -297,7 +291,7 @@ class Simulator:
             self.contact_model.commit(evaluation.memory)
         # the object's impulse Σ b_i h F_i (no object: its force is always zero)
         impulse = self._object_impulse if self.world.free_object is not None else None
-        configuration_rate(params, work, q, v, self._rk4_work.dq[0])
+        stage_kernel.configuration_rate(params, work, q, v, self._rk4_work.dq[0])
         dv[0] = self._acceleration(q, v, evaluation, disturbance)
         if impulse is not None:
             impulse += (dt / 6.0) * self._stage_object_force
@@ -306,14 +300,14 @@ class Simulator:
             (2, 0.5 * dt, dt / 3.0),
             (3, dt, dt / 6.0),
         ):
-            rk4_stage(params, work, q, v, stage, h)
+            stage_kernel.rk4_stage(params, work, q, v, stage, h)
             dv[stage] = self._acceleration(q_unit, v_stage, None, disturbance)
             if impulse is not None:
                 impulse += weight * self._stage_object_force
         self._evaluation = None
         self._summary = None
-        rk4_combine(params, work, q, v, dt)
-        return normalise(params, q)
+        stage_kernel.rk4_combine(params, work, q, v, dt)
+        return stage_kernel.normalise(params, q)
 
     def _scheme_step(self, t: float, dt: float) -> float:
         """:meth:`_rk4` for the integrator ``config.integrator`` of :mod:`hrsm.sim.integrator`."""
