@@ -13,6 +13,8 @@ evaluation (medians of repeated timings after a warm-up, ``time.perf_counter``):
     * ``generalized_contact_force`` (``tests/reference/contact.py``), the per-contact
       Jacobian loop that evaluate's τ_c replaces, on the 3 contacts;
     * ``ContactGeometry`` alone: kinematics, broad phase, exact distances of the candidates;
+    * the compiled step's kinematics (``kernel.placements`` and ``kernel.joint_jacobian``)
+      against ``pin.computeJointJacobians`` with ``data.oMi`` read into the kernel's arrays;
     * ``pin.computeDistances`` on all pairs (C++ only, no read-back);
     * the same plus reading every ``distanceResults`` entry back into Python;
     * a Python loop of ``coal.distance`` over all pairs.
@@ -37,7 +39,8 @@ import pinocchio as pin
 
 from benchmarks.bench_simulation import wrapped_world
 from benchmarks.timing import time_call
-from hrsm.contact import ContactGeometry, ContactModel, capsule_capsule_distance
+from hrsm.contact import ContactGeometry, ContactModel, capsule_capsule_distance, kernel
+from hrsm.jit import as_struct
 from hrsm.model.robot import Robot
 from hrsm.model.world import Cylinder, World
 from hrsm.params import chain_arm
@@ -176,6 +179,22 @@ def run(quick: bool = False) -> dict[str, Any]:
             world.object_joint_id,
         )
 
+    # the stage's kinematics: contact_step's own placements and data.J against Pinocchio's
+    params, work = as_struct(five_model.params), as_struct(five_model.work)
+    five_data = five_world.model.createData()
+
+    def compiled_kinematics() -> None:
+        kernel.placements(params, work, five_q)
+        kernel.joint_jacobian(params, work)
+
+    rotation, translation = five_model.work.rotation, five_model.work.translation
+
+    def pinocchio_kinematics() -> None:
+        pin.computeJointJacobians(five_world.model, five_data, five_q)
+        for joint, placement in enumerate(five_data.oMi):  # into the kernel's arrays
+            rotation[joint] = placement.rotation
+            translation[joint] = placement.translation
+
     geometry.update(q, v)
     loop = _coal_loop(world, pin.GeometryData(world.geometry_model), q)
     timings = {
@@ -190,6 +209,10 @@ def run(quick: bool = False) -> dict[str, Any]:
             lambda: five_coal.evaluate(five_q, five_v), repeats=repeats
         ),
         "generalized_contact_force_loop": time_call(jacobian_loop, repeats=repeats),
+        "compiled_placements_and_jacobian": time_call(compiled_kinematics, repeats=repeats),
+        "pin_joint_jacobians_and_placements_read_back": time_call(
+            pinocchio_kinematics, repeats=repeats
+        ),
         "contact_geometry_nearby_pairs": time_call(geometry_only, repeats=repeats),
         "pin_compute_distances": time_call(compute_distances, repeats=repeats),
         "pin_compute_distances_read_back": time_call(compute_distances_read_back, repeats=repeats),

@@ -635,7 +635,12 @@ class ContactGeometry:
         return _arrays(self._near())
 
     def _near_closed_form(self) -> NearPairs | None:
-        """:meth:`near_pairs` by the compiled closed form, coal for the pairs handed back."""
+        """:meth:`near_pairs` by the compiled closed form, coal for the pairs handed back.
+
+        The placements are the compiled kinematics' (:func:`hrsm.contact.kernel.placements`),
+        not ``data.oMi``: reading Pinocchio's SE3 placements into arrays from Python costs
+        more than computing them (:mod:`hrsm.contact.kernel`).
+        """
         if self._q is None:
             raise InvalidStateError("q", None, "a configuration: call update(q) first")
         kernel.placements(self._closed_form_struct, self._near_work_struct, self._q)

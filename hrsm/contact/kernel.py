@@ -22,10 +22,13 @@ A world's contact evaluation is a law in the (Params, Work) shape:
 The readable numpy forms, with the same signatures, are ``tests/reference/contact.py``
 (``tests/test_kernels_contact.py`` holds them equal to 1e-12).
 
-:func:`contact_step` derives the placements and ``data.J`` itself rather than calling
-``pin.computeJointJacobians`` and reading ``data.oMi``/``data.J``: one compiled call per RK4
-stage, without the C++ call, the geometry placements and their read-back
-(``benchmarks/bench_contact.py`` times both). :meth:`ContactModel.evaluate` reads Pinocchio's
+:func:`contact_step` derives the placements (oMi) and ``data.J`` itself
+(:func:`placements`, :func:`joint_jacobian`) rather than calling
+``pin.computeJointJacobians``: Pinocchio's pass is faster, but its placements are SE3 objects
+that compiled code can only read through a per-joint Python read-back, which costs many
+times the compiled kinematics (``benchmarks/bench_contact.py`` times both:
+``compiled_placements_and_jacobian``, ``pin_joint_jacobians_and_placements_read_back``).
+:meth:`hrsm.contact.ContactModel.evaluate`, which calls Pinocchio anyway, reads its
 ``data.J``.
 
 The compiled code is cached on disk (``@njit(cache=True)``), in the folder
