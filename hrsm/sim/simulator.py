@@ -459,11 +459,11 @@ class Simulator:
         self._hold(t, joint, base)
 
     def _hold(self, t: float, joint: np.ndarray, base: np.ndarray) -> None:
-        """Check, saturate and hold the torques: one compiled call when they are well formed.
+        """Check, saturate and hold the torques in one compiled call, or raise.
 
         :func:`hrsm.sim.command_kernel.hold_command` checks every torque finite, saturates,
-        flags and writes the held τ; a command of the wrong shape or with a non-finite torque
-        goes the numpy way, which raises naming what is wrong.
+        flags and writes the held τ. A command with a non-finite torque or of the wrong
+        shape raises, naming what is wrong.
         """
         if joint.shape == self._joint_shape and base.shape == (3,):
             status = hold_command(self._hold_params, self._hold_work, joint, base)
@@ -471,11 +471,11 @@ class Simulator:
                 self._saturated = status == 1
                 self._saturation_count += status
                 return
-        finite = all_finite(joint) and all_finite(base)  # one reduction each
-        if not finite:  # the exact element-wise checks (a sum of huge finite values overflows)
-            self._refuse_non_finite(t, joint, base)
-            finite = bool(np.all(np.isfinite(joint)) and np.all(np.isfinite(base)))
-        self._apply(joint, base, finite)
+        if not (all_finite(joint) and all_finite(base)):
+            self._refuse_non_finite(t, joint, base)  # the exact element-wise checks
+        raise InvalidParameterError(
+            "command", (joint.shape, base.shape), f"joint torques {self._joint_shape}, base (3,)"
+        )
 
     @staticmethod
     def _refuse_non_finite(t: float, joint: np.ndarray, base: np.ndarray) -> None:
@@ -490,33 +490,6 @@ class Simulator:
             raise SimulationDiverged(
                 t, f"the controller returned non-finite torques ({', '.join(where)})"
             )
-
-    def _apply(self, joint: np.ndarray, base: np.ndarray, finite: bool) -> None:
-        """Saturate and hold the command's torques (``finite``: already checked finite)."""
-        robot = self.world.robot
-        if joint.shape != (robot.n_links,) or base.shape != (3,):
-            raise InvalidParameterError(
-                "command", (joint.shape, base.shape), f"joint torques ({robot.n_links},), base (3,)"
-            )
-        if not finite:
-            raise InvalidStateError("command", joint.tolist(), "finite torques")
-        n = robot.n_links
-        commanded, applied = self._commanded, self._applied
-        commanded[:n] = joint
-        commanded[n:] = base
-        # clip(x, −l, l) = min(max(x, −l), l) for finite x, without np.clip's dispatch cost,
-        # over the joint torques and the base torque at once (limits in one array)
-        np.minimum(
-            np.maximum(commanded, self._lower_limit, out=applied), self._upper_limit, out=applied
-        )
-        # for finite x, clip(x) != x exactly when |x| > l: one comparison instead of |x| > l
-        # (the base's entries count only for an attitude-controlled base)
-        self._saturated = bool((self._flagged_applied != self._flagged_commanded).any())
-        self._saturation_count += self._saturated
-        self._tau[:] = 0.0
-        self._tau[self._joint_v] = self._applied_joint
-        if self._attitude:
-            self._tau[:3] = self._applied_base
 
     # ------------------------------------------------------------------ checks and logs
     def _check(self, t: float, quaternion_error: float) -> None:
@@ -826,11 +799,6 @@ class Simulator:
         self._commanded_joint, self._commanded_base = self._commanded[:n], self._commanded[n:]
         self._applied_joint, self._applied_base = self._applied[:n], self._applied[n:]
         self._hold_work = as_struct(HoldWork(self._commanded, self._applied, self._tau))
-        flagged = slice(None) if self._attitude else slice(0, n)
-        self._flagged_commanded, self._flagged_applied = (
-            self._commanded[flagged],
-            self._applied[flagged],
-        )
         self._tau[:] = 0.0
         self._saturated = False
         self._saturation_count = 0
