@@ -8,7 +8,7 @@ One :class:`ContactGeometry` owns a Pinocchio data and geometry data for a
    geometry placements;
 2. finds the pairs within the contact margin (:data:`NARROW_PHASE`): by default with the
    compiled closed form of eq. (8) on every pair whose bounding spheres are close
-   (:func:`hrsm.contact.kernel.narrow_phase_kernel`), handing to coal the pairs it does not
+   (:func:`hrsm.contact.kernel.narrow_phase`), handing to coal the pairs it does not
    cover; with ``narrow_phase="coal"``, a coal broad phase (the naive all-pairs AABB
    manager, AABBs inflated by the margin) then coal's exact distance of each candidate;
 3. coal's signed distances and witness points (``pin.computeDistance``: analytic
@@ -86,7 +86,7 @@ DISTANCE_TOLERANCE = 1e-9
 #: * ``"coal"``: coal's broad phase, then coal's exact distance of each candidate (analytic
 #:   for capsule-capsule, GJK/EPA for capsule-cylinder): the reference;
 #: * ``"closed_form_capsules"``: the compiled closed form of eq. (8) for capsule-capsule
-#:   pairs (:func:`hrsm.contact.kernel.narrow_phase_kernel`, bounding spheres instead of the
+#:   pairs (:func:`hrsm.contact.kernel.narrow_phase`, bounding spheres instead of the
 #:   broad phase), coal for every capsule-cylinder pair;
 #: * ``"closed_form"``: the closed form also for a capsule against a cylinder's side (the
 #:   whole capsule between the planes of its end faces); coal for the rest (near an end
