@@ -18,8 +18,9 @@ from collections import defaultdict
 from collections.abc import Callable
 from typing import Any
 
-import hrsm.control.qp.cascade as cascade_module
 import hrsm.control.qp.controller as controller_module
+import hrsm.control.qp.priority as priority_module
+import hrsm.control.qp.problem as problem_module
 import hrsm.control.state as state_module
 from benchmarks.bench_qp import _qp_controller, _snapshots
 from hrsm.scenarios import build_scenario, load_scenario
@@ -48,9 +49,9 @@ def profile(name: str, ticks: int = 400) -> tuple[float, dict[str, float]]:
     controller = _qp_controller(name)
     wrap(state_module.ControlState, "update", "state update")
     wrap(controller_module.QPController, "_evaluate", "controller: rows (_evaluate)")
-    wrap(cascade_module.TaskCascade, "solve", "cascade")
-    wrap(cascade_module, "_Inputs", "  cascade: input checks, unit rows")
-    wrap(cascade_module.LevelBuffer, "fill_level", "  cascade: level fills")
+    wrap(priority_module.TaskCascade, "solve", "cascade")
+    wrap(priority_module, "_Inputs", "  cascade: input checks, unit rows")
+    wrap(problem_module.LevelBuffer, "fill", "  cascade: level fills")
     for solver in controller.cascade.solvers:
         wrap(solver, "solve", "  cascade: ProxSuite update + solve")
     for block in controller._blocks:

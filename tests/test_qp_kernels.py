@@ -27,24 +27,36 @@ from hrsm.control.qp import (
 from hrsm.control.qp.barrier_kernel import joint_column_support
 from hrsm.control.qp.block_kernel import (
     copy_interval_kernel,
-    copy_interval_reference,
     copy_pair_kernel,
-    copy_pair_reference,
     copy_upper_kernel,
-    copy_upper_reference,
     scaled_rows_kernel,
-    scaled_rows_reference,
 )
-from hrsm.control.qp.cascade import LevelBuffer, _level_rows, _unit_rows
 from hrsm.control.qp.errors import QPInputError
+from hrsm.control.qp.level_kernel import (
+    LevelRows,
+    level_fill_kernel,
+    level_residual_kernel,
+    unit_rows_kernel,
+)
 from hrsm.control.qp.point_kernel import jacobian_rates, joint_motions_kernel
-from hrsm.control.qp.rows_kernel import level_residual_kernel, level_residual_reference
+from hrsm.control.qp.problem import LevelBuffer, unit_rows
 from hrsm.control.qp.tasks import JointTrajectoryTask, Task
 from hrsm.control.trajectory import JointVelocityProfile, VelocityBump
 from hrsm.geometry import closest_points_of_segment_stack
 from hrsm.model import Robot
 from hrsm.model.world import Cylinder
 from hrsm.sim import Measurement
+from tests.reference.qp_block import (
+    copy_interval_reference,
+    copy_pair_reference,
+    copy_upper_reference,
+    scaled_rows_reference,
+)
+from tests.reference.qp_level import (
+    level_fill_reference,
+    level_residual_reference,
+    unit_rows_reference,
+)
 
 TOLERANCE = 1e-12
 
@@ -162,105 +174,79 @@ def test_unit_rows_kernel_matches_the_array_form(seed: int) -> None:
     rng = np.random.default_rng(seed)
     M = rng.normal(scale=10.0 ** rng.uniform(-3, 3, size=(40, 1)), size=(40, 27))
     M[5] = 0.0  # a padded row stays zero
-    lower, upper = rng.normal(size=40), rng.normal(size=40)
-    upper[3] = np.inf
-    C, low, up = _unit_rows(M, lower, upper)
-    norms = np.sqrt(np.einsum("ij,ij->i", M, M))
-    scale = np.where(norms > 0.0, norms, 1.0)
-    np.testing.assert_allclose(C, M / scale[:, None], rtol=0.0, atol=TOLERANCE)
-    np.testing.assert_allclose(low, lower / scale, rtol=TOLERANCE, atol=0.0)
-    np.testing.assert_allclose(up, upper / scale, rtol=TOLERANCE, atol=0.0)
-    assert not C[5].any() and up[3] == np.inf
+    outputs = [(np.empty(M.shape), np.empty(40)) for _ in range(2)]
+    unit_rows_kernel(M, *outputs[0])
+    unit_rows_reference(M, *outputs[1])
+    for ours, theirs in zip(*outputs, strict=True):
+        np.testing.assert_allclose(ours, theirs, rtol=0.0, atol=TOLERANCE)
+    C, up = unit_rows(M, np.full(40, np.inf))
+    assert not C[5].any() and np.isinf(up).all()
     np.testing.assert_allclose(np.linalg.norm(np.delete(C, 5, axis=0), axis=1), 1.0, atol=1e-14)
-
-
-class _LevelInputs:
-    """The fields of the cascade's tick inputs that ``_level_rows`` reads."""
-
-    def __init__(self, equalities: list, inequalities: list) -> None:
-        self.equalities, self.inequalities = equalities, inequalities
 
 
 def _unit(rng: np.random.Generator, m: int, n: int) -> np.ndarray:
     M = rng.normal(scale=10.0 ** rng.uniform(-2, 2, size=(m, 1)), size=(m, n))
-    return _unit_rows(M)[0]
+    return unit_rows(M)[0]
+
+
+def _level_rows(rng: np.random.Generator, n_x: int, m_soft: int, through: bool) -> LevelRows:
+    """Seeded row blocks of a level (one-sided hard rows, an inactive soft row)."""
+    lower, upper = rng.normal(size=30) - 1.0, rng.normal(size=30) + 1.0
+    lower[2], upper[4] = -np.inf, np.inf
+    soft_h = rng.normal(size=m_soft)
+    soft_h[1] = np.inf
+    empty, none = np.zeros((0, n_x)), np.zeros(0)
+    return LevelRows(
+        rng.normal(size=(6, n_x)),
+        rng.normal(size=6),
+        _unit(rng, 3, n_x),
+        rng.normal(size=3),
+        _unit(rng, 30, n_x),
+        lower,
+        upper,
+        rng.normal(size=30),
+        _unit(rng, 6, n_x) if through else empty,
+        rng.normal(size=6) if through else none,
+        _unit(rng, 2, n_x) if through else empty,
+        rng.normal(size=2) if through else none,
+        rng.normal(size=2) if through else none,
+        rng.normal(size=(m_soft, n_x)),
+        soft_h,
+    )
 
 
 @pytest.mark.parametrize("through", [False, True])
 @pytest.mark.parametrize("seed", range(3))
 def test_level_fill_kernel_matches_the_array_fill(through: bool, seed: int) -> None:
-    """LevelBuffer.fill_level (one compiled call) against LevelBuffer.fill (numpy blocks)."""
+    """level_fill_kernel against its numpy blocks (tests/reference/qp_level.py)."""
     rng = np.random.default_rng(seed)
     n_x, m_soft = 27, 4
-    E = _unit(rng, 3, n_x)
-    e = rng.normal(size=3)
-    C = _unit(rng, 30, n_x)
-    lower, upper = rng.normal(size=30) - 1.0, rng.normal(size=30) + 1.0
-    lower[2], upper[4] = -np.inf, np.inf  # one-sided rows
-    locks = [_unit(rng, 6, n_x)] if through else []
-    soft_G = _unit(rng, 2, n_x)
-    locked_soft = [(soft_G, rng.normal(size=2))] if through else []
-    objective = (rng.normal(size=(6, n_x)), rng.normal(size=6))
-    soft = (rng.normal(size=(m_soft, n_x)), rng.normal(size=m_soft))
-    soft[1][1] = np.inf  # an inactive soft row
-    x = rng.normal(size=n_x) if through else np.zeros(n_x)
+    rows = _level_rows(rng, n_x, m_soft, through)
     epsilon = 10.0 ** rng.uniform(-5, -3, size=n_x)
-    inputs = _LevelInputs([(E, e)], [(C, lower, upper)])
-    hard_eq, hard_in, lock_pairs, soft_locks = _level_rows(
-        inputs, x if through else None, locks, locked_soft
-    )
     n_eq, n_in = 3 + 6 + 2, 30 + 2 + m_soft + 3  # a few padded rows of each kind
-    reference = LevelBuffer(n_x, n_eq, n_in, m_soft + 1, 1).fill(
-        objective,
-        [*hard_eq, *lock_pairs],
-        [*hard_in, *soft_locks],
-        soft,
-        (),
-        epsilon,
-        2.5,
-        1e4,
-        normalized=True,
-    )
-    buffer = LevelBuffer(n_x, n_eq, n_in, m_soft + 1, 1)
-    buffer.flat[:] = rng.normal(size=buffer.flat.size)  # stale values are overwritten
-    empty = np.zeros((0, n_x))
-    problem = buffer.fill_level(
-        objective,
-        (E, e),
-        (C, lower, upper),
-        locks[0] if through else empty,
-        locked_soft[0] if through else (empty, np.zeros(0)),
-        soft,
-        x,
-        through,
-        epsilon,
-        2.5,
-        lambda: [],
-    )
-    for name, ours, theirs in zip("HgAbClu", problem[:7], reference[:7], strict=True):
+    buffers = [LevelBuffer(n_x, n_eq, n_in, m_soft + 1, 1) for _ in range(2)]
+    stale = rng.normal(size=buffers[0].flat.size)  # stale values are overwritten
+    for buffer in buffers:
+        buffer.flat[:] = stale
+    finite = level_fill_kernel(buffers[0].problem, rows, epsilon, 2.5, through)
+    assert finite == level_fill_reference(buffers[1].problem, rows, epsilon, 2.5, through)
+    pairs = zip("HgAbClu", buffers[0].problem[:7], buffers[1].problem[:7], strict=True)
+    for name, ours, theirs in pairs:
         np.testing.assert_allclose(ours, theirs, rtol=TOLERANCE, atol=TOLERANCE, err_msg=name)
 
 
-def test_level_fill_kernel_keeps_a_nan_for_the_finiteness_check() -> None:
+def test_level_fill_keeps_a_nan_for_the_finiteness_check() -> None:
     n_x = 5
     buffer = LevelBuffer(n_x, 2, 3, 1, 0)
-    empty, none = np.zeros((0, n_x)), np.zeros(0)
     rows = np.eye(n_x)[:3]
+    lower = np.array([0.0, np.nan, -1.0])
     with pytest.raises(QPInputError, match="lower"):
-        buffer.fill_level(
-            (np.eye(n_x), np.zeros(n_x)),
-            (empty, none),
-            (rows, np.array([0.0, np.nan, -1.0]), np.ones(3)),
-            empty,
-            (empty, none),
-            (empty, none),
-            np.ones(n_x),
-            True,
+        buffer.fill(
+            LevelRows(np.eye(n_x), np.zeros(n_x), C=rows, lower=lower, upper=np.ones(3)),
             np.full(n_x, 1e-4),
             1.0,
-            lambda: [
-                ("inequalities[0]", (rows, np.array([0.0, np.nan, -1.0]), np.ones(3)), "rows")
-            ],
+            lambda: [("inequalities[0]", (rows, lower, np.ones(3)), "rows")],
+            x=np.ones(n_x),
         )
 
 
@@ -362,31 +348,20 @@ def test_block_kernels_match_their_array_forms(defect: str, seed: int) -> None:
     m, n = 9, 27
     M, low, up = _rows_with_defects(rng, m, n, defect)
     scale = np.sqrt(rng.uniform(0.0, 4.0, size=m))
-    out_M, out_v = np.full((m, n), 7.0), np.full(m, 7.0)
-
-    valid = scaled_rows_kernel(M, up, scale, out_M, out_v)
-    ref_M, ref_v, ref_valid = scaled_rows_reference(M, up, scale)
-    np.testing.assert_allclose(out_M, ref_M, rtol=TOLERANCE, atol=0.0, equal_nan=True)
-    np.testing.assert_allclose(out_v, ref_v, rtol=TOLERANCE, atol=0.0, equal_nan=True)
-    assert valid == ref_valid
-
-    for kernel, reference, vector in (
-        (copy_pair_kernel, copy_pair_reference, low),
-        (copy_upper_kernel, copy_upper_reference, up),
-    ):
-        out_M, out_v = np.full((m, n), 7.0), np.full(m, 7.0)
-        valid = kernel(M, vector, out_M, out_v)
-        ref_M, ref_v, ref_valid = reference(M, vector)
-        np.testing.assert_array_equal(out_M, ref_M)
-        np.testing.assert_array_equal(out_v, ref_v)
-        assert valid == ref_valid, kernel.__name__
-
-    out_C, out_l, out_u = np.full((m, n), 7.0), np.full(m, 7.0), np.full(m, 7.0)
-    valid = copy_interval_kernel(M, low, up, out_C, out_l, out_u)
-    ref_C, ref_l, ref_u, ref_valid = copy_interval_reference(M, low, up)
-    for out, ref in ((out_C, ref_C), (out_l, ref_l), (out_u, ref_u)):
-        np.testing.assert_array_equal(out, ref)
-    assert valid == ref_valid
+    cases = (
+        (scaled_rows_kernel, scaled_rows_reference, (M, up, scale), 2),
+        (copy_pair_kernel, copy_pair_reference, (M, low), 2),
+        (copy_upper_kernel, copy_upper_reference, (M, up), 2),
+        (copy_interval_kernel, copy_interval_reference, (M, low, up), 3),
+    )
+    for kernel, reference, inputs, n_out in cases:
+        outputs = [
+            [np.full((m, n), 7.0)] + [np.full(m, 7.0) for _ in range(n_out - 1)] for _ in range(2)
+        ]
+        valid = kernel(*inputs, *outputs[0])
+        assert valid == reference(*inputs, *outputs[1]), kernel.__name__
+        for ours, theirs in zip(*outputs, strict=True):
+            np.testing.assert_allclose(ours, theirs, rtol=TOLERANCE, atol=0.0, equal_nan=True)
     assert valid == (defect in ("none", "open_bounds"))
 
 
@@ -463,16 +438,16 @@ def test_level_fill_kernel_answers_the_buffers_finiteness(
     spoil: str, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """The kernel's returned check equals one np.isfinite pass over the filled buffer."""
-    import hrsm.control.qp.cascade as cascade_module
+    import hrsm.control.qp.problem as problem_module
 
     answers: list[bool] = []
-    kernel = cascade_module.level_fill_kernel
+    kernel = problem_module.level_fill_kernel
 
     def recording(*arguments: object) -> bool:
         answers.append(kernel(*arguments))
         return answers[-1]
 
-    monkeypatch.setattr(cascade_module, "level_fill_kernel", recording)
+    monkeypatch.setattr(problem_module, "level_fill_kernel", recording)
     rng = np.random.default_rng(3)
     n_x = 6
     buffer = LevelBuffer(n_x, 3, 5, 2, 1)
@@ -488,20 +463,15 @@ def test_level_fill_kernel_answers_the_buffers_finiteness(
         locks[0, 1] = np.inf
     elif spoil == "soft":
         soft[0][0, 0] = np.nan
-    empty, none = np.zeros((0, n_x)), np.zeros(0)
     try:
-        buffer.fill_level(
-            (A_k, b_k),
-            (empty, none),
-            (rows, lower, upper),
-            locks,
-            (empty, none),
-            soft,
-            rng.normal(size=n_x),
-            True,
+        buffer.fill(
+            LevelRows(
+                A_k, b_k, C=rows, lower=lower, upper=upper, L=locks, G_k=soft[0], h_k=soft[1]
+            ),
             np.full(n_x, 1e-4),
             1.0,
             lambda: [],
+            x=rng.normal(size=n_x),
         )
     except QPInputError:
         assert spoil != "none"

@@ -12,9 +12,12 @@
   collision barriers.
 * :mod:`~hrsm.control.qp.constraints`: hard limits, each ``Constraint(G, h)`` (G x ≤ h) or
   ``Equality(A, b)``, or None; posed two-sided, ``Interval(C, lower, upper)``.
-* :mod:`~hrsm.control.qp.cascade`: :func:`build_level` (inspectable problems) and
-  :class:`TaskCascade` (one persistent, warm-started ProxSuite QP per level).
-* :mod:`~hrsm.control.qp.solvers`: the level back-ends, ProxSuite (default) and DAQP.
+* :mod:`~hrsm.control.qp.problem`: :class:`LevelProblem`, its buffer and its one fill path,
+  :func:`build_level` (inspectable problems).
+* :mod:`~hrsm.control.qp.backends`: :class:`SolverSettings`, the status codes and the level
+  back-ends, ProxSuite (default) and DAQP.
+* :mod:`~hrsm.control.qp.priority`: :class:`TaskCascade`, the strict priority loop (one
+  persistent, warm-started QP per level) with its retry policy, and weighted mode.
 * :mod:`~hrsm.control.qp.controller`: :class:`QPController`, ``compute(measurement)``.
 * :mod:`~hrsm.control.qp.errors`: :class:`QPError` and its subclasses.
 
@@ -25,20 +28,16 @@ Adding a limit: subclass :class:`Limit` (``compute`` → ``Constraint``/``Equali
 ``max_rows``) in ``constraints.py``.
 """
 
-from hrsm.control.qp.barrier_pairs import CapsulePairs
-from hrsm.control.qp.cascade import (
-    DEFAULT_EPSILON,
-    INFINITY,
+from hrsm.control.qp.backends import (
     STATUS_INPUT_ERROR,
     STATUS_NON_FINITE,
-    CascadeResult,
-    LevelProblem,
-    QPEvent,
+    DaqpLevel,
+    LevelSolver,
+    ProxSuiteLevel,
     SolverSettings,
-    TaskCascade,
-    build_level,
     status_name,
 )
+from hrsm.control.qp.barrier_pairs import CapsulePairs
 from hrsm.control.qp.constraints import (
     AccelerationLimit,
     BaseDynamics,
@@ -57,7 +56,8 @@ from hrsm.control.qp.controller import QPController
 from hrsm.control.qp.errors import QPDimensionError, QPError, QPInputError, QPSolveError
 from hrsm.control.qp.force_task import ContactForceTask
 from hrsm.control.qp.object_task import ObjectTrajectoryTask
-from hrsm.control.qp.solvers import DaqpLevel, LevelSolver, ProxSuiteLevel
+from hrsm.control.qp.priority import CascadeResult, QPEvent, TaskCascade
+from hrsm.control.qp.problem import DEFAULT_EPSILON, INFINITY, LevelProblem, build_level
 from hrsm.control.qp.tasks import (
     BaseAttitudeTask,
     JointTrajectoryTask,

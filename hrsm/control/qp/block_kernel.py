@@ -7,10 +7,10 @@ checks the copy is valid. In numpy that is a multiply or a slice assignment per 
 compiled call per member writes the rows and answers whether they are valid. Only a failed
 check goes back to the array forms to name the bad rows.
 
-Each kernel has its plain numpy form beside it (``*_reference``); ``tests/test_qp_kernels.py``
-holds the two equal (1e-12, seeded, with non-finite entries).
+Their numpy forms are ``tests/reference/qp_block.py`` (held equal at 1e-12, seeded, with
+non-finite entries).
 
-What "valid" means (the cascade's conventions, :mod:`hrsm.control.qp.cascade`):
+What "valid" means (the cascade's conventions, :mod:`hrsm.control.qp.problem`):
 
 - task rows (A, b) and equalities (E, e): every entry finite;
 - soft rows G x ≤ h: G finite, h finite or +inf;
@@ -27,14 +27,27 @@ from hrsm.jit import njit
 
 __all__ = [
     "copy_interval_kernel",
-    "copy_interval_reference",
     "copy_pair_kernel",
-    "copy_pair_reference",
     "copy_upper_kernel",
-    "copy_upper_reference",
     "scaled_rows_kernel",
-    "scaled_rows_reference",
 ]
+
+_NO_SCALE = np.ones(0)
+
+
+@njit(cache=True)
+def _copy_rows(M: np.ndarray, scale: np.ndarray, out_M: np.ndarray) -> bool:
+    """out_M = diag(scale) M (scale of shape (0,): a plain copy); every entry finite?"""
+    finite = True
+    scaled = scale.shape[0] > 0
+    for i in range(M.shape[0]):
+        s = scale[i] if scaled else 1.0
+        for j in range(M.shape[1]):
+            value = s * M[i, j] if scaled else M[i, j]
+            out_M[i, j] = value
+            if not math.isfinite(value):
+                finite = False
+    return finite
 
 
 @njit(cache=True)
@@ -53,28 +66,12 @@ def scaled_rows_kernel(
     Returns:
         Whether every written entry is finite.
     """
-    finite = True
-    for i in range(A.shape[0]):
-        s = scale[i]
-        for j in range(A.shape[1]):
-            value = s * A[i, j]
-            out_A[i, j] = value
-            if not math.isfinite(value):
-                finite = False
-        value = s * b[i]
-        out_b[i] = value
-        if not math.isfinite(value):
+    finite = _copy_rows(A, scale, out_A)
+    for i in range(b.shape[0]):
+        out_b[i] = scale[i] * b[i]
+        if not math.isfinite(out_b[i]):
             finite = False
     return finite
-
-
-def scaled_rows_reference(
-    A: np.ndarray, b: np.ndarray, scale: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, bool]:
-    """:func:`scaled_rows_kernel` in numpy: (scaled A, scaled b, all finite)."""
-    out_A = scale[:, None] * A
-    out_b = scale * b
-    return out_A, out_b, bool(np.isfinite(out_A).all() and np.isfinite(out_b).all())
 
 
 @njit(cache=True)
@@ -87,23 +84,12 @@ def copy_pair_kernel(M: np.ndarray, v: np.ndarray, out_M: np.ndarray, out_v: np.
         out_M: Output, (m, n_x) (a view of the block).
         out_v: Output, (m,).
     """
-    finite = True
-    for i in range(M.shape[0]):
-        for j in range(M.shape[1]):
-            value = M[i, j]
-            out_M[i, j] = value
-            if not math.isfinite(value):
-                finite = False
-        value = v[i]
-        out_v[i] = value
-        if not math.isfinite(value):
+    finite = _copy_rows(M, _NO_SCALE, out_M)
+    for i in range(v.shape[0]):
+        out_v[i] = v[i]
+        if not math.isfinite(v[i]):
             finite = False
     return finite
-
-
-def copy_pair_reference(M: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
-    """:func:`copy_pair_kernel` in numpy."""
-    return M.copy(), v.copy(), bool(np.isfinite(M).all() and np.isfinite(v).all())
 
 
 @njit(cache=True)
@@ -116,24 +102,12 @@ def copy_upper_kernel(G: np.ndarray, h: np.ndarray, out_G: np.ndarray, out_h: np
         out_G: Output, (m, n_x) (a view of the block).
         out_h: Output, (m,).
     """
-    valid = True
-    for i in range(G.shape[0]):
-        for j in range(G.shape[1]):
-            value = G[i, j]
-            out_G[i, j] = value
-            if not math.isfinite(value):
-                valid = False
-        value = h[i]
-        out_h[i] = value
-        if math.isnan(value) or value == -math.inf:
+    valid = _copy_rows(G, _NO_SCALE, out_G)
+    for i in range(h.shape[0]):
+        out_h[i] = h[i]
+        if not h[i] > -math.inf:  # NaN fails the comparison
             valid = False
     return valid
-
-
-def copy_upper_reference(G: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
-    """:func:`copy_upper_kernel` in numpy."""
-    valid = np.isfinite(G).all() and not (np.isnan(h) | (h == -np.inf)).any()
-    return G.copy(), h.copy(), bool(valid)
 
 
 @njit(cache=True)
@@ -155,25 +129,10 @@ def copy_interval_kernel(
         out_lower: Output, (m,).
         out_upper: Output, (m,).
     """
-    valid = True
-    for i in range(C.shape[0]):
-        for j in range(C.shape[1]):
-            value = C[i, j]
-            out_C[i, j] = value
-            if not math.isfinite(value):
-                valid = False
-        low = lower[i]
-        up = upper[i]
-        out_lower[i] = low
-        out_upper[i] = up
-        if not (low < math.inf) or not (up > -math.inf):  # NaN fails both comparisons
+    valid = _copy_rows(C, _NO_SCALE, out_C)
+    for i in range(lower.shape[0]):
+        out_lower[i] = lower[i]
+        out_upper[i] = upper[i]
+        if not (lower[i] < math.inf) or not (upper[i] > -math.inf):  # NaN fails both
             valid = False
     return valid
-
-
-def copy_interval_reference(
-    C: np.ndarray, lower: np.ndarray, upper: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
-    """:func:`copy_interval_kernel` in numpy (the controller's former check)."""
-    valid = np.isfinite(C).all() and (lower < np.inf).all() and (upper > -np.inf).all()
-    return C.copy(), lower.copy(), upper.copy(), bool(valid)

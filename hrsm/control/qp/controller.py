@@ -9,7 +9,7 @@ Each control period :meth:`QPController.compute`:
    which read τ_c, the state's generalised force of the measured contacts (the sum of the
    members' ``contact_torque(state)``, e.g.
    :class:`~hrsm.control.qp.force_task.ContactForceTask` once in contact);
-3. solves the :class:`~hrsm.control.qp.cascade.TaskCascade` for x* = [v̇*; U_b* / 1 kN m];
+3. solves the :class:`~hrsm.control.qp.priority.TaskCascade` for x* = [v̇*; U_b* / 1 kN m];
 4. maps it to torques by the inverse dynamics with the measured contact forces,
    τ = M v̇* + h − τ_c: the joint rows give Γ_M, the base rows U_b (equal to U_b* through the
    base-dynamics equality). Contacts no sensor measures are not in τ_c.
@@ -34,18 +34,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from hrsm.control.qp.backends import STATUS_INPUT_ERROR, SolverSettings
 from hrsm.control.qp.block_kernel import (
     copy_interval_kernel,
     copy_pair_kernel,
     copy_upper_kernel,
     scaled_rows_kernel,
-)
-from hrsm.control.qp.cascade import (
-    DEFAULT_EPSILON,
-    STATUS_INPUT_ERROR,
-    CascadeResult,
-    SolverSettings,
-    TaskCascade,
 )
 from hrsm.control.qp.constraints import (
     BaseDynamics,
@@ -57,6 +51,8 @@ from hrsm.control.qp.constraints import (
     TorqueLimit,
 )
 from hrsm.control.qp.errors import QPDimensionError, QPInputError
+from hrsm.control.qp.priority import CascadeResult, TaskCascade
+from hrsm.control.qp.problem import DEFAULT_EPSILON
 from hrsm.control.qp.tasks import Residual, Task
 from hrsm.control.state import ControlState
 from hrsm.errors import HrsmError, InvalidParameterError, InvalidStateError
@@ -164,7 +160,7 @@ class QPController:
         state: The :class:`ControlState` of the last tick.
         cascade: The :class:`TaskCascade`.
         limits: The hard limits, in order.
-        last_result: The :class:`~hrsm.control.qp.cascade.CascadeResult` of the last tick.
+        last_result: The :class:`~hrsm.control.qp.priority.CascadeResult` of the last tick.
     """
 
     def __init__(
@@ -410,7 +406,7 @@ class QPController:
         """Values of fixed shape to log (copies).
 
         ``qp_residual`` (K,): ‖A_k x − b_k‖ per level (NaN when held); ``qp_status`` (K,):
-        status codes (0 solved, 5 not run, −1 input error; :func:`~hrsm.control.qp.cascade
+        status codes (0 solved, 5 not run, −1 input error; :func:`~hrsm.control.qp.priority
         .status_name`); ``qp_iterations`` (K,); ``qp_failures``: failures so far;
         ``qp_held``: the command was held; ``qp_solve_time``: this tick's wall time [s].
         """
@@ -427,7 +423,7 @@ class QPController:
 
         ``failures``: failed level solves and input errors; ``holds``: ticks whose command was
         held; ``warm_retries``: stalled warm starts solved again cold; ``events``: the first 20
-        recorded :class:`~hrsm.control.qp.cascade.QPEvent` as dicts.
+        recorded :class:`~hrsm.control.qp.priority.QPEvent` as dicts.
         """
         cascade = self.cascade
         return {

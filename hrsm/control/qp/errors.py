@@ -1,7 +1,7 @@
 """Exceptions of the task-priority QP controller.
 
 Every failure the QP layer detects raises a subclass of :class:`QPError`, itself an
-:class:`hrsm.errors.HrsmError`. :class:`~hrsm.control.qp.cascade.TaskCascade.solve` never lets
+:class:`hrsm.errors.HrsmError`. :class:`~hrsm.control.qp.priority.TaskCascade.solve` never lets
 them escape: it records them (``failures``, ``events``, ``last_error``) and holds the previous
 command instead, so a control loop keeps running.
 """
@@ -68,7 +68,7 @@ class QPSolveError(QPError):
     Args:
         level: Priority level (0 = highest).
         status: ProxSuite's status name, e.g. ``"PROXQP_MAX_ITER_REACHED"``.
-        problem: The :class:`~hrsm.control.qp.cascade.LevelProblem` that failed.
+        problem: The :class:`~hrsm.control.qp.problem.LevelProblem` that failed.
         iterations: Iterations ProxSuite ran.
     """
 

@@ -1,12 +1,12 @@
-"""One strict level's QP arrays (H, g, A, b, C, l, u) in one compiled call (numba).
+"""One level's QP arrays (H, g, A, b, C, l, u) in one compiled call, and its unit rows (numba).
 
-:meth:`~hrsm.control.qp.cascade.LevelBuffer.fill` assembles a level from lists of row blocks
-in about twenty numpy calls; on the cascade's normal path every level has the same fixed set
-of blocks, each already a unit-row block (the hard rows are made unit rows once per tick, the
-locks when their level is solved), and :func:`level_fill_kernel` writes them in one call:
+A level is min ½ zᵀHz + gᵀz s.t. Az = b, l ≤ Cz ≤ u (:mod:`hrsm.control.qp.problem`);
+:func:`level_fill_kernel` writes it from its row blocks (:class:`LevelRows`, each one stacked
+array, the hard rows and the locks already unit rows) into the level's arrays (its
+:class:`~hrsm.control.qp.problem.LevelProblem`, the Work of this law):
 
 * the objective ½ ‖A_k x − b_k‖² + ½ ε ‖x‖² + ½ ρ ‖w‖² (H = A_kᵀA_k + diag ε, g = −A_kᵀb_k;
-  the products given);
+  the products given in H and g on entry);
 * the equalities: the hard rows E x = e, then the locks L x = L x*_{k−1};
 * the inequalities: the hard rows l ≤ C x ≤ u, then the locked soft rows G x ≤ h + w*, then
   this level's soft rows G_k x − w ≤ h_k (made unit rows here, their slack's −1 included);
@@ -14,157 +14,153 @@ locks when their level is solved), and :func:`level_fill_kernel` writes them in 
   l = min(l, C x*), u = max(u, C x*)) and the locked soft bounds raised to G x* where above.
 
 The products A_kᵀA_k, b_kᵀA_k and those with x*_{k−1} (E x*, C x*, L x*, G x*) are numpy's
-(BLAS), made by the caller, so the level is the array form's to the last bit: the locks and
+(BLAS), made by the caller (:meth:`~hrsm.control.qp.problem.LevelBuffer.fill`): the locks and
 the active limits of a lower level are consistent only to round-off, and a dual active-set
-solver (DAQP) read a loop's different round-off of A_kᵀA_k as an infeasible level 2
-(tests/test_qp_solvers.py, seed 2).
+solver (DAQP) reads another round-off of A_kᵀA_k as an infeasible level.
 
-Bounds are clipped to ±1e20 (ProxSuite's "no bound") and unused rows padded as in
-:meth:`~hrsm.control.qp.cascade.LevelBuffer.fill`, which ``tests/test_qp_kernels.py`` holds
-this kernel to at 1e-12. Comparisons keep a NaN where numpy's minimum/maximum keep it, so the
-buffer's one finiteness check after the call still finds a non-finite input.
+Bounds are clipped to ±1e20 (ProxSuite's "no bound"), unused rows padded (zero equalities,
+inequalities −1e20 ≤ 0 ≤ 1e20). Comparisons keep a NaN where numpy's minimum/maximum keep it,
+so the returned finiteness check still finds a non-finite input. The numpy form is
+``tests/reference/qp_level.py``.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from hrsm.jit import njit
 
-__all__ = ["level_fill_kernel"]
+__all__ = [
+    "INFINITY",
+    "LevelRows",
+    "level_fill_kernel",
+    "level_residual_kernel",
+    "unit_rows_kernel",
+]
 
-#: ProxSuite's "no bound" (the cascade's INFINITY).
-_INFINITY = 1e20
+#: ProxSuite's "no bound": padded rows get l = −INFINITY, u = INFINITY.
+INFINITY = 1e20
+_NO_ROWS = np.zeros((0, 0))
+_NO_VALUES = np.zeros(0)
+
+
+class LevelRows(NamedTuple):
+    """One level's row blocks (module docstring), each one stacked array (zero rows: none).
+
+    Attributes:
+        A, b: The objective A_k (m, n_x) and b_k (m,), required (their products are the
+            caller's).
+        E, e: The hard equalities, unit rows (m_e, n_x), and their values (m_e,).
+        C, lower, upper: The hard inequalities, unit rows (m_c, n_x), l and u (m_c,).
+        c_x: C x*_{k−1} (m_c,), read when ``through``.
+        L, l_x: The locks of the levels above, unit rows (m_l, n_x), and L x*_{k−1} (m_l,).
+        G_s, h_s, g_x: The locked soft rows, unit rows (m_s, n_x), their bounds h + w*, and
+            G_s x*_{k−1} (m_s,).
+        G_k, h_k: This level's soft rows (m_soft, n_x) and bounds (+inf: inactive) (m_soft,).
+    """
+
+    A: np.ndarray
+    b: np.ndarray
+    E: np.ndarray = _NO_ROWS
+    e: np.ndarray = _NO_VALUES
+    C: np.ndarray = _NO_ROWS
+    lower: np.ndarray = _NO_VALUES
+    upper: np.ndarray = _NO_VALUES
+    c_x: np.ndarray = _NO_VALUES
+    L: np.ndarray = _NO_ROWS
+    l_x: np.ndarray = _NO_VALUES
+    G_s: np.ndarray = _NO_ROWS
+    h_s: np.ndarray = _NO_VALUES
+    g_x: np.ndarray = _NO_VALUES
+    G_k: np.ndarray = _NO_ROWS
+    h_k: np.ndarray = _NO_VALUES
 
 
 @njit(cache=True)
-def _clip(value: float) -> float:
-    """Value clipped to ±1e20 (a NaN kept)."""
-    if value > _INFINITY:
-        return _INFINITY
-    if value < -_INFINITY:
-        return -_INFINITY
-    return value
+def _upper_bound(value: float) -> float:
+    """min(value, 1e20) (a NaN kept)."""
+    return INFINITY if value > INFINITY else value
+
+
+@njit(cache=True)
+def _lower_bound(value: float) -> float:
+    """max(value, −1e20) (a NaN kept)."""
+    return -INFINITY if value < -INFINITY else value
+
+
+@njit(cache=True)
+def _copy_row(out: np.ndarray, row: int, M: np.ndarray, i: int, n_x: int) -> None:
+    """out[row] = [M[i], 0]: a row of x entries, zero on the slacks."""
+    for j in range(n_x):
+        out[row, j] = M[i, j]
+    for j in range(n_x, out.shape[1]):
+        out[row, j] = 0.0
 
 
 @njit(cache=True)
 def level_fill_kernel(
-    H: np.ndarray,
-    g: np.ndarray,
-    A: np.ndarray,
-    b: np.ndarray,
-    C: np.ndarray,
-    lower: np.ndarray,
-    upper: np.ndarray,
-    E: np.ndarray,
-    e: np.ndarray,
-    C_h: np.ndarray,
-    l_h: np.ndarray,
-    u_h: np.ndarray,
-    c_x: np.ndarray,
-    L: np.ndarray,
-    l_x: np.ndarray,
-    G_s: np.ndarray,
-    h_s: np.ndarray,
-    g_x: np.ndarray,
-    G_k: np.ndarray,
-    h_k: np.ndarray,
-    through: bool,
-    epsilon: np.ndarray,
-    soft_weight: float,
+    problem: object, rows: LevelRows, epsilon: np.ndarray, soft_weight: float, through: bool
 ) -> bool:
-    """Fill one level's buffers in place (module docstring); is every entry finite?
+    """Fill one level's arrays in place (module docstring); is every entry finite?
 
     Args:
-        H: The level's Hessian, (nz, nz), nz = n_x + the slacks, its x block holding A_kᵀA_k
-            on entry (ε is added here); the other entries written.
-        g: The level's gradient, (nz,), its x part holding b_kᵀA_k on entry (negated here).
-        A: Equality rows, (n_eq, nz).
-        b: Equality values, (n_eq,).
-        C: Inequality rows, (n_in, nz).
-        lower: Lower bounds, (n_in,).
-        upper: Upper bounds, (n_in,).
-        E: The hard equalities (unit rows), (m_e, n_x).
-        e: Their values, (m_e,) (E x*_{k−1} when ``through``).
-        C_h: The hard inequalities (unit rows), (m_c, n_x).
-        l_h: Their lower bounds, (m_c,).
-        u_h: Their upper bounds, (m_c,).
-        c_x: C_h x*_{k−1}, (m_c,) (read when ``through``).
-        L: The locks of the levels above (unit rows), (m_l, n_x).
-        l_x: Their values L x*_{k−1}, (m_l,).
-        G_s: The locked soft rows of the levels above (unit rows), (m_s, n_x).
-        h_s: Their bounds h + w* (unit rows' units), (m_s,).
-        g_x: G_s x*_{k−1}, (m_s,).
-        G_k: This level's soft rows, (m_soft, n_x).
-        h_k: Their bounds, (m_soft,) (+inf: an inactive row).
-        through: Take the hard inequalities through x*_{k−1} (``c_x``).
+        problem: The level's :class:`~hrsm.control.qp.problem.LevelProblem` (or its struct):
+            H (nz, nz), nz = n_x + the slacks, its x block holding A_kᵀA_k on entry; g (nz,),
+            its x part holding b_kᵀA_k on entry (negated here); A, b, C, l, u written.
+        rows: The row blocks.
         epsilon: ε per entry of x, (n_x,).
         soft_weight: ρ, the slacks' weight.
+        through: Take the hard rows through x*_{k−1} (``rows.c_x``).
 
     Returns:
-        Whether H, g, A, b, C, l, u are finite after the fill (the level's one check, done
-        here instead of a pass of ``np.isfinite`` over the buffer; a NaN is kept, see above).
+        Whether H, g, A, b, C, l, u are finite after the fill.
     """
+    H, g, A, b, C = problem.H, problem.g, problem.A, problem.b, problem.C
+    lower, upper = problem.l, problem.u
     n_x = epsilon.shape[0]
-    # objective: H's x block holds A_kᵀA_k and g's x part b_kᵀA_k (the caller's BLAS products)
+    nz = H.shape[0]
     for p in range(n_x):
         g[p] = -g[p]
         H[p, p] += epsilon[p]
-    nz = H.shape[0]
     for p in range(n_x, nz):  # the slack blocks: ρ on the diagonal, zero elsewhere
         g[p] = 0.0
         for q in range(nz):
             H[p, q] = 0.0
             H[q, p] = 0.0
         H[p, p] = soft_weight
-    # equalities: hard rows, then the locks
-    row = 0
-    for i in range(E.shape[0]):
-        for j in range(n_x):
-            A[row, j] = E[i, j]
-        for j in range(n_x, nz):
-            A[row, j] = 0.0
-        b[row] = e[i]
+    row = 0  # equalities: hard rows, then the locks, then padding
+    for i in range(rows.E.shape[0]):
+        _copy_row(A, row, rows.E, i, n_x)
+        b[row] = rows.e[i]
         row += 1
-    for i in range(L.shape[0]):
-        for j in range(n_x):
-            A[row, j] = L[i, j]
-        for j in range(n_x, nz):
-            A[row, j] = 0.0
-        b[row] = l_x[i]
+    for i in range(rows.L.shape[0]):
+        _copy_row(A, row, rows.L, i, n_x)
+        b[row] = rows.l_x[i]
         row += 1
     for r in range(row, A.shape[0]):
-        for j in range(A.shape[1]):
-            A[r, j] = 0.0
+        A[r, :] = 0.0
         b[r] = 0.0
-    # inequalities: hard rows, locked soft rows, this level's soft rows, padding
-    row = 0
-    for i in range(C_h.shape[0]):
-        for j in range(n_x):
-            C[row, j] = C_h[i, j]
-        for j in range(n_x, nz):
-            C[row, j] = 0.0
-        low, up = l_h[i], u_h[i]
+    row = 0  # inequalities: hard rows, locked soft rows, this level's soft rows, padding
+    for i in range(rows.C.shape[0]):
+        _copy_row(C, row, rows.C, i, n_x)
+        low, up = rows.lower[i], rows.upper[i]
         if through:
-            cx = c_x[i]
+            cx = rows.c_x[i]
             low = cx if cx < low else low  # min, a NaN bound kept
             up = cx if cx > up else up
-        lower[row] = _clip(low)
-        upper[row] = _clip(up)
+        lower[row] = _lower_bound(low)
+        upper[row] = _upper_bound(up)
         row += 1
-    for i in range(G_s.shape[0]):
-        for j in range(n_x):
-            C[row, j] = G_s[i, j]
-        for j in range(n_x, nz):
-            C[row, j] = 0.0
-        gx = g_x[i]
-        up = h_s[i]
-        up = gx if gx > up else up
-        lower[row] = -_INFINITY
-        upper[row] = _clip(up)
+    for i in range(rows.G_s.shape[0]):
+        _copy_row(C, row, rows.G_s, i, n_x)
+        gx, up = rows.g_x[i], rows.h_s[i]
+        lower[row] = -INFINITY
+        upper[row] = _upper_bound(gx if gx > up else up)
         row += 1
+    G_k, h_k = rows.G_k, rows.h_k
     for i in range(G_k.shape[0]):
         total = 1.0  # the slack's −1
         for j in range(n_x):
@@ -175,42 +171,85 @@ def level_fill_kernel(
         for j in range(n_x, nz):
             C[row, j] = 0.0
         C[row, n_x + i] = -1.0 / scale
-        lower[row] = -_INFINITY
-        up = _clip(h_k[i])
-        upper[row] = up / scale if abs(up) < _INFINITY else up
+        lower[row] = -INFINITY
+        up = _upper_bound(h_k[i])
+        upper[row] = up / scale if abs(up) < INFINITY else up
         row += 1
     for r in range(row, C.shape[0]):
-        for j in range(nz):
-            C[r, j] = 0.0
-        lower[r] = -_INFINITY
-        upper[r] = _INFINITY
+        C[r, :] = 0.0
+        lower[r] = -INFINITY
+        upper[r] = INFINITY
     return (
-        _finite_matrix(H)
-        and _finite_vector(g)
-        and _finite_matrix(A)
-        and _finite_vector(b)
-        and _finite_matrix(C)
-        and _finite_vector(lower)
-        and _finite_vector(upper)
+        _finite(H.ravel())
+        and _finite(g)
+        and _finite(A.ravel())
+        and _finite(b)
+        and _finite(C.ravel())
+        and _finite(lower)
+        and _finite(upper)
     )
 
 
 @njit(cache=True)
-def _finite_matrix(M: np.ndarray) -> bool:
-    """Every entry of M (m, n) finite."""
-    for i in range(M.shape[0]):
-        for j in range(M.shape[1]):
-            if not math.isfinite(M[i, j]):
-                return False
-    return True
-
-
-@njit(cache=True)
-def _finite_vector(v: np.ndarray) -> bool:
-    """Every entry of v (m,) finite."""
+def _finite(v: np.ndarray) -> bool:
+    """Every entry of v finite."""
     finite = True
     for i in range(v.shape[0]):
         if not math.isfinite(v[i]):
             finite = False
             break
     return finite
+
+
+@njit(cache=True)
+def unit_rows_kernel(M: np.ndarray, out: np.ndarray, scale: np.ndarray) -> None:
+    """Out = M with each row divided by its norm (a zero row is kept: scale 1).
+
+    Every constraint row of a level is divided by its norm, so ``eps_abs`` bounds violations
+    in the units of x.
+
+    Args:
+        M: Rows, (m, n).
+        out: Output, (m, n) (may be M itself).
+        scale: Output, the divisor of each row, (m,).
+    """
+    for i in range(M.shape[0]):
+        total = 0.0
+        for j in range(M.shape[1]):
+            total += M[i, j] * M[i, j]
+        norm = math.sqrt(total)
+        divisor = norm if norm > 0.0 else 1.0
+        scale[i] = divisor
+        for j in range(M.shape[1]):
+            out[i, j] = M[i, j] / divisor
+
+
+@njit(cache=True)
+def level_residual_kernel(
+    A: np.ndarray, b: np.ndarray, G: np.ndarray, h: np.ndarray, x: np.ndarray
+) -> float:
+    """sqrt(‖A x − b‖² + ‖max(G x − h, 0)‖²): a level's residual after the cascade.
+
+    Args:
+        A: The level's weighted task rows, (m, n_x).
+        b: Their targets, (m,).
+        G: The level's soft rows, (s, n_x) (zero rows: none).
+        h: Their bounds, (s,).
+        x: The solution x* [rad/s²], (n_x,).
+
+    Returns:
+        The residual [the rows' units]; NaN when an input is not finite.
+    """
+    total = 0.0
+    for i in range(A.shape[0]):
+        r = -b[i]
+        for j in range(A.shape[1]):
+            r += A[i, j] * x[j]
+        total += r * r
+    for i in range(G.shape[0]):
+        r = -h[i]
+        for j in range(G.shape[1]):
+            r += G[i, j] * x[j]
+        if r > 0.0 or r != r:  # a NaN is kept
+            total += r * r
+    return math.sqrt(total)

@@ -1,8 +1,8 @@
-"""The solver back-ends of one cascade level: a persistent QP, loaded and solved every tick.
+"""The level back-ends: their settings, status codes, and one persistent QP per level.
 
-Each level of :class:`~hrsm.control.qp.cascade.TaskCascade` owns one :class:`LevelSolver`
+Each level of :class:`~hrsm.control.qp.priority.TaskCascade` owns one :class:`LevelSolver`
 of fixed dimensions (nz, n_eq, n_in), created once. :meth:`LevelSolver.solve` loads a
-:class:`~hrsm.control.qp.cascade.LevelProblem` (min ½ zᵀHz + gᵀz s.t. Az = b, l ≤ Cz ≤ u)
+:class:`~hrsm.control.qp.problem.LevelProblem` (min ½ zᵀHz + gᵀz s.t. Az = b, l ≤ Cz ≤ u)
 and solves it, warm-started from the previous result unless ``cold``.
 
 * :class:`ProxSuiteLevel` (the default, ``solver = "proxsuite"``): ``proxsuite.proxqp.dense
@@ -13,36 +13,47 @@ and solves it, warm-started from the previous result unless ``cold``.
   inequalities, as an active-set method cannot hold a zero row active.
 
 Status codes are ProxSuite's (0 solved, …) for both; DAQP's failures get codes
-``DAQP_STATUS_OFFSET - exitflag`` (named ``DAQP_*`` by :func:`~hrsm.control.qp.cascade
-.status_name`).
+``DAQP_STATUS_OFFSET - exitflag``; ours are :data:`STATUS_INPUT_ERROR` and
+:data:`STATUS_NON_FINITE`. :func:`status_name` names each.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import proxsuite
 
+from hrsm.control.qp.problem import LevelProblem
 from hrsm.errors import InvalidParameterError
-
-if TYPE_CHECKING:
-    from hrsm.control.qp.cascade import LevelProblem, SolverSettings
+from hrsm.validation import finite, positive
 
 __all__ = [
-    "DAQP_STATUS_NAMES",
     "DAQP_STATUS_OFFSET",
     "DENSE_BACKENDS",
+    "NOT_RUN",
+    "SOLVED",
     "SOLVERS",
+    "STATUS_INPUT_ERROR",
+    "STATUS_NON_FINITE",
     "DaqpLevel",
     "LevelSolver",
     "ProxSuiteLevel",
+    "SolverSettings",
     "make_level_solver",
+    "status_name",
 ]
 
 _PROXQP = proxsuite.proxqp
-_SOLVED = _PROXQP.QPSolverOutput.PROXQP_SOLVED.value
+#: ProxSuite's status of a solved level, and of a level not run this tick.
+SOLVED = _PROXQP.QPSolverOutput.PROXQP_SOLVED.value
+NOT_RUN = _PROXQP.QPSolverOutput.PROXQP_NOT_RUN.value
+#: Status code of a level whose inputs were not finite (ProxSuite's codes are 0..5).
+STATUS_INPUT_ERROR = -1
+#: Status code of a level whose solution was not finite.
+STATUS_NON_FINITE = -2
 #: ProxSuite's dense backends by their settings name (:attr:`SolverSettings.dense_backend`).
 DENSE_BACKENDS = {
     "primal_dual": _PROXQP.dense.DenseBackend.PrimalDualLDLT,
@@ -53,22 +64,117 @@ DENSE_BACKENDS = {
 SOLVERS = ("proxsuite", "daqp")
 #: A DAQP failure (exitflag < 1) has status code DAQP_STATUS_OFFSET − exitflag.
 DAQP_STATUS_OFFSET = 100
-#: DAQP's exit flags (its documentation's names) by status code.
-DAQP_STATUS_NAMES = {
-    DAQP_STATUS_OFFSET - flag: f"DAQP_{name}"
-    for flag, name in (
-        (0, "SOFT_OPTIMAL_OR_NOT_RUN"),
-        (-1, "INFEASIBLE"),
-        (-2, "CYCLING"),
-        (-3, "UNBOUNDED"),
-        (-4, "ITERATION_LIMIT"),
-        (-5, "NONCONVEX"),
-        (-6, "OVERDETERMINED_INITIAL_ACTIVE_SET"),
-        (-7, "SETUP_FAILED"),
-    )
+_DAQP_FLAGS = (
+    "SOFT_OPTIMAL_OR_NOT_RUN",
+    "INFEASIBLE",
+    "CYCLING",
+    "UNBOUNDED",
+    "ITERATION_LIMIT",
+    "NONCONVEX",
+    "OVERDETERMINED_INITIAL_ACTIVE_SET",
+    "SETUP_FAILED",
+)
+_STATUS_NAMES = {
+    member.value: name
+    for name, member in vars(_PROXQP.QPSolverOutput).items()
+    if name.startswith("PROXQP_")
 }
+_STATUS_NAMES[STATUS_INPUT_ERROR] = "INPUT_ERROR"
+_STATUS_NAMES[STATUS_NON_FINITE] = "NON_FINITE_SOLUTION"
+_STATUS_NAMES.update(
+    {DAQP_STATUS_OFFSET + flag: f"DAQP_{name}" for flag, name in enumerate(_DAQP_FLAGS)}
+)
 #: DAQP's sense flags: an equality row (active and immutable), a free inequality row.
 _EQUALITY, _INEQUALITY = 5, 0
+
+
+def status_name(code: int) -> str:
+    """The name of a status code (ProxSuite's ``PROXQP_*``, DAQP's ``DAQP_*`` or ours)."""
+    return _STATUS_NAMES.get(int(code), f"UNKNOWN({code})")
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """The level solvers' settings, all passed explicitly (ProxSuite's eps_abs = 1e-3 is lax).
+
+    Attributes:
+        solver: The back-end of every level, ``"proxsuite"`` (default) or ``"daqp"`` (the
+            ``qp-daqp`` extra). The other settings are ProxSuite's; DAQP reads ``eps_abs`` and
+            ``max_iter`` only.
+        eps_abs: Absolute tolerance on the primal residual (rows scaled to unit norm, so in
+            units of x: rad/s²) and on the dual residual (the cost's gradient). Default 1e-8:
+            a level's x is then accurate to about eps_abs / ε = 1e-4 rad/s² in its damped
+            directions.
+        eps_rel: Relative tolerance. Default 0 (absolute only).
+        max_iter: ProxSuite's outer (proximal) iterations per cold solve. Default 200.
+        max_iter_warm: Outer iterations of a warm-started solve. Default 100: a warm start
+            either converges in a few iterations or, rarely, stalls; a stalled warm solve is
+            retried cold.
+        cold_after_stall: Control ticks a level is solved cold after its warm start stalled.
+            Default 50: stalls come in bursts, where a cold solve takes few iterations.
+        slow_warm_iterations: A warm solve that needs more (inner) iterations than this counts
+            as a stall for ``cold_after_stall``, though it converged. Default 50.
+        max_iter_in: Inner (semi-smooth Newton) iterations per outer one. Default 50. The
+            two bound a solve's work: 10⁴ inner iterations for a level that cannot converge.
+        eps_primal_inf: ProxSuite's primal-infeasibility threshold, used at level 0 (and by
+            the weighted QP) only. Default 1e-8: it stops an infeasible level 0 within a few
+            iterations; ProxSuite's 1e-4 misfires on feasible but tight unit-row problems.
+            A lower level is feasible by construction (x*_{k−1} satisfies all its rows
+            exactly) and on its degenerate lock sets (the locks and the active limits
+            linearly dependent) the test misfires: it is switched off there (threshold 0).
+        eps_dual_inf: ProxSuite's dual-infeasibility (unboundedness) threshold, at level 0
+            only. Default 0: off. A least-squares cost has g = −Aᵀb in the range of H, so it
+            is never unbounded, and on a nearly singular H = AᵀA + εI the test misfires.
+        update_preconditioner: Recompute the Ruiz equilibration at each warm ``update``.
+            Default False: the problems change smoothly from tick to tick; a cold retry after
+            a failure always recomputes it.
+        reset_penalties: At each warm ``update``, restart ProxSuite's augmented-Lagrangian
+            penalties μ_eq, μ_in at their defaults while keeping the warm x, y, z. Default
+            True: a warm start otherwise inherits μ at its floor (1e-9, 1e-8) tick after
+            tick, an ill-conditioned start on which degenerate levels run out of iterations.
+        dense_backend: ProxSuite's dense factorisation, ``"primal_dual"`` (an LDLᵀ of the
+            KKT matrix with the equality and active inequality rows), ``"primal"`` (an LDLᵀ of
+            H + ρI + Aᵀ A / μ_eq + Cᵀ C / μ_in) or ``"automatic"`` (ProxSuite's pick: primal
+            when n_in ≫ n, which is every level here). Default ``"primal_dual"``
+            (benchmarks/bench_qp.py compares them).
+        verbose: ProxSuite's verbose output.
+    """
+
+    eps_abs: float = 1e-8
+    eps_rel: float = 0.0
+    max_iter: int = 200
+    max_iter_warm: int = 100
+    cold_after_stall: int = 50
+    slow_warm_iterations: int = 50
+    max_iter_in: int = 50
+    eps_primal_inf: float = 1e-8
+    eps_dual_inf: float = 0.0
+    update_preconditioner: bool = False
+    reset_penalties: bool = True
+    dense_backend: str = "primal_dual"
+    verbose: bool = False
+    solver: str = "proxsuite"
+
+    def __post_init__(self) -> None:
+        positive("settings.eps_abs", self.eps_abs)
+        for name in ("eps_primal_inf", "eps_dual_inf", "eps_rel"):
+            if finite(f"settings.{name}", getattr(self, name)) < 0.0:
+                raise InvalidParameterError(f"settings.{name}", getattr(self, name), ">= 0")
+        for name, least in (
+            ("max_iter", 1),
+            ("max_iter_warm", 1),
+            ("max_iter_in", 1),
+            ("cold_after_stall", 0),
+            ("slow_warm_iterations", 0),
+        ):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < least:
+                raise InvalidParameterError(f"settings.{name}", value, f"an integer >= {least}")
+        for name, allowed in (("solver", SOLVERS), ("dense_backend", DENSE_BACKENDS)):
+            if getattr(self, name) not in allowed:
+                raise InvalidParameterError(
+                    f"settings.{name}", getattr(self, name), " or ".join(map(repr, allowed))
+                )
 
 
 class LevelSolver(ABC):
@@ -78,7 +184,7 @@ class LevelSolver(ABC):
         nz: Variables (x and the level's slacks).
         n_eq: Equality rows.
         n_in: Inequality rows.
-        settings: The cascade's :class:`~hrsm.control.qp.cascade.SolverSettings`.
+        settings: The cascade's :class:`SolverSettings`.
         detect_infeasibility: Whether the solver may stop on an infeasibility test (level 0).
 
     Attributes:
@@ -120,12 +226,18 @@ class ProxSuiteLevel(LevelSolver):
         self, nz: int, n_eq: int, n_in: int, settings: SolverSettings, detect_infeasibility: bool
     ) -> None:
         super().__init__(nz, n_eq, n_in, settings, detect_infeasibility)
-        # the backend is fixed at construction (ProxSuite's Automatic picks PrimalLDLT for
-        # n_in >> n, every level here; PrimalDualLDLT measured 4-25x faster: SolverSettings)
-        self.handle = _PROXQP.dense.QP(
+        # the backend is fixed at construction (SolverSettings.dense_backend)
+        qp = self.handle = _PROXQP.dense.QP(
             nz, n_eq, n_in, dense_backend=DENSE_BACKENDS[settings.dense_backend]
         )
-        settings.apply(self.handle, detect_infeasibility)
+        qp.settings.eps_abs = float(settings.eps_abs)
+        qp.settings.eps_rel = float(settings.eps_rel)
+        qp.settings.max_iter = int(settings.max_iter)
+        qp.settings.max_iter_in = int(settings.max_iter_in)
+        qp.settings.eps_primal_inf = float(settings.eps_primal_inf) if detect_infeasibility else 0.0
+        qp.settings.eps_dual_inf = float(settings.eps_dual_inf) if detect_infeasibility else 0.0
+        qp.settings.verbose = bool(settings.verbose)
+        qp.settings.initial_guess = _PROXQP.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
 
     def solve(
         self, problem: LevelProblem, cold: bool, first: bool, max_iter: int
@@ -255,7 +367,7 @@ class DaqpLevel(LevelSolver):
         iterations = int(info.get("iterations", 0))
         if exitflag >= 1:
             self._z[:] = x
-            return _SOLVED, iterations
+            return SOLVED, iterations
         return DAQP_STATUS_OFFSET - int(exitflag), iterations
 
     @property
