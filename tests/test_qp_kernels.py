@@ -24,7 +24,6 @@ from hrsm.control.qp import (
     ObjectTrajectoryTask,
     distance_barrier,
 )
-from hrsm.control.qp.barrier_kernel import joint_column_support
 from hrsm.control.qp.block_kernel import (
     copy_interval_kernel,
     copy_pair_kernel,
@@ -38,7 +37,7 @@ from hrsm.control.qp.level_kernel import (
     level_residual_kernel,
     unit_rows_kernel,
 )
-from hrsm.control.qp.point_kernel import jacobian_rates, joint_motions_kernel
+from hrsm.control.qp.point_kernel import body_motion, jacobian_rates, joint_column_support
 from hrsm.control.qp.problem import LevelBuffer, unit_rows
 from hrsm.control.qp.tasks import JointTrajectoryTask, Task
 from hrsm.control.trajectory import JointVelocityProfile, VelocityBump
@@ -56,6 +55,13 @@ from tests.reference.qp_level import (
     level_fill_reference,
     level_residual_reference,
     unit_rows_reference,
+)
+from tests.reference.qp_tasks import (
+    force_contact_reference,
+    force_kinematics_reference,
+    force_residual_reference,
+    object_kinematics_reference,
+    object_residual_reference,
 )
 
 TOLERANCE = 1e-12
@@ -98,7 +104,7 @@ def _reference_rows(pairs: CapsulePairs, state: ControlState) -> tuple:
     keep = distance < pairs.influence
     if pairs.chain_minima and keep.any():
         padded = np.append(distance, np.inf)
-        keep &= np.all(distance[:, None] <= padded[pairs._neighbours], axis=1)
+        keep &= np.all(distance[:, None] <= padded[pairs.params.neighbours], axis=1)
     close = np.flatnonzero(keep)
     norm = np.linalg.norm(gap[close], axis=1)
     return points, distance, close[norm >= 1e-12]
@@ -159,7 +165,7 @@ def test_object_task_kernel_matches_the_per_joint_array_form(base: str, seed: in
     state = _state(robot, seed)
     task = ObjectTrajectoryTask(robot, range(15, 25), [-0.7, 3.4, 0.0], 0.0, 1.0, axes=(0, 1, 2))
     mean_jacobian, mean_drift = task._mean_kinematics(state)
-    reference_jacobian, reference_drift = task.reference_kinematics(state)
+    reference_jacobian, reference_drift = object_kinematics_reference(task, state)
     assert np.abs(reference_drift).max() > 1e-3  # a moving state: the drift is checked
     np.testing.assert_allclose(mean_jacobian, reference_jacobian, rtol=0.0, atol=TOLERANCE)
     np.testing.assert_allclose(mean_drift, reference_drift, rtol=0.0, atol=TOLERANCE)
@@ -256,7 +262,7 @@ def test_level_fill_keeps_a_nan_for_the_finiteness_check() -> None:
 def test_force_task_kernel_matches_the_per_joint_array_form(
     base: str, seed: int, relative_links: range | None
 ) -> None:
-    """contact_kinematics_kernel against reference_contact and point_jacobian / _drift.
+    """contact_kinematics_kernel against the array contact and point_jacobian / _drift.
 
     The contact geometry and the projected kinematics come from one compiled call.
     """
@@ -268,11 +274,11 @@ def test_force_task_kernel_matches_the_per_joint_array_form(
     )
     row, rate, drift = task._normal_kinematics(state)
     joint, point, direction = task.contact(state)
-    reference_joint, reference_point, reference_direction = task.reference_contact(state)
+    reference_joint, reference_point, reference_direction = force_contact_reference(task, state)
     assert joint == reference_joint
     np.testing.assert_allclose(point, reference_point, rtol=0.0, atol=TOLERANCE)
     np.testing.assert_allclose(direction, reference_direction, rtol=0.0, atol=TOLERANCE)
-    reference_row, reference_rate, reference_drift = task.reference_kinematics(state)
+    reference_row, reference_rate, reference_drift = force_kinematics_reference(task, state)
     assert abs(reference_drift) > 1e-4 and abs(reference_rate) > 1e-4  # a moving state
     np.testing.assert_allclose(row, reference_row, rtol=0.0, atol=TOLERANCE)
     assert rate == pytest.approx(reference_rate, rel=0.0, abs=TOLERANCE)
@@ -280,7 +286,7 @@ def test_force_task_kernel_matches_the_per_joint_array_form(
 
 
 def test_force_task_on_the_target_axis_takes_the_array_fallback() -> None:
-    """No direction on the target's axis: the kernel leaves it to reference_contact."""
+    """No direction on the target's axis: the task takes a normal of the axis."""
     robot = Robot.paper(2, "fixed")
     state = _state(robot, 4)
     starts, ends = state.link_axes()
@@ -288,33 +294,30 @@ def test_force_task_on_the_target_axis_takes_the_array_fallback() -> None:
     crossing = Cylinder("crossing", 0.05, 1.0, tuple(middle), (0.0, 0.0, 1.0))
     task = ContactForceTask(robot, 24, crossing, ForceSchedule(initial=10.0), 400.0, 5000.0)
     joint, point, direction = task.contact(state)
-    reference_joint, reference_point, reference_direction = task.reference_contact(state)
+    reference_joint, reference_point, reference_direction = force_contact_reference(task, state)
     assert joint == reference_joint
     np.testing.assert_array_equal(direction, reference_direction)
     np.testing.assert_array_equal(point, reference_point)
     assert np.linalg.norm(direction) == pytest.approx(1.0)
     row, rate, drift = task._normal_kinematics(state)
-    reference_row, reference_rate, reference_drift = task.reference_kinematics(state)
+    reference_row, reference_rate, reference_drift = force_kinematics_reference(task, state)
     np.testing.assert_allclose(row, reference_row, rtol=0.0, atol=TOLERANCE)
     assert rate == pytest.approx(reference_rate, rel=0.0, abs=TOLERANCE)
     assert drift == pytest.approx(reference_drift, rel=0.0, abs=TOLERANCE)
 
 
-def test_joint_motions_kernel_matches_joint_motion() -> None:
+def test_body_motion_matches_joint_motion() -> None:
     robot = Robot.paper(2, "attitude")
     state = _state(robot, 7)
-    J, dJ, support = jacobian_rates(state)
-    np.testing.assert_array_equal(J, state.data.J)
-    joints = np.arange(robot.model.njoints, dtype=np.int64)
-    motions = np.empty((joints.size, 4, 3))
-    joint_motions_kernel(J, dJ, state.v, support, joints, motions)
-    for joint in joints:
-        np.testing.assert_allclose(
-            motions[joint], state.joint_motion(int(joint)), rtol=0.0, atol=TOLERANCE
-        )
+    kinematics = jacobian_rates(state)
+    np.testing.assert_array_equal(kinematics.J, state.data.J)
+    motion = np.empty((6, 2))
+    for joint in range(robot.model.njoints):
+        body_motion(kinematics, joint, motion)
+        expected = state.joint_motion(joint).reshape(2, 6).T  # [v_o, ω, a_o, α] as columns
+        np.testing.assert_allclose(motion, expected, rtol=0.0, atol=TOLERANCE)
     state.update_state(robot.neutral(), np.ones(robot.nv))  # refreshed at the next update
-    J_next, _, _ = jacobian_rates(state)
-    np.testing.assert_array_equal(J_next, state.data.J)
+    np.testing.assert_array_equal(jacobian_rates(state).J, state.data.J)
 
 
 def _rows_with_defects(
@@ -403,7 +406,7 @@ def test_force_task_residual_matches_the_task_assembly(
     assert A0.shape == (1, state.nx) and not A0.any() and not b0.any()
     task.active = True
     A, b = task.compute_residual(state)
-    reference_A, reference_b = task.reference_residual(state)
+    reference_A, reference_b = force_residual_reference(task, state)
     assert abs(reference_b[0]) > 1e-6 and np.abs(reference_A).max() > 1e-3
     np.testing.assert_allclose(A, reference_A, rtol=0.0, atol=TOLERANCE)
     np.testing.assert_allclose(b, reference_b, rtol=TOLERANCE, atol=0.0)
@@ -508,7 +511,7 @@ def test_object_task_residual_matches_the_task_assembly(
     state.update(measurement)
     task = ObjectTrajectoryTask(robot, range(15, 25), [-0.7, 3.4, 0.0], 0.2, 1.5, axes=axes)
     A, b = task.compute_residual(state)
-    reference_A, reference_b = task.reference_residual(state)
+    reference_A, reference_b = object_residual_reference(task, state)
     assert np.abs(reference_b).max() > 1e-3
     np.testing.assert_allclose(A, reference_A, rtol=0.0, atol=TOLERANCE)
     np.testing.assert_allclose(b, reference_b, rtol=TOLERANCE, atol=0.0)

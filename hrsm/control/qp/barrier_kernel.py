@@ -2,20 +2,20 @@
 
 * :func:`capsule_distances_kernel`: the closest points of every candidate capsule pair of a
   :class:`~hrsm.control.qp.barrier_pairs.CapsulePairs` (the compiled segment kernel
-  :func:`hrsm.geometry.closest_points_of_segment_stack_into`, which the paper controller's
-  avoidance uses too) and their surface distances.
+  :func:`hrsm.geometry.closest_points_of_segment_stack_into`, eq. (8)) and their surface
+  distances d = ‖p_a − p_b‖ − r_a − r_b.
 * :func:`select_pairs_kernel`: the pairs closer than the influence distance that are local
-  minima along the chain and have a direction (what ``CapsulePairs.rows`` keeps).
+  minima along the chain and have a direction.
+* :func:`gather_witness_kernel`: the kept pairs as witness rows (points, unit normals).
 * :func:`barrier_rows_kernel`: the rows of :func:`hrsm.control.qp.constraints.distance_barrier`
-  for the kept pairs, from the joints' world Jacobians (Pinocchio's ``data.J``) and the joints'
-  motions at v̇ = 0 (:meth:`hrsm.control.state.ControlState.joint_motion`).
+  for the witness rows, from Pinocchio's joint Jacobians and their rates
+  (:class:`~hrsm.control.qp.point_kernel.JointKinematics`).
 
-The array forms (:func:`hrsm.geometry.closest_points_of_segment_stack`,
+The pairs' fixed tables are a :class:`PairsParams`, their buffers a :class:`PairsWork`. The
+array forms (:func:`hrsm.geometry.closest_points_of_segment_stack`,
 :func:`~hrsm.control.qp.constraints.distance_barrier` through
-:meth:`~hrsm.control.state.ControlState.normal_rows`) stay the reference:
+:meth:`~hrsm.control.state.ControlState.normal_rows`) are the reference:
 ``tests/test_qp_kernels.py`` holds these equal to them to 1e-12 on seeded states.
-They replaced ~25 numpy calls per barrier and tick (about a third of the cascade's scenario-1
-tick, measured with benchmarks/bench_qp.py).
 
 Units: [m], [m/s], [m/s²].
 """
@@ -23,18 +23,21 @@ Units: [m], [m/s], [m/s²].
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
-import pinocchio as pin
 
+from hrsm.control.qp.point_kernel import JointKinematics, body_motion, point_motion
 from hrsm.geometry import closest_points_of_segment_stack_into
 from hrsm.jit import njit
 
 __all__ = [
+    "BarrierParams",
+    "PairsParams",
+    "PairsWork",
     "barrier_rows_kernel",
     "capsule_distances_kernel",
     "gather_witness_kernel",
-    "joint_column_support",
     "select_pairs_kernel",
 ]
 
@@ -42,100 +45,105 @@ __all__ = [
 DIRECTION_TOLERANCE = 1e-12
 
 
-def joint_column_support(model: pin.Model) -> np.ndarray:
-    """support[j, c] = 1 when velocity column c moves joint j's body (0 for the world, j = 0).
+class PairsParams(NamedTuple):
+    """A :class:`~hrsm.control.qp.barrier_pairs.CapsulePairs`' fixed tables (n_pairs pairs).
 
-    The columns Pinocchio's ``getJointJacobian(model, data, j, WORLD)`` copies from
-    ``data.J`` (those of the joints supporting j); the others are zero.
-
-    Returns:
-        Shape (njoints, nv), float 0/1, read-only.
+    Attributes:
+        first: 0-based link a of each pair, (n_pairs,) int.
+        second: 0-based link b of each link-link pair (ignored for the obstacle pairs).
+        n_obstacle_pairs: The first pairs are link-obstacle ones (their b is an obstacle's axis,
+            held in the work's ``segments[2:]``).
+        offsets: r_a + r_b [m], (n_pairs,).
+        neighbours: The pairs one link over along the chain, −1 for none, (n_pairs, 4) int.
+        influence: Surface distance below which a pair is kept [m].
+        chain_minima: Keep only local minima along the chain (d not above any neighbour's).
     """
-    support = np.zeros((model.njoints, model.nv))
-    for joint in range(1, model.njoints):
-        for parent in model.supports[joint]:
-            if parent == 0:
-                continue
-            start = int(model.idx_vs[parent])
-            support[joint, start : start + int(model.nvs[parent])] = 1.0
-    support.flags.writeable = False
-    return support
+
+    first: np.ndarray
+    second: np.ndarray
+    n_obstacle_pairs: int
+    offsets: np.ndarray
+    neighbours: np.ndarray
+    influence: float
+    chain_minima: bool
+
+
+class PairsWork(NamedTuple):
+    """The pairs' buffers.
+
+    Attributes:
+        segments: [a0, a1, b0, b1], (4, n_pairs, 3); rows 2-3 of the obstacle pairs hold the
+            obstacles' axes.
+        points: [p_a, p_b] on the axes [m], (2, n_pairs, 3).
+        distances: d [m], (n_pairs,).
+        selected: The kept pairs' indices in increasing order, (n_pairs,) int.
+    """
+
+    segments: np.ndarray
+    points: np.ndarray
+    distances: np.ndarray
+    selected: np.ndarray
+
+
+class BarrierParams(NamedTuple):
+    """The barrier's gains: k₁ [1/s], k₂ [1/s²], d_safe [m] (eq. of ``distance_barrier``)."""
+
+    k1: float
+    k2: float
+    d_safe: float
 
 
 @njit(cache=True)
 def capsule_distances_kernel(
-    starts: np.ndarray,
-    ends: np.ndarray,
-    first: np.ndarray,
-    second: np.ndarray,
-    n_obstacle_pairs: int,
-    offsets: np.ndarray,
-    segments: np.ndarray,
-    points: np.ndarray,
-    distances: np.ndarray,
+    params: PairsParams, work: PairsWork, starts: np.ndarray, ends: np.ndarray
 ) -> None:
-    """Closest points on the axes and surface distances d = ‖p_a − p_b‖ − r_a − r_b.
+    """Closest points on the axes (``work.points``) and surface distances (``work.distances``).
 
     Args:
+        params: The pairs' :class:`PairsParams` (or their struct).
+        work: Their :class:`PairsWork`.
         starts: World start of each link's axis [m], (n_links, 3).
         ends: World end of each link's axis [m], (n_links, 3).
-        first: 0-based link a of each pair, (n_pairs,) int.
-        second: 0-based link b of each link-link pair (ignored for the first
-            ``n_obstacle_pairs``), (n_pairs,) int.
-        n_obstacle_pairs: The first pairs are link-obstacle ones: their b segment (the
-            obstacle's axis) is already in ``segments[2:]``.
-        offsets: r_a + r_b [m], (n_pairs,).
-        segments: Work array [a0, a1, b0, b1], (4, n_pairs, 3); rows 2-3 of the obstacle
-            pairs hold the obstacles' axes.
-        points: Output [p_a, p_b] [m], (2, n_pairs, 3).
-        distances: Output d [m], (n_pairs,).
     """
+    first, segments, points = params.first, work.segments, work.points
     for k in range(first.shape[0]):
         i = first[k]
         for axis in range(3):
             segments[0, k, axis] = starts[i, axis]
             segments[1, k, axis] = ends[i, axis]
-        if k >= n_obstacle_pairs:
-            j = second[k]
+        if k >= params.n_obstacle_pairs:
+            j = params.second[k]
             for axis in range(3):
                 segments[2, k, axis] = starts[j, axis]
                 segments[3, k, axis] = ends[j, axis]
     closest_points_of_segment_stack_into(segments, points)
     for k in range(first.shape[0]):
-        gx = points[0, k, 0] - points[1, k, 0]
-        gy = points[0, k, 1] - points[1, k, 1]
-        gz = points[0, k, 2] - points[1, k, 2]
-        distances[k] = math.sqrt(gx * gx + gy * gy + gz * gz) - offsets[k]
+        work.distances[k] = _gap_norm(points, k) - params.offsets[k]
 
 
 @njit(cache=True)
-def select_pairs_kernel(
-    points: np.ndarray,
-    distances: np.ndarray,
-    neighbours: np.ndarray,
-    influence: float,
-    chain_minima: bool,
-    selected: np.ndarray,
-) -> int:
+def _gap_norm(points: np.ndarray, k: int) -> float:
+    """‖p_a − p_b‖ of pair k."""
+    gx = points[0, k, 0] - points[1, k, 0]
+    gy = points[0, k, 1] - points[1, k, 1]
+    gz = points[0, k, 2] - points[1, k, 2]
+    return math.sqrt(gx * gx + gy * gy + gz * gz)
+
+
+@njit(cache=True)
+def select_pairs_kernel(params: PairsParams, work: PairsWork) -> int:
     """The pairs with d < influence (local minima along the chain) that have a direction.
 
-    Args:
-        points: [p_a, p_b] [m], (2, n_pairs, 3).
-        distances: d [m], (n_pairs,).
-        neighbours: The pairs one link over along the chain, −1 for none, (n_pairs, 4) int.
-        influence: [m].
-        chain_minima: Keep only local minima (d not above any neighbour's; a NaN is not).
-        selected: Output, the kept pairs' indices in increasing order, (n_pairs,) int.
-
     Returns:
-        The number of kept pairs (the first entries of ``selected``).
+        The number of kept pairs (the first entries of ``work.selected``).
     """
+    distances, neighbours = work.distances, params.neighbours
     count = 0
     for k in range(distances.shape[0]):
         d = distances[k]
-        if not d < influence:
+        if not d < params.influence:
             continue
-        if chain_minima:
+        if params.chain_minima:
             minimum = True
             for c in range(neighbours.shape[1]):
                 other = neighbours[k, c]
@@ -143,93 +151,48 @@ def select_pairs_kernel(
                     minimum = False
             if not minimum:
                 continue
-        gx = points[0, k, 0] - points[1, k, 0]
-        gy = points[0, k, 1] - points[1, k, 1]
-        gz = points[0, k, 2] - points[1, k, 2]
-        if not math.sqrt(gx * gx + gy * gy + gz * gz) >= DIRECTION_TOLERANCE:
+        if not _gap_norm(work.points, k) >= DIRECTION_TOLERANCE:
             continue
-        selected[count] = k
+        work.selected[count] = k
         count += 1
     return count
 
 
 @njit(cache=True)
 def gather_witness_kernel(
-    points: np.ndarray,
-    selected: np.ndarray,
+    params: PairsParams,
+    work: PairsWork,
     joints_a: np.ndarray,
     joints_b: np.ndarray,
-    offsets: np.ndarray,
-    out_joints_a: np.ndarray,
-    out_points_a: np.ndarray,
-    out_joints_b: np.ndarray,
-    out_points_b: np.ndarray,
-    out_normals: np.ndarray,
-    out_offsets: np.ndarray,
+    out: object,
 ) -> None:
     """The kept pairs' witness rows: joints, points, unit normals (p_a − p_b) / ‖p_a − p_b‖.
 
     Args:
-        points: [p_a, p_b] of every candidate pair [m], (2, n_pairs, 3).
-        selected: The kept pairs (:func:`select_pairs_kernel`), (m,) int.
+        params: The pairs' :class:`PairsParams`.
+        work: Their :class:`PairsWork` after :func:`select_pairs_kernel`.
         joints_a: Joint id of every pair's a, (n_pairs,) int.
         joints_b: Joint id of every pair's b (0: the world), (n_pairs,) int.
-        offsets: r_a + r_b of every pair [m], (n_pairs,).
-        out_joints_a: Output, (m,) int.
-        out_points_a: Output [m], (m, 3).
-        out_joints_b: Output, (m,) int.
-        out_points_b: Output [m], (m, 3).
-        out_normals: Output, (m, 3).
-        out_offsets: Output [m], (m,).
+        out: Output :class:`~hrsm.control.qp.constraints.WitnessRows` of m kept pairs.
     """
-    for row in range(selected.shape[0]):
-        k = selected[row]
-        gx = points[0, k, 0] - points[1, k, 0]
-        gy = points[0, k, 1] - points[1, k, 1]
-        gz = points[0, k, 2] - points[1, k, 2]
-        norm = math.sqrt(gx * gx + gy * gy + gz * gz)
-        out_normals[row, 0] = gx / norm
-        out_normals[row, 1] = gy / norm
-        out_normals[row, 2] = gz / norm
+    points = work.points
+    for row in range(out.offsets.shape[0]):
+        k = work.selected[row]
+        norm = _gap_norm(points, k)
         for axis in range(3):
-            out_points_a[row, axis] = points[0, k, axis]
-            out_points_b[row, axis] = points[1, k, axis]
-        out_joints_a[row] = joints_a[k]
-        out_joints_b[row] = joints_b[k]
-        out_offsets[row] = offsets[k]
-
-
-@njit(cache=True)
-def _rate_drift(
-    motion: np.ndarray, px: float, py: float, pz: float, nx: float, ny: float, nz: float
-) -> tuple[float, float]:
-    """(nᵀ ṗ, nᵀ J̇_p v) of the body point p, motion [v_o, ω, a_o, α] (4, 3) of its body."""
-    wx, wy, wz = motion[1, 0], motion[1, 1], motion[1, 2]
-    vx = motion[0, 0] + (wy * pz - wz * py)
-    vy = motion[0, 1] + (wz * px - wx * pz)
-    vz = motion[0, 2] + (wx * py - wy * px)
-    ex, ey, ez = motion[3, 0], motion[3, 1], motion[3, 2]
-    acc_x = motion[2, 0] + (ey * pz - ez * py) + (wy * vz - wz * vy)
-    acc_y = motion[2, 1] + (ez * px - ex * pz) + (wz * vx - wx * vz)
-    acc_z = motion[2, 2] + (ex * py - ey * px) + (wx * vy - wy * vx)
-    return nx * vx + ny * vy + nz * vz, nx * acc_x + ny * acc_y + nz * acc_z
+            out.normals[row, axis] = (points[0, k, axis] - points[1, k, axis]) / norm
+            out.points_a[row, axis] = points[0, k, axis]
+            out.points_b[row, axis] = points[1, k, axis]
+        out.joints_a[row] = joints_a[k]
+        out.joints_b[row] = joints_b[k]
+        out.offsets[row] = params.offsets[k]
 
 
 @njit(cache=True)
 def barrier_rows_kernel(
-    jacobian: np.ndarray,
-    support: np.ndarray,
-    joints_a: np.ndarray,
-    points_a: np.ndarray,
-    motions_a: np.ndarray,
-    joints_b: np.ndarray,
-    points_b: np.ndarray,
-    motions_b: np.ndarray,
-    normals: np.ndarray,
-    offsets: np.ndarray,
-    k1: float,
-    k2: float,
-    d_safe: float,
+    params: BarrierParams,
+    witness: object,
+    kinematics: JointKinematics,
     G: np.ndarray,
     h: np.ndarray,
 ) -> None:
@@ -240,44 +203,39 @@ def barrier_rows_kernel(
     (:func:`~hrsm.control.qp.constraints.distance_barrier`).
 
     Args:
-        jacobian: ``data.J``: every joint's column of the WORLD Jacobians, (6, nv).
-        support: :func:`joint_column_support`, (njoints, nv).
-        joints_a: Joint id carrying each point a (0: the world), (m,) int.
-        points_a: Witness points a, world [m], (m, 3).
-        motions_a: [v_o, ω, a_o, α] of each a's joint at v̇ = 0 (zeros for the world), (m, 4, 3).
-        joints_b: Joint ids of the points b, (m,) int.
-        points_b: Witness points b [m], (m, 3).
-        motions_b: Motions of b's joints, (m, 4, 3).
-        normals: Unit normals from b to a, (m, 3).
-        offsets: Subtracted from nᵀ(p_a − p_b) [m], (m,).
-        k1: [1/s].
-        k2: [1/s²].
-        d_safe: [m].
+        params: The gains (:class:`BarrierParams` or their struct).
+        witness: The :class:`~hrsm.control.qp.constraints.WitnessRows` of m pairs.
+        kinematics: The state's :class:`~hrsm.control.qp.point_kernel.JointKinematics`.
         G: Output rows, (m, nx); its first nv columns are written, the rest left as given.
         h: Output bounds, (m,).
     """
-    nv = jacobian.shape[1]
+    J, support = kinematics.J, kinematics.support
+    normals, points_a, points_b = witness.normals, witness.points_a, witness.points_b
+    motion_a, motion_b = np.zeros((6, 2)), np.zeros((6, 2))
     for k in range(normals.shape[0]):
         nx, ny, nz = normals[k, 0], normals[k, 1], normals[k, 2]
-        ja, jb = joints_a[k], joints_b[k]
+        ja, jb = witness.joints_a[k], witness.joints_b[k]
         ax, ay, az = points_a[k, 0], points_a[k, 1], points_a[k, 2]
         bx, by, bz = points_b[k, 0], points_b[k, 1], points_b[k, 2]
         # n × p: the moment arm of the rotational columns
         max_, may, maz = ny * az - nz * ay, nz * ax - nx * az, nx * ay - ny * ax
         mbx, mby, mbz = ny * bz - nz * by, nz * bx - nx * bz, nx * by - ny * bx
-        for c in range(nv):
+        for c in range(J.shape[1]):
+            linear = nx * J[0, c] + ny * J[1, c] + nz * J[2, c]
             row_a = 0.0
             if support[ja, c] != 0.0:
-                row_a = (nx * jacobian[0, c] + ny * jacobian[1, c] + nz * jacobian[2, c]) - (
-                    max_ * jacobian[3, c] + may * jacobian[4, c] + maz * jacobian[5, c]
-                )
+                row_a = linear - (max_ * J[3, c] + may * J[4, c] + maz * J[5, c])
             row_b = 0.0
             if support[jb, c] != 0.0:
-                row_b = (nx * jacobian[0, c] + ny * jacobian[1, c] + nz * jacobian[2, c]) - (
-                    mbx * jacobian[3, c] + mby * jacobian[4, c] + mbz * jacobian[5, c]
-                )
+                row_b = linear - (mbx * J[3, c] + mby * J[4, c] + mbz * J[5, c])
             G[k, c] = -(row_a - row_b)
-        rate_a, drift_a = _rate_drift(motions_a[k], ax, ay, az, nx, ny, nz)
-        rate_b, drift_b = _rate_drift(motions_b[k], bx, by, bz, nx, ny, nz)
-        gap = (nx * (ax - bx) + ny * (ay - by) + nz * (az - bz)) - offsets[k]
-        h[k] = (drift_a - drift_b) + k1 * (rate_a - rate_b) + k2 * (gap - d_safe)
+        body_motion(kinematics, ja, motion_a)
+        body_motion(kinematics, jb, motion_b)
+        va_x, va_y, va_z, aa_x, aa_y, aa_z = point_motion(motion_a, (ax, ay, az))
+        vb_x, vb_y, vb_z, ab_x, ab_y, ab_z = point_motion(motion_b, (bx, by, bz))
+        rate_a, drift_a = nx * va_x + ny * va_y + nz * va_z, nx * aa_x + ny * aa_y + nz * aa_z
+        rate_b, drift_b = nx * vb_x + ny * vb_y + nz * vb_z, nx * ab_x + ny * ab_y + nz * ab_z
+        gap = (nx * (ax - bx) + ny * (ay - by) + nz * (az - bz)) - witness.offsets[k]
+        h[k] = (
+            (drift_a - drift_b) + params.k1 * (rate_a - rate_b) + params.k2 * (gap - params.d_safe)
+        )

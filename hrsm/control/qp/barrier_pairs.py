@@ -26,6 +26,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from hrsm.control.qp.barrier_kernel import (
+    PairsParams,
+    PairsWork,
     capsule_distances_kernel,
     gather_witness_kernel,
     select_pairs_kernel,
@@ -33,6 +35,7 @@ from hrsm.control.qp.barrier_kernel import (
 from hrsm.control.qp.constraints import WitnessPair, WitnessRows
 from hrsm.control.state import ControlState
 from hrsm.errors import InvalidParameterError
+from hrsm.jit import as_struct
 from hrsm.model.robot import Robot
 from hrsm.model.world import Cylinder
 from hrsm.validation import positive
@@ -154,8 +157,18 @@ class CapsulePairs:
                 key.get(("s", min(a, b), max(a, b)), -1) if abs(a - b) > 1 else -1
                 for a, b in candidates
             ]
-        self._neighbours = neighbours
         self.chain_minima = bool(chain_minima)
+        self.params = PairsParams(
+            self._first,
+            self._second,
+            int(link_o.size),
+            self._offsets,
+            neighbours.astype(np.int64),
+            float(self.influence),
+            self.chain_minima,
+        )
+        self.work = PairsWork(self._queries, self._points, self._distances, self._selected)
+        self._params, self._work = as_struct(self.params), as_struct(self.work)
 
     def distances(self, state: ControlState) -> tuple[np.ndarray, np.ndarray]:
         """(closest points [p_a, p_b] on the axes, shape (2, m, 3); surface distances (m,)).
@@ -165,25 +178,13 @@ class CapsulePairs:
         if self.n_pairs == 0:
             return np.zeros((2, 0, 3)), np.zeros(0)
         starts, ends = state.link_axes()
-        capsule_distances_kernel(
-            starts,
-            ends,
-            self._first,
-            self._second,
-            self._link_o.size,
-            self._offsets,
-            self._queries,
-            self._points,
-            self._distances,
-        )
+        capsule_distances_kernel(self._params, self._work, starts, ends)
         return self._points, self._distances
 
     def rows(self, state: ControlState) -> WitnessRows:
         """The witness pairs with surface distance below ``influence``, stacked."""
-        points, distance = self.distances(state)
-        count = select_pairs_kernel(
-            points, distance, self._neighbours, self.influence, self.chain_minima, self._selected
-        )
+        self.distances(state)
+        count = select_pairs_kernel(self._params, self._work) if self.n_pairs else 0
         if count == 0:
             return self._no_rows
         joints = state.link_joints
@@ -200,9 +201,7 @@ class CapsulePairs:
             np.empty((count, 3)),
             np.empty(count),
         )
-        gather_witness_kernel(
-            points, self._selected[:count], joints_a, joints_b, self._offsets, *rows
-        )
+        gather_witness_kernel(self._params, self._work, joints_a, joints_b, rows)
         return rows
 
     def __call__(self, state: ControlState) -> list[WitnessPair]:

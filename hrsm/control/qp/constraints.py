@@ -30,10 +30,11 @@ import numpy as np
 import numpy.typing as npt
 
 from hrsm.control.gains import index_or_slice
-from hrsm.control.qp.barrier_kernel import barrier_rows_kernel
-from hrsm.control.qp.point_kernel import jacobian_rates, joint_motions_kernel
+from hrsm.control.qp.barrier_kernel import BarrierParams, barrier_rows_kernel
+from hrsm.control.qp.point_kernel import jacobian_rates
 from hrsm.control.state import BASE_TORQUE_UNIT, ControlState
 from hrsm.errors import InvalidParameterError
+from hrsm.jit import as_struct
 from hrsm.model.robot import Robot
 from hrsm.params import BaseMotion
 from hrsm.validation import finite
@@ -433,6 +434,7 @@ class DistanceBarrier(Limit):
         if self.k1 < 0.0 or self.k2 < 0.0:
             raise InvalidParameterError("k1, k2", (k1, k2), "gains >= 0")
         self.d_safe = finite("d_safe", d_safe)
+        self._params = as_struct(BarrierParams(self.k1, self.k2, self.d_safe))
         self.pairs = pairs
         self.pairs_now: Sequence[WitnessPair] = ()
 
@@ -456,38 +458,17 @@ class DistanceBarrier(Limit):
     def rows_of(self, state: ControlState, witness: WitnessRows) -> Constraint | None:
         """:func:`distance_barrier` of ``witness`` with this barrier's gains, compiled.
 
-        Two compiled calls on the state's shared Jacobian pass
-        (:func:`~hrsm.control.qp.point_kernel.jacobian_rates`): the pairs' joint motions
-        (:func:`~hrsm.control.qp.point_kernel.joint_motions_kernel`) and the rows
-        (:func:`~hrsm.control.qp.barrier_kernel.barrier_rows_kernel`); equal to
-        :func:`distance_barrier` to rounding (``tests/test_qp_kernels.py``). Fresh arrays.
+        One compiled call (:func:`~hrsm.control.qp.barrier_kernel.barrier_rows_kernel`) on
+        the state's shared Jacobian pass (:func:`~hrsm.control.qp.point_kernel
+        .jacobian_rates`); equal to :func:`distance_barrier` to rounding
+        (``tests/test_qp_kernels.py``). Fresh arrays.
         """
         m = witness.offsets.size
         if m == 0:
             return None
-        J, dJ, support = jacobian_rates(state)
-        joints = np.concatenate((witness.joints_a, witness.joints_b)).astype(np.int64)
-        motions = np.empty((2 * m, 4, 3))
-        joint_motions_kernel(J, dJ, state.v, support, joints, motions)
         G = np.zeros((m, state.nx))
         h = np.empty(m)
-        barrier_rows_kernel(
-            J,
-            support,
-            joints[:m],
-            np.ascontiguousarray(witness.points_a, dtype=float),
-            motions[:m],
-            joints[m:],
-            np.ascontiguousarray(witness.points_b, dtype=float),
-            motions[m:],
-            np.ascontiguousarray(witness.normals, dtype=float),
-            np.ascontiguousarray(witness.offsets, dtype=float),
-            self.k1,
-            self.k2,
-            self.d_safe,
-            G,
-            h,
-        )
+        barrier_rows_kernel(self._params, witness, jacobian_rates(state), G, h)
         return Constraint(G, h)
 
     def __repr__(self) -> str:

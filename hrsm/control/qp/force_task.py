@@ -28,7 +28,7 @@ Units: forces [N], M_d [kg], B_d and K_damp [N s/m], K_fi [1/s]; the row in [m/s
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -36,6 +36,8 @@ import numpy.typing as npt
 from hrsm.control.force_schedule import ForceSchedule
 from hrsm.control.gains import ForceGains
 from hrsm.control.qp.point_kernel import (
+    ContactParams,
+    ContactWork,
     contact_kinematics_kernel,
     jacobian_rates,
     projected_point_kinematics_kernel,
@@ -43,7 +45,8 @@ from hrsm.control.qp.point_kernel import (
 from hrsm.control.qp.tasks import Residual, Task
 from hrsm.control.state import ControlState
 from hrsm.errors import InvalidParameterError
-from hrsm.geometry import PARALLEL_TOLERANCE, closest_points_of_segment_pair
+from hrsm.geometry import closest_points_of_segment_pair
+from hrsm.jit import as_struct
 from hrsm.model.robot import Robot
 from hrsm.model.world import Cylinder
 from hrsm.validation import finite, positive
@@ -52,8 +55,6 @@ __all__ = ["ContactForceTask"]
 
 #: No reference links (the kernel's empty index set).
 _NO_LINKS = np.zeros(0, dtype=np.int64)
-#: The geometry's guard of a zero-length segment (closest_points_of_segment_pair's).
-_TINY = float(np.finfo(float).tiny)
 
 
 class ContactForceTask(Task):
@@ -155,7 +156,14 @@ class ContactForceTask(Task):
                 raise InvalidParameterError(
                     "relative_links", list(relative_links), f"link numbers 1..{robot.n_links}"
                 )
-            self._relative = np.asarray(chosen, dtype=int) - 1
+            self._relative = np.asarray(chosen, dtype=np.int64) - 1
+        self._contact_params = as_struct(
+            ContactParams(
+                self.sensor_link - 1,
+                self._radius,
+                _NO_LINKS if self._relative is None else self._relative,
+            )
+        )
         self.filter_time_constant = finite("filter_time_constant", filter_time_constant)
         if self.filter_time_constant < 0.0:
             raise InvalidParameterError(
@@ -189,68 +197,44 @@ class ContactForceTask(Task):
 
         One compiled call (:func:`~hrsm.control.qp.point_kernel.contact_kinematics_kernel`)
         gives it and the normal kinematics (:meth:`_normal_kinematics`) together; on the
-        target's axis (no direction there) :meth:`reference_contact` takes the history or a
-        normal of the axis.
+        target's axis (no direction there) n̂ is the history, or a normal of the axis.
         """
         cached = self._cache
         if cached is not None and cached[0] is state and cached[1] == state.stamp:
             return cached[2]
         starts, ends = state.link_axes()
         axis_start, axis_end = state.target_axis(self.target, self.follow_object)
-        J, dJ, support = jacobian_rates(state)
-        point, direction = np.empty(3), np.empty(3)
-        rows, rates, drifts = np.empty((1, state.nv)), np.empty(1), np.empty(1)
-        k = self.sensor_link - 1
+        work = ContactWork(
+            np.empty(3), np.empty(3), np.empty((1, state.nv)), np.empty(1), np.empty(1)
+        )
         distance = contact_kinematics_kernel(
+            self._contact_params,
+            work,
+            jacobian_rates(state),
             starts,
             ends,
-            k,
+            state.link_joints,
             np.asarray(axis_start, dtype=float),
             np.asarray(axis_end, dtype=float),
-            self._radius,
-            state.link_joints,
-            _NO_LINKS if self._relative is None else self._relative,
-            J,
-            dJ,
-            state.v,
-            support,
-            PARALLEL_TOLERANCE,
-            _TINY,
-            point,
-            direction,
-            rows,
-            rates,
-            drifts,
         )
+        k = self.sensor_link - 1
+        joint = int(state.link_joints[k])
         if distance > 1e-9:
-            value = (int(state.link_joints[k]), point, direction)
-            kinematics = (rows[0], float(rates[0]), float(drifts[0]))
+            value = (joint, work.point, work.direction)
+            kinematics = (work.rows[0], float(work.rates[0]), float(work.drifts[0]))
             self._kinematics_cache = (state, state.stamp, kinematics)
-        else:
-            value = self.reference_contact(state)
+        else:  # on the target's axis: the history, or any direction normal to the axis
+            p_link, _ = closest_points_of_segment_pair(starts[k], ends[k], axis_start, axis_end)
+            direction = self.normal
+            if not direction @ direction > 0.25:
+                axis = axis_end - axis_start
+                direction = np.cross(axis, [1.0, 0.0, 0.0])
+                if np.linalg.norm(direction) < 1e-9 * np.linalg.norm(axis):
+                    direction = np.cross(axis, [0.0, 1.0, 0.0])
+                direction = direction / np.linalg.norm(direction)
+            value = (joint, p_link + self._radius * direction, direction)
         self._cache = (state, state.stamp, value)
         return value
-
-    def reference_contact(self, state: ControlState) -> tuple[int, np.ndarray, np.ndarray]:
-        """:meth:`contact` in array form (and on the target's axis: the history, or any normal)."""
-        starts, ends = state.link_axes()
-        k = self.sensor_link - 1
-        axis_start, axis_end = state.target_axis(self.target, self.follow_object)
-        p_link, p_axis = closest_points_of_segment_pair(starts[k], ends[k], axis_start, axis_end)
-        offset = p_axis - p_link
-        distance = float(np.sqrt(offset @ offset))
-        if distance > 1e-9:
-            direction = offset / distance
-        elif self.normal @ self.normal > 0.25:
-            direction = self.normal
-        else:  # on the target's axis, no history: any direction normal to the axis
-            axis = axis_end - axis_start
-            direction = np.cross(axis, [1.0, 0.0, 0.0])
-            if np.linalg.norm(direction) < 1e-9 * np.linalg.norm(axis):
-                direction = np.cross(axis, [0.0, 1.0, 0.0])
-            direction = direction / np.linalg.norm(direction)
-        joint = int(state.link_joints[k])
-        return (joint, p_link + self._radius * direction, direction)
 
     def _reading(self, state: ControlState) -> float:
         """F_ext [N]: the sensor reading, low-passed when τ_f > 0 (once per state)."""
@@ -288,17 +272,6 @@ class ContactForceTask(Task):
         joints = state.link_joints[self._relative]
         return [(int(j), p) for j, p in zip(joints, midpoints, strict=True)]
 
-    def _relative_normal(
-        self, state: ControlState, quantity: Callable[[int, np.ndarray], np.ndarray]
-    ) -> np.ndarray:
-        """n̂ᵀ (quantity at p_c − mean quantity at the reference points), e.g. a Jacobian."""
-        joint, point, direction = self.contact(state)
-        value = quantity(joint, point)
-        reference = self._reference_points(state)
-        if reference:
-            value = value - sum(quantity(j, p) for j, p in reference) / len(reference)
-        return direction @ value
-
     def _normal_kinematics(self, state: ControlState) -> tuple[np.ndarray, float, float]:
         """(n̂ᵀ (J_p − J_c) (nv,), ẋ_n [m/s], n̂ᵀ (J̇_p v − J̇_c v) [m/s²]), once per state.
 
@@ -306,7 +279,7 @@ class ContactForceTask(Task):
         reads a tick): one compiled call
         (:func:`~hrsm.control.qp.point_kernel.projected_point_kinematics_kernel`, the contact
         point with weight 1 and the reference points with −1/K) on the state's shared
-        Jacobian pass. :meth:`reference_kinematics` is the array form.
+        Jacobian pass; its array form is ``tests/reference/qp_tasks.py``.
         """
         cached = self._kinematics_cache
         if cached is not None and cached[0] is state and cached[1] == state.stamp:
@@ -320,32 +293,13 @@ class ContactForceTask(Task):
         joints = np.array([joint] + [j for j, _ in reference], dtype=np.int64)
         points = np.array([point] + [p for _, p in reference], dtype=float)
         weights = np.array([1.0] + ([-1.0 / K] * K if K else []))
-        J, dJ, support = jacobian_rates(state)
         rows, rates, drifts = np.empty((1, state.nv)), np.empty(1), np.empty(1)
         projected_point_kinematics_kernel(
-            J,
-            dJ,
-            state.v,
-            support,
-            joints,
-            points,
-            weights,
-            direction[None, :],
-            rows,
-            rates,
-            drifts,
+            jacobian_rates(state), joints, points, weights, direction[None, :], rows, rates, drifts
         )
         value = (rows[0], float(rates[0]), float(drifts[0]))
         self._kinematics_cache = (state, state.stamp, value)
         return value
-
-    def reference_kinematics(self, state: ControlState) -> tuple[np.ndarray, float, float]:
-        """:meth:`_normal_kinematics` through the state's per-joint Jacobians and motions."""
-        return (
-            self._relative_normal(state, state.point_jacobian),
-            float(self._relative_normal(state, state.point_velocity)),
-            float(self._relative_normal(state, state.point_drift)),
-        )
 
     def _normal_jacobian(self, state: ControlState) -> np.ndarray:
         """J_n = n̂ᵀ (J_p − J_c) on the task's joints, shape (nv,) (J_c: see relative_links)."""
@@ -412,8 +366,8 @@ class ContactForceTask(Task):
         A = n̂ᵀ J (the task's joints, zero U_b columns), shape (1, nx), and b = ẍ_n,d − n̂ᵀ J̇ v
         [m/s²], shape (1,), from the state's one kinematics evaluation, written into the
         task's own arrays (refilled at each call: copy to keep them). The same operations in
-        the same order as :meth:`reference_residual` (the :class:`Task` assembly from e, J,
-        ė, J̇ v), which ``tests/test_qp_kernels.py`` holds it to.
+        the same order as the :class:`Task` assembly from e, J, ė, J̇ v
+        (``tests/reference/qp_tasks.py``).
         """
         self._advance(state)
         if not self.active:
@@ -424,13 +378,6 @@ class ContactForceTask(Task):
         self.last_inertia = self.normal_inertia(state)
         self._b[0] = (error + self.damping * -rate) / self.last_inertia - drift
         return self._residual
-
-    def reference_residual(self, state: ControlState) -> Residual:
-        """:meth:`compute_residual` in array form (fresh arrays, through the five methods)."""
-        self._advance(state)
-        if not self.active:
-            return Residual(np.zeros((1, self._nx)), np.zeros(1))
-        return super().compute_residual(state)
 
     def commanded_force(self, state: ControlState) -> float:
         """F_ext + K_fp F_e + K_fi ∫F_e − K_damp ẋ_n [N] (F_ext alone without force gains)."""

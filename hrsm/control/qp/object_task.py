@@ -31,21 +31,11 @@ from hrsm.control.qp.tasks import Residual, Task
 from hrsm.control.state import ControlState
 from hrsm.control.trajectory import CartesianLine, Reference
 from hrsm.errors import InvalidParameterError, InvalidStateError
-from hrsm.geometry import cross_rows, quaternion_to_matrix
+from hrsm.geometry import quaternion_to_matrix
 from hrsm.model.robot import Robot
 from hrsm.validation import finite, vector3
 
 __all__ = ["ObjectTrajectoryTask"]
-
-
-def _skew_rows(points: np.ndarray) -> np.ndarray:
-    """[p]× of each row of ``points`` (k, 3), shape (k, 3, 3)."""
-    x, y, z = points.T
-    zero = np.zeros_like(x)
-    return np.stack(
-        [np.stack([zero, -z, y], -1), np.stack([z, zero, -x], -1), np.stack([-y, x, zero], -1)],
-        axis=1,
-    )
 
 
 class ObjectTrajectoryTask(Task):
@@ -106,7 +96,6 @@ class ObjectTrajectoryTask(Task):
         self.object_position = np.full(3, np.nan)
         self._time = 0.0
         self._cache: tuple[ControlState, int, tuple] | None = None
-        self._joint_list: list[int] = []  # the links' joint ids, as ints (set by _points)
         self._mean_jacobian = np.zeros((3, robot.nv))
         self._A = np.zeros((self.n_rows, self._nx))  # the residual's rows, refilled per call
         zero_A, zero_b = np.zeros((self.n_rows, self._nx)), np.zeros(self.n_rows)
@@ -153,7 +142,6 @@ class ObjectTrajectoryTask(Task):
         starts, ends = state.link_axes()
         midpoints = 0.5 * (starts[self.links] + ends[self.links])
         value = (state.link_joints[self.links], midpoints)
-        self._joint_list = [int(j) for j in value[0]]
         self._cache = (state, state.stamp, value)
         return value
 
@@ -181,16 +169,12 @@ class ObjectTrajectoryTask(Task):
         shared ``computeJointJacobiansTimeVariation`` pass
         (:func:`~hrsm.control.qp.point_kernel.jacobian_rates`, where
         ``ControlState.joint_motion`` converts each joint's motion in Python). The arrays are
-        the task's, refilled at the next state. :meth:`reference_kinematics` is the array form.
+        the task's, refilled at the next state; the array form is ``tests/reference/qp_tasks.py``.
         """
         if self._kinematics[0] is not state or self._kinematics[1] != state.stamp:
             joints, points = self._points(state)
-            J, dJ, support = jacobian_rates(state)
             mean_point_kinematics_kernel(
-                J,
-                dJ,
-                state.v,
-                support,
+                jacobian_rates(state),
                 np.asarray(joints, dtype=np.int64),
                 points,
                 self._mean_jacobian,
@@ -198,22 +182,6 @@ class ObjectTrajectoryTask(Task):
             )
             self._kinematics = (state, state.stamp)
         return self._mean_jacobian, self._mean_drift
-
-    def reference_kinematics(self, state: ControlState) -> tuple[np.ndarray, np.ndarray]:
-        """(J_c (3, nv), J̇_c v (3,)) through the state's per-joint Jacobians and motions.
-
-        The array form of :meth:`_mean_kinematics` (slower; for tests).
-        """
-        joints, points = self._points(state)
-        J = np.array([state.joint_jacobian(j) for j in self._joint_list])  # (k, 6, nv)
-        # J_p = J_lin − [p]× J_ang of each midpoint, averaged in one pass over the stack
-        moment = np.einsum("kij,kjn->in", _skew_rows(points), J[:, 3:])
-        mean = (J[:, :3].sum(axis=0) - moment) / len(joints)
-        motion = np.array([state.joint_motion(j) for j in self._joint_list])  # (k, 4, 3)
-        v_o, omega, a_o, alpha = (motion[:, i] for i in range(4))
-        velocity = v_o + cross_rows(omega, points)
-        drift = a_o + cross_rows(alpha, points) + cross_rows(omega, velocity)
-        return mean, drift.sum(axis=0) / len(joints)
 
     def compute_error_rate(self, state: ControlState) -> np.ndarray:
         """ṗ_d − ṗ_obj [m/s] on the controlled axes."""
@@ -234,7 +202,7 @@ class ObjectTrajectoryTask(Task):
 
         A = J_c on the controlled axes (zero U_b columns) in the task's own array (refilled
         at each call), b = p̈_d + K_p e + K_d ė − J̇_c v from one evaluation of the line:
-        :meth:`reference_residual`'s operations in its order (``tests/test_qp_kernels.py``).
+        the Task assembly's operations in its order (``tests/reference/qp_tasks.py``).
         """
         if state.time < self.start_time:
             return self._zero_residual
@@ -249,13 +217,6 @@ class ObjectTrajectoryTask(Task):
             + self.kd * (reference.rate - velocity)[axes]
         ) - mean_drift[axes]
         return Residual(self._A, b)
-
-    def reference_residual(self, state: ControlState) -> Residual:
-        """:meth:`compute_residual` in array form (fresh arrays, the :class:`Task` assembly)."""
-        if state.time < self.start_time:
-            return Residual(np.zeros((self.n_rows, self._nx)), np.zeros(self.n_rows))
-        self._start(state)
-        return super().compute_residual(state)
 
     def _start(self, state: ControlState) -> tuple[np.ndarray, np.ndarray]:
         """The measured object (position [m], velocity [m/s]); latches the line at first."""
