@@ -24,33 +24,23 @@ from hrsm.control.qp import (
     ObjectTrajectoryTask,
     distance_barrier,
 )
-from hrsm.control.qp.block_kernel import (
-    copy_interval_kernel,
-    copy_pair_kernel,
-    copy_upper_kernel,
-    scaled_rows_kernel,
-)
+from hrsm.control.qp.block_kernel import NO_SCALE, copy_interval_kernel, copy_rows_kernel
+from hrsm.control.qp.constraints import Interval
 from hrsm.control.qp.errors import QPInputError
 from hrsm.control.qp.level_kernel import (
-    LevelRows,
     level_fill_kernel,
     level_residual_kernel,
     unit_rows_kernel,
 )
 from hrsm.control.qp.point_kernel import body_motion, jacobian_rates, joint_column_support
-from hrsm.control.qp.problem import LevelBuffer, unit_rows
+from hrsm.control.qp.problem import LevelBuffer, LevelRows, unit_rows
 from hrsm.control.qp.tasks import JointTrajectoryTask, Task
 from hrsm.control.trajectory import JointVelocityProfile, VelocityBump
 from hrsm.geometry import closest_points_of_segment_stack
 from hrsm.model import Robot
 from hrsm.model.world import Cylinder
 from hrsm.sim import Measurement
-from tests.reference.qp_block import (
-    copy_interval_reference,
-    copy_pair_reference,
-    copy_upper_reference,
-    scaled_rows_reference,
-)
+from tests.reference.qp_block import copy_interval_reference, copy_rows_reference
 from tests.reference.qp_level import (
     level_fill_reference,
     level_residual_reference,
@@ -351,20 +341,21 @@ def test_block_kernels_match_their_array_forms(defect: str, seed: int) -> None:
     m, n = 9, 27
     M, low, up = _rows_with_defects(rng, m, n, defect)
     scale = np.sqrt(rng.uniform(0.0, 4.0, size=m))
-    cases = (
-        (scaled_rows_kernel, scaled_rows_reference, (M, up, scale), 2),
-        (copy_pair_kernel, copy_pair_reference, (M, low), 2),
-        (copy_upper_kernel, copy_upper_reference, (M, up), 2),
-        (copy_interval_kernel, copy_interval_reference, (M, low, up), 3),
-    )
-    for kernel, reference, inputs, n_out in cases:
-        outputs = [
-            [np.full((m, n), 7.0)] + [np.full(m, 7.0) for _ in range(n_out - 1)] for _ in range(2)
-        ]
-        valid = kernel(*inputs, *outputs[0])
-        assert valid == reference(*inputs, *outputs[1]), kernel.__name__
+    for v, weights, upper_bound in (
+        (up, scale, False),
+        (low, NO_SCALE, False),
+        (up, NO_SCALE, True),
+    ):
+        outputs = [(np.full((m, n), 7.0), np.full(m, 7.0)) for _ in range(2)]
+        valid = copy_rows_kernel(M, v, weights, *outputs[0], upper_bound)
+        assert valid == copy_rows_reference(M, v, weights, *outputs[1], upper_bound)
         for ours, theirs in zip(*outputs, strict=True):
             np.testing.assert_allclose(ours, theirs, rtol=TOLERANCE, atol=0.0, equal_nan=True)
+    outputs = [Interval(np.full((m, n), 7.0), np.full(m, 7.0), np.full(m, 7.0)) for _ in range(2)]
+    valid = copy_interval_kernel(Interval(M, low, up), outputs[0])
+    assert valid == copy_interval_reference(Interval(M, low, up), outputs[1])
+    for ours, theirs in zip(*outputs, strict=True):
+        np.testing.assert_array_equal(ours, theirs)
     assert valid == (defect in ("none", "open_bounds"))
 
 
@@ -377,7 +368,7 @@ def test_block_kernels_take_strided_and_read_only_rows() -> None:
     v = rng.normal(size=5)
     for rows in (M, M_read_only):
         out_M, out_v = np.empty((5, 27)), np.empty(5)
-        assert copy_pair_kernel(rows, v, out_M, out_v)
+        assert copy_rows_kernel(rows, v, NO_SCALE, out_M, out_v, False)
         np.testing.assert_array_equal(out_M, rows)
         np.testing.assert_array_equal(out_v, v)
 

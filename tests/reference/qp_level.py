@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from hrsm.control.qp.level_kernel import INFINITY, LevelRows
-from hrsm.control.qp.problem import LevelProblem
+from hrsm.control.qp.level_kernel import INFINITY
+from hrsm.control.qp.problem import LevelProblem, LevelRows
 
 
 def level_fill_reference(

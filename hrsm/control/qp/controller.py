@@ -35,12 +35,7 @@ import numpy as np
 import numpy.typing as npt
 
 from hrsm.control.qp.backends import STATUS_INPUT_ERROR, SolverSettings
-from hrsm.control.qp.block_kernel import (
-    copy_interval_kernel,
-    copy_pair_kernel,
-    copy_upper_kernel,
-    scaled_rows_kernel,
-)
+from hrsm.control.qp.block_kernel import NO_SCALE, copy_interval_kernel, copy_rows_kernel
 from hrsm.control.qp.constraints import (
     BaseDynamics,
     Constraint,
@@ -270,7 +265,7 @@ class QPController:
                     raise QPDimensionError(
                         f"{member!r} residual", (A.shape, b.shape), f"({m}, {nx})"
                     )
-                if not scaled_rows_kernel(A, b, scale, out_A, out_b) and bad is None:
+                if not copy_rows_kernel(A, b, scale, out_A, out_b, False) and bad is None:
                     bad = (member, out_A, out_b)  # named once the level's rows are written
             if bad is not None:
                 member, out_A, out_b = bad
@@ -288,7 +283,7 @@ class QPController:
                         f"{member!r}.G", G.shape, f"(<= {member.max_rows}, {nx})"
                     )
                 end = row + m
-                if not copy_upper_kernel(G, h, block.G[row:end], block.h[row:end]):
+                if not copy_rows_kernel(G, h, NO_SCALE, block.G[row:end], block.h[row:end], True):
                     _finite(k, f"{member!r}.G", block.G[row:end])
                     _finite(k, f"{member!r}.h", block.h[row:end], upper_bound=True)
                 row = end
@@ -310,19 +305,20 @@ class QPController:
                 raise QPDimensionError(f"{limit!r} rows", first.shape, f"(<= {size}, {nx})")
             if equality:
                 end = row_eq + m
-                valid &= copy_pair_kernel(
-                    first, _vector(rows.b, m, limit), hard.E[row_eq:end], hard.e[row_eq:end]
+                valid &= copy_rows_kernel(
+                    first,
+                    _vector(rows.b, m, limit),
+                    NO_SCALE,
+                    hard.E[row_eq:end],
+                    hard.e[row_eq:end],
+                    False,
                 )
                 row_eq = end
             else:
                 end = row_in + m
                 valid &= copy_interval_kernel(
-                    first,
-                    _vector(rows.lower, m, limit),
-                    _vector(rows.upper, m, limit),
-                    hard.C[row_in:end],
-                    hard.lower[row_in:end],
-                    hard.upper[row_in:end],
+                    Interval(first, _vector(rows.lower, m, limit), _vector(rows.upper, m, limit)),
+                    Interval(hard.C[row_in:end], hard.lower[row_in:end], hard.upper[row_in:end]),
                 )
                 row_in = end
         if not valid:  # find the limit to name

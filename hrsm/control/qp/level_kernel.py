@@ -1,7 +1,8 @@
 """One level's QP arrays (H, g, A, b, C, l, u) in one compiled call, and its unit rows (numba).
 
 A level is min ½ zᵀHz + gᵀz s.t. Az = b, l ≤ Cz ≤ u (:mod:`hrsm.control.qp.problem`);
-:func:`level_fill_kernel` writes it from its row blocks (:class:`LevelRows`, each one stacked
+:func:`level_fill_kernel` writes it from its row blocks (:class:`~hrsm.control.qp.problem
+.LevelRows`, each one stacked
 array, the hard rows and the locks already unit rows) into the level's arrays (its
 :class:`~hrsm.control.qp.problem.LevelProblem`, the Work of this law):
 
@@ -27,7 +28,6 @@ so the returned finiteness check still finds a non-finite input. The numpy form 
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
 
 import numpy as np
 
@@ -35,7 +35,6 @@ from hrsm.jit import njit
 
 __all__ = [
     "INFINITY",
-    "LevelRows",
     "level_fill_kernel",
     "level_residual_kernel",
     "unit_rows_kernel",
@@ -43,40 +42,6 @@ __all__ = [
 
 #: ProxSuite's "no bound": padded rows get l = −INFINITY, u = INFINITY.
 INFINITY = 1e20
-_NO_ROWS = np.zeros((0, 0))
-_NO_VALUES = np.zeros(0)
-
-
-class LevelRows(NamedTuple):
-    """One level's row blocks (module docstring), each one stacked array (zero rows: none).
-
-    Attributes:
-        A, b: The objective A_k (m, n_x) and b_k (m,), required (their products are the
-            caller's).
-        E, e: The hard equalities, unit rows (m_e, n_x), and their values (m_e,).
-        C, lower, upper: The hard inequalities, unit rows (m_c, n_x), l and u (m_c,).
-        c_x: C x*_{k−1} (m_c,), read when ``through``.
-        L, l_x: The locks of the levels above, unit rows (m_l, n_x), and L x*_{k−1} (m_l,).
-        G_s, h_s, g_x: The locked soft rows, unit rows (m_s, n_x), their bounds h + w*, and
-            G_s x*_{k−1} (m_s,).
-        G_k, h_k: This level's soft rows (m_soft, n_x) and bounds (+inf: inactive) (m_soft,).
-    """
-
-    A: np.ndarray
-    b: np.ndarray
-    E: np.ndarray = _NO_ROWS
-    e: np.ndarray = _NO_VALUES
-    C: np.ndarray = _NO_ROWS
-    lower: np.ndarray = _NO_VALUES
-    upper: np.ndarray = _NO_VALUES
-    c_x: np.ndarray = _NO_VALUES
-    L: np.ndarray = _NO_ROWS
-    l_x: np.ndarray = _NO_VALUES
-    G_s: np.ndarray = _NO_ROWS
-    h_s: np.ndarray = _NO_VALUES
-    g_x: np.ndarray = _NO_VALUES
-    G_k: np.ndarray = _NO_ROWS
-    h_k: np.ndarray = _NO_VALUES
 
 
 @njit(cache=True)
@@ -102,7 +67,7 @@ def _copy_row(out: np.ndarray, row: int, M: np.ndarray, i: int, n_x: int) -> Non
 
 @njit(cache=True)
 def level_fill_kernel(
-    problem: object, rows: LevelRows, epsilon: np.ndarray, soft_weight: float, through: bool
+    problem: object, rows: object, epsilon: np.ndarray, soft_weight: float, through: bool
 ) -> bool:
     """Fill one level's arrays in place (module docstring); is every entry finite?
 
@@ -110,7 +75,7 @@ def level_fill_kernel(
         problem: The level's :class:`~hrsm.control.qp.problem.LevelProblem` (or its struct):
             H (nz, nz), nz = n_x + the slacks, its x block holding A_kᵀA_k on entry; g (nz,),
             its x part holding b_kᵀA_k on entry (negated here); A, b, C, l, u written.
-        rows: The row blocks.
+        rows: The row blocks, a :class:`~hrsm.control.qp.problem.LevelRows`.
         epsilon: ε per entry of x, (n_x,).
         soft_weight: ρ, the slacks' weight.
         through: Take the hard rows through x*_{k−1} (``rows.c_x``).

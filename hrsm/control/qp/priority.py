@@ -41,11 +41,12 @@ from hrsm.control.qp.backends import (
 )
 from hrsm.control.qp.constraints import Constraint, Equality, Interval
 from hrsm.control.qp.errors import QPDimensionError, QPError, QPSolveError
-from hrsm.control.qp.level_kernel import LevelRows, level_residual_kernel, unit_rows_kernel
+from hrsm.control.qp.level_kernel import level_residual_kernel, unit_rows_kernel
 from hrsm.control.qp.problem import (
     DEFAULT_EPSILON,
     LevelBuffer,
     LevelProblem,
+    LevelRows,
     Rows,
     copy_problem,
     epsilon_of,

@@ -15,10 +15,9 @@ violations in units of x [rad/s²]. Each level's QP has fixed dimensions: unused
 padded (zero equalities, inequalities with bounds ±1e20).
 
 :class:`LevelBuffer` holds a level's arrays, allocated once at their reserved sizes, and
-:meth:`LevelBuffer.fill` writes them from a :class:`~hrsm.control.qp.level_kernel.LevelRows`
-in one compiled call (:func:`~hrsm.control.qp.level_kernel.level_fill_kernel`) with one
-finiteness check; :func:`build_level` returns one level's problem in fresh arrays (for
-inspection and tests).
+:meth:`LevelBuffer.fill` writes them from a :class:`LevelRows` in one compiled call
+(:func:`~hrsm.control.qp.level_kernel.level_fill_kernel`) with one finiteness check;
+:func:`build_level` returns one level's problem in fresh arrays (for inspection and tests).
 """
 
 from __future__ import annotations
@@ -30,12 +29,7 @@ import numpy as np
 
 from hrsm.control.qp.constraints import Constraint, Equality, Interval
 from hrsm.control.qp.errors import QPDimensionError, QPInputError
-from hrsm.control.qp.level_kernel import (
-    INFINITY,
-    LevelRows,
-    level_fill_kernel,
-    unit_rows_kernel,
-)
+from hrsm.control.qp.level_kernel import INFINITY, level_fill_kernel, unit_rows_kernel
 from hrsm.control.qp.tasks import Residual
 from hrsm.errors import InvalidParameterError
 from hrsm.jit import as_struct
@@ -57,6 +51,42 @@ DEFAULT_EPSILON = 1e-4
 Rows = tuple[np.ndarray, np.ndarray, np.ndarray]
 #: (name, arrays, kind) of each input of a level, kind "pair", "upper" or "rows".
 Names = Callable[[], list[tuple[str, tuple, str]]]
+
+
+_NO_ROWS = np.zeros((0, 0))
+_NO_VALUES = np.zeros(0)
+
+
+class LevelRows(NamedTuple):
+    """One level's row blocks (module docstring), each one stacked array (zero rows: none).
+
+    Attributes:
+        A, b: The objective A_k (m, n_x) and b_k (m,), required (their products are the
+            caller's).
+        E, e: The hard equalities, unit rows (m_e, n_x), and their values (m_e,).
+        C, lower, upper: The hard inequalities, unit rows (m_c, n_x), l and u (m_c,).
+        c_x: C x*_{k−1} (m_c,), read when ``through``.
+        L, l_x: The locks of the levels above, unit rows (m_l, n_x), and L x*_{k−1} (m_l,).
+        G_s, h_s, g_x: The locked soft rows, unit rows (m_s, n_x), their bounds h + w*, and
+            G_s x*_{k−1} (m_s,).
+        G_k, h_k: This level's soft rows (m_soft, n_x) and bounds (+inf: inactive) (m_soft,).
+    """
+
+    A: np.ndarray
+    b: np.ndarray
+    E: np.ndarray = _NO_ROWS
+    e: np.ndarray = _NO_VALUES
+    C: np.ndarray = _NO_ROWS
+    lower: np.ndarray = _NO_VALUES
+    upper: np.ndarray = _NO_VALUES
+    c_x: np.ndarray = _NO_VALUES
+    L: np.ndarray = _NO_ROWS
+    l_x: np.ndarray = _NO_VALUES
+    G_s: np.ndarray = _NO_ROWS
+    h_s: np.ndarray = _NO_VALUES
+    g_x: np.ndarray = _NO_VALUES
+    G_k: np.ndarray = _NO_ROWS
+    h_k: np.ndarray = _NO_VALUES
 
 
 class LevelProblem(NamedTuple):
