@@ -27,12 +27,12 @@ from hrsm.control.qp import (
     TaskCascade,
     WitnessPair,
     build_level,
-    distance_barrier,
     status_name,
 )
 from hrsm.control.trajectory import JointTrajectory
 from hrsm.model import Robot, World
 from hrsm.sim import Measurement, SimulationConfig, Simulator
+from tests.reference.qp_barrier import distance_barrier
 
 SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED.value
 TIGHT = SolverSettings(eps_abs=1e-10, eps_rel=0.0, max_iter=5000)

@@ -22,7 +22,6 @@ from hrsm.control.qp import (
     ControlState,
     DistanceBarrier,
     ObjectTrajectoryTask,
-    distance_barrier,
 )
 from hrsm.control.qp.block_kernel import NO_SCALE, copy_interval_kernel, copy_rows_kernel
 from hrsm.control.qp.constraints import Interval
@@ -40,6 +39,7 @@ from hrsm.geometry import closest_points_of_segment_stack
 from hrsm.model import Robot
 from hrsm.model.world import Cylinder
 from hrsm.sim import Measurement
+from tests.reference.qp_barrier import distance_barrier
 from tests.reference.qp_block import copy_interval_reference, copy_rows_reference
 from tests.reference.qp_level import (
     level_fill_reference,

@@ -23,11 +23,11 @@ from hrsm.control.qp import (
     Task,
     TorqueLimit,
     WitnessPair,
-    distance_barrier,
 )
 from hrsm.control.trajectory import CartesianLine, JointTrajectory
 from hrsm.errors import InvalidParameterError
 from hrsm.model import Robot
+from tests.reference.qp_barrier import distance_barrier
 
 ROBOTS = [(1, "fixed"), (2, "attitude")]
 

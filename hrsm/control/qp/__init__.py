@@ -50,7 +50,6 @@ from hrsm.control.qp.constraints import (
     TorqueLimit,
     WitnessPair,
     WitnessRows,
-    distance_barrier,
 )
 from hrsm.control.qp.controller import QPController
 from hrsm.control.qp.errors import QPDimensionError, QPError, QPInputError, QPSolveError
@@ -110,7 +109,6 @@ __all__ = [
     "WitnessPair",
     "WitnessRows",
     "build_level",
-    "distance_barrier",
     "skew",
     "status_name",
 ]

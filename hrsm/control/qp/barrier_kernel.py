@@ -7,13 +7,13 @@
 * :func:`select_pairs_kernel`: the pairs closer than the influence distance that are local
   minima along the chain and have a direction.
 * :func:`gather_witness_kernel`: the kept pairs as witness rows (points, unit normals).
-* :func:`barrier_rows_kernel`: the rows of :func:`hrsm.control.qp.constraints.distance_barrier`
-  for the witness rows, from Pinocchio's joint Jacobians and their rates
-  (:class:`~hrsm.control.qp.point_kernel.JointKinematics`).
+* :func:`barrier_rows_kernel`: the rows of a
+  :class:`~hrsm.control.qp.constraints.DistanceBarrier` for the witness rows, from Pinocchio's
+  joint Jacobians and their rates (:class:`~hrsm.control.qp.point_kernel.JointKinematics`).
 
 The pairs' fixed tables are a :class:`PairsParams`, their buffers a :class:`PairsWork`. The
-array forms (:func:`hrsm.geometry.closest_points_of_segment_stack`,
-:func:`~hrsm.control.qp.constraints.distance_barrier` through
+array forms (:func:`hrsm.geometry.closest_points_of_segment_stack`, and
+``tests/reference/qp_barrier.py`` through
 :meth:`~hrsm.control.state.ControlState.normal_rows`) are the reference:
 ``tests/test_qp_kernels.py`` holds these equal to them to 1e-12 on seeded states.
 
@@ -86,7 +86,7 @@ class PairsWork(NamedTuple):
 
 
 class BarrierParams(NamedTuple):
-    """The barrier's gains: k₁ [1/s], k₂ [1/s²], d_safe [m] (eq. of ``distance_barrier``)."""
+    """The barrier's gains: k₁ [1/s], k₂ [1/s²], d_safe [m] (``DistanceBarrier``)."""
 
     k1: float
     k2: float
@@ -200,7 +200,7 @@ def barrier_rows_kernel(
 
     J_rel = nᵀ (J_a − J_b), J_p = J_j[:3] − [p]× J_j[3:] (so nᵀ J_p = nᵀ J_j[:3] − (n × p)ᵀ
     J_j[3:]); ṗ = v_o + ω × p; J̇_p v = a_o + α × p + ω × ṗ; d = nᵀ (p_a − p_b) − offset
-    (:func:`~hrsm.control.qp.constraints.distance_barrier`).
+    (:class:`~hrsm.control.qp.constraints.DistanceBarrier`).
 
     Args:
         params: The gains (:class:`BarrierParams` or their struct).

@@ -9,7 +9,7 @@ does not apply. ``max_rows`` is the most rows it can return: the cascade reserve
   |U_b| ≤ U_max on the base.
 * :class:`AccelerationLimit`: |θ̈| ≤ θ̈_max (and optionally |ω̇_B| ≤ ω̇_max), a box.
 * :class:`DistanceBarrier`: the control-barrier inequality d̈ + k₁ ḋ + k₂ (d − d_safe) ≥ 0
-  for each pair of witness points (:func:`distance_barrier`).
+  for each pair of witness points.
 
 :class:`SoftConstraint` wraps an inequality limit as a member of a priority level instead
 (soft: slack variables, yielding to higher levels only).
@@ -51,7 +51,6 @@ __all__ = [
     "TorqueLimit",
     "WitnessPair",
     "WitnessRows",
-    "distance_barrier",
 ]
 
 
@@ -352,14 +351,8 @@ class WitnessRows(NamedTuple):
         return WitnessRows(*(array[indices] for array in self))
 
 
-def distance_barrier(
-    state: ControlState,
-    pairs: Sequence[WitnessPair] | WitnessRows,
-    k1: float,
-    k2: float,
-    d_safe: float,
-) -> Constraint | None:
-    """d̈ + k₁ ḋ + k₂ (d − d_safe) ≥ 0 for each pair, as G x ≤ h (one row per pair).
+class DistanceBarrier(Limit):
+    """d̈ + k₁ ḋ + k₂ (d − d_safe) ≥ 0 for each witness pair of the tick, as G x ≤ h.
 
     With J_rel = nᵀ (J_a − J_b) (the point Jacobians of the witness points):
 
@@ -369,39 +362,9 @@ def distance_barrier(
     are neglected (the points are taken body-fixed over one control period); the row is exact
     for a flat contact and second order in the curvature otherwise. The row is
 
-        −J_rel v̇ ≤ nᵀ (J̇_a v − J̇_b v) + k₁ ḋ + k₂ (d − d_safe).
+        −J_rel v̇ ≤ nᵀ (J̇_a v − J̇_b v) + k₁ ḋ + k₂ (d − d_safe),
 
-    Args:
-        state: The robot's state.
-        pairs: The witness pairs (or their stacked :class:`WitnessRows`).
-        k1: [1/s], >= 0.
-        k2: [1/s²], >= 0.
-        d_safe: Distance to keep [m].
-
-    Returns:
-        One row per pair, or None for no pairs.
-    """
-    witness = pairs if isinstance(pairs, WitnessRows) else WitnessRows.of(pairs)
-    m = witness.offsets.size
-    if m == 0:
-        return None
-    normals = witness.normals
-    rows, rates, drifts = state.normal_rows(
-        np.concatenate([witness.joints_a, witness.joints_b]),
-        np.concatenate([witness.points_a, witness.points_b]),
-        np.concatenate([normals, normals]),
-    )
-    J_rel = rows[:m] - rows[m:]
-    drift = drifts[:m] - drifts[m:]
-    rate = rates[:m] - rates[m:]
-    distance = witness.gaps()
-    G = np.zeros((m, state.nx))
-    G[:, : state.nv] = -J_rel
-    return Constraint(G, drift + k1 * rate + k2 * (distance - d_safe))
-
-
-class DistanceBarrier(Limit):
-    """:func:`distance_barrier` on the pairs of each tick, at most ``max_pairs`` of them.
+    one per pair, at most ``max_pairs`` of them.
 
     Not in the paper: a hard (or, wrapped in :class:`SoftConstraint`, prioritised) barrier in
     place of the potential-field avoidance forces of eqs. (56)-(61).
@@ -456,12 +419,11 @@ class DistanceBarrier(Limit):
         return self.rows_of(state, witness)
 
     def rows_of(self, state: ControlState, witness: WitnessRows) -> Constraint | None:
-        """:func:`distance_barrier` of ``witness`` with this barrier's gains, compiled.
+        """The rows of ``witness`` with this barrier's gains (class docstring), compiled.
 
         One compiled call (:func:`~hrsm.control.qp.barrier_kernel.barrier_rows_kernel`) on
         the state's shared Jacobian pass (:func:`~hrsm.control.qp.point_kernel
-        .jacobian_rates`); equal to :func:`distance_barrier` to rounding
-        (``tests/test_qp_kernels.py``). Fresh arrays.
+        .jacobian_rates`); its array form is ``tests/reference/qp_barrier.py``. Fresh arrays.
         """
         m = witness.offsets.size
         if m == 0:

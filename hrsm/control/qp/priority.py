@@ -47,9 +47,9 @@ from hrsm.control.qp.problem import (
     LevelBuffer,
     LevelProblem,
     LevelRows,
-    Rows,
     copy_problem,
     epsilon_of,
+    level_names,
     shaped,
     stack,
     two_sided,
@@ -390,7 +390,7 @@ class TaskCascade:
 
             def names(k: int = k, x: np.ndarray | None = x) -> list[tuple[str, tuple, str]]:
                 hard_eq, hard_in, locks, soft_locks = _level_rows(inputs, x, locked_A, locked_soft)
-                return _names(
+                return level_names(
                     [*hard_eq, *locks],
                     [*hard_in, *soft_locks],
                     inputs.softs[k],
@@ -495,7 +495,7 @@ class TaskCascade:
         def names() -> list[tuple[str, tuple, str]]:
             objective = (rows.A, rows.b) if rows_A else None
             soft = (rows.G_k, rows.h_k) if soft_G else None
-            return _names(inputs.equalities, inputs.inequalities, soft, objective)
+            return level_names(inputs.equalities, inputs.inequalities, soft, objective)
 
         try:
             problem = self.buffers[0].fill(rows, self._epsilon_vector(), self.soft_weight, names)
@@ -562,24 +562,6 @@ def _level_rows(
         (G, np.full(bound.shape, -np.inf), np.maximum(bound, G @ x)) for G, bound in locked_soft
     ]
     return hard_eq, hard_in, locks, soft_locks
-
-
-def _names(
-    equalities: Sequence[tuple[np.ndarray, np.ndarray]],
-    inequalities: Sequence[Rows],
-    soft: tuple[np.ndarray, np.ndarray] | None,
-    objective: tuple[np.ndarray, np.ndarray] | None,
-) -> list[tuple[str, tuple, str]]:
-    """(name, arrays, kind) of every input of a level, to name a non-finite one."""
-    named: list[tuple[str, tuple, str]] = [
-        (f"equalities[{i}]", pair, "pair") for i, pair in enumerate(equalities)
-    ]
-    named += [(f"inequalities[{i}]", rows, "rows") for i, rows in enumerate(inequalities)]
-    if soft is not None:
-        named.append(("soft", soft, "upper"))
-    if objective is not None:
-        named.append(("objective", objective, "pair"))
-    return named
 
 
 class _UnitRows:

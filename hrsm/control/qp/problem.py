@@ -191,6 +191,24 @@ def _check_rows(level: int, name: str, rows: Rows) -> None:
         raise QPInputError(level, f"{name} lower vector", rows_bad, "finite values or -inf")
 
 
+def level_names(
+    equalities: Sequence[tuple[np.ndarray, np.ndarray]],
+    inequalities: Sequence[Rows],
+    soft: tuple[np.ndarray, np.ndarray] | None,
+    objective: tuple[np.ndarray, np.ndarray] | None,
+    penalties: Sequence[tuple[np.ndarray, np.ndarray]] = (),
+) -> list[tuple[str, tuple, str]]:
+    """(name, arrays, kind) of every input of a level, to name a non-finite one."""
+    named = [(f"equalities[{i}]", pair, "pair") for i, pair in enumerate(equalities)]
+    named += [(f"inequalities[{i}]", rows, "rows") for i, rows in enumerate(inequalities)]
+    named += [(f"penalties[{i}]", pair, "pair") for i, pair in enumerate(penalties)]
+    if soft is not None:
+        named.append(("soft", soft, "upper"))
+    if objective is not None:
+        named.append(("objective", objective, "pair"))
+    return named
+
+
 class LevelBuffer:
     """One level's problem arrays, allocated once at the reserved sizes, filled in place.
 
@@ -352,15 +370,7 @@ def build_level(
     )
 
     def names() -> list[tuple[str, tuple, str]]:
-        named: list[tuple[str, tuple, str]] = []
-        named += [(f"equalities[{i}]", p, "pair") for i, p in enumerate(pairs_eq)]
-        named += [(f"inequalities[{i}]", r, "rows") for i, r in enumerate(rows_in)]
-        named += [(f"penalties[{i}]", p, "pair") for i, p in enumerate(pairs_pen)]
-        if soft_pair is not None:
-            named.append(("soft", soft_pair, "upper"))
-        if objective_pair is not None:
-            named.append(("objective", objective_pair, "pair"))
-        return named
+        return level_names(pairs_eq, rows_in, soft_pair, objective_pair, pairs_pen)
 
     rows_soft = 0 if soft_pair is None else soft_pair[0].shape[0]
     n_eq = sum(M.shape[0] for M, _ in pairs_eq) if n_eq is None else int(n_eq)
