@@ -218,8 +218,8 @@ class TaskCascade:
         self._epsilon_x = np.zeros(self.n_x)
         self._last_status, self._last_iterations, self._last_time = NOT_RUN, 0, 0.0
         self._unit_buffers = (  # the hard rows' unit rows, written every tick
-            _UnitRows(self.n_eq_hard, self.n_x),
-            _UnitRows(self.n_in_hard, self.n_x),
+            _UnitRows(self.n_eq_hard, self.n_x, "hard equality rows"),
+            _UnitRows(self.n_in_hard, self.n_x, "hard inequality rows"),
         )
 
     def _epsilon_vector(self) -> np.ndarray:
@@ -388,14 +388,8 @@ class TaskCascade:
                 h_k=h_k,
             )
 
-            def names(k: int = k, x: np.ndarray | None = x) -> list[tuple[str, tuple, str]]:
-                hard_eq, hard_in, locks, soft_locks = _level_rows(inputs, x, locked_A, locked_soft)
-                return level_names(
-                    [*hard_eq, *locks],
-                    [*hard_in, *soft_locks],
-                    inputs.softs[k],
-                    inputs.objectives[k],
-                )
+            def names(rows: LevelRows = rows, x: np.ndarray | None = x) -> list:
+                return _strict_names(rows, x)
 
             try:
                 problem = self.buffers[k].fill(rows, epsilon, self.soft_weight, names, x=x)
@@ -539,29 +533,24 @@ class TaskCascade:
         return residuals
 
 
-def _level_rows(
-    inputs: _Inputs,
-    x: np.ndarray | None,
-    locked_A: list[np.ndarray],
-    locked_soft: list[tuple[np.ndarray, np.ndarray]],
-) -> tuple[list, list, list, list]:
-    """A strict level's row blocks as lists (hard eq, hard in, locks, soft locks).
+def _strict_names(rows: LevelRows, x: np.ndarray | None) -> list[tuple[str, tuple, str]]:
+    """:func:`~hrsm.control.qp.problem.level_names` of a strict level's blocks as posed.
 
-    To name a non-finite input: at level 0 (x None) the hard rows as posed; below, through
-    x*_{k−1}.
+    At level 0 (x None) the hard rows as given; below, the hard rows, the locks and the
+    locked soft rows through x*_{k−1}. To name a non-finite input.
     """
-    if x is None:
-        return list(inputs.equalities), list(inputs.inequalities), [], []
-    hard_eq = [(E, E @ x) for E, _ in inputs.equalities]
-    hard_in = []
-    for C, lower, upper in inputs.inequalities:
-        Cx = C @ x
-        hard_in.append((C, np.minimum(lower, Cx), np.maximum(upper, Cx)))
-    locks = [(M, M @ x) for M in locked_A]
-    soft_locks = [
-        (G, np.full(bound.shape, -np.inf), np.maximum(bound, G @ x)) for G, bound in locked_soft
-    ]
-    return hard_eq, hard_in, locks, soft_locks
+    E, e, C, lower, upper = rows.E, rows.e, rows.C, rows.lower, rows.upper
+    locks: list = []
+    soft_locks: list = []
+    if x is not None:
+        e, c_x = E @ x, C @ x
+        lower, upper = np.minimum(lower, c_x), np.maximum(upper, c_x)
+        locks = [(rows.L, rows.L @ x)]
+        bound = np.maximum(rows.h_s, rows.G_s @ x)
+        soft_locks = [(rows.G_s, np.full(bound.shape, -np.inf), bound)]
+    soft = (rows.G_k, rows.h_k) if rows.G_k.shape[0] else None
+    equalities, inequalities = [(E, e), *locks], [(C, lower, upper), *soft_locks]
+    return level_names(equalities, inequalities, soft, (rows.A, rows.b))
 
 
 class _UnitRows:
@@ -571,18 +560,18 @@ class _UnitRows:
     :func:`~hrsm.control.qp.problem.unit_rows` written in place (no allocation).
     """
 
-    def __init__(self, rows: int, n_x: int) -> None:
+    def __init__(self, rows: int, n_x: int, what: str) -> None:
         self.M = np.zeros((rows, n_x))
         self.first = np.zeros(rows)
         self.second = np.zeros(rows)
         self.scale = np.ones(rows)
+        self.what = what
 
-    def write(
-        self, blocks: Sequence[tuple[np.ndarray, ...]]
-    ) -> list[tuple[np.ndarray, ...]] | None:
-        """The blocks as unit rows, one after the other in the buffers (views); None if too many."""
-        if sum(block[0].shape[0] for block in blocks) > self.M.shape[0]:
-            return None
+    def write(self, blocks: Sequence[tuple[np.ndarray, ...]]) -> list[tuple[np.ndarray, ...]]:
+        """The blocks as unit rows, one after the other in the buffers (views)."""
+        rows = sum(block[0].shape[0] for block in blocks)
+        if rows > self.M.shape[0]:
+            raise QPDimensionError(self.what, rows, f"at most {self.M.shape[0]} (reserved)")
         out = []
         row = 0
         for M, *vectors in blocks:
@@ -596,12 +585,17 @@ class _UnitRows:
             row = end
         return out
 
+    def stacked(self, blocks: list[tuple[np.ndarray, ...]]) -> tuple[np.ndarray, ...]:
+        """The written blocks as one block (views of the buffers)."""
+        rows = sum(block[0].shape[0] for block in blocks)
+        return (self.M[:rows], self.first[:rows], self.second[:rows])
+
 
 class _Inputs:
     """One tick's cascade inputs as checked float arrays (shapes checked once per tick).
 
     The hard rows are made unit rows here, once per tick (every level poses them), into the
-    cascade's buffers when given (:class:`_UnitRows`), else into new arrays.
+    cascade's buffers (:class:`_UnitRows`), and stacked there for the level kernel.
     """
 
     def __init__(
@@ -611,7 +605,7 @@ class _Inputs:
         equalities: Sequence[Equality],
         inequalities: Sequence[Constraint | Interval],
         softs: Sequence[Constraint | None],
-        buffers: tuple[_UnitRows, _UnitRows] | None = None,
+        buffers: tuple[_UnitRows, _UnitRows],
     ) -> None:
         self.objectives = [
             None if o is None else shaped(f"objectives[{k}]", o[0], o[1], n_x)
@@ -620,21 +614,11 @@ class _Inputs:
         shaped_eq = [shaped(f"equalities[{i}]", e[0], e[1], n_x) for i, e in enumerate(equalities)]
         shaped_in = [two_sided(f"inequalities[{i}]", c, n_x) for i, c in enumerate(inequalities)]
         with np.errstate(invalid="ignore", over="ignore"):  # non-finite: named when filled
-            unit_eq = None if buffers is None else buffers[0].write(shaped_eq)
-            unit_in = None if buffers is None else buffers[1].write(shaped_in)
-            self.equalities = (
-                [unit_rows(*pair) for pair in shaped_eq] if unit_eq is None else unit_eq
-            )
-            self.inequalities = (
-                [unit_rows(*rows) for rows in shaped_in] if unit_in is None else unit_in
-            )
+            self.equalities = buffers[0].write(shaped_eq)
+            self.inequalities = buffers[1].write(shaped_in)
         self.softs = [
             None if c is None else shaped(f"soft[{k}]", c[0], c[1], n_x)
             for k, c in enumerate(softs)
         ]
-        # stacked for the level kernel (one block: itself, no copy)
-        self.E = stack([E for E, _ in self.equalities], np.zeros((0, n_x)))
-        self.e = stack([e for _, e in self.equalities], np.zeros(0))
-        self.C = stack([C for C, _, _ in self.inequalities], np.zeros((0, n_x)))
-        self.lower = stack([lower for _, lower, _ in self.inequalities], np.zeros(0))
-        self.upper = stack([upper for _, _, upper in self.inequalities], np.zeros(0))
+        self.E, self.e, _ = buffers[0].stacked(self.equalities)
+        self.C, self.lower, self.upper = buffers[1].stacked(self.inequalities)
