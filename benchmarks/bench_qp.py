@@ -778,7 +778,16 @@ def _former_module(revision: str, path: str, name: str) -> Any:
 
 
 #: The QP modules whose classes :func:`against_revision` takes from the former revision.
-FORMER_MODULES = ("cascade", "controller", "tasks", "force_task", "object_task", "constraints")
+FORMER_MODULES = (
+    "problem",
+    "backends",
+    "priority",
+    "controller",
+    "tasks",
+    "force_task",
+    "object_task",
+    "constraints",
+)
 
 
 def against_revision(revision: str, rounds: int = 20, batch: int = 20) -> dict[str, Any]:

@@ -28,15 +28,7 @@ Adding a limit: subclass :class:`Limit` (``compute`` → ``Constraint``/``Equali
 ``max_rows``) in ``constraints.py``.
 """
 
-from hrsm.control.qp.backends import (
-    STATUS_INPUT_ERROR,
-    STATUS_NON_FINITE,
-    DaqpLevel,
-    LevelSolver,
-    ProxSuiteLevel,
-    SolverSettings,
-    status_name,
-)
+from hrsm.control.qp.backends import STATUS_INPUT_ERROR, SolverSettings, status_name
 from hrsm.control.qp.barrier_pairs import CapsulePairs
 from hrsm.control.qp.constraints import (
     AccelerationLimit,
@@ -56,7 +48,7 @@ from hrsm.control.qp.errors import QPDimensionError, QPError, QPInputError, QPSo
 from hrsm.control.qp.force_task import ContactForceTask
 from hrsm.control.qp.object_task import ObjectTrajectoryTask
 from hrsm.control.qp.priority import CascadeResult, QPEvent, TaskCascade
-from hrsm.control.qp.problem import DEFAULT_EPSILON, INFINITY, LevelProblem, build_level
+from hrsm.control.qp.problem import INFINITY, LevelProblem, build_level
 from hrsm.control.qp.tasks import (
     BaseAttitudeTask,
     JointTrajectoryTask,
@@ -66,14 +58,11 @@ from hrsm.control.qp.tasks import (
     Task,
 )
 from hrsm.control.state import BASE_TORQUE_UNIT, ControlState
-from hrsm.geometry import skew
 
 __all__ = [
     "BASE_TORQUE_UNIT",
-    "DEFAULT_EPSILON",
     "INFINITY",
     "STATUS_INPUT_ERROR",
-    "STATUS_NON_FINITE",
     "AccelerationLimit",
     "BaseAttitudeTask",
     "BaseDynamics",
@@ -82,18 +71,15 @@ __all__ = [
     "Constraint",
     "ContactForceTask",
     "ControlState",
-    "DaqpLevel",
     "DistanceBarrier",
     "Equality",
     "Interval",
     "JointTrajectoryTask",
     "LevelProblem",
-    "LevelSolver",
     "Limit",
     "ObjectTrajectoryTask",
     "PointTask",
     "PostureTask",
-    "ProxSuiteLevel",
     "QPController",
     "QPDimensionError",
     "QPError",
@@ -109,6 +95,5 @@ __all__ = [
     "WitnessPair",
     "WitnessRows",
     "build_level",
-    "skew",
     "status_name",
 ]

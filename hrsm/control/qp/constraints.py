@@ -32,6 +32,7 @@ import numpy.typing as npt
 from hrsm.control.gains import index_or_slice
 from hrsm.control.qp.barrier_kernel import BarrierParams, barrier_rows_kernel
 from hrsm.control.qp.point_kernel import jacobian_rates
+from hrsm.control.qp.tasks import gain_vector
 from hrsm.control.state import BASE_TORQUE_UNIT, ControlState
 from hrsm.errors import InvalidParameterError
 from hrsm.jit import as_struct
@@ -128,16 +129,6 @@ class Limit(ABC):
         return f"{type(self).__name__}()"
 
 
-def _limit_vector(name: str, value: npt.ArrayLike, size: int) -> np.ndarray:
-    try:
-        limit = np.broadcast_to(np.asarray(value, dtype=float), (size,)).copy()
-    except (TypeError, ValueError):
-        raise InvalidParameterError(name, value, f"a number or {size} numbers") from None
-    if np.any(np.isnan(limit)) or np.any(limit <= 0.0):
-        raise InvalidParameterError(name, value, f"numbers > 0 (inf allowed), scalar or {size}")
-    return limit
-
-
 class BaseDynamics(Limit):
     """M_b v̇ + h_b − τ_c,b − U_b = 0: the base rows of M v̇ + h − τ_c = [U_b; τ].
 
@@ -189,12 +180,12 @@ class TorqueLimit(Limit):
         base_limit: npt.ArrayLike | None = None,
     ) -> None:
         n = robot.n_links
-        self.joint_limit = _limit_vector("torque_limit", joint_limit, n)
+        self.joint_limit = gain_vector("torque_limit", joint_limit, n, limit=True)
         self._attitude = robot.base_motion is BaseMotion.ATTITUDE
         self.base_limit = (
             None
             if base_limit is None or not self._attitude
-            else _limit_vector("base_torque_limit", base_limit, 3)
+            else gain_vector("base_torque_limit", base_limit, 3, limit=True)
         )
         self._joint_v = robot.joint_v_indices.copy()
         self._joint_rows = index_or_slice(self._joint_v)
@@ -256,10 +247,10 @@ class AccelerationLimit(Limit):
         joint_limit: npt.ArrayLike,
         base_limit: npt.ArrayLike | None = None,
     ) -> None:
-        limits = [_limit_vector("acceleration_limit", joint_limit, robot.n_links)]
+        limits = [gain_vector("acceleration_limit", joint_limit, robot.n_links, limit=True)]
         indices = [robot.joint_v_indices]
         if base_limit is not None and robot.base_motion is BaseMotion.ATTITUDE:
-            limits.append(_limit_vector("base_acceleration_limit", base_limit, 3))
+            limits.append(gain_vector("base_acceleration_limit", base_limit, 3, limit=True))
             indices.append(np.arange(3))
         self.limit = np.concatenate(limits)
         self._indices = np.concatenate(indices)

@@ -239,7 +239,6 @@ class QPController:
         }
         self._evaluate(self.state)  # shapes checked once, at the neutral state
 
-    # ------------------------------------------------------------------ evaluation
     def _evaluate(
         self, state: ControlState
     ) -> tuple[list[Residual | None], list[Equality], list[Interval], list[Constraint | None]]:
@@ -342,7 +341,6 @@ class QPController:
                 _finite(-1, f"{limit!r}.lower", -np.asarray(rows.lower, dtype=float), True)
         raise QPInputError(-1, "hard constraints", allowed="finite values")
 
-    # ------------------------------------------------------------------ public
     def compute(self, measurement: Measurement) -> Command:
         """Torques of the cascade's solution at the measured state (module docstring)."""
         robot = self.robot

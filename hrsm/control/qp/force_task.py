@@ -191,7 +191,6 @@ class ContactForceTask(Task):
         self._kinematics_cache = None
         self._advanced = (None, -1)
 
-    # ------------------------------------------------------------------ geometry
     def contact(self, state: ControlState) -> tuple[int, np.ndarray, np.ndarray]:
         """(joint id, contact point p_c [m], push direction n̂) at this state (cached).
 
@@ -254,7 +253,6 @@ class ContactForceTask(Task):
         self._reading_cache = (state, state.stamp, value)
         return value
 
-    # ------------------------------------------------------------------ task contract
     def compute_error(self, state: ControlState) -> np.ndarray:
         """F_d − F_ext [N], shape (1,)."""
         return np.array([self.schedule(state.time) - self._reading(state)])

@@ -109,17 +109,11 @@ class ObjectTrajectoryTask(Task):
         """Forget the latched start."""
         self.line = None
 
-    # ------------------------------------------------------------------ measured object
     def _object(self, state: ControlState) -> tuple[np.ndarray, np.ndarray]:
         """(object position [m], velocity [m/s]) as measured, once per state."""
         cached = self._object_cache
         if cached is not None and cached[0] is state and cached[1] == state.stamp:
             return cached[2]
-        value = self._measured_object(state)
-        self._object_cache = (state, state.stamp, value)
-        return value
-
-    def _measured_object(self, state: ControlState) -> tuple[np.ndarray, np.ndarray]:
         measurement = state.measurement
         if measurement is None or measurement.object_pose is None:
             raise InvalidStateError(
@@ -132,6 +126,7 @@ class ObjectTrajectoryTask(Task):
             if twist is None
             else quaternion_to_matrix(pose[3:7]) @ np.asarray(twist[:3], dtype=float)
         )
+        self._object_cache = (state, state.stamp, (pose[:3], velocity))
         return pose[:3], velocity
 
     def _points(self, state: ControlState) -> tuple:
@@ -151,7 +146,6 @@ class ObjectTrajectoryTask(Task):
             raise InvalidStateError("object task", "not started", f"t >= {self.start_time} s")
         return self.line.evaluate(t)
 
-    # ------------------------------------------------------------------ task contract
     def compute_error(self, state: ControlState) -> np.ndarray:
         """p_d − p_obj [m] on the controlled axes."""
         position, _ = self._object(state)

@@ -214,23 +214,12 @@ class TaskCascade:
         self.last_error: QPError | None = None
         self._x_held = np.zeros(self.n_x)
         self._no_rows, self._no_values = np.zeros((0, self.n_x)), np.zeros(0)
-        self._epsilon_key: object = None
-        self._epsilon_x = np.zeros(self.n_x)
+        self._epsilon_x = np.ascontiguousarray(np.broadcast_to(self.epsilon, (self.n_x,)))
         self._last_status, self._last_iterations, self._last_time = NOT_RUN, 0, 0.0
         self._unit_buffers = (  # the hard rows' unit rows, written every tick
             _UnitRows(self.n_eq_hard, self.n_x, "hard equality rows"),
             _UnitRows(self.n_in_hard, self.n_x, "hard inequality rows"),
         )
-
-    def _epsilon_vector(self) -> np.ndarray:
-        """ε per entry of x, (n_x,) (a number spread once, kept while ``epsilon`` is it)."""
-        epsilon = self.epsilon
-        if np.ndim(epsilon):
-            return np.ascontiguousarray(epsilon, dtype=float)
-        if epsilon is not self._epsilon_key:
-            self._epsilon_x = np.full(self.n_x, float(epsilon))
-            self._epsilon_key = epsilon
-        return self._epsilon_x
 
     def _dimensions(self) -> list[tuple[int, int, int, int]]:
         """(nz, n_eq, n_in, n_soft) of each QP."""
@@ -245,7 +234,6 @@ class TaskCascade:
             dims.append((self.n_x + soft, n_eq, n_in, soft))
         return dims
 
-    # ------------------------------------------------------------------ events
     def record(
         self, time: float, level: int, status: int, action: str, error: QPError | None = None
     ) -> None:
@@ -258,15 +246,10 @@ class TaskCascade:
             self.events.append(QPEvent(float(time), level, status_name(status), action, message))
 
     def record_held(self, time: float, level: int, status: int, error: QPError | None) -> None:
-        """Count a tick held before any solve (its inputs could not be built).
-
-        One failure with the event action ``"held"`` (:meth:`record`) and one hold: the caller
-        keeps its previous command.
-        """
+        """Count a tick held before any solve (its inputs could not be built): a failure, a hold."""
         self.record(time, level, status, "held", error)
         self.holds += 1
 
-    # ------------------------------------------------------------------ solving
     def solve_problem(
         self, index: int, problem: LevelProblem, cold: bool = False
     ) -> tuple[int, int]:
@@ -369,7 +352,7 @@ class TaskCascade:
         x = None
         locked_A: list[np.ndarray] = []  # objective rows of the solved levels
         locked_soft: list[tuple[np.ndarray, np.ndarray]] = []  # (G_j, h_j + w*_j)
-        epsilon = self._epsilon_vector()
+        epsilon = self._epsilon_x
         no_rows, no_values = self._no_rows, self._no_values
         hard = LevelRows(
             no_rows, no_values, inputs.E, inputs.e, inputs.C, inputs.lower, inputs.upper
@@ -492,7 +475,7 @@ class TaskCascade:
             return level_names(inputs.equalities, inputs.inequalities, soft, objective)
 
         try:
-            problem = self.buffers[0].fill(rows, self._epsilon_vector(), self.soft_weight, names)
+            problem = self.buffers[0].fill(rows, self._epsilon_x, self.soft_weight, names)
         except QPError as error:
             self._last_status = STATUS_INPUT_ERROR
             self._last_time = _time.perf_counter() - start

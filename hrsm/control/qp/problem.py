@@ -227,20 +227,12 @@ class LevelBuffer:
     def __init__(self, n_x: int, n_eq: int, n_in: int, n_soft: int, level: int) -> None:
         nz = n_x + n_soft
         self.n_x, self.n_eq, self.n_in, self.n_soft, self.level = n_x, n_eq, n_in, n_soft, level
-        sizes = [nz * nz, nz, n_eq * nz, n_eq, n_in * nz, n_in, n_in]
+        shapes = [(nz, nz), (nz,), (n_eq, nz), (n_eq,), (n_in, nz), (n_in,), (n_in,)]
+        sizes = [int(np.prod(shape)) for shape in shapes]
         self.flat = np.zeros(sum(sizes))
         views = np.split(self.flat, np.cumsum(sizes)[:-1])
-        self.problem = LevelProblem(
-            views[0].reshape(nz, nz),
-            views[1],
-            views[2].reshape(n_eq, nz),
-            views[3],
-            views[4].reshape(n_in, nz),
-            views[5],
-            views[6],
-            n_x,
-            level,
-        )
+        arrays = (view.reshape(shape) for view, shape in zip(views, shapes, strict=True))
+        self.problem = LevelProblem(*arrays, n_x, level)
         self._struct = as_struct(self.problem)
         self._Hx, self._gx = self.problem.H[:n_x, :n_x], self.problem.g[:n_x]
 

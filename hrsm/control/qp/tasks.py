@@ -39,6 +39,7 @@ __all__ = [
     "PostureTask",
     "Residual",
     "Task",
+    "gain_vector",
 ]
 
 
@@ -54,15 +55,17 @@ class Residual(NamedTuple):
     b: np.ndarray
 
 
-def _gain(name: str, value: npt.ArrayLike, size: int) -> np.ndarray:
-    """A finite, non-negative gain vector of shape (size,) from a scalar or an array."""
+def gain_vector(name: str, value: npt.ArrayLike, size: int, *, limit: bool = False) -> np.ndarray:
+    """A gain (finite, >= 0) or, ``limit``, a bound (> 0, inf allowed) of shape (size,)."""
     try:
-        gain = np.broadcast_to(np.asarray(value, dtype=float), (size,)).copy()
+        vector = np.broadcast_to(np.asarray(value, dtype=float), (size,)).copy()
     except (TypeError, ValueError):
         raise InvalidParameterError(name, value, f"a number or {size} numbers") from None
-    if not np.all(np.isfinite(gain)) or np.any(gain < 0.0):
+    if limit and (np.any(np.isnan(vector)) or np.any(vector <= 0.0)):
+        raise InvalidParameterError(name, value, f"numbers > 0 (inf allowed), scalar or {size}")
+    if not limit and (not np.all(np.isfinite(vector)) or np.any(vector < 0.0)):
         raise InvalidParameterError(name, value, f"finite numbers >= 0 (scalar or {size})")
-    return gain
+    return vector
 
 
 class Task(ABC):
@@ -88,9 +91,9 @@ class Task(ABC):
         self, n_rows: int, kp: npt.ArrayLike, kd: npt.ArrayLike, weight: npt.ArrayLike = 1.0
     ) -> None:
         self.n_rows = int(n_rows)
-        self.kp = _gain(f"{type(self).__name__}.kp", kp, self.n_rows)
-        self.kd = _gain(f"{type(self).__name__}.kd", kd, self.n_rows)
-        self.weight = _gain(f"{type(self).__name__}.weight", weight, self.n_rows)
+        self.kp = gain_vector(f"{type(self).__name__}.kp", kp, self.n_rows)
+        self.kd = gain_vector(f"{type(self).__name__}.kd", kd, self.n_rows)
+        self.weight = gain_vector(f"{type(self).__name__}.weight", weight, self.n_rows)
 
     @abstractmethod
     def compute_error(self, state: ControlState) -> np.ndarray:
