@@ -56,9 +56,8 @@ class CapsulePairs:
         chain_minima: Keep only the pairs whose distance is a local minimum along the chain
             (not larger than the same obstacle's distance to the neighbouring links, or, for
             link pairs, than that of the pairs one link over). Neighbouring links near one
-            obstacle give nearly parallel rows that meet at their common joint: measured in
-            scenario 2, six such rows at the post made ProxSuite's level 0 take ~700
-            iterations per tick where the local minima alone take a few.
+            obstacle give nearly parallel rows that meet at their common joint, a degenerate
+            set on which the solver crawls.
 
     Attributes:
         n_pairs: Number of candidate pairs checked each tick.
