@@ -12,9 +12,12 @@
   collision barriers.
 * :mod:`~hrsm.control.qp.constraints`: hard limits, each ``Constraint(G, h)`` (G x ≤ h) or
   ``Equality(A, b)``, or None; posed two-sided, ``Interval(C, lower, upper)``.
-* :mod:`~hrsm.control.qp.cascade`: :func:`build_level` (inspectable problems) and
-  :class:`TaskCascade` (one persistent, warm-started ProxSuite QP per level).
-* :mod:`~hrsm.control.qp.solvers`: the level back-ends, ProxSuite (default) and DAQP.
+* :mod:`~hrsm.control.qp.problem`: :class:`LevelProblem`, its buffer and its one fill path,
+  :func:`build_level` (inspectable problems).
+* :mod:`~hrsm.control.qp.backends`: :class:`SolverSettings`, the status codes and the level
+  back-ends, ProxSuite (default) and DAQP.
+* :mod:`~hrsm.control.qp.priority`: :class:`TaskCascade`, the strict priority loop (one
+  persistent, warm-started QP per level) with its retry policy, and weighted mode.
 * :mod:`~hrsm.control.qp.controller`: :class:`QPController`, ``compute(measurement)``.
 * :mod:`~hrsm.control.qp.errors`: :class:`QPError` and its subclasses.
 
@@ -25,20 +28,8 @@ Adding a limit: subclass :class:`Limit` (``compute`` → ``Constraint``/``Equali
 ``max_rows``) in ``constraints.py``.
 """
 
+from hrsm.control.qp.backends import STATUS_INPUT_ERROR, SolverSettings, status_name
 from hrsm.control.qp.barrier_pairs import CapsulePairs
-from hrsm.control.qp.cascade import (
-    DEFAULT_EPSILON,
-    INFINITY,
-    STATUS_INPUT_ERROR,
-    STATUS_NON_FINITE,
-    CascadeResult,
-    LevelProblem,
-    QPEvent,
-    SolverSettings,
-    TaskCascade,
-    build_level,
-    status_name,
-)
 from hrsm.control.qp.constraints import (
     AccelerationLimit,
     BaseDynamics,
@@ -51,13 +42,13 @@ from hrsm.control.qp.constraints import (
     TorqueLimit,
     WitnessPair,
     WitnessRows,
-    distance_barrier,
 )
 from hrsm.control.qp.controller import QPController
 from hrsm.control.qp.errors import QPDimensionError, QPError, QPInputError, QPSolveError
 from hrsm.control.qp.force_task import ContactForceTask
 from hrsm.control.qp.object_task import ObjectTrajectoryTask
-from hrsm.control.qp.solvers import DaqpLevel, LevelSolver, ProxSuiteLevel
+from hrsm.control.qp.priority import CascadeResult, QPEvent, TaskCascade
+from hrsm.control.qp.problem import INFINITY, LevelProblem, build_level
 from hrsm.control.qp.tasks import (
     BaseAttitudeTask,
     JointTrajectoryTask,
@@ -67,14 +58,11 @@ from hrsm.control.qp.tasks import (
     Task,
 )
 from hrsm.control.state import BASE_TORQUE_UNIT, ControlState
-from hrsm.geometry import skew
 
 __all__ = [
     "BASE_TORQUE_UNIT",
-    "DEFAULT_EPSILON",
     "INFINITY",
     "STATUS_INPUT_ERROR",
-    "STATUS_NON_FINITE",
     "AccelerationLimit",
     "BaseAttitudeTask",
     "BaseDynamics",
@@ -83,18 +71,15 @@ __all__ = [
     "Constraint",
     "ContactForceTask",
     "ControlState",
-    "DaqpLevel",
     "DistanceBarrier",
     "Equality",
     "Interval",
     "JointTrajectoryTask",
     "LevelProblem",
-    "LevelSolver",
     "Limit",
     "ObjectTrajectoryTask",
     "PointTask",
     "PostureTask",
-    "ProxSuiteLevel",
     "QPController",
     "QPDimensionError",
     "QPError",
@@ -110,7 +95,5 @@ __all__ = [
     "WitnessPair",
     "WitnessRows",
     "build_level",
-    "distance_barrier",
-    "skew",
     "status_name",
 ]

@@ -9,7 +9,7 @@ does not apply. ``max_rows`` is the most rows it can return: the cascade reserve
   |U_b| ≤ U_max on the base.
 * :class:`AccelerationLimit`: |θ̈| ≤ θ̈_max (and optionally |ω̇_B| ≤ ω̇_max), a box.
 * :class:`DistanceBarrier`: the control-barrier inequality d̈ + k₁ ḋ + k₂ (d − d_safe) ≥ 0
-  for each pair of witness points (:func:`distance_barrier`).
+  for each pair of witness points.
 
 :class:`SoftConstraint` wraps an inequality limit as a member of a priority level instead
 (soft: slack variables, yielding to higher levels only).
@@ -30,10 +30,12 @@ import numpy as np
 import numpy.typing as npt
 
 from hrsm.control.gains import index_or_slice
-from hrsm.control.qp.barrier_kernel import barrier_rows_kernel
-from hrsm.control.qp.point_kernel import jacobian_rates, joint_motions_kernel
+from hrsm.control.qp.barrier_kernel import BarrierParams, barrier_rows_kernel
+from hrsm.control.qp.point_kernel import jacobian_rates
+from hrsm.control.qp.tasks import gain_vector
 from hrsm.control.state import BASE_TORQUE_UNIT, ControlState
 from hrsm.errors import InvalidParameterError
+from hrsm.jit import as_struct
 from hrsm.model.robot import Robot
 from hrsm.params import BaseMotion
 from hrsm.validation import finite
@@ -50,7 +52,6 @@ __all__ = [
     "TorqueLimit",
     "WitnessPair",
     "WitnessRows",
-    "distance_barrier",
 ]
 
 
@@ -128,16 +129,6 @@ class Limit(ABC):
         return f"{type(self).__name__}()"
 
 
-def _limit_vector(name: str, value: npt.ArrayLike, size: int) -> np.ndarray:
-    try:
-        limit = np.broadcast_to(np.asarray(value, dtype=float), (size,)).copy()
-    except (TypeError, ValueError):
-        raise InvalidParameterError(name, value, f"a number or {size} numbers") from None
-    if np.any(np.isnan(limit)) or np.any(limit <= 0.0):
-        raise InvalidParameterError(name, value, f"numbers > 0 (inf allowed), scalar or {size}")
-    return limit
-
-
 class BaseDynamics(Limit):
     """M_b v̇ + h_b − τ_c,b − U_b = 0: the base rows of M v̇ + h − τ_c = [U_b; τ].
 
@@ -189,12 +180,12 @@ class TorqueLimit(Limit):
         base_limit: npt.ArrayLike | None = None,
     ) -> None:
         n = robot.n_links
-        self.joint_limit = _limit_vector("torque_limit", joint_limit, n)
+        self.joint_limit = gain_vector("torque_limit", joint_limit, n, limit=True)
         self._attitude = robot.base_motion is BaseMotion.ATTITUDE
         self.base_limit = (
             None
             if base_limit is None or not self._attitude
-            else _limit_vector("base_torque_limit", base_limit, 3)
+            else gain_vector("base_torque_limit", base_limit, 3, limit=True)
         )
         self._joint_v = robot.joint_v_indices.copy()
         self._joint_rows = index_or_slice(self._joint_v)
@@ -256,10 +247,10 @@ class AccelerationLimit(Limit):
         joint_limit: npt.ArrayLike,
         base_limit: npt.ArrayLike | None = None,
     ) -> None:
-        limits = [_limit_vector("acceleration_limit", joint_limit, robot.n_links)]
+        limits = [gain_vector("acceleration_limit", joint_limit, robot.n_links, limit=True)]
         indices = [robot.joint_v_indices]
         if base_limit is not None and robot.base_motion is BaseMotion.ATTITUDE:
-            limits.append(_limit_vector("base_acceleration_limit", base_limit, 3))
+            limits.append(gain_vector("base_acceleration_limit", base_limit, 3, limit=True))
             indices.append(np.arange(3))
         self.limit = np.concatenate(limits)
         self._indices = np.concatenate(indices)
@@ -351,14 +342,8 @@ class WitnessRows(NamedTuple):
         return WitnessRows(*(array[indices] for array in self))
 
 
-def distance_barrier(
-    state: ControlState,
-    pairs: Sequence[WitnessPair] | WitnessRows,
-    k1: float,
-    k2: float,
-    d_safe: float,
-) -> Constraint | None:
-    """d̈ + k₁ ḋ + k₂ (d − d_safe) ≥ 0 for each pair, as G x ≤ h (one row per pair).
+class DistanceBarrier(Limit):
+    """d̈ + k₁ ḋ + k₂ (d − d_safe) ≥ 0 for each witness pair of the tick, as G x ≤ h.
 
     With J_rel = nᵀ (J_a − J_b) (the point Jacobians of the witness points):
 
@@ -368,39 +353,9 @@ def distance_barrier(
     are neglected (the points are taken body-fixed over one control period); the row is exact
     for a flat contact and second order in the curvature otherwise. The row is
 
-        −J_rel v̇ ≤ nᵀ (J̇_a v − J̇_b v) + k₁ ḋ + k₂ (d − d_safe).
+        −J_rel v̇ ≤ nᵀ (J̇_a v − J̇_b v) + k₁ ḋ + k₂ (d − d_safe),
 
-    Args:
-        state: The robot's state.
-        pairs: The witness pairs (or their stacked :class:`WitnessRows`).
-        k1: [1/s], >= 0.
-        k2: [1/s²], >= 0.
-        d_safe: Distance to keep [m].
-
-    Returns:
-        One row per pair, or None for no pairs.
-    """
-    witness = pairs if isinstance(pairs, WitnessRows) else WitnessRows.of(pairs)
-    m = witness.offsets.size
-    if m == 0:
-        return None
-    normals = witness.normals
-    rows, rates, drifts = state.normal_rows(
-        np.concatenate([witness.joints_a, witness.joints_b]),
-        np.concatenate([witness.points_a, witness.points_b]),
-        np.concatenate([normals, normals]),
-    )
-    J_rel = rows[:m] - rows[m:]
-    drift = drifts[:m] - drifts[m:]
-    rate = rates[:m] - rates[m:]
-    distance = witness.gaps()
-    G = np.zeros((m, state.nx))
-    G[:, : state.nv] = -J_rel
-    return Constraint(G, drift + k1 * rate + k2 * (distance - d_safe))
-
-
-class DistanceBarrier(Limit):
-    """:func:`distance_barrier` on the pairs of each tick, at most ``max_pairs`` of them.
+    one per pair, at most ``max_pairs`` of them.
 
     Not in the paper: a hard (or, wrapped in :class:`SoftConstraint`, prioritised) barrier in
     place of the potential-field avoidance forces of eqs. (56)-(61).
@@ -433,6 +388,7 @@ class DistanceBarrier(Limit):
         if self.k1 < 0.0 or self.k2 < 0.0:
             raise InvalidParameterError("k1, k2", (k1, k2), "gains >= 0")
         self.d_safe = finite("d_safe", d_safe)
+        self._params = as_struct(BarrierParams(self.k1, self.k2, self.d_safe))
         self.pairs = pairs
         self.pairs_now: Sequence[WitnessPair] = ()
 
@@ -454,40 +410,18 @@ class DistanceBarrier(Limit):
         return self.rows_of(state, witness)
 
     def rows_of(self, state: ControlState, witness: WitnessRows) -> Constraint | None:
-        """:func:`distance_barrier` of ``witness`` with this barrier's gains, compiled.
+        """The rows of ``witness`` with this barrier's gains (class docstring), compiled.
 
-        Two compiled calls on the state's shared Jacobian pass
-        (:func:`~hrsm.control.qp.point_kernel.jacobian_rates`): the pairs' joint motions
-        (:func:`~hrsm.control.qp.point_kernel.joint_motions_kernel`) and the rows
-        (:func:`~hrsm.control.qp.barrier_kernel.barrier_rows_kernel`); equal to
-        :func:`distance_barrier` to rounding (``tests/test_qp_kernels.py``). Fresh arrays.
+        One compiled call (:func:`~hrsm.control.qp.barrier_kernel.barrier_rows_kernel`) on
+        the state's shared Jacobian pass (:func:`~hrsm.control.qp.point_kernel
+        .jacobian_rates`); its array form is ``tests/reference/qp_barrier.py``. Fresh arrays.
         """
         m = witness.offsets.size
         if m == 0:
             return None
-        J, dJ, support = jacobian_rates(state)
-        joints = np.concatenate((witness.joints_a, witness.joints_b)).astype(np.int64)
-        motions = np.empty((2 * m, 4, 3))
-        joint_motions_kernel(J, dJ, state.v, support, joints, motions)
         G = np.zeros((m, state.nx))
         h = np.empty(m)
-        barrier_rows_kernel(
-            J,
-            support,
-            joints[:m],
-            np.ascontiguousarray(witness.points_a, dtype=float),
-            motions[:m],
-            joints[m:],
-            np.ascontiguousarray(witness.points_b, dtype=float),
-            motions[m:],
-            np.ascontiguousarray(witness.normals, dtype=float),
-            np.ascontiguousarray(witness.offsets, dtype=float),
-            self.k1,
-            self.k2,
-            self.d_safe,
-            G,
-            h,
-        )
+        barrier_rows_kernel(self._params, witness, jacobian_rates(state), G, h)
         return Constraint(G, h)
 
     def __repr__(self) -> str:

@@ -9,7 +9,7 @@ Each control period :meth:`QPController.compute`:
    which read τ_c, the state's generalised force of the measured contacts (the sum of the
    members' ``contact_torque(state)``, e.g.
    :class:`~hrsm.control.qp.force_task.ContactForceTask` once in contact);
-3. solves the :class:`~hrsm.control.qp.cascade.TaskCascade` for x* = [v̇*; U_b* / 1 kN m];
+3. solves the :class:`~hrsm.control.qp.priority.TaskCascade` for x* = [v̇*; U_b* / 1 kN m];
 4. maps it to torques by the inverse dynamics with the measured contact forces,
    τ = M v̇* + h − τ_c: the joint rows give Γ_M, the base rows U_b (equal to U_b* through the
    base-dynamics equality). Contacts no sensor measures are not in τ_c.
@@ -34,19 +34,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from hrsm.control.qp.block_kernel import (
-    copy_interval_kernel,
-    copy_pair_kernel,
-    copy_upper_kernel,
-    scaled_rows_kernel,
-)
-from hrsm.control.qp.cascade import (
-    DEFAULT_EPSILON,
-    STATUS_INPUT_ERROR,
-    CascadeResult,
-    SolverSettings,
-    TaskCascade,
-)
+from hrsm.control.qp.backends import STATUS_INPUT_ERROR, SolverSettings
+from hrsm.control.qp.block_kernel import NO_SCALE, copy_interval_kernel, copy_rows_kernel
 from hrsm.control.qp.constraints import (
     BaseDynamics,
     Constraint,
@@ -57,6 +46,8 @@ from hrsm.control.qp.constraints import (
     TorqueLimit,
 )
 from hrsm.control.qp.errors import QPDimensionError, QPInputError
+from hrsm.control.qp.priority import CascadeResult, TaskCascade
+from hrsm.control.qp.problem import DEFAULT_EPSILON
 from hrsm.control.qp.tasks import Residual, Task
 from hrsm.control.state import ControlState
 from hrsm.errors import HrsmError, InvalidParameterError, InvalidStateError
@@ -164,7 +155,7 @@ class QPController:
         state: The :class:`ControlState` of the last tick.
         cascade: The :class:`TaskCascade`.
         limits: The hard limits, in order.
-        last_result: The :class:`~hrsm.control.qp.cascade.CascadeResult` of the last tick.
+        last_result: The :class:`~hrsm.control.qp.priority.CascadeResult` of the last tick.
     """
 
     def __init__(
@@ -248,7 +239,6 @@ class QPController:
         }
         self._evaluate(self.state)  # shapes checked once, at the neutral state
 
-    # ------------------------------------------------------------------ evaluation
     def _evaluate(
         self, state: ControlState
     ) -> tuple[list[Residual | None], list[Equality], list[Interval], list[Constraint | None]]:
@@ -274,7 +264,7 @@ class QPController:
                     raise QPDimensionError(
                         f"{member!r} residual", (A.shape, b.shape), f"({m}, {nx})"
                     )
-                if not scaled_rows_kernel(A, b, scale, out_A, out_b) and bad is None:
+                if not copy_rows_kernel(A, b, scale, out_A, out_b, False) and bad is None:
                     bad = (member, out_A, out_b)  # named once the level's rows are written
             if bad is not None:
                 member, out_A, out_b = bad
@@ -292,7 +282,7 @@ class QPController:
                         f"{member!r}.G", G.shape, f"(<= {member.max_rows}, {nx})"
                     )
                 end = row + m
-                if not copy_upper_kernel(G, h, block.G[row:end], block.h[row:end]):
+                if not copy_rows_kernel(G, h, NO_SCALE, block.G[row:end], block.h[row:end], True):
                     _finite(k, f"{member!r}.G", block.G[row:end])
                     _finite(k, f"{member!r}.h", block.h[row:end], upper_bound=True)
                 row = end
@@ -314,19 +304,20 @@ class QPController:
                 raise QPDimensionError(f"{limit!r} rows", first.shape, f"(<= {size}, {nx})")
             if equality:
                 end = row_eq + m
-                valid &= copy_pair_kernel(
-                    first, _vector(rows.b, m, limit), hard.E[row_eq:end], hard.e[row_eq:end]
+                valid &= copy_rows_kernel(
+                    first,
+                    _vector(rows.b, m, limit),
+                    NO_SCALE,
+                    hard.E[row_eq:end],
+                    hard.e[row_eq:end],
+                    False,
                 )
                 row_eq = end
             else:
                 end = row_in + m
                 valid &= copy_interval_kernel(
-                    first,
-                    _vector(rows.lower, m, limit),
-                    _vector(rows.upper, m, limit),
-                    hard.C[row_in:end],
-                    hard.lower[row_in:end],
-                    hard.upper[row_in:end],
+                    Interval(first, _vector(rows.lower, m, limit), _vector(rows.upper, m, limit)),
+                    Interval(hard.C[row_in:end], hard.lower[row_in:end], hard.upper[row_in:end]),
                 )
                 row_in = end
         if not valid:  # find the limit to name
@@ -350,7 +341,6 @@ class QPController:
                 _finite(-1, f"{limit!r}.lower", -np.asarray(rows.lower, dtype=float), True)
         raise QPInputError(-1, "hard constraints", allowed="finite values")
 
-    # ------------------------------------------------------------------ public
     def compute(self, measurement: Measurement) -> Command:
         """Torques of the cascade's solution at the measured state (module docstring)."""
         robot = self.robot
@@ -410,7 +400,7 @@ class QPController:
         """Values of fixed shape to log (copies).
 
         ``qp_residual`` (K,): ‖A_k x − b_k‖ per level (NaN when held); ``qp_status`` (K,):
-        status codes (0 solved, 5 not run, −1 input error; :func:`~hrsm.control.qp.cascade
+        status codes (0 solved, 5 not run, −1 input error; :func:`~hrsm.control.qp.priority
         .status_name`); ``qp_iterations`` (K,); ``qp_failures``: failures so far;
         ``qp_held``: the command was held; ``qp_solve_time``: this tick's wall time [s].
         """
@@ -427,7 +417,7 @@ class QPController:
 
         ``failures``: failed level solves and input errors; ``holds``: ticks whose command was
         held; ``warm_retries``: stalled warm starts solved again cold; ``events``: the first 20
-        recorded :class:`~hrsm.control.qp.cascade.QPEvent` as dicts.
+        recorded :class:`~hrsm.control.qp.priority.QPEvent` as dicts.
         """
         cascade = self.cascade
         return {
