@@ -319,17 +319,22 @@ def bench(
         ),
     ] = None,
 ) -> None:
-    """Run the benchmark suite (from a source checkout) into benchmarks/results/.
+    """Print the command that runs the benchmark suite (it is not part of the package).
 
-    Only a full run updates the committed results; ``--quick`` writes elsewhere.
+    The suite (``benchmarks/``) lives in a clone of the repository and needs the ``bench``
+    extra; ``make bench`` installs it and runs ``python -m benchmarks``. This command prints
+    that command (with ``--quick`` and ``--out`` passed on) and exits with code 2: it runs
+    nothing itself.
     """
-    root = Path(__file__).resolve().parents[1]
-    if not (root / "benchmarks" / "__main__.py").exists():
-        _fail(HrsmError(f"no benchmarks/ beside {root / 'hrsm'}: run from a clone of hrsm"))
-    sys.path.insert(0, str(root))
-    from benchmarks.__main__ import main as run_benchmarks
-
-    run_benchmarks((["--quick"] if quick else []) + ([] if out is None else ["--out", str(out)]))
+    options = (["--quick"] if quick else []) + ([] if out is None else ["--out", str(out)])
+    command = "make bench" if not options else "python -m benchmarks " + " ".join(options)
+    _fail(
+        HrsmError(
+            "the benchmark suite is not part of the installed package: from a clone of hrsm, "
+            f"run `{command}`"
+            + ("" if options else " (or `python -m benchmarks --quick` for a smoke run)")
+        )
+    )
 
 
 def main() -> None:

@@ -120,3 +120,20 @@ def test_compare_controllers_writes_paper_and_qp_runs(tmp_path: Path) -> None:
     assert "No QP failure" in comparison
     with np.load(tmp_path / "qp" / "log.npz", allow_pickle=False) as log:
         assert log["ctrl_qp_status"].shape[1] == 2  # two levels in scenario2.toml
+
+
+@pytest.mark.parametrize(
+    ("arguments", "command"),
+    [([], "make bench"), (["--quick", "--out", "b"], "python -m benchmarks --quick --out b")],
+)
+def test_bench_names_the_command_that_runs_the_suite(arguments: list[str], command: str) -> None:
+    """The suite is not in the package: ``hrsm bench`` prints the command and runs nothing."""
+    from typer.testing import CliRunner
+
+    from hrsm.cli import app
+
+    before = list(sys.path)
+    result = CliRunner().invoke(app, ["bench", *arguments])
+    assert result.exit_code == 2, result.output
+    assert f"`{command}`" in result.output
+    assert sys.path == before
