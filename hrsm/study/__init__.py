@@ -9,7 +9,8 @@ figures and per-claim verdicts (issue 19).
 """
 
 from hrsm.study.conditions import Condition, planned_contact_normal, study_conditions
-from hrsm.study.impedance import (
+from hrsm.study.impedance import report_impedance_study, run_impedance_study
+from hrsm.study.plan import (
     ARMS,
     STUDY_METRICS,
     ImpedanceStudy,
@@ -17,8 +18,6 @@ from hrsm.study.impedance import (
     StudyResult,
     interval95,
     mean_metrics,
-    report_impedance_study,
-    run_impedance_study,
     summarise,
 )
 

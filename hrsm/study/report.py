@@ -20,7 +20,7 @@ from hrsm.analysis.claims import ClaimResult, evaluate_claims
 from hrsm.scenarios.builder import build_claims
 from hrsm.scenarios.loader import load_scenario, packaged_scenario_path
 from hrsm.study.conditions import GROUPS
-from hrsm.study.impedance import ARM_LABELS, STUDY_METRICS, ImpedanceStudy, StudyCell
+from hrsm.study.plan import ARM_LABELS, STUDY_METRICS, ImpedanceStudy, StudyCell, Tuning
 
 __all__ = ["Verdict", "verdicts", "write_report"]
 
@@ -165,7 +165,7 @@ def _cell_tables(study: ImpedanceStudy, cells: Sequence[StudyCell]) -> list[str]
     return lines
 
 
-def _tuning_lines(tuning: Any) -> list[str]:
+def _tuning_lines(tuning: Tuning | None) -> list[str]:
     if tuning is None:
         return ["The tuned arm was not run."]
     from hrsm.tune import pareto_front
@@ -275,7 +275,9 @@ def _write_csv(path: Path, header: Sequence[str], rows: Sequence[Sequence[Any]])
         writer.writerows(rows)
 
 
-def write_report(out: Path, study: ImpedanceStudy, cells: Sequence[StudyCell], tuning: Any) -> Path:
+def write_report(
+    out: Path, study: ImpedanceStudy, cells: Sequence[StudyCell], tuning: Tuning | None
+) -> Path:
     """Write study.md, cells.csv, verdicts.csv and figures/ into ``out``; return study.md."""
     rows = verdicts(study, cells)
     figures = _figures(out, study, cells)

@@ -24,19 +24,17 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import tomli_w
 
 from hrsm.errors import InvalidParameterError
-from hrsm.study.impedance import ImpedanceStudy, arm_scenario, write_plan_file
+from hrsm.study.plan import ImpedanceStudy, Tuning, arm_scenario, write_plan_file
 
 __all__ = [
     "FORCE_WINDOW",
     "SPACE",
-    "Tuning",
     "read_tuning",
     "tune_impedance",
     "tuning_spec",
@@ -55,24 +53,6 @@ FORCE_WINDOW = {
     "scenario1": ("force_link_final_mean_N", 9.0, 11.0),
     "scenario2": ("force_link_final_mean_N", 4.25, 5.75),
 }
-
-
-@dataclass(frozen=True)
-class Tuning:
-    """The tuning's outcome.
-
-    Attributes:
-        params: The best feasible trial's gains (scenario key -> value); the paper's gains
-            when no trial is feasible.
-        result: The :class:`hrsm.tune.TuneResult`.
-        spec: The spec file.
-        feasible: Whether some trial met every constraint.
-    """
-
-    params: Mapping[str, Any]
-    result: Any
-    spec: Path
-    feasible: bool
 
 
 def tuning_spec(study: ImpedanceStudy, scenario_file: Path) -> dict[str, Any]:
