@@ -57,7 +57,7 @@ def _segment_midpoint_distance(scenario: str, link: int, centre: np.ndarray, t: 
     from hrsm.scenarios.builder import build_scenario
     from hrsm.scenarios.context import BuildContext
     from hrsm.scenarios.loader import load_scenario
-    from hrsm.scenarios.references import build_reference
+    from hrsm.scenarios.references import build_joint_motion
 
     file = load_scenario(packaged_scenario_path(scenario))
     setup = build_scenario(file, scenario)
@@ -65,7 +65,9 @@ def _segment_midpoint_distance(scenario: str, link: int, centre: np.ndarray, t: 
     angles = np.zeros(robot.n_links)
     for joint, degrees in file.initial.joint_angles_deg.items():
         angles[int(joint) - 1] = math.radians(degrees)
-    planned = build_reference(BuildContext(scenario), file.reference, angles).evaluate(t).position
+    planned = (
+        build_joint_motion(BuildContext(scenario), file.reference, angles).evaluate(t).position
+    )
     transforms = robot.link_transforms_world(robot.configuration(planned))
     midpoint = 0.5 * (transforms[link - 1].translation + transforms[link].translation)
     return float(np.linalg.norm((midpoint - centre)[:2]))

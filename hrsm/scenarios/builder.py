@@ -30,7 +30,7 @@ from hrsm.params import (
 from hrsm.scenarios.context import BuildContext, pair, vector3
 from hrsm.scenarios.paper_builder import build_paper_controller
 from hrsm.scenarios.qp_builder import build_qp_controller
-from hrsm.scenarios.references import build_reference
+from hrsm.scenarios.references import build_joint_motion
 from hrsm.scenarios.schema import (
     ContactForceTaskSection,
     CylinderSection,
@@ -346,7 +346,7 @@ def build_scenario(
     q0 = world.initial_configuration(q_arm)
     _check_links(context, scenario, robot.n_links)
     config = _simulation(context, scenario, seed)
-    reference = build_reference(context, scenario.reference, angles)
+    reference = build_joint_motion(context, scenario.reference, angles)
 
     kind = scenario.controller.kind if controller is None else controller
     built, use_impedance = _controller(

@@ -10,7 +10,7 @@ from hrsm.control import ForceSchedule, JointVelocityProfile, VelocityBump
 from hrsm.scenarios.context import BuildContext
 from hrsm.scenarios.schema import BumpSection, ForceSection, ReferenceSection
 
-__all__ = ["build_reference", "force_schedule"]
+__all__ = ["build_joint_motion", "force_schedule"]
 
 
 def force_schedule(section: ForceSection | list[list[float]]) -> ForceSchedule:
@@ -34,7 +34,7 @@ def _bump(context: BuildContext, key: str, bump: BumpSection) -> VelocityBump:
         return VelocityBump.displacement(bump.t0, bump.t1, tuple(bump.joints), delta)
 
 
-def build_reference(
+def build_joint_motion(
     context: BuildContext, section: ReferenceSection, initial_angles: np.ndarray
 ) -> JointVelocityProfile:
     """The planned motion of ``[reference]``: its bumps added to the initial angles [rad]."""

@@ -110,7 +110,7 @@ def planned_contact_normal(scenario: str, link: int, target: str, t: float) -> n
     """
     from hrsm.scenarios.builder import build_scenario
     from hrsm.scenarios.context import BuildContext
-    from hrsm.scenarios.references import build_reference
+    from hrsm.scenarios.references import build_joint_motion
 
     file, _ = _scenario(scenario)
     setup = build_scenario(file, scenario)
@@ -118,7 +118,7 @@ def planned_contact_normal(scenario: str, link: int, target: str, t: float) -> n
     angles = np.zeros(robot.n_links)
     for joint, degrees in file.initial.joint_angles_deg.items():
         angles[int(joint) - 1] = math.radians(degrees)
-    reference = build_reference(BuildContext(scenario), file.reference, angles)
+    reference = build_joint_motion(BuildContext(scenario), file.reference, angles)
     q_arm = robot.configuration(reference.evaluate(t).position, file.initial.base_quaternion)
     geometry = setup.contact_model.geometry
     geometry.update(setup.world.initial_configuration(q_arm))

@@ -59,6 +59,7 @@ def make_row(
     overrides: Mapping[str, Any],
     swept_keys: Sequence[str],
     seed: int,
+    *,
     status: str,
     worker: str,
     wall_time_s: float | None,

@@ -246,11 +246,11 @@ def run_sweep(
                 point.columns(),
                 parsed.swept_keys,
                 point.seed,
-                status,
-                worker,
-                wall,
-                metrics,
-                error,
+                status=status,
+                worker=worker,
+                wall_time_s=wall,
+                metrics=metrics,
+                error=error,
             )
         )
     write_results(out, rows)
