@@ -143,7 +143,9 @@ def test_ints_are_still_accepted_where_floats_belong() -> None:
     text = _edited(SCENARIO1, "kd = 16.0 ", "kd = 16 ")
     text = _edited(text, "duration = 20.0 ", "duration = 20 ")
     scenario = parse_scenario(text)
-    assert scenario.controller.segments[0].kd == 16.0 and scenario.simulation.duration == 20.0
+    assert (
+        scenario.controller.segments[0].position.kd == 16.0 and scenario.simulation.duration == 20.0
+    )
 
 
 @pytest.mark.parametrize("command", ["run", "compare"])

@@ -40,16 +40,17 @@ def test_shipped_files_carry_the_papers_gains(name: str) -> None:
     link, joints, inertia, damping, forces = PAPER[name]
     scenario = load_scenario(name)
     force_segment = next(s for s in scenario.controller.segments if s.force is not None)
-    force = force_segment.force
-    assert force.link == link
-    assert (force.kp, force.ki) == (15.0, 7.0)  # paper §6: K_fp, K_fi
-    assert tuple(force.damping) == (10.0,) * 6  # K_damp
-    assert (force_segment.kp, force_segment.kd) == (10.0, 16.0)  # K_p1, K_d1
+    force = force_segment.force  # the file's table is the ForceTaskConfig
+    assert force.sensor_link == link
+    assert (force.gains.kp, force.gains.ki) == (15.0, 7.0)  # paper §6: K_fp, K_fi
+    assert force.gains.damping == (10.0,) * 6  # K_damp
+    assert (force_segment.position.kp, force_segment.position.kd) == (10.0, 16.0)  # K_p1, K_d1
     impedance = force_segment.impedance
-    assert tuple(impedance.joints) == joints
+    assert impedance.joints == joints
     assert (impedance.inertia, impedance.damping) == (inertia, damping)
     setup = build_scenario(scenario, name)
-    schedule = setup.controller.config.segments[0].force.schedule
+    assert setup.controller.config.segments[0] == force_segment
+    schedule = force.schedule
     for t, expected in forces.items():
         assert schedule(t) == pytest.approx(expected), t
 

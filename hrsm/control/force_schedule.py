@@ -4,12 +4,34 @@ from __future__ import annotations
 
 import bisect
 import itertools
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Annotated, Any
 
-from hrsm.errors import InvalidParameterError
+from pydantic import AfterValidator, Field, GetCoreSchemaHandler, Strict
+from pydantic_core import CoreSchema, core_schema
+
+from hrsm.errors import HrsmError, InvalidParameterError
 from hrsm.validation import finite
 
-__all__ = ["ForceSchedule"]
+__all__ = ["ForceSchedule", "SchedulePairs"]
+
+
+def _increasing_times(value: list[list[float]]) -> list[list[float]]:
+    times = [t for t, _ in value]
+    if any(b <= a for a, b in itertools.pairwise(times)):
+        raise ValueError(f"schedule times {times} must increase")
+    return value
+
+
+_Number = Annotated[float, Strict(), Field(allow_inf_nan=False)]
+
+#: F_d(t) as a scenario file writes it: ``[[t_start, F_d], ...]`` [s, N], t_start increasing.
+SchedulePairs = Annotated[
+    list[Annotated[list[_Number], Field(min_length=2, max_length=2)]],
+    Field(min_length=1, description="[[t_start, F_d], ...] with t_start increasing"),
+    AfterValidator(_increasing_times),
+]
 
 
 @dataclass(frozen=True)
@@ -46,6 +68,38 @@ class ForceSchedule:
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "values", values)
         object.__setattr__(self, "initial", initial)
+
+    @classmethod
+    def from_pairs(cls, pairs: Sequence[Sequence[float]]) -> ForceSchedule:
+        """F_d(t) from ``[[t_start, F_d], ...]``: zero before the first start time (if > 0)."""
+        times = [float(t) for t, _ in pairs]
+        values = [float(f) for _, f in pairs]
+        if times[0] <= 0.0:
+            return cls(tuple(times[1:]), tuple(values[1:]), initial=values[0])
+        return cls(tuple(times), tuple(values), initial=0.0)
+
+    @classmethod
+    def __get_pydantic_core_schema__(cls, source: Any, handler: GetCoreSchemaHandler) -> CoreSchema:
+        """A scenario file's ``schedule``: the pairs of :data:`SchedulePairs`."""
+
+        def build(pairs: list[list[float]]) -> ForceSchedule:
+            try:
+                return cls.from_pairs(pairs)
+            except HrsmError as error:
+                raise ValueError(str(error)) from None
+
+        return core_schema.no_info_after_validator_function(
+            build, handler.generate_schema(SchedulePairs)
+        )
+
+    def phases(self, duration: float) -> list[tuple[float, float, float]]:
+        """The constant pieces ``(t_start, t_end, F_d)`` [s, s, N] from t = 0 to ``duration``."""
+        starts = [0.0, *self.times]
+        values = [self.initial, *self.values]
+        if self.times and self.times[0] <= 0.0:
+            starts, values = starts[1:], values[1:]
+        ends = [*starts[1:], duration]
+        return list(zip(starts, ends, values, strict=True))
 
     @classmethod
     def constant(cls, force: float) -> ForceSchedule:

@@ -5,40 +5,181 @@ dataclass validated at construction. Values printed in the paper are marked "Pap
 other value says why it was chosen. :func:`scenario2_gains` bundles
 the paper's §6.2 values (the scenario files are the source of truth for the runs).
 
-The validators at the bottom (:func:`gain_matrix`, :func:`gain_vector`, :func:`index_array`)
-are shared by the control laws: each raises :class:`~hrsm.errors.InvalidParameterError` naming
-the field, the value and what is allowed.
+The validators (:func:`gain_matrix`, :func:`gain_vector`, :func:`index_array`) are shared by
+the control laws: each raises :class:`~hrsm.errors.InvalidParameterError` naming the field,
+the value and what is allowed.
+
+These dataclasses are also the scenario file's schema (one tier): their field annotations
+carry the TOML constraints (:data:`Positive`, :data:`Joints`, ...), read by pydantic when a
+file is validated and ignored when a dataclass is built in Python (``__post_init__`` checks
+that case), and :func:`toml_table` declares how a TOML table maps onto a dataclass (a gains
+group written flat in its parent's table, keys the file must give).
 
 Units: joint-space gains act on [rad], [rad/s]; Cartesian gains on [m], [m/s], [N].
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import dataclasses
+import typing
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Annotated, Any
 
 import numpy as np
 import numpy.typing as npt
+from pydantic import BeforeValidator, ConfigDict, Field, GetCoreSchemaHandler, Strict
+from pydantic.fields import FieldInfo
+from pydantic_core import CoreSchema, PydanticCustomError, core_schema
 
 from hrsm.control.force_schedule import ForceSchedule
-from hrsm.errors import InvalidParameterError
+from hrsm.errors import HrsmError, InvalidParameterError
 from hrsm.validation import finite, positive
 
 __all__ = [
+    "TOML_TABLE",
     "AttitudeGains",
     "AvoidanceGains",
+    "Flag",
     "ForceGains",
+    "Gain",
     "ImpedanceGains",
+    "Joints",
+    "LinkNumber",
+    "NonNegative",
     "ObjectStabilisationGains",
     "PositionGains",
+    "Positive",
+    "Real",
     "ScenarioGains",
     "SelfCollisionGains",
+    "Triple",
     "gain_matrix",
     "gain_vector",
     "index_array",
     "index_or_slice",
+    "parse_joint_list",
     "scenario2_gains",
+    "toml_table",
 ]
+
+
+# --------------------------------------------------------------------------------------------
+# the TOML side of the configuration dataclasses
+# --------------------------------------------------------------------------------------------
+def parse_joint_list(value: object) -> list[int]:
+    """``[1, 2, 3]``, ``"1-3"`` or ``["1-3", 7]`` -> ``[1, 2, 3, 7]`` (1-based numbers)."""
+    items = value if isinstance(value, list | tuple) else [value]
+    joints: list[int] = []
+    for item in items:
+        if isinstance(item, bool):
+            raise ValueError(f"{item!r} is not a joint number")
+        if isinstance(item, int):
+            joints.append(item)
+        elif isinstance(item, str) and "-" in item:
+            first, _, last = item.partition("-")
+            try:
+                start, stop = int(first), int(last)
+            except ValueError:
+                raise ValueError(f"{item!r} is not a range such as '6-15'") from None
+            if stop < start:
+                raise ValueError(f"range {item!r} runs backwards")
+            joints.extend(range(start, stop + 1))
+        elif isinstance(item, str) and item.strip().isdigit():
+            joints.append(int(item))
+        else:
+            raise ValueError(f"{item!r} is not a joint number or a range such as '6-15'")
+    if len(set(joints)) != len(joints):
+        raise ValueError(f"joints {joints} repeat")
+    if any(j < 1 for j in joints):
+        raise ValueError(f"joint numbers start at 1, got {joints}")
+    return joints
+
+
+# A string, a bool, nan or inf where a number belongs is an error naming the key; an int is
+# accepted where a float belongs.
+#: A finite number.
+Real = Annotated[float, Strict(), Field(allow_inf_nan=False)]
+#: A finite number > 0.
+Positive = Annotated[float, Strict(), Field(gt=0.0, allow_inf_nan=False)]
+#: A finite number >= 0.
+NonNegative = Annotated[float, Strict(), Field(ge=0.0, allow_inf_nan=False)]
+#: ``true`` or ``false``.
+Flag = Annotated[bool, Strict()]
+#: A link or joint number (1-based).
+LinkNumber = Annotated[int, Strict(), Field(ge=1)]
+#: Joint or link numbers: a TOML array of integers or range strings such as ``"6-15"``.
+Joints = Annotated[tuple[int, ...], BeforeValidator(parse_joint_list)]
+#: Three finite numbers (a world vector, per-axis gains).
+Triple = tuple[Real, Real, Real]
+#: One gain > 0 or one per joint.
+Gain = Positive | tuple[Positive, ...]
+
+#: The pydantic settings of every configuration table: an unknown key is an error.
+TOML_TABLE = ConfigDict(extra="forbid")
+
+
+def _keys(group: type) -> dict[str, str]:
+    """TOML key -> attribute of a dataclass's fields (a ``validation_alias`` renames one)."""
+    hints = typing.get_type_hints(group, include_extras=True)
+    keys = {}
+    for item in dataclasses.fields(group):
+        alias = next(
+            (
+                info.validation_alias
+                for info in getattr(hints[item.name], "__metadata__", ())
+                if isinstance(info, FieldInfo) and isinstance(info.validation_alias, str)
+            ),
+            item.name,
+        )
+        keys[alias] = item.name
+    return keys
+
+
+def toml_table(
+    cls: type,
+    handler: GetCoreSchemaHandler,
+    *,
+    groups: Mapping[str, type] | None = None,
+    required: Sequence[str] = (),
+    reshape: Callable[[dict[str, Any], Any], dict[str, Any]] | None = None,
+) -> CoreSchema:
+    """The pydantic schema of a configuration dataclass read from a TOML table.
+
+    For a dataclass's ``__get_pydantic_core_schema__``. The table holds the dataclass's
+    fields (under their ``validation_alias``, if any) and, written flat beside them, the
+    fields of each ``groups`` dataclass (attribute -> class: the ``gains`` of a term);
+    ``required`` keys must be given (the Python defaults do not apply to the file);
+    ``reshape(table, info)`` moves or resolves what else differs (``info.context`` holds
+    the file's names). An :class:`~hrsm.errors.HrsmError` of ``__post_init__`` becomes a
+    validation error on the table whose message names the field and the value.
+    """
+    schema = handler(cls)
+    flat = {name: _keys(group) for name, group in (groups or {}).items()}
+    known = set(_keys(cls)).union(*flat.values())
+
+    def before(data: Any, info: Any) -> Any:
+        if not isinstance(data, dict):
+            return data
+        missing = [key for key in required if key not in data]
+        if missing and set(data) <= known:  # else a misspelt key: named as unknown first
+            raise PydanticCustomError("missing_key", "missing key", {"key": missing[0]})
+        table = dict(data)
+        for name, keys in flat.items():
+            table[name] = {key: table.pop(key) for key in list(table) if key in keys}
+        return table if reshape is None else reshape(table, info)
+
+    def checked(data: Any, validate: Callable[[Any], Any]) -> Any:
+        try:
+            return validate(data)
+        except HrsmError as error:
+            raise PydanticCustomError(
+                "invalid_parameter", "{message}", {"message": str(error)}
+            ) from None
+
+    return core_schema.with_info_before_validator_function(
+        before, core_schema.no_info_wrap_validator_function(checked, schema)
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -173,10 +314,12 @@ class ForceGains:
             wound up in free flight (F_e = F_d for seconds) adds at most 20 N at impact.
     """
 
-    kp: float = 15.0
-    ki: float = 7.0
-    damping: tuple[float, ...] = (10.0,) * 6
-    integral_force_limit: float = 20.0
+    kp: Positive = 15.0
+    ki: Positive = 7.0
+    damping: Annotated[tuple[Positive, ...], Field(min_length=6, max_length=6)] = (10.0,) * 6
+    integral_force_limit: Annotated[Positive, Field(validation_alias="integral_limit")] = 20.0
+
+    __pydantic_config__ = TOML_TABLE
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "kp", positive("force.kp", self.kp))
@@ -207,8 +350,10 @@ class PositionGains:
         kd: K_d1, same shape rule. Paper §6: K_d_sec1 = diag(16, ...).
     """
 
-    kp: float | tuple[float, ...] = 10.0
-    kd: float | tuple[float, ...] = 16.0
+    kp: Gain = 10.0
+    kd: Gain = 16.0
+
+    __pydantic_config__ = TOML_TABLE
 
     def __post_init__(self) -> None:
         for name in ("kp", "kd"):
@@ -233,9 +378,11 @@ class ImpedanceGains:
         damping: B_H,d [N m s/rad] per joint. Scenario 1: 2000; scenario 2: 5000.
     """
 
-    joints: tuple[int, ...]
-    inertia: float | tuple[float, ...]
-    damping: float | tuple[float, ...]
+    joints: Joints
+    inertia: Gain
+    damping: Gain
+
+    __pydantic_config__ = TOML_TABLE
 
     def __post_init__(self) -> None:
         joints = _joints("impedance.joints", self.joints)
@@ -270,10 +417,12 @@ class ObjectStabilisationGains:
             critical for J Jᵀ ≈ 1 m².
     """
 
-    kp1: tuple[float, float, float] = (0.05, 0.05, 0.05)
-    kp2: tuple[float, float, float] = (10.0, 10.0, 10.0)
-    ks: tuple[float, float, float] = (0.5, 0.5, 0.5)
-    cd: tuple[float, float, float] = (0.5, 0.5, 0.5)
+    kp1: tuple[NonNegative, NonNegative, NonNegative] = (0.05, 0.05, 0.05)
+    kp2: tuple[NonNegative, NonNegative, NonNegative] = (10.0, 10.0, 10.0)
+    ks: tuple[NonNegative, NonNegative, NonNegative] = (0.5, 0.5, 0.5)
+    cd: tuple[NonNegative, NonNegative, NonNegative] = (0.5, 0.5, 0.5)
+
+    __pydantic_config__ = TOML_TABLE
 
     def __post_init__(self) -> None:
         for name in ("kp1", "kp2", "ks", "cd"):
@@ -296,10 +445,12 @@ class AvoidanceGains:
         margin: d_0 [m]. Chosen 0.05 m: the force starts 0.10 m (half a link) from contact.
     """
 
-    kp1: float = 0.01
-    kp2: float = 20.0
-    safety_distance: float = 0.05
-    margin: float = 0.05
+    kp1: Positive = 0.01
+    kp2: Positive = 20.0
+    safety_distance: Positive = 0.05
+    margin: NonNegative = 0.05
+
+    __pydantic_config__ = TOML_TABLE
 
     def __post_init__(self) -> None:
         for name in ("kp1", "kp2", "safety_distance"):
@@ -332,10 +483,12 @@ class SelfCollisionGains:
             surfaces.
     """
 
-    k1: float = 0.02
-    k2: float = 100.0
-    safety_distance: float = 0.03
-    margin: float = 0.02
+    k1: Positive = 0.02
+    k2: Positive = 100.0
+    safety_distance: Positive = 0.03
+    margin: NonNegative = 0.02
+
+    __pydantic_config__ = TOML_TABLE
 
     def __post_init__(self) -> None:
         for name in ("k1", "k2", "safety_distance"):
@@ -365,8 +518,10 @@ class AttitudeGains:
         kd: K_d per base axis [N m s/rad]. Chosen 400: damping ratio 1.4 bare, 0.6 loaded.
     """
 
-    kp: tuple[float, float, float] = (200.0, 200.0, 200.0)
-    kd: tuple[float, float, float] = (400.0, 400.0, 400.0)
+    kp: tuple[Positive, Positive, Positive] = (200.0, 200.0, 200.0)
+    kd: tuple[Positive, Positive, Positive] = (400.0, 400.0, 400.0)
+
+    __pydantic_config__ = TOML_TABLE
 
     def __post_init__(self) -> None:
         for name in ("kp", "kd"):

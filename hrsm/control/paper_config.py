@@ -3,27 +3,46 @@
 Every term of :class:`~hrsm.control.paper_controller.PaperController` is configured by one
 dataclass here, validated at construction (an :class:`~hrsm.errors.InvalidParameterError`
 names the field); :class:`PaperControllerConfig` bundles them.
+
+Each dataclass is also its scenario-file table (``[[controller.segments]]`` and its
+``force`` and ``impedance``, ``[controller.transport]``, ``[controller.avoidance]``,
+``[controller.self_collision]``, ``[controller.attitude]``): the field annotations carry the
+file's constraints and :func:`~hrsm.control.gains.toml_table` how the table maps onto the
+fields (the gains written flat in the table, ``link`` for ``sensor_link``). A target is
+named in the file and resolved by the names the validation context carries
+(:data:`Target`): the scenario file's obstacles and object.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Annotated, Any, Literal
 
 import numpy as np
+from pydantic import Field, GetCoreSchemaHandler, PlainValidator, Strict, ValidationInfo
+from pydantic_core import CoreSchema, PydanticCustomError
 
 from hrsm.control.attitude import AttitudePD
 from hrsm.control.avoidance import ObstacleAvoidance, SelfCollisionAvoidance
 from hrsm.control.force_schedule import ForceSchedule
 from hrsm.control.gains import (
+    TOML_TABLE,
     AttitudeGains,
     AvoidanceGains,
+    Flag,
     ForceGains,
     ImpedanceGains,
+    Joints,
+    NonNegative,
     ObjectStabilisationGains,
     PositionGains,
+    Positive,
+    Real,
     ScenarioGains,
     SelfCollisionGains,
+    Triple,
+    toml_table,
 )
 from hrsm.control.object_control import AXIS_SUBSPACES_PAPER, ObjectPositionControl
 from hrsm.control.projection import DEFAULT_DAMPING_THRESHOLD
@@ -41,12 +60,16 @@ __all__ = [
     "PaperControllerConfig",
     "SegmentConfig",
     "SelfCollisionConfig",
+    "Target",
     "scenario_segment",
 ]
 
 
 #: The readings of τ_ext in eq. (23) (:attr:`SegmentConfig.impedance_sensing`).
 IMPEDANCE_SENSING = ("force_link", "segment")
+
+#: Where an axis of the object transport acts: P_a or I − P_a (eq. 55).
+Subspace = Literal["motion", "constraint"]
 
 
 def _link_numbers(field_name: str, links: Sequence[int]) -> tuple[int, ...]:
@@ -58,6 +81,54 @@ def _link_numbers(field_name: str, links: Sequence[int]) -> tuple[int, ...]:
         if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
             raise InvalidParameterError(field_name, values, allowed)
     return tuple(int(v) for v in values)
+
+
+def _names(info: ValidationInfo) -> Mapping[str, Any]:
+    context = info.context
+    return context if isinstance(context, Mapping) else {}
+
+
+def _named_cylinder(value: object, info: ValidationInfo) -> Cylinder:
+    """The cylinder a file names: ``info.context["cylinders"]`` maps names to cylinders."""
+    if isinstance(value, Cylinder):
+        return value
+    if not isinstance(value, str):
+        raise PydanticCustomError("string_type", "Input should be a valid string")
+    cylinders = _names(info).get("cylinders", {})
+    if value not in cylinders:
+        raise PydanticCustomError(
+            "unknown_name", "no obstacle or object named {name}", {"name": repr(value)}
+        )
+    return cylinders[value]
+
+
+#: A cylinder, named in a scenario file (an obstacle's or the object's ``name``).
+Target = Annotated[Cylinder, PlainValidator(_named_cylinder)]
+
+
+def _follow_object(table: dict[str, Any], info: ValidationInfo) -> dict[str, Any]:
+    """A force task follows the object's observed pose when its target is the object."""
+    table.setdefault("follow_object", table.get("target") == _names(info).get("object"))
+    return table
+
+
+def _impedance_sensing(table: dict[str, Any], info: ValidationInfo) -> dict[str, Any]:
+    """``impedance.sensing`` of the file is :attr:`SegmentConfig.impedance_sensing`."""
+    impedance = table.get("impedance")
+    if isinstance(impedance, dict) and "sensing" in impedance:
+        impedance = dict(impedance)
+        table["impedance_sensing"] = impedance.pop("sensing")
+        table["impedance"] = impedance
+    return table
+
+
+def _carried_object(table: dict[str, Any], info: ValidationInfo) -> dict[str, Any]:
+    """The transport carries the file's object (it names no target)."""
+    name = _names(info).get("object")
+    if name is None:
+        raise PydanticCustomError("no_object", "needs an [object] to carry")
+    table["target"] = _names(info)["cylinders"][name]
+    return table
 
 
 # --------------------------------------------------------------------------------------------
@@ -97,14 +168,27 @@ class ForceTaskConfig:
             contact). Default 0: eq. (33) from the start.
     """
 
-    sensor_link: int
-    target: Cylinder
+    sensor_link: Annotated[int, Strict(), Field(ge=1, validation_alias="link")]
+    target: Target
     schedule: ForceSchedule
     gains: ForceGains = field(default_factory=ForceGains)
-    follow_object: bool = False
-    contact_threshold: float = 1.0
-    approach_speed: float | None = None
-    approach_start: float = 0.0
+    follow_object: Flag = False
+    contact_threshold: Positive = 1.0
+    approach_speed: Positive | None = None
+    approach_start: NonNegative = 0.0
+
+    __pydantic_config__ = TOML_TABLE
+
+    @classmethod
+    def __get_pydantic_core_schema__(cls, source: Any, handler: GetCoreSchemaHandler) -> CoreSchema:
+        """The ``force`` table of a segment: ``link``, the gains flat (``kp``, ``ki``, ...)."""
+        return toml_table(
+            cls,
+            handler,
+            groups={"gains": ForceGains},
+            required=("link", "target", "schedule", "kp", "ki", "damping"),
+            reshape=_follow_object,
+        )
 
     def __post_init__(self) -> None:
         _link_numbers("force.sensor_link", (self.sensor_link,))
@@ -154,12 +238,25 @@ class SegmentConfig:
             simulations could measure; the default keeps the project's earlier reading.
     """
 
-    joints: tuple[int, ...]
+    joints: Joints
     position: PositionGains = field(default_factory=PositionGains)
     force: ForceTaskConfig | None = None
     impedance: ImpedanceGains | None = None
-    name: str = ""
-    impedance_sensing: str = "force_link"
+    name: Annotated[str, Strict(), Field(min_length=1)] = ""
+    impedance_sensing: Literal["force_link", "segment"] = "force_link"
+
+    __pydantic_config__ = TOML_TABLE
+
+    @classmethod
+    def __get_pydantic_core_schema__(cls, source: Any, handler: GetCoreSchemaHandler) -> CoreSchema:
+        """A ``[[controller.segments]]`` entry: ``kp``, ``kd`` flat, ``impedance.sensing``."""
+        return toml_table(
+            cls,
+            handler,
+            groups={"position": PositionGains},
+            required=("name", "joints", "kp", "kd"),
+            reshape=_impedance_sensing,
+        )
 
     def __post_init__(self) -> None:
         joints = _link_numbers("segment.joints", self.joints)
@@ -212,15 +309,28 @@ class ObjectTransportConfig:
         axis_subspaces: P_a or I − P_a per axis; default eq. (55) as printed.
     """
 
-    target: Cylinder
-    goal: tuple[float, float, float]
-    t0: float
-    t1: float
-    candidate_links: tuple[int, ...]
-    contact_gap: float = 0.01
+    target: Target
+    goal: Triple
+    t0: NonNegative
+    t1: Positive
+    candidate_links: Joints
+    contact_gap: Positive = 0.01
     gains: ObjectStabilisationGains = field(default_factory=ObjectStabilisationGains)
-    mass_weighted: bool = True
-    axis_subspaces: tuple[str, str, str] = AXIS_SUBSPACES_PAPER
+    mass_weighted: Flag = True
+    axis_subspaces: tuple[Subspace, Subspace, Subspace] = AXIS_SUBSPACES_PAPER
+
+    __pydantic_config__ = TOML_TABLE
+
+    @classmethod
+    def __get_pydantic_core_schema__(cls, source: Any, handler: GetCoreSchemaHandler) -> CoreSchema:
+        """``[controller.transport]``: the gains flat; the target is the file's object."""
+        return toml_table(
+            cls,
+            handler,
+            groups={"gains": ObjectStabilisationGains},
+            required=("goal", "t0", "t1", "candidate_links", "kp1", "kp2", "ks", "cd"),
+            reshape=_carried_object,
+        )
 
     def __post_init__(self) -> None:
         if not isinstance(self.target, Cylinder):
@@ -248,9 +358,21 @@ class AvoidanceConfig:
         mass_weighted: τ = M Jᵀ f (paper) or Jᵀ f.
     """
 
-    obstacles: tuple[Cylinder, ...]
+    obstacles: Annotated[tuple[Target, ...], Field(min_length=1)]
     gains: AvoidanceGains = field(default_factory=AvoidanceGains)
-    mass_weighted: bool = True
+    mass_weighted: Flag = True
+
+    __pydantic_config__ = TOML_TABLE
+
+    @classmethod
+    def __get_pydantic_core_schema__(cls, source: Any, handler: GetCoreSchemaHandler) -> CoreSchema:
+        """``[controller.avoidance]``: obstacle names, the gains flat."""
+        return toml_table(
+            cls,
+            handler,
+            groups={"gains": AvoidanceGains},
+            required=("obstacles", "kp1", "kp2", "safety_distance", "margin"),
+        )
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "obstacles", tuple(self.obstacles))
@@ -268,10 +390,22 @@ class SelfCollisionConfig:
         null_space: ``"dynamic"`` (J_aug M⁻¹ τ_self = 0) or ``"paper"`` (J_aug τ_self = 0).
     """
 
-    group_a: tuple[int, ...]
-    group_b: tuple[int, ...]
+    group_a: Joints
+    group_b: Joints
     gains: SelfCollisionGains = field(default_factory=SelfCollisionGains)
-    null_space: str = "dynamic"
+    null_space: Literal["dynamic", "paper"] = "dynamic"
+
+    __pydantic_config__ = TOML_TABLE
+
+    @classmethod
+    def __get_pydantic_core_schema__(cls, source: Any, handler: GetCoreSchemaHandler) -> CoreSchema:
+        """``[controller.self_collision]``: the two groups, the gains flat."""
+        return toml_table(
+            cls,
+            handler,
+            groups={"gains": SelfCollisionGains},
+            required=("group_a", "group_b", "k1", "k2", "safety_distance", "margin"),
+        )
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "group_a", _link_numbers("self.group_a", self.group_a))
@@ -307,8 +441,15 @@ class AttitudeConfig:
     """
 
     gains: AttitudeGains = field(default_factory=AttitudeGains)
-    target: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
-    error: str = "rotation_vector"
+    target: tuple[Real, Real, Real, Real] = (0.0, 0.0, 0.0, 1.0)
+    error: Literal["rotation_vector", "quaternion"] = "rotation_vector"
+
+    __pydantic_config__ = TOML_TABLE
+
+    @classmethod
+    def __get_pydantic_core_schema__(cls, source: Any, handler: GetCoreSchemaHandler) -> CoreSchema:
+        """``[controller.attitude]``: ``kp``, ``kd`` flat, the ``target`` quaternion."""
+        return toml_table(cls, handler, groups={"gains": AttitudeGains}, required=("kp", "kd"))
 
     def __post_init__(self) -> None:
         pd = AttitudePD(self.gains, self.target, self.error)

@@ -12,7 +12,6 @@ from hrsm.scenarios.loader import (
     packaged_scenario_path,
     parse_scenario,
 )
-from hrsm.scenarios.references import force_schedule
 from hrsm.scenarios.runner import (
     RunOutcome,
     compare_controllers,
@@ -32,7 +31,6 @@ __all__ = [
     "build_scenario",
     "compare_controllers",
     "compare_scenario",
-    "force_schedule",
     "load_scenario",
     "packaged_scenario_path",
     "parse_scenario",

@@ -17,27 +17,22 @@ import numpy as np
 from hrsm.analysis.claims import Claim
 from hrsm.analysis.metrics import ForcePhase, MetricsSpec
 from hrsm.contact import ContactModel
-from hrsm.control import JointVelocityProfile, PaperController
+from hrsm.control import ForceSchedule, JointVelocityProfile, PaperController
 from hrsm.control.qp import QPController
 from hrsm.model import Robot
-from hrsm.model.world import Cylinder, FreeObject, World
+from hrsm.model.world import FreeObject, World
 from hrsm.params import (
     SCENARIO1_AXES,
     SCENARIO2_AXES,
     ArmParameters,
     axes_from_letters,
 )
-from hrsm.scenarios.context import BuildContext, pair, vector3
+from hrsm.scenarios.context import BuildContext, pair
 from hrsm.scenarios.paper_builder import build_paper_controller
 from hrsm.scenarios.qp_builder import build_qp_controller
 from hrsm.scenarios.references import build_joint_motion
-from hrsm.scenarios.schema import (
-    ContactForceTaskSection,
-    CylinderSection,
-    ScenarioFile,
-    SensorSection,
-)
-from hrsm.sim import ForceSensorConfig, SimulationConfig, Simulator
+from hrsm.scenarios.schema import ContactForceTaskSection, ScenarioFile
+from hrsm.sim import SimulationConfig, Simulator
 
 __all__ = ["ScenarioSetup", "build_claims", "build_metrics_spec", "build_scenario"]
 
@@ -85,19 +80,9 @@ class ScenarioSetup:
                 "description": self.scenario.description,
                 "impedance": self.impedance,
                 "controller": self.controller_kind,
-                "scenario_file": self.scenario.model_dump(mode="json"),
+                "scenario_file": self.scenario.data,
             },
         )
-
-
-def _cylinder(section: CylinderSection) -> Cylinder:
-    return Cylinder(
-        name=section.name,
-        radius=section.radius,
-        length=section.length,
-        center=vector3(section.center),
-        axis=vector3(section.axis),
-    )
 
 
 def _arm(context: BuildContext, scenario: ScenarioFile) -> Robot:
@@ -121,11 +106,11 @@ def _world(context: BuildContext, scenario: ScenarioFile, robot: Robot) -> World
     obstacles = []
     for index, section in enumerate(scenario.obstacles):
         with context.key(f"obstacles[{index}]"):
-            obstacles.append(_cylinder(section))
+            obstacles.append(section.cylinder())
     free_object = None
     if scenario.object is not None:
         with context.key("object"):
-            free_object = FreeObject(_cylinder(scenario.object), scenario.object.mass)
+            free_object = FreeObject(scenario.object.cylinder(), scenario.object.mass)
     with context.key("obstacles"):
         return World(robot, obstacles, free_object)
 
@@ -155,11 +140,12 @@ def _check_links(context: BuildContext, scenario: ScenarioFile, n_links: int) ->
         for j in segment.joints:
             check(f"controller.segments[{i}].joints", j)
         if segment.force is not None:
-            check(f"controller.segments[{i}].force.link", segment.force.link)
-            if segment.force.link not in sensed:
+            link = segment.force.sensor_link
+            check(f"controller.segments[{i}].force.link", link)
+            if link not in sensed:
                 raise context.error(
                     f"controller.segments[{i}].force.link",
-                    f"link {segment.force.link} has no [[sensors]] entry: the controller reads "
+                    f"link {link} has no [[sensors]] entry: the controller reads "
                     "its force from a sensor",
                 )
     if scenario.controller.qp is not None:
@@ -174,17 +160,6 @@ def _check_links(context: BuildContext, scenario: ScenarioFile, n_links: int) ->
         check("metrics.impedance_links", j)
 
 
-def _sensor(context: BuildContext, key: str, section: SensorSection) -> ForceSensorConfig:
-    with context.key(key):
-        return ForceSensorConfig(
-            section.link,
-            section.noise_std,
-            section.bias,
-            section.dropout_probability,
-            math.inf if section.saturation is None else section.saturation,
-        )
-
-
 def _simulation(
     context: BuildContext, scenario: ScenarioFile, seed: int | None
 ) -> SimulationConfig:
@@ -194,15 +169,13 @@ def _simulation(
     its impedance joints that has none, with its force link's noise model (bias, noise,
     dropout, saturation), after the file's sensors.
     """
-    sensors = [
-        _sensor(context, f"sensors[{i}]", section) for i, section in enumerate(scenario.sensors)
-    ]
+    sensors = list(scenario.sensors)
     for segment in scenario.controller.segments:
-        if segment.impedance is None or segment.impedance.sensing != "segment":
+        if segment.impedance is None or segment.impedance_sensing != "segment":
             continue
         if segment.force is None:
-            continue  # the schema's model rejects an impedance without a force task
-        model = next(s for s in sensors if s.link == segment.force.link)
+            continue  # SegmentConfig rejects an impedance without a force task
+        model = next(s for s in sensors if s.link == segment.force.sensor_link)
         for link in segment.impedance.joints:
             if all(s.link != link for s in sensors):
                 sensors.append(replace(model, link=link))
@@ -235,9 +208,7 @@ def _controller(
     robot = world.robot
     if kind == "paper":
         use_impedance = section.impedance if impedance is None else impedance
-        controller = build_paper_controller(
-            context, section, robot, reference, world.free_object, use_impedance
-        )
+        controller = build_paper_controller(context, section, robot, reference, use_impedance)
         return controller, use_impedance
     if kind != "qp":
         raise context.error("controller.kind", f"{kind!r}: expected 'paper' or 'qp'")
@@ -274,7 +245,7 @@ def build_metrics_spec(scenario: ScenarioFile, controller: str = "paper") -> Met
     qp = scenario.controller.qp
     if controller == "qp" and qp is not None:
         schedules = [
-            task.schedule
+            ForceSchedule.from_pairs(task.schedule)
             for task in qp.tasks
             if isinstance(task, ContactForceTaskSection) and task.link == section.force_link
         ]
@@ -282,13 +253,14 @@ def build_metrics_spec(scenario: ScenarioFile, controller: str = "paper") -> Met
         schedules = [
             segment.force.schedule
             for segment in scenario.controller.segments
-            if segment.force is not None and segment.force.link == section.force_link
+            if segment.force is not None and segment.force.sensor_link == section.force_link
         ]
-    phases = []
-    for schedule in schedules:
-        for k, (t_start, value) in enumerate(schedule):
-            t_end = schedule[k + 1][0] if k + 1 < len(schedule) else scenario.simulation.duration
-            phases.append(ForcePhase(float(t_start), float(t_end), float(value)))
+    duration = scenario.simulation.duration
+    phases = [
+        ForcePhase(float(t0), float(t1), float(value))
+        for schedule in schedules
+        for t0, t1, value in schedule.phases(duration)
+    ]
     return MetricsSpec(
         impedance_links=tuple(section.impedance_links),
         force_link=section.force_link,

@@ -45,6 +45,14 @@ def _location(loc: tuple[object, ...], data: object) -> str:
     return text
 
 
+#: Problem kinds that mean a key the table does not have (pydantic models, dataclasses).
+_UNKNOWN = ("extra_forbidden", "unexpected_keyword_argument")
+#: Problem kinds whose message names the value itself (a configuration's own check).
+_OWN_MESSAGE = ("invalid_parameter", "unknown_name", "no_object")
+#: Order of the problems reported first (default 1).
+_RANK = {"extra_forbidden": 0, "unexpected_keyword_argument": 0, "unknown_name": 2, "no_object": 2}
+
+
 def _key(problem: Any, data: object) -> str:
     """The dotted key of the file that a pydantic problem is about."""
     return _location(tuple(problem["loc"]), data)
@@ -65,8 +73,9 @@ def parse_scenario(text: str, source: str = "<string>") -> ScenarioFile:
         return ScenarioFile.model_validate(data)
     except ValidationError as error:
         problems = error.errors(include_url=False)
-        # a misspelt key shows up as "unknown" and "missing": name the misspelling first
-        problems.sort(key=lambda problem: problem["type"] != "extra_forbidden")
+        # a misspelt key shows up as "unknown" and "missing": name the misspelling first; a
+        # name that resolves to nothing last (the obstacle it names may be the problem)
+        problems.sort(key=lambda problem: _RANK.get(problem["type"], 1))
         # one problem per key (each member of a union such as "kp = 15 or [15, ...]" fails)
         keys = [_key(problem, data) for problem in problems]
         problems = [p for i, p in enumerate(problems) if keys[i] not in keys[:i]]
@@ -76,8 +85,13 @@ def parse_scenario(text: str, source: str = "<string>") -> ScenarioFile:
         context = first.get("ctx") or {}
         if kind == "missing":
             message = "missing key"
-        elif kind == "extra_forbidden":
+        elif kind == "missing_key":
+            key += ("." if key else "") + str(context.get("key"))
+            message = "missing key"
+        elif kind in _UNKNOWN:
             message = "unknown key"
+        elif kind in _OWN_MESSAGE:
+            message = first["msg"]
         elif kind in ("union_tag_invalid", "union_tag_not_found"):
             discriminator = str(context.get("discriminator", "")).strip("'")
             key += f".{discriminator}"

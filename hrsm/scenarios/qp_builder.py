@@ -13,7 +13,7 @@ from typing import assert_never
 
 import numpy as np
 
-from hrsm.control import ForceGains, JointVelocityProfile
+from hrsm.control import ForceGains, ForceSchedule, JointVelocityProfile
 from hrsm.control.qp import (
     AccelerationLimit,
     BaseAttitudeTask,
@@ -31,7 +31,6 @@ from hrsm.control.qp import (
 )
 from hrsm.model.robot import Robot
 from hrsm.scenarios.context import BuildContext
-from hrsm.scenarios.references import force_schedule
 from hrsm.scenarios.schema import (
     BaseAttitudeTaskSection,
     ContactForceTaskSection,
@@ -84,7 +83,7 @@ def _contact_force(
             arm.robot,
             task.link,
             cylinder,
-            force_schedule(task.schedule),
+            ForceSchedule.from_pairs(task.schedule),
             None if isinstance(task.inertia, str) else task.inertia,  # "natural"
             task.damping,
             follow_object=task.target == context.object_name,

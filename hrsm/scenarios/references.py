@@ -1,4 +1,4 @@
-"""The references of a scenario: the planned joint motion and the force schedules F_d(t)."""
+"""The planned joint motion of a scenario (``[reference]``)."""
 
 from __future__ import annotations
 
@@ -6,21 +6,11 @@ import math
 
 import numpy as np
 
-from hrsm.control import ForceSchedule, JointVelocityProfile, VelocityBump
+from hrsm.control import JointVelocityProfile, VelocityBump
 from hrsm.scenarios.context import BuildContext
-from hrsm.scenarios.schema import BumpSection, ForceSection, ReferenceSection
+from hrsm.scenarios.schema import BumpSection, ReferenceSection
 
-__all__ = ["build_joint_motion", "force_schedule"]
-
-
-def force_schedule(section: ForceSection | list[list[float]]) -> ForceSchedule:
-    """F_d(t) from ``[[t_start, F_d], ...]``: zero before the first start time (if > 0)."""
-    pairs = section if isinstance(section, list) else section.schedule
-    times = [float(t) for t, _ in pairs]
-    values = [float(f) for _, f in pairs]
-    if times[0] <= 0.0:
-        return ForceSchedule(tuple(times[1:]), tuple(values[1:]), initial=values[0])
-    return ForceSchedule(tuple(times), tuple(values), initial=0.0)
+__all__ = ["build_joint_motion"]
 
 
 def _bump(context: BuildContext, key: str, bump: BumpSection) -> VelocityBump:

@@ -6,14 +6,22 @@ file are in degrees (``*_deg``), everything else is SI. See ``hrsm/scenarios/sce
 for a commented example; a user copies a file, edits it and runs ``hrsm run my.toml``.
 Tables with a ``kind`` (``[[controller.qp.tasks]]``) or a ``quantity`` (``[[claims]]``) are
 discriminated unions: each kind is its own model, with only its own keys.
+
+The paper controller's tables and the sensors are not mirrored here: they are validated
+straight into their frozen configurations (``[[controller.segments]]`` is a
+:class:`~hrsm.control.paper_config.SegmentConfig`, ``[[sensors]]`` a
+:class:`~hrsm.sim.config.ForceSensorConfig`, ...), whose annotations are the schema. The
+names those tables use (a force task's ``target``, the avoided ``obstacles``) are resolved
+against the file's own ``[[obstacles]]`` and ``[object]`` (:func:`file_names`, passed as the
+validation context).
 """
 
 from __future__ import annotations
 
-import itertools
+import copy
 import math
-from collections.abc import Sequence
-from typing import Annotated, Literal, get_args
+from collections.abc import Mapping, Sequence
+from typing import Annotated, Any, Literal, get_args
 
 from pydantic import (
     AfterValidator,
@@ -21,6 +29,8 @@ from pydantic import (
     BeforeValidator,
     ConfigDict,
     Field,
+    PrivateAttr,
+    ValidationError,
     field_validator,
     model_validator,
 )
@@ -28,12 +38,21 @@ from pydantic import (
 from hrsm.analysis.claims import Claim, parse_metric_path
 from hrsm.analysis.metrics import METRIC_KEYS
 from hrsm.contact.geometry import NARROW_PHASE
-from hrsm.errors import InvalidParameterError
+from hrsm.control.force_schedule import SchedulePairs
+from hrsm.control.gains import parse_joint_list
+from hrsm.control.paper_config import (
+    AttitudeConfig,
+    AvoidanceConfig,
+    ObjectTransportConfig,
+    SegmentConfig,
+    SelfCollisionConfig,
+)
+from hrsm.errors import HrsmError, InvalidParameterError
+from hrsm.model.world import Cylinder
+from hrsm.sim.config import ForceSensorConfig
 
 __all__ = [
     "ArmsClaimSection",
-    "AttitudeSection",
-    "AvoidanceSection",
     "BaseAttitudeTaskSection",
     "BumpSection",
     "ClaimSection",
@@ -41,8 +60,6 @@ __all__ = [
     "ControllerSection",
     "CylinderSection",
     "ErrorClaimSection",
-    "ForceSection",
-    "ImpedanceSection",
     "InitialSection",
     "JointTrajectoryTaskSection",
     "MetricsSection",
@@ -55,43 +72,11 @@ __all__ = [
     "QPTaskSection",
     "ReferenceSection",
     "ScenarioFile",
-    "SegmentSection",
-    "SelfCollisionSection",
-    "SensorSection",
     "SimulationSection",
-    "TransportSection",
     "ValueClaimSection",
+    "file_names",
     "parse_joint_list",
 ]
-
-
-def parse_joint_list(value: object) -> list[int]:
-    """``[1, 2, 3]``, ``"1-3"`` or ``["1-3", 7]`` -> ``[1, 2, 3, 7]`` (1-based numbers)."""
-    items = value if isinstance(value, list) else [value]
-    joints: list[int] = []
-    for item in items:
-        if isinstance(item, bool):
-            raise ValueError(f"{item!r} is not a joint number")
-        if isinstance(item, int):
-            joints.append(item)
-        elif isinstance(item, str) and "-" in item:
-            first, _, last = item.partition("-")
-            try:
-                start, stop = int(first), int(last)
-            except ValueError:
-                raise ValueError(f"{item!r} is not a range such as '6-15'") from None
-            if stop < start:
-                raise ValueError(f"range {item!r} runs backwards")
-            joints.extend(range(start, stop + 1))
-        elif isinstance(item, str) and item.strip().isdigit():
-            joints.append(int(item))
-        else:
-            raise ValueError(f"{item!r} is not a joint number or a range such as '6-15'")
-    if len(set(joints)) != len(joints):
-        raise ValueError(f"joints {joints} repeat")
-    if any(j < 1 for j in joints):
-        raise ValueError(f"joint numbers start at 1, got {joints}")
-    return joints
 
 
 JointList = Annotated[list[int], BeforeValidator(parse_joint_list)]
@@ -102,19 +87,8 @@ Vector3 = Annotated[list[FiniteFloat], Field(min_length=3, max_length=3)]
 Quaternion = Annotated[list[FiniteFloat], Field(min_length=4, max_length=4)]
 
 
-def _increasing_times(value: list[list[float]]) -> list[list[float]]:
-    times = [t for t, _ in value]
-    if any(b <= a for a, b in itertools.pairwise(times)):
-        raise ValueError(f"schedule times {times} must increase")
-    return value
-
-
 #: F_d(t) as ``[[t_start, F_d], ...]`` [s, N], t_start increasing.
-Schedule = Annotated[
-    list[Annotated[list[FiniteFloat], Field(min_length=2, max_length=2)]],
-    Field(min_length=1, description="[[t_start, F_d], ...] with t_start increasing"),
-    AfterValidator(_increasing_times),
-]
+Schedule = SchedulePairs
 
 
 class _Section(BaseModel):
@@ -156,6 +130,12 @@ class CylinderSection(_Section):
     center: Vector3
     axis: Vector3 = [0.0, 0.0, 1.0]
 
+    def cylinder(self) -> Cylinder:
+        """The :class:`~hrsm.model.world.Cylinder` this table describes."""
+        x, y, z = self.center
+        a, b, c = self.axis
+        return Cylinder(self.name, self.radius, self.length, (x, y, z), (a, b, c))
+
 
 class ObjectSection(CylinderSection):
     """The free-floating object: a solid cylinder of ``mass`` [kg]."""
@@ -191,16 +171,6 @@ class InitialSection(_Section):
         return value
 
 
-class SensorSection(_Section):
-    """A force sensor on a link (paper Fig. 9)."""
-
-    link: int = Field(ge=1)
-    noise_std: NonNegativeFloat = 0.0
-    bias: FiniteFloat = 0.0
-    dropout_probability: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.0
-    saturation: PositiveFloat | None = None
-
-
 class BumpSection(_Section):
     """A smooth joint-velocity bump moving ``joints`` by ``displacement_deg`` over [t0, t1]."""
 
@@ -226,104 +196,6 @@ class ReferenceSection(_Section):
     """The planned joint motion (paper Figs. 8, 17): bumps added to the initial angles."""
 
     bumps: list[BumpSection] = []
-
-
-class ForceSection(_Section):
-    """A segment's normal-force task (eqs. 28-30).
-
-    ``approach_speed`` [m/s] (default none): eq. (33)'s pre-contact drive with the PI
-    output bounded so the force link approaches the target along the push direction at that
-    speed, from ``approach_start`` [s] (default 0) until the first contact; it runs whatever
-    ``controller.force_before_contact`` says (see
-    :class:`hrsm.control.paper_config.ForceTaskConfig`).
-    """
-
-    link: int = Field(ge=1)
-    target: str
-    schedule: Schedule
-    kp: PositiveFloat
-    ki: PositiveFloat
-    damping: Annotated[list[PositiveFloat], Field(min_length=6, max_length=6)]
-    integral_limit: PositiveFloat = 20.0
-    contact_threshold: PositiveFloat = 1.0
-    approach_speed: PositiveFloat | None = None
-    approach_start: NonNegativeFloat = 0.0
-
-
-class ImpedanceSection(_Section):
-    """Hybrid impedance on some of a segment's joints (eqs. 21-25).
-
-    ``sensing``: what enters τ_ext of eq. (23): ``"force_link"`` (default) the force link's
-    sensor; ``"segment"`` every contact on the links of ``joints``, as a tactile skin would
-    measure (the builder adds a sensor with the force link's noise model on each of those
-    links that has none; see :class:`hrsm.control.paper_config.SegmentConfig` for which
-    reading the paper supports).
-    """
-
-    joints: JointList
-    inertia: PositiveFloat | list[PositiveFloat]
-    damping: PositiveFloat | list[PositiveFloat]
-    sensing: Literal["force_link", "segment"] = "force_link"
-
-
-class SegmentSection(_Section):
-    """One segment: its joints, PD gains, optional force task and impedance."""
-
-    name: str = Field(min_length=1)
-    joints: JointList
-    kp: PositiveFloat | list[PositiveFloat]
-    kd: PositiveFloat | list[PositiveFloat]
-    force: ForceSection | None = None
-    impedance: ImpedanceSection | None = None
-
-
-class TransportSection(_Section):
-    """Object transport through the virtual end-effector (eqs. 35-55)."""
-
-    goal: Vector3
-    t0: NonNegativeFloat
-    t1: PositiveFloat
-    candidate_links: JointList
-    contact_gap: PositiveFloat = 0.01
-    kp1: Vector3
-    kp2: Vector3
-    ks: Vector3
-    cd: Vector3
-    mass_weighted: bool = True
-    axis_subspaces: Annotated[
-        list[Literal["motion", "constraint"]], Field(min_length=3, max_length=3)
-    ] = ["motion", "motion", "constraint"]
-
-
-class AvoidanceSection(_Section):
-    """Obstacle avoidance (eqs. 56-58) of the named obstacles."""
-
-    obstacles: list[str] = Field(min_length=1)
-    kp1: PositiveFloat
-    kp2: PositiveFloat
-    safety_distance: PositiveFloat
-    margin: PositiveFloat
-    mass_weighted: bool = True
-
-
-class SelfCollisionSection(_Section):
-    """Self-collision avoidance between two link groups (eqs. 59-61)."""
-
-    group_a: JointList
-    group_b: JointList
-    k1: PositiveFloat
-    k2: PositiveFloat
-    safety_distance: PositiveFloat
-    margin: PositiveFloat
-    null_space: Literal["dynamic", "paper"] = "dynamic"
-
-
-class AttitudeSection(_Section):
-    """Base attitude PD (eqs. 62-63)."""
-
-    kp: Vector3
-    kd: Vector3
-    target: Annotated[list[FiniteFloat], Field(min_length=4, max_length=4)] = [0.0, 0.0, 0.0, 1.0]
 
 
 Gain = PositiveFloat | list[PositiveFloat]
@@ -535,11 +407,11 @@ class ControllerSection(_Section):
     force_before_contact: bool = False
     bias_compensation: bool = True
     corrected_position: bool = False
-    segments: list[SegmentSection] = []
-    transport: TransportSection | None = None
-    avoidance: AvoidanceSection | None = None
-    self_collision: SelfCollisionSection | None = None
-    attitude: AttitudeSection | None = None
+    segments: list[SegmentConfig] = []
+    transport: ObjectTransportConfig | None = None
+    avoidance: AvoidanceConfig | None = None
+    self_collision: SelfCollisionConfig | None = None
+    attitude: AttitudeConfig | None = None
     qp: QPSection | None = None
 
     @model_validator(mode="after")
@@ -722,7 +594,7 @@ class ScenarioFile(_Section):
     obstacles: list[CylinderSection] = []
     object: ObjectSection | None = None
     initial: InitialSection = InitialSection()
-    sensors: list[SensorSection] = []
+    sensors: list[ForceSensorConfig] = []
     reference: ReferenceSection = ReferenceSection()
     controller: ControllerSection
     metrics: MetricsSection
@@ -732,3 +604,45 @@ class ScenarioFile(_Section):
     claims: list[ClaimSection] = Field(
         default=[], description="The claims hrsm compare checks, in comparison.md's order"
     )
+
+    _data: dict[str, Any] = PrivateAttr(default_factory=dict)
+
+    @classmethod
+    def model_validate(  # type: ignore[override]
+        cls, obj: Any, *, context: Any = None, **options: Any
+    ) -> ScenarioFile:
+        """Validate a scenario's data, its names resolved by :func:`file_names` by default."""
+        scenario = super().model_validate(
+            obj, context=file_names(obj) if context is None else context, **options
+        )
+        scenario._data = copy.deepcopy(obj) if isinstance(obj, dict) else {}
+        return scenario
+
+    @property
+    def data(self) -> dict[str, Any]:
+        """The data the file was validated from, as read (a copy)."""
+        return copy.deepcopy(self._data)
+
+
+def file_names(data: object) -> dict[str, Any]:
+    """The names a scenario's tables use: ``cylinders`` (name -> Cylinder) and ``object``.
+
+    Read from the data's ``[[obstacles]]`` and ``[object]``; an entry that is not valid is
+    left out (the file's validation reports it, before any name that used it).
+    """
+    tables = data if isinstance(data, Mapping) else {}
+    entries: list[tuple[type[CylinderSection], object]] = [
+        (CylinderSection, entry) for entry in tables.get("obstacles", None) or ()
+    ]
+    free = tables.get("object")
+    if free is not None:
+        entries.append((ObjectSection, free))
+    cylinders: dict[str, Cylinder] = {}
+    for kind, entry in entries:
+        try:
+            cylinder = kind.model_validate(entry).cylinder()
+        except (ValidationError, HrsmError):
+            continue
+        cylinders[cylinder.name] = cylinder
+    name = free.get("name") if isinstance(free, Mapping) else None
+    return {"cylinders": cylinders, "object": name if name in cylinders else None}

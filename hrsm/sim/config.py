@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Annotated, Any
 
 import numpy as np
+from pydantic import Field, GetCoreSchemaHandler, Strict
+from pydantic_core import CoreSchema
 
+from hrsm.control.gains import TOML_TABLE, LinkNumber, NonNegative, Real, toml_table
 from hrsm.errors import InvalidParameterError
 from hrsm.params import PAPER_LINK, TABLE3_MATERIAL, ContactMaterial, LinkParameters
 from hrsm.sim.integrator import INTEGRATORS
@@ -75,7 +79,7 @@ def default_physics_step(
 
 @dataclass(frozen=True)
 class ForceSensorConfig:
-    """A normal-force sensor on one link (paper Fig. 9: noise on link 14's force).
+    """A normal-force sensor on one link (paper Fig. 9: noise on link 14's force); ``[[sensors]]``.
 
     The reading is the sum of the normal-force magnitudes acting on the link, plus
     ``bias`` and zero-mean Gaussian noise of standard deviation ``noise_std``, clipped to
@@ -90,11 +94,18 @@ class ForceSensorConfig:
         saturation: [N], > 0 (inf for none).
     """
 
-    link: int
-    noise_std: float = 0.0
-    bias: float = 0.0
-    dropout_probability: float = 0.0
-    saturation: float = math.inf
+    link: LinkNumber
+    noise_std: NonNegative = 0.0
+    bias: Real = 0.0
+    dropout_probability: Annotated[float, Strict(), Field(ge=0.0, lt=1.0)] = 0.0
+    saturation: Annotated[float, Strict(), Field(gt=0.0)] = math.inf
+
+    __pydantic_config__ = TOML_TABLE
+
+    @classmethod
+    def __get_pydantic_core_schema__(cls, source: Any, handler: GetCoreSchemaHandler) -> CoreSchema:
+        """A ``[[sensors]]`` entry of a scenario file (no ``saturation``: none)."""
+        return toml_table(cls, handler, required=("link",))
 
     def __post_init__(self) -> None:
         if isinstance(self.link, bool) or not isinstance(self.link, int) or self.link < 1:
