@@ -357,7 +357,7 @@ def test_best_toml_is_a_scenario_file_hrsm_run_accepts(serial: TuneResult, tmp_p
     data = tomllib.loads(text)
     assert data["controller"]["segments"][1]["kp"] == serial.best[KP]
     assert data["controller"]["segments"][1]["kd"] == serial.best[KD]
-    assert data["simulation"]["duration"] == 0.2 and scenario.simulation.seed == 1
+    assert data["simulation"]["duration"] == 0.2 and scenario.simulation.config.seed == 1
     result = subprocess.run(
         [
             str(BIN / "hrsm"),

@@ -179,18 +179,12 @@ def _simulation(
         for link in segment.impedance.joints:
             if all(s.link != link for s in sensors):
                 sensors.append(replace(model, link=link))
-    simulation = scenario.simulation
+    simulation = scenario.simulation.config
     with context.key("simulation"):
-        return SimulationConfig(
-            dt_sim=simulation.dt_sim,
-            dt_ctrl=simulation.dt_ctrl,
-            log_dt=simulation.log_dt,
+        return replace(
+            simulation,
             seed=simulation.seed if seed is None else seed,
-            joint_torque_limit=simulation.joint_torque_limit,
-            base_torque_limit=simulation.base_torque_limit,
-            max_penetration=simulation.max_penetration,
             sensors=tuple(sensors),
-            integrator=simulation.integrator,
         )
 
 
@@ -222,7 +216,7 @@ def _controller(
             "switches the paper controller's impedance; the QP controller's force task is "
             "the impedance of eq. (23) itself",
         )
-    joint_limit = scenario.simulation.joint_torque_limit
+    joint_limit = scenario.simulation.config.joint_torque_limit
     controller_qp = build_qp_controller(
         context,
         section.qp,
@@ -230,7 +224,7 @@ def _controller(
         reference,
         initial_angles,
         torque_limit=robot.arm.joint_torque_limit if joint_limit is None else joint_limit,
-        base_torque_limit=scenario.simulation.base_torque_limit,
+        base_torque_limit=scenario.simulation.config.base_torque_limit,
     )
     return controller_qp, True
 

@@ -10,7 +10,7 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from hrsm.errors import ScenarioError
+from hrsm.errors import HrsmError, ScenarioError
 from hrsm.scenarios.schema import ScenarioFile
 
 __all__ = ["PACKAGED_SCENARIOS", "load_scenario", "packaged_scenario_path", "parse_scenario"]
@@ -26,12 +26,13 @@ def packaged_scenario_path(name: str) -> Path:
     return Path(str(resources.files("hrsm.scenarios").joinpath(f"{name}.toml")))
 
 
-def _location(loc: tuple[object, ...], data: object) -> str:
+def _location(loc: tuple[object, ...], data: object, last: bool = True) -> str:
     """The dotted key of a pydantic error location, read along the file's data.
 
     Pydantic adds parts that are not keys of the file: the tag of a discriminated union
-    (``tasks[1].contact_force.damping``) and the member of a plain union (``kp.float``). A
-    part is kept when it is a key of the table it reads (or the last part: a missing key).
+    (``tasks[1].contact_force.damping``), the member of a plain union (``kp.float``), the
+    nested configuration a table's flat keys fill (``force.gains.kp``). A part is kept when it
+    is a key of the table it reads (or, with ``last``, the last part: a missing key).
     """
     text = ""
     node = data
@@ -39,7 +40,7 @@ def _location(loc: tuple[object, ...], data: object) -> str:
         if isinstance(part, int):
             text += f"[{part}]"
             node = node[part] if isinstance(node, list) and -len(node) <= part < len(node) else None
-        elif isinstance(node, dict) and (part in node or index == len(loc) - 1):
+        elif isinstance(node, dict) and (part in node or (last and index == len(loc) - 1)):
             text += ("." if text else "") + str(part)
             node = node.get(part)
     return text
@@ -55,7 +56,13 @@ _RANK = {"extra_forbidden": 0, "unexpected_keyword_argument": 0, "unknown_name":
 
 def _key(problem: Any, data: object) -> str:
     """The dotted key of the file that a pydantic problem is about."""
-    return _location(tuple(problem["loc"]), data)
+    return _location(tuple(problem["loc"]), data, not _own_message(problem))
+
+
+def _own_message(problem: Any) -> bool:
+    """Whether a problem's message names the field and the value (a configuration's check)."""
+    error = (problem.get("ctx") or {}).get("error")
+    return problem["type"] in _OWN_MESSAGE or isinstance(error, HrsmError)
 
 
 def parse_scenario(text: str, source: str = "<string>") -> ScenarioFile:
@@ -90,8 +97,9 @@ def parse_scenario(text: str, source: str = "<string>") -> ScenarioFile:
             message = "missing key"
         elif kind in _UNKNOWN:
             message = "unknown key"
-        elif kind in _OWN_MESSAGE:
-            message = first["msg"]
+        elif _own_message(first):
+            error = context.get("error")
+            message = str(error) if isinstance(error, HrsmError) else first["msg"]
         elif kind in ("union_tag_invalid", "union_tag_not_found"):
             discriminator = str(context.get("discriminator", "")).strip("'")
             key += f".{discriminator}"

@@ -49,7 +49,7 @@ from hrsm.control.paper_config import (
 )
 from hrsm.errors import HrsmError, InvalidParameterError
 from hrsm.model.world import Cylinder
-from hrsm.sim.config import ForceSensorConfig
+from hrsm.sim.config import ForceSensorConfig, SimulationConfig
 
 __all__ = [
     "ArmsClaimSection",
@@ -105,20 +105,29 @@ class ModelSection(_Section):
 
 
 class SimulationSection(_Section):
-    """Time steps [s], stop rules, seed."""
+    """``[simulation]``: the run's length and contact search; the rest is the simulator's.
+
+    ``duration`` [s] and ``narrow_phase`` (how contact pairs are found: one of
+    ``hrsm.contact.NARROW_PHASES``, the choice documented at
+    :data:`hrsm.contact.geometry.NARROW_PHASE`) belong to the run; every other key is a field
+    of :class:`~hrsm.sim.config.SimulationConfig` (time steps, limits, seed, integrator),
+    validated into :attr:`config` (its sensors are the file's ``[[sensors]]``).
+    """
 
     duration: PositiveFloat
-    dt_sim: PositiveFloat | None = None
-    dt_ctrl: PositiveFloat = 1e-3
-    log_dt: PositiveFloat = 1e-3
-    seed: int = Field(default=0, ge=0)
-    max_penetration: PositiveFloat = 0.02
-    base_torque_limit: PositiveFloat = 50.0
-    joint_torque_limit: PositiveFloat | None = None
-    integrator: Literal["rk4", "heun", "semi_implicit_euler"] = "rk4"
-    # how contact pairs are found: one of hrsm.contact.NARROW_PHASES (the choice is documented
-    # at hrsm.contact.geometry.NARROW_PHASE)
     narrow_phase: Literal["coal", "closed_form_capsules", "closed_form"] = NARROW_PHASE
+    config: SimulationConfig = SimulationConfig()
+
+    @model_validator(mode="before")
+    @classmethod
+    def _simulator_keys(cls, data: Any) -> Any:
+        if not isinstance(data, dict):
+            return data
+        own = {"duration", "narrow_phase", "sensors"}  # sensors: unknown here, [[sensors]]
+        return {
+            **{k: v for k, v in data.items() if k in own},
+            "config": {k: v for k, v in data.items() if k not in own},
+        }
 
 
 class CylinderSection(_Section):

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import Field, GetCoreSchemaHandler, Strict
 from pydantic_core import CoreSchema
 
-from hrsm.control.gains import TOML_TABLE, LinkNumber, NonNegative, Real, toml_table
+from hrsm.control.gains import TOML_TABLE, LinkNumber, NonNegative, Positive, Real, toml_table
 from hrsm.errors import InvalidParameterError
 from hrsm.params import PAPER_LINK, TABLE3_MATERIAL, ContactMaterial, LinkParameters
 from hrsm.sim.integrator import INTEGRATORS
@@ -153,7 +153,7 @@ class Disturbance:
 
 @dataclass(frozen=True)
 class SimulationConfig:
-    """How the simulator integrates, limits, measures and stops.
+    """How the simulator integrates, limits, measures and stops (a scenario's ``[simulation]``).
 
     Attributes:
         dt_sim: Physics step [s]; None for :func:`default_physics_step` (0.5 ms).
@@ -186,18 +186,25 @@ class SimulationConfig:
             default for now: the golden logs and the claims were recorded with it.
     """
 
-    dt_sim: float | None = None
-    dt_ctrl: float = 1e-3
-    log_dt: float = 1e-3
-    seed: int = 0
-    joint_torque_limit: float | None = None
-    base_torque_limit: float = 50.0
-    max_penetration: float = 0.02
-    state_bound: float = 1e10
-    quaternion_tolerance: float = 1e-6
+    dt_sim: Positive | None = None
+    dt_ctrl: Positive = 1e-3
+    log_dt: Positive = 1e-3
+    seed: Annotated[int, Strict(), Field(ge=0)] = 0
+    joint_torque_limit: Positive | None = None
+    base_torque_limit: Positive = 50.0
+    max_penetration: Positive = 0.02
+    state_bound: Positive = 1e10
+    quaternion_tolerance: Positive = 1e-6
     sensors: tuple[ForceSensorConfig, ...] = ()
     disturbances: tuple[Disturbance, ...] = field(default=())
-    integrator: str = "rk4"
+    integrator: Literal["rk4", "heun", "semi_implicit_euler"] = "rk4"
+
+    __pydantic_config__ = TOML_TABLE
+
+    @classmethod
+    def __get_pydantic_core_schema__(cls, source: Any, handler: GetCoreSchemaHandler) -> CoreSchema:
+        """The simulator's keys of a scenario's ``[simulation]`` table."""
+        return toml_table(cls, handler)
 
     def __post_init__(self) -> None:
         if self.integrator not in INTEGRATORS:
