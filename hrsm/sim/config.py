@@ -169,21 +169,11 @@ class SimulationConfig:
         sensors: Force sensors.
         disturbances: Wrenches on the free object.
         integrator: The physics integrator, a key of :data:`hrsm.sim.integrator.INTEGRATORS`:
-            ``"rk4"`` (default), ``"heun"`` or ``"semi_implicit_euler"``. Chosen by the
-            work-precision study ``benchmarks/bench_integrators.py`` (plot in
-            ``benchmarks/results/integrators.png``; cost = contact evaluations per simulated
-            second, each with one ABA; errors against RK4 at a 4-16x finer step).
-            Recommendation: ``"heun"`` at dt_sim = 0.5 ms, half the physics of RK4 at
-            0.5 ms. Its errors stay small in both cases: scenario 1's first 8 s, contact
-            impulse / peak force / final joints 6.6e-4 / 4.4e-4 / 5.7e-5 rad (RK4 at 0.5 ms:
-            2.4e-4 / 3.1e-4 / 9.7e-5); the impact and rest of a capsule on the truss,
-            7.2e-5 / 1.9e-3 / 1.2e-6 rad (RK4: 3.3e-5 / 3.6e-4 / 1.6e-7). The other way to
-            halve the cost, RK4 at 1 ms, fails in the closed loop (peak force off by 3.6e-2):
-            with a 1 kHz zero-order-hold controller and contacts that switch on and off the
-            solution is not smooth, and RK4's fourth order buys little; it keeps a 2-5x
-            edge on the peak force only in the isolated impact. Semi-implicit Euler is
-            10-100x less accurate than both at equal cost (first order). RK4 stays the
-            default for now: the golden logs and the claims were recorded with it.
+            ``"rk4"`` (default; fourth order), ``"heun"`` (second order, half RK4's contact
+            evaluations per step) or ``"semi_implicit_euler"`` (first order). Their
+            work-precision comparison is ``benchmarks/bench_integrators.py`` (results in
+            ``benchmarks/results/integrators.json`` and ``integrators.png``). The golden logs
+            and the claims are recorded with RK4.
     """
 
     dt_sim: Positive | None = None
