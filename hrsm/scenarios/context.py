@@ -1,4 +1,4 @@
-"""What every section builder shares: the file's name for messages and the named cylinders."""
+"""What the section builders share: the file's name for messages and the named cylinders."""
 
 from __future__ import annotations
 
@@ -9,25 +9,13 @@ from dataclasses import dataclass, field
 from hrsm.errors import HrsmError, ScenarioError
 from hrsm.model.world import Cylinder
 
-__all__ = ["BuildContext", "pair", "quaternion", "vector3"]
+__all__ = ["BuildContext", "pair"]
 
 
 def pair(values: Sequence[float]) -> tuple[float, float]:
     """A validated two-entry list (an interval [t0, t1]) as a tuple."""
     first, second = values
     return (first, second)
-
-
-def vector3(values: Sequence[float]) -> tuple[float, float, float]:
-    """A validated three-entry list (``Vector3`` of the schema) as a tuple."""
-    x, y, z = values
-    return (x, y, z)
-
-
-def quaternion(values: Sequence[float]) -> tuple[float, float, float, float]:
-    """A validated four-entry list [x, y, z, w] as a tuple."""
-    x, y, z, w = values
-    return (x, y, z, w)
 
 
 @dataclass(frozen=True)
