@@ -14,6 +14,7 @@ FLOORS = {
     "validation": 1,
     "urdf_limits": 1,
     "jit": 1,
+    "tables": 1,
     "params": 2,
     "primitives": 2,
     "geometry": 3,

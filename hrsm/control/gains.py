@@ -10,176 +10,42 @@ the control laws: each raises :class:`~hrsm.errors.InvalidParameterError` naming
 the value and what is allowed.
 
 These dataclasses are also the scenario file's schema (one tier): their field annotations
-carry the TOML constraints (:data:`Positive`, :data:`Joints`, ...), read by pydantic when a
-file is validated and ignored when a dataclass is built in Python (``__post_init__`` checks
-that case), and :func:`toml_table` declares how a TOML table maps onto a dataclass (a gains
-group written flat in its parent's table, keys the file must give).
+carry the file's constraints (:mod:`hrsm.tables`), read by pydantic when a file is validated
+and ignored when a dataclass is built in Python (``__post_init__`` checks that case).
 
 Units: joint-space gains act on [rad], [rad/s]; Cartesian gains on [m], [m/s], [N].
 """
 
 from __future__ import annotations
 
-import dataclasses
-import typing
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Annotated, Any
+from typing import Annotated
 
 import numpy as np
 import numpy.typing as npt
-from pydantic import BeforeValidator, ConfigDict, Field, GetCoreSchemaHandler, Strict
-from pydantic.fields import FieldInfo
-from pydantic_core import CoreSchema, PydanticCustomError, core_schema
+from pydantic import Field
 
 from hrsm.control.force_schedule import ForceSchedule
-from hrsm.errors import HrsmError, InvalidParameterError
+from hrsm.errors import InvalidParameterError
+from hrsm.tables import Gain, Joints, NonNegative, Positive, toml_table
 from hrsm.validation import finite, positive
 
 __all__ = [
-    "TOML_TABLE",
     "AttitudeGains",
     "AvoidanceGains",
-    "Flag",
     "ForceGains",
-    "Gain",
     "ImpedanceGains",
-    "Joints",
-    "LinkNumber",
-    "NonNegative",
     "ObjectStabilisationGains",
     "PositionGains",
-    "Positive",
-    "Real",
     "ScenarioGains",
     "SelfCollisionGains",
-    "Triple",
     "gain_matrix",
     "gain_vector",
     "index_array",
     "index_or_slice",
-    "parse_joint_list",
     "scenario2_gains",
-    "toml_table",
 ]
-
-
-# --------------------------------------------------------------------------------------------
-# the TOML side of the configuration dataclasses
-# --------------------------------------------------------------------------------------------
-def parse_joint_list(value: object) -> list[int]:
-    """``[1, 2, 3]``, ``"1-3"`` or ``["1-3", 7]`` -> ``[1, 2, 3, 7]`` (1-based numbers)."""
-    items = value if isinstance(value, list | tuple) else [value]
-    joints: list[int] = []
-    for item in items:
-        if isinstance(item, bool):
-            raise ValueError(f"{item!r} is not a joint number")
-        if isinstance(item, int):
-            joints.append(item)
-        elif isinstance(item, str) and "-" in item:
-            first, _, last = item.partition("-")
-            try:
-                start, stop = int(first), int(last)
-            except ValueError:
-                raise ValueError(f"{item!r} is not a range such as '6-15'") from None
-            if stop < start:
-                raise ValueError(f"range {item!r} runs backwards")
-            joints.extend(range(start, stop + 1))
-        elif isinstance(item, str) and item.strip().isdigit():
-            joints.append(int(item))
-        else:
-            raise ValueError(f"{item!r} is not a joint number or a range such as '6-15'")
-    if len(set(joints)) != len(joints):
-        raise ValueError(f"joints {joints} repeat")
-    if any(j < 1 for j in joints):
-        raise ValueError(f"joint numbers start at 1, got {joints}")
-    return joints
-
-
-# A string, a bool, nan or inf where a number belongs is an error naming the key; an int is
-# accepted where a float belongs.
-#: A finite number.
-Real = Annotated[float, Strict(), Field(allow_inf_nan=False)]
-#: A finite number > 0.
-Positive = Annotated[float, Strict(), Field(gt=0.0, allow_inf_nan=False)]
-#: A finite number >= 0.
-NonNegative = Annotated[float, Strict(), Field(ge=0.0, allow_inf_nan=False)]
-#: ``true`` or ``false``.
-Flag = Annotated[bool, Strict()]
-#: A link or joint number (1-based).
-LinkNumber = Annotated[int, Strict(), Field(ge=1)]
-#: Joint or link numbers: a TOML array of integers or range strings such as ``"6-15"``.
-Joints = Annotated[tuple[int, ...], BeforeValidator(parse_joint_list)]
-#: Three finite numbers (a world vector, per-axis gains).
-Triple = tuple[Real, Real, Real]
-#: One gain > 0 or one per joint.
-Gain = Positive | tuple[Positive, ...]
-
-#: The pydantic settings of every configuration table: an unknown key is an error.
-TOML_TABLE = ConfigDict(extra="forbid")
-
-
-def _keys(group: type) -> dict[str, str]:
-    """TOML key -> attribute of a dataclass's fields (a ``validation_alias`` renames one)."""
-    hints = typing.get_type_hints(group, include_extras=True)
-    keys = {}
-    for item in dataclasses.fields(group):
-        alias = next(
-            (
-                info.validation_alias
-                for info in getattr(hints[item.name], "__metadata__", ())
-                if isinstance(info, FieldInfo) and isinstance(info.validation_alias, str)
-            ),
-            item.name,
-        )
-        keys[alias] = item.name
-    return keys
-
-
-def toml_table(
-    cls: type,
-    handler: GetCoreSchemaHandler,
-    *,
-    groups: Mapping[str, type] | None = None,
-    required: Sequence[str] = (),
-    reshape: Callable[[dict[str, Any], Any], dict[str, Any]] | None = None,
-) -> CoreSchema:
-    """The pydantic schema of a configuration dataclass read from a TOML table.
-
-    For a dataclass's ``__get_pydantic_core_schema__``. The table holds the dataclass's
-    fields (under their ``validation_alias``, if any) and, written flat beside them, the
-    fields of each ``groups`` dataclass (attribute -> class: the ``gains`` of a term);
-    ``required`` keys must be given (the Python defaults do not apply to the file);
-    ``reshape(table, info)`` moves or resolves what else differs (``info.context`` holds
-    the file's names). An :class:`~hrsm.errors.HrsmError` of ``__post_init__`` becomes a
-    validation error on the table whose message names the field and the value.
-    """
-    schema = handler(cls)
-    flat = {name: _keys(group) for name, group in (groups or {}).items()}
-    known = set(_keys(cls)).union(*flat.values())
-
-    def before(data: Any, info: Any) -> Any:
-        if not isinstance(data, dict):
-            return data
-        missing = [key for key in required if key not in data]
-        if missing and set(data) <= known:  # else a misspelt key: named as unknown first
-            raise PydanticCustomError("missing_key", "missing key", {"key": missing[0]})
-        table = dict(data)
-        for name, keys in flat.items():
-            table[name] = {key: table.pop(key) for key in list(table) if key in keys}
-        return table if reshape is None else reshape(table, info)
-
-    def checked(data: Any, validate: Callable[[Any], Any]) -> Any:
-        try:
-            return validate(data)
-        except HrsmError as error:
-            raise PydanticCustomError(
-                "invalid_parameter", "{message}", {"message": str(error)}
-            ) from None
-
-    return core_schema.with_info_before_validator_function(
-        before, core_schema.no_info_wrap_validator_function(checked, schema)
-    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -299,6 +165,7 @@ def _joints(field_name: str, joints: Sequence[int]) -> tuple[int, ...]:
 # --------------------------------------------------------------------------------------------
 # gain sets
 # --------------------------------------------------------------------------------------------
+@toml_table()
 @dataclass(frozen=True)
 class ForceGains:
     """PI force law with velocity damping, eqs. (28)-(30).
@@ -319,8 +186,6 @@ class ForceGains:
     damping: Annotated[tuple[Positive, ...], Field(min_length=6, max_length=6)] = (10.0,) * 6
     integral_force_limit: Annotated[Positive, Field(validation_alias="integral_limit")] = 20.0
 
-    __pydantic_config__ = TOML_TABLE
-
     def __post_init__(self) -> None:
         object.__setattr__(self, "kp", positive("force.kp", self.kp))
         object.__setattr__(self, "ki", positive("force.ki", self.ki))
@@ -338,6 +203,7 @@ class ForceGains:
         return self.integral_force_limit / self.ki
 
 
+@toml_table()
 @dataclass(frozen=True)
 class PositionGains:
     """Joint PD of the position subspace, eq. (31): q̈_ref + K_p1 q_e + K_d1 q̇_e.
@@ -353,8 +219,6 @@ class PositionGains:
     kp: Gain = 10.0
     kd: Gain = 16.0
 
-    __pydantic_config__ = TOML_TABLE
-
     def __post_init__(self) -> None:
         for name in ("kp", "kd"):
             value = getattr(self, name)
@@ -368,6 +232,7 @@ class PositionGains:
         return gain_vector("position.kp", self.kp, n), gain_vector("position.kd", self.kd, n)
 
 
+@toml_table()
 @dataclass(frozen=True)
 class ImpedanceGains:
     """Desired joint-space impedance of the leaning segment, eqs. (23)-(24), no stiffness.
@@ -382,8 +247,6 @@ class ImpedanceGains:
     inertia: Gain
     damping: Gain
 
-    __pydantic_config__ = TOML_TABLE
-
     def __post_init__(self) -> None:
         joints = _joints("impedance.joints", self.joints)
         object.__setattr__(self, "joints", joints)
@@ -394,6 +257,7 @@ class ImpedanceGains:
             object.__setattr__(self, name, stored)
 
 
+@toml_table()
 @dataclass(frozen=True)
 class ObjectStabilisationGains:
     """Proportional–exponential plus spring–damper stabilisation of C_j, eqs. (40)-(48).
@@ -422,14 +286,13 @@ class ObjectStabilisationGains:
     ks: tuple[NonNegative, NonNegative, NonNegative] = (0.5, 0.5, 0.5)
     cd: tuple[NonNegative, NonNegative, NonNegative] = (0.5, 0.5, 0.5)
 
-    __pydantic_config__ = TOML_TABLE
-
     def __post_init__(self) -> None:
         for name in ("kp1", "kp2", "ks", "cd"):
             array = gain_vector(f"object.{name}", getattr(self, name), 3, allow_zero=True)
             object.__setattr__(self, name, tuple(float(x) for x in array))
 
 
+@toml_table()
 @dataclass(frozen=True)
 class AvoidanceGains:
     """Obstacle repulsion, eqs. (56)-(58): h = k_p1 (e^{k_p2 (d_safety + d_0 − d_min)} − 1).
@@ -450,8 +313,6 @@ class AvoidanceGains:
     safety_distance: Positive = 0.05
     margin: NonNegative = 0.05
 
-    __pydantic_config__ = TOML_TABLE
-
     def __post_init__(self) -> None:
         for name in ("kp1", "kp2", "safety_distance"):
             object.__setattr__(self, name, positive(f"avoidance.{name}", getattr(self, name)))
@@ -466,6 +327,7 @@ class AvoidanceGains:
         return self.safety_distance + self.margin
 
 
+@toml_table()
 @dataclass(frozen=True)
 class SelfCollisionGains:
     """Self-collision repulsion, eqs. (59)-(61): h = k1 / (1 + e^{k2 (d − (d_safety + d_0))}).
@@ -488,8 +350,6 @@ class SelfCollisionGains:
     safety_distance: Positive = 0.03
     margin: NonNegative = 0.02
 
-    __pydantic_config__ = TOML_TABLE
-
     def __post_init__(self) -> None:
         for name in ("k1", "k2", "safety_distance"):
             object.__setattr__(self, name, positive(f"self_collision.{name}", getattr(self, name)))
@@ -504,6 +364,7 @@ class SelfCollisionGains:
         return self.safety_distance + self.margin
 
 
+@toml_table()
 @dataclass(frozen=True)
 class AttitudeGains:
     """Base attitude PD, eq. (63): U = K_p e_A + K_d ė_A (base frame).
@@ -520,8 +381,6 @@ class AttitudeGains:
 
     kp: tuple[Positive, Positive, Positive] = (200.0, 200.0, 200.0)
     kd: tuple[Positive, Positive, Positive] = (400.0, 400.0, 400.0)
-
-    __pydantic_config__ = TOML_TABLE
 
     def __post_init__(self) -> None:
         for name in ("kp", "kd"):

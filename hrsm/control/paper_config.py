@@ -7,10 +7,10 @@ names the field); :class:`PaperControllerConfig` bundles them.
 Each dataclass is also its scenario-file table (``[[controller.segments]]`` and its
 ``force`` and ``impedance``, ``[controller.transport]``, ``[controller.avoidance]``,
 ``[controller.self_collision]``, ``[controller.attitude]``): the field annotations carry the
-file's constraints and :func:`~hrsm.control.gains.toml_table` how the table maps onto the
+file's constraints and :func:`~hrsm.tables.toml_table` how the table maps onto the
 fields (the gains written flat in the table, ``link`` for ``sensor_link``). A target is
 named in the file and resolved by the names the validation context carries
-(:data:`Target`): the scenario file's obstacles and object.
+(:data:`Target`): the scenario file's obstacles and object. See :mod:`hrsm.tables`.
 """
 
 from __future__ import annotations
@@ -20,35 +20,28 @@ from dataclasses import dataclass, field
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import Field, GetCoreSchemaHandler, PlainValidator, Strict, ValidationInfo
-from pydantic_core import CoreSchema, PydanticCustomError
+from pydantic import Field, PlainValidator, Strict, ValidationInfo
+from pydantic_core import PydanticCustomError
 
 from hrsm.control.attitude import AttitudePD
 from hrsm.control.avoidance import ObstacleAvoidance, SelfCollisionAvoidance
 from hrsm.control.force_schedule import ForceSchedule
 from hrsm.control.gains import (
-    TOML_TABLE,
     AttitudeGains,
     AvoidanceGains,
-    Flag,
     ForceGains,
     ImpedanceGains,
-    Joints,
-    NonNegative,
     ObjectStabilisationGains,
     PositionGains,
-    Positive,
-    Real,
     ScenarioGains,
     SelfCollisionGains,
-    Triple,
-    toml_table,
 )
 from hrsm.control.object_control import AXIS_SUBSPACES_PAPER, ObjectPositionControl
 from hrsm.control.projection import DEFAULT_DAMPING_THRESHOLD
 from hrsm.control.trajectory import JointReference
 from hrsm.errors import InvalidParameterError
 from hrsm.model.world import Cylinder
+from hrsm.tables import Flag, Joints, NonNegative, Positive, Real, Triple, named, toml_table
 from hrsm.validation import finite, positive, vector3
 
 __all__ = [
@@ -88,22 +81,9 @@ def _names(info: ValidationInfo) -> Mapping[str, Any]:
     return context if isinstance(context, Mapping) else {}
 
 
-def _named_cylinder(value: object, info: ValidationInfo) -> Cylinder:
-    """The cylinder a file names: ``info.context["cylinders"]`` maps names to cylinders."""
-    if isinstance(value, Cylinder):
-        return value
-    if not isinstance(value, str):
-        raise PydanticCustomError("string_type", "Input should be a valid string")
-    cylinders = _names(info).get("cylinders", {})
-    if value not in cylinders:
-        raise PydanticCustomError(
-            "unknown_name", "no obstacle or object named {name}", {"name": repr(value)}
-        )
-    return cylinders[value]
-
-
-#: A cylinder, named in a scenario file (an obstacle's or the object's ``name``).
-Target = Annotated[Cylinder, PlainValidator(_named_cylinder)]
+#: A cylinder, named in a scenario file (an obstacle's or the object's ``name``): the
+#: validation context's ``"cylinders"`` map names to cylinders.
+Target = Annotated[Cylinder, PlainValidator(named("cylinders", "obstacle or object"))]
 
 
 def _follow_object(table: dict[str, Any], info: ValidationInfo) -> dict[str, Any]:
@@ -134,6 +114,11 @@ def _carried_object(table: dict[str, Any], info: ValidationInfo) -> dict[str, An
 # --------------------------------------------------------------------------------------------
 # configuration
 # --------------------------------------------------------------------------------------------
+@toml_table(
+    groups={"gains": ForceGains},
+    required=("link", "target", "schedule", "kp", "ki", "damping"),
+    reshape=_follow_object,
+)
 @dataclass(frozen=True)
 class ForceTaskConfig:
     """A segment's normal-force task on one link (eqs. 28-30).
@@ -177,19 +162,6 @@ class ForceTaskConfig:
     approach_speed: Positive | None = None
     approach_start: NonNegative = 0.0
 
-    __pydantic_config__ = TOML_TABLE
-
-    @classmethod
-    def __get_pydantic_core_schema__(cls, source: Any, handler: GetCoreSchemaHandler) -> CoreSchema:
-        """The ``force`` table of a segment: ``link``, the gains flat (``kp``, ``ki``, ...)."""
-        return toml_table(
-            cls,
-            handler,
-            groups={"gains": ForceGains},
-            required=("link", "target", "schedule", "kp", "ki", "damping"),
-            reshape=_follow_object,
-        )
-
     def __post_init__(self) -> None:
         _link_numbers("force.sensor_link", (self.sensor_link,))
         for name, kind in (("target", Cylinder), ("schedule", ForceSchedule)):
@@ -210,6 +182,11 @@ class ForceTaskConfig:
         object.__setattr__(self, "approach_start", start)
 
 
+@toml_table(
+    groups={"position": PositionGains},
+    required=("name", "joints", "kp", "kd"),
+    reshape=_impedance_sensing,
+)
 @dataclass(frozen=True)
 class SegmentConfig:
     """One segment of the arm.
@@ -245,19 +222,6 @@ class SegmentConfig:
     name: Annotated[str, Strict(), Field(min_length=1)] = ""
     impedance_sensing: Literal["force_link", "segment"] = "force_link"
 
-    __pydantic_config__ = TOML_TABLE
-
-    @classmethod
-    def __get_pydantic_core_schema__(cls, source: Any, handler: GetCoreSchemaHandler) -> CoreSchema:
-        """A ``[[controller.segments]]`` entry: ``kp``, ``kd`` flat, ``impedance.sensing``."""
-        return toml_table(
-            cls,
-            handler,
-            groups={"position": PositionGains},
-            required=("name", "joints", "kp", "kd"),
-            reshape=_impedance_sensing,
-        )
-
     def __post_init__(self) -> None:
         joints = _link_numbers("segment.joints", self.joints)
         object.__setattr__(self, "joints", joints)
@@ -286,6 +250,11 @@ class SegmentConfig:
             )
 
 
+@toml_table(
+    groups={"gains": ObjectStabilisationGains},
+    required=("goal", "t0", "t1", "candidate_links", "kp1", "kp2", "ks", "cd"),
+    reshape=_carried_object,
+)
 @dataclass(frozen=True)
 class ObjectTransportConfig:
     """Carry the object along a straight line through the virtual end-effector (eqs. 35-55).
@@ -319,19 +288,6 @@ class ObjectTransportConfig:
     mass_weighted: Flag = True
     axis_subspaces: tuple[Subspace, Subspace, Subspace] = AXIS_SUBSPACES_PAPER
 
-    __pydantic_config__ = TOML_TABLE
-
-    @classmethod
-    def __get_pydantic_core_schema__(cls, source: Any, handler: GetCoreSchemaHandler) -> CoreSchema:
-        """``[controller.transport]``: the gains flat; the target is the file's object."""
-        return toml_table(
-            cls,
-            handler,
-            groups={"gains": ObjectStabilisationGains},
-            required=("goal", "t0", "t1", "candidate_links", "kp1", "kp2", "ks", "cd"),
-            reshape=_carried_object,
-        )
-
     def __post_init__(self) -> None:
         if not isinstance(self.target, Cylinder):
             raise InvalidParameterError("object.target", self.target, "a Cylinder")
@@ -348,6 +304,10 @@ class ObjectTransportConfig:
         ObjectPositionControl(self.gains, self.mass_weighted, self.axis_subspaces)
 
 
+@toml_table(
+    groups={"gains": AvoidanceGains},
+    required=("obstacles", "kp1", "kp2", "safety_distance", "margin"),
+)
 @dataclass(frozen=True)
 class AvoidanceConfig:
     """Obstacle avoidance (eqs. 56-58).
@@ -362,23 +322,15 @@ class AvoidanceConfig:
     gains: AvoidanceGains = field(default_factory=AvoidanceGains)
     mass_weighted: Flag = True
 
-    __pydantic_config__ = TOML_TABLE
-
-    @classmethod
-    def __get_pydantic_core_schema__(cls, source: Any, handler: GetCoreSchemaHandler) -> CoreSchema:
-        """``[controller.avoidance]``: obstacle names, the gains flat."""
-        return toml_table(
-            cls,
-            handler,
-            groups={"gains": AvoidanceGains},
-            required=("obstacles", "kp1", "kp2", "safety_distance", "margin"),
-        )
-
     def __post_init__(self) -> None:
         object.__setattr__(self, "obstacles", tuple(self.obstacles))
         ObstacleAvoidance(self.obstacles, self.gains, mass_weighted=self.mass_weighted)
 
 
+@toml_table(
+    groups={"gains": SelfCollisionGains},
+    required=("group_a", "group_b", "k1", "k2", "safety_distance", "margin"),
+)
 @dataclass(frozen=True)
 class SelfCollisionConfig:
     """Self-collision avoidance between two groups of links (eqs. 59-61).
@@ -394,18 +346,6 @@ class SelfCollisionConfig:
     group_b: Joints
     gains: SelfCollisionGains = field(default_factory=SelfCollisionGains)
     null_space: Literal["dynamic", "paper"] = "dynamic"
-
-    __pydantic_config__ = TOML_TABLE
-
-    @classmethod
-    def __get_pydantic_core_schema__(cls, source: Any, handler: GetCoreSchemaHandler) -> CoreSchema:
-        """``[controller.self_collision]``: the two groups, the gains flat."""
-        return toml_table(
-            cls,
-            handler,
-            groups={"gains": SelfCollisionGains},
-            required=("group_a", "group_b", "k1", "k2", "safety_distance", "margin"),
-        )
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "group_a", _link_numbers("self.group_a", self.group_a))
@@ -430,6 +370,7 @@ class SelfCollisionConfig:
         return tuple(pairs)
 
 
+@toml_table(groups={"gains": AttitudeGains}, required=("kp", "kd"))
 @dataclass(frozen=True)
 class AttitudeConfig:
     """Base attitude PD (eqs. 62-63); ignored for a fixed base.
@@ -443,13 +384,6 @@ class AttitudeConfig:
     gains: AttitudeGains = field(default_factory=AttitudeGains)
     target: tuple[Real, Real, Real, Real] = (0.0, 0.0, 0.0, 1.0)
     error: Literal["rotation_vector", "quaternion"] = "rotation_vector"
-
-    __pydantic_config__ = TOML_TABLE
-
-    @classmethod
-    def __get_pydantic_core_schema__(cls, source: Any, handler: GetCoreSchemaHandler) -> CoreSchema:
-        """``[controller.attitude]``: ``kp``, ``kd`` flat, the ``target`` quaternion."""
-        return toml_table(cls, handler, groups={"gains": AttitudeGains}, required=("kp", "kd"))
 
     def __post_init__(self) -> None:
         pd = AttitudePD(self.gains, self.target, self.error)

@@ -4,16 +4,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Annotated, Any, Literal
+from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import Field, GetCoreSchemaHandler, Strict
-from pydantic_core import CoreSchema
+from pydantic import Field, Strict
 
-from hrsm.control.gains import TOML_TABLE, LinkNumber, NonNegative, Positive, Real, toml_table
 from hrsm.errors import InvalidParameterError
 from hrsm.params import PAPER_LINK, TABLE3_MATERIAL, ContactMaterial, LinkParameters
 from hrsm.sim.integrator import INTEGRATORS
+from hrsm.tables import LinkNumber, NonNegative, Positive, Real, toml_table
 from hrsm.validation import finite, positive, vector3
 
 __all__ = [
@@ -77,6 +76,7 @@ def default_physics_step(
     return dt_ctrl / math.ceil(dt_ctrl / (duration / 10.0))
 
 
+@toml_table(required=("link",))
 @dataclass(frozen=True)
 class ForceSensorConfig:
     """A normal-force sensor on one link (paper Fig. 9: noise on link 14's force); ``[[sensors]]``.
@@ -99,13 +99,6 @@ class ForceSensorConfig:
     bias: Real = 0.0
     dropout_probability: Annotated[float, Strict(), Field(ge=0.0, lt=1.0)] = 0.0
     saturation: Annotated[float, Strict(), Field(gt=0.0)] = math.inf
-
-    __pydantic_config__ = TOML_TABLE
-
-    @classmethod
-    def __get_pydantic_core_schema__(cls, source: Any, handler: GetCoreSchemaHandler) -> CoreSchema:
-        """A ``[[sensors]]`` entry of a scenario file (no ``saturation``: none)."""
-        return toml_table(cls, handler, required=("link",))
 
     def __post_init__(self) -> None:
         if isinstance(self.link, bool) or not isinstance(self.link, int) or self.link < 1:
@@ -151,6 +144,7 @@ class Disturbance:
         object.__setattr__(self, "torque", vector3("disturbance.torque", self.torque))
 
 
+@toml_table()
 @dataclass(frozen=True)
 class SimulationConfig:
     """How the simulator integrates, limits, measures and stops (a scenario's ``[simulation]``).
@@ -188,13 +182,6 @@ class SimulationConfig:
     sensors: tuple[ForceSensorConfig, ...] = ()
     disturbances: tuple[Disturbance, ...] = field(default=())
     integrator: Literal["rk4", "heun", "semi_implicit_euler"] = "rk4"
-
-    __pydantic_config__ = TOML_TABLE
-
-    @classmethod
-    def __get_pydantic_core_schema__(cls, source: Any, handler: GetCoreSchemaHandler) -> CoreSchema:
-        """The simulator's keys of a scenario's ``[simulation]`` table."""
-        return toml_table(cls, handler)
 
     def __post_init__(self) -> None:
         if self.integrator not in INTEGRATORS:
