@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from hrsm.control.gains import gain_vector
 from hrsm.errors import InvalidParameterError
 from hrsm.interface import Command, Measurement
 
@@ -48,15 +49,8 @@ class JointPDController:
         n = self.target.size
         if n == 0 or not np.all(np.isfinite(self.target)):
             raise InvalidParameterError("target", target, "finite joint angles, one per joint")
-        self.kp = self._gain("kp", kp, n)
-        self.kd = self._gain("kd", kd, n)
-
-    @staticmethod
-    def _gain(name: str, value: npt.ArrayLike, n: int) -> np.ndarray:
-        gain = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
-        if not np.all(np.isfinite(gain)) or np.any(gain <= 0.0):
-            raise InvalidParameterError(name, value, f"finite gains > 0 (scalar or {n} values)")
-        return gain
+        self.kp = gain_vector("kp", kp, n)
+        self.kd = gain_vector("kd", kd, n)
 
     def compute(self, measurement: Measurement) -> Command:
         """PD torques on the joints."""
