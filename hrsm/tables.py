@@ -147,7 +147,8 @@ def _table_schema(
             raise PydanticCustomError("missing_key", "missing key", {"key": missing[0]})
         table = dict(data)
         for name, keys in flat.items():
-            table[name] = {key: table.pop(key) for key in list(table) if key in keys}
+            if name not in table:  # given as its own table: the attributes' shape, kept
+                table[name] = {key: table.pop(key) for key in list(table) if key in keys}
         return table if reshape is None else reshape(table, info)
 
     def checked(data: Any, validate: Callable[[Any], Any]) -> Any:
@@ -172,7 +173,8 @@ def toml_table(
 
     The table holds the dataclass's fields (under their ``validation_alias``, if any; an
     unknown key is an error) and, written flat beside them, the fields of each ``groups``
-    dataclass (attribute -> class: the ``gains`` of a term); ``required`` keys must be given
+    dataclass (attribute -> class: the ``gains`` of a term; a table that gives the group as
+    its own sub-table is read as it is); ``required`` keys must be given
     (a Python default does not apply to the file); ``reshape(table, info)`` moves or
     resolves what else differs (``info.context`` holds the file's names).
     """

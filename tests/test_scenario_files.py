@@ -5,10 +5,13 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
 import pytest
+from pydantic import Field, TypeAdapter, ValidationError
 
 from hrsm.errors import ScenarioError
 from hrsm.scenarios import (
@@ -20,6 +23,7 @@ from hrsm.scenarios import (
     wrap_center_world,
     wrap_inradius,
 )
+from hrsm.tables import Positive, toml_table
 
 #: The paper's §6 values each shipped file must carry: force link, impedance joints, M_H,d
 #: [kg], B_H,d [N s/m], and F_d(t) [N] at sample times [s].
@@ -228,3 +232,49 @@ def test_narrow_phase_choices_are_the_contact_packages() -> None:
     field = SimulationSection.model_fields["narrow_phase"]
     assert typing.get_args(field.annotation) == NARROW_PHASES
     assert field.default == NARROW_PHASE
+
+
+# ------------------------------------------------------------------ one configuration tier
+@toml_table()
+@dataclass(frozen=True)
+class _Gains:
+    kp: Positive = 15.0
+    limit: Annotated[Positive, Field(validation_alias="integral_limit")] = 20.0
+
+
+@toml_table(groups={"gains": _Gains}, required=("link", "kp"))
+@dataclass(frozen=True)
+class _Task:
+    sensor_link: Annotated[int, Field(ge=1, validation_alias="link")]
+    gains: _Gains = _Gains()
+    speed: Positive | None = None
+
+
+def test_a_configuration_dataclass_is_its_own_table() -> None:
+    """Flat gains fill the nested group, aliases name the file's keys, required keys hold."""
+    adapter = TypeAdapter(_Task)
+    task = adapter.validate_python({"link": 3, "kp": 2, "integral_limit": 4.0})
+    assert task == _Task(sensor_link=3, gains=_Gains(kp=2.0, limit=4.0))
+    for table, kind, loc in [
+        ({"link": 3}, "missing_key", ()),
+        ({"link": 3, "kp": 1.0, "gains": {}}, "unexpected_keyword_argument", ("kp",)),
+        ({"link": 3, "kp": 1.0, "limit": 1.0}, "unexpected_keyword_argument", ("limit",)),
+        ({"link": 3, "kp": "1"}, "float_type", ("gains", "kp")),
+        ({"link": 0, "kp": 1.0}, "greater_than_equal", ("link",)),
+    ]:
+        with pytest.raises(ValidationError) as info:
+            adapter.validate_python(table)
+        first = info.value.errors()[0]
+        assert (first["type"], first["loc"]) == (kind, loc), table
+
+
+def test_parsed_tables_are_the_controllers_configs() -> None:
+    scenario = load_scenario("scenario2")
+    config = build_scenario(scenario, "scenario2").controller.config
+    assert config.segments == tuple(scenario.controller.segments)
+    assert config.object_transport == scenario.controller.transport
+    assert config.avoidance == scenario.controller.avoidance
+    assert config.self_collision == scenario.controller.self_collision
+    assert config.attitude == scenario.controller.attitude
+    force = config.segments[0].force
+    assert force is not None and force.follow_object and force.target.name == scenario.object.name

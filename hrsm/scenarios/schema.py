@@ -49,7 +49,7 @@ from hrsm.control.paper_config import (
 from hrsm.errors import HrsmError, InvalidParameterError
 from hrsm.model.world import Cylinder
 from hrsm.sim.config import ForceSensorConfig, SimulationConfig
-from hrsm.tables import parse_joint_list
+from hrsm.tables import NonNegative, Positive, Real, parse_joint_list
 
 __all__ = [
     "ArmsClaimSection",
@@ -80,9 +80,9 @@ __all__ = [
 
 
 JointList = Annotated[list[int], BeforeValidator(parse_joint_list)]
-PositiveFloat = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
-NonNegativeFloat = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
-FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+PositiveFloat = Positive
+NonNegativeFloat = NonNegative
+FiniteFloat = Real
 Vector3 = Annotated[list[FiniteFloat], Field(min_length=3, max_length=3)]
 Quaternion = Annotated[list[FiniteFloat], Field(min_length=4, max_length=4)]
 
