@@ -16,11 +16,19 @@ an int is accepted where a float belongs.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import typing
 from collections.abc import Callable, Mapping, Sequence
 from typing import Annotated, Any, TypeVar
 
-from pydantic import BeforeValidator, ConfigDict, Field, GetCoreSchemaHandler, Strict
+from pydantic import (
+    AfterValidator,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    GetCoreSchemaHandler,
+    Strict,
+)
 from pydantic.fields import FieldInfo
 from pydantic_core import CoreSchema, PydanticCustomError, core_schema
 
@@ -34,6 +42,7 @@ __all__ = [
     "NonNegative",
     "Positive",
     "Real",
+    "SchedulePairs",
     "Triple",
     "named",
     "parse_joint_list",
@@ -88,6 +97,21 @@ Joints = Annotated[tuple[int, ...], BeforeValidator(parse_joint_list)]
 Triple = tuple[Real, Real, Real]
 #: One gain > 0, or one per joint.
 Gain = Positive | tuple[Positive, ...]
+
+
+def _increasing_times(value: list[list[float]]) -> list[list[float]]:
+    times = [t for t, _ in value]
+    if any(b <= a for a, b in itertools.pairwise(times)):
+        raise ValueError(f"schedule times {times} must increase")
+    return value
+
+
+#: F_d(t) as ``[[t_start, F_d], ...]`` [s, N], t_start increasing.
+SchedulePairs = Annotated[
+    list[Annotated[list[Real], Field(min_length=2, max_length=2)]],
+    Field(min_length=1, description="[[t_start, F_d], ...] with t_start increasing"),
+    AfterValidator(_increasing_times),
+]
 
 
 def named(key: str, what: str) -> Callable[[object, Any], Any]:

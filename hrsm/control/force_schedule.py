@@ -6,32 +6,16 @@ import bisect
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Annotated, Any
+from typing import Any
 
-from pydantic import AfterValidator, Field, GetCoreSchemaHandler, Strict
+from pydantic import GetCoreSchemaHandler
 from pydantic_core import CoreSchema, core_schema
 
 from hrsm.errors import HrsmError, InvalidParameterError
+from hrsm.tables import SchedulePairs
 from hrsm.validation import finite
 
-__all__ = ["ForceSchedule", "SchedulePairs"]
-
-
-def _increasing_times(value: list[list[float]]) -> list[list[float]]:
-    times = [t for t, _ in value]
-    if any(b <= a for a, b in itertools.pairwise(times)):
-        raise ValueError(f"schedule times {times} must increase")
-    return value
-
-
-_Number = Annotated[float, Strict(), Field(allow_inf_nan=False)]
-
-#: F_d(t) as a scenario file writes it: ``[[t_start, F_d], ...]`` [s, N], t_start increasing.
-SchedulePairs = Annotated[
-    list[Annotated[list[_Number], Field(min_length=2, max_length=2)]],
-    Field(min_length=1, description="[[t_start, F_d], ...] with t_start increasing"),
-    AfterValidator(_increasing_times),
-]
+__all__ = ["ForceSchedule"]
 
 
 @dataclass(frozen=True)
@@ -80,7 +64,7 @@ class ForceSchedule:
 
     @classmethod
     def __get_pydantic_core_schema__(cls, source: Any, handler: GetCoreSchemaHandler) -> CoreSchema:
-        """A scenario file's ``schedule``: the pairs of :data:`SchedulePairs`."""
+        """A scenario file's ``schedule``: the pairs of :data:`hrsm.tables.SchedulePairs`."""
 
         def build(pairs: list[list[float]]) -> ForceSchedule:
             try:

@@ -38,7 +38,6 @@ from pydantic import (
 from hrsm.analysis.claims import Claim, parse_metric_path
 from hrsm.analysis.metrics import METRIC_KEYS
 from hrsm.contact.geometry import NARROW_PHASE
-from hrsm.control.force_schedule import SchedulePairs
 from hrsm.control.paper_config import (
     AttitudeConfig,
     AvoidanceConfig,
@@ -49,7 +48,7 @@ from hrsm.control.paper_config import (
 from hrsm.errors import HrsmError, InvalidParameterError
 from hrsm.model.world import Cylinder
 from hrsm.sim.config import ForceSensorConfig, SimulationConfig
-from hrsm.tables import NonNegative, Positive, Real, parse_joint_list
+from hrsm.tables import NonNegative, Positive, Real, SchedulePairs, parse_joint_list
 
 __all__ = [
     "ArmsClaimSection",
