@@ -5,9 +5,13 @@ dataclass validated at construction. Values printed in the paper are marked "Pap
 other value says why it was chosen. :func:`scenario2_gains` bundles
 the paper's §6.2 values (the scenario files are the source of truth for the runs).
 
-The validators at the bottom (:func:`gain_matrix`, :func:`gain_vector`, :func:`index_array`)
-are shared by the control laws: each raises :class:`~hrsm.errors.InvalidParameterError` naming
-the field, the value and what is allowed.
+The validators (:func:`gain_matrix`, :func:`gain_vector`, :func:`index_array`) are shared by
+the control laws: each raises :class:`~hrsm.errors.InvalidParameterError` naming the field,
+the value and what is allowed.
+
+These dataclasses are also the scenario file's schema (one tier): their field annotations
+carry the file's constraints (:mod:`hrsm.tables`), read by pydantic when a file is validated
+and ignored when a dataclass is built in Python (``__post_init__`` checks that case).
 
 Units: joint-space gains act on [rad], [rad/s]; Cartesian gains on [m], [m/s], [N].
 """
@@ -16,12 +20,15 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 import numpy.typing as npt
+from pydantic import Field
 
 from hrsm.control.force_schedule import ForceSchedule
 from hrsm.errors import InvalidParameterError
+from hrsm.tables import Gain, Joints, NonNegative, Positive, toml_table
 from hrsm.validation import finite, positive
 
 __all__ = [
@@ -158,6 +165,7 @@ def _joints(field_name: str, joints: Sequence[int]) -> tuple[int, ...]:
 # --------------------------------------------------------------------------------------------
 # gain sets
 # --------------------------------------------------------------------------------------------
+@toml_table()
 @dataclass(frozen=True)
 class ForceGains:
     """PI force law with velocity damping, eqs. (28)-(30).
@@ -173,10 +181,10 @@ class ForceGains:
             wound up in free flight (F_e = F_d for seconds) adds at most 20 N at impact.
     """
 
-    kp: float = 15.0
-    ki: float = 7.0
-    damping: tuple[float, ...] = (10.0,) * 6
-    integral_force_limit: float = 20.0
+    kp: Positive = 15.0
+    ki: Positive = 7.0
+    damping: Annotated[tuple[Positive, ...], Field(min_length=6, max_length=6)] = (10.0,) * 6
+    integral_force_limit: Annotated[Positive, Field(validation_alias="integral_limit")] = 20.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "kp", positive("force.kp", self.kp))
@@ -195,6 +203,7 @@ class ForceGains:
         return self.integral_force_limit / self.ki
 
 
+@toml_table()
 @dataclass(frozen=True)
 class PositionGains:
     """Joint PD of the position subspace, eq. (31): q̈_ref + K_p1 q_e + K_d1 q̇_e.
@@ -207,8 +216,8 @@ class PositionGains:
         kd: K_d1, same shape rule. Paper §6: K_d_sec1 = diag(16, ...).
     """
 
-    kp: float | tuple[float, ...] = 10.0
-    kd: float | tuple[float, ...] = 16.0
+    kp: Gain = 10.0
+    kd: Gain = 16.0
 
     def __post_init__(self) -> None:
         for name in ("kp", "kd"):
@@ -223,6 +232,7 @@ class PositionGains:
         return gain_vector("position.kp", self.kp, n), gain_vector("position.kd", self.kd, n)
 
 
+@toml_table()
 @dataclass(frozen=True)
 class ImpedanceGains:
     """Desired joint-space impedance of the leaning segment, eqs. (23)-(24), no stiffness.
@@ -233,9 +243,9 @@ class ImpedanceGains:
         damping: B_H,d [N m s/rad] per joint. Scenario 1: 2000; scenario 2: 5000.
     """
 
-    joints: tuple[int, ...]
-    inertia: float | tuple[float, ...]
-    damping: float | tuple[float, ...]
+    joints: Joints
+    inertia: Gain
+    damping: Gain
 
     def __post_init__(self) -> None:
         joints = _joints("impedance.joints", self.joints)
@@ -247,6 +257,7 @@ class ImpedanceGains:
             object.__setattr__(self, name, stored)
 
 
+@toml_table()
 @dataclass(frozen=True)
 class ObjectStabilisationGains:
     """Proportional–exponential plus spring–damper stabilisation of C_j, eqs. (40)-(48).
@@ -270,10 +281,10 @@ class ObjectStabilisationGains:
             critical for J Jᵀ ≈ 1 m².
     """
 
-    kp1: tuple[float, float, float] = (0.05, 0.05, 0.05)
-    kp2: tuple[float, float, float] = (10.0, 10.0, 10.0)
-    ks: tuple[float, float, float] = (0.5, 0.5, 0.5)
-    cd: tuple[float, float, float] = (0.5, 0.5, 0.5)
+    kp1: tuple[NonNegative, NonNegative, NonNegative] = (0.05, 0.05, 0.05)
+    kp2: tuple[NonNegative, NonNegative, NonNegative] = (10.0, 10.0, 10.0)
+    ks: tuple[NonNegative, NonNegative, NonNegative] = (0.5, 0.5, 0.5)
+    cd: tuple[NonNegative, NonNegative, NonNegative] = (0.5, 0.5, 0.5)
 
     def __post_init__(self) -> None:
         for name in ("kp1", "kp2", "ks", "cd"):
@@ -281,6 +292,7 @@ class ObjectStabilisationGains:
             object.__setattr__(self, name, tuple(float(x) for x in array))
 
 
+@toml_table()
 @dataclass(frozen=True)
 class AvoidanceGains:
     """Obstacle repulsion, eqs. (56)-(58): h = k_p1 (e^{k_p2 (d_safety + d_0 − d_min)} − 1).
@@ -296,10 +308,10 @@ class AvoidanceGains:
         margin: d_0 [m]. Chosen 0.05 m: the force starts 0.10 m (half a link) from contact.
     """
 
-    kp1: float = 0.01
-    kp2: float = 20.0
-    safety_distance: float = 0.05
-    margin: float = 0.05
+    kp1: Positive = 0.01
+    kp2: Positive = 20.0
+    safety_distance: Positive = 0.05
+    margin: NonNegative = 0.05
 
     def __post_init__(self) -> None:
         for name in ("kp1", "kp2", "safety_distance"):
@@ -315,6 +327,7 @@ class AvoidanceGains:
         return self.safety_distance + self.margin
 
 
+@toml_table()
 @dataclass(frozen=True)
 class SelfCollisionGains:
     """Self-collision repulsion, eqs. (59)-(61): h = k1 / (1 + e^{k2 (d − (d_safety + d_0))}).
@@ -332,10 +345,10 @@ class SelfCollisionGains:
             surfaces.
     """
 
-    k1: float = 0.02
-    k2: float = 100.0
-    safety_distance: float = 0.03
-    margin: float = 0.02
+    k1: Positive = 0.02
+    k2: Positive = 100.0
+    safety_distance: Positive = 0.03
+    margin: NonNegative = 0.02
 
     def __post_init__(self) -> None:
         for name in ("k1", "k2", "safety_distance"):
@@ -351,6 +364,7 @@ class SelfCollisionGains:
         return self.safety_distance + self.margin
 
 
+@toml_table()
 @dataclass(frozen=True)
 class AttitudeGains:
     """Base attitude PD, eq. (63): U = K_p e_A + K_d ė_A (base frame).
@@ -365,8 +379,8 @@ class AttitudeGains:
         kd: K_d per base axis [N m s/rad]. Chosen 400: damping ratio 1.4 bare, 0.6 loaded.
     """
 
-    kp: tuple[float, float, float] = (200.0, 200.0, 200.0)
-    kd: tuple[float, float, float] = (400.0, 400.0, 400.0)
+    kp: tuple[Positive, Positive, Positive] = (200.0, 200.0, 200.0)
+    kd: tuple[Positive, Positive, Positive] = (400.0, 400.0, 400.0)
 
     def __post_init__(self) -> None:
         for name in ("kp", "kd"):

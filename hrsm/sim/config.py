@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Annotated, Literal
 
 import numpy as np
+from pydantic import Field, Strict
 
 from hrsm.errors import InvalidParameterError
 from hrsm.params import PAPER_LINK, TABLE3_MATERIAL, ContactMaterial, LinkParameters
 from hrsm.sim.integrator import INTEGRATORS
+from hrsm.tables import LinkNumber, NonNegative, Positive, Real, toml_table
 from hrsm.validation import finite, positive, vector3
 
 __all__ = [
@@ -73,9 +76,10 @@ def default_physics_step(
     return dt_ctrl / math.ceil(dt_ctrl / (duration / 10.0))
 
 
+@toml_table(required=("link",))
 @dataclass(frozen=True)
 class ForceSensorConfig:
-    """A normal-force sensor on one link (paper Fig. 9: noise on link 14's force).
+    """A normal-force sensor on one link (paper Fig. 9: noise on link 14's force); ``[[sensors]]``.
 
     The reading is the sum of the normal-force magnitudes acting on the link, plus
     ``bias`` and zero-mean Gaussian noise of standard deviation ``noise_std``, clipped to
@@ -90,11 +94,11 @@ class ForceSensorConfig:
         saturation: [N], > 0 (inf for none).
     """
 
-    link: int
-    noise_std: float = 0.0
-    bias: float = 0.0
-    dropout_probability: float = 0.0
-    saturation: float = math.inf
+    link: LinkNumber
+    noise_std: NonNegative = 0.0
+    bias: Real = 0.0
+    dropout_probability: Annotated[float, Strict(), Field(ge=0.0, lt=1.0)] = 0.0
+    saturation: Annotated[float, Strict(), Field(gt=0.0)] = math.inf
 
     def __post_init__(self) -> None:
         if isinstance(self.link, bool) or not isinstance(self.link, int) or self.link < 1:
@@ -140,9 +144,10 @@ class Disturbance:
         object.__setattr__(self, "torque", vector3("disturbance.torque", self.torque))
 
 
+@toml_table()
 @dataclass(frozen=True)
 class SimulationConfig:
-    """How the simulator integrates, limits, measures and stops.
+    """How the simulator integrates, limits, measures and stops (a scenario's ``[simulation]``).
 
     Attributes:
         dt_sim: Physics step [s]; None for :func:`default_physics_step` (0.5 ms).
@@ -158,35 +163,25 @@ class SimulationConfig:
         sensors: Force sensors.
         disturbances: Wrenches on the free object.
         integrator: The physics integrator, a key of :data:`hrsm.sim.integrator.INTEGRATORS`:
-            ``"rk4"`` (default), ``"heun"`` or ``"semi_implicit_euler"``. Chosen by the
-            work-precision study ``benchmarks/bench_integrators.py`` (plot in
-            ``benchmarks/results/integrators.png``; cost = contact evaluations per simulated
-            second, each with one ABA; errors against RK4 at a 4-16x finer step).
-            Recommendation: ``"heun"`` at dt_sim = 0.5 ms, half the physics of RK4 at
-            0.5 ms. Its errors stay small in both cases: scenario 1's first 8 s, contact
-            impulse / peak force / final joints 6.6e-4 / 4.4e-4 / 5.7e-5 rad (RK4 at 0.5 ms:
-            2.4e-4 / 3.1e-4 / 9.7e-5); the impact and rest of a capsule on the truss,
-            7.2e-5 / 1.9e-3 / 1.2e-6 rad (RK4: 3.3e-5 / 3.6e-4 / 1.6e-7). The other way to
-            halve the cost, RK4 at 1 ms, fails in the closed loop (peak force off by 3.6e-2):
-            with a 1 kHz zero-order-hold controller and contacts that switch on and off the
-            solution is not smooth, and RK4's fourth order buys little; it keeps a 2-5x
-            edge on the peak force only in the isolated impact. Semi-implicit Euler is
-            10-100x less accurate than both at equal cost (first order). RK4 stays the
-            default for now: the golden logs and the claims were recorded with it.
+            ``"rk4"`` (default; fourth order), ``"heun"`` (second order, half RK4's contact
+            evaluations per step) or ``"semi_implicit_euler"`` (first order). Their
+            work-precision comparison is ``benchmarks/bench_integrators.py`` (results in
+            ``benchmarks/results/integrators.json`` and ``integrators.png``). The golden logs
+            and the claims are recorded with RK4.
     """
 
-    dt_sim: float | None = None
-    dt_ctrl: float = 1e-3
-    log_dt: float = 1e-3
-    seed: int = 0
-    joint_torque_limit: float | None = None
-    base_torque_limit: float = 50.0
-    max_penetration: float = 0.02
-    state_bound: float = 1e10
-    quaternion_tolerance: float = 1e-6
+    dt_sim: Positive | None = None
+    dt_ctrl: Positive = 1e-3
+    log_dt: Positive = 1e-3
+    seed: Annotated[int, Strict(), Field(ge=0)] = 0
+    joint_torque_limit: Positive | None = None
+    base_torque_limit: Positive = 50.0
+    max_penetration: Positive = 0.02
+    state_bound: Positive = 1e10
+    quaternion_tolerance: Positive = 1e-6
     sensors: tuple[ForceSensorConfig, ...] = ()
     disturbances: tuple[Disturbance, ...] = field(default=())
-    integrator: str = "rk4"
+    integrator: Literal["rk4", "heun", "semi_implicit_euler"] = "rk4"
 
     def __post_init__(self) -> None:
         if self.integrator not in INTEGRATORS:
