@@ -6,7 +6,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from hrsm.control import AttitudeGains, attitude_error
+from hrsm.control import AttitudeGains
+from hrsm.control.attitude import attitude_error
 from hrsm.errors import InvalidParameterError, InvalidStateError
 from tests.reference.attitude import AttitudePD
 

@@ -12,11 +12,9 @@ from hrsm.control import (
     ImpedanceGains,
     PositionGains,
     SelfCollisionGains,
-    gain_matrix,
-    gain_vector,
-    index_array,
     scenario2_gains,
 )
+from hrsm.control.gains import gain_matrix, gain_vector, index_array
 from hrsm.errors import InvalidParameterError
 
 

@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 from hrsm.control import (
-    QUINTIC_PEAK_RATE,
     CartesianLine,
     JointTrajectory,
     JointVelocityProfile,
     QuinticTimeScaling,
     VelocityBump,
 )
+from hrsm.control.trajectory import QUINTIC_PEAK_RATE
 from hrsm.errors import InvalidParameterError
 
 

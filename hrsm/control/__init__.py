@@ -1,18 +1,19 @@
 """Controllers: the paper's control laws (§4–5) and simple baselines.
 
-One module per law: :mod:`~hrsm.control.trajectory` (references, eq. 36),
-:mod:`~hrsm.control.projection` (P, J^#, eqs. 22, 37, 52-54), :mod:`~hrsm.control.hybrid`
-(the segments' hybrid law with its impedance, eqs. 22-34),
+The names here are the user-facing ones: the controllers, their configurations and gains,
+the references they track, and :class:`~hrsm.control.state.ControlState` (the per-tick view of
+the robot both the paper controller and the QP controller read). The laws live one per
+module, each as a frozen ``Params``, a ``Work`` and one compiled step:
+:mod:`~hrsm.control.hybrid` (the segments' hybrid law with its impedance, eqs. 22-34),
+:mod:`~hrsm.control.projection` (P, J^#, eqs. 22, 37, 52-54),
 :mod:`~hrsm.control.object_control` (eqs. 35-55), :mod:`~hrsm.control.avoidance`
-(eqs. 56-61), :mod:`~hrsm.control.attitude` (eqs. 62-63), :mod:`~hrsm.control.gains` (§6),
-:mod:`~hrsm.control.force_schedule` (F_d(t)). :mod:`~hrsm.control.paper_controller` (eq. 64)
-sums the terms of :mod:`~hrsm.control.terms`, configured by :mod:`~hrsm.control.paper_config`.
-Both it and the QP controller (:mod:`~hrsm.control.qp`) read the robot once per tick through
-one :class:`~hrsm.control.state.ControlState`.
+(eqs. 56-61), :mod:`~hrsm.control.attitude` (eqs. 62-63); :mod:`~hrsm.control.gains` (§6),
+:mod:`~hrsm.control.trajectory` (references, eq. 36), :mod:`~hrsm.control.force_schedule`
+(F_d(t)). :mod:`~hrsm.control.paper_controller` (eq. 64) sums the terms of
+:mod:`~hrsm.control.terms`, configured by :mod:`~hrsm.control.paper_config`; the task-priority
+QP controller is :mod:`hrsm.control.qp`.
 """
 
-from hrsm.control.attitude import attitude_error
-from hrsm.control.avoidance import LINK_SAMPLE_FRACTIONS
 from hrsm.control.basic import JointPDController, ZeroTorqueController
 from hrsm.control.force_schedule import ForceSchedule
 from hrsm.control.gains import (
@@ -24,12 +25,8 @@ from hrsm.control.gains import (
     PositionGains,
     ScenarioGains,
     SelfCollisionGains,
-    gain_matrix,
-    gain_vector,
-    index_array,
     scenario2_gains,
 )
-from hrsm.control.object_control import AXIS_SUBSPACES_PAPER
 from hrsm.control.paper_controller import (
     AttitudeConfig,
     AvoidanceConfig,
@@ -41,14 +38,8 @@ from hrsm.control.paper_controller import (
     SelfCollisionConfig,
     scenario_segment,
 )
-from hrsm.control.projection import (
-    DEFAULT_DAMPING_THRESHOLD,
-    damped_spd_inverse,
-    dynamically_consistent_pinv,
-)
-from hrsm.control.state import BASE_TORQUE_UNIT, ControlState
+from hrsm.control.state import ControlState
 from hrsm.control.trajectory import (
-    QUINTIC_PEAK_RATE,
     CartesianLine,
     JointReference,
     JointTrajectory,
@@ -57,14 +48,8 @@ from hrsm.control.trajectory import (
     Reference,
     VelocityBump,
 )
-from hrsm.geometry import closest_points_on_segments, quaternion_to_matrix
 
 __all__ = [
-    "AXIS_SUBSPACES_PAPER",
-    "BASE_TORQUE_UNIT",
-    "DEFAULT_DAMPING_THRESHOLD",
-    "LINK_SAMPLE_FRACTIONS",
-    "QUINTIC_PEAK_RATE",
     "AttitudeConfig",
     "AttitudeGains",
     "AvoidanceConfig",
@@ -92,14 +77,6 @@ __all__ = [
     "SelfCollisionGains",
     "VelocityBump",
     "ZeroTorqueController",
-    "attitude_error",
-    "closest_points_on_segments",
-    "damped_spd_inverse",
-    "dynamically_consistent_pinv",
-    "gain_matrix",
-    "gain_vector",
-    "index_array",
-    "quaternion_to_matrix",
     "scenario2_gains",
     "scenario_segment",
 ]

@@ -396,6 +396,7 @@ class LiveView:
     def __init__(
         self,
         world: World,
+        *,
         host: str = DEFAULT_HOST,
         port: int | None = None,
         open_browser: bool = False,

@@ -140,7 +140,7 @@ class ObjectTrajectoryTask(Task):
         self._cache = (state, state.stamp, value)
         return value
 
-    def evaluate_reference(self, t: float) -> Reference:
+    def reference_at(self, t: float) -> Reference:
         """(p_d, ṗ_d, p̈_d) [m, m/s, m/s²] of the started line (module docstring)."""
         if self.line is None:
             raise InvalidStateError("object task", "not started", f"t >= {self.start_time} s")
@@ -149,7 +149,7 @@ class ObjectTrajectoryTask(Task):
     def compute_error(self, state: ControlState) -> np.ndarray:
         """p_d − p_obj [m] on the controlled axes."""
         position, _ = self._object(state)
-        return (self.evaluate_reference(state.time).position - position)[self.axes]
+        return (self.reference_at(state.time).position - position)[self.axes]
 
     def compute_jacobian(self, state: ControlState) -> np.ndarray:
         """J_c, the mean of the midpoints' point Jacobians, shape (m, nx)."""
@@ -180,11 +180,11 @@ class ObjectTrajectoryTask(Task):
     def compute_error_rate(self, state: ControlState) -> np.ndarray:
         """ṗ_d − ṗ_obj [m/s] on the controlled axes."""
         _, velocity = self._object(state)
-        return (self.evaluate_reference(state.time).rate - velocity)[self.axes]
+        return (self.reference_at(state.time).rate - velocity)[self.axes]
 
     def compute_feedforward(self, state: ControlState) -> np.ndarray:
         """p̈_d [m/s²] on the controlled axes."""
-        return np.asarray(self.evaluate_reference(state.time).acceleration)[self.axes]
+        return np.asarray(self.reference_at(state.time).acceleration)[self.axes]
 
     def compute_drift(self, state: ControlState) -> np.ndarray:
         """J̇_c v [m/s²] on the controlled axes."""

@@ -210,7 +210,7 @@ class JointTrajectoryTask(Task):
         self._b, self._error, self._rate = np.zeros(m), np.zeros(m), np.zeros(m)
         self._residual = Residual(self._S, self._b)
 
-    def evaluate_reference(self, t: float) -> Reference:
+    def reference_at(self, t: float) -> Reference:
         """(θ_d, θ̇_d, θ̈_d) of the chosen joints at time t [s] (cached for one t)."""
         if self._cache is not None and self._cache[0] == t:
             return self._cache[1]
@@ -225,7 +225,7 @@ class JointTrajectoryTask(Task):
 
     def compute_error(self, state: ControlState) -> np.ndarray:
         """θ_d − θ [rad], shape (m,)."""
-        return self.evaluate_reference(state.time).position - state.q[self._q]
+        return self.reference_at(state.time).position - state.q[self._q]
 
     def compute_jacobian(self, state: ControlState) -> np.ndarray:
         """The selection of the chosen joints' accelerations, shape (m, nx)."""
@@ -233,11 +233,11 @@ class JointTrajectoryTask(Task):
 
     def compute_error_rate(self, state: ControlState) -> np.ndarray:
         """θ̇_d − θ̇ [rad/s], shape (m,)."""
-        return self.evaluate_reference(state.time).rate - state.v[self._v]
+        return self.reference_at(state.time).rate - state.v[self._v]
 
     def compute_feedforward(self, state: ControlState) -> np.ndarray:
         """θ̈_d [rad/s²], shape (m,)."""
-        return self.evaluate_reference(state.time).acceleration
+        return self.reference_at(state.time).acceleration
 
     def compute_residual(self, state: ControlState) -> Residual:
         """(S, θ̈_d + K_p e + K_d ė) into the task's own b (refilled at each call).
@@ -246,7 +246,7 @@ class JointTrajectoryTask(Task):
         nothing), one reference evaluation, no new arrays; ``tests/test_qp_kernels.py``
         holds it to that assembly.
         """
-        reference = self.evaluate_reference(state.time)
+        reference = self.reference_at(state.time)
         b, error, rate = self._b, self._error, self._rate
         np.subtract(reference.position, state.q[self._q], out=error)
         np.subtract(reference.rate, state.v[self._v], out=rate)
@@ -368,7 +368,7 @@ class PointTask(Task):
             self.target = Reference(fixed, np.zeros(3), np.zeros(3))
         self._point: tuple[ControlState, int, tuple[int, np.ndarray]] | None = None
 
-    def evaluate_reference(self, t: float) -> Reference:
+    def reference_at(self, t: float) -> Reference:
         """(p_d [m], ṗ_d [m/s], p̈_d [m/s²]) at time t [s], full 3-vectors."""
         if isinstance(self.target, Reference):
             return self.target
@@ -386,7 +386,7 @@ class PointTask(Task):
     def compute_error(self, state: ControlState) -> np.ndarray:
         """p_d − p [m], shape (m,)."""
         _, p = self.point(state)
-        return (self.evaluate_reference(state.time).position - p)[self.axes]
+        return (self.reference_at(state.time).position - p)[self.axes]
 
     def compute_jacobian(self, state: ControlState) -> np.ndarray:
         """J_p rows of the controlled axes, shape (m, nx)."""
@@ -396,12 +396,12 @@ class PointTask(Task):
     def compute_error_rate(self, state: ControlState) -> np.ndarray:
         """ṗ_d − ṗ [m/s], shape (m,)."""
         joint, p = self.point(state)
-        rate = self.evaluate_reference(state.time).rate - state.point_velocity(joint, p)
+        rate = self.reference_at(state.time).rate - state.point_velocity(joint, p)
         return rate[self.axes]
 
     def compute_feedforward(self, state: ControlState) -> np.ndarray:
         """p̈_d [m/s²], shape (m,)."""
-        return np.asarray(self.evaluate_reference(state.time).acceleration)[self.axes]
+        return np.asarray(self.reference_at(state.time).acceleration)[self.axes]
 
     def compute_drift(self, state: ControlState) -> np.ndarray:
         """J̇_p v [m/s²], shape (m,)."""
