@@ -20,6 +20,7 @@ import pytest
 
 from hrsm.control import hybrid
 from hrsm.control.gains import ForceGains, ImpedanceGains, PositionGains
+from hrsm.control.paper_config import SkinDampingConfig
 from hrsm.control.state import ControlState
 from hrsm.control.terms import SegmentsTerm
 from hrsm.control.terms import segments as segments_module
@@ -84,9 +85,24 @@ def _variant(config, option: str):
         return dataclasses.replace(config, force_before_contact=True)
     if option == "no_impedance":
         return dataclasses.replace(config, impedance=False)
+    if option == "full_mass":
+        return dataclasses.replace(config, projector_mass="full")
     segments = []
     for segment in config.segments:
-        if segment.force is not None:
+        if segment.force is not None and option in GENTLE:
+            law, skin, decoupling = GENTLE[option]
+            force = dataclasses.replace(segment.force, law=law)
+            if skin is not None:
+                links = tuple(
+                    range(
+                        max(min(segment.joints), segment.force.sensor_link - 9),
+                        segment.force.sensor_link + 1,
+                    )
+                )
+                skin = SkinDampingConfig(links=links, damping=300.0, sensing=skin)
+            segment = dataclasses.replace(segment, force=force, skin=skin)
+            config = dataclasses.replace(config, log_decoupling=decoupling)
+        elif segment.force is not None:
             if option == "approach":
                 force = dataclasses.replace(
                     segment.force, approach_speed=0.02, contact_threshold=1e6
@@ -96,6 +112,14 @@ def _variant(config, option: str):
                 segment = dataclasses.replace(segment, impedance_sensing="segment")
         segments.append(segment)
     return dataclasses.replace(config, segments=tuple(segments))
+
+
+#: The gentle-contact variants: (force law, skin sensing or None, log_decoupling).
+GENTLE = {
+    "target_impedance": ("target_impedance", None, True),
+    "skin_contact": ("pi", "contact", False),
+    "gentle_proximity": ("target_impedance", "proximity", True),
+}
 
 
 def _scale(a: np.ndarray) -> float:
@@ -112,6 +136,7 @@ _REFERENCE = types.SimpleNamespace(
                 "segment_command_step",
                 "contact_geometry_step",
                 "skin_torque_step",
+                "skin_damping_step",
                 "segment_step",
             )
         },
@@ -129,6 +154,8 @@ _REFERENCE = types.SimpleNamespace(
         "no_impedance",
         "approach",
         "skin",
+        "full_mass",
+        *GENTLE,
     ],
 )
 def test_compiled_segments_equal_the_reference(
@@ -162,15 +189,24 @@ def test_compiled_segments_equal_the_reference(
     assert compiled.summary() == reference.summary()
 
 
-def _random_law(rng: np.random.Generator, n_links: int, latched: bool):
+def _random_law(rng: np.random.Generator, n_links: int, latched: bool, law: str = "pi"):
     """A segment of 5 joints with an impedance on 3, random state, its M, h and joints."""
     joints = tuple(int(j) + 1 for j in np.sort(rng.choice(n_links, 5, replace=False)))
+    force = types.SimpleNamespace(
+        sensor_link=joints[-1],
+        gains=ForceGains(),
+        law="pi" if law == "pi" else "target_impedance",
+        target_inertia=None if law != "target_inertia" else 20.0,
+        target_damping=None,
+        target_damping_rate=20.0,
+    )
     segment = types.SimpleNamespace(
         joints=joints,
         position=PositionGains(kp=tuple(rng.uniform(5, 15, 5)), kd=tuple(rng.uniform(10, 20, 5))),
-        force=types.SimpleNamespace(sensor_link=joints[-1], gains=ForceGains()),
+        force=force,
         impedance=ImpedanceGains(joints[:3], 100.0, 2000.0),
         impedance_sensing="force_link",
+        skin=None,
     )
     options = types.SimpleNamespace(
         force_control=True,
@@ -178,6 +214,8 @@ def _random_law(rng: np.random.Generator, n_links: int, latched: bool):
         bias_compensation=True,
         corrected_position=bool(rng.integers(2)),
         damping_threshold=1e-6,
+        projector_mass="full" if law == "full_mass" else "segment",
+        log_decoupling=law != "pi",
     )
     support = (np.arange(n_links, dtype=np.int64), np.ones((n_links, n_links)))
     params, work = hybrid.segment_law(segment, options, support, 0.05)
@@ -201,10 +239,11 @@ def _copy(work: hybrid.SegmentWork) -> hybrid.SegmentWork:
     return hybrid.SegmentWork(*(array.copy() for array in work))
 
 
+@pytest.mark.parametrize("law", ["pi", "target_impedance", "target_inertia", "full_mass"])
 @pytest.mark.parametrize("seed", range(6))
-def test_segment_step_equals_the_reference_on_random_states(seed: int) -> None:
+def test_segment_step_equals_the_reference_on_random_states(seed: int, law: str) -> None:
     rng = np.random.default_rng(seed)
-    params, work, M, h, joints = _random_law(rng, 12, latched=seed % 2 == 0)
+    params, work, M, h, joints = _random_law(rng, 12, latched=seed % 2 == 0, law=law)
     command = rng.standard_normal(12)
     kernel_work, reference_work = _copy(work), _copy(work)
     out, expected = np.zeros(12), np.zeros(12)
@@ -213,7 +252,7 @@ def test_segment_step_equals_the_reference_on_random_states(seed: int) -> None:
     assert reference_law.segment_step(params, reference_work, M, h, joints, command, expected) == 0
     assert np.max(np.abs(out - expected)) <= TOLERANCE * _scale(expected)
     for name, actual, wanted in zip(work._fields, kernel_work, reference_work, strict=True):
-        if name != "scratch":
+        if name not in ("scratch", "full_scratch"):
             actual, wanted = actual.astype(float), wanted.astype(float)
             assert np.max(np.abs(actual - wanted), initial=0.0) <= TOLERANCE * _scale(wanted), name
     hybrid.segment_command_step(*structs, joints, out)

@@ -27,6 +27,7 @@ from hrsm.control.gains import (
     SelfCollisionGains,
     scenario2_gains,
 )
+from hrsm.control.paper_config import SkinDampingConfig
 from hrsm.control.paper_controller import (
     AttitudeConfig,
     AvoidanceConfig,
@@ -75,6 +76,7 @@ __all__ = [
     "SegmentConfig",
     "SelfCollisionConfig",
     "SelfCollisionGains",
+    "SkinDampingConfig",
     "VelocityBump",
     "ZeroTorqueController",
     "scenario2_gains",

@@ -18,6 +18,17 @@ q̇_d + Δq̇, q̈_d + Δq̈ (eq. 34), and q_d + Δq in the stiffness term with 
 (eq. 14). ``bias_compensation`` adds h = C(q, q̇) q̇ to the motion torque (eq. 32's P (M q̈ + η)).
 The M_so q̈_cmd,o coupling of the other segments' commands keeps the arm's M whole.
 
+Options beyond the paper (off by default; docs/gentle-contact.md): the force law
+``FORCE_LAW_TARGET_IMPEDANCE``, (I − P) τ_force = Aᵀ φ with
+
+    φ = f_ext + (Λ / M_d)(f_d − f_ext − B_d ν_n) + K_fi ∫F_e,   ν_n = n̂ · ν,   Λ = s
+
+(s the projector's damped (A M̂⁻¹ Aᵀ)⁻¹, M_d = Λ and B_d = ζ Λ unless given); skin damping
+τ_skin = − Σ_k σ(g_k) B_k A_kᵀ ν_n,k on the damped links, added outside P
+(:func:`skin_damping_step`); and ``full_mass``: x = M⁻¹ A_pad over the whole arm (A padded with
+zeros), Λ = (A_pad x)⁻¹, Γ = P (M q̈_cmd [+ h]) + (I − P) τ_force on every joint. With
+``decoupling``, ρ = Λ_block A_pad M⁻¹ A_padᵀ is computed each tick (1 with ``full_mass``'s Λ).
+
 Contact geometry: the closest points of the sensor link's axis and the target's axis give n̂
 and p_c = (link-axis point) + r_link n̂; J_p = [J_lin + J_ang × p_c; J_ang] from the columns
 of Pinocchio's joint Jacobians ``data.J`` (WORLD) that move the link, shifted to p_c.
@@ -51,6 +62,8 @@ __all__ = [
     "ACTIVE",
     "BOUNDED",
     "EXTERNAL",
+    "FORCE_LAW_PI",
+    "FORCE_LAW_TARGET_IMPEDANCE",
     "LATCHED",
     "STEP_NON_FINITE",
     "STEP_NON_FINITE_FORCE",
@@ -62,6 +75,7 @@ __all__ = [
     "segment_command_step",
     "segment_law",
     "segment_step",
+    "skin_damping_step",
     "skin_torque_step",
 ]
 
@@ -73,6 +87,12 @@ STEP_NOT_SPD = 1
 STEP_NON_FINITE = 2
 #: f_d − f_ext, dt or the approach bound is not finite: nothing was changed.
 STEP_NON_FINITE_FORCE = 3
+
+#: :attr:`SegmentParams.force_law`: eq. (30)'s PI law.
+FORCE_LAW_PI = 0
+#: :attr:`SegmentParams.force_law`: the force-subspace target impedance
+#: (:attr:`~hrsm.control.paper_config.ForceTaskConfig.law`).
+FORCE_LAW_TARGET_IMPEDANCE = 1
 
 #: Positions in :attr:`SegmentWork.flags`: first contact declared (eq. 33 → 34, latched).
 LATCHED = 0
@@ -105,6 +125,18 @@ class SegmentParams(NamedTuple):
     dof_support: np.ndarray  #: 1.0 where a v entry moves the sensor link, (nv,).
     skin_links: np.ndarray  #: Links (0-based) whose readings make τ_ext, (m,) int64.
     skin_support: np.ndarray  #: ``dof_support`` of each skin link, (m, nv).
+    force_law: int  #: :data:`FORCE_LAW_PI` or :data:`FORCE_LAW_TARGET_IMPEDANCE`.
+    target_inertia: float  #: M_d [kg] of the target impedance; 0: M_d = Λ.
+    target_damping: float  #: B_d [N s/m]; 0: B_d = ``target_damping_rate`` Λ.
+    target_damping_rate: float  #: ζ = B_d / Λ [1/s] when ``target_damping`` is 0.
+    damped_links: np.ndarray  #: Links (0-based) with skin damping, (s,) int64.
+    damped_support: np.ndarray  #: ``dof_support`` of each damped link, (s, nv).
+    skin_damping: float  #: B_k [N s/m] of every damped link.
+    skin_window: float  #: g_a [m]: σ(g) = clip(1 − g / g_a, 0, 1).
+    target_radius: float  #: Radius of the force task's target [m] (the gaps g_k).
+    full_mass: bool  #: P and Λ from the whole arm's M, applied to every joint's motion.
+    decoupling: bool  #: Compute Λ_full and ρ every tick (``full_mass`` or logged).
+    arm: np.ndarray  #: 0..n_links − 1, the whole arm's joints, (n_links,) int64.
 
 
 class SegmentWork(NamedTuple):
@@ -123,6 +155,11 @@ class SegmentWork(NamedTuple):
     velocity: np.ndarray  #: ν = J_p v [m/s, rad/s], (6,).
     row: np.ndarray  #: A = n̂ᵀ J_p,lin on the arm's joints (the primary row), (n_links,).
     scratch: np.ndarray  #: The Cholesky factor, then P, and vectors, (n + 6, n).
+    decoupling: np.ndarray  #: [Λ used by the projector [kg], ρ] of the tick, (2,).
+    skin_gaps: np.ndarray  #: g_k of each damped link [m], (s,).
+    skin_torque: np.ndarray  #: τ_skin on the segment's joints [N m], (n,).
+    full_scratch: np.ndarray  #: The whole arm's factor and vectors, (n_links + 4, n_links)
+    #: with ``decoupling``, else (0, n_links).
 
 
 def _indices(values: object) -> np.ndarray:
@@ -165,6 +202,10 @@ def segment_law(
         skin = impedance.joints if segment.impedance_sensing == "segment" else ()
     k = impedance_at.size
     skin_links = _indices([link - 1 for link in skin])
+    damped = _indices([link - 1 for link in segment.skin.links] if segment.skin else [])
+    target_law = task is not None and task.law == "target_impedance"
+    full_mass = task is not None and config.projector_mass == "full"
+    decoupling = task is not None and (full_mass or config.log_decoupling)
     sensor = segment.force.sensor_link - 1 if segment.force is not None else -1
     gains = task.gains if task is not None else None
     params = SegmentParams(
@@ -190,6 +231,18 @@ def segment_law(
         else np.zeros(dof_support.shape[1]),
         skin_links=skin_links,
         skin_support=np.ascontiguousarray(dof_support[skin_links], dtype=float),
+        force_law=FORCE_LAW_TARGET_IMPEDANCE if target_law else FORCE_LAW_PI,
+        target_inertia=float(task.target_inertia or 0.0) if target_law else 0.0,
+        target_damping=float(task.target_damping or 0.0) if target_law else 0.0,
+        target_damping_rate=float(task.target_damping_rate) if target_law else 0.0,
+        damped_links=damped,
+        damped_support=np.ascontiguousarray(dof_support[damped], dtype=float),
+        skin_damping=float(segment.skin.damping) if segment.skin else 0.0,
+        skin_window=float(segment.skin.window) if segment.skin else 1.0,
+        target_radius=float(segment.force.target.radius) if segment.skin else 0.0,
+        full_mass=full_mass,
+        decoupling=decoupling,
+        arm=_indices(np.arange(n_links)),
     )
     zeros = np.zeros
     work = SegmentWork(
@@ -206,6 +259,10 @@ def segment_law(
         velocity=zeros(6),
         row=zeros(n_links),
         scratch=zeros((n + 6, n)),
+        decoupling=zeros(2),
+        skin_gaps=zeros(damped.size),
+        skin_torque=zeros(n),
+        full_scratch=zeros((n_links + 4 if decoupling else 0, n_links)),
     )
     return params, work
 
@@ -245,7 +302,7 @@ def segment_command_step(params, work, joints: np.ndarray, command: np.ndarray) 
 
 @njit(cache=True)
 def _push_direction(link_start, link_end, axis_start, axis_end, fallback, radius):
-    """(n̂, p_c = point on the link's axis + radius n̂) towards a target's axis, 3-tuples.
+    """(n̂, p_c = point on the link's axis + radius n̂, axis distance [m]) towards a target.
 
     ``fallback`` (if a direction) when the axes meet, else a direction normal to the axis.
     """
@@ -275,7 +332,8 @@ def _push_direction(link_start, link_end, axis_start, axis_end, fallback, radius
             nx, ny, nz = -d2[2], 0.0, d2[0]  # axis × ŷ
         norm = math.sqrt(nx * nx + ny * ny + nz * nz)
         nx, ny, nz = nx / norm, ny / norm, nz / norm
-    return (nx, ny, nz), (px + radius * nx, py + radius * ny, pz + radius * nz)
+    point = (px + radius * nx, py + radius * ny, pz + radius * nz)
+    return (nx, ny, nz), point, distance
 
 
 @njit(cache=True)
@@ -302,7 +360,7 @@ def contact_geometry_step(
         jacobian: The joints' WORLD Jacobians ``data.J``, (6, nv).
         v: The velocity [rad/s, ...], (nv,).
     """
-    (nx, ny, nz), point = _push_direction(
+    (nx, ny, nz), point, _ = _push_direction(
         link_start, link_end, axis_start, axis_end, work.normal, params.link_radius
     )
     work.normal[0], work.normal[1], work.normal[2] = nx, ny, nz
@@ -374,7 +432,7 @@ def skin_torque_step(
         if reading == 0.0:
             continue
         link = params.skin_links[m]
-        (nx, ny, nz), point = _push_direction(
+        (nx, ny, nz), point, _ = _push_direction(
             starts[link], ends[link], axis_start, axis_end, no_history, params.link_radius
         )
         for i in range(at.shape[0]):
@@ -382,6 +440,72 @@ def skin_torque_step(
             if params.skin_support[m, column] != 0.0:
                 lx, ly, lz, _, _, _ = shifted_point_column(jacobian, column, point)
                 torque[i] += reading * (nx * lx + ny * ly + nz * lz)
+
+
+@njit(cache=True)
+def skin_damping_step(
+    params,
+    work,
+    starts: np.ndarray,
+    ends: np.ndarray,
+    target: np.ndarray,
+    jacobian: np.ndarray,
+    v: np.ndarray,
+) -> None:
+    """τ_skin = − Σ_k σ(g_k) B_k A_kᵀ (n̂_k · (v_k − v_t)) into ``work.skin_torque``.
+
+    (:class:`~hrsm.control.paper_config.SkinDampingConfig`.) g_k = axis distance − r_link −
+    r_target, σ(g) = clip(1 − g / g_a, 0, 1); n̂_k and p_c,k as the force link's (no fallback
+    direction); v_k = J_lin,k(p_c,k) v over the degrees of freedom that move link k, v_t =
+    v_o + ω × (p_c,k − o) the target's surface velocity.
+
+    Args:
+        params: The segment's :class:`SegmentParams` (struct).
+        work: Its :class:`SegmentWork` (struct): ``skin_gaps``, ``skin_torque`` written.
+        starts: Start of every link's axis [m], (n_links, 3).
+        ends: End of every link's axis [m], (n_links, 3).
+        target: Rows: the start and end of the target's axis, its origin o [m], v_o [m/s]
+            and ω [rad/s] (world), (5, 3).
+        jacobian: The joints' WORLD Jacobians ``data.J``, (6, nv).
+        v: The velocity [rad/s, ...], (nv,).
+    """
+    torque, at, joint_v = work.skin_torque, params.at, params.joint_v
+    axis_start, axis_end, origin, speed, spin = (
+        target[0],
+        target[1],
+        target[2],
+        target[3],
+        target[4],
+    )
+    no_history = (0.0, 0.0, 0.0)
+    for i in range(at.shape[0]):
+        torque[i] = 0.0
+    for m in range(params.damped_links.shape[0]):
+        link = params.damped_links[m]
+        (nx, ny, nz), point, distance = _push_direction(
+            starts[link], ends[link], axis_start, axis_end, no_history, params.link_radius
+        )
+        gap = distance - params.link_radius - params.target_radius
+        work.skin_gaps[m] = gap
+        weight = min(max(1.0 - gap / params.skin_window, 0.0), 1.0)
+        if weight == 0.0:
+            continue
+        rate = 0.0
+        for column in range(jacobian.shape[1]):
+            if params.damped_support[m, column] != 0.0:
+                lx, ly, lz, _, _, _ = shifted_point_column(jacobian, column, point)
+                rate += (nx * lx + ny * ly + nz * lz) * v[column]
+        rx, ry, rz = point[0] - origin[0], point[1] - origin[1], point[2] - origin[2]
+        wx, wy, wz = spin[0], spin[1], spin[2]
+        rate -= nx * (speed[0] + wy * rz - wz * ry)
+        rate -= ny * (speed[1] + wz * rx - wx * rz)
+        rate -= nz * (speed[2] + wx * ry - wy * rx)
+        force = -weight * params.skin_damping * rate
+        for i in range(at.shape[0]):
+            column = joint_v[at[i]]
+            if params.damped_support[m, column] != 0.0:
+                lx, ly, lz, _, _, _ = shifted_point_column(jacobian, column, point)
+                torque[i] += force * (nx * lx + ny * ly + nz * lz)
 
 
 @njit(cache=True)
@@ -400,11 +524,62 @@ def _projector(params, work, M: np.ndarray, A: np.ndarray) -> int:
     if not math.isfinite(S):
         return STEP_NON_FINITE
     s = damped_inverse_scalar(S, params.damping_threshold)
+    work.decoupling[0] = s
     for i in range(n):
         weight = A[i] * s
         for j in range(n):
             L[i, j] = (1.0 if i == j else 0.0) - weight * x[j]
     return STEP_OK
+
+
+@njit(cache=True)
+def _full_solve(params, work, M: np.ndarray, A: np.ndarray) -> int:
+    """X = M⁻¹ A_pad on the whole arm, ρ = Λ_block A_pad x, and with ``full_mass`` Λ = 1/(A x).
+
+    A_pad is the segment's row A padded with zeros; ``full_scratch`` holds L, x, A_pad and a
+    vector. Needs ``work.decoupling[0]`` = Λ_block (:func:`_projector`); a status.
+    """
+    F, at = work.full_scratch, params.at
+    N = F.shape[1]
+    L, x, padded = F[:N], F[N], F[N + 1]
+    if not cholesky_lower_of_block(M, params.arm, L):
+        return STEP_NOT_SPD
+    for i in range(N):
+        padded[i] = 0.0
+    for i in range(at.shape[0]):
+        padded[at[i]] = A[i]
+    cholesky_solve_vector(L, padded, F[N + 2], x)
+    S = 0.0
+    for i in range(N):
+        S += padded[i] * x[i]
+    if not math.isfinite(S):
+        return STEP_NON_FINITE
+    work.decoupling[1] = work.decoupling[0] * S
+    if params.full_mass:
+        work.decoupling[0] = damped_inverse_scalar(S, params.damping_threshold)
+    return STEP_OK
+
+
+@njit(cache=True)
+def _force_magnitude(params, work, error: float, candidate: float) -> float:
+    """φ along n̂ before the bound: eq. (30)'s PI, or the target impedance's (class notes)."""
+    gains, force = params.force_gains, work.force_input
+    if params.force_law == FORCE_LAW_PI:
+        return force[0] + gains[0] * error + gains[1] * candidate
+    effective_mass = work.decoupling[0]
+    inertia = params.target_inertia if params.target_inertia > 0.0 else effective_mass
+    damping = params.target_damping
+    if damping == 0.0:
+        damping = params.target_damping_rate * effective_mass
+    direction, velocity = work.normal, work.velocity
+    normal_rate = direction[0] * velocity[0] + direction[1] * velocity[1]
+    normal_rate += direction[2] * velocity[2]
+    measured = force[1]
+    return (
+        measured
+        + (effective_mass / inertia) * (error - damping * normal_rate)
+        + gains[1] * candidate
+    )
 
 
 @njit(cache=True)
@@ -418,19 +593,23 @@ def _force_and_impedance(params, work, P: np.ndarray, A: np.ndarray, tau_force: 
     limit = gains[2]
     integral = work.integral
     candidate = min(max(integral[0] + error * dt, -limit), limit)
-    magnitude = desired + gains[0] * error + gains[1] * candidate
+    magnitude = _force_magnitude(params, work, error, candidate)
     if work.flags[BOUNDED] and magnitude >= bound:
         magnitude = bound  # saturated: hold the integral
     else:
         integral[0] = candidate
-    for i in range(n):
-        total = 0.0
-        for k in range(6):
-            wrench = -damping[k] * work.velocity[k]
-            if k < 3:
-                wrench = magnitude * direction[k] - damping[k] * work.velocity[k]
-            total += J[k, i] * wrench
-        tau_force[i] = total
+    if params.force_law == FORCE_LAW_TARGET_IMPEDANCE:
+        for i in range(n):  # Aᵀ φ
+            tau_force[i] = A[i] * magnitude
+    else:
+        for i in range(n):
+            total = 0.0
+            for k in range(6):
+                wrench = -damping[k] * work.velocity[k]
+                if k < 3:
+                    wrench = magnitude * direction[k] - damping[k] * work.velocity[k]
+                total += J[k, i] * wrench
+            tau_force[i] = total
     if not params.impedance:
         return
     impedance_at, rhs = params.impedance_at, work.rhs
@@ -501,6 +680,8 @@ def segment_step(
                 total += direction[k] * J[k, i]
             A[i] = total
         status = _projector(params, work, M, A)
+        if status == STEP_OK and params.decoupling:
+            status = _full_solve(params, work, M, A)
         if status != STEP_OK:
             return status
         _force_and_impedance(params, work, P, A, tau_force)
@@ -519,9 +700,15 @@ def segment_step(
                 coupling += M[at[i], others[j]] * command[others[j]]
             total = total + coupling
         tau_position[i] = total
+    if params.damped_links.shape[0]:  # τ_skin, outside P
+        for i in range(n):
+            out[at[i]] += work.skin_torque[i]
     if not active:
         for i in range(n):
             out[at[i]] += tau_position[i]
+        return STEP_OK
+    if params.full_mass:
+        _full_projection(params, work, M, h, command, motion, tau_force, out)
         return STEP_OK
     for i in range(n):
         total = 0.0
@@ -531,3 +718,33 @@ def segment_step(
             complement += ((1.0 if i == j else 0.0) - P[i, j]) * tau_force[j]
         out[at[i]] += total + complement
     return STEP_OK
+
+
+@njit(cache=True)
+def _full_projection(params, work, M, h, command, motion, tau_force, out) -> None:
+    """P τ_motion + (I − P) τ_force on the whole arm, P = I − A_padᵀ Λ xᵀ.
+
+    x is :func:`_full_solve`'s, τ_motion = M q̈_cmd (+ h) with this segment's corrected q̈_cmd.
+    """
+    F, at = work.full_scratch, params.at
+    N = F.shape[1]
+    x, padded, accelerations = F[N], F[N + 1], F[N + 3]
+    for i in range(N):
+        accelerations[i] = command[i]
+    for i in range(at.shape[0]):
+        accelerations[at[i]] = motion[i]
+    along_motion = 0.0
+    along_force = 0.0
+    for i in range(at.shape[0]):
+        along_force += x[at[i]] * tau_force[i]
+    for i in range(N):  # τ_motion into ``command``'s place in F[N + 2]
+        total = 0.0
+        for j in range(N):
+            total += M[i, j] * accelerations[j]
+        if params.bias_compensation:
+            total = total + h[i]
+        F[N + 2, i] = total
+        along_motion += x[i] * total
+    effective_mass = work.decoupling[0]
+    for i in range(N):
+        out[i] += F[N + 2, i] + padded[i] * effective_mass * (along_force - along_motion)

@@ -45,7 +45,10 @@ from hrsm.tables import Flag, Joints, NonNegative, Positive, Real, Triple, named
 from hrsm.validation import finite, positive, vector3
 
 __all__ = [
+    "FORCE_LAWS",
     "IMPEDANCE_SENSING",
+    "PROJECTOR_MASS",
+    "SKIN_SENSING",
     "AttitudeConfig",
     "AvoidanceConfig",
     "ForceTaskConfig",
@@ -53,6 +56,7 @@ __all__ = [
     "PaperControllerConfig",
     "SegmentConfig",
     "SelfCollisionConfig",
+    "SkinDampingConfig",
     "Target",
     "scenario_segment",
 ]
@@ -60,6 +64,17 @@ __all__ = [
 
 #: The readings of τ_ext in eq. (23) (:attr:`SegmentConfig.impedance_sensing`).
 IMPEDANCE_SENSING = ("force_link", "segment")
+
+#: The force laws of a segment (:attr:`ForceTaskConfig.law`).
+FORCE_LAWS = ("pi", "target_impedance")
+
+#: What a skin damper senses, and the gap g_a [m] within which it acts
+#: (:attr:`SkinDampingConfig.sensing`).
+SKIN_SENSING = {"contact": 1e-3, "proximity": 1e-2}
+
+#: Where the segments' projectors take their mass matrix
+#: (:attr:`PaperControllerConfig.projector_mass`).
+PROJECTOR_MASS = ("segment", "full")
 
 #: Where an axis of the object transport acts: P_a or I − P_a (eq. 55).
 Subspace = Literal["motion", "constraint"]
@@ -151,6 +166,20 @@ class ForceTaskConfig:
         approach_start: Time [s] from which the bounded approach drives the link (before
             it, and without ``approach_speed``, pure position control until the first
             contact). Default 0: eq. (33) from the start.
+        law: ``"pi"`` (default): eq. (30), F_d + K_fp F_e + K_fi ∫F_e − K_damp ν.
+            ``"target_impedance"``: not the paper's; a target impedance M_d ν̇_n + B_d ν_n =
+            f_d − f_ext on the link's actual normal rate ν_n = n̂ · ν, realised through I − P
+            as Aᵀ φ with φ = f_ext + (Λ / M_d)(f_d − f_ext − B_d ν_n) + K_fi ∫F_e, Λ =
+            (A M̂⁻¹ Aᵀ)⁻¹ recomputed every tick from the projector's own quantities (the
+            damped inverse). It replaces the PI law's proportional term (K_fp and K_damp
+            are not used; K_fi and the integral bound are). Why: eq. (34)'s impedance
+            cannot reach the force link's normal (docs/gentle-contact.md), and after a
+            separation the PI law throws Λ back at the target with 16 F_d.
+        target_inertia: M_d [kg], or None (default): M_d = Λ, so f_ext does not feed
+            through and the sensor noise is not amplified.
+        target_damping: B_d [N s/m], or None: B_d = ``target_damping_rate`` Λ.
+        target_damping_rate: ζ = B_d / Λ [1/s] when ``target_damping`` is None. Default 20:
+            the paper's B_H,d / M_H,d ratio; it caps the free approach at f_d / B_d.
     """
 
     sensor_link: Annotated[int, Strict(), Field(ge=1, validation_alias="link")]
@@ -161,9 +190,23 @@ class ForceTaskConfig:
     contact_threshold: Positive = 1.0
     approach_speed: Positive | None = None
     approach_start: NonNegative = 0.0
+    law: Literal["pi", "target_impedance"] = "pi"
+    target_inertia: Positive | None = None
+    target_damping: Positive | None = None
+    target_damping_rate: Positive = 20.0
 
     def __post_init__(self) -> None:
         _link_numbers("force.sensor_link", (self.sensor_link,))
+        if self.law not in FORCE_LAWS:
+            raise InvalidParameterError("force.law", self.law, " or ".join(FORCE_LAWS))
+        for name in ("target_inertia", "target_damping"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, positive(f"force.{name}", getattr(self, name)))
+        object.__setattr__(
+            self,
+            "target_damping_rate",
+            positive("force.target_damping_rate", self.target_damping_rate),
+        )
         for name, kind in (("target", Cylinder), ("schedule", ForceSchedule)):
             if not isinstance(getattr(self, name), kind):
                 raise InvalidParameterError(f"force.{name}", getattr(self, name), kind.__name__)
@@ -180,6 +223,49 @@ class ForceTaskConfig:
         if start < 0.0:
             raise InvalidParameterError("force.approach_start", start, "a time >= 0 [s]")
         object.__setattr__(self, "approach_start", start)
+
+
+@toml_table(required=("links", "damping"))
+@dataclass(frozen=True)
+class SkinDampingConfig:
+    """Damping of the normal motion of a segment's links near the target (not the paper's).
+
+        τ_skin = − Σ_k σ(g_k) B_k A_kᵀ (n̂_k · (v_k − v_target)),   σ(g) = clip(1 − g / g_a, 0, 1)
+
+    g_k is link k's gap to the force task's target (axis distance minus both radii), n̂_k
+    and A_k = n̂_kᵀ J_lin,k(p_c,k) its push direction and normal row on the segment's joints,
+    v_k the velocity of its contact point and v_target that of the target's surface (the
+    observed object's twist, zero for an obstacle). No stiffness and no force target, so
+    the static grip is left alone; added to the segment's torque outside P. Why: the links
+    other than the force link are damped by the joint PD only (≈ half their impact energy
+    kept), and B_k ≫ m_k / T makes their impacts nearly plastic (docs/gentle-contact.md).
+
+    Attributes:
+        links: The damped links (1-based), each moved by the segment's joints.
+        damping: B_k [N s/m], one value for every link.
+        sensing: ``"contact"`` (default): on within g_a = 1 mm of touch, what a tactile
+            skin or the contact sensors give. ``"proximity"``: within 1 cm, which assumes a
+            proximity sensor on every damped link (it brakes the approach).
+        window: g_a [m], or None: the sensing mode's (1 mm, 1 cm); at most that range.
+    """
+
+    links: Joints
+    damping: Positive
+    sensing: Literal["contact", "proximity"] = "contact"
+    window: Positive | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "links", _link_numbers("skin.links", self.links))
+        object.__setattr__(self, "damping", positive("skin.damping", self.damping))
+        if self.sensing not in SKIN_SENSING:
+            raise InvalidParameterError("skin.sensing", self.sensing, " or ".join(SKIN_SENSING))
+        reach = SKIN_SENSING[self.sensing]
+        window = reach if self.window is None else positive("skin.window", self.window)
+        if window > reach:
+            raise InvalidParameterError(
+                "skin.window", window, f"a gap <= {reach} m, what {self.sensing!r} sensing sees"
+            )
+        object.__setattr__(self, "window", float(window))
 
 
 @toml_table(
@@ -213,6 +299,8 @@ class SegmentConfig:
             link's F_d, which vanishes only if both are on the same link. The text
             supports "segment" for F_ext's definition and "force_link" for what the
             simulations could measure; the default keeps the project's earlier reading.
+        skin: Skin damping of the segment's links near the force task's target (needs
+            ``force``), or None (default).
     """
 
     joints: Joints
@@ -221,6 +309,7 @@ class SegmentConfig:
     impedance: ImpedanceGains | None = None
     name: Annotated[str, Strict(), Field(min_length=1)] = ""
     impedance_sensing: Literal["force_link", "segment"] = "force_link"
+    skin: SkinDampingConfig | None = None
 
     def __post_init__(self) -> None:
         joints = _link_numbers("segment.joints", self.joints)
@@ -242,6 +331,16 @@ class SegmentConfig:
                 self.force.sensor_link,
                 f"a link moved by the segment's joints (>= {min(joints)})",
             )
+        if self.skin is not None:
+            if self.force is None:
+                raise InvalidParameterError(
+                    "segment.skin", self.skin.links, "None for a segment with no force task"
+                )
+            unmoved = [link for link in self.skin.links if link < min(joints)]
+            if unmoved:
+                raise InvalidParameterError(
+                    "segment.skin.links", unmoved, f"links moved by the joints {joints}"
+                )
         if not isinstance(self.name, str):
             raise InvalidParameterError("segment.name", self.name, "a string")
         if self.impedance_sensing not in IMPEDANCE_SENSING:
@@ -412,6 +511,14 @@ class PaperControllerConfig:
             no projector, no impedance (the study's arm (a), position control only; the
             force tasks still read their sensors and latch the first contact for the
             signals). True (default): eqs. (33)-(34).
+        projector_mass: ``"segment"`` (default, the paper's eq. 22): P and Λ from the
+            segment's block M̂. ``"full"``: from the whole arm's M with A padded with zeros
+            (at most one force task), P applied to the whole arm's motion torque
+            M q̈_cmd (+ h): the force link's normal is then decoupled from every joint's
+            motion branch, which the block projector leaves coupled with gain 1 − ρ
+            (ρ = Λ_block A (M⁻¹)_ss Aᵀ ≈ 1.6 at scenario 1's contact).
+        log_decoupling: Log each force task's Λ [kg] and ρ (``<name>_effective_mass``,
+            ``<name>_decoupling_ratio``); off by default (a full solve per tick).
     """
 
     reference: JointReference
@@ -426,6 +533,8 @@ class PaperControllerConfig:
     force_before_contact: bool = True
     damping_threshold: float = DEFAULT_DAMPING_THRESHOLD
     force_control: bool = True
+    projector_mass: Literal["segment", "full"] = "segment"
+    log_decoupling: bool = False
 
     def __post_init__(self) -> None:
         if not callable(getattr(self.reference, "evaluate", None)):
@@ -440,6 +549,15 @@ class PaperControllerConfig:
                 raise InvalidParameterError(f"segments[{index}]", segment, "a SegmentConfig")
         object.__setattr__(self, "segments", segments)
         positive("damping_threshold", self.damping_threshold)
+        if self.projector_mass not in PROJECTOR_MASS:
+            raise InvalidParameterError(
+                "projector_mass", self.projector_mass, " or ".join(PROJECTOR_MASS)
+            )
+        forces = [s.joints for s in segments if s.force is not None]
+        if self.projector_mass == "full" and len(forces) > 1:
+            raise InvalidParameterError(
+                "projector_mass", self.projector_mass, f"'segment' with {len(forces)} force tasks"
+            )
 
 
 def scenario_segment(

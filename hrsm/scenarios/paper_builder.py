@@ -52,5 +52,7 @@ def build_paper_controller(
             corrected_position=section.corrected_position,
             force_before_contact=section.force_before_contact,
             force_control=section.force_control,
+            projector_mass=section.projector_mass,
+            log_decoupling=section.log_decoupling,
         )
         return PaperController(robot, config)

@@ -415,6 +415,8 @@ class ControllerSection(_Section):
     force_before_contact: bool = False
     bias_compensation: bool = True
     corrected_position: bool = False
+    projector_mass: Literal["segment", "full"] = "segment"
+    log_decoupling: bool = False
     segments: list[SegmentConfig] = []
     transport: ObjectTransportConfig | None = None
     avoidance: AvoidanceConfig | None = None

@@ -47,7 +47,11 @@ from hrsm.control.trajectory import Reference
 from hrsm.errors import InvalidParameterError
 from hrsm.geometry import closest_points_of_segment_pair
 from tests.reference.impedance import SegmentedImpedance
-from tests.reference.projection import MassSolver, constraint_projector
+from tests.reference.projection import (
+    MassSolver,
+    _damped_inverse_scalar,
+    constraint_projector,
+)
 
 __all__ = [
     "ContactTask",
@@ -567,6 +571,42 @@ def skin_torque_step(params, work, starts, ends, axis_start, axis_end, jacobian,
         work.external_torque[:] += readings[m] * (direction @ J[:3, columns])
 
 
+def skin_damping_step(params, work, starts, ends, target, jacobian, v):
+    """:func:`hrsm.control.hybrid.skin_damping_step`: − Σ_k σ(g_k) B_k A_kᵀ ν_n,k."""
+    columns = params.joint_v[params.at]
+    axis_start, axis_end, origin, speed, spin = target
+    work.skin_torque[:] = 0.0
+    for m, link in enumerate(params.damped_links):
+        p_link, p_axis = closest_points_of_segment_pair(
+            starts[link], ends[link], axis_start, axis_end
+        )
+        distance = float(np.linalg.norm(p_axis - p_link))
+        direction, _ = push_direction(starts[link], ends[link], axis_start, axis_end, np.zeros(3))
+        gap = distance - params.link_radius - params.target_radius
+        work.skin_gaps[m] = gap
+        weight = float(np.clip(1.0 - gap / params.skin_window, 0.0, 1.0))
+        if weight == 0.0:
+            continue
+        point = p_link + params.link_radius * direction
+        J = point_jacobian(jacobian, params.damped_support[m], point)
+        surface = speed + np.cross(spin, point - origin)
+        rate = direction @ (J[:3] @ v - surface)
+        work.skin_torque[:] += -weight * params.skin_damping * rate * (direction @ J[:3, columns])
+
+
+def _force_magnitude(params, work, error: float, candidate: float) -> float:
+    """φ: eq. (30)'s PI, or the target impedance's f_ext + (Λ/M_d)(F_e − B_d ν_n) + K_fi ∫."""
+    kp, ki, _ = params.force_gains
+    desired, measured = work.force_input[0], work.force_input[1]
+    if params.force_law == kernels.FORCE_LAW_PI:
+        return desired + kp * error + ki * candidate
+    effective_mass = work.decoupling[0]
+    inertia = params.target_inertia or effective_mass
+    damping = params.target_damping or params.target_damping_rate * effective_mass
+    normal_rate = work.normal @ work.velocity[:3]
+    return measured + (effective_mass / inertia) * (error - damping * normal_rate) + ki * candidate
+
+
 def segment_step(params, work, M, h, joints, command, out) -> int:
     """:func:`hrsm.control.hybrid.segment_step` by :func:`constraint_projector` and matrices."""
     at, others = params.at, params.others
@@ -590,16 +630,30 @@ def segment_step(params, work, M, h, joints, command, out) -> int:
         if not np.all(np.isfinite(A)):
             return kernels.STEP_NON_FINITE
         P = constraint_projector(M_block, A, params.damping_threshold)
-        kp, ki, limit = params.force_gains
+        block_inverse = np.linalg.solve(M_block, A)
+        work.decoupling[0] = _damped_inverse_scalar(A @ block_inverse, params.damping_threshold)
+        if params.decoupling:
+            padded = np.zeros(M.shape[0])
+            padded[at] = A
+            full_inverse = np.linalg.solve(M, padded)
+            work.decoupling[1] = work.decoupling[0] * (padded @ full_inverse)
+            if params.full_mass:
+                work.decoupling[0] = _damped_inverse_scalar(
+                    padded @ full_inverse, params.damping_threshold
+                )
+        _, _, limit = params.force_gains
         error = desired - measured
         candidate = min(max(work.integral[0] + error * dt, -limit), limit)
-        magnitude = desired + kp * error + ki * candidate
+        magnitude = _force_magnitude(params, work, error, candidate)
         if flags[kernels.BOUNDED] and magnitude >= bound:
             magnitude = bound
         else:
             work.integral[0] = candidate
-        wrench = contact_wrench(direction, magnitude) - params.force_damping * work.velocity
-        tau_force = J.T @ wrench
+        if params.force_law == kernels.FORCE_LAW_TARGET_IMPEDANCE:
+            tau_force = A * magnitude
+        else:
+            wrench = contact_wrench(direction, magnitude) - params.force_damping * work.velocity
+            tau_force = J.T @ wrench
         if params.impedance:
             tau_d = desired * A
             tau_ext = work.external_torque if flags[kernels.EXTERNAL] else measured * A
@@ -610,10 +664,22 @@ def segment_step(params, work, M, h, joints, command, out) -> int:
                 work.dq_acceleration[:] = force / params.impedance_inertia
                 work.dq_rate[:] = work.dq_rate + dt * work.dq_acceleration
                 work.dq[:] = work.dq + dt * work.dq_rate
-    tau_position = M_block @ _acceleration(params, work, joints)
+    motion = _acceleration(params, work, joints)
+    tau_position = M_block @ motion
     if params.bias_compensation:
         tau_position = tau_position + h[at]
     if others.size:
         tau_position = tau_position + M[np.ix_(at, others)] @ command[others]
+    if params.damped_links.size:
+        out[at] += work.skin_torque
+    if params.full_mass and flags[kernels.ACTIVE]:  # P = I − A_padᵀ Λ (M⁻¹ A_pad)ᵀ, all joints
+        accelerations = np.array(command, dtype=float)
+        accelerations[at] = motion
+        tau_motion = M @ accelerations + (h if params.bias_compensation else 0.0)
+        force = np.zeros(M.shape[0])
+        force[at] = tau_force
+        P_full = np.eye(M.shape[0]) - np.outer(padded, work.decoupling[0] * full_inverse)
+        out += P_full @ tau_motion + (np.eye(M.shape[0]) - P_full) @ force
+        return kernels.STEP_OK
     out[at] += P @ tau_position + (identity - P) @ tau_force
     return kernels.STEP_OK

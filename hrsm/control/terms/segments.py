@@ -11,6 +11,10 @@ Options (all off by default): ``ForceTaskConfig.approach_speed`` bounds eq. (33)
 pre-contact drive (the PI output limited to f_d − (f_d / v_a − k_n) v_n, k_n = n̂ᵀ K_damp n̂);
 ``SegmentConfig.impedance_sensing = "segment"`` reads τ_ext of eq. (23) from every impedance
 link's sensor; ``PaperControllerConfig.force_control = False`` leaves the PD through P = I.
+Beyond the paper: ``ForceTaskConfig.law = "target_impedance"``, ``SegmentConfig.skin``
+(skin damping) and ``PaperControllerConfig.projector_mass = "full"`` (the laws in
+:mod:`hrsm.control.hybrid`; with it, the other segments' motion torques are part of the force
+segment's full projection once its force task is active).
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from hrsm.control.paper_config import PaperControllerConfig, SegmentConfig
 from hrsm.control.state import ControlState, link_dof_support
 from hrsm.control.terms.base import Term
 from hrsm.errors import InvalidParameterError, InvalidStateError
+from hrsm.geometry import quaternion_to_matrix
 from hrsm.interface import Measurement
 from hrsm.jit import as_struct
 from hrsm.model.robot import Robot
@@ -40,7 +45,7 @@ _FAILURES = {
 
 
 _KEYS = ("force_desired", "force_measured", "force_integral", "contact_active", "normal")
-_KEYS += ("impedance_dq", "impedance_dq_rate")
+_KEYS += ("impedance_dq", "impedance_dq_rate", "effective_mass", "decoupling_ratio", "skin_gaps")
 
 
 class _Segment(NamedTuple):
@@ -62,11 +67,31 @@ def _sensor_reading(measurement: Measurement, link: int) -> float:
     return measurement.sensor_force(link)  # raises, naming the link
 
 
+def _skin_target(measurement: Measurement, axis, follow_object: bool) -> np.ndarray:
+    """Rows: axis start, end, o, v_o, ω (world) of the target, (5, 3).
+
+    A still target unless it is the followed, observed object.
+    """
+    target = np.zeros((5, 3))
+    target[0], target[1] = axis
+    pose, twist = measurement.object_pose, measurement.object_twist
+    if follow_object and pose is not None and twist is not None:
+        rotation = quaternion_to_matrix(pose[3:7])
+        target[2] = pose[:3]
+        target[3] = rotation @ twist[:3]
+        target[4] = rotation @ twist[3:]
+    return target
+
+
 def _check(config: PaperControllerConfig, n: int) -> list[str]:
     """The segments' names; raise unless they partition 1..n, distinctly named."""
     owner: dict[int, int] = {}
     for index, segment in enumerate(config.segments):
         sensor = segment.force.sensor_link if segment.force is not None else 1
+        if segment.skin is not None and max(segment.skin.links) > n:
+            raise InvalidParameterError(
+                f"segments[{index}].skin.links", segment.skin.links, f"links in 1..{n}"
+            )
         for joint in segment.joints:
             if joint > n or joint in owner or sensor > n:
                 raise InvalidParameterError(
@@ -94,8 +119,10 @@ class SegmentsTerm(Term):
         config: The controller's configuration (segments, reference, law options).
 
     Signals: per force segment ``<name>_force_desired``, ``_force_measured``,
-    ``_force_integral``, ``_contact_active``, ``_normal`` and (with an impedance)
-    ``_impedance_dq``, ``_impedance_dq_rate``; ``reference_q``, ``reference_v``.
+    ``_force_integral``, ``_contact_active``, ``_normal``, with an impedance
+    ``_impedance_dq``, ``_impedance_dq_rate``, with ``log_decoupling`` or the full projector
+    ``_effective_mass`` (Λ [kg]) and ``_decoupling_ratio`` (ρ), with skin damping
+    ``_skin_gaps`` (g_k [m]); ``reference_q``, ``reference_v``.
     """
 
     def __init__(self, robot: Robot, config: PaperControllerConfig) -> None:
@@ -162,13 +189,19 @@ class SegmentsTerm(Term):
         for segment in self._segments:
             hybrid.segment_command_step(*segment.structs, joints, command)
         torque = np.zeros(self.n_links)
-        rows = []
+        rows, inputs = [], []
         for segment in self._segments:
             forces = (0.0, 0.0)
             if segment.config.force is not None:
                 forces = self._force_task(state, measurement, segment, t)
                 if self.config.force_control:
                     rows.append(segment.work.row.copy())
+            inputs.append(forces)
+        # a full-mass projection, once active, covers every joint's motion torque
+        full = any(s.params.full_mass and s.work.flags[ACTIVE] for s in self._segments)
+        for segment, forces in zip(self._segments, inputs, strict=True):
+            if full and segment.config.force is None:
+                continue
             segment.work.force_input[:3] = (*forces, dt)
             M, h = state.M_joints, state.h_joints
             status = hybrid.segment_step(*segment.structs, M, h, joints, command, torque)
@@ -211,6 +244,12 @@ class SegmentsTerm(Term):
             starts, ends = state.link_axes()
             jacobian = state.joint_jacobians
             hybrid.skin_torque_step(*segment.structs, starts, ends, *axis, jacobian, readings)
+        if segment.params.damped_links.size:
+            starts, ends = state.link_axes()
+            target = _skin_target(measurement, axis, task.follow_object)
+            hybrid.skin_damping_step(
+                *segment.structs, starts, ends, target, state.joint_jacobians, state.v
+            )
         return desired, measured
 
     def _record(self, segment: _Segment, desired: float, measured: float) -> None:
@@ -224,3 +263,8 @@ class SegmentsTerm(Term):
         signals[keys[4]] = work.normal.copy()
         if segment.params.impedance:
             signals[keys[5]], signals[keys[6]] = work.dq.copy(), work.dq_rate.copy()
+        if segment.params.decoupling:
+            signals[keys[7]] = float(work.decoupling[0]) if work.flags[ACTIVE] else 0.0
+            signals[keys[8]] = float(work.decoupling[1]) if work.flags[ACTIVE] else 0.0
+        if segment.params.damped_links.size:
+            signals[keys[9]] = work.skin_gaps.copy()
