@@ -178,10 +178,16 @@ def test_the_quick_study_runs_every_step_and_resumes(tmp_path: Path) -> None:
     assert impedance["inertia"] == result.tuned["controller.segments[0].impedance.inertia"]
     position_only = tomllib.loads((tmp_path / "scenarios" / "position_only.toml").read_text())
     assert position_only["controller"]["force_control"] is False
+    gentle = tomllib.loads((tmp_path / "scenarios" / "gentle.toml").read_text())
+    force_segment = gentle["controller"]["segments"][0]
+    assert force_segment["force"]["law"] == "target_impedance"
+    assert force_segment["skin"] == {"links": "6-15", "damping": 300.0, "sensing": "contact"}
+    proximity = tomllib.loads((tmp_path / "scenarios" / "gentle_proximity.toml").read_text())
+    assert proximity["controller"]["segments"][0]["skin"]["sensing"] == "proximity"
     text = result.report.read_text(encoding="utf-8")
     assert "## The paper's claims" in text and "Fig. 11" in text and "## Tuning (arm d)" in text
     with open(tmp_path / "cells.csv", newline="", encoding="utf-8") as handle:
-        assert len(list(csv.DictReader(handle))) == 8
+        assert len(list(csv.DictReader(handle))) == 2 * len(ARMS)
     assert (tmp_path / "figures" / "scenario1_normal.png").stat().st_size > 1000
     again = run_impedance_study(tmp_path, study, executor="serial", progress=False)
     assert again.cells == result.cells, "a finished study must resume to the same cells"

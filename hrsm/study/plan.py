@@ -31,8 +31,12 @@ __all__ = [
     "APPROACH",
     "ARMS",
     "ARM_LABELS",
+    "CHALLENGER_ARMS",
     "SCENARIOS",
     "SEED_FREE_ARMS",
+    "SKIN_DAMPING",
+    "SKIN_LINKS",
+    "SKIN_SENSING_OF",
     "STUDY_METRICS",
     "ImpedanceStudy",
     "StudyCell",
@@ -41,17 +45,28 @@ __all__ = [
     "arm_scenario",
     "interval95",
     "mean_metrics",
+    "skin_table",
     "summarise",
     "write_if_changed",
     "write_plan_file",
 ]
 
-#: The arms and their scenario overrides (module docstring); ``tuned`` adds the tuned gains.
+_TARGET_IMPEDANCE = {
+    "controller.impedance": False,
+    "controller.segments[0].force.law": "target_impedance",
+}
+
+#: The arms and their scenario overrides (module docstring); ``tuned`` adds the tuned gains,
+#: the arms of :data:`SKIN_SENSING_OF` the skin damping of :func:`skin_table`.
 ARMS: dict[str, dict[str, Any]] = {
     "position_only": {"controller.force_control": False},
     "hybrid": {"controller.impedance": False},
     "impedance": {"controller.impedance": True},
     "tuned": {"controller.impedance": True},
+    "target_impedance": _TARGET_IMPEDANCE,
+    "skin": {"controller.impedance": False},
+    "gentle": _TARGET_IMPEDANCE,
+    "gentle_proximity": _TARGET_IMPEDANCE,
 }
 
 #: How the report names the arms.
@@ -60,7 +75,31 @@ ARM_LABELS = {
     "hybrid": "(b) hybrid, no impedance",
     "impedance": "(c) hybrid + impedance, paper gains",
     "tuned": "(d) hybrid + impedance, tuned gains",
+    "target_impedance": "(e) target impedance",
+    "skin": "(f) skin damping, contact sensing",
+    "gentle": "(g) target impedance + skin, contact sensing",
+    "gentle_proximity": "(h) target impedance + skin, proximity sensing",
 }
+
+#: The arms judged against (b) by the scenario's claims, in the report's order.
+CHALLENGER_ARMS = ("impedance", "tuned", "target_impedance", "skin", "gentle", "gentle_proximity")
+
+#: The arms with skin damping, and what their skin senses.
+SKIN_SENSING_OF = {"skin": "contact", "gentle": "contact", "gentle_proximity": "proximity"}
+
+#: The damped links per scenario: the links the wrap lays on its target (scenario 1 links
+#: 6-15 on the truss, scenario 2 links 15-24 on the object).
+SKIN_LINKS = {"scenario1": "6-15", "scenario2": "15-24"}
+
+#: B_k [N s/m] of the skin arms: the design note's 300 (B_k ≫ m_k / T for a link of a few kg
+#: and an impact of ≈ 40 ms).
+SKIN_DAMPING = 300.0
+
+
+def skin_table(scenario: str, sensing: str) -> dict[str, Any]:
+    """The ``controller.segments[0].skin`` table of a skin arm in ``scenario``."""
+    return {"links": SKIN_LINKS[scenario], "damping": SKIN_DAMPING, "sensing": sensing}
+
 
 #: Arms whose runs do not depend on the noise seed (no sensor read): two seeds suffice.
 SEED_FREE_ARMS = ("position_only",)
@@ -378,6 +417,9 @@ class Tuning:
 def arm_scenario(study: ImpedanceStudy, arm: str, tuned: Mapping[str, Any]) -> dict[str, Any]:
     """The scenario data every run of ``arm`` starts from (approach, the arm's overrides)."""
     overrides = {**APPROACH[study.scenario], **ARMS[arm]}
+    if arm in SKIN_SENSING_OF:
+        skin = skin_table(study.scenario, SKIN_SENSING_OF[arm])
+        overrides["controller.segments[0].skin"] = skin
     if arm == "tuned":
         overrides.update(tuned)
     data = apply_overrides(_scenario_data(study.scenario), overrides, study.scenario)

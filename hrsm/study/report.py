@@ -20,12 +20,16 @@ from hrsm.analysis.claims import ClaimResult, evaluate_claims
 from hrsm.scenarios.builder import build_claims
 from hrsm.scenarios.loader import load_scenario, packaged_scenario_path
 from hrsm.study.conditions import GROUPS
-from hrsm.study.plan import ARM_LABELS, STUDY_METRICS, ImpedanceStudy, StudyCell, Tuning
+from hrsm.study.plan import (
+    ARM_LABELS,
+    CHALLENGER_ARMS,
+    STUDY_METRICS,
+    ImpedanceStudy,
+    StudyCell,
+    Tuning,
+)
 
 __all__ = ["Verdict", "verdicts", "write_report"]
-
-#: The arm each verdict column puts in the place of the paper's "impedance" run.
-IMPEDANCE_ARMS = ("impedance", "tuned")
 
 
 class Verdict(NamedTuple):
@@ -35,7 +39,8 @@ class Verdict(NamedTuple):
         claim: The claim's label.
         figure: The paper's figure, or None.
         condition: The condition's name.
-        arm: ``"impedance"`` (c) or ``"tuned"`` (d), against arm (b).
+        arm: One of :data:`~hrsm.study.plan.CHALLENGER_ARMS` (in the place of the claims'
+            ``"impedance"`` run), against arm (b).
         met: On the cell means: True, False or None (not assessed).
         evidence: The measured evidence.
         seeds_met: Seeds on which it holds (paired runs), or None.
@@ -61,7 +66,7 @@ def verdicts(study: ImpedanceStudy, cells: Sequence[StudyCell]) -> list[Verdict]
         baseline = by.get(("hybrid", condition.name))
         if baseline is None or not baseline.runs:
             continue
-        for arm in IMPEDANCE_ARMS:
+        for arm in CHALLENGER_ARMS:
             cell = by.get((arm, condition.name))
             if cell is None or not cell.runs:
                 continue
@@ -119,10 +124,10 @@ def _verdict_table(study: ImpedanceStudy, rows: Sequence[Verdict]) -> list[str]:
     index = {(r.claim, r.condition, r.arm): r for r in rows}
     claims = list(dict.fromkeys(r.claim for r in rows))
     figures = {r.claim: r.figure for r in rows}
+    arms = [arm for arm in CHALLENGER_ARMS if any(r.arm == arm for r in rows)]
     lines = [
-        "| claim | paper | nominal, paper gains (c vs b) | nominal, tuned (d vs b) | "
-        "training conditions, tuned | held-out conditions, tuned | held-out, paper gains |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
+        "| claim | paper | arm (vs b) | nominal | training conditions | held-out conditions |",
+        "| --- | --- | --- | --- | --- | --- |",
     ]
 
     def count(claim: str, names: Sequence[str], arm: str) -> str:
@@ -134,13 +139,12 @@ def _verdict_table(study: ImpedanceStudy, rows: Sequence[Verdict]) -> list[str]:
         return f"met in {len(met)} of {len(judged)}" + (f" ({', '.join(met)})" if met else "")
 
     for claim in claims:
-        lines.append(
-            f"| {claim} | {figures[claim] or 'this project'} | "
-            f"{_verdict_text(index.get((claim, 'nominal', 'impedance')))} | "
-            f"{_verdict_text(index.get((claim, 'nominal', 'tuned')))} | "
-            f"{count(claim, training, 'tuned')} | {count(claim, held_out, 'tuned')} | "
-            f"{count(claim, held_out, 'impedance')} |"
-        )
+        for arm in arms:
+            lines.append(
+                f"| {claim} | {figures[claim] or 'this project'} | {ARM_LABELS[arm]} | "
+                f"{_verdict_text(index.get((claim, 'nominal', arm)))} | "
+                f"{count(claim, training, arm)} | {count(claim, held_out, arm)} |"
+            )
     return lines
 
 
