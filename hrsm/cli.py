@@ -9,6 +9,7 @@ either run of a comparison) stopped early and saved what it had; 130 (SIGINT, Ct
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import sys
 from collections.abc import Callable, Iterator
@@ -524,6 +525,10 @@ def study_impedance(
     quick: Annotated[
         bool, typer.Option("--quick", help="= --preset quick: a CI smoke run of every step")
     ] = False,
+    arms: Annotated[
+        str | None,
+        typer.Option("--arms", help="Comma-separated arms to run (default: all; see below)"),
+    ] = None,
     workers: _Workers = None,
     scheduler: _Scheduler = None,
     scheduler_file: _SchedulerFile = None,
@@ -537,10 +542,11 @@ def study_impedance(
         ),
     ] = False,
 ) -> None:
-    """What the impedance buys: 4 arms x conditions x seeds, the tuned arm tuned first.
+    """What the impedance buys: arms x conditions x seeds, the tuned arm tuned first.
 
-    Arms: (a) position only, (b) hybrid, (c) hybrid + impedance (paper gains), (d) the same
-    with gains tuned by hrsm tune on the training conditions. Sweeps in DIR/<arm>/ and the
+    Arms: position_only (a), hybrid (b), impedance (c, paper gains), tuned (d, gains tuned by
+    hrsm tune on the training conditions); beyond the paper target_impedance (e), skin (f),
+    gentle (g: both, contact sensing), gentle_proximity (h). Sweeps in DIR/<arm>/ and the
     tuning in DIR/tune/ resume; then DIR/study.md (verdict per paper claim, every cell's mean
     and 95 % interval), cells.csv, verdicts.csv, figures/. Exit codes: 0 done; 2 bad options.
     """
@@ -562,6 +568,9 @@ def study_impedance(
         if scenario not in ("scenario1", "scenario2"):
             raise InvalidParameterError("--scenario", scenario, "scenario1 or scenario2")
         study = presets[chosen](scenario)
+        if arms is not None:
+            names = tuple(name.strip() for name in arms.split(",") if name.strip())
+            study = dataclasses.replace(study, arms=names)
         folder = out or Path("runs") / f"study_impedance_{scenario}_{chosen}"
         if report_only:
             result = report_impedance_study(folder, study)

@@ -209,8 +209,15 @@ class ImpedanceStudy:
 
     @classmethod
     def full(cls, scenario: str = "scenario1") -> ImpedanceStudy:
-        """The issue's study: every condition, 5 seeds per cell, 20 on the nominal."""
-        return cls(scenario=scenario, duration=12.0 if scenario == "scenario1" else 10.0)
+        """Every condition, 5 seeds per cell, 20 on the nominal, the scenario's whole run.
+
+        (Scenario 1 20 s, scenario 2 30 s: the gentle arms are judged on the 10 N phase and,
+        in scenario 2, the transport; the first impedance study ran 12 s and 10 s.)
+        """
+        if scenario not in SCENARIOS:
+            raise InvalidParameterError("study.scenario", scenario, f"one of {SCENARIOS}")
+        duration = float(_scenario_data(scenario)["simulation"]["duration"])
+        return cls(scenario=scenario, duration=duration)
 
     @classmethod
     def reduced(cls, scenario: str = "scenario1") -> ImpedanceStudy:
