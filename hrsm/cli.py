@@ -529,6 +529,13 @@ def study_impedance(
         str | None,
         typer.Option("--arms", help="Comma-separated arms to run (default: all; see below)"),
     ] = None,
+    conditions: Annotated[
+        str | None,
+        typer.Option(
+            "--conditions",
+            help="Comma-separated conditions, 'nominal' first (default: the preset's)",
+        ),
+    ] = None,
     workers: _Workers = None,
     scheduler: _Scheduler = None,
     scheduler_file: _SchedulerFile = None,
@@ -568,9 +575,10 @@ def study_impedance(
         if scenario not in ("scenario1", "scenario2"):
             raise InvalidParameterError("--scenario", scenario, "scenario1 or scenario2")
         study = presets[chosen](scenario)
-        if arms is not None:
-            names = tuple(name.strip() for name in arms.split(",") if name.strip())
-            study = dataclasses.replace(study, arms=names)
+        for key, chosen_names in (("arms", arms), ("conditions", conditions)):
+            if chosen_names is not None:
+                names = tuple(n.strip() for n in chosen_names.split(",") if n.strip())
+                study = dataclasses.replace(study, **{key: names})
         folder = out or Path("runs") / f"study_impedance_{scenario}_{chosen}"
         if report_only:
             result = report_impedance_study(folder, study)
