@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -21,6 +23,7 @@ from tests.reference.avoidance import (
     self_collision_magnitude,
 )
 from tests.reference.hybrid import contact_jacobian_world
+from tests.reference.state import point_forces_torque
 
 
 def _link_geometry(robot: Robot, data: pin.Data, q: np.ndarray):
@@ -189,9 +192,8 @@ def test_compute_with_world_jacobians_equals_the_stacked_frame_jacobians(
     queries = (avoid.segment_queries(k_starts, k_ends), own.segment_queries(k_starts, k_ends))
     closest = closest_points_of_segment_stack(np.concatenate(queries, axis=1))
     split = queries[0].shape[1]
-    fast = avoid.compute_with(
-        kinematics.mass, kinematics.point_forces_torque, k_starts, k_ends, closest[:, :split]
-    )
+    wrench_torque = functools.partial(point_forces_torque, kinematics)
+    fast = avoid.compute_with(kinematics.mass, wrench_torque, k_starts, k_ends, closest[:, :split])
     direct = avoid.compute(M, jacobians, starts, ends)
     assert np.any(direct.magnitudes > 0.0), "test setup: no active obstacle pair"
     assert np.allclose(fast.torque, direct.torque, rtol=1e-12, atol=1e-12)
@@ -199,7 +201,7 @@ def test_compute_with_world_jacobians_equals_the_stacked_frame_jacobians(
     J_aug = np.vstack([jacobians[23, :3], rng.standard_normal((1, 24))])
     fast_own = own.compute_with(
         kinematics.mass,
-        kinematics.point_forces_torque,
+        wrench_torque,
         k_starts,
         k_ends,
         J_aug,

@@ -22,6 +22,7 @@ from hrsm.jit import as_struct
 from hrsm.scenarios import build_scenario, load_scenario
 from hrsm.sim import Measurement
 from tests.reference import object_transport as reference
+from tests.reference.state import frame_point_jacobian
 
 TOLERANCE = 1e-12
 
@@ -114,6 +115,6 @@ def test_object_step_equals_the_reference(scenario2, mass_weighted, subspaces) -
                 continue
             scale = max(1.0, float(np.max(np.abs(want), initial=0.0)))
             assert np.max(np.abs(got - want), initial=0) <= TOLERANCE * scale, name
-        shifted = state.frame_point_jacobian(robot.link_frame_ids[link - 1], work.point)
+        shifted = frame_point_jacobian(state, robot.link_frame_ids[link - 1], work.point)
         J = shifted[:3, robot.joint_v_indices]
         assert np.max(np.abs(work.J_linear - J)) <= TOLERANCE * max(1.0, np.max(np.abs(J)))

@@ -21,7 +21,6 @@ J_pᵀ f = Σ_{joints j moving the body} J_jᵀ [f; p × f].
 from __future__ import annotations
 
 import itertools
-import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -46,8 +45,6 @@ BASE_TORQUE_UNIT = 1000.0
 #: Something that maps the tick's measured contact forces to a generalised force τ_c (nv,),
 #: or None when it measures none (e.g. a QP contact-force task before the first contact).
 ContactTorqueSource = Callable[["ControlState"], "np.ndarray | None"]
-
-_ONES6 = np.ones(6)
 
 
 @njit(cache=True)
@@ -139,7 +136,6 @@ class ControlState:
         self._jacobians: dict[int, np.ndarray] = {}  # per update
         self._motions: dict[int, np.ndarray] = {}  # per update
         self._link_joint_list = [int(j) for j in self.link_joints]
-        self._selection: tuple[np.ndarray, np.ndarray] | None = None
         self._stamp = 0
         self.update_state(robot.neutral(), np.zeros(self.nv))
 
@@ -376,26 +372,6 @@ class ControlState:
         placement = self._data.oMf[frame]
         return int(self.model.frames[frame].parentJoint), np.asarray(placement.act(point_local))
 
-    def frame_point_jacobian(self, frame: int, point_world: npt.ArrayLike) -> np.ndarray:
-        """[linear velocity of the body point at ``point_world``; ω] (world), shape (6, nv).
-
-        The frame's LOCAL_WORLD_ALIGNED Jacobian shifted to the point: J_lin − [r]× J_ang with
-        r = point − frame origin.
-
-        Raises:
-            InvalidParameterError: ``point_world`` is not three finite numbers.
-        """
-        point = np.asarray(point_world, dtype=float)
-        if point.shape != (3,) or not all(map(math.isfinite, point.tolist())):
-            raise InvalidParameterError("point_world", point.tolist(), "three finite numbers [m]")
-        J = np.array(pin.getFrameJacobian(self.model, self._data, frame, pin.LOCAL_WORLD_ALIGNED))
-        rx, ry, rz = (point - self._data.oMf[frame].translation).tolist()
-        wx, wy, wz = J[3], J[4], J[5]
-        J[0] -= ry * wz - rz * wy  # J_lin −= r × J_ang, column by column
-        J[1] -= rz * wx - rx * wz
-        J[2] -= rx * wy - ry * wx
-        return J
-
     def joint_jacobian(self, joint: int) -> np.ndarray:
         """The joint's WORLD Jacobian [v_o; ω], shape (6, nv) (once per update; 0: zeros)."""
         J = self._jacobians.get(joint)
@@ -500,31 +476,3 @@ class ControlState:
         acceleration = a_o + cross_rows(alpha, points) + cross_rows(omega, velocity)
         drifts = np.einsum("mi,mi->m", normals, acceleration)
         return rows, rates, drifts
-
-    def point_forces_torque(
-        self, links: npt.ArrayLike, points: npt.ArrayLike, forces: npt.ArrayLike
-    ) -> np.ndarray:
-        """Σ J_pᵀ f [N m] on the arm joints, shape (n_links,), of world forces at world points.
-
-        Through the joints' world Jacobians (module docstring): one support-matrix product,
-        whatever the number of links. A read-only ``links`` array is taken as a fixed set (the
-        self-collision pairs): the support columns it selects are kept for the next call.
-
-        Args:
-            links: 0-based link index of each force, shape (m,).
-            points: Application points [m], (m, 3).
-            forces: World forces [N], (m, 3).
-        """
-        links = np.asarray(links, dtype=int)
-        cached = self._selection
-        if cached is not None and cached[0] is links:
-            selection = cached[1]
-        else:  # which joints move each force's link, (n, m)
-            selection = self._support[:, links.reshape(-1)]
-            if not links.flags.writeable:
-                self._selection = (links, selection)
-        points = np.asarray(points, dtype=float).reshape(-1, 3)
-        forces = np.asarray(forces, dtype=float).reshape(-1, 3)
-        wrenches = np.concatenate((forces, cross_rows(points, forces)), axis=1)  # about origin
-        on_joint = selection @ wrenches  # (n, 6): the wrench each joint carries
-        return (on_joint * self.world_jacobian.T) @ _ONES6  # J_jᵀ (wrench on joint j)

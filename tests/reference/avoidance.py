@@ -30,7 +30,7 @@ I − J_aug^# J_aug (J_aug τ_self = 0, not dynamically consistent).
 
 Forces at points map to torques by J_pᵀ f = J_k,linᵀ f + J_k,angᵀ ((p − o_k) × f) for link k
 with origin o_k; ``compute_with`` takes that map (e.g.
-:meth:`hrsm.control.state.ControlState.point_forces_torque`) and the closest points of
+:func:`tests.reference.state.point_forces_torque`) and the closest points of
 ``segment_queries`` computed elsewhere (batched). Units: [m], [N], [N m].
 """
 
@@ -337,7 +337,7 @@ class ObstacleAvoidance:
         Args:
             M: Mass matrix of the joints [kg m²], shape (n, n) (or its MassSolver).
             wrench_torque: Σ J_pᵀ f of forces at points on links (e.g.
-                :meth:`hrsm.control.state.ControlState.point_forces_torque`); called
+                :func:`tests.reference.state.point_forces_torque`); called
                 only when some pair is within the activation distance.
             link_starts: Link start points (joints) [m], (n_links, 3).
             link_ends: Link far ends [m], (n_links, 3).
