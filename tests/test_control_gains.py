@@ -14,8 +14,9 @@ from hrsm.control import (
     SelfCollisionGains,
     scenario2_gains,
 )
-from hrsm.control.gains import gain_matrix, gain_vector, index_array
+from hrsm.control.gains import gain_matrix, gain_vector
 from hrsm.errors import InvalidParameterError
+from tests.reference.impedance import index_array
 
 
 def test_scenario_gains_are_the_papers() -> None:

@@ -5,7 +5,7 @@ dataclass validated at construction. Values printed in the paper are marked "Pap
 other value says why it was chosen. :func:`scenario2_gains` bundles
 the paper's §6.2 values (the scenario files are the source of truth for the runs).
 
-The validators (:func:`gain_matrix`, :func:`gain_vector`, :func:`index_array`) are shared by
+The validators (:func:`gain_matrix`, :func:`gain_vector`, :func:`link_numbers`) are shared by
 the control laws: each raises :class:`~hrsm.errors.InvalidParameterError` naming the field,
 the value and what is allowed.
 
@@ -42,8 +42,8 @@ __all__ = [
     "SelfCollisionGains",
     "gain_matrix",
     "gain_vector",
-    "index_array",
     "index_or_slice",
+    "link_numbers",
     "scenario2_gains",
 ]
 
@@ -118,26 +118,6 @@ def gain_matrix(
     return 0.5 * (array + array.T)
 
 
-def index_array(field_name: str, indices: Sequence[int] | npt.ArrayLike, n: int) -> np.ndarray:
-    """Return 0-based ``indices`` into a vector of size n as a sorted-unique-checked int array.
-
-    Raises:
-        InvalidParameterError: empty, not integers, repeated, or outside 0..n-1.
-    """
-    values = list(np.atleast_1d(np.asarray(indices, dtype=object)).tolist())
-    allowed = f"distinct integer indices in 0..{n - 1}"
-    if not values:
-        raise InvalidParameterError(field_name, values, f"at least one of the {allowed}")
-    for value in values:
-        if isinstance(value, bool) or not isinstance(value, int | np.integer):
-            raise InvalidParameterError(field_name, values, allowed)
-        if not 0 <= value < n:
-            raise InvalidParameterError(field_name, values, allowed)
-    if len(set(values)) != len(values):
-        raise InvalidParameterError(field_name, values, allowed)
-    return np.asarray(values, dtype=int)
-
-
 def index_or_slice(indices: npt.ArrayLike) -> np.ndarray | slice:
     """0-based ``indices`` as a slice when consecutive and increasing (then indexing is a view).
 
@@ -149,17 +129,24 @@ def index_or_slice(indices: npt.ArrayLike) -> np.ndarray | slice:
     return array
 
 
-def _joints(field_name: str, joints: Sequence[int]) -> tuple[int, ...]:
-    """1-based paper joint numbers, distinct, as a tuple (the arm size is checked later)."""
-    values = tuple(joints)
+def link_numbers(field_name: str, numbers: Sequence[int], kind: str = "joint") -> tuple[int, ...]:
+    """1-based paper ``kind`` numbers, at least one and distinct, as a tuple of ints.
+
+    The arm size is checked later, where the robot is known.
+
+    Raises:
+        InvalidParameterError: empty, not integers, below 1 or repeated.
+    """
+    values = tuple(numbers)
+    allowed = f"distinct {kind} numbers >= 1"
     if not values:
-        raise InvalidParameterError(field_name, values, "at least one joint number >= 1")
-    for joint in values:
-        if isinstance(joint, bool) or not isinstance(joint, int | np.integer) or joint < 1:
-            raise InvalidParameterError(field_name, values, "distinct joint numbers >= 1")
+        raise InvalidParameterError(field_name, values, allowed)
+    for value in values:
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+            raise InvalidParameterError(field_name, values, allowed)
     if len(set(values)) != len(values):
-        raise InvalidParameterError(field_name, values, "distinct joint numbers >= 1")
-    return tuple(int(j) for j in values)
+        raise InvalidParameterError(field_name, values, allowed)
+    return tuple(int(v) for v in values)
 
 
 # --------------------------------------------------------------------------------------------
@@ -248,7 +235,7 @@ class ImpedanceGains:
     damping: Gain
 
     def __post_init__(self) -> None:
-        joints = _joints("impedance.joints", self.joints)
+        joints = link_numbers("impedance.joints", self.joints)
         object.__setattr__(self, "joints", joints)
         for name in ("inertia", "damping"):
             value = getattr(self, name)
@@ -412,9 +399,7 @@ class ScenarioGains:
     attitude: AttitudeGains = AttitudeGains()
 
     def __post_init__(self) -> None:
-        link = self.force_link
-        if isinstance(link, bool) or not isinstance(link, int | np.integer) or link < 1:
-            raise InvalidParameterError("force_link", link, "a link number >= 1")
+        link_numbers("force_link", (self.force_link,), "link")
 
 
 def scenario2_gains() -> ScenarioGains:

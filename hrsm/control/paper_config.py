@@ -19,7 +19,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Annotated, Any, Literal
 
-import numpy as np
 from pydantic import Field, PlainValidator, Strict, ValidationInfo
 from pydantic_core import PydanticCustomError
 
@@ -35,6 +34,7 @@ from hrsm.control.gains import (
     PositionGains,
     ScenarioGains,
     SelfCollisionGains,
+    link_numbers,
 )
 from hrsm.control.object_control import AXIS_SUBSPACES_PAPER, object_params
 from hrsm.control.projection import DEFAULT_DAMPING_THRESHOLD
@@ -63,17 +63,6 @@ IMPEDANCE_SENSING = ("force_link", "segment")
 
 #: Where an axis of the object transport acts: P_a or I − P_a (eq. 55).
 Subspace = Literal["motion", "constraint"]
-
-
-def _link_numbers(field_name: str, links: Sequence[int]) -> tuple[int, ...]:
-    values = tuple(links)
-    allowed = "distinct link/joint numbers >= 1"
-    if not values or len(set(values)) != len(values):
-        raise InvalidParameterError(field_name, values, allowed)
-    for value in values:
-        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
-            raise InvalidParameterError(field_name, values, allowed)
-    return tuple(int(v) for v in values)
 
 
 def _names(info: ValidationInfo) -> Mapping[str, Any]:
@@ -163,7 +152,7 @@ class ForceTaskConfig:
     approach_start: NonNegative = 0.0
 
     def __post_init__(self) -> None:
-        _link_numbers("force.sensor_link", (self.sensor_link,))
+        link_numbers("force.sensor_link", (self.sensor_link,), "link")
         for name, kind in (("target", Cylinder), ("schedule", ForceSchedule)):
             if not isinstance(getattr(self, name), kind):
                 raise InvalidParameterError(f"force.{name}", getattr(self, name), kind.__name__)
@@ -223,7 +212,7 @@ class SegmentConfig:
     impedance_sensing: Literal["force_link", "segment"] = "force_link"
 
     def __post_init__(self) -> None:
-        joints = _link_numbers("segment.joints", self.joints)
+        joints = link_numbers("segment.joints", self.joints)
         object.__setattr__(self, "joints", joints)
         self.position.vectors(len(joints))
         if self.impedance is not None:
@@ -297,9 +286,8 @@ class ObjectTransportConfig:
             raise InvalidParameterError("object.t1", t1, f"a time > t0 = {t0} [s]")
         object.__setattr__(self, "t0", t0)
         object.__setattr__(self, "t1", t1)
-        object.__setattr__(
-            self, "candidate_links", _link_numbers("object.candidate_links", self.candidate_links)
-        )
+        candidates = link_numbers("object.candidate_links", self.candidate_links, "link")
+        object.__setattr__(self, "candidate_links", candidates)
         object.__setattr__(self, "contact_gap", positive("object.contact_gap", self.contact_gap))
         object_params(self.gains, self.mass_weighted, self.axis_subspaces)
 
@@ -348,8 +336,8 @@ class SelfCollisionConfig:
     null_space: Literal["dynamic", "paper"] = "dynamic"
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "group_a", _link_numbers("self.group_a", self.group_a))
-        object.__setattr__(self, "group_b", _link_numbers("self.group_b", self.group_b))
+        object.__setattr__(self, "group_a", link_numbers("self.group_a", self.group_a, "link"))
+        object.__setattr__(self, "group_b", link_numbers("self.group_b", self.group_b, "link"))
         if not self.pairs:
             raise InvalidParameterError(
                 "self.group_b", self.group_b, "links non-adjacent to at least one of group_a"

@@ -21,6 +21,7 @@ from typing import NamedTuple, Protocol, runtime_checkable
 import numpy as np
 import numpy.typing as npt
 
+from hrsm.control.gains import link_numbers
 from hrsm.errors import InvalidParameterError
 from hrsm.jit import njit
 from hrsm.validation import finite
@@ -212,13 +213,8 @@ class VelocityBump:
         scaling = QuinticTimeScaling(self.t0, self.t1)
         object.__setattr__(self, "t0", scaling.t0)
         object.__setattr__(self, "t1", scaling.t1)
-        joints = tuple(self.joints)
-        if not joints or len(set(joints)) != len(joints):
-            raise InvalidParameterError("bump.joints", joints, "distinct joint numbers >= 1")
-        for joint in joints:
-            if isinstance(joint, bool) or not isinstance(joint, int | np.integer) or joint < 1:
-                raise InvalidParameterError("bump.joints", joints, "distinct joint numbers >= 1")
-        object.__setattr__(self, "joints", tuple(int(j) for j in joints))
+        joints = link_numbers("bump.joints", self.joints)
+        object.__setattr__(self, "joints", joints)
         rates = np.atleast_1d(np.asarray(self.peak_rate, dtype=float))
         if rates.ndim != 1 or rates.size not in (1, len(joints)) or not np.all(np.isfinite(rates)):
             raise InvalidParameterError(

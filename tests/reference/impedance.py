@@ -39,11 +39,31 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from hrsm.control.gains import gain_matrix, index_array, index_or_slice
+from hrsm.control.gains import gain_matrix, index_or_slice
 from hrsm.control.trajectory import Reference
 from hrsm.errors import InvalidParameterError
 
-__all__ = ["Correction", "JointAdmittance", "SegmentedImpedance"]
+__all__ = ["Correction", "JointAdmittance", "SegmentedImpedance", "index_array"]
+
+
+def index_array(field_name: str, indices: Sequence[int] | npt.ArrayLike, n: int) -> np.ndarray:
+    """Return 0-based ``indices`` into a vector of size n as a sorted-unique-checked int array.
+
+    Raises:
+        InvalidParameterError: empty, not integers, repeated, or outside 0..n-1.
+    """
+    values = list(np.atleast_1d(np.asarray(indices, dtype=object)).tolist())
+    allowed = f"distinct integer indices in 0..{n - 1}"
+    if not values:
+        raise InvalidParameterError(field_name, values, f"at least one of the {allowed}")
+    for value in values:
+        if isinstance(value, bool) or not isinstance(value, int | np.integer):
+            raise InvalidParameterError(field_name, values, allowed)
+        if not 0 <= value < n:
+            raise InvalidParameterError(field_name, values, allowed)
+    if len(set(values)) != len(values):
+        raise InvalidParameterError(field_name, values, allowed)
+    return np.asarray(values, dtype=int)
 
 
 class Correction(NamedTuple):
