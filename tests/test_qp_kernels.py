@@ -31,9 +31,10 @@ from hrsm.control.qp.level_kernel import (
     level_residual_kernel,
     unit_rows_kernel,
 )
-from hrsm.control.qp.point_kernel import body_motion, jacobian_rates, joint_column_support
+from hrsm.control.qp.point_kernel import body_motion, jacobian_rates
 from hrsm.control.qp.problem import LevelBuffer, LevelRows, unit_rows
 from hrsm.control.qp.tasks import JointTrajectoryTask, Task
+from hrsm.control.state import joint_column_support
 from hrsm.control.trajectory import JointVelocityProfile, VelocityBump
 from hrsm.geometry import closest_points_of_segment_stack
 from hrsm.model import Robot

@@ -37,7 +37,13 @@ from hrsm.model.robot import Robot
 from hrsm.model.world import Cylinder
 from hrsm.params import BaseMotion
 
-__all__ = ["BASE_TORQUE_UNIT", "ContactTorqueSource", "ControlState", "link_dof_support"]
+__all__ = [
+    "BASE_TORQUE_UNIT",
+    "ContactTorqueSource",
+    "ControlState",
+    "joint_column_support",
+    "link_dof_support",
+]
 
 #: [N m] per unit of the U_b entries of the QP variable x (module docstring).
 BASE_TORQUE_UNIT = 1000.0
@@ -55,19 +61,37 @@ def _mirror_upper(M: np.ndarray) -> None:
             M[i, j] = M[j, i]
 
 
+def joint_column_support(model: pin.Model) -> np.ndarray:
+    """support[j, c] = 1 when velocity column c moves joint j's body (0 for the world, j = 0).
+
+    The columns Pinocchio's ``getJointJacobian(model, data, j, WORLD)`` copies from
+    ``data.J`` (those of the joints supporting j); the others are zero.
+
+    Returns:
+        Shape (njoints, nv), float 0/1, read-only.
+    """
+    support = np.zeros((model.njoints, model.nv))
+    for joint in range(1, model.njoints):
+        for parent in model.supports[joint]:
+            if parent == 0:
+                continue
+            start = int(model.idx_vs[parent])
+            support[joint, start : start + int(model.nvs[parent])] = 1.0
+    support.flags.writeable = False
+    return support
+
+
 def link_dof_support(robot: Robot) -> np.ndarray:
     """support[k, c] = 1.0 when degree of freedom c (of v) moves link k (0-based), else 0.
+
+    The :func:`joint_column_support` rows of the links' parent joints.
 
     Returns:
         Shape (n_links, nv), read-only.
     """
     model = robot.model
-    support = np.zeros((robot.n_links, robot.nv))
-    for k, frame in enumerate(robot.link_frame_ids):
-        for joint in model.supports[int(model.frames[frame].parentJoint)]:
-            if joint > 0:
-                start = int(model.idx_vs[joint])
-                support[k, start : start + int(model.nvs[joint])] = 1.0
+    parents = [int(model.frames[frame].parentJoint) for frame in robot.link_frame_ids]
+    support = joint_column_support(model)[parents]
     support.flags.writeable = False
     return support
 
@@ -120,17 +144,10 @@ class ControlState:
         self._next_joint = np.asarray(robot.arm.link.next_joint_position, dtype=float)
         self._tip_frame = robot.tip_frame_id
         self._chain = self._is_chain(robot)
-        # support[j, k] = 1 when arm joint j moves link k (its frame's parent joint)
-        v_to_joint = {int(model.idx_vs[i]): i for i in range(1, model.njoints)}
-        arm_joints = [v_to_joint[int(index)] for index in self.joint_v]
-        self._support = np.zeros((self.n_links, self.n_links))
-        for k, joint_of_link in enumerate(self.link_joints):
-            moving = set(model.supports[int(joint_of_link)])
-            for j, joint in enumerate(arm_joints):
-                if joint in moving:
-                    self._support[j, k] = 1.0
-        self._support.flags.writeable = False
         self._dof_support = link_dof_support(robot)
+        # support[j, k] = 1 when arm joint j (its column of v) moves link k
+        self._support = np.ascontiguousarray(self._dof_support[:, self.joint_v].T)
+        self._support.flags.writeable = False
         self._fixed_axes: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._observed_axes: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._jacobians: dict[int, np.ndarray] = {}  # per update

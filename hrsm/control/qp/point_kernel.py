@@ -8,9 +8,10 @@ For world points p_k fixed on the bodies of joints j_k (Pinocchio's WORLD conven
 with [v_o; ω] = J_j v and, at v̇ = 0, [a_o; α] = J̇_j v. J_j and J̇_j are the columns of
 Pinocchio's ``data.J`` and ``data.dJ`` (read, not re-derived:
 ``computeJointJacobiansTimeVariation``, one pass for every joint, :func:`jacobian_rates`) on
-the joints that support j (:func:`joint_column_support`). Every kernel takes that pass as one
-:class:`JointKinematics`; the column shift is :func:`hrsm.primitives.shifted_point_column` and
-the closest points :func:`hrsm.primitives.segment_closest_parameters`.
+the joints that support j (:func:`~hrsm.control.state.joint_column_support`). Every kernel
+takes that pass as one :class:`JointKinematics`; the column shift is
+:func:`hrsm.primitives.shifted_point_column` and the closest points
+:func:`hrsm.primitives.segment_closest_parameters`.
 
 * :func:`body_motion`: [J_j v, J̇_j v] of a joint's body; :func:`point_motion`: ṗ, J̇_p v.
 * :func:`projected_point_kinematics_kernel`: Σ_k w_k Dᵀ J_p, Dᵀ ṗ, Dᵀ J̇_p v (the force task).
@@ -31,7 +32,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from hrsm.control.state import ControlState
+from hrsm.control.state import ControlState, joint_column_support
 from hrsm.jit import njit
 from hrsm.primitives import segment_closest_parameters, shifted_point_column
 
@@ -42,7 +43,6 @@ __all__ = [
     "body_motion",
     "contact_kinematics_kernel",
     "jacobian_rates",
-    "joint_column_support",
     "mean_point_kinematics_kernel",
     "point_motion",
     "projected_point_kinematics_kernel",
@@ -56,33 +56,13 @@ class JointKinematics(NamedTuple):
         J: ``data.J``, every joint's column of the WORLD Jacobians, (6, nv).
         dJ: ``data.dJ`` of the same state, (6, nv).
         v: Generalised velocity [rad/s], (nv,).
-        support: :func:`joint_column_support`, (njoints, nv).
+        support: :func:`~hrsm.control.state.joint_column_support`, (njoints, nv).
     """
 
     J: np.ndarray
     dJ: np.ndarray
     v: np.ndarray
     support: np.ndarray
-
-
-def joint_column_support(model: pin.Model) -> np.ndarray:
-    """support[j, c] = 1 when velocity column c moves joint j's body (0 for the world, j = 0).
-
-    The columns Pinocchio's ``getJointJacobian(model, data, j, WORLD)`` copies from
-    ``data.J`` (those of the joints supporting j); the others are zero.
-
-    Returns:
-        Shape (njoints, nv), float 0/1, read-only.
-    """
-    support = np.zeros((model.njoints, model.nv))
-    for joint in range(1, model.njoints):
-        for parent in model.supports[joint]:
-            if parent == 0:
-                continue
-            start = int(model.idx_vs[parent])
-            support[joint, start : start + int(model.nvs[parent])] = 1.0
-    support.flags.writeable = False
-    return support
 
 
 class _Rates:
