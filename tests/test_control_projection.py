@@ -10,15 +10,17 @@ import numpy as np
 import pytest
 
 from hrsm.control.mass import MassSolver
-from hrsm.control.projection import (
-    apply_axis_projectors,
-    apply_constraint_projector,
-    damped_spd_inverse,
-    dynamically_consistent_pinv,
-)
 from hrsm.errors import InvalidParameterError
 from hrsm.model import Robot
-from tests.reference.projection import axis_projectors, constraint_projector, null_space_projector
+from tests.reference.projection import (
+    apply_axis_projectors,
+    apply_constraint_projector,
+    axis_projectors,
+    constraint_projector,
+    damped_spd_inverse,
+    dynamically_consistent_pinv,
+    null_space_projector,
+)
 
 
 def _spd(rng: np.random.Generator, n: int) -> np.ndarray:

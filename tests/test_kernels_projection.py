@@ -5,10 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hrsm.control import projection
 from hrsm.control.mass import MassSolver
-from hrsm.control.projection import apply_axis_projectors, apply_constraint_projector
-from hrsm.errors import InvalidParameterError, InvalidStateError
+from hrsm.control.projection import DEFAULT_DAMPING_THRESHOLD
+from hrsm.control.projection_kernel import (
+    axis_projection_kernel,
+    constraint_projection_kernel,
+    damped_spd_inverse_kernel,
+)
 from tests.reference import projection as reference
 
 TOLERANCE = 1e-12
@@ -17,6 +20,14 @@ TOLERANCE = 1e-12
 def _spd(rng: np.random.Generator, n: int) -> np.ndarray:
     root = rng.standard_normal((n, n))
     return root @ root.T + 0.5 * n * np.eye(n)
+
+
+def _compiled(kernel, M: np.ndarray, rows: np.ndarray, torques: np.ndarray) -> np.ndarray:
+    """``kernel(L⁻¹, rows, torques, threshold, out)`` as the compiled laws call it; ``out``."""
+    out = np.empty(torques.shape)
+    lower_inverse = MassSolver(M).lower_inverse
+    assert kernel(lower_inverse, rows, torques, DEFAULT_DAMPING_THRESHOLD, out)
+    return out
 
 
 def _close(actual: np.ndarray, expected: np.ndarray) -> bool:
@@ -55,9 +66,7 @@ def test_compiled_constraint_projection_equals_the_array_form(rows: int, seed: i
         A[1] = A[0] * (1.0 + 1e-9)
     tau = rng.standard_normal(n)
     expected = reference.apply_constraint_projector(M, A, tau)
-    actual = apply_constraint_projector(MassSolver(M), A, tau)
-    assert _close(apply_constraint_projector(M, A, tau), expected)
-    assert _close(actual, expected)
+    assert _close(_compiled(constraint_projection_kernel, M, A, tau), expected)
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -70,23 +79,7 @@ def test_compiled_axis_projections_equal_the_array_form(seed: int) -> None:
         J[2] = 0.0  # a zero row: S = 0, nothing removed along z
     torques = rng.standard_normal((n, 3))
     expected = reference.apply_axis_projectors(M, J, torques)
-    actual = apply_axis_projectors(MassSolver(M), J, torques)
-    assert _close(actual, expected)
-
-
-def test_compiled_forms_reject_bad_input() -> None:
-    rng = np.random.default_rng(2)
-    solver = MassSolver(_spd(rng, 5))
-    with pytest.raises(InvalidParameterError):
-        apply_constraint_projector(solver, np.full((1, 5), np.nan), np.zeros(5))
-    with pytest.raises(InvalidParameterError):
-        apply_constraint_projector(solver, np.ones((1, 5)), np.zeros(4))
-    with pytest.raises(InvalidParameterError):
-        apply_axis_projectors(solver, np.ones((2, 5)), np.zeros((5, 3)))
-    indefinite = _spd(rng, 5)
-    indefinite[0, 0] = -indefinite[0, 0]
-    with pytest.raises(InvalidStateError, match="M"):
-        projection.apply_constraint_projector(indefinite, np.ones((1, 5)), np.zeros(5))
+    assert _close(_compiled(axis_projection_kernel, M, J, torques), expected)
 
 
 @pytest.mark.parametrize("k", [1, 2, 3, 6])
@@ -99,5 +92,6 @@ def test_damped_inverse_equals_the_reference(k: int, seed: int) -> None:
         S[-1] = S[0]
         S[:, -1] = S[:, 0]
     expected = reference.damped_spd_inverse(S)
-    assert _close(projection.damped_spd_inverse(S), expected)
-    assert not projection.damped_spd_inverse(np.zeros((k, k))).any()
+    threshold = DEFAULT_DAMPING_THRESHOLD
+    assert _close(damped_spd_inverse_kernel(S, threshold, np.empty_like(S)), expected)
+    assert not damped_spd_inverse_kernel(np.zeros((k, k)), threshold, np.empty((k, k))).any()

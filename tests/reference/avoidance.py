@@ -50,17 +50,17 @@ from hrsm.control.avoidance import (
     SelfCollisionWork,
 )
 from hrsm.control.gains import AvoidanceGains, SelfCollisionGains
-from hrsm.control.projection import (
-    DEFAULT_DAMPING_THRESHOLD,
-    MassSolver,
-    apply_constraint_projector,
-    damped_spd_inverse,
-    dynamically_consistent_pinv,
-)
+from hrsm.control.mass import MassSolver
+from hrsm.control.projection import DEFAULT_DAMPING_THRESHOLD
 from hrsm.errors import InvalidParameterError
 from hrsm.geometry import closest_points_of_segment_stack
 from hrsm.model.world import Cylinder
 from hrsm.validation import all_finite, positive
+from tests.reference.projection import (
+    apply_constraint_projector,
+    damped_spd_inverse,
+    dynamically_consistent_pinv,
+)
 
 __all__ = [
     "LINK_SAMPLE_FRACTIONS",

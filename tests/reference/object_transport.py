@@ -17,15 +17,12 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from hrsm.control.gains import ObjectStabilisationGains
+from hrsm.control.mass import MassSolver
 from hrsm.control.object_control import AXIS_SUBSPACES_PAPER, ObjectParams, ObjectWork
-from hrsm.control.projection import (
-    DEFAULT_DAMPING_THRESHOLD,
-    MassSolver,
-    apply_axis_projectors,
-    dynamically_consistent_pinv,
-)
+from hrsm.control.projection import DEFAULT_DAMPING_THRESHOLD
 from hrsm.errors import InvalidParameterError
 from hrsm.geometry import skew
+from tests.reference.projection import apply_axis_projectors, dynamically_consistent_pinv
 
 __all__ = [
     "AXIS_SUBSPACES_PAPER",

@@ -1,8 +1,8 @@
 """The numpy forms of the projections (eqs. 22, 32, 37, 52-54): the kernels' reference.
 
 P formed explicitly; :func:`apply_constraint_projector` and :func:`apply_axis_projectors` are
-the references of :mod:`hrsm.control.projection_kernel` (same arguments as
-:mod:`hrsm.control.projection`'s). The rest of this docstring is the math.
+the references of :mod:`hrsm.control.projection_kernel` (which take L⁻¹ of M = L Lᵀ where these
+take M or its :class:`MassSolver`). The rest of this docstring is the math.
 
 For a Pfaffian constraint A q̇ = 0 (A of shape (k, n)) and a mass matrix M (n, n, SPD):
 
