@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple, Protocol, runtime_checkable
+from typing import ClassVar, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
@@ -125,8 +125,38 @@ class QuinticTimeScaling:
 
 
 @dataclass(frozen=True, eq=False)
-class CartesianLine:
-    """Straight-line path p_d(t) = p_i + s(t) (p_f − p_i), eq. (36).
+class _QuinticPath:
+    """x_d(t) = start + s(t) (goal − start) with the quintic s(t) of :class:`QuinticTimeScaling`.
+
+    Subclasses name the fields (``_name``) and fix their size (``_size``, None: any).
+    """
+
+    start: npt.ArrayLike
+    goal: npt.ArrayLike
+    t0: float
+    t1: float
+    _name: ClassVar[str]
+    _size: ClassVar[int | None]
+
+    def __post_init__(self) -> None:
+        start = _vector(f"{self._name}.start", self.start, self._size)
+        object.__setattr__(self, "start", start)
+        object.__setattr__(self, "goal", _vector(f"{self._name}.goal", self.goal, start.size))
+        scaling = QuinticTimeScaling(self.t0, self.t1)
+        object.__setattr__(self, "t0", scaling.t0)
+        object.__setattr__(self, "t1", scaling.t1)
+        object.__setattr__(self, "_scaling", scaling)
+
+    def evaluate(self, t: float) -> Reference:
+        """(x_d, ẋ_d, ẍ_d) at time t [s], each of the shape of ``start`` (units: the class's)."""
+        s, ds, dds = self._scaling.evaluate(t)  # type: ignore[attr-defined]
+        delta = np.asarray(self.goal) - np.asarray(self.start)
+        return Reference(np.asarray(self.start) + s * delta, ds * delta, dds * delta)
+
+
+@dataclass(frozen=True, eq=False)
+class CartesianLine(_QuinticPath):
+    """Straight-line path p_d(t) = p_i + s(t) (p_f − p_i), eq. (36); p [m], ṗ [m/s], p̈ [m/s²].
 
     Attributes:
         start: p_i [m], shape (3,).
@@ -134,29 +164,13 @@ class CartesianLine:
         t0, t1: Motion interval [s] of the quintic s(t).
     """
 
-    start: npt.ArrayLike
-    goal: npt.ArrayLike
-    t0: float
-    t1: float
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "start", _vector("line.start", self.start, 3))
-        object.__setattr__(self, "goal", _vector("line.goal", self.goal, 3))
-        scaling = QuinticTimeScaling(self.t0, self.t1)
-        object.__setattr__(self, "t0", scaling.t0)
-        object.__setattr__(self, "t1", scaling.t1)
-        object.__setattr__(self, "_scaling", scaling)
-
-    def evaluate(self, t: float) -> Reference:
-        """(p [m], ṗ [m/s], p̈ [m/s²]) at time t [s], each of shape (3,)."""
-        s, ds, dds = self._scaling.evaluate(t)  # type: ignore[attr-defined]
-        delta = np.asarray(self.goal) - np.asarray(self.start)
-        return Reference(np.asarray(self.start) + s * delta, ds * delta, dds * delta)
+    _name: ClassVar[str] = "line"
+    _size: ClassVar[int | None] = 3
 
 
 @dataclass(frozen=True, eq=False)
-class JointTrajectory:
-    """Joint motion q_d(t) = q_start + s(t) (q_goal − q_start) over [t0, t1].
+class JointTrajectory(_QuinticPath):
+    """Joint motion q_d(t) = q_start + s(t) (q_goal − q_start) over [t0, t1], q_d in [rad].
 
     Attributes:
         start: q_start [rad], shape (n,).
@@ -164,30 +178,13 @@ class JointTrajectory:
         t0, t1: Motion interval [s].
     """
 
-    start: npt.ArrayLike
-    goal: npt.ArrayLike
-    t0: float
-    t1: float
-
-    def __post_init__(self) -> None:
-        start = _vector("joint_trajectory.start", self.start)
-        object.__setattr__(self, "start", start)
-        object.__setattr__(self, "goal", _vector("joint_trajectory.goal", self.goal, start.size))
-        scaling = QuinticTimeScaling(self.t0, self.t1)
-        object.__setattr__(self, "t0", scaling.t0)
-        object.__setattr__(self, "t1", scaling.t1)
-        object.__setattr__(self, "_scaling", scaling)
+    _name: ClassVar[str] = "joint_trajectory"
+    _size: ClassVar[int | None] = None
 
     @property
     def n_joints(self) -> int:
         """Number of joints."""
         return int(np.asarray(self.start).size)
-
-    def evaluate(self, t: float) -> Reference:
-        """(q_d [rad], q̇_d [rad/s], q̈_d [rad/s²]) at time t [s], each of shape (n,)."""
-        s, ds, dds = self._scaling.evaluate(t)  # type: ignore[attr-defined]
-        delta = np.asarray(self.goal) - np.asarray(self.start)
-        return Reference(np.asarray(self.start) + s * delta, ds * delta, dds * delta)
 
 
 @dataclass(frozen=True)
