@@ -27,17 +27,17 @@ from hrsm.control.gains import (
     SelfCollisionGains,
     scenario2_gains,
 )
-from hrsm.control.paper_controller import (
+from hrsm.control.paper_config import (
     AttitudeConfig,
     AvoidanceConfig,
     ForceTaskConfig,
     ObjectTransportConfig,
-    PaperController,
     PaperControllerConfig,
     SegmentConfig,
     SelfCollisionConfig,
     scenario_segment,
 )
+from hrsm.control.paper_controller import PaperController
 from hrsm.control.state import ControlState
 from hrsm.control.trajectory import (
     CartesianLine,

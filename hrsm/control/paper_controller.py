@@ -21,16 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from hrsm.control.paper_config import (
-    AttitudeConfig,
-    AvoidanceConfig,
-    ForceTaskConfig,
-    ObjectTransportConfig,
-    PaperControllerConfig,
-    SegmentConfig,
-    SelfCollisionConfig,
-    scenario_segment,
-)
+from hrsm.control.paper_config import PaperControllerConfig
 from hrsm.control.state import ControlState
 from hrsm.control.terms import (
     BaseAttitudeTerm,
@@ -46,17 +37,7 @@ from hrsm.interface import Command, Measurement
 from hrsm.model.robot import Robot
 from hrsm.params import BaseMotion
 
-__all__ = [
-    "AttitudeConfig",
-    "AvoidanceConfig",
-    "ForceTaskConfig",
-    "ObjectTransportConfig",
-    "PaperController",
-    "PaperControllerConfig",
-    "SegmentConfig",
-    "SelfCollisionConfig",
-    "scenario_segment",
-]
+__all__ = ["PaperController"]
 
 
 class PaperController:
