@@ -52,7 +52,12 @@ __all__ = [
 # validators shared by the control laws
 # --------------------------------------------------------------------------------------------
 def gain_vector(
-    field_name: str, value: npt.ArrayLike, n: int, *, allow_zero: bool = False
+    field_name: str,
+    value: npt.ArrayLike,
+    n: int,
+    *,
+    allow_zero: bool = False,
+    limit: bool = False,
 ) -> np.ndarray:
     """Return ``value`` broadcast to a float array of shape (n,) of finite gains > 0.
 
@@ -61,9 +66,11 @@ def gain_vector(
         value: A scalar or n values.
         n: Expected size.
         allow_zero: Accept gains equal to 0 (positive semi-definite).
+        limit: A bound rather than a gain: > 0, inf allowed (no bound).
 
     Raises:
-        InvalidParameterError: wrong size, non-finite, or not > 0 (>= 0 with ``allow_zero``).
+        InvalidParameterError: wrong size, non-finite (NaN with ``limit``), or not > 0 (>= 0
+            with ``allow_zero``).
     """
     try:
         array = np.asarray(value, dtype=float)
@@ -74,8 +81,11 @@ def gain_vector(
             field_name, array.tolist(), f"a scalar or {n} numbers (shape ({n},))"
         )
     array = np.broadcast_to(array.reshape(-1) if array.ndim else array, (n,)).astype(float)
-    bound = "finite numbers >= 0" if allow_zero else "finite numbers > 0"
-    if not np.all(np.isfinite(array)):
+    if limit:
+        bound = "numbers > 0 (inf allowed)"
+    else:
+        bound = "finite numbers >= 0" if allow_zero else "finite numbers > 0"
+    if np.any(np.isnan(array)) or (not limit and not np.all(np.isfinite(array))):
         raise InvalidParameterError(field_name, array.tolist(), bound)
     if np.any(array < 0.0) or (not allow_zero and np.any(array <= 0.0)):
         raise InvalidParameterError(field_name, array.tolist(), bound)

@@ -29,10 +29,9 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from hrsm.control.gains import index_or_slice
+from hrsm.control.gains import gain_vector, index_or_slice
 from hrsm.control.qp.barrier_kernel import BarrierParams, barrier_rows_kernel
 from hrsm.control.qp.point_kernel import jacobian_rates
-from hrsm.control.qp.tasks import gain_vector
 from hrsm.control.state import BASE_TORQUE_UNIT, ControlState
 from hrsm.errors import InvalidParameterError
 from hrsm.jit import as_struct

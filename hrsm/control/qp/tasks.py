@@ -26,6 +26,7 @@ import numpy as np
 import numpy.typing as npt
 
 from hrsm.control.attitude import attitude_error
+from hrsm.control.gains import gain_vector
 from hrsm.control.state import ControlState
 from hrsm.control.trajectory import Reference
 from hrsm.errors import InvalidParameterError
@@ -39,7 +40,6 @@ __all__ = [
     "PostureTask",
     "Residual",
     "Task",
-    "gain_vector",
 ]
 
 
@@ -53,19 +53,6 @@ class Residual(NamedTuple):
 
     A: np.ndarray
     b: np.ndarray
-
-
-def gain_vector(name: str, value: npt.ArrayLike, size: int, *, limit: bool = False) -> np.ndarray:
-    """A gain (finite, >= 0) or, ``limit``, a bound (> 0, inf allowed) of shape (size,)."""
-    try:
-        vector = np.broadcast_to(np.asarray(value, dtype=float), (size,)).copy()
-    except (TypeError, ValueError):
-        raise InvalidParameterError(name, value, f"a number or {size} numbers") from None
-    if limit and (np.any(np.isnan(vector)) or np.any(vector <= 0.0)):
-        raise InvalidParameterError(name, value, f"numbers > 0 (inf allowed), scalar or {size}")
-    if not limit and (not np.all(np.isfinite(vector)) or np.any(vector < 0.0)):
-        raise InvalidParameterError(name, value, f"finite numbers >= 0 (scalar or {size})")
-    return vector
 
 
 class Task(ABC):
@@ -91,9 +78,10 @@ class Task(ABC):
         self, n_rows: int, kp: npt.ArrayLike, kd: npt.ArrayLike, weight: npt.ArrayLike = 1.0
     ) -> None:
         self.n_rows = int(n_rows)
-        self.kp = gain_vector(f"{type(self).__name__}.kp", kp, self.n_rows)
-        self.kd = gain_vector(f"{type(self).__name__}.kd", kd, self.n_rows)
-        self.weight = gain_vector(f"{type(self).__name__}.weight", weight, self.n_rows)
+        kind, m = type(self).__name__, self.n_rows
+        self.kp = gain_vector(f"{kind}.kp", kp, m, allow_zero=True)
+        self.kd = gain_vector(f"{kind}.kd", kd, m, allow_zero=True)
+        self.weight = gain_vector(f"{kind}.weight", weight, m, allow_zero=True)
 
     @abstractmethod
     def compute_error(self, state: ControlState) -> np.ndarray:
