@@ -5,7 +5,7 @@
 :func:`hrsm.geometry.closest_points_of_segment_stack` and the array selection below (the one
 ``CapsulePairs.rows`` used before); :func:`~hrsm.control.qp.barrier_kernel.barrier_rows_kernel`
 (inside ``DistanceBarrier.compute``) against :func:`~hrsm.control.qp.distance_barrier`
-through ``ControlState.normal_rows`` (Pinocchio's ``getJointJacobian`` per point).
+through ``tests.reference.qp_barrier.normal_rows`` (Pinocchio's ``getJointJacobian`` per point).
 """
 
 from __future__ import annotations

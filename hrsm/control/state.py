@@ -30,7 +30,7 @@ import pinocchio as pin
 from hrsm.control.gains import index_or_slice
 from hrsm.control.mass import MassSolver
 from hrsm.errors import InvalidParameterError, InvalidStateError
-from hrsm.geometry import axis_segment, cross, cross_rows, pose_axis_segment, skew
+from hrsm.geometry import axis_segment, cross, pose_axis_segment, skew
 from hrsm.interface import Measurement
 from hrsm.jit import njit
 from hrsm.model.robot import Robot
@@ -466,30 +466,3 @@ class ControlState:
         v_o, omega, a_o, alpha = self.joint_motion(joint)
         velocity = v_o + cross(omega, point)
         return a_o + cross(alpha, point) + cross(omega, velocity)
-
-    def normal_rows(
-        self, joints: npt.ArrayLike, points: np.ndarray, normals: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """nᵀ J_p, nᵀ ṗ and nᵀ J̇_p v of many body-fixed points at once.
-
-        Args:
-            joints: Joint id of each point (0: fixed in the world), shape (m,).
-            points: World points [m], shape (m, 3).
-            normals: World directions, shape (m, 3).
-
-        Returns:
-            (rows (m, nv), rates (m,) [m/s], drifts (m,) [m/s²]).
-        """
-        joints = np.asarray(joints, dtype=int)
-        J = np.array([self.joint_jacobian(int(j)) for j in joints])  # (m, 6, nv)
-        motion = np.array([self.joint_motion(int(j)) for j in joints])  # (m, 4, 3)
-        moment = cross_rows(normals, points)  # nᵀ [p]× w = (n × p)ᵀ w
-        rows = np.einsum("mi,min->mn", normals, J[:, :3]) - np.einsum(
-            "mi,min->mn", moment, J[:, 3:]
-        )
-        v_o, omega, a_o, alpha = (motion[:, k] for k in range(4))
-        velocity = v_o + cross_rows(omega, points)
-        rates = np.einsum("mi,mi->m", normals, velocity)
-        acceleration = a_o + cross_rows(alpha, points) + cross_rows(omega, velocity)
-        drifts = np.einsum("mi,mi->m", normals, acceleration)
-        return rows, rates, drifts

@@ -5,8 +5,37 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+import numpy.typing as npt
 
 from hrsm.control.qp import Constraint, ControlState, WitnessPair, WitnessRows
+from hrsm.geometry import cross_rows
+
+
+def normal_rows(
+    state: ControlState, joints: npt.ArrayLike, points: np.ndarray, normals: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """nᵀ J_p, nᵀ ṗ and nᵀ J̇_p v of many body-fixed points at once.
+
+    Args:
+        state: The robot at the state of its last update.
+        joints: Joint id of each point (0: fixed in the world), shape (m,).
+        points: World points [m], shape (m, 3).
+        normals: World directions, shape (m, 3).
+
+    Returns:
+        (rows (m, nv), rates (m,) [m/s], drifts (m,) [m/s²]).
+    """
+    joints = np.asarray(joints, dtype=int)
+    J = np.array([state.joint_jacobian(int(j)) for j in joints])  # (m, 6, nv)
+    motion = np.array([state.joint_motion(int(j)) for j in joints])  # (m, 4, 3)
+    moment = cross_rows(normals, points)  # nᵀ [p]× w = (n × p)ᵀ w
+    rows = np.einsum("mi,min->mn", normals, J[:, :3]) - np.einsum("mi,min->mn", moment, J[:, 3:])
+    v_o, omega, a_o, alpha = (motion[:, k] for k in range(4))
+    velocity = v_o + cross_rows(omega, points)
+    rates = np.einsum("mi,mi->m", normals, velocity)
+    acceleration = a_o + cross_rows(alpha, points) + cross_rows(omega, velocity)
+    drifts = np.einsum("mi,mi->m", normals, acceleration)
+    return rows, rates, drifts
 
 
 def distance_barrier(
@@ -18,7 +47,7 @@ def distance_barrier(
 ) -> Constraint | None:
     """d̈ + k₁ ḋ + k₂ (d − d_safe) ≥ 0 for each pair, as G x ≤ h (``DistanceBarrier``).
 
-    Through ``ControlState.normal_rows`` (Pinocchio's ``getJointJacobian`` per point).
+    Through :func:`normal_rows` (Pinocchio's ``getJointJacobian`` per point).
 
     With J_rel = nᵀ (J_a − J_b) (the point Jacobians of the witness points):
 
@@ -45,7 +74,8 @@ def distance_barrier(
     if m == 0:
         return None
     normals = witness.normals
-    rows, rates, drifts = state.normal_rows(
+    rows, rates, drifts = normal_rows(
+        state,
         np.concatenate([witness.joints_a, witness.joints_b]),
         np.concatenate([witness.points_a, witness.points_b]),
         np.concatenate([normals, normals]),

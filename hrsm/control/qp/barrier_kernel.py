@@ -13,8 +13,8 @@
 
 The pairs' fixed tables are a :class:`PairsParams`, their buffers a :class:`PairsWork`. The
 array forms (:func:`hrsm.geometry.closest_points_of_segment_stack`, and
-``tests/reference/qp_barrier.py`` through
-:meth:`~hrsm.control.state.ControlState.normal_rows`) are the reference:
+``tests/reference/qp_barrier.py``, through Pinocchio's joint Jacobian per point) are the
+reference:
 ``tests/test_qp_kernels.py`` holds these equal to them to 1e-12 on seeded states.
 
 Units: [m], [m/s], [m/s²].
