@@ -5,7 +5,7 @@
 :func:`hrsm.geometry.closest_points_of_segment_stack` and the array selection below (the one
 ``CapsulePairs.rows`` used before); :func:`~hrsm.control.qp.barrier_kernel.barrier_rows_kernel`
 (inside ``DistanceBarrier.compute``) against :func:`~hrsm.control.qp.distance_barrier`
-through ``ControlState.normal_rows`` (Pinocchio's ``getJointJacobian`` per point).
+through ``tests.reference.qp_barrier.normal_rows`` (Pinocchio's ``getJointJacobian`` per point).
 """
 
 from __future__ import annotations
@@ -31,9 +31,10 @@ from hrsm.control.qp.level_kernel import (
     level_residual_kernel,
     unit_rows_kernel,
 )
-from hrsm.control.qp.point_kernel import body_motion, jacobian_rates, joint_column_support
+from hrsm.control.qp.point_kernel import body_motion, jacobian_rates
 from hrsm.control.qp.problem import LevelBuffer, LevelRows, unit_rows
 from hrsm.control.qp.tasks import JointTrajectoryTask, Task
+from hrsm.control.state import joint_column_support
 from hrsm.control.trajectory import JointVelocityProfile, VelocityBump
 from hrsm.geometry import closest_points_of_segment_stack
 from hrsm.model import Robot
