@@ -27,18 +27,18 @@ from hrsm.control.gains import (
     SelfCollisionGains,
     scenario2_gains,
 )
-from hrsm.control.paper_config import SkinDampingConfig
-from hrsm.control.paper_controller import (
+from hrsm.control.paper_config import (
     AttitudeConfig,
     AvoidanceConfig,
     ForceTaskConfig,
     ObjectTransportConfig,
-    PaperController,
     PaperControllerConfig,
     SegmentConfig,
     SelfCollisionConfig,
+    SkinDampingConfig,
     scenario_segment,
 )
+from hrsm.control.paper_controller import PaperController
 from hrsm.control.state import ControlState
 from hrsm.control.trajectory import (
     CartesianLine,

@@ -19,7 +19,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Annotated, Any, Literal
 
-import numpy as np
 from pydantic import Field, PlainValidator, Strict, ValidationInfo
 from pydantic_core import PydanticCustomError
 
@@ -35,6 +34,7 @@ from hrsm.control.gains import (
     PositionGains,
     ScenarioGains,
     SelfCollisionGains,
+    link_numbers,
 )
 from hrsm.control.object_control import AXIS_SUBSPACES_PAPER, object_params
 from hrsm.control.projection import DEFAULT_DAMPING_THRESHOLD
@@ -78,17 +78,6 @@ PROJECTOR_MASS = ("segment", "full")
 
 #: Where an axis of the object transport acts: P_a or I − P_a (eq. 55).
 Subspace = Literal["motion", "constraint"]
-
-
-def _link_numbers(field_name: str, links: Sequence[int]) -> tuple[int, ...]:
-    values = tuple(links)
-    allowed = "distinct link/joint numbers >= 1"
-    if not values or len(set(values)) != len(values):
-        raise InvalidParameterError(field_name, values, allowed)
-    for value in values:
-        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
-            raise InvalidParameterError(field_name, values, allowed)
-    return tuple(int(v) for v in values)
 
 
 def _names(info: ValidationInfo) -> Mapping[str, Any]:
@@ -196,7 +185,7 @@ class ForceTaskConfig:
     target_damping_rate: Positive = 20.0
 
     def __post_init__(self) -> None:
-        _link_numbers("force.sensor_link", (self.sensor_link,))
+        link_numbers("force.sensor_link", (self.sensor_link,), "link")
         if self.law not in FORCE_LAWS:
             raise InvalidParameterError("force.law", self.law, " or ".join(FORCE_LAWS))
         for name in ("target_inertia", "target_damping"):
@@ -255,7 +244,7 @@ class SkinDampingConfig:
     window: Positive | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "links", _link_numbers("skin.links", self.links))
+        object.__setattr__(self, "links", link_numbers("skin.links", self.links, "link"))
         object.__setattr__(self, "damping", positive("skin.damping", self.damping))
         if self.sensing not in SKIN_SENSING:
             raise InvalidParameterError("skin.sensing", self.sensing, " or ".join(SKIN_SENSING))
@@ -312,7 +301,7 @@ class SegmentConfig:
     skin: SkinDampingConfig | None = None
 
     def __post_init__(self) -> None:
-        joints = _link_numbers("segment.joints", self.joints)
+        joints = link_numbers("segment.joints", self.joints)
         object.__setattr__(self, "joints", joints)
         self.position.vectors(len(joints))
         if self.impedance is not None:
@@ -396,9 +385,8 @@ class ObjectTransportConfig:
             raise InvalidParameterError("object.t1", t1, f"a time > t0 = {t0} [s]")
         object.__setattr__(self, "t0", t0)
         object.__setattr__(self, "t1", t1)
-        object.__setattr__(
-            self, "candidate_links", _link_numbers("object.candidate_links", self.candidate_links)
-        )
+        candidates = link_numbers("object.candidate_links", self.candidate_links, "link")
+        object.__setattr__(self, "candidate_links", candidates)
         object.__setattr__(self, "contact_gap", positive("object.contact_gap", self.contact_gap))
         object_params(self.gains, self.mass_weighted, self.axis_subspaces)
 
@@ -447,8 +435,8 @@ class SelfCollisionConfig:
     null_space: Literal["dynamic", "paper"] = "dynamic"
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "group_a", _link_numbers("self.group_a", self.group_a))
-        object.__setattr__(self, "group_b", _link_numbers("self.group_b", self.group_b))
+        object.__setattr__(self, "group_a", link_numbers("self.group_a", self.group_a, "link"))
+        object.__setattr__(self, "group_b", link_numbers("self.group_b", self.group_b, "link"))
         if not self.pairs:
             raise InvalidParameterError(
                 "self.group_b", self.group_b, "links non-adjacent to at least one of group_a"

@@ -21,7 +21,6 @@ J_pᵀ f = Σ_{joints j moving the body} J_jᵀ [f; p × f].
 from __future__ import annotations
 
 import itertools
-import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -31,14 +30,20 @@ import pinocchio as pin
 from hrsm.control.gains import index_or_slice
 from hrsm.control.mass import MassSolver
 from hrsm.errors import InvalidParameterError, InvalidStateError
-from hrsm.geometry import axis_segment, cross, cross_rows, pose_axis_segment, skew
+from hrsm.geometry import axis_segment, cross, pose_axis_segment, skew
 from hrsm.interface import Measurement
 from hrsm.jit import njit
 from hrsm.model.robot import Robot
 from hrsm.model.world import Cylinder
 from hrsm.params import BaseMotion
 
-__all__ = ["BASE_TORQUE_UNIT", "ContactTorqueSource", "ControlState", "link_dof_support"]
+__all__ = [
+    "BASE_TORQUE_UNIT",
+    "ContactTorqueSource",
+    "ControlState",
+    "joint_column_support",
+    "link_dof_support",
+]
 
 #: [N m] per unit of the U_b entries of the QP variable x (module docstring).
 BASE_TORQUE_UNIT = 1000.0
@@ -46,8 +51,6 @@ BASE_TORQUE_UNIT = 1000.0
 #: Something that maps the tick's measured contact forces to a generalised force τ_c (nv,),
 #: or None when it measures none (e.g. a QP contact-force task before the first contact).
 ContactTorqueSource = Callable[["ControlState"], "np.ndarray | None"]
-
-_ONES6 = np.ones(6)
 
 
 @njit(cache=True)
@@ -58,19 +61,37 @@ def _mirror_upper(M: np.ndarray) -> None:
             M[i, j] = M[j, i]
 
 
+def joint_column_support(model: pin.Model) -> np.ndarray:
+    """support[j, c] = 1 when velocity column c moves joint j's body (0 for the world, j = 0).
+
+    The columns Pinocchio's ``getJointJacobian(model, data, j, WORLD)`` copies from
+    ``data.J`` (those of the joints supporting j); the others are zero.
+
+    Returns:
+        Shape (njoints, nv), float 0/1, read-only.
+    """
+    support = np.zeros((model.njoints, model.nv))
+    for joint in range(1, model.njoints):
+        for parent in model.supports[joint]:
+            if parent == 0:
+                continue
+            start = int(model.idx_vs[parent])
+            support[joint, start : start + int(model.nvs[parent])] = 1.0
+    support.flags.writeable = False
+    return support
+
+
 def link_dof_support(robot: Robot) -> np.ndarray:
     """support[k, c] = 1.0 when degree of freedom c (of v) moves link k (0-based), else 0.
+
+    The :func:`joint_column_support` rows of the links' parent joints.
 
     Returns:
         Shape (n_links, nv), read-only.
     """
     model = robot.model
-    support = np.zeros((robot.n_links, robot.nv))
-    for k, frame in enumerate(robot.link_frame_ids):
-        for joint in model.supports[int(model.frames[frame].parentJoint)]:
-            if joint > 0:
-                start = int(model.idx_vs[joint])
-                support[k, start : start + int(model.nvs[joint])] = 1.0
+    parents = [int(model.frames[frame].parentJoint) for frame in robot.link_frame_ids]
+    support = joint_column_support(model)[parents]
     support.flags.writeable = False
     return support
 
@@ -123,23 +144,15 @@ class ControlState:
         self._next_joint = np.asarray(robot.arm.link.next_joint_position, dtype=float)
         self._tip_frame = robot.tip_frame_id
         self._chain = self._is_chain(robot)
-        # support[j, k] = 1 when arm joint j moves link k (its frame's parent joint)
-        v_to_joint = {int(model.idx_vs[i]): i for i in range(1, model.njoints)}
-        arm_joints = [v_to_joint[int(index)] for index in self.joint_v]
-        self._support = np.zeros((self.n_links, self.n_links))
-        for k, joint_of_link in enumerate(self.link_joints):
-            moving = set(model.supports[int(joint_of_link)])
-            for j, joint in enumerate(arm_joints):
-                if joint in moving:
-                    self._support[j, k] = 1.0
-        self._support.flags.writeable = False
         self._dof_support = link_dof_support(robot)
+        # support[j, k] = 1 when arm joint j (its column of v) moves link k
+        self._support = np.ascontiguousarray(self._dof_support[:, self.joint_v].T)
+        self._support.flags.writeable = False
         self._fixed_axes: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._observed_axes: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._jacobians: dict[int, np.ndarray] = {}  # per update
         self._motions: dict[int, np.ndarray] = {}  # per update
         self._link_joint_list = [int(j) for j in self.link_joints]
-        self._selection: tuple[np.ndarray, np.ndarray] | None = None
         self._stamp = 0
         self.update_state(robot.neutral(), np.zeros(self.nv))
 
@@ -376,26 +389,6 @@ class ControlState:
         placement = self._data.oMf[frame]
         return int(self.model.frames[frame].parentJoint), np.asarray(placement.act(point_local))
 
-    def frame_point_jacobian(self, frame: int, point_world: npt.ArrayLike) -> np.ndarray:
-        """[linear velocity of the body point at ``point_world``; ω] (world), shape (6, nv).
-
-        The frame's LOCAL_WORLD_ALIGNED Jacobian shifted to the point: J_lin − [r]× J_ang with
-        r = point − frame origin.
-
-        Raises:
-            InvalidParameterError: ``point_world`` is not three finite numbers.
-        """
-        point = np.asarray(point_world, dtype=float)
-        if point.shape != (3,) or not all(map(math.isfinite, point.tolist())):
-            raise InvalidParameterError("point_world", point.tolist(), "three finite numbers [m]")
-        J = np.array(pin.getFrameJacobian(self.model, self._data, frame, pin.LOCAL_WORLD_ALIGNED))
-        rx, ry, rz = (point - self._data.oMf[frame].translation).tolist()
-        wx, wy, wz = J[3], J[4], J[5]
-        J[0] -= ry * wz - rz * wy  # J_lin −= r × J_ang, column by column
-        J[1] -= rz * wx - rx * wz
-        J[2] -= rx * wy - ry * wx
-        return J
-
     def joint_jacobian(self, joint: int) -> np.ndarray:
         """The joint's WORLD Jacobian [v_o; ω], shape (6, nv) (once per update; 0: zeros)."""
         J = self._jacobians.get(joint)
@@ -473,58 +466,3 @@ class ControlState:
         v_o, omega, a_o, alpha = self.joint_motion(joint)
         velocity = v_o + cross(omega, point)
         return a_o + cross(alpha, point) + cross(omega, velocity)
-
-    def normal_rows(
-        self, joints: npt.ArrayLike, points: np.ndarray, normals: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """nᵀ J_p, nᵀ ṗ and nᵀ J̇_p v of many body-fixed points at once.
-
-        Args:
-            joints: Joint id of each point (0: fixed in the world), shape (m,).
-            points: World points [m], shape (m, 3).
-            normals: World directions, shape (m, 3).
-
-        Returns:
-            (rows (m, nv), rates (m,) [m/s], drifts (m,) [m/s²]).
-        """
-        joints = np.asarray(joints, dtype=int)
-        J = np.array([self.joint_jacobian(int(j)) for j in joints])  # (m, 6, nv)
-        motion = np.array([self.joint_motion(int(j)) for j in joints])  # (m, 4, 3)
-        moment = cross_rows(normals, points)  # nᵀ [p]× w = (n × p)ᵀ w
-        rows = np.einsum("mi,min->mn", normals, J[:, :3]) - np.einsum(
-            "mi,min->mn", moment, J[:, 3:]
-        )
-        v_o, omega, a_o, alpha = (motion[:, k] for k in range(4))
-        velocity = v_o + cross_rows(omega, points)
-        rates = np.einsum("mi,mi->m", normals, velocity)
-        acceleration = a_o + cross_rows(alpha, points) + cross_rows(omega, velocity)
-        drifts = np.einsum("mi,mi->m", normals, acceleration)
-        return rows, rates, drifts
-
-    def point_forces_torque(
-        self, links: npt.ArrayLike, points: npt.ArrayLike, forces: npt.ArrayLike
-    ) -> np.ndarray:
-        """Σ J_pᵀ f [N m] on the arm joints, shape (n_links,), of world forces at world points.
-
-        Through the joints' world Jacobians (module docstring): one support-matrix product,
-        whatever the number of links. A read-only ``links`` array is taken as a fixed set (the
-        self-collision pairs): the support columns it selects are kept for the next call.
-
-        Args:
-            links: 0-based link index of each force, shape (m,).
-            points: Application points [m], (m, 3).
-            forces: World forces [N], (m, 3).
-        """
-        links = np.asarray(links, dtype=int)
-        cached = self._selection
-        if cached is not None and cached[0] is links:
-            selection = cached[1]
-        else:  # which joints move each force's link, (n, m)
-            selection = self._support[:, links.reshape(-1)]
-            if not links.flags.writeable:
-                self._selection = (links, selection)
-        points = np.asarray(points, dtype=float).reshape(-1, 3)
-        forces = np.asarray(forces, dtype=float).reshape(-1, 3)
-        wrenches = np.concatenate((forces, cross_rows(points, forces)), axis=1)  # about origin
-        on_joint = selection @ wrenches  # (n, 6): the wrench each joint carries
-        return (on_joint * self.world_jacobian.T) @ _ONES6  # J_jᵀ (wrench on joint j)
