@@ -8,11 +8,11 @@ resumes (:mod:`hrsm.sweep.folder`) and ends with ``results.csv``
 (:mod:`hrsm.sweep.aggregate`) and ``summary.md`` (:mod:`hrsm.sweep.report`).
 """
 
+from hrsm.scenarios.overrides import apply_overrides, format_key, parse_key, set_value
 from hrsm.sweep.aggregate import flatten, write_results
 from hrsm.sweep.campaign import SweepResult, choose_executor, plan_sweep, run_sweep
 from hrsm.sweep.errors import SpecError, SweepFolderError
 from hrsm.sweep.executor import DaskExecutor, SerialExecutor, local_cluster, open_executor
-from hrsm.sweep.overrides import apply_overrides, format_key, parse_key, set_value
 from hrsm.sweep.point import ARTIFACT_LEVELS, PointOutcome, PointTask, run_point
 from hrsm.sweep.spec import PointPlan, SweepPlan, SweepSpec, expand, load_spec, parse_spec
 

@@ -63,8 +63,8 @@ import tomli_w
 
 from hrsm.errors import ScenarioError
 from hrsm.scenarios.loader import PACKAGED_SCENARIOS, packaged_scenario_path, parse_scenario
+from hrsm.scenarios.overrides import apply_overrides, parse_key
 from hrsm.sweep.errors import SpecError
-from hrsm.sweep.overrides import apply_overrides, parse_key
 
 __all__ = [
     "DISTRIBUTIONS",

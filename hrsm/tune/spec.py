@@ -59,8 +59,8 @@ from pathlib import Path
 from typing import Any
 
 from hrsm.errors import ScenarioError
+from hrsm.scenarios.overrides import parse_key
 from hrsm.sweep.errors import SpecError
-from hrsm.sweep.overrides import parse_key
 from hrsm.sweep.spec import PointPlan, expand, parse_spec
 
 __all__ = [

@@ -4,7 +4,8 @@ A key is written the way the scenario schema's error messages print a location
 (:func:`hrsm.scenarios.loader.parse_scenario`): table names joined by ``.``, list items as
 ``[i]`` (0-based). Overrides are applied to the scenario file's raw TOML data (plain dicts and
 lists), which is then validated by the schema like a file, so a bad value is reported under
-the same key.
+the same key. Used by the sweep's points (:mod:`hrsm.sweep.spec`) and by a scenario file's
+own ``[compare]`` arms (:mod:`hrsm.scenarios.arms`).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from typing import Any
 
 from hrsm.errors import ScenarioError
 
-__all__ = ["apply_overrides", "format_key", "parse_key", "set_value"]
+__all__ = ["apply_overrides", "format_key", "parse_key", "set_value", "unset_value"]
 
 _NAME = re.compile(r"[A-Za-z0-9_\-]+")
 _INDEX = re.compile(r"\[(\d+)\]")
@@ -24,7 +25,7 @@ _INDEX = re.compile(r"\[(\d+)\]")
 Path = tuple[str | int, ...]
 
 
-def parse_key(key: str) -> Path:
+def parse_key(key: str, source: str = "<sweep>") -> Path:
     """``"obstacles[0].center[2]"`` -> ``("obstacles", 0, "center", 2)``.
 
     Raises:
@@ -52,7 +53,7 @@ def parse_key(key: str) -> Path:
             position = match.end()
     if position != len(key) or expect_name or not path:
         raise ScenarioError(
-            "<sweep>",
+            source,
             key,
             "not a scenario key: expected names joined by '.', list items as [i], "
             "e.g. 'controller.segments[0].impedance.damping'",
@@ -71,6 +72,30 @@ def format_key(path: Path) -> str:
     return text
 
 
+def _parent(data: dict[str, Any], path: Path, source: str) -> Any:
+    """The table or list holding ``path``'s last part; every part before it must exist."""
+    node: Any = data
+    for depth, part in enumerate(path):
+        here = format_key(path[: depth + 1])
+        if isinstance(part, int):
+            if not isinstance(node, list):
+                raise ScenarioError(source, here, f"{format_key(path[:depth])} is not a list")
+            if part >= len(node):
+                raise ScenarioError(
+                    source, here, f"no item {part}: the list has {len(node)} item(s)"
+                )
+        else:
+            if not isinstance(node, dict):
+                where = format_key(path[:depth])
+                raise ScenarioError(source, here, f"{where} is not a table")
+            if depth < len(path) - 1 and part not in node:
+                raise ScenarioError(source, here, "no such table or list in the scenario file")
+        if depth == len(path) - 1:
+            return node
+        node = node[part]
+    raise AssertionError("unreachable: a parsed key has at least one part")
+
+
 def set_value(data: dict[str, Any], key: str, value: Any, source: str = "<scenario>") -> None:
     """Set ``key`` in raw scenario data, in place.
 
@@ -87,28 +112,33 @@ def set_value(data: dict[str, Any], key: str, value: Any, source: str = "<scenar
     Raises:
         ScenarioError: the key is malformed, or a table or list item on its way does not exist.
     """
-    path = parse_key(key)
-    node: Any = data
-    for depth, part in enumerate(path):
-        last = depth == len(path) - 1
-        here = format_key(path[: depth + 1])
-        if isinstance(part, int):
-            if not isinstance(node, list):
-                raise ScenarioError(source, here, f"{format_key(path[:depth])} is not a list")
-            if part >= len(node):
-                raise ScenarioError(
-                    source, here, f"no item {part}: the list has {len(node)} item(s)"
-                )
-        else:
-            if not isinstance(node, dict):
-                where = format_key(path[:depth])
-                raise ScenarioError(source, here, f"{where} is not a table")
-            if not last and part not in node:
-                raise ScenarioError(source, here, "no such table or list in the scenario file")
-        if last:
-            node[part] = value
-        else:
-            node = node[part]
+    path = parse_key(key, source)
+    _parent(data, path, source)[path[-1]] = value
+
+
+def unset_value(data: dict[str, Any], key: str, source: str = "<scenario>") -> None:
+    """Remove the entry ``key`` of a table in raw scenario data, in place.
+
+    The key must be in the file (removing what is not there is a mistake to report, not a
+    no-op), and it must name a table's entry: a list item cannot be removed (the items after
+    it would change their index).
+
+    Args:
+        data: The scenario file's TOML data (``tomllib.loads``).
+        key: Dotted key with ``[i]`` list items on the way, e.g.
+            ``"controller.segments[0].skin"``.
+        source: The file, for messages.
+
+    Raises:
+        ScenarioError: the key is malformed, names a list item, or is not in the file.
+    """
+    path = parse_key(key, source)
+    if isinstance(path[-1], int):
+        raise ScenarioError(source, key, "a list item cannot be removed, only a table's key")
+    parent = _parent(data, path, source)
+    if path[-1] not in parent:
+        raise ScenarioError(source, key, "no such key in the scenario file: nothing to remove")
+    del parent[path[-1]]
 
 
 def apply_overrides(
