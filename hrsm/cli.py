@@ -233,22 +233,33 @@ def compare(
         bool,
         typer.Option(
             "--controllers",
-            help="Compare the paper controller with the QP instead (DIR/{paper,qp}/)",
+            help=(
+                "Compare the paper controller with the QP instead (DIR/{paper,qp}/; the "
+                "file's [compare] is not used)"
+            ),
         ),
     ] = False,
 ) -> None:
-    """Run without and with impedance; write DIR/{no_impedance,impedance}/ and comparison.md."""
-    from hrsm.scenarios import compare_controllers, compare_scenario
+    """Run the file's two arms; write DIR/<arm>/ for each and DIR/comparison.md.
+
+    The arms are the file's [compare] table (arms = ["a", "b"], each with its set/unset keys),
+    or without one the paper controller without and with impedance
+    (DIR/{no_impedance,impedance}/); --controllers runs the paper controller and the QP.
+    """
+    from hrsm.scenarios import compare_controllers, compare_scenario, load_scenario
 
     stem = Path(scenario).stem
     folder = out or Path("runs") / (stem + "_controllers" if controllers else stem)
     compare_runs = compare_controllers if controllers else compare_scenario
-    labels = (
-        ("paper controller", "QP controller")
-        if controllers
-        else ("without impedance", "with impedance")
-    )
     with _handled():
+        labels = ("paper controller", "QP controller")
+        if not controllers:
+            own = load_scenario(scenario).compare  # the file's own arms, named by it
+            labels = (
+                ("without impedance", "with impedance")
+                if own is None
+                else (own.arms[0], own.arms[1])
+            )
         first, second, path = compare_runs(
             scenario, folder, duration=duration, seed=seed, progress=not quiet
         )

@@ -10,7 +10,9 @@ controllers in :mod:`~hrsm.scenarios.paper_builder` and :mod:`~hrsm.scenarios.qp
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -68,8 +70,11 @@ class ScenarioSetup:
     duration: float
     controller_kind: str = "paper"
 
-    def simulator(self) -> Simulator:
-        """A simulator for this setup (fresh controller state is the caller's concern)."""
+    def simulator(self, record: Mapping[str, Any] | None = None) -> Simulator:
+        """A simulator for this setup (fresh controller state is the caller's concern).
+
+        ``record``: further entries of run.json's ``description`` (a comparison arm's changes).
+        """
         return Simulator(
             self.world,
             self.controller,
@@ -81,6 +86,7 @@ class ScenarioSetup:
                 "impedance": self.impedance,
                 "controller": self.controller_kind,
                 "scenario_file": self.scenario.data,
+                **(record or {}),
             },
         )
 

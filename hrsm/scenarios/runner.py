@@ -1,7 +1,8 @@
 """Run a scenario into a folder: log, run.json, metrics.json, figures, report.md.
 
-``run_scenario`` is what ``hrsm run`` calls; ``compare_scenario`` (``hrsm compare``) runs it
-without and with impedance into ``DIR/no_impedance`` and ``DIR/impedance`` and writes
+``run_scenario`` is what ``hrsm run`` calls; ``compare_scenario`` (``hrsm compare``) runs the
+file's own ``[compare]`` arms into ``DIR/<arm>`` (:mod:`hrsm.scenarios.arms`) or, without one,
+runs it without and with impedance into ``DIR/no_impedance`` and ``DIR/impedance``, and writes
 ``DIR/comparison.md``; ``compare_controllers`` (``hrsm compare --controllers``) runs the
 paper's controller and the QP controller into ``DIR/paper`` and ``DIR/qp``. Each comparison
 checks the scenario file's ``[[claims]]`` on its two runs, named by these arms.
@@ -12,7 +13,7 @@ from __future__ import annotations
 import functools
 import json
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, TypeVar
@@ -20,6 +21,7 @@ from typing import Any, TypeVar
 from hrsm.analysis.claims import ClaimResult, evaluate_claims
 from hrsm.analysis.metrics import MetricsSpec, compute_metrics
 from hrsm.errors import RunInterrupted, SimulationDiverged
+from hrsm.scenarios.arms import ArmScenario, arm_scenarios
 from hrsm.scenarios.builder import (
     ScenarioSetup,
     build_claims,
@@ -27,6 +29,7 @@ from hrsm.scenarios.builder import (
     build_scenario,
 )
 from hrsm.scenarios.loader import load_scenario
+from hrsm.scenarios.schema import ScenarioFile
 from hrsm.sim.interrupts import interrupt_signal_name
 from hrsm.sim.log import atomic_write
 from hrsm.sim.run_folder import StagedRunFolder, mark_interrupted
@@ -39,6 +42,8 @@ __all__ = [
 ]
 
 METRICS_FILE = "metrics.json"
+#: An arm's scenario file in its run folder (``hrsm compare`` with a ``[compare]`` table).
+ARM_SCENARIO_FILE = "scenario.toml"
 
 
 @dataclass
@@ -134,8 +139,19 @@ def _rebase_outcomes(
     )
 
 
+#: What a run is given: a packaged name, a TOML path, or a validated scenario.
+Source = str | os.PathLike[str] | ScenarioFile
+
+
+def _scenario_of(source: Source) -> tuple[ScenarioFile, str]:
+    """The validated scenario and its name for messages."""
+    if isinstance(source, ScenarioFile):
+        return source, source.name
+    return load_scenario(source), str(source)
+
+
 def run_scenario(
-    source: str | os.PathLike[str],
+    source: Source,
     out_dir: str | os.PathLike[str],
     *,
     impedance: bool | None = None,
@@ -145,6 +161,7 @@ def run_scenario(
     figures: bool = True,
     view: bool = False,
     controller: str | None = None,
+    record: Mapping[str, Any] | None = None,
 ) -> RunOutcome:
     """Load, build, simulate and report one scenario run into ``out_dir``.
 
@@ -167,6 +184,7 @@ def run_scenario(
         figures=figures,
         view=view,
         controller=controller,
+        record=record,
     )
     return _in_staged_folder(
         out_dir, work, lambda outcome, staging: replace(outcome, path=staging.destination)
@@ -174,7 +192,7 @@ def run_scenario(
 
 
 def _run_scenario_into(
-    source: str | os.PathLike[str],
+    source: Source,
     out_dir: str | os.PathLike[str],
     *,
     impedance: bool | None = None,
@@ -184,6 +202,7 @@ def _run_scenario_into(
     figures: bool = True,
     view: bool = False,
     controller: str | None = None,
+    record: Mapping[str, Any] | None = None,
 ) -> RunOutcome:
     """Load, build, simulate and report one scenario run.
 
@@ -191,7 +210,7 @@ def _run_scenario_into(
     returns with ``status = "diverged"`` (the CLI exits non-zero).
 
     Args:
-        source: ``scenario1``, ``scenario2`` or a TOML path.
+        source: ``scenario1``, ``scenario2``, a TOML path, or a validated scenario.
         out_dir: The run folder.
         impedance: Override the file's ``controller.impedance``.
         duration: Override the duration [s].
@@ -200,18 +219,19 @@ def _run_scenario_into(
         figures: Write figures, report.md and replay.html.
         view: Stream the run to a meshcat browser view (about 30 frames per second).
         controller: ``"paper"`` or ``"qp"`` (default: the file's ``controller.kind``).
+        record: Further entries of run.json's ``description`` (a comparison arm's changes).
     """
-    scenario = load_scenario(source)
+    scenario, name = _scenario_of(source)
     setup = build_scenario(
         scenario,
-        str(source),
+        name,
         impedance=impedance,
         duration=duration,
         seed=seed,
         controller=controller,
     )
     out = Path(out_dir)
-    simulator = setup.simulator()
+    simulator = setup.simulator(record)
     failure = None
     live = None
     if view:
@@ -286,17 +306,47 @@ def compare_scenario(
     seed: int | None = None,
     progress: bool = True,
 ) -> tuple[RunOutcome, RunOutcome, Path]:
-    """Run without and with impedance into ``out_dir``, then write ``comparison.md``.
+    """Run the file's two arms into ``out_dir``, then write ``comparison.md``.
 
-    Written into a fresh folder moved into place at the end, as :func:`run_scenario`.
+    The arms are the file's ``[compare]`` (``DIR/<arm>/`` each, :mod:`hrsm.scenarios.arms`),
+    or without it the paper controller without and with impedance (``DIR/no_impedance``,
+    ``DIR/impedance``). Written into a fresh folder moved into place at the end, as
+    :func:`run_scenario`; both arms of a ``[compare]`` are validated before either runs.
 
     Returns:
-        (without, with, path of comparison.md).
+        (arm (a), arm (b), path of comparison.md).
+
+    Raises:
+        ScenarioError: the file, or an arm's scenario, is invalid (nothing is written).
     """
-    work = functools.partial(
-        _compare_scenario_into, source, duration=duration, seed=seed, progress=progress
-    )
+    scenario = load_scenario(source)
+    if scenario.compare is None:
+        work = functools.partial(
+            _compare_scenario_into, source, duration=duration, seed=seed, progress=progress
+        )
+    else:
+        arms = arm_scenarios(scenario, str(source))
+        work = functools.partial(
+            _compare_arms_into, scenario, arms, duration=duration, seed=seed, progress=progress
+        )
     return _in_staged_folder(out_dir, work, _rebase_outcomes)
+
+
+def _compare_runs(
+    out: Path,
+    scenario: ScenarioFile,
+    runs: Mapping[str, Callable[[Path], RunOutcome]],
+    spec: MetricsSpec,
+    title: str,
+    captions: tuple[str, str] | None = None,
+) -> tuple[RunOutcome, RunOutcome, Path]:
+    """Run each arm into ``out/<arm>``, check the file's claims on them, write comparison.md."""
+    claims = build_claims(scenario)
+    outcomes = {arm: run(out / arm) for arm, run in runs.items()}
+    results = evaluate_claims(claims, {arm: o.metrics for arm, o in outcomes.items()})
+    path = _write_comparison(out, outcomes, spec, title, results, captions)
+    first, second = outcomes.values()
+    return first, second, path
 
 
 def _compare_scenario_into(
@@ -315,34 +365,61 @@ def _compare_scenario_into(
         (without, with, path of comparison.md).
     """
     scenario = load_scenario(source)
-    claims = build_claims(scenario)
-    out = Path(out_dir)
-    without = run_scenario(
-        source,
-        out / "no_impedance",
-        impedance=False,
-        duration=duration,
-        seed=seed,
-        progress=progress,
-    )
-    with_ = run_scenario(
-        source,
-        out / "impedance",
-        impedance=True,
-        duration=duration,
-        seed=seed,
-        progress=progress,
-    )
-    outcomes = {"no_impedance": without, "impedance": with_}
-    results = evaluate_claims(claims, {arm: o.metrics for arm, o in outcomes.items()})
-    path = _write_comparison(
-        out,
-        outcomes,
+    run = functools.partial(run_scenario, source, duration=duration, seed=seed, progress=progress)
+    return _compare_runs(
+        Path(out_dir),
+        scenario,
+        {
+            "no_impedance": functools.partial(run, impedance=False),
+            "impedance": functools.partial(run, impedance=True),
+        },
         build_metrics_spec(scenario, scenario.controller.kind),
         f"{scenario.name}: {scenario.description}",
-        results,
     )
-    return without, with_, path
+
+
+def _compare_arms_into(
+    scenario: ScenarioFile,
+    arms: tuple[ArmScenario, ArmScenario],
+    out_dir: str | os.PathLike[str],
+    *,
+    duration: float | None = None,
+    seed: int | None = None,
+    progress: bool = True,
+) -> tuple[RunOutcome, RunOutcome, Path]:
+    """Run the file's ``[compare]`` arms into ``out_dir/<arm>``, then write ``comparison.md``.
+
+    Each arm's folder keeps its scenario as ``scenario.toml`` (also when the run is
+    interrupted) and its changes in run.json's ``description.compare_arm``; the file's claims
+    are checked on the arms' names.
+
+    Returns:
+        (arm (a), arm (b), path of comparison.md).
+    """
+
+    def run(arm: ArmScenario, out: Path) -> RunOutcome:
+        try:
+            return run_scenario(
+                arm.scenario,
+                out,
+                duration=duration,
+                seed=seed,
+                progress=progress,
+                record={"compare_arm": arm.record()},
+            )
+        finally:
+            if out.is_dir():
+                (out / ARM_SCENARIO_FILE).write_text(arm.text, encoding="utf-8")
+
+    first, second = arms
+    return _compare_runs(
+        Path(out_dir),
+        scenario,
+        {arm.name: functools.partial(run, arm) for arm in arms},
+        build_metrics_spec(scenario, scenario.controller.kind),
+        f"{scenario.name}: {first.name} against {second.name}",
+        (f"(a) {first.name}", f"(b) {second.name}"),
+    )
 
 
 def compare_controllers(
@@ -382,22 +459,15 @@ def _compare_controllers_into(
         (paper run, QP run, path of comparison.md).
     """
     scenario = load_scenario(source)
-    claims = build_claims(scenario)
-    out = Path(out_dir)
-    paper = run_scenario(
-        source, out / "paper", controller="paper", duration=duration, seed=seed, progress=progress
-    )
-    qp = run_scenario(
-        source, out / "qp", controller="qp", duration=duration, seed=seed, progress=progress
-    )
-    outcomes = {"paper": paper, "qp": qp}
-    results = evaluate_claims(claims, {arm: o.metrics for arm, o in outcomes.items()})
-    path = _write_comparison(
-        out,
-        outcomes,
+    run = functools.partial(run_scenario, source, duration=duration, seed=seed, progress=progress)
+    return _compare_runs(
+        Path(out_dir),
+        scenario,
+        {
+            "paper": functools.partial(run, controller="paper"),
+            "qp": functools.partial(run, controller="qp"),
+        },
         build_metrics_spec(scenario, "paper"),
         f"{scenario.name}: paper controller against the task-priority QP",
-        results,
         ("(a) paper controller (eq. 64)", "(b) task-priority QP"),
     )
-    return paper, qp, path

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 from collections.abc import Mapping, Sequence
 from typing import Annotated, Any, Literal, get_args
 
@@ -31,9 +32,11 @@ from pydantic import (
     Field,
     PrivateAttr,
     ValidationError,
+    ValidationInfo,
     field_validator,
     model_validator,
 )
+from pydantic_core import PydanticCustomError
 
 from hrsm.analysis.claims import Claim, parse_metric_path
 from hrsm.analysis.metrics import METRIC_KEYS
@@ -45,16 +48,20 @@ from hrsm.control.paper_config import (
     SegmentConfig,
     SelfCollisionConfig,
 )
-from hrsm.errors import HrsmError, InvalidParameterError
+from hrsm.errors import HrsmError, InvalidParameterError, ScenarioError
 from hrsm.model.world import Cylinder
+from hrsm.scenarios.overrides import parse_key
 from hrsm.sim.config import ForceSensorConfig, SimulationConfig
 from hrsm.tables import NonNegative, Positive, Real, SchedulePairs, parse_joint_list
 
 __all__ = [
+    "BUILTIN_ARMS",
     "ArmsClaimSection",
     "BaseAttitudeTaskSection",
     "BumpSection",
     "ClaimSection",
+    "CompareArmSection",
+    "CompareSection",
     "ContactForceTaskSection",
     "ControllerSection",
     "CylinderSection",
@@ -452,9 +459,31 @@ class MetricsSection(_Section):
 # --------------------------------------------------------------------------------------------
 # claims
 # --------------------------------------------------------------------------------------------
-#: The runs of the comparisons: ``hrsm compare`` (no_impedance, impedance) and ``hrsm compare
-#: --controllers`` (paper, qp).
-Arm = Literal["no_impedance", "impedance", "paper", "qp"]
+#: The runs of the built-in comparisons: ``hrsm compare`` (no_impedance, impedance) and ``hrsm
+#: compare --controllers`` (paper, qp). A file's ``[compare]`` adds its own two arms.
+BUILTIN_ARMS = ("no_impedance", "impedance", "paper", "qp")
+
+
+def _known_arms(value: str | list[str], info: ValidationInfo) -> str | list[str]:
+    """A claim's arm(s): built-in ones or the file's ``[compare].arms`` (the context's)."""
+    context = info.context if isinstance(info.context, Mapping) else {}
+    known = (*BUILTIN_ARMS, *context.get("arms", ()))
+    for name in (value,) if isinstance(value, str) else value:
+        if name not in known:
+            raise PydanticCustomError(
+                "unknown_name",
+                "no arm named {name}: expected one of {known} (a file's own arms are named "
+                "in [compare].arms)",
+                {"name": repr(name), "known": ", ".join(known)},
+            )
+    return value
+
+
+#: The arm(s) a claim is checked on (:data:`BUILTIN_ARMS` or the file's ``[compare].arms``),
+#: checked as a whole so that an unknown name is reported as such, not as a union member.
+Arms = Annotated[str | Annotated[list[str], Field(min_length=1)], AfterValidator(_known_arms)]
+#: The two arms of a ratio or a difference.
+ArmPair = Annotated[list[str], Field(min_length=2, max_length=2), AfterValidator(_known_arms)]
 Test = Literal["<", "<=", ">", ">=", "=="]
 
 
@@ -516,7 +545,7 @@ class ValueClaimSection(_Claim):
     """
 
     quantity: Literal["value"]
-    arm: Arm | Annotated[list[Arm], Field(min_length=1)]
+    arm: Arms
     metric: MetricPath | Annotated[list[MetricPath], Field(min_length=1)]
 
     def claim(self) -> Claim:
@@ -542,7 +571,7 @@ class ErrorClaimSection(_Claim):
     """
 
     quantity: Literal["error", "relative_error"]
-    arm: Arm | Annotated[list[Arm], Field(min_length=1)]
+    arm: Arms
     metric: MetricPath
     reference: MetricPath
 
@@ -569,7 +598,7 @@ class ArmsClaimSection(_Claim):
     """
 
     quantity: Literal["ratio", "difference"]
-    arms: Annotated[list[Arm], Field(min_length=2, max_length=2)]
+    arms: ArmPair
     metric: MetricPath
     evidence: str
 
@@ -594,6 +623,90 @@ ClaimSection = Annotated[
 ]
 
 
+# --------------------------------------------------------------------------------------------
+# the file's own comparison
+# --------------------------------------------------------------------------------------------
+_ARM_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+#: Names an arm cannot have: the comparison folder's own entries.
+_RESERVED_ARM_NAMES = ("figures",)
+
+
+def _arm_name(value: str) -> str:
+    if not _ARM_NAME.fullmatch(value) or value in _RESERVED_ARM_NAMES:
+        raise ValueError(
+            f"arm name {value!r}: expected letters, digits and '_', not starting with a digit "
+            f"(it names the run's folder and a claim's evidence field), not "
+            f"{', '.join(map(repr, _RESERVED_ARM_NAMES))}"
+        )
+    return value
+
+
+#: A ``[compare]`` arm's name: a folder name and a Python identifier (``{hybrid}`` in evidence).
+ArmName = Annotated[str, AfterValidator(_arm_name)]
+
+
+def _scenario_key(key: str) -> str:
+    try:
+        path = parse_key(key, "[compare]")
+    except ScenarioError as error:
+        raise ValueError(f"{key!r}: {error.problem}") from None
+    if path[0] in ("compare", "claims"):
+        raise ValueError(f"{key!r}: an arm changes the scenario, not [compare] or [[claims]]")
+    return key
+
+
+#: A dotted scenario key (:func:`hrsm.scenarios.overrides.parse_key`).
+ScenarioKey = Annotated[str, AfterValidator(_scenario_key)]
+
+
+class CompareArmSection(_Section):
+    """``[compare.<arm>]``: what this arm changes in the file (absent or empty: the file).
+
+    ``unset``: dotted keys whose table entry is removed (each must be in the file); ``set``:
+    dotted key -> value, the sweep's syntax (``"controller.segments[0].force.law" = "pi"``).
+    The arm's scenario is the file with its ``unset`` then its ``set`` applied.
+    """
+
+    set: dict[ScenarioKey, Any] = {}
+    unset: list[ScenarioKey] = []
+
+
+class CompareSection(_Section):
+    """``[compare]``: the file's own two arms for ``hrsm compare`` (instead of no/with impedance).
+
+    ``arms``: two distinct names, in the comparison's order ((a) first); the file's claims
+    name them. ``[compare.<arm>]`` (optional, one per arm): :class:`CompareArmSection`, read
+    into :attr:`tables`.
+    """
+
+    arms: Annotated[list[ArmName], Field(min_length=2, max_length=2)]
+    tables: dict[str, CompareArmSection] = {}
+
+    @model_validator(mode="before")
+    @classmethod
+    def _arm_tables(cls, data: Any) -> Any:
+        if not isinstance(data, dict):
+            return data
+        tables = {k: v for k, v in data.items() if k != "arms"}
+        return {**({"arms": data["arms"]} if "arms" in data else {}), "tables": tables}
+
+    @model_validator(mode="after")
+    def _arms(self) -> CompareSection:
+        if self.arms[0] == self.arms[1]:
+            raise ValueError(f"arms {self.arms}: expected two different names")
+        strays = [name for name in self.tables if name not in self.arms]
+        if strays:
+            raise ValueError(
+                f"[compare.{strays[0]}] is not one of the arms {self.arms}: name each table "
+                "after an arm of 'arms'"
+            )
+        return self
+
+    def changes(self, arm: str) -> CompareArmSection:
+        """What ``arm`` changes in the file (nothing when it has no table)."""
+        return self.tables.get(arm, CompareArmSection())
+
+
 class ScenarioFile(_Section):
     """A whole scenario."""
 
@@ -610,6 +723,9 @@ class ScenarioFile(_Section):
     metrics: MetricsSection
     choices: list[str] = Field(
         default=[], description="Modelling choices of this scenario, listed in report.md"
+    )
+    compare: CompareSection | None = Field(
+        default=None, description="The file's own two arms for hrsm compare"
     )
     claims: list[ClaimSection] = Field(
         default=[], description="The claims hrsm compare checks, in comparison.md's order"
@@ -635,12 +751,16 @@ class ScenarioFile(_Section):
 
 
 def file_names(data: object) -> dict[str, Any]:
-    """The names a scenario's tables use: ``cylinders`` (name -> Cylinder) and ``object``.
+    """The names a scenario's tables use: ``cylinders`` (name -> Cylinder), ``object``, ``arms``.
 
-    Read from the data's ``[[obstacles]]`` and ``[object]``; an entry that is not valid is
-    left out (the file's validation reports it, before any name that used it).
+    Read from the data's ``[[obstacles]]``, ``[object]`` and ``[compare].arms`` (the arms its
+    claims may name besides :data:`BUILTIN_ARMS`); an entry that is not valid is left out (the
+    file's validation reports it, before any name that used it).
     """
     tables = data if isinstance(data, Mapping) else {}
+    compare = tables.get("compare")
+    arms = compare.get("arms") if isinstance(compare, Mapping) else None
+    own_arms = tuple(a for a in arms if isinstance(a, str)) if isinstance(arms, list) else ()
     entries: list[tuple[type[CylinderSection], object]] = [
         (CylinderSection, entry) for entry in tables.get("obstacles", None) or ()
     ]
@@ -655,4 +775,8 @@ def file_names(data: object) -> dict[str, Any]:
             continue
         cylinders[cylinder.name] = cylinder
     name = free.get("name") if isinstance(free, Mapping) else None
-    return {"cylinders": cylinders, "object": name if name in cylinders else None}
+    return {
+        "cylinders": cylinders,
+        "object": name if name in cylinders else None,
+        "arms": own_arms,
+    }

@@ -42,9 +42,17 @@ __all__ = [
 #: Files whose presence makes a folder one hrsm wrote (a run, or a comparison of two runs).
 HRSM_FOLDER_MARKERS = (RUN_FILE, "comparison.md")
 #: Everything else a run or comparison folder holds (besides hidden temporary files and the
-#: run folders of a comparison).
+#: run folders of a comparison; an arm of a file's own ``[compare]`` keeps its scenario.toml).
 HRSM_FOLDER_FILES = frozenset(
-    {*HRSM_FOLDER_MARKERS, "log.npz", "metrics.json", "report.md", "replay.html", "figures"}
+    {
+        *HRSM_FOLDER_MARKERS,
+        "log.npz",
+        "metrics.json",
+        "report.md",
+        "replay.html",
+        "figures",
+        "scenario.toml",
+    }
 )
 
 
