@@ -20,7 +20,7 @@ from hrsm.scenarios.loader import parse_scenario
 from hrsm.scenarios.overrides import set_value, unset_value
 from hrsm.scenarios.schema import CompareArmSection, ScenarioFile
 
-__all__ = ["ArmScenario", "arm_scenarios"]
+__all__ = ["ArmScenario", "arm_scenario", "arm_scenarios"]
 
 #: The tables an arm's scenario leaves out.
 _COMPARISON_TABLES = ("compare", "claims")
