@@ -218,8 +218,10 @@ def test_no_function_takes_more_than_eight_positional_parameters() -> None:
 
 #: The user-facing names of hrsm.control: controllers, their configs, the contract.
 MAX_CONTROL_EXPORTS = 30
-#: Lines of hrsm/control/ (docstrings and comments included).
-MAX_CONTROL_LINES = 9500
+#: Lines of hrsm/control/ (docstrings and comments included): 9,500 was the [design] round's
+#: bound (issue 26: 12.5k before, 9.37k after); [gentle] (issue 27) added three options to the
+#: segment law (the target impedance, skin damping, the full-mass projector: ~380 lines).
+MAX_CONTROL_LINES = 9800
 
 
 def test_control_exports_only_the_user_facing_names() -> None:
