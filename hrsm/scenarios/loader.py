@@ -16,7 +16,13 @@ from hrsm.scenarios.schema import ScenarioFile
 __all__ = ["PACKAGED_SCENARIOS", "load_scenario", "packaged_scenario_path", "parse_scenario"]
 
 #: Names of the scenario files shipped with hrsm (``hrsm/scenarios/<name>.toml``).
-PACKAGED_SCENARIOS = ("scenario1", "scenario2", "scenario1_tuned")
+PACKAGED_SCENARIOS = (
+    "scenario1",
+    "scenario2",
+    "scenario1_tuned",
+    "scenario1_gentle",
+    "scenario2_gentle",
+)
 
 
 def packaged_scenario_path(name: str) -> Path:
