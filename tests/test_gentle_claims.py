@@ -14,6 +14,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from hrsm.analysis.claims import evaluate_claims
@@ -68,5 +69,9 @@ def test_the_gentle_law_lowers_the_link_14_peak_and_holds_10_newtons(
     assert gentle["peak_normal_force_N"] < hybrid["peak_normal_force_N"] / 3.0
     phase = gentle["force_phases"][-1]
     assert abs(phase["mean_N"] - 10.0) <= 1.0 and phase["rmse_N"] < 1.0
-    log_channels = (compared["scenario1_gentle"] / "gentle" / "run.json").read_text()
-    assert "gentle" in log_channels
+    with np.load(compared["scenario1_gentle"] / "gentle" / "log.npz") as log:
+        rho, mass = log["ctrl_sec1_decoupling_ratio"], log["ctrl_sec1_effective_mass"]
+    active = mass > 0.0  # logged once the force task runs
+    assert active.any()
+    assert np.all((mass[active] > 5.0) & (mass[active] < 40.0)), "Λ of link 14 [kg]"
+    assert np.median(rho[active]) > 1.2, "the block projector leaves the arm coupled (ρ > 1)"
