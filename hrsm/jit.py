@@ -65,7 +65,7 @@ if _CACHE_DIR is not None:
     os.environ["NUMBA_CACHE_DIR"] = str(_CACHE_DIR)  # before numba reads its configuration
 
 import numba  # noqa: E402  (after the cache folder is chosen)
-from numba import njit  # noqa: E402
+from numba import literally, njit  # noqa: E402
 
 if _CACHE_DIR is not None:
     numba.config.CACHE_DIR = str(_CACHE_DIR)  # numba may have been imported already
@@ -104,11 +104,20 @@ structref.define_boxing(KernelStructType, KernelStruct)
 
 
 @intrinsic
-def _struct_of(typingctx, fields):
-    """A new struct holding the NamedTuple ``fields``' values (arrays shared, not copied)."""
-    if not isinstance(fields, types.BaseNamedTuple):
+def _struct_of(typingctx, fields, names):
+    """A new struct of the tuple ``fields``' values named by the literal ``names`` ("a,b,…").
+
+    Arrays are shared, not copied. The values come as a plain tuple and the names as a
+    string literal so that the cached signature holds numba types only: a NamedTuple class in
+    it would be pickled into the on-disk cache index by its module, and a process that cannot
+    import that module (a test's, a user script's) could not load the index.
+    """
+    if not isinstance(fields, types.BaseTuple) or not isinstance(names, types.StringLiteral):
         return None
-    struct_type = KernelStructType(list(zip(fields.fields, fields.types, strict=True)))
+    field_names = names.literal_value.split(",")
+    if len(field_names) != len(fields.types):
+        return None
+    struct_type = KernelStructType(list(zip(field_names, fields.types, strict=True)))
 
     def codegen(context, builder, signature, args):
         data_type = struct_type.get_data_type()
@@ -123,7 +132,7 @@ def _struct_of(typingctx, fields):
         )
         builder.store(cgutils.get_null_value(alloc_type), pointer)
         data = cgutils.create_struct_proxy(data_type)(context, builder, ref=pointer)
-        for index, (name, typ) in enumerate(zip(fields.fields, fields.types, strict=True)):
+        for index, (name, typ) in enumerate(zip(field_names, fields.types, strict=True)):
             field_type = struct_type.field_dict[name]
             value = context.cast(builder, builder.extract_value(args[0], index), typ, field_type)
             context.nrt.incref(builder, field_type, value)
@@ -132,12 +141,12 @@ def _struct_of(typingctx, fields):
         struct.meminfo = meminfo
         return struct._getvalue()
 
-    return struct_type(fields), codegen
+    return struct_type(fields, names), codegen
 
 
 @njit(cache=True)
-def _as_struct(fields):
-    return _struct_of(fields)
+def _as_struct(fields, names):
+    return _struct_of(fields, literally(names))
 
 
 def as_struct(fields: object) -> KernelStruct:
@@ -157,4 +166,4 @@ def as_struct(fields: object) -> KernelStruct:
     """
     if not (isinstance(fields, tuple) and hasattr(fields, "_fields")):
         raise TypeError(f"as_struct takes a NamedTuple, not {type(fields).__name__}")
-    return _as_struct(fields)
+    return _as_struct(tuple(fields), ",".join(fields._fields))
