@@ -9,6 +9,7 @@ either run of a comparison) stopped early and saved what it had; 130 (SIGINT, Ct
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import sys
 from collections.abc import Callable, Iterator
@@ -233,22 +234,33 @@ def compare(
         bool,
         typer.Option(
             "--controllers",
-            help="Compare the paper controller with the QP instead (DIR/{paper,qp}/)",
+            help=(
+                "Compare the paper controller with the QP instead (DIR/{paper,qp}/; the "
+                "file's [compare] is not used)"
+            ),
         ),
     ] = False,
 ) -> None:
-    """Run without and with impedance; write DIR/{no_impedance,impedance}/ and comparison.md."""
-    from hrsm.scenarios import compare_controllers, compare_scenario
+    """Run the file's two arms; write DIR/<arm>/ for each and DIR/comparison.md.
+
+    The arms are the file's [compare] table (arms = ["a", "b"], each with its set/unset keys),
+    or without one the paper controller without and with impedance
+    (DIR/{no_impedance,impedance}/); --controllers runs the paper controller and the QP.
+    """
+    from hrsm.scenarios import compare_controllers, compare_scenario, load_scenario
 
     stem = Path(scenario).stem
     folder = out or Path("runs") / (stem + "_controllers" if controllers else stem)
     compare_runs = compare_controllers if controllers else compare_scenario
-    labels = (
-        ("paper controller", "QP controller")
-        if controllers
-        else ("without impedance", "with impedance")
-    )
     with _handled():
+        labels = ("paper controller", "QP controller")
+        if not controllers:
+            own = load_scenario(scenario).compare  # the file's own arms, named by it
+            labels = (
+                ("without impedance", "with impedance")
+                if own is None
+                else (own.arms[0], own.arms[1])
+            )
         first, second, path = compare_runs(
             scenario, folder, duration=duration, seed=seed, progress=not quiet
         )
@@ -524,6 +536,17 @@ def study_impedance(
     quick: Annotated[
         bool, typer.Option("--quick", help="= --preset quick: a CI smoke run of every step")
     ] = False,
+    arms: Annotated[
+        str | None,
+        typer.Option("--arms", help="Comma-separated arms to run (default: all; see below)"),
+    ] = None,
+    conditions: Annotated[
+        str | None,
+        typer.Option(
+            "--conditions",
+            help="Comma-separated conditions, 'nominal' first (default: the preset's)",
+        ),
+    ] = None,
     workers: _Workers = None,
     scheduler: _Scheduler = None,
     scheduler_file: _SchedulerFile = None,
@@ -537,10 +560,11 @@ def study_impedance(
         ),
     ] = False,
 ) -> None:
-    """What the impedance buys: 4 arms x conditions x seeds, the tuned arm tuned first.
+    """What the impedance buys: arms x conditions x seeds, the tuned arm tuned first.
 
-    Arms: (a) position only, (b) hybrid, (c) hybrid + impedance (paper gains), (d) the same
-    with gains tuned by hrsm tune on the training conditions. Sweeps in DIR/<arm>/ and the
+    Arms: position_only (a), hybrid (b), impedance (c, paper gains), tuned (d, gains tuned by
+    hrsm tune on the training conditions); beyond the paper target_impedance (e), skin (f),
+    gentle (g: both, contact sensing), gentle_proximity (h). Sweeps in DIR/<arm>/ and the
     tuning in DIR/tune/ resume; then DIR/study.md (verdict per paper claim, every cell's mean
     and 95 % interval), cells.csv, verdicts.csv, figures/. Exit codes: 0 done; 2 bad options.
     """
@@ -562,6 +586,10 @@ def study_impedance(
         if scenario not in ("scenario1", "scenario2"):
             raise InvalidParameterError("--scenario", scenario, "scenario1 or scenario2")
         study = presets[chosen](scenario)
+        for key, chosen_names in (("arms", arms), ("conditions", conditions)):
+            if chosen_names is not None:
+                names = tuple(n.strip() for n in chosen_names.split(",") if n.strip())
+                study = dataclasses.replace(study, **{key: names})
         folder = out or Path("runs") / f"study_impedance_{scenario}_{chosen}"
         if report_only:
             result = report_impedance_study(folder, study)

@@ -35,6 +35,7 @@ from hrsm.control.paper_config import (
     PaperControllerConfig,
     SegmentConfig,
     SelfCollisionConfig,
+    SkinDampingConfig,
     scenario_segment,
 )
 from hrsm.control.paper_controller import PaperController
@@ -75,6 +76,7 @@ __all__ = [
     "SegmentConfig",
     "SelfCollisionConfig",
     "SelfCollisionGains",
+    "SkinDampingConfig",
     "VelocityBump",
     "ZeroTorqueController",
     "scenario2_gains",
