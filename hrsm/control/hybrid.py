@@ -398,6 +398,18 @@ def contact_geometry_step(
 
 
 @njit(cache=True)
+def _add_normal_force(params, jacobian, support, normal, point, force, torque) -> None:
+    """Torque += force n̂ᵀ J_lin(point) on the segment's joints that move the link (support)."""
+    at, joint_v = params.at, params.joint_v
+    nx, ny, nz = normal
+    for i in range(at.shape[0]):
+        column = joint_v[at[i]]
+        if support[column] != 0.0:
+            lx, ly, lz, _, _, _ = shifted_point_column(jacobian, column, point)
+            torque[i] += force * (nx * lx + ny * ly + nz * lz)
+
+
+@njit(cache=True)
 def skin_torque_step(
     params,
     work,
@@ -423,7 +435,7 @@ def skin_torque_step(
         jacobian: The joints' WORLD Jacobians ``data.J``, (6, nv).
         readings: f_k [N] of each skin link, (m,).
     """
-    torque, at, joint_v = work.external_torque, params.at, params.joint_v
+    torque, at = work.external_torque, params.at
     no_history = (0.0, 0.0, 0.0)
     for i in range(at.shape[0]):
         torque[i] = 0.0
@@ -435,11 +447,9 @@ def skin_torque_step(
         (nx, ny, nz), point, _ = _push_direction(
             starts[link], ends[link], axis_start, axis_end, no_history, params.link_radius
         )
-        for i in range(at.shape[0]):
-            column = joint_v[at[i]]
-            if params.skin_support[m, column] != 0.0:
-                lx, ly, lz, _, _, _ = shifted_point_column(jacobian, column, point)
-                torque[i] += reading * (nx * lx + ny * ly + nz * lz)
+        _add_normal_force(
+            params, jacobian, params.skin_support[m], (nx, ny, nz), point, reading, torque
+        )
 
 
 @njit(cache=True)
@@ -469,7 +479,7 @@ def skin_damping_step(
         jacobian: The joints' WORLD Jacobians ``data.J``, (6, nv).
         v: The velocity [rad/s, ...], (nv,).
     """
-    torque, at, joint_v = work.skin_torque, params.at, params.joint_v
+    torque, at = work.skin_torque, params.at
     axis_start, axis_end, origin, speed, spin = (
         target[0],
         target[1],
@@ -501,11 +511,23 @@ def skin_damping_step(
         rate -= ny * (speed[1] + wz * rx - wx * rz)
         rate -= nz * (speed[2] + wx * ry - wy * rx)
         force = -weight * params.skin_damping * rate
-        for i in range(at.shape[0]):
-            column = joint_v[at[i]]
-            if params.damped_support[m, column] != 0.0:
-                lx, ly, lz, _, _, _ = shifted_point_column(jacobian, column, point)
-                torque[i] += force * (nx * lx + ny * ly + nz * lz)
+        _add_normal_force(
+            params, jacobian, params.damped_support[m], (nx, ny, nz), point, force, torque
+        )
+
+
+@njit(cache=True)
+def _row_solve(M, joints, L, row, scratch, x) -> tuple[int, float]:
+    """(status, S): x = M[joints, joints]⁻¹ row (L its Cholesky factor), S = row · x."""
+    if not cholesky_lower_of_block(M, joints, L):
+        return STEP_NOT_SPD, 0.0
+    cholesky_solve_vector(L, row, scratch, x)
+    S = 0.0
+    for i in range(x.shape[0]):
+        S += row[i] * x[i]
+    if not math.isfinite(S):
+        return STEP_NON_FINITE, S
+    return STEP_OK, S
 
 
 @njit(cache=True)
@@ -515,14 +537,9 @@ def _projector(params, work, M: np.ndarray, A: np.ndarray) -> int:
     n = at.shape[0]
     L = scratch[:n]
     x = scratch[n]
-    if not cholesky_lower_of_block(M, at, L):
-        return STEP_NOT_SPD
-    cholesky_solve_vector(L, A, scratch[n + 4], x)
-    S = 0.0
-    for i in range(n):
-        S += A[i] * x[i]
-    if not math.isfinite(S):
-        return STEP_NON_FINITE
+    status, S = _row_solve(M, at, L, A, scratch[n + 4], x)
+    if status != STEP_OK:
+        return status
     s = damped_inverse_scalar(S, params.damping_threshold)
     work.decoupling[0] = s
     for i in range(n):
@@ -534,7 +551,7 @@ def _projector(params, work, M: np.ndarray, A: np.ndarray) -> int:
 
 @njit(cache=True)
 def _full_solve(params, work, M: np.ndarray, A: np.ndarray) -> int:
-    """X = M⁻¹ A_pad on the whole arm, ρ = Λ_block A_pad x, and with ``full_mass`` Λ = 1/(A x).
+    """The whole arm's x = M⁻¹ A_pad, ρ = Λ_block A_pad x, with ``full_mass`` Λ = 1/(A_pad x).
 
     A_pad is the segment's row A padded with zeros; ``full_scratch`` holds L, x, A_pad and a
     vector. Needs ``work.decoupling[0]`` = Λ_block (:func:`_projector`); a status.
@@ -542,18 +559,13 @@ def _full_solve(params, work, M: np.ndarray, A: np.ndarray) -> int:
     F, at = work.full_scratch, params.at
     N = F.shape[1]
     L, x, padded = F[:N], F[N], F[N + 1]
-    if not cholesky_lower_of_block(M, params.arm, L):
-        return STEP_NOT_SPD
     for i in range(N):
         padded[i] = 0.0
     for i in range(at.shape[0]):
         padded[at[i]] = A[i]
-    cholesky_solve_vector(L, padded, F[N + 2], x)
-    S = 0.0
-    for i in range(N):
-        S += padded[i] * x[i]
-    if not math.isfinite(S):
-        return STEP_NON_FINITE
+    status, S = _row_solve(M, params.arm, L, padded, F[N + 2], x)
+    if status != STEP_OK:
+        return status
     work.decoupling[1] = work.decoupling[0] * S
     if params.full_mass:
         work.decoupling[0] = damped_inverse_scalar(S, params.damping_threshold)
